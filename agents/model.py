@@ -429,12 +429,14 @@ class PartRelationLayer(nn.Module):
         k = self.lin_k(x).view(b, n, h, d)
         v = self.lin_v(x).view(b, n, h, d)
         ee = self.lin_e(e).view(b, n, n, h, d)
-        logit = torch.einsum("bihd,bijhd->bijh", q, k.unsqueeze(1) + ee) / d ** 0.5
+        # q.(k_j + ee_ij) and sum_j a_ij (v_j + ee_ij) split into a batched matmul and an elementwise part
+        # (same values; much cheaper than materialising k_j + ee_ij for tiny heads)
+        logit = (torch.einsum("bihd,bjhd->bijh", q, k) + (q.unsqueeze(2) * ee).sum(-1)) / d ** 0.5
         logit = logit.masked_fill(~mask[:, None, :, None], float("-inf"))
         alpha = torch.softmax(logit, dim=2)
         alpha = torch.where(mask[:, :, None, None], alpha, torch.zeros((), dtype=alpha.dtype))
         alpha = F.dropout(alpha, p=self.dropout, training=self.training)
-        msg = torch.einsum("bijh,bijhd->bihd", alpha, v.unsqueeze(1) + ee).reshape(b, n, h * d)
+        msg = (torch.einsum("bijh,bjhd->bihd", alpha, v) + (alpha.unsqueeze(-1) * ee).sum(2)).reshape(b, n, h * d)
         out = torch.tanh(self.norm(self.lin_o(msg) + self.lin_s(x)))
         return out * mask.unsqueeze(-1).to(out.dtype)
 

@@ -106,6 +106,9 @@ def train(records, args, **overrides):
 
     opts = dict(epochs=args.epochs, seed=args.seed, variant=args.variant, progress=args.progress,
                 num_threads=args.threads, patience=args.patience)
+    for name in ("lr_schedule", "negatives"):  # optional benchmark fields
+        if getattr(args, name, None) is not None:
+            opts[name] = getattr(args, name)
     opts.update(overrides)
     t0 = time.perf_counter()
     pol = train_bc(records, **opts)
@@ -143,6 +146,56 @@ def environment() -> dict[str, Any]:
 
     return {"python": platform.python_version(), "torch": str(torch.__version__), "threads": torch.get_num_threads(),
             "cpu_count": os.cpu_count(), "argv": sys.argv}
+
+
+def as_plain(obj: Any) -> Any:
+    """JSON round trip (int keys become strings), so fresh and stored results look the same."""
+    from agents.metrics import as_jsonable
+
+    return json.loads(json.dumps(as_jsonable(obj)))
+
+
+def write_json_atomic(path: str | Path, obj: Any) -> Path:
+    """Write ``obj`` as JSON to ``path`` via a temporary file and an atomic rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(as_plain(obj), indent=1))
+    os.replace(tmp, path)
+    return path
+
+
+def read_json(path: str | Path) -> Any | None:
+    """The JSON in ``path``, or None when the file does not exist (a corrupt file raises, naming it)."""
+    path = Path(path)
+    if not path.exists():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise SystemExit(f"{path}: not valid JSON ({e}); delete it to recompute") from None
+
+
+def cached_job(args, name: str, key: dict, fn) -> Any | None:
+    """Result of job ``name`` of a benchmark: reused from ``<args.out>/jobs/<name>.json`` when it was stored
+    with the same ``key``, else computed by ``fn()`` and stored atomically.
+
+    ``args.only`` (comma list of job names; empty = all) and ``args.report_only`` select what this process
+    computes, so two single-threaded processes can share a benchmark's jobs on 2 cores; a job that is
+    neither stored nor selected gives None.
+    """
+    path = Path(args.out) / "jobs" / f"{name}.json"
+    plain_key = as_plain(key)
+    stored = read_json(path)
+    if stored is not None and stored.get("key") == plain_key:
+        print(f"{name}: reusing {path}", flush=True)
+        return stored["result"]
+    selected = [x.strip() for x in getattr(args, "only", "").split(",") if x.strip()]
+    if getattr(args, "report_only", False) or (selected and name not in selected):
+        return None
+    result = as_plain(fn())
+    write_json_atomic(path, {"key": plain_key, "result": result})
+    return result
 
 
 def write_outputs(out_dir: str | Path, args, results: dict[str, Any], markdown: str,

@@ -67,6 +67,9 @@ class Args:
     threads: int | None = None
     progress: bool = False
     variant: str = "improved"  # used by _common.train; overridden per model
+    lr_schedule: str = field(default="constant", metadata={"help": "constant (thesis) | cosine"})
+    only: str = field(default="", metadata={"help": "comma list of jobs to compute here (pe_..., variant_<name>)"})
+    report_only: bool = field(default=False, metadata={"help": "only aggregate stored job results"})
 
 
 def _with_features(pol, **changes):
@@ -96,19 +99,34 @@ def run(args: Args) -> dict:
         pool, test = data.split((1 - args.test_fraction, args.test_fraction), seed=args.seed)
         test = test[: args.max_test] if args.max_test else test
         res["pe"] = {"size": args.pe_size, "train": len(pool), "test": len(test), "results": {}}
-        trained: dict[tuple, object] = {}
-        for name, (train_opts, test_opts) in PE_SETTINGS.items():
-            key = tuple(sorted(train_opts.items()))
-            if key not in trained:
-                trained[key] = C.train(pool, args, variant=args.pe_variant, **train_opts)
-            pol = trained[key]
-            ev = _with_features(pol, **test_opts) if test_opts else pol
-            rep = evaluate_records(ev, test, threshold=args.threshold, replay="table")
-            d = rep.by_size[args.pe_size]
-            res["pe"]["results"][name] = {"seq_auc": d["seq_auc"], "step_auc": d["step_auc"],
-                                          "p1": d["p_at_k"].get(1), "replay_success": d["replay_success"],
-                                          "train_seconds": pol.train_info["wall_seconds"]}
-            print(f"PE {name}: seq AUC {d['seq_auc']:.3f} step AUC {d['step_auc']:.3f}", flush=True)
+        base_key = {k: getattr(args, k) for k in ("dataset", "epochs", "pe_size", "pe_max_assemblies", "pe_variant",
+                                                  "test_fraction", "max_test", "patience", "threshold", "seed",
+                                                  "lr_schedule")}
+        by_train: dict[tuple, list[str]] = {}
+        for name, (train_opts, _) in PE_SETTINGS.items():
+            by_train.setdefault(tuple(sorted(train_opts.items())), []).append(name)
+        for tkey, names in by_train.items():
+            train_opts = dict(tkey)
+            job = "pe_" + ("_".join(f"{k}-{v}" for k, v in tkey) or "sinusoidal")
+
+            def fn(train_opts=train_opts, names=names):
+                pol = C.train(pool, args, variant=args.pe_variant, **train_opts)
+                out = {}
+                for name in names:
+                    test_opts = PE_SETTINGS[name][1]
+                    ev = _with_features(pol, **test_opts) if test_opts else pol
+                    rep = evaluate_records(ev, test, threshold=args.threshold, replay="table")
+                    d = rep.by_size[args.pe_size]
+                    out[name] = {"seq_auc": d["seq_auc"], "step_auc": d["step_auc"], "p1": d["p_at_k"].get(1),
+                                 "replay_success": d["replay_success"],
+                                 "train_seconds": pol.train_info["wall_seconds"]}
+                return out
+
+            got = C.cached_job(args, job, {**base_key, "train_opts": train_opts}, fn)
+            for name, d in (got or {}).items():
+                res["pe"]["results"][name] = d
+                print(f"PE {name}: seq AUC {d['seq_auc']:.3f} step AUC {d['step_auc']:.3f}", flush=True)
+        res["pe"]["results"] = {k: res["pe"]["results"][k] for k in PE_SETTINGS if k in res["pe"]["results"]}
     if not args.skip_variants:
         data = C.load_feasible(args.dataset, args.variant_max_assemblies or None, args.seed)
         train, test = data.split((1 - args.test_fraction, args.test_fraction), seed=args.seed + 1)
@@ -116,23 +134,31 @@ def run(args: Args) -> dict:
             frac = args.max_test / len(test)
             test, _ = test.split((frac, 1 - frac), seed=args.seed)
         res["variants"] = {"train": len(train), "test": len(test), "results": {}}
+        vkey = {k: getattr(args, k) for k in ("dataset", "epochs", "variant_max_assemblies", "test_fraction",
+                                              "max_test", "patience", "threshold", "seed", "lr_schedule")}
         for spec in [s.strip() for s in args.variants.split(",") if s.strip()]:
-            pol = C.train(train, args, **_variant_kwargs(spec))
-            rep = evaluate_records(pol, test, threshold=args.threshold, replay="table")
-            info = pol.train_info
-            res["variants"]["results"][spec] = {
-                "parameters": pol.model.num_parameters(),
-                "train_seconds": info["wall_seconds"],
-                "epochs_run": len(info["history"]),
-                "best_val_loss": info["best_val_loss"],
-                "seq_auc_macro": rep.seq_auc_macro,
-                "step_auc_macro": rep.step_auc_macro,
-                "replay_success": rep.replay_success,
-                "by_size": {n: {k: d[k] for k in ("seq_auc", "step_auc", "replay_success", "plan_ms_median")}
-                            | {"p1": d["p_at_k"].get(1)} for n, d in rep.by_size.items()},
-            }
-            print(f"variant {spec}: seq AUC macro {rep.seq_auc_macro:.3f}, step {rep.step_auc_macro:.3f}, "
-                  f"replay {rep.replay_success:.3f}, train {info['wall_seconds']:.0f} s", flush=True)
+            def fn(spec=spec):
+                pol = C.train(train, args, **_variant_kwargs(spec))
+                rep = evaluate_records(pol, test, threshold=args.threshold, replay="table")
+                info = pol.train_info
+                return {
+                    "parameters": pol.model.num_parameters(),
+                    "train_seconds": info["wall_seconds"],
+                    "epochs_run": len(info["history"]),
+                    "best_val_loss": info["best_val_loss"],
+                    "seq_auc_macro": rep.seq_auc_macro,
+                    "step_auc_macro": rep.step_auc_macro,
+                    "replay_success": rep.replay_success,
+                    "by_size": {n: {k: d[k] for k in ("seq_auc", "step_auc", "replay_success", "plan_ms_median")}
+                                | {"p1": d["p_at_k"].get(1)} for n, d in rep.by_size.items()},
+                }
+
+            r = C.cached_job(args, f"variant_{spec}", {**vkey, "spec": spec}, fn)
+            if r is None:
+                continue
+            res["variants"]["results"][spec] = r
+            print(f"variant {spec}: seq AUC macro {r['seq_auc_macro']:.3f}, step {r['step_auc_macro']:.3f}, "
+                  f"replay {r['replay_success']:.3f}, train {r['train_seconds']:.0f} s", flush=True)
     return res
 
 

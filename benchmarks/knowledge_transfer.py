@@ -11,6 +11,10 @@ Reported: complete-sequence and step-by-step AUC, P@1/P@2, the many-to-one drop 
 (thesis: 4.6 points on average) and the one-to-many table next to the thesis's Table 5.1. Outputs
 ``runs/knowledge_transfer/`` (results.json, results.md, many_to_one.png, one_to_many.png).
 
+Each trained model is a job whose result is stored in ``<out>/jobs/<name>.json`` and reused by a later
+run with the same settings (an interrupted run resumes; ``--only baseline,all_but_3`` splits the jobs
+between processes, ``--report-only`` aggregates).
+
 Run (default budget, about 30 min on 2 cores)::
 
     .venv/bin/python benchmarks/knowledge_transfer.py --dataset runs/data/default20k
@@ -37,6 +41,9 @@ class Args:
     one_to_many_sizes: tuple[int, ...] = field(default=(4, 5, 6), metadata={"help": "training sizes (thesis: 4 5 6)"})
     many_to_one: bool = True
     one_to_many: bool = True
+    lr_schedule: str = field(default="constant", metadata={"help": "constant (thesis) | cosine"})
+    only: str = field(default="", metadata={"help": "comma list of jobs to compute here (baseline, all_but_i, only_i)"})
+    report_only: bool = field(default=False, metadata={"help": "only aggregate stored job results"})
     variant: str = field(default="improved", metadata={"help": "original | improved"})
     patience: int | None = 3
     threshold: float = 0.5
@@ -74,28 +81,39 @@ def run(args: Args) -> dict:
 
     res: dict = {"dataset": args.dataset, "pool_sizes": {n: len(p) for n, p in pools.items()},
                  "test_sizes": {n: len(t) for n, t in tests.items()}, "train_seconds": {}}
-    pol = C.train(records(sizes), args)
-    res["train_seconds"]["baseline"] = pol.train_info["wall_seconds"]
-    res["baseline"] = evaluate(pol, sizes)
-    print("baseline", {n: round(v["seq_auc"], 3) for n, v in res["baseline"].items()}, flush=True)
+    key = {k: getattr(args, k) for k in ("dataset", "epochs", "max_assemblies", "test_fraction", "max_test_per_size",
+                                         "sizes", "variant", "patience", "threshold", "seed", "lr_schedule")}
+
+    def job(name, train_sizes, test_sizes):
+        def fn():
+            pol = C.train(records(train_sizes), args)
+            return {"train_seconds": pol.train_info["wall_seconds"], "eval": evaluate(pol, test_sizes)}
+
+        out = C.cached_job(args, name, {**key, "train": list(train_sizes), "test": list(test_sizes)}, fn)
+        if out is None:
+            print(f"{name}: not run in this process", flush=True)
+            return None
+        res["train_seconds"][name] = out["train_seconds"]
+        ev = {int(n): v for n, v in out["eval"].items()}
+        print(name, {n: round(v["seq_auc"], 3) for n, v in ev.items()}, flush=True)
+        return ev
+
+    res["baseline"] = job("baseline", sizes, sizes)
     if args.many_to_one:
         res["many_to_one"] = {}
         for i in sizes:
-            pol = C.train(records([n for n in sizes if n != i]), args)
-            res["train_seconds"][f"all_but_{i}"] = pol.train_info["wall_seconds"]
-            res["many_to_one"][i] = evaluate(pol, [i])[i]
-            print(f"many-to-one {i}", round(res["many_to_one"][i]["seq_auc"], 3), flush=True)
+            ev = job(f"all_but_{i}", [n for n in sizes if n != i], [i])
+            if ev is not None:
+                res["many_to_one"][i] = ev[i]
     if args.one_to_many:
         res["one_to_many"] = {}
         for i in args.one_to_many_sizes:
             if i not in pools:
                 continue
-            pol = C.train(records([i]), args)
-            res["train_seconds"][f"only_{i}"] = pol.train_info["wall_seconds"]
-            res["one_to_many"][i] = evaluate(pol, sizes)
-            print(f"one-to-many {i}", {n: round(v["seq_auc"], 3) for n, v in res["one_to_many"][i].items()},
-                  flush=True)
-    if "many_to_one" in res:
+            ev = job(f"only_{i}", [i], sizes)
+            if ev is not None:
+                res["one_to_many"][i] = ev
+    if res.get("many_to_one") and res["baseline"] is not None:
         drops = [res["baseline"][i]["seq_auc"] - res["many_to_one"][i]["seq_auc"] for i in res["many_to_one"]]
         res["many_to_one_mean_drop"] = float(np.mean(drops))
     return res
@@ -107,7 +125,7 @@ def report(args: Args, res: dict) -> tuple[str, dict]:
     base = res["baseline"]
     figs = {}
     plt = C.plt()
-    if "many_to_one" in res:
+    if res.get("many_to_one") and base is not None:
         rows = []
         for i, d in res["many_to_one"].items():
             b = base[i]
@@ -128,7 +146,7 @@ def report(args: Args, res: dict) -> tuple[str, dict]:
         ax.legend()
         fig.tight_layout()
         figs["many_to_one.png"] = fig
-    if "one_to_many" in res:
+    if res.get("one_to_many"):
         sizes = sorted({j for d in res["one_to_many"].values() for j in d})
         rows = []
         for i, d in res["one_to_many"].items():
@@ -163,6 +181,9 @@ def report(args: Args, res: dict) -> tuple[str, dict]:
 def main(argv=None) -> int:
     args = C.parse_args(Args, argv, __doc__.split("\n")[0])
     res = run(args)
+    if res["baseline"] is None and not res.get("one_to_many"):
+        print("no job results to report")
+        return 0
     md, figs = report(args, res)
     C.write_outputs(args.out, args, res, md, figs, C.command_line("benchmarks/knowledge_transfer.py", argv))
     return 0

@@ -12,6 +12,10 @@ Run (default budget, about 25 min on 2 cores)::
     .venv/bin/python benchmarks/sequence_prediction.py --dataset runs/data/default20k
 
 Full thesis scale: ``--max-assemblies 0 --epochs 33`` (0 = all records).
+
+Each fold's result is stored in ``<out>/folds/fold<i>.json`` (atomically) and reused by a later run with
+the same settings, so an interrupted run resumes. On 2 cores, run two single-threaded processes with
+``--only-folds 0,2 --threads 1`` and ``--only-folds 1,3 --threads 1``, then ``--report-only``.
 """
 
 from __future__ import annotations
@@ -34,6 +38,10 @@ class Args:
     max_assemblies: int | None = field(default=6000, metadata={"help": "feasible records used (0: all)"})
     variant: str = field(default="improved", metadata={"help": "original | improved"})
     patience: int | None = field(default=3, metadata={"help": "early-stopping patience"})
+    lr_schedule: str = field(default="constant", metadata={"help": "constant (thesis) | cosine"})
+    validated: bool = field(default=True, metadata={"help": "also plan with the validity table (hybrid)"})
+    only_folds: str = field(default="", metadata={"help": "comma list: run only these folds (parallel processes)"})
+    report_only: bool = field(default=False, metadata={"help": "only aggregate the stored fold results"})
     threshold: float = field(default=0.5, metadata={"help": "planner threshold"})
     replay: str = field(default="env", metadata={"help": "env | table: how the top sequence is replayed"})
     seed: int = 0
@@ -41,30 +49,65 @@ class Args:
     progress: bool = False
 
 
+def _fold_path(args: Args, i: int) -> Path:
+    return Path(args.out) / "folds" / f"fold{i}.json"
+
+
+def _fold_key(args: Args) -> dict:
+    """The settings a stored fold result must match to be reused."""
+    keep = ("dataset", "folds", "epochs", "max_assemblies", "variant", "patience", "threshold", "replay", "seed",
+            "lr_schedule", "validated")
+    return {k: getattr(args, k) for k in keep}
+
+
+def run_fold(args: Args, i: int, train, test) -> dict:
+    """Train and evaluate fold ``i``; the result is written atomically to ``out/folds/fold{i}.json``."""
+    from agents.evaluation import evaluate_records
+
+    pol = C.train(train, args, seed=args.seed + i)
+    if i == 0:
+        pol.save(Path(args.out) / "model.pt", meta={"benchmark": "sequence_prediction", "fold": 0})
+    rep = evaluate_records(pol, test, threshold=args.threshold, replay=args.replay)
+    info = pol.train_info
+    row = {"fold": i, "key": _fold_key(args), "train_seconds": info["wall_seconds"],
+           "epochs_run": len(info["history"]), "best_epoch": info["best_epoch"], "stopped": info["stopped"],
+           "num_train_samples": info["num_train_samples"], **rep.to_dict(),
+           "curves": {str(n): c for n, c in rep.curves.items()}}
+    print(f"fold {i}: seq AUC macro {rep.seq_auc_macro:.3f}, step AUC macro {rep.step_auc_macro:.3f}, "
+          f"replay {rep.replay_success:.3f}, train {info['wall_seconds']:.0f} s", flush=True)
+    if args.validated:
+        vrep = evaluate_records(pol, test, threshold=args.threshold, replay=args.replay, validate=True,
+                                step_metrics=False)
+        row["validated"] = vrep.to_dict()
+        print(f"fold {i} (validated planner): seq AUC macro {vrep.seq_auc_macro:.3f}, "
+              f"replay {vrep.replay_success:.3f}", flush=True)
+    C.write_json_atomic(_fold_path(args, i), row)
+    return row
+
+
 def run(args: Args) -> dict:
     import agents  # noqa: F401
-    from agents.evaluation import evaluate_records
 
     C.setup(args.seed, args.threads)
     data = C.load_feasible(args.dataset, args.max_assemblies or None, args.seed)
     folds = data.kfold(args.folds, seed=args.seed)
-    if args.max_folds is not None:
-        folds = folds[: args.max_folds]
+    count = len(folds) if args.max_folds is None else min(args.max_folds, len(folds))
+    mine = range(count) if not args.only_folds else [int(x) for x in args.only_folds.split(",")]
+    key = C.as_plain(_fold_key(args))
     per_fold = []
+    for i in range(count):
+        stored = C.read_json(_fold_path(args, i))
+        if stored is not None and stored.get("key") == key:
+            print(f"fold {i}: reusing {_fold_path(args, i)}", flush=True)
+            per_fold.append(stored)
+        elif i in mine and not args.report_only:
+            per_fold.append(C.as_plain(run_fold(args, i, *folds[i])))
+    if len(per_fold) < count:
+        print(f"{count - len(per_fold)} of {count} folds not available yet (run the others, then --report-only)")
     curves: dict[int, list] = {}
-    for i, (train, test) in enumerate(folds):
-        pol = C.train(train, args, seed=args.seed + i)
-        if i == 0:
-            pol.save(Path(args.out) / "model.pt", meta={"benchmark": "sequence_prediction", "fold": 0})
-        rep = evaluate_records(pol, test, threshold=args.threshold, replay=args.replay)
-        info = pol.train_info
-        per_fold.append({"fold": i, "train_seconds": info["wall_seconds"], "epochs_run": len(info["history"]),
-                         "stopped": info["stopped"], "num_train_samples": info["num_train_samples"],
-                         **rep.to_dict()})
-        for n, c in rep.curves.items():
-            curves.setdefault(n, []).append(c)
-        print(f"fold {i}: seq AUC macro {rep.seq_auc_macro:.3f}, step AUC macro {rep.step_auc_macro:.3f}, "
-              f"replay {rep.replay_success:.3f}, train {info['wall_seconds']:.0f} s", flush=True)
+    for f in per_fold:
+        for n, c in f["curves"].items():
+            curves.setdefault(int(n), []).append(c)
     sizes = sorted({int(n) for f in per_fold for n in f["by_size"]})
     agg = {}
     for n in sizes:
@@ -79,9 +122,19 @@ def run(args: Args) -> dict:
             "mean_relevant": [r["mean_relevant"] for r in rows],
             "mean_retrieved": [r["mean_retrieved"] for r in rows],
         }
+        vrows = [f["validated"]["by_size"][str(n)] for f in per_fold
+                 if "validated" in f and str(n) in f["validated"]["by_size"]]
+        if vrows:
+            agg[n]["validated_seq_auc"] = [r["seq_auc"] for r in vrows]
+            agg[n]["validated_replay_success"] = [r["replay_success"] for r in vrows]
+            agg[n]["validated_plan_ms_median"] = [r["plan_ms_median"] for r in vrows]
     replay_all = [f["replay_success"] for f in per_fold]
-    return {"dataset": args.dataset, "num_feasible_used": len(data), "per_fold": per_fold, "by_size": agg,
-            "replay_success": float(np.mean(replay_all)), "curves": curves}
+    out = {"dataset": args.dataset, "num_feasible_used": len(data), "per_fold": per_fold, "by_size": agg,
+           "replay_success": float(np.mean(replay_all)), "curves": curves}
+    vall = [f["validated"]["replay_success"] for f in per_fold if "validated" in f]
+    if vall:
+        out["validated_replay_success"] = float(np.mean(vall))
+    return out
 
 
 def report(args: Args, res: dict) -> tuple[str, dict]:
@@ -94,11 +147,21 @@ def report(args: Args, res: dict) -> tuple[str, dict]:
                      C.pm(d["p_at_k"][1]), C.pm(d["p_at_k"][2]), C.pm(d["p_at_k"][3]), C.pm(d["p_at_k"][5]),
                      C.pm(d["p_at_k"][10]), C.pm(d["replay_success"]), C.pm(d["plan_ms_median"], 1)])
     t_train = [f["train_seconds"] for f in res["per_fold"]]
-    md = (f"## Sequence prediction, {len(res['per_fold'])}-fold CV ({args.variant} network)\n\n"
+    md = (f"## Sequence prediction, {len(res['per_fold'])}-fold CV ({args.variant} network, "
+          f"{args.lr_schedule} learning rate)\n\n"
           f"{res['num_feasible_used']} feasible assemblies of `{args.dataset}`; threshold {args.threshold}; "
-          f"mean ± std over folds.\n\n" + C.md_table(headers, rows) +
+          f"mean ± std over folds. Model-only planner (thesis Algorithm 1).\n\n" + C.md_table(headers, rows) +
           f"\n\nTop-ranked sequence replayed through AssemblySeq-v0 ({args.replay}): success "
           f"{res['replay_success']:.3f} of held-out feasible assemblies. Training {np.mean(t_train):.0f} s per fold.\n")
+    if "validated_replay_success" in res:
+        # (no AUC here: with pruning every retrieved sequence is valid, so the AUC would be the recall alone)
+        vh = ["parts", "top-1 replay (validated)", "plan ms (median)"]
+        vr = [[n, C.pm(d.get("validated_replay_success", [])), C.pm(d.get("validated_plan_ms_median", []), 1)]
+              for n, d in agg.items()]
+        md += ("\n### Validated planner (hybrid: the same network, actions the ValidityTable rejects are pruned)\n\n"
+               + C.md_table(vh, vr) + f"\n\nTop-ranked sequence replayed through AssemblySeq-v0: success "
+               f"{res['validated_replay_success']:.3f}. The table is the record's (plan times exclude building it: "
+               f"5.1 ms median at 7 parts, benchmarks/env_throughput.py).\n")
     plt = C.plt()
     fig1, ax = plt.subplots(1, len(agg), figsize=(3.2 * len(agg), 3.0), squeeze=False)
     for j, n in enumerate(agg):
@@ -127,6 +190,9 @@ def report(args: Args, res: dict) -> tuple[str, dict]:
 def main(argv=None) -> int:
     args = C.parse_args(Args, argv, __doc__.split("\n")[0])
     res = run(args)
+    if not res["per_fold"]:
+        print("no fold results to report")
+        return 0
     md, figs = report(args, res)
     C.write_outputs(args.out, args, res, md, figs, C.command_line("benchmarks/sequence_prediction.py", argv))
     return 0

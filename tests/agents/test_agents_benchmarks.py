@@ -29,18 +29,32 @@ def _outputs(out: Path, pngs):
 @pytest.mark.slow
 def test_sequence_prediction_smoke(tiny_dataset_dir, tmp_path):
     out = tmp_path / "sp"
-    run_script("sequence_prediction.py", "--dataset", str(tiny_dataset_dir), "--out", str(out), "--folds", "2",
-               "--epochs", "1", "--max-assemblies", "0", "--replay", "env", "--threads", "1")
+    common = ["--dataset", str(tiny_dataset_dir), "--out", str(out), "--folds", "2", "--epochs", "1",
+              "--max-assemblies", "0", "--replay", "env", "--threads", "1"]
+    first = run_script("sequence_prediction.py", *common, "--only-folds", "1")
+    assert "1 of 2 folds not available yet" in first.stdout
+    assert (out / "folds" / "fold1.json").exists() and not (out / "folds" / "fold0.json").exists()
+    second = run_script("sequence_prediction.py", *common)  # resumes: fold 1 is reused, fold 0 computed
+    assert "fold 1: reusing" in second.stdout and "fold 0: reusing" not in second.stdout
     res = _outputs(out, ["pr_curves.png", "p_at_k.png"])
-    assert len(res["per_fold"]) == 2 and res["by_size"]
+    assert [f["fold"] for f in res["per_fold"]] == [0, 1] and res["by_size"]
+    assert all("validated" in f for f in res["per_fold"])
     assert (out / "model.pt").exists()
+    # other settings do not reuse the stored folds
+    third = run_script("sequence_prediction.py", *common, "--threshold", "0.4", "--report-only")
+    assert "2 of 2 folds not available yet" in third.stdout
 
 
 @pytest.mark.slow
 def test_knowledge_transfer_smoke(tiny_dataset_dir, tmp_path):
     out = tmp_path / "kt"
-    run_script("knowledge_transfer.py", "--dataset", str(tiny_dataset_dir), "--out", str(out), "--epochs", "1",
-               "--sizes", "3", "4", "5", "--one-to-many-sizes", "4", "--max-test-per-size", "4", "--threads", "1")
+    common = ["--dataset", str(tiny_dataset_dir), "--out", str(out), "--epochs", "1", "--sizes", "3", "4", "5",
+              "--one-to-many-sizes", "4", "--max-test-per-size", "4", "--threads", "1"]
+    first = run_script("knowledge_transfer.py", *common, "--only", "baseline,only_4")
+    assert "all_but_3: not run in this process" in first.stdout
+    assert sorted(p.name for p in (out / "jobs").iterdir()) == ["baseline.json", "only_4.json"]
+    second = run_script("knowledge_transfer.py", *common)
+    assert "baseline: reusing" in second.stdout and "only_4: reusing" in second.stdout
     res = _outputs(out, ["many_to_one.png", "one_to_many.png"])
     assert set(res["many_to_one"]) == {"3", "4", "5"} and "4" in res["one_to_many"]
 
