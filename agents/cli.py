@@ -260,12 +260,15 @@ def run_demo(out: str | Path = "runs/demo", num_assemblies: int = DemoConfig.num
     rep = evaluate_records(pol, test.feasible_only(), replay="env", env=env)
     print("[demo] held-out feasible assemblies (threshold 0.5, all sequences):", file=stream)
     print(_report_table(rep), file=stream)
+    vrep = evaluate_records(pol, test.feasible_only(), replay="env", env=env, validate=True, step_metrics=False)
+    print(f"[demo] with validity pruning (the planner also drops actions the env's ValidityTable rejects): "
+          f"top-1 replay success {vrep.replay_success:.3f}", file=stream)
     png = _render_strip(pol, test.feasible_only(), env, out / "planned_sequence.png")
     if png:
         print(f"[demo] rendered the top planned sequence of a held-out assembly -> {png}", file=stream)
     env.close()
     summary = {"dataset": str(data_dir), "checkpoint": str(ckpt), "generate_seconds": t_gen,
-               "train_seconds": t_train, "report": rep.to_dict(), "png": str(png) if png else None,
+               "train_seconds": t_train, "report": rep.to_dict(), "validated_report": vrep.to_dict(), "png": str(png) if png else None,
                "total_seconds": time.perf_counter() - t0}
     (out / "demo.json").write_text(json.dumps(summary, indent=2))
     print(f"[demo] done in {summary['total_seconds']:.0f} s; summary in {out / 'demo.json'}", file=stream)

@@ -44,3 +44,18 @@ def test_errors_are_reported(tmp_path, capsys):
     asm.write_text("{}")
     assert cli.main(["plan", str(bad), str(asm)]) == 1
     assert "bad.pt" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_demo_runs_end_to_end_on_a_tiny_budget(tmp_path):
+    import io
+
+    stream = io.StringIO()
+    summary = cli.run_demo(tmp_path / "demo", num_assemblies=60, epochs=1, stream=stream)
+    text = stream.getvalue()
+    assert "[demo] dataset: 60 assemblies" in text and "with validity pruning" in text
+    assert (tmp_path / "demo" / "model.pt").exists() and (tmp_path / "demo" / "demo.json").exists()
+    assert summary["report"]["by_size"] and summary["validated_report"]["replay_success"] is not None
+    # a second run reuses the generated dataset
+    again = cli.run_demo(tmp_path / "demo", num_assemblies=60, epochs=1, stream=io.StringIO())
+    assert again["dataset"] == summary["dataset"]
