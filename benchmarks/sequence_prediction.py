@@ -65,6 +65,7 @@ def run_fold(args: Args, i: int, train, test) -> dict:
     from agents.evaluation import evaluate_records
 
     pol = C.train(train, args, seed=args.seed + i)
+    pol.save(Path(args.out) / "models" / f"fold{i}.pt", meta={"benchmark": "sequence_prediction", "fold": i})
     if i == 0:
         pol.save(Path(args.out) / "model.pt", meta={"benchmark": "sequence_prediction", "fold": 0})
     rep = evaluate_records(pol, test, threshold=args.threshold, replay=args.replay)
@@ -177,7 +178,8 @@ def report(args: Args, res: dict) -> tuple[str, dict]:
     fig2, a2 = plt.subplots(figsize=(6.5, 3.2))
     width = 0.8 / max(len(agg), 1)
     for j, n in enumerate(agg):
-        vals = [np.nanmean([x for x in agg[n]["p_at_k"][k] if x is not None] or [np.nan]) for k in range(1, 11)]
+        got = [[x for x in agg[n]["p_at_k"][k] if x is not None] for k in range(1, 11)]
+        vals = [float(np.mean(v)) if v else np.nan for v in got]
         a2.bar(np.arange(1, 11) + (j - len(agg) / 2) * width, vals, width, label=f"A{n}")
     a2.set_xlabel("k")
     a2.set_ylabel("Precision@k")

@@ -40,6 +40,7 @@ def test_sequence_prediction_smoke(tiny_dataset_dir, tmp_path):
     assert [f["fold"] for f in res["per_fold"]] == [0, 1] and res["by_size"]
     assert all("validated" in f for f in res["per_fold"])
     assert (out / "model.pt").exists()
+    assert sorted(p.name for p in (out / "models").iterdir()) == ["fold0.pt", "fold1.pt"]
     # other settings do not reuse the stored folds
     third = run_script("sequence_prediction.py", *common, "--threshold", "0.4", "--report-only")
     assert "2 of 2 folds not available yet" in third.stdout
