@@ -31,7 +31,10 @@ class EvaluationReport:
 
     :param by_size: ``{n: {...}}`` with ``num_assemblies``, ``seq_auc``, ``seq_auc_pooled``, ``step_auc``,
         ``p_at_k`` (dict), ``p_at_k_count``, ``top1_hit_rate``, ``replay_success``, ``plan_ms_median``,
-        ``plan_ms_p90``, ``mean_retrieved``, ``mean_relevant``, ``no_sequence_rate``.
+        ``plan_ms_p90``, ``mean_retrieved``, ``mean_relevant``, ``no_sequence_rate`` and, with step metrics,
+        the step-level error breakdown at the planner threshold over the expert states:
+        ``missed_expert_rate`` (expert actions below the threshold), ``dead_end_pass_rate`` (valid actions
+        that lead to a dead end, passing it) and ``invalid_pass_rate`` (invalid actions passing it).
     :param step_auc_macro: macro average of the per-size step AUCs.
     :param seq_auc_macro: macro average of the per-size complete-sequence AUCs.
     :param replay_success: overall fraction of assemblies whose top-ranked sequence succeeded.
@@ -127,6 +130,7 @@ def evaluate_records(
     plan_ms: dict[int, list[float]] = {}
     replays: dict[int, list[bool]] = {}
     empty: dict[int, list[bool]] = {}
+    errors: dict[int, np.ndarray] = {}  # per size: [expert, missed, dead-end, passed, invalid, passed]
     for rec in it:
         sol = rec.solution
         n = int(rec.num_parts)
@@ -156,6 +160,14 @@ def evaluate_records(
             step_sizes.append(np.full(probs.size, n))
             step_true.append(bits.ravel())
             step_prob.append(probs.ravel())
+            valid = np.array([[(int(table.valid_actions(s)) >> i) & 1 for i in range(n)] for s in states])
+            placed = np.array([[(s >> i) & 1 for i in range(n)] for s in states])
+            passed = probs >= threshold
+            c = errors.setdefault(n, np.zeros(6, dtype=np.int64))
+            for k, cls in enumerate((bits == 1, (bits == 0) & (valid == 1) & (placed == 0),
+                                     (bits == 0) & (valid == 0) & (placed == 0))):
+                c[2 * k] += int(cls.sum())
+                c[2 * k + 1] += int((cls & (passed if k else ~passed)).sum())
     agg = M.aggregate_by_size(seq_items)
     rep = EvaluationReport()
     step_per: dict[int, float] = {}
@@ -179,6 +191,13 @@ def evaluate_records(
             "mean_relevant": sr.mean_relevant,
             "no_sequence_rate": float(np.mean(empty.get(n, [0]))),
         }
+        if n in errors:
+            c = errors[n]
+            rep.by_size[n].update({
+                "missed_expert_rate": float(c[1] / c[0]) if c[0] else float("nan"),
+                "dead_end_pass_rate": float(c[3] / c[2]) if c[2] else float("nan"),
+                "invalid_pass_rate": float(c[5] / c[4]) if c[4] else float("nan"),
+            })
         rep.curves[n] = sr.curve
     if agg:
         rep.seq_auc_macro = float(np.mean([v["seq_auc"] for v in rep.by_size.values()]))
