@@ -42,6 +42,9 @@ class Args:
     validated: bool = field(default=True, metadata={"help": "also plan with the validity table (hybrid)"})
     only_folds: str = field(default="", metadata={"help": "comma list: run only these folds (parallel processes)"})
     report_only: bool = field(default=False, metadata={"help": "only aggregate the stored fold results"})
+    models_from: str = field(default="", metadata={"help": "evaluate the fold models of an earlier run's output "
+                                                           "directory instead of training (other planner settings)"})
+    fallback: str = field(default="", metadata={"help": "comma list of fallback thresholds for the validated planner"})
     threshold: float = field(default=0.5, metadata={"help": "planner threshold"})
     replay: str = field(default="env", metadata={"help": "env | table: how the top sequence is replayed"})
     seed: int = 0
@@ -56,20 +59,34 @@ def _fold_path(args: Args, i: int) -> Path:
 def _fold_key(args: Args) -> dict:
     """The settings a stored fold result must match to be reused."""
     keep = ("dataset", "folds", "epochs", "max_assemblies", "variant", "patience", "threshold", "replay", "seed",
-            "lr_schedule", "validated")
+            "lr_schedule", "validated", "models_from", "fallback")
     return {k: getattr(args, k) for k in keep}
+
+
+def _stored_model(run_dir: str, i: int) -> Path:
+    """Fold ``i``'s checkpoint in an earlier run's output directory (``models/fold<i>.pt``; ``model.pt`` for
+    fold 0 of runs that saved only that one)."""
+    for p in (Path(run_dir) / "models" / f"fold{i}.pt", *([Path(run_dir) / "model.pt"] if i == 0 else [])):
+        if p.exists():
+            return p
+    raise SystemExit(f"--models-from {run_dir}: no checkpoint for fold {i} (models/fold{i}.pt)")
 
 
 def run_fold(args: Args, i: int, train, test) -> dict:
     """Train and evaluate fold ``i``; the result is written atomically to ``out/folds/fold{i}.json``."""
     from agents.evaluation import evaluate_records
+    from agents.planner import BCPolicy
 
-    pol = C.train(train, args, seed=args.seed + i)
-    pol.save(Path(args.out) / "models" / f"fold{i}.pt", meta={"benchmark": "sequence_prediction", "fold": i})
-    if i == 0:
-        pol.save(Path(args.out) / "model.pt", meta={"benchmark": "sequence_prediction", "fold": 0})
+    if args.models_from:
+        pol = BCPolicy.load(_stored_model(args.models_from, i))
+        info = {**pol.train_info, "wall_seconds": pol.train_info.get("wall_seconds", float("nan"))}
+    else:
+        pol = C.train(train, args, seed=args.seed + i)
+        pol.save(Path(args.out) / "models" / f"fold{i}.pt", meta={"benchmark": "sequence_prediction", "fold": i})
+        if i == 0:
+            pol.save(Path(args.out) / "model.pt", meta={"benchmark": "sequence_prediction", "fold": 0})
+        info = pol.train_info
     rep = evaluate_records(pol, test, threshold=args.threshold, replay=args.replay)
-    info = pol.train_info
     row = {"fold": i, "key": _fold_key(args), "train_seconds": info["wall_seconds"],
            "epochs_run": len(info["history"]), "best_epoch": info["best_epoch"], "stopped": info["stopped"],
            "num_train_samples": info["num_train_samples"], **rep.to_dict(),
@@ -77,8 +94,9 @@ def run_fold(args: Args, i: int, train, test) -> dict:
     print(f"fold {i}: seq AUC macro {rep.seq_auc_macro:.3f}, step AUC macro {rep.step_auc_macro:.3f}, "
           f"replay {rep.replay_success:.3f}, train {info['wall_seconds']:.0f} s", flush=True)
     if args.validated:
+        fb = [float(x) for x in args.fallback.split(",") if x.strip()]
         vrep = evaluate_records(pol, test, threshold=args.threshold, replay=args.replay, validate=True,
-                                step_metrics=False)
+                                step_metrics=False, fallback_thresholds=fb)
         row["validated"] = vrep.to_dict()
         print(f"fold {i} (validated planner): seq AUC macro {vrep.seq_auc_macro:.3f}, "
               f"replay {vrep.replay_success:.3f}", flush=True)
