@@ -44,6 +44,8 @@ class Args:
     report_only: bool = field(default=False, metadata={"help": "only aggregate the stored fold results"})
     models_from: str = field(default="", metadata={"help": "evaluate the fold models of an earlier run's output "
                                                            "directory instead of training (other planner settings)"})
+    permute_ids: bool = field(default=False, metadata={"help": "number parts and surfaces by a random permutation "
+                                                               "in training and planning (augmentation)"})
     fallback: str = field(default="", metadata={"help": "comma list of fallback thresholds for the validated planner"})
     threshold: float = field(default=0.5, metadata={"help": "planner threshold"})
     replay: str = field(default="env", metadata={"help": "env | table: how the top sequence is replayed"})
@@ -59,7 +61,7 @@ def _fold_path(args: Args, i: int) -> Path:
 def _fold_key(args: Args) -> dict:
     """The settings a stored fold result must match to be reused."""
     keep = ("dataset", "folds", "epochs", "max_assemblies", "variant", "patience", "threshold", "replay", "seed",
-            "lr_schedule", "validated", "models_from", "fallback")
+            "lr_schedule", "validated", "models_from", "fallback", "permute_ids")
     return {k: getattr(args, k) for k in keep}
 
 
@@ -81,7 +83,8 @@ def run_fold(args: Args, i: int, train, test) -> dict:
         pol = BCPolicy.load(_stored_model(args.models_from, i))
         info = {**pol.train_info, "wall_seconds": pol.train_info.get("wall_seconds", float("nan"))}
     else:
-        pol = C.train(train, args, seed=args.seed + i)
+        extra = {"permute_parts": True, "permute_surfaces": True} if args.permute_ids else {}
+        pol = C.train(train, args, seed=args.seed + i, **extra)
         pol.save(Path(args.out) / "models" / f"fold{i}.pt", meta={"benchmark": "sequence_prediction", "fold": i})
         if i == 0:
             pol.save(Path(args.out) / "model.pt", meta={"benchmark": "sequence_prediction", "fold": 0})
