@@ -148,20 +148,22 @@ def report(args: Args, res: dict) -> tuple[str, dict]:
         figs["many_to_one.png"] = fig
     if res.get("one_to_many"):
         sizes = sorted({j for d in res["one_to_many"].values() for j in d})
-        rows = []
-        for i, d in res["one_to_many"].items():
-            th = C.THESIS_ONE_TO_MANY_SEQ_AUC.get(i, {})
-            rows.append([f"A{i}"] + [f"{d[j]['seq_auc']:.2f}" + (f" ({th[j]:.2f})" if j in th else "")
-                                     if j in d else "-" for j in sizes])
+
+        def with_thesis(metric: str, thesis: dict) -> list:
+            """One-to-many rows of ``metric``, the thesis's value in parentheses where it has one."""
+            rows = []
+            for i, d in res["one_to_many"].items():
+                th = thesis.get(i, {})
+                rows.append([f"A{i}"] + [f"{d[j][metric]:.2f}" + (f" ({th[j]:.2f})" if j in th else "")
+                                         if j in d else "-" for j in sizes])
+            return rows
+
         md.append("### One-to-many: complete-sequence AUC (thesis Table 5.1 in parentheses)\n")
-        md.append(C.md_table(["trained on"] + [f"A{j}" for j in sizes], rows))
-        rows = []
-        for i, d in res["one_to_many"].items():
-            th = C.THESIS_ONE_TO_MANY_STEP_AUC.get(i, {})
-            rows.append([f"A{i}"] + [f"{d[j]['step_auc']:.2f}" + (f" ({th[j]:.2f})" if j in th else "")
-                                     if j in d else "-" for j in sizes])
+        md.append(C.md_table(["trained on"] + [f"A{j}" for j in sizes],
+                             with_thesis("seq_auc", C.THESIS_ONE_TO_MANY_SEQ_AUC)))
         md.append("\n### One-to-many: step-by-step AUC (thesis in parentheses)\n")
-        md.append(C.md_table(["trained on"] + [f"A{j}" for j in sizes], rows))
+        md.append(C.md_table(["trained on"] + [f"A{j}" for j in sizes],
+                             with_thesis("step_auc", C.THESIS_ONE_TO_MANY_STEP_AUC)))
         rows = [[f"A{i}"] + [d[j]["p1"] if j in d else None for j in sizes] for i, d in res["one_to_many"].items()]
         md.append("\n### One-to-many: P@1\n")
         md.append(C.md_table(["trained on"] + [f"A{j}" for j in sizes], rows))
