@@ -57,6 +57,8 @@ def _register_agents(sub) -> None:
     t.add_argument("--patience", type=int, default=5, help="early-stopping patience in epochs (default 5)")
     t.add_argument("--binary", action="store_true", help="add infeasible assemblies with all-zero targets")
     t.add_argument("--max-assemblies", type=int, default=None, help="use at most this many records")
+    t.add_argument("--validity", action="store_true",
+                   help="also fit the learned validity model (not in the thesis; plans with head 'min')")
     t.add_argument("--threads", type=int, default=None, help="torch threads")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.set_defaults(func=cmd_train)
@@ -64,7 +66,10 @@ def _register_agents(sub) -> None:
     p = sub.add_parser("plan", help="plan assembly sequences with a trained checkpoint (Algorithm 1)")
     p.add_argument("checkpoint", help="checkpoint file (asp-gym train)")
     p.add_argument("assembly", help="assembly JSON file")
-    p.add_argument("--threshold", type=float, default=0.5, help="probability threshold (default 0.5)")
+    p.add_argument("--threshold", type=float, default=None,
+                   help="probability threshold (default: the checkpoint's, 0.5 for the thesis's planner)")
+    p.add_argument("--head", choices=("expert", "valid", "min"), default=None,
+                   help="step probability (default: the checkpoint's; valid/min need a validity model)")
     p.add_argument("--max-sequences", type=int, default=1000, help="cap on returned sequences (default 1000)")
     p.add_argument("--time-budget", type=float, default=None, help="planning time budget [s]")
     p.add_argument("--score", choices=("min", "product"), default="min", help="sequence score (default min)")
@@ -125,13 +130,17 @@ def cmd_train(args) -> int:
         data, epochs=args.epochs, seed=args.seed, variant=args.variant, state_blocks=args.state_blocks,
         hidden_channels=args.hidden_channels, batch_size=args.batch_size, lr=args.lr,
         val_fraction=args.val_fraction, patience=args.patience, binary=args.binary,
-        num_threads=args.threads, progress=not args.no_progress)
+        num_threads=args.threads, progress=not args.no_progress, validity=args.validity)
     pol.save(args.out, meta={"dataset": str(args.dataset)})
     info = pol.train_info
     print(f"trained {pol.config.variant} ({pol.model.num_parameters()} parameters) on "
           f"{info['num_train_samples']} states of {info['num_train_assemblies']} assemblies: "
           f"{len(info['history'])} epochs ({info['stopped']}), best val loss {info['best_val_loss']}, "
           f"{time.perf_counter() - t0:.1f} s")
+    if pol.validity is not None:
+        vi = info["validity_model"]
+        print(f"fitted the validity model on {vi['num_pair_samples']} part pairs in {vi['train_seconds']:.1f} s "
+              f"(plans with head {pol.head!r}, threshold {pol.threshold})")
     print(f"wrote {args.out}")
     return 0
 
@@ -140,7 +149,7 @@ def cmd_plan(args) -> int:
     from agents.planner import BCPolicy
     from asp_gym.assembly import Assembly
 
-    pol = BCPolicy.load(args.checkpoint)
+    pol = BCPolicy.load(args.checkpoint, **({"head": args.head} if args.head else {}))
     a = Assembly.from_json(Path(args.assembly).read_text())
     res = pol.plan(a, threshold=args.threshold, max_sequences=args.max_sequences, time_budget=args.time_budget,
                    score=args.score)
@@ -233,7 +242,9 @@ def run_demo(out: str | Path = "runs/demo", num_assemblies: int = DemoConfig.num
     import asp_gym  # noqa: F401
     import experts
     from agents.evaluation import evaluate_records
+    from agents.planner import BCPolicy
     from agents.train import train_bc
+    from agents.validity_model import fit_validity_model
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -263,12 +274,23 @@ def run_demo(out: str | Path = "runs/demo", num_assemblies: int = DemoConfig.num
     vrep = evaluate_records(pol, test.feasible_only(), replay="env", env=env, validate=True, step_metrics=False)
     print(f"[demo] with validity pruning (the planner also drops actions the env's ValidityTable rejects): "
           f"top-1 replay success {vrep.replay_success:.3f}", file=stream)
-    png = _render_strip(pol, test.feasible_only(), env, out / "planned_sequence.png")
+    t2 = time.perf_counter()
+    vm = fit_validity_model(train, seed=seed)
+    lpol = BCPolicy(pol.model, validity=vm)
+    lckpt = lpol.save(out / "model_validity.pt")
+    lrep = evaluate_records(lpol, test.feasible_only(), threshold=lpol.threshold, replay="env", env=env,
+                            step_metrics=False)
+    print(f"[demo] fitted the learned validity model (reachability + pairwise collisions from the part poses) "
+          f"in {time.perf_counter() - t2:.0f} s -> {lckpt}; planning with it (model-only, head "
+          f"{lpol.head!r}, threshold {lpol.threshold}):", file=stream)
+    print(_report_table(lrep), file=stream)
+    png = _render_strip(lpol, test.feasible_only(), env, out / "planned_sequence.png")
     if png:
         print(f"[demo] rendered the top planned sequence of a held-out assembly -> {png}", file=stream)
     env.close()
     summary = {"dataset": str(data_dir), "checkpoint": str(ckpt), "generate_seconds": t_gen,
-               "train_seconds": t_train, "report": rep.to_dict(), "validated_report": vrep.to_dict(), "png": str(png) if png else None,
+               "train_seconds": t_train, "report": rep.to_dict(), "validated_report": vrep.to_dict(),
+               "learned_validity_report": lrep.to_dict(), "png": str(png) if png else None,
                "total_seconds": time.perf_counter() - t0}
     (out / "demo.json").write_text(json.dumps(summary, indent=2))
     print(f"[demo] done in {summary['total_seconds']:.0f} s; summary in {out / 'demo.json'}", file=stream)

@@ -155,14 +155,18 @@ def evaluate_records(
             replays.setdefault(n, []).append(ok)
         if step_metrics:
             states = [int(s) for s in sol.expert_states()]
-            probs = policy.probabilities(a, states)
+            if getattr(policy, "head", "expert") == "expert":
+                probs = plan_probs = policy.probabilities(a, states)
+            else:  # the thesis's step metric is of the expert head; the error breakdown of what is followed
+                probs = policy.probabilities(a, states, head="expert")
+                plan_probs = policy.probabilities(a, states)
             bits = np.array([[(int(sol.expert_action_mask(s)) >> i) & 1 for i in range(n)] for s in states])
             step_sizes.append(np.full(probs.size, n))
             step_true.append(bits.ravel())
             step_prob.append(probs.ravel())
             valid = np.array([[(int(table.valid_actions(s)) >> i) & 1 for i in range(n)] for s in states])
             placed = np.array([[(s >> i) & 1 for i in range(n)] for s in states])
-            passed = probs >= threshold
+            passed = plan_probs >= threshold  # what the planner follows
             c = errors.setdefault(n, np.zeros(6, dtype=np.int64))
             for k, cls in enumerate((bits == 1, (bits == 0) & (valid == 1) & (placed == 0),
                                      (bits == 0) & (valid == 0) & (placed == 0))):

@@ -24,6 +24,14 @@ Deviations from the pseudo code: parts already placed are never followed (Algori
 part nodes; following a placed part would not change the state and would not terminate).
 Planning is model-only, as in the thesis; ``validate=table`` optionally prunes actions that the
 :class:`~asp_gym.core.ValidityTable` rejects.
+
+Step probabilities (``BCPolicy(head=...)``, not in the thesis): ``"expert"`` is the network's output,
+the probability that a part is an expert action (the thesis). A policy may carry a learned
+:class:`~agents.validity_model.ValidityModel`, which predicts from the part poses whether a placement is
+valid for the robot; ``"valid"`` follows that prediction and ``"min"`` the smaller of the two. A complete
+sequence is an expert sequence exactly when each of its steps is valid, so ``"min"`` with a low threshold
+retrieves the executable sequences ranked by the network, and the network steers the search away from
+dead ends (which matters when a time budget cuts it).
 """
 
 from __future__ import annotations
@@ -39,14 +47,23 @@ from typing import Any
 import numpy as np
 import torch
 
+from asp_gym.assembly import Assembly
+
 from agents.checkpoint import load_checkpoint, save_checkpoint
 from agents.graph_data import AssemblyTensors, DenseBatch, collate, state_flags
 from agents.model import GraphAssemblyNetwork
+from agents.validity_model import ValidityModel
 
-__all__ = ["PlannedSequence", "PlanResult", "BCPolicy", "search_sequences", "SCORE_FUNCTIONS", "POLICY_MODES"]
+__all__ = ["PlannedSequence", "PlanResult", "BCPolicy", "search_sequences", "SCORE_FUNCTIONS", "POLICY_MODES",
+           "HEADS", "DEFAULT_THRESHOLDS"]
 
 SCORE_FUNCTIONS = ("min", "product")
 POLICY_MODES = ("greedy", "plan")
+HEADS = ("expert", "valid", "min")
+"""Step-probability choices of :class:`BCPolicy` (``head``)."""
+DEFAULT_THRESHOLDS = {"expert": 0.5, "valid": 0.5, "min": 0.05}
+"""Default planner threshold per head: the thesis's 0.5 for the network alone; with a validity model the
+network only ranks and steers, so ``"min"`` follows every part it does not rule out (0.05)."""
 
 
 @dataclass(frozen=True)
@@ -121,7 +138,8 @@ class BCPolicy:
     """A trained Graph Assembly Network as a planner (:meth:`plan`) and as a step-by-step policy (:meth:`act`).
 
     :param model: the network (put in eval mode).
-    :param threshold: default probability threshold lambda of :meth:`plan` and of ``mode="plan"`` (0.5).
+    :param threshold: default probability threshold lambda of :meth:`plan` and of ``mode="plan"``
+        (None: :data:`DEFAULT_THRESHOLDS` of the head; 0.5 for ``"expert"``).
     :param mode: how :meth:`act` chooses: ``"greedy"`` (default) the unplaced part with the highest
         probability in the current state; ``"plan"`` plan once at the start of an episode and replay the
         top-ranked sequence (falls back to greedy if the episode leaves it).
@@ -129,13 +147,27 @@ class BCPolicy:
         the thesis's planner is model-only).
     :param plan_options: keyword arguments for :meth:`plan` in ``mode="plan"``.
     :param train_info: training history and settings (kept in checkpoints).
+    :param validity: optional learned :class:`~agents.validity_model.ValidityModel` (kept in checkpoints).
+    :param head: step probability of :meth:`plan`, :meth:`act` and :meth:`probabilities` (see
+        :data:`HEADS` and the module docstring); default ``"min"`` with a validity model, else ``"expert"``
+        (the thesis's).
     """
 
-    def __init__(self, model: GraphAssemblyNetwork, *, threshold: float = 0.5, mode: str = "greedy",
+    def __init__(self, model: GraphAssemblyNetwork, *, threshold: float | None = None, mode: str = "greedy",
                  use_action_mask: bool = False, plan_options: Mapping[str, Any] | None = None,
-                 train_info: dict[str, Any] | None = None) -> None:
+                 train_info: dict[str, Any] | None = None, validity: ValidityModel | None = None,
+                 head: str | None = None) -> None:
         if mode not in POLICY_MODES:
             raise ValueError(f"mode={mode!r} is not one of {POLICY_MODES}")
+        if head is None:
+            head = "min" if validity is not None else "expert"
+        if head not in HEADS:
+            raise ValueError(f"head={head!r} is not one of {HEADS}")
+        if head != "expert" and validity is None:
+            raise ValueError(f"head={head!r} needs a validity model (BCPolicy(..., validity=ValidityModel))")
+        self.head = head
+        self.validity = validity.eval() if validity is not None else None
+        threshold = DEFAULT_THRESHOLDS[head] if threshold is None else threshold
         self.model = model.eval()
         self.threshold = float(threshold)
         self.mode = mode
@@ -151,10 +183,13 @@ class BCPolicy:
     # ------------------------------------------------------------------------------- persistence
     def save(self, path: str | os.PathLike, meta: dict[str, Any] | None = None):
         """Write a checkpoint (weights + config + versions + training info) to ``path``."""
-        m = {"policy": {"threshold": self.threshold, "mode": self.mode, "use_action_mask": self.use_action_mask},
+        m = {"policy": {"threshold": self.threshold, "mode": self.mode, "use_action_mask": self.use_action_mask,
+                        "head": self.head},
              "train_info": _plain(self.train_info)}
         if meta:
             m.update(_plain(meta))
+        if self.validity is not None:
+            m["validity_model"] = self.validity.to_plain()
         return save_checkpoint(path, self.model, m)
 
     @classmethod
@@ -166,14 +201,46 @@ class BCPolicy:
         model, info = load_checkpoint(path)
         meta = info.get("meta", {}) or {}
         kw = dict(meta.get("policy", {}) or {})
+        if "validity_model" in meta:
+            try:
+                kw["validity"] = ValidityModel.from_plain(meta["validity_model"])
+            except (KeyError, TypeError, ValueError, RuntimeError) as exc:
+                raise ValueError(f"{path}: incompatible validity model ({type(exc).__name__}: {exc})") from None
         kw.update(overrides)
         return cls(model, train_info=meta.get("train_info", {}), **kw)
 
     # ------------------------------------------------------------------------------- inference
-    def probabilities(self, source, states: Sequence[int] = (0,)) -> np.ndarray:
-        """Network probabilities (len(states), N) for states of one assembly (Assembly, graph or obs)."""
-        ev = _Evaluator(self.model, AssemblyTensors.coerce(source))
-        return ev([int(s) for s in states])
+    def probabilities(self, source, states: Sequence[int] = (0,), head: str | None = None) -> np.ndarray:
+        """Step probabilities (len(states), N) for states of one assembly.
+
+        :param source: an Assembly (any head), or its ``AssemblyGraph``/``AssemblyTensors``/env observation
+            (``"expert"`` only: the validity model needs the part poses).
+        :param head: ``"expert"``, ``"valid"`` or ``"min"`` (default: the policy's ``head``).
+        """
+        return self._step_function(source, head or self.head)[1]([int(s) for s in states])
+
+    def _step_function(self, source, head: str, generator=None):
+        """``(tensors, f)`` with ``f(states) -> (len(states), N)`` step probabilities of ``head``, and the
+        network evaluator (for its call count)."""
+        if head not in HEADS:
+            raise ValueError(f"head={head!r} is not one of {HEADS}")
+        if head != "expert" and self.validity is None:
+            raise ValueError(f"head={head!r} needs a validity model (BCPolicy(..., validity=ValidityModel))")
+        if head != "expert" and not isinstance(source, Assembly):
+            raise ValueError(f"head={head!r} needs the Assembly (the validity model reads the part poses), "
+                             f"got a {type(source).__name__}; pass the Assembly or use head='expert'")
+        tensors = AssemblyTensors.coerce(source)
+        if head == "valid":
+            def f(states):
+                return self.validity.valid_probabilities(source, states)
+            return tensors, f, None
+        ev = _Evaluator(self.model, tensors, generator)
+        if head == "expert":
+            return tensors, ev, ev
+
+        def g(states):
+            return np.minimum(ev(states), self.validity.valid_probabilities(source, states))
+        return tensors, g, ev
 
     def plan(
         self,
@@ -209,15 +276,14 @@ class BCPolicy:
             the first search are reused.
         """
         t0 = time.perf_counter()
-        tensors = AssemblyTensors.coerce(assembly)
         gen = torch.Generator().manual_seed(seed) if self.config.features.stochastic else None
-        ev = _Evaluator(self.model, tensors, gen)
+        tensors, step, ev = self._step_function(assembly, self.head, gen)
         cache: dict[int, np.ndarray] = {}
 
         def evaluate(states: list[int]) -> np.ndarray:
             todo = [s for s in states if s not in cache]
             if todo:
-                for s, p in zip(todo, ev(todo), strict=True):
+                for s, p in zip(todo, step(todo), strict=True):
                     cache[s] = p
             return np.stack([cache[s] for s in states])
 
@@ -229,7 +295,7 @@ class BCPolicy:
                 evaluate, tensors.num_parts, threshold=lam, max_sequences=max_sequences, time_budget=budget,
                 score=score, validate=validate, batch_states=batch_states, max_states=max_states,
                 dive_states=dive_states)
-            calls = ev.calls
+            calls = ev.calls if ev is not None else 0
             if len(res) or res.stopped_by == "time_budget":
                 break
         res.forward_passes = calls
@@ -243,8 +309,18 @@ class BCPolicy:
         self._episode_plan = None
 
     def act(self, obs: Mapping[str, np.ndarray], info: Mapping[str, Any] | None = None) -> int:
-        """The part to place next in the env observation ``obs`` (see ``mode``)."""
+        """The part to place next in the env observation ``obs`` (see ``mode``).
+
+        A policy with a validity model (``head`` other than ``"expert"``) reads the part poses from
+        ``info["assembly"]`` (``AssemblySeq-v0`` provides it).
+        """
         tensors = AssemblyTensors.from_obs(obs)
+        source = tensors
+        if self.head != "expert":
+            source = (info or {}).get("assembly")
+            if not isinstance(source, Assembly):
+                raise ValueError(f"BCPolicy.act with head={self.head!r} needs info['assembly'] (the part poses); "
+                                 "AssemblySeq-v0 puts it there")
         n = tensors.num_parts
         flags = np.rint(np.asarray(obs["part_features"], dtype=np.float32)[:n, 0]).astype(np.int64)
         state = int(sum(int(f) << i for i, f in enumerate(flags)))
@@ -254,7 +330,7 @@ class BCPolicy:
         if self.mode == "plan":
             if state == 0 or self._episode_plan is None:
                 opts = {"max_sequences": 1, **self.plan_options}
-                plans = self.plan(tensors, **opts)
+                plans = self.plan(source, **opts)
                 self._episode_plan = plans[0].sequence if plans else None
             seq = self._episode_plan
             if seq is not None:
@@ -262,7 +338,7 @@ class BCPolicy:
                 prefix = sum(1 << a for a in seq[:k])
                 if prefix == state and k < n and mask[seq[k]]:
                     return int(seq[k])
-        p = self.probabilities(tensors, [state])[0]
+        p = self.probabilities(source, [state])[0]
         if not mask.any():
             mask = flags == 0
         if not mask.any():

@@ -250,7 +250,8 @@ def train_model(
     return model, info
 
 
-def train_bc(dataset, *, epochs: int = 33, seed: int = 0, val_dataset=None, **options):
+def train_bc(dataset, *, epochs: int = 33, seed: int = 0, val_dataset=None, validity: bool = False,
+             validity_epochs: int = 10, **options):
     """Train a :class:`~agents.planner.BCPolicy` by behaviour cloning of the expert.
 
     :param dataset: what :func:`experts.load_dataset` returns (any sequence of records with
@@ -259,6 +260,9 @@ def train_bc(dataset, *, epochs: int = 33, seed: int = 0, val_dataset=None, **op
     :param epochs: maximum number of epochs (thesis: 33).
     :param seed: seed of everything random in training.
     :param val_dataset: optional explicit validation records (else ``val_fraction`` of ``dataset``).
+    :param validity: also fit a :class:`~agents.validity_model.ValidityModel` to the records' validity
+        tables (not in the thesis); the policy then plans with ``head="min"`` (see :class:`BCPolicy`).
+    :param validity_epochs: its epochs.
     :param options: any :class:`TrainConfig` field (``batch_size``, ``lr``, ``patience``, ``binary``,
         ``progress``, ...), :class:`~agents.model.GANConfig` field (``variant``, ``hidden_channels``,
         ``surface_blocks``, ...) or :class:`~agents.graph_data.FeatureConfig` field (``pe_mode``, ...);
@@ -269,6 +273,13 @@ def train_bc(dataset, *, epochs: int = 33, seed: int = 0, val_dataset=None, **op
 
     t_opts, m_opts, f_opts = _split_options(options)
     tc = TrainConfig(epochs=epochs, seed=seed, **t_opts)
+    if isinstance(dataset, (str, os.PathLike)):
+        import experts
+
+        dataset = experts.load_dataset(dataset)
+    if validity and isinstance(dataset, StateDataset):
+        raise ValueError("train_bc(validity=True) needs the dataset records (their validity tables), "
+                         "not a StateDataset")
     mc = make_config(**m_opts, **f_opts)
     t0 = time.perf_counter()
     samples = _as_samples(dataset, tc)
@@ -278,5 +289,13 @@ def train_bc(dataset, *, epochs: int = 33, seed: int = 0, val_dataset=None, **op
     prep = time.perf_counter() - t0
     model, info = train_model(samples, mc, tc, val)
     info["prepare_seconds"] = prep
-    return BCPolicy(model, train_info=info)
+    vm = None
+    if validity:
+        from agents.validity_model import fit_validity_model
+
+        vm = fit_validity_model(dataset, epochs=validity_epochs, seed=seed, num_threads=tc.num_threads,
+                                progress=tc.progress)
+        info["validity_model"] = vm.train_info
+    return BCPolicy(model, train_info=info, validity=vm)
+
 

@@ -43,11 +43,16 @@ class Args:
     only_folds: str = field(default="", metadata={"help": "comma list: run only these folds (parallel processes)"})
     report_only: bool = field(default=False, metadata={"help": "only aggregate the stored fold results"})
     models_from: str = field(default="", metadata={"help": "evaluate the fold models of an earlier run's output "
-                                                           "directory instead of training (other planner settings)"})
+                                                           "directory instead of training (other planner settings); "
+                                                           "folds without a stored model are trained"})
     permute_ids: bool = field(default=False, metadata={"help": "number parts and surfaces by a random permutation "
                                                                "in training and planning (augmentation)"})
     fallback: str = field(default="", metadata={"help": "comma list of fallback thresholds for the validated planner"})
     threshold: float = field(default=0.5, metadata={"help": "planner threshold"})
+    validity: bool = field(default=False, metadata={"help": "also fit a learned validity model per fold and plan "
+                                                            "with it (head 'min') and with it alone (head 'valid')"})
+    validity_epochs: int = field(default=10, metadata={"help": "epochs of the validity model"})
+    validity_threshold: float = field(default=0.05, metadata={"help": "planner threshold with the validity model"})
     replay: str = field(default="env", metadata={"help": "env | table: how the top sequence is replayed"})
     seed: int = 0
     threads: int | None = field(default=None, metadata={"help": "torch threads"})
@@ -61,17 +66,18 @@ def _fold_path(args: Args, i: int) -> Path:
 def _fold_key(args: Args) -> dict:
     """The settings a stored fold result must match to be reused."""
     keep = ("dataset", "folds", "epochs", "max_assemblies", "variant", "patience", "threshold", "replay", "seed",
-            "lr_schedule", "validated", "models_from", "fallback", "permute_ids")
+            "lr_schedule", "validated", "models_from", "fallback", "permute_ids", "validity", "validity_epochs",
+            "validity_threshold")
     return {k: getattr(args, k) for k in keep}
 
 
 def _stored_model(run_dir: str, i: int) -> Path:
     """Fold ``i``'s checkpoint in an earlier run's output directory (``models/fold<i>.pt``; ``model.pt`` for
-    fold 0 of runs that saved only that one)."""
+    fold 0 of runs that saved only that one), or None."""
     for p in (Path(run_dir) / "models" / f"fold{i}.pt", *([Path(run_dir) / "model.pt"] if i == 0 else [])):
         if p.exists():
             return p
-    raise SystemExit(f"--models-from {run_dir}: no checkpoint for fold {i} (models/fold{i}.pt)")
+    return None
 
 
 def run_fold(args: Args, i: int, train, test) -> dict:
@@ -79,9 +85,11 @@ def run_fold(args: Args, i: int, train, test) -> dict:
     from agents.evaluation import evaluate_records
     from agents.planner import BCPolicy
 
-    if args.models_from:
-        pol = BCPolicy.load(_stored_model(args.models_from, i))
+    stored = _stored_model(args.models_from, i) if args.models_from else None
+    if stored is not None:
+        pol = BCPolicy.load(stored, head="expert")
         info = {**pol.train_info, "wall_seconds": pol.train_info.get("wall_seconds", float("nan"))}
+        print(f"fold {i}: network from {stored}", flush=True)
     else:
         extra = {"permute_parts": True, "permute_surfaces": True} if args.permute_ids else {}
         pol = C.train(train, args, seed=args.seed + i, **extra)
@@ -103,8 +111,44 @@ def run_fold(args: Args, i: int, train, test) -> dict:
         row["validated"] = vrep.to_dict()
         print(f"fold {i} (validated planner): seq AUC macro {vrep.seq_auc_macro:.3f}, "
               f"replay {vrep.replay_success:.3f}", flush=True)
+    if args.validity:
+        row.update(_validity_results(args, i, pol, train, test))
     C.write_json_atomic(_fold_path(args, i), row)
     return row
+
+
+def _validity_results(args: Args, i: int, pol, train, test) -> dict:
+    """Fit the learned validity model on the fold's training records; plan with it (heads min and valid)."""
+    import time
+
+    from agents.evaluation import evaluate_records
+    from agents.planner import BCPolicy
+    from agents.validity_model import fit_validity_model
+
+    t0 = time.perf_counter()
+    vm = fit_validity_model(train, epochs=args.validity_epochs, seed=args.seed + i, num_threads=args.threads)
+    fit_s = time.perf_counter() - t0
+    wrong = total = 0
+    for r in test:  # state validity of the thresholded model against the simulator's table, every state
+        if r.num_parts > 12:
+            continue
+        states = np.arange(1 << r.num_parts)
+        truth = r.solution.table.valid_action_masks(states)
+        wrong += int((vm.predict_table(r.assembly).valid_action_masks(states) != truth).sum())
+        total += truth.size
+    out = {"validity_fit_seconds": fit_s, "validity_state_error": wrong / max(total, 1)}
+    for head in ("min", "valid"):
+        hp = BCPolicy(pol.model, validity=vm, head=head)
+        if head == "min":
+            hp.save(Path(args.out) / "models" / f"fold{i}_validity.pt",
+                    meta={"benchmark": "sequence_prediction", "fold": i})
+        rep = evaluate_records(hp, test, threshold=args.validity_threshold, replay=args.replay, step_metrics=False)
+        out[f"learned_{head}"] = rep.to_dict()
+        print(f"fold {i} (learned validity, head {head}): seq AUC macro {rep.seq_auc_macro:.3f}, "
+              f"replay {rep.replay_success:.3f}", flush=True)
+    print(f"fold {i}: validity model fit {fit_s:.0f} s, state-validity error {out['validity_state_error']:.2e}",
+          flush=True)
+    return out
 
 
 def run(args: Args) -> dict:
@@ -146,6 +190,16 @@ def run(args: Args) -> dict:
         }
         vrows = [f["validated"]["by_size"][str(n)] for f in per_fold
                  if "validated" in f and str(n) in f["validated"]["by_size"]]
+        for head in ("min", "valid"):
+            lrows = [f[f"learned_{head}"]["by_size"][str(n)] for f in per_fold
+                     if f"learned_{head}" in f and str(n) in f[f"learned_{head}"]["by_size"]]
+            if lrows:
+                agg[n][f"learned_{head}"] = {
+                    "seq_auc": [r["seq_auc"] for r in lrows],
+                    "p_at_1": [r["p_at_k"].get("1") for r in lrows],
+                    "replay_success": [r["replay_success"] for r in lrows],
+                    "plan_ms_median": [r["plan_ms_median"] for r in lrows],
+                }
         if vrows:
             agg[n]["validated_seq_auc"] = [r["seq_auc"] for r in vrows]
             agg[n]["validated_replay_success"] = [r["replay_success"] for r in vrows]
@@ -156,6 +210,13 @@ def run(args: Args) -> dict:
     vall = [f["validated"]["replay_success"] for f in per_fold if "validated" in f]
     if vall:
         out["validated_replay_success"] = float(np.mean(vall))
+    for head in ("min", "valid"):
+        lall = [f[f"learned_{head}"]["replay_success"] for f in per_fold if f"learned_{head}" in f]
+        if lall:
+            out[f"learned_{head}_replay_success"] = float(np.mean(lall))
+    if any("validity_state_error" in f for f in per_fold):
+        out["validity_state_error"] = [f.get("validity_state_error") for f in per_fold]
+        out["validity_fit_seconds"] = [f.get("validity_fit_seconds") for f in per_fold]
     return out
 
 
@@ -184,6 +245,25 @@ def report(args: Args, res: dict) -> tuple[str, dict]:
                + C.md_table(vh, vr) + f"\n\nTop-ranked sequence replayed through AssemblySeq-v0: success "
                f"{res['validated_replay_success']:.3f}. The table is the record's (plan times exclude building it: "
                f"5.1 ms median at 7 parts, benchmarks/env_throughput.py).\n")
+    if "learned_min_replay_success" in res:
+        lh = ["parts", "seq AUC (network + validity)", "P@1", "top-1 replay", "plan ms", "seq AUC (validity alone)",
+              "top-1 replay", "plan ms"]
+        lr = []
+        for n, d in agg.items():
+            a, b = d.get("learned_min", {}), d.get("learned_valid", {})
+            lr.append([n, C.pm(a.get("seq_auc", [])), C.pm(a.get("p_at_1", [])), C.pm(a.get("replay_success", [])),
+                       C.pm(a.get("plan_ms_median", []), 1), C.pm(b.get("seq_auc", [])),
+                       C.pm(b.get("replay_success", [])), C.pm(b.get("plan_ms_median", []), 1)])
+        err = ", ".join(f"{x:.1e}" for x in res["validity_state_error"])
+        md += (f"\n### Learned validity model (model-only; not in the thesis)\n\n"
+               f"A `ValidityModel` fitted per fold to the training assemblies' validity tables "
+               f"({np.mean(res['validity_fit_seconds']):.0f} s per fold) predicts reachability and pairwise "
+               f"collisions from the part poses. Head `min` = min(network, validity) at threshold "
+               f"{args.validity_threshold}; head `valid` = the validity model alone. State-validity error on the "
+               f"held-out assemblies (every state, every part): {err} per fold.\n\n" + C.md_table(lh, lr) +
+               f"\n\nTop-ranked sequence replayed through AssemblySeq-v0: success "
+               f"{res['learned_min_replay_success']:.4f} (network + validity), "
+               f"{res.get('learned_valid_replay_success', float('nan')):.4f} (validity alone).\n")
     plt = C.plt()
     fig1, ax = plt.subplots(1, len(agg), figsize=(3.2 * len(agg), 3.0), squeeze=False)
     for j, n in enumerate(agg):

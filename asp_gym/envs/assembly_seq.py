@@ -80,7 +80,8 @@ class AssemblySeqEnv(gym.Env):
     ``is_success`` (bool), ``failure`` (None or one of ``"dead_end"``, ``"already_placed"``,
     ``"not_a_part"``, ``"unreachable"``, ``"blocked"``, ``"unsupported"``), ``failure_detail`` (a dict,
     empty unless there is a detail such as ``{"blocking_parts": [2, 5]}`` or ``{"remaining": [...]}``), ``placed`` (tuple of part
-    indices in placement order) and ``num_parts``. ``env.unwrapped.action_masks()`` returns the mask too
+    indices in placement order), ``num_parts`` and ``assembly`` (the episode's
+    :class:`~asp_gym.assembly.Assembly`, for policies that read the part poses). ``env.unwrapped.action_masks()`` returns the mask too
     (all ones before the first reset, when no assembly is loaded).
 
     ## Arguments
@@ -313,6 +314,7 @@ class AssemblySeqEnv(gym.Env):
             "failure_detail": dict(detail) if detail else {},
             "placed": tuple(self.placed),
             "num_parts": self.assembly.num_parts,
+            "assembly": self.assembly,
         }
         self._last_info = info
         return dict(info, action_mask=info["action_mask"].copy())

@@ -136,3 +136,41 @@ def test_fallback_thresholds_reuse_evaluations(toy_records):
     res = pol.plan(a, threshold=1.01, fallback_thresholds=(0.0,))
     assert len(res) == 24  # threshold 0: all 4! orders
     assert res.states_evaluated <= 2 ** 4 - 1
+
+
+def test_heads_choose_the_step_probability(tmp_path, toy_records):
+    from agents.validity_model import ValidityModel
+
+    torch.manual_seed(0)
+    net = GraphAssemblyNetwork(hidden_channels=16, variant="improved")
+    vm = ValidityModel(hidden=16, layers=1)
+    a = toy_records[3].assembly
+    n = a.num_parts
+    states = [0, 1, 2, 5]
+    pe = BCPolicy(net).probabilities(a, states)
+    pv = BCPolicy(net, validity=vm, head="valid").probabilities(a, states)
+    pm = BCPolicy(net, validity=vm).probabilities(a, states)
+    assert BCPolicy(net).head == "expert" and BCPolicy(net).threshold == 0.5
+    assert BCPolicy(net, validity=vm).head == "min" and BCPolicy(net, validity=vm).threshold == 0.05
+    np.testing.assert_allclose(pv, vm.valid_probabilities(a, states))
+    np.testing.assert_allclose(pm, np.minimum(pe, pv), atol=1e-7)
+    np.testing.assert_allclose(BCPolicy(net, validity=vm).probabilities(a, states, head="expert"), pe)
+    for head in ("expert", "valid", "min"):
+        pol = BCPolicy(net, validity=vm, head=head)
+
+        def probs(st, pol=pol):
+            return pol.probabilities(a, st)
+
+        lam = float(np.median(probs([0])[0]))
+        assert {q.sequence for q in pol.plan(a, threshold=lam, max_sequences=None)} == set(algorithm1(probs, n, lam))
+    pol = BCPolicy(net, validity=vm, head="valid")
+    pol.save(tmp_path / "m.pt")
+    back = BCPolicy.load(tmp_path / "m.pt")
+    assert back.head == "valid" and back.validity is not None
+    np.testing.assert_allclose(back.probabilities(a, states), pv)
+    with pytest.raises(ValueError, match="validity model"):
+        BCPolicy(net, head="valid")
+    with pytest.raises(ValueError, match="is not one of"):
+        BCPolicy(net, validity=vm, head="both")
+    with pytest.raises(ValueError, match="needs the Assembly"):
+        pol.plan(agents.AssemblyTensors.from_assembly(a))

@@ -90,3 +90,19 @@ def test_improved_policy_acts_from_workspace_observations():
         pol.act(obs, info)
     env.close()
     plain.close()
+
+
+def test_policy_with_validity_model_reads_the_assembly_from_info(env, toy_records):
+    from agents.validity_model import ValidityModel
+
+    torch.manual_seed(0)
+    pol = agents.BCPolicy(GraphAssemblyNetwork(hidden_channels=8), validity=ValidityModel(hidden=8, layers=1),
+                          mode="plan")
+    obs, info = env.reset(seed=3)
+    assert info["assembly"] is env.unwrapped.assembly
+    a = pol.act(obs, info)
+    assert a == pol.plan(info["assembly"], max_sequences=1)[0].sequence[0]
+    res = agents.evaluate(pol, env, episodes=3, seed=0)
+    assert res.episodes == 3
+    with pytest.raises(ValueError, match="info\\['assembly'\\]"):
+        pol.act(obs, {})

@@ -47,6 +47,18 @@ def test_train_bc_api_seeding_and_early_stopping(toy_records):
         agents.train_bc(toy_records, epochs=1, nonsense=3)
 
 
+def test_train_bc_with_validity_model(tmp_path, toy_records):
+    pol = agents.train_bc(toy_records, epochs=1, hidden_channels=8, progress=False, validity=True, validity_epochs=1)
+    assert pol.validity is not None and pol.head == "min" and pol.threshold == 0.05
+    assert pol.train_info["validity_model"]["num_pair_samples"] > 0
+    pol.save(tmp_path / "v.pt")
+    back = agents.BCPolicy.load(tmp_path / "v.pt")
+    a = toy_records[0].assembly
+    np.testing.assert_allclose(back.probabilities(a, [0, 1]), pol.probabilities(a, [0, 1]))
+    with pytest.raises(ValueError, match="StateDataset"):
+        agents.train_bc(build_samples(toy_records), epochs=1, hidden_channels=8, progress=False, validity=True)
+
+
 def test_split_is_by_assembly(toy_records):
     ds = build_samples(toy_records)
     tr, va = split_assemblies(ds, 0.5, seed=0)

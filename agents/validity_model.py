@@ -1,0 +1,293 @@
+"""A learned validity model: the robot's reachability and collision facts predicted from geometry.
+
+Not in the thesis. The thesis's network predicts the expert's action sets directly, so whether a whole
+sequence is executable rests on every step's prediction, including in states off the expert tree that
+it never saw in training. The simulator's validity, however, has a fixed structure
+(:class:`~asp_gym.core.ValidityTable`): placing part ``a`` in state ``s`` is valid when ``a`` touches a
+placed part (or is a profile placed first) and some grasp variant ``k`` of ``a`` is reachable and
+collides with none of the placed parts along its descent. Those facts are per part, per variant and per
+part *pair*, and they do not depend on the state. This model learns them from the validity tables of a
+dataset:
+
+* ``p_reach[a, k]``: variant ``k`` of part ``a`` is reachable (inverse kinematics), from the grasp pose in
+  the robot's workspace;
+* ``p_block[a, k, j]``: placed part ``j`` collides with that descent, from part ``j``'s pose in the tool
+  frame of the grasp;
+
+and composes them exactly for any state::
+
+    p_valid(a | s) = supported(a, s) * (1 - prod_k (1 - p_reach[a, k] * prod_{j in s} (1 - p_block[a, k, j])))
+
+Contact (``supported``) and the profiles-first rule are geometry, computed exactly from the assembly as
+the simulator does. Everything here is a function of the part poses: no simulator runs at planning time.
+Thresholded at 0.5 the probabilities give a :class:`~asp_gym.core.ValidityTable` (:meth:`predict_table`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+
+from asp_gym.assembly import Assembly
+from asp_gym.core import ValidityTable
+from asp_gym.parts import PartType
+from asp_gym.sim.grasps import MAX_VARIANTS, grasp_point, grasp_variants
+
+__all__ = ["ValidityModelConfig", "ValidityModel", "GraspFeatures", "grasp_features", "fit_validity_model"]
+
+_NUM_TYPES = len(PartType)
+REACH_DIM = 2 + 3 + 2 + _NUM_TYPES + MAX_VARIANTS
+"""Per-variant inputs: tcp x, y [m]; distance and azimuth (sin, cos) from the base; tool yaw (sin, cos);
+part type one-hot; variant slot one-hot."""
+PAIR_DIM = 3 + 4 + 2 + 2 * _NUM_TYPES + MAX_VARIANTS + 3
+"""Per (variant, other part) inputs: other part's centre in the tool frame (x, y [dm], distance); its yaw
+relative to the tool (sin, cos of 1x and 2x); its centre in the placed part's frame (x, y [dm]); both part
+types one-hot; variant slot one-hot; tcp distance from the base and azimuth (sin, cos)."""
+
+
+@dataclass(frozen=True)
+class ValidityModelConfig:
+    """Size of the two MLPs (reach and block) and the gripper stroke that defines the grasp variants.
+
+    :param hidden: width of the hidden layers (128).
+    :param layers: hidden layers per MLP (3).
+    :param max_opening_mm: gripper stroke [mm] (the variants of :func:`asp_gym.sim.grasps.grasp_variants`).
+    """
+
+    hidden: int = 128
+    layers: int = 3
+    max_opening_mm: float = 85.0
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class GraspFeatures:
+    """Inputs of one assembly: ``reach`` (N, K, REACH_DIM), ``pair`` (N, K, N, PAIR_DIM), ``variant_mask``
+    (N, K) real variant slots, plus the exact geometric facts ``neighbours`` (N,) and ``first_allowed`` (N,)."""
+
+    reach: Tensor
+    pair: Tensor
+    variant_mask: Tensor
+    neighbours: np.ndarray
+    first_allowed: np.ndarray
+
+
+def grasp_features(assembly: Assembly, max_opening_mm: float = 85.0) -> GraspFeatures:
+    """The model's inputs for ``assembly`` (part poses in the robot base frame, as in the env's table)."""
+    parts = assembly.parts
+    n, k = len(parts), MAX_VARIANTS
+    reach = np.zeros((n, k, REACH_DIM), np.float32)
+    pair = np.zeros((n, k, n, PAIR_DIM), np.float32)
+    vmask = np.zeros((n, k), bool)
+    cx = np.array([p.x_mm for p in parts]) / 100.0
+    cy = np.array([p.y_mm for p in parts]) / 100.0
+    pyaw = np.radians([p.yaw_deg for p in parts])
+    types = np.eye(_NUM_TYPES)[[int(p.type) for p in parts]]  # (N, T)
+    eye_v = np.eye(k)
+    t0 = 2 * _NUM_TYPES
+    for a, part in enumerate(parts):
+        ca, sa = math.cos(pyaw[a]), math.sin(pyaw[a])
+        ex, ey = cx - cx[a], cy - cy[a]
+        px, py = ca * ex + sa * ey, -sa * ex + ca * ey
+        for v_i, v in enumerate(grasp_variants(part.type, max_opening_mm)):
+            (gx, gy, _), yaw = grasp_point(part, v)
+            r, az = math.hypot(gx, gy), math.atan2(gy, gx)
+            reach[a, v_i, :7] = (gx, gy, r, math.sin(az), math.cos(az), math.sin(yaw), math.cos(yaw))
+            reach[a, v_i, 7:7 + _NUM_TYPES] = types[a]
+            reach[a, v_i, 7 + _NUM_TYPES:] = eye_v[v_i]
+            vmask[a, v_i] = True
+            c, s = math.cos(yaw), math.sin(yaw)
+            dx, dy = cx - gx * 10.0, cy - gy * 10.0  # dm
+            tx, ty = c * dx + s * dy, -s * dx + c * dy
+            rel = pyaw - yaw
+            row = pair[a, v_i]
+            row[:, 0], row[:, 1], row[:, 2] = tx, ty, np.hypot(tx, ty)
+            row[:, 3], row[:, 4], row[:, 5], row[:, 6] = np.sin(rel), np.cos(rel), np.sin(2 * rel), np.cos(2 * rel)
+            row[:, 7], row[:, 8] = px, py
+            row[:, 9:9 + _NUM_TYPES] = types[a]
+            row[:, 9 + _NUM_TYPES:9 + t0] = types
+            row[:, 9 + t0:9 + t0 + k] = eye_v[v_i]
+            row[:, 9 + t0 + k:] = (r, math.sin(az), math.cos(az))
+            row[a] = 0.0
+    touching = assembly.touching
+    nb = np.array([sum(1 << j for j in range(n) if touching[i, j]) for i in range(n)], dtype=np.int64)
+    first = np.array([p.type != PartType.ANGLE_BRACKET for p in parts], dtype=bool)
+    return GraspFeatures(torch.from_numpy(reach), torch.from_numpy(pair), torch.from_numpy(vmask), nb, first)
+
+
+def _mlp(cin: int, hidden: int, layers: int) -> nn.Sequential:
+    mods: list[nn.Module] = []
+    for i in range(layers):
+        mods += [nn.Linear(cin if i == 0 else hidden, hidden), nn.SiLU()]
+    mods.append(nn.Linear(hidden, 1))
+    return nn.Sequential(*mods)
+
+
+class ValidityModel(nn.Module):
+    """Learned reachability and pairwise collision facts; validity probabilities for any state.
+
+    :param config: :class:`ValidityModelConfig` (keyword arguments override its fields).
+    """
+
+    def __init__(self, config: ValidityModelConfig | None = None, **overrides) -> None:
+        super().__init__()
+        cfg = config or ValidityModelConfig()
+        if overrides:
+            cfg = ValidityModelConfig(**{**cfg.to_dict(), **overrides})
+        self.config = cfg
+        self.reach = _mlp(REACH_DIM, cfg.hidden, cfg.layers)
+        self.block = _mlp(PAIR_DIM, cfg.hidden, cfg.layers)
+        self._cache: dict[Any, tuple] = {}
+
+    def features(self, assembly: Assembly) -> GraspFeatures:
+        return grasp_features(assembly, self.config.max_opening_mm)
+
+    @torch.no_grad()
+    def facts(self, assembly: Assembly) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(p_reach (N, K), p_block (N, K, N), neighbours (N,), first_allowed (N,))`` of ``assembly``
+        (padding variant slots have ``p_reach = 0``; ``p_block[a, k, a] = 0``)."""
+        key = assembly
+        hit = self._cache.get(key)
+        if hit is not None:
+            return hit
+        was = self.training
+        self.eval()
+        try:
+            f = self.features(assembly)
+            pr = torch.sigmoid(self.reach(f.reach).squeeze(-1)) * f.variant_mask
+            pb = torch.sigmoid(self.block(f.pair).squeeze(-1))
+            n = pb.shape[0]
+            pb = pb * (1.0 - torch.eye(n)).unsqueeze(1) * f.variant_mask.unsqueeze(-1)
+        finally:
+            self.train(was)
+        out = (pr.numpy().astype(np.float64), pb.numpy().astype(np.float64), f.neighbours, f.first_allowed)
+        if len(self._cache) > 256:
+            self._cache.clear()
+        self._cache[key] = out
+        return out
+
+    def valid_probabilities(self, assembly: Assembly, states: Sequence[int]) -> np.ndarray:
+        """``p_valid`` (len(states), N) of every part in each state (0 for placed parts)."""
+        pr, pb, nb, first = self.facts(assembly)
+        n = pr.shape[0]
+        s = np.asarray(list(states), dtype=np.int64)[:, None]
+        bits = ((s >> np.arange(n, dtype=np.int64)[None, :]) & 1).astype(np.float64)  # (B, N)
+        log_free = np.log1p(-np.clip(pb, 0.0, 1.0 - 1e-12))  # (N, K, N)
+        free = pr[None] * np.exp(np.einsum("bj,akj->bak", bits, log_free))  # (B, N, K)
+        p = 1.0 - np.prod(1.0 - free, axis=2)
+        supported = np.where(s == 0, first[None, :], (s & nb[None, :]) != 0)
+        return p * supported * (1.0 - bits)
+
+    def predict_table(self, assembly: Assembly, threshold: float = 0.5) -> ValidityTable:
+        """The thresholded facts as a :class:`~asp_gym.core.ValidityTable` (planner ``validate=``)."""
+        pr, pb, nb, first = self.facts(assembly)
+        n = pr.shape[0]
+        w = (1 << np.arange(n, dtype=np.int64))
+        blocked = ((pb >= threshold).astype(np.int64) * w[None, None, :]).sum(axis=2)
+        return ValidityTable(reachable=pr >= threshold, blocked_by=blocked, neighbours=nb.copy(),
+                             first_allowed=first.copy())
+
+    # ------------------------------------------------------------------ persistence (plain data)
+    def to_plain(self) -> dict[str, Any]:
+        return {"config": self.config.to_dict(),
+                "state_dict": {k: v.detach().clone() for k, v in self.state_dict().items()}}
+
+    @classmethod
+    def from_plain(cls, d: dict[str, Any]) -> ValidityModel:
+        m = cls(ValidityModelConfig(**d["config"]))
+        m.load_state_dict(d["state_dict"], strict=True)
+        return m.eval()
+
+
+def _targets(table: ValidityTable, f: GraspFeatures) -> tuple[Tensor, Tensor, Tensor]:
+    n = table.num_parts
+    kt = table.reachable.shape[1]
+    reach = torch.zeros(f.variant_mask.shape)
+    reach[:, :kt] = torch.from_numpy(np.array(table.reachable, dtype=np.float32))
+    bits = (table.blocked_by[:, :, None] >> np.arange(n, dtype=np.int64)[None, None, :]) & 1
+    block = torch.zeros(f.pair.shape[:3])
+    block[:, :kt] = torch.from_numpy(np.array(bits, dtype=np.float32))
+    # blocking facts matter (and are computed by the simulator) only for reachable variants
+    pmask = (reach > 0.5).unsqueeze(-1) & ~torch.eye(n, dtype=torch.bool).unsqueeze(1)
+    return reach, block, pmask
+
+
+def fit_validity_model(records: Iterable, *, epochs: int = 10, seed: int = 0, lr: float = 2e-3,
+                       batch_size: int = 1024, min_steps: int = 4000, config: ValidityModelConfig | None = None,
+                       num_threads: int | None = None, progress: bool = False) -> ValidityModel:
+    """Fit a :class:`ValidityModel` to the validity tables of dataset records (``.assembly``, ``.table``
+    or ``.solution.table``); infeasible records count too (their tables are as exact).
+
+    Adam with a one-cycle schedule over ``epochs`` passes of the pair samples, extended to at least
+    ``min_steps`` optimiser steps for small datasets.
+
+    ``model.train_info`` holds the sample counts, the final training losses and the time.
+    """
+    if num_threads is not None:
+        torch.set_num_threads(int(num_threads))
+    torch.manual_seed(seed)
+    model = ValidityModel(config)
+    t0 = time.perf_counter()
+    rx, ry, px, py = [], [], [], []
+    for rec in records:
+        table = getattr(rec, "table", None) or rec.solution.table
+        f = model.features(rec.assembly)
+        reach, block, pmask = _targets(table, f)
+        rx.append(f.reach[f.variant_mask])
+        ry.append(reach[f.variant_mask])
+        px.append(f.pair[pmask])
+        py.append(block[pmask])
+    if not rx:
+        raise ValueError("fit_validity_model: no records")
+    rx_t, ry_t, px_t, py_t = torch.cat(rx), torch.cat(ry), torch.cat(px), torch.cat(py)
+    prep = time.perf_counter() - t0
+    opt = torch.optim.Adam(model.parameters(), lr=lr)
+    gen = torch.Generator().manual_seed(seed)
+    lossf = nn.BCEWithLogitsLoss()
+    history = []
+    steps = max(1, math.ceil(len(px_t) / batch_size))
+    epochs = max(int(epochs), math.ceil(min_steps / steps))
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=epochs * steps)
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=epochs, desc="fit_validity_model", unit="epoch", leave=False)
+    model.train()
+    for epoch in range(epochs):
+        perm_p = torch.randperm(len(px_t), generator=gen)
+        perm_r = torch.randperm(len(rx_t), generator=gen)
+        rb = max(1, math.ceil(len(rx_t) / steps))
+        tot_b = tot_r = 0.0
+        for i in range(steps):
+            ip = perm_p[i * batch_size:(i + 1) * batch_size]
+            ir = perm_r[i * rb:(i + 1) * rb]
+            lb = lossf(model.block(px_t[ip]).squeeze(-1), py_t[ip])
+            lr_ = lossf(model.reach(rx_t[ir]).squeeze(-1), ry_t[ir]) if len(ir) else torch.zeros(())
+            loss = lb + lr_
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            sched.step()
+            tot_b += float(lb.detach())
+            tot_r += float(lr_.detach())
+        history.append({"epoch": epoch + 1, "block_bce": tot_b / steps, "reach_bce": tot_r / steps})
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(block=f"{tot_b / steps:.4f}", reach=f"{tot_r / steps:.4f}")
+    if bar is not None:
+        bar.close()
+    model.eval()
+    model.train_info = {"history": history, "num_pair_samples": int(len(px_t)),
+                        "num_variant_samples": int(len(rx_t)), "prepare_seconds": prep,
+                        "train_seconds": time.perf_counter() - t0 - prep}
+    return model

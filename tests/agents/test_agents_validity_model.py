@@ -1,0 +1,94 @@
+"""Learned validity model: features, exact composition of the facts, targets, fitting, persistence."""
+
+import numpy as np
+import pytest
+import torch
+
+from agents.validity_model import (
+    PAIR_DIM,
+    REACH_DIM,
+    ValidityModel,
+    _targets,
+    fit_validity_model,
+    grasp_features,
+)
+from asp_gym import Assembly, Part, PartType
+from asp_gym.sim.grasps import MAX_VARIANTS, grasp_variants
+
+L, S = PartType.LONG_PROFILE, PartType.SHORT_PROFILE
+
+
+def _exact_facts(table):
+    n = table.num_parts
+    bits = (table.blocked_by[:, :, None] >> np.arange(n)[None, None, :]) & 1
+    return table.reachable.astype(float), bits.astype(float), table.neighbours, table.first_allowed
+
+
+def test_features_known_geometry():
+    a = Assembly((Part(L, 500, 0, 0), Part(L, 500, 20, 0)))
+    f = grasp_features(a)
+    assert f.reach.shape == (2, MAX_VARIANTS, REACH_DIM) and f.pair.shape == (2, MAX_VARIANTS, 2, PAIR_DIM)
+    assert int(f.variant_mask[0].sum()) == len(grasp_variants(L))
+    k = [v.name for v in grasp_variants(L)].index("across+0")  # tool frame = world frame at part 0's centre
+    tx, ty = f.pair[0, k, 1, :2].tolist()
+    assert tx == pytest.approx(0.0, abs=1e-6) and ty == pytest.approx(0.2, abs=1e-6)  # 20 mm = 0.2 dm
+    assert torch.all(f.pair[0, :, 0] == 0) and torch.all(f.pair[1, :, 1] == 0)  # no self pairs
+    assert list(f.neighbours) == [2, 1] and list(f.first_allowed) == [True, True]
+
+
+def test_composition_with_exact_facts_reproduces_the_table(toy_records, monkeypatch):
+    vm = ValidityModel(hidden=8, layers=1)
+    for rec in toy_records:
+        facts = _exact_facts(rec.table)
+        monkeypatch.setattr(vm, "facts", lambda _a, facts=facts: facts)
+        states = np.arange(1 << rec.num_parts)
+        p = vm.valid_probabilities(rec.assembly, states)
+        np.testing.assert_array_equal(p > 0.5, rec.table.valid_action_masks(states))
+        assert np.all((p < 1e-9) | (p > 1 - 1e-9))
+        assert vm.predict_table(rec.assembly) == rec.table
+
+
+def test_composition_probabilities(monkeypatch):
+    vm = ValidityModel(hidden=8, layers=1)
+    # part 0: two variants (reach 0.5 and 1.0), the second blocked by part 1 with p 0.8; part 1 always free
+    pr = np.array([[0.5, 1.0], [1.0, 0.0]])
+    pb = np.zeros((2, 2, 2))
+    pb[0, 1, 1] = 0.8
+    monkeypatch.setattr(vm, "facts", lambda _a: (pr, pb, np.array([2, 1]), np.array([True, True])))
+    p = vm.valid_probabilities(None, [0, 2, 1])
+    free = 1 - (1 - 0.5) * (1 - 1.0 * 0.2)  # state {1}: variant 1 survives with 0.2
+    np.testing.assert_allclose(p, [[1.0, 1.0], [free, 0.0], [0.0, 1.0]])
+
+
+def test_targets_match_the_table(toy_records):
+    rec = toy_records[2]
+    f = grasp_features(rec.assembly)
+    reach, block, pmask = _targets(rec.table, f)
+    k = rec.table.reachable.shape[1]
+    np.testing.assert_array_equal(reach[:, :k].numpy() > 0.5, rec.table.reachable)
+    r, b, _, _ = _exact_facts(rec.table)
+    np.testing.assert_array_equal(block[:, :k].numpy(), b)
+    assert not pmask[np.arange(rec.num_parts), :, np.arange(rec.num_parts)].any()
+
+
+def test_fit_learns_the_real_tables(tiny_dataset_dir, tmp_path):
+    import experts
+
+    data = experts.load_dataset(tiny_dataset_dir)
+    vm = fit_validity_model(data, epochs=30, batch_size=256, seed=0)
+    hist = vm.train_info["history"]
+    assert hist[-1]["block_bce"] < 0.5 * hist[0]["block_bce"]
+    wrong = total = base = 0
+    for r in data:
+        states = np.arange(1 << r.num_parts)
+        truth = r.table.valid_action_masks(states)
+        wrong += int((vm.predict_table(r.assembly).valid_action_masks(states) != truth).sum())
+        total += truth.size
+        base += int(truth.sum())
+    majority = max(base, total - base) / total
+    assert 1 - wrong / total > majority + 0.5 * (1 - majority)  # halves the majority rule's error, in training
+    back = ValidityModel.from_plain(vm.to_plain())
+    a = data[0].assembly
+    np.testing.assert_allclose(back.valid_probabilities(a, [0, 1]), vm.valid_probabilities(a, [0, 1]))
+    with pytest.raises(ValueError, match="no records"):
+        fit_validity_model([], epochs=1)
