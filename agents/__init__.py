@@ -11,6 +11,10 @@ the thesis's metrics::
     policy = agents.train_bc(train, epochs=33, seed=0)
     plans = policy.plan(test[0].assembly)          # ranked: plans[0].sequence, plans[0].score
     policy.save("runs/bc.pt"); policy = agents.BCPolicy.load("runs/bc.pt")
+
+Not in the thesis: ``agents.train_bc(train, validity=True)`` also fits a :class:`ValidityModel` (the
+robot's reachability and pairwise collision facts predicted from the part poses, composed exactly for
+every state); the policy then plans model-only with ``head="min"``, min(network, validity).
 """
 
 from agents import metrics
@@ -31,6 +35,7 @@ from agents.model import GANConfig, GraphAssemblyNetwork, pooled_latent
 from agents.planner import BCPolicy, PlannedSequence, PlanResult, search_sequences
 from agents.policies import EvalResult, MaskedRandomPolicy, Policy, RandomPolicy, evaluate
 from agents.train import TrainConfig, bc_loss, train_bc
+from agents.validity_model import ValidityModel, ValidityModelConfig, fit_validity_model
 
 __all__ = [
     "GraphAssemblyNetwork",
@@ -62,4 +67,7 @@ __all__ = [
     "save_checkpoint",
     "load_checkpoint",
     "metrics",
+    "ValidityModel",
+    "ValidityModelConfig",
+    "fit_validity_model",
 ]

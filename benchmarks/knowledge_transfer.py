@@ -47,6 +47,9 @@ class Args:
     variant: str = field(default="improved", metadata={"help": "original | improved"})
     patience: int | None = 3
     threshold: float = 0.5
+    validity: bool = field(default=False, metadata={"help": "also fit the learned validity model on each job's "
+                                                            "training records and plan with it (head min)"})
+    validity_threshold: float = field(default=0.05, metadata={"help": "planner threshold with the validity model"})
     seed: int = 0
     threads: int | None = None
     progress: bool = False
@@ -68,10 +71,11 @@ def run(args: Args) -> dict:
     def records(ns):
         return [r for n in ns for r in pools[n]]
 
-    def evaluate(pol, ns):
+    def evaluate(pol, ns, threshold=args.threshold):
         out = {}
         for n in ns:
-            rep = evaluate_records(pol, tests[n], threshold=args.threshold, replay="table")
+            rep = evaluate_records(pol, tests[n], threshold=threshold, replay="table",
+                                   step_metrics=pol.head == "expert")
             d = rep.by_size.get(n)
             if d:
                 out[n] = {"seq_auc": d["seq_auc"], "step_auc": d["step_auc"], "p1": d["p_at_k"].get(1),
@@ -82,12 +86,23 @@ def run(args: Args) -> dict:
     res: dict = {"dataset": args.dataset, "pool_sizes": {n: len(p) for n, p in pools.items()},
                  "test_sizes": {n: len(t) for n, t in tests.items()}, "train_seconds": {}}
     key = {k: getattr(args, k) for k in ("dataset", "epochs", "max_assemblies", "test_fraction", "max_test_per_size",
-                                         "sizes", "variant", "patience", "threshold", "seed", "lr_schedule")}
+                                         "sizes", "variant", "patience", "threshold", "seed", "lr_schedule",
+                                         "validity", "validity_threshold")}
 
     def job(name, train_sizes, test_sizes):
         def fn():
             pol = C.train(records(train_sizes), args)
-            return {"train_seconds": pol.train_info["wall_seconds"], "eval": evaluate(pol, test_sizes)}
+            out = {"train_seconds": pol.train_info["wall_seconds"], "eval": evaluate(pol, test_sizes)}
+            if args.validity:
+                from agents.planner import BCPolicy
+                from agents.validity_model import fit_validity_model
+
+                vm = fit_validity_model(records(train_sizes), seed=args.seed, num_threads=args.threads)
+                out["validity_fit_seconds"] = vm.train_info["train_seconds"]
+                for head in ("min", "valid"):
+                    out[f"eval_{head}"] = evaluate(BCPolicy(pol.model, validity=vm, head=head), test_sizes,
+                                                   args.validity_threshold)
+            return out
 
         out = C.cached_job(args, name, {**key, "train": list(train_sizes), "test": list(test_sizes)}, fn)
         if out is None:
@@ -96,6 +111,11 @@ def run(args: Args) -> dict:
         res["train_seconds"][name] = out["train_seconds"]
         ev = {int(n): v for n, v in out["eval"].items()}
         print(name, {n: round(v["seq_auc"], 3) for n, v in ev.items()}, flush=True)
+        for head in ("min", "valid"):
+            if f"eval_{head}" in out:
+                res.setdefault(f"validity_{head}", {})[name] = {int(n): v for n, v in out[f"eval_{head}"].items()}
+                print(f"{name} (validity model, head {head})",
+                      {int(n): round(v["seq_auc"], 3) for n, v in out[f"eval_{head}"].items()}, flush=True)
         return ev
 
     res["baseline"] = job("baseline", sizes, sizes)
@@ -176,6 +196,22 @@ def report(args: Args, res: dict) -> tuple[str, dict]:
         ax.legend(fontsize=8)
         fig.tight_layout()
         figs["one_to_many.png"] = fig
+    for head, label in (("min", "network + learned validity model (head min)"),
+                        ("valid", "learned validity model alone (head valid)")):
+        vres = res.get(f"validity_{head}")
+        if not vres:
+            continue
+        sizes = sorted({j for d in vres.values() for j in d})
+        rows = [[name] + [f"{d[j]['seq_auc']:.3f} / {d[j]['replay_success']:.3f}" if j in d else "-" for j in sizes]
+                for name, d in vres.items()]
+        md.append(f"\n### With the {label}, threshold {args.validity_threshold}: seq AUC / top-1 replay\n")
+        md.append("Not in the thesis. The validity model is fitted on the same training records as the job's "
+                  "network.\n")
+        md.append(C.md_table(["job (trained on)"] + [f"A{j}" for j in sizes], rows))
+        if "baseline" in vres and any(k.startswith("all_but_") for k in vres):
+            drops = [vres["baseline"][int(k[8:])]["seq_auc"] - vres[k][int(k[8:])]["seq_auc"]
+                     for k in vres if k.startswith("all_but_")]
+            md.append(f"\nMany-to-one mean drop: {100 * float(np.mean(drops)):.2f} AUC points.\n")
     md.append(f"\nTraining wall time [s]: {', '.join(f'{k} {v:.0f}' for k, v in res['train_seconds'].items())}\n")
     return "\n".join(md), figs
 

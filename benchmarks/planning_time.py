@@ -33,7 +33,10 @@ class Args:
     per_size: int = field(default=20, metadata={"help": "assemblies per size"})
     time_budget: float | None = field(default=0.5, metadata={"help": "planning time budget [s]"})
     max_sequences: int | None = 1000
-    threshold: float = 0.5
+    threshold: float | None = field(default=None, metadata={"help": "planner threshold (default: the policy's, "
+                                                                    "0.5 for the thesis's planner)"})
+    head: str = field(default="", metadata={"help": "step probability expert | valid | min (default: the "
+                                                     "checkpoint's; valid/min need a validity model)"})
     epochs: int = field(default=8, metadata={"help": "training epochs without --checkpoint"})
     max_assemblies: int | None = 4000
     variant: str = "improved"
@@ -57,7 +60,7 @@ def run(args: Args) -> dict:
     C.setup(args.seed, None)
     res: dict = {}
     if args.checkpoint:
-        pol = BCPolicy.load(args.checkpoint)
+        pol = BCPolicy.load(args.checkpoint, **({"head": args.head} if args.head else {}))
         res["checkpoint"] = args.checkpoint
     else:
         data = C.load_feasible(args.dataset, args.max_assemblies or None, args.seed)
@@ -66,6 +69,9 @@ def run(args: Args) -> dict:
         pol.save(ckpt)
         res["checkpoint"] = str(ckpt)
         res["train_seconds"] = pol.train_info["wall_seconds"]
+    if args.threshold is None:
+        args.threshold = pol.threshold
+    res["head"], res["threshold"] = pol.head, args.threshold
     torch.set_num_threads(int(args.threads or 1))
     env = gym.make("AssemblySeq-v0", max_parts=max(args.sizes))
     pol.plan(AssemblyGenerator(3, 3).sample(np.random.default_rng(0)))  # warm-up
@@ -123,11 +129,13 @@ def report(args: Args, res: dict) -> tuple[str, dict]:
              d["replay_success_validated"], d["plan_ms_median_validated"]] for n, d in res["by_size"].items()]
     md = (f"## Planning time ({args.per_size} feasible assemblies per size, {args.threads} thread, time budget "
           f"{args.time_budget} s, max_sequences {args.max_sequences}, threshold {args.threshold})\n\n"
-          f"Checkpoint `{res['checkpoint']}` ({res['config']['variant']}), trained on 3-7 part assemblies.\n\n"
+          f"Checkpoint `{res['checkpoint']}` ({res['config']['variant']}), trained on 3-7 part assemblies; "
+          f"step probability head `{res.get('head', 'expert')}`.\n\n"
           + C.md_table(["parts", "median ms", "p90 ms", "cut by budget", "states evaluated", "sequences",
-                        "no sequence", "top-1 replay (thesis planner)", "+ fallback thresholds",
+                        "no sequence", f"top-1 replay (head {res.get('head', 'expert')})", "+ fallback thresholds",
                         "+ validity pruning", "validated median ms"], rows)
-          + f"\n\nThesis planner: model-only Algorithm 1 at threshold {args.threshold}. Fallback: retry with "
+          + f"\n\nPlanner: model-only Algorithm 1 at threshold {args.threshold} (head `expert` is the thesis's "
+            f"network alone; `min` adds the learned validity model). Fallback: retry with "
             f"thresholds {args.fallback_thresholds} when nothing was found. Validity pruning: the planner also "
             "drops actions the env's validity table rejects (plus the fallback).\n")
     plt = C.plt()
