@@ -50,6 +50,7 @@ class Args:
     validity: bool = field(default=False, metadata={"help": "also fit the learned validity model on each job's "
                                                             "training records and plan with it (head min)"})
     validity_threshold: float = field(default=0.05, metadata={"help": "planner threshold with the validity model"})
+    validity_min_steps: int = field(default=4000, metadata={"help": "minimum optimiser steps of the validity model"})
     seed: int = 0
     threads: int | None = None
     progress: bool = False
@@ -97,7 +98,8 @@ def run(args: Args) -> dict:
                 from agents.planner import BCPolicy
                 from agents.validity_model import fit_validity_model
 
-                vm = fit_validity_model(records(train_sizes), seed=args.seed, num_threads=args.threads)
+                vm = fit_validity_model(records(train_sizes), seed=args.seed, num_threads=args.threads,
+                                        min_steps=args.validity_min_steps)
                 out["validity_fit_seconds"] = vm.train_info["train_seconds"]
                 for head in ("min", "valid"):
                     out[f"eval_{head}"] = evaluate(BCPolicy(pol.model, validity=vm, head=head), test_sizes,

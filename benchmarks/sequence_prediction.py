@@ -53,6 +53,7 @@ class Args:
                                                             "with it (head 'min') and with it alone (head 'valid')"})
     validity_epochs: int = field(default=10, metadata={"help": "epochs of the validity model"})
     validity_threshold: float = field(default=0.05, metadata={"help": "planner threshold with the validity model"})
+    validity_min_steps: int = field(default=4000, metadata={"help": "minimum optimiser steps of the validity model"})
     replay: str = field(default="env", metadata={"help": "env | table: how the top sequence is replayed"})
     seed: int = 0
     threads: int | None = field(default=None, metadata={"help": "torch threads"})
@@ -126,7 +127,8 @@ def _validity_results(args: Args, i: int, pol, train, test) -> dict:
     from agents.validity_model import fit_validity_model
 
     t0 = time.perf_counter()
-    vm = fit_validity_model(train, epochs=args.validity_epochs, seed=args.seed + i, num_threads=args.threads)
+    vm = fit_validity_model(train, epochs=args.validity_epochs, seed=args.seed + i, num_threads=args.threads,
+                            min_steps=args.validity_min_steps)
     fit_s = time.perf_counter() - t0
     wrong = total = 0
     for r in test:  # state validity of the thresholded model against the simulator's table, every state

@@ -30,7 +30,8 @@ def _outputs(out: Path, pngs):
 def test_sequence_prediction_smoke(tiny_dataset_dir, tmp_path):
     out = tmp_path / "sp"
     common = ["--dataset", str(tiny_dataset_dir), "--out", str(out), "--folds", "2", "--epochs", "1",
-              "--max-assemblies", "0", "--replay", "env", "--threads", "1", "--validity", "--validity-epochs", "1"]
+              "--max-assemblies", "0", "--replay", "env", "--threads", "1", "--validity", "--validity-epochs", "1",
+              "--validity-min-steps", "20"]
     first = run_script("sequence_prediction.py", *common, "--only-folds", "1")
     assert "1 of 2 folds not available yet" in first.stdout
     assert (out / "folds" / "fold1.json").exists() and not (out / "folds" / "fold0.json").exists()
@@ -57,7 +58,8 @@ def test_sequence_prediction_smoke(tiny_dataset_dir, tmp_path):
 def test_knowledge_transfer_smoke(tiny_dataset_dir, tmp_path):
     out = tmp_path / "kt"
     common = ["--dataset", str(tiny_dataset_dir), "--out", str(out), "--epochs", "1", "--sizes", "3", "4", "5",
-              "--one-to-many-sizes", "4", "--max-test-per-size", "4", "--threads", "1", "--validity"]
+              "--one-to-many-sizes", "4", "--max-test-per-size", "4", "--threads", "1", "--validity",
+              "--validity-min-steps", "20"]
     first = run_script("knowledge_transfer.py", *common, "--only", "baseline,only_4")
     assert "all_but_3: not run in this process" in first.stdout
     assert sorted(p.name for p in (out / "jobs").iterdir()) == ["baseline.json", "only_4.json"]
