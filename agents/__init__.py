@@ -14,7 +14,7 @@ the thesis's metrics::
 
 Not in the thesis: ``agents.train_bc(train, validity=True)`` also fits a :class:`ValidityModel` (the
 robot's reachability and pairwise collision facts predicted from the part poses, composed exactly for
-every state); the policy then plans model-only with ``head="min"``, min(network, validity).
+every state); the policy then plans model-only with it (``head="valid"``; ``"min"`` also uses the network).
 """
 
 from agents import metrics

@@ -58,7 +58,7 @@ def _register_agents(sub) -> None:
     t.add_argument("--binary", action="store_true", help="add infeasible assemblies with all-zero targets")
     t.add_argument("--max-assemblies", type=int, default=None, help="use at most this many records")
     t.add_argument("--validity", action="store_true",
-                   help="also fit the learned validity model (not in the thesis; plans with head 'min')")
+                   help="also fit the learned validity model (not in the thesis; plans with it, head 'valid')")
     t.add_argument("--threads", type=int, default=None, help="torch threads")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.set_defaults(func=cmd_train)

@@ -28,10 +28,10 @@ Planning is model-only, as in the thesis; ``validate=table`` optionally prunes a
 Step probabilities (``BCPolicy(head=...)``, not in the thesis): ``"expert"`` is the network's output,
 the probability that a part is an expert action (the thesis). A policy may carry a learned
 :class:`~agents.validity_model.ValidityModel`, which predicts from the part poses whether a placement is
-valid for the robot; ``"valid"`` follows that prediction and ``"min"`` the smaller of the two. A complete
-sequence is an expert sequence exactly when each of its steps is valid, so ``"min"`` with a low threshold
-retrieves the executable sequences ranked by the network, and the network steers the search away from
-dead ends (which matters when a time budget cuts it).
+valid for the robot; ``"valid"`` follows that prediction alone (the network is then not used) and
+``"min"`` the smaller of the two (the network ranks and steers the search). A complete sequence is an
+expert sequence exactly when each of its steps is valid, so either retrieves the executable sequences;
+measured on this environment, ``"valid"`` is both the more accurate and the faster (see the README).
 """
 
 from __future__ import annotations
@@ -149,8 +149,8 @@ class BCPolicy:
     :param train_info: training history and settings (kept in checkpoints).
     :param validity: optional learned :class:`~agents.validity_model.ValidityModel` (kept in checkpoints).
     :param head: step probability of :meth:`plan`, :meth:`act` and :meth:`probabilities` (see
-        :data:`HEADS` and the module docstring); default ``"min"`` with a validity model, else ``"expert"``
-        (the thesis's).
+        :data:`HEADS` and the module docstring); default ``"valid"`` with a validity model (measured best:
+        benchmarks/sequence_prediction.py ``--validity``, planning_time.py), else ``"expert"`` (the thesis's).
     """
 
     def __init__(self, model: GraphAssemblyNetwork, *, threshold: float | None = None, mode: str = "greedy",
@@ -160,7 +160,7 @@ class BCPolicy:
         if mode not in POLICY_MODES:
             raise ValueError(f"mode={mode!r} is not one of {POLICY_MODES}")
         if head is None:
-            head = "min" if validity is not None else "expert"
+            head = "valid" if validity is not None else "expert"
         if head not in HEADS:
             raise ValueError(f"head={head!r} is not one of {HEADS}")
         if head != "expert" and validity is None:

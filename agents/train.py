@@ -261,7 +261,7 @@ def train_bc(dataset, *, epochs: int = 33, seed: int = 0, val_dataset=None, vali
     :param seed: seed of everything random in training.
     :param val_dataset: optional explicit validation records (else ``val_fraction`` of ``dataset``).
     :param validity: also fit a :class:`~agents.validity_model.ValidityModel` to the records' validity
-        tables (not in the thesis); the policy then plans with ``head="min"`` (see :class:`BCPolicy`).
+        tables (not in the thesis); the policy then plans with it (``head="valid"``, see :class:`BCPolicy`).
     :param validity_epochs: its epochs.
     :param options: any :class:`TrainConfig` field (``batch_size``, ``lr``, ``patience``, ``binary``,
         ``progress``, ...), :class:`~agents.model.GANConfig` field (``variant``, ``hidden_channels``,

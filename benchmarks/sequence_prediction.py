@@ -141,7 +141,7 @@ def _validity_results(args: Args, i: int, pol, train, test) -> dict:
     out = {"validity_fit_seconds": fit_s, "validity_state_error": wrong / max(total, 1)}
     for head in ("min", "valid"):
         hp = BCPolicy(pol.model, validity=vm, head=head)
-        if head == "min":
+        if head == "valid":  # the policy's default head with a validity model
             hp.save(Path(args.out) / "models" / f"fold{i}_validity.pt",
                     meta={"benchmark": "sequence_prediction", "fold": i})
         rep = evaluate_records(hp, test, threshold=args.validity_threshold, replay=args.replay, step_metrics=False)

@@ -48,7 +48,7 @@ def test_sequence_prediction_smoke(tiny_dataset_dir, tmp_path):
     pt = tmp_path / "pt"  # the planning-time benchmark plans with a stored policy and its validity model
     run_script("planning_time.py", "--checkpoint", str(out / "models" / "fold0_validity.pt"), "--out", str(pt),
                "--sizes", "3", "--per-size", "2", "--time-budget", "0.2")
-    assert json.loads((pt / "results.json").read_text())["head"] == "min"
+    assert json.loads((pt / "results.json").read_text())["head"] == "valid"
     # other settings do not reuse the stored folds
     third = run_script("sequence_prediction.py", *common, "--threshold", "0.4", "--report-only")
     assert "2 of 2 folds not available yet" in third.stdout

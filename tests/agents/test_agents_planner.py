@@ -149,9 +149,10 @@ def test_heads_choose_the_step_probability(tmp_path, toy_records):
     states = [0, 1, 2, 5]
     pe = BCPolicy(net).probabilities(a, states)
     pv = BCPolicy(net, validity=vm, head="valid").probabilities(a, states)
-    pm = BCPolicy(net, validity=vm).probabilities(a, states)
+    pm = BCPolicy(net, validity=vm, head="min").probabilities(a, states)
     assert BCPolicy(net).head == "expert" and BCPolicy(net).threshold == 0.5
-    assert BCPolicy(net, validity=vm).head == "min" and BCPolicy(net, validity=vm).threshold == 0.05
+    assert BCPolicy(net, validity=vm).head == "valid" and BCPolicy(net, validity=vm).threshold == 0.5
+    assert BCPolicy(net, validity=vm, head="min").threshold == 0.05
     np.testing.assert_allclose(pv, vm.valid_probabilities(a, states))
     np.testing.assert_allclose(pm, np.minimum(pe, pv), atol=1e-7)
     np.testing.assert_allclose(BCPolicy(net, validity=vm).probabilities(a, states, head="expert"), pe)

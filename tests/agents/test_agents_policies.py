@@ -97,7 +97,7 @@ def test_policy_with_validity_model_reads_the_assembly_from_info(env, toy_record
 
     torch.manual_seed(0)
     pol = agents.BCPolicy(GraphAssemblyNetwork(hidden_channels=8), validity=ValidityModel(hidden=8, layers=1),
-                          mode="plan")
+                          mode="plan", head="min", threshold=0.0)
     obs, info = env.reset(seed=3)
     assert info["assembly"] is env.unwrapped.assembly
     a = pol.act(obs, info)
