@@ -79,7 +79,7 @@ def evaluate_records(
     policy,
     records: Iterable,
     *,
-    threshold: float = 0.5,
+    threshold: float | None = None,
     max_sequences: int | None = None,
     time_budget: float | None = None,
     ks: Iterable[int] = range(1, 11),
@@ -96,7 +96,7 @@ def evaluate_records(
     :param policy: a :class:`~agents.planner.BCPolicy`.
     :param records: labelled records (``.assembly``, ``.solution``, ``.feasible``, optionally ``.table``);
         infeasible ones are skipped.
-    :param threshold: planner threshold lambda.
+    :param threshold: planner threshold lambda (None: the policy's ``threshold``, else 0.5).
     :param max_sequences: planner cap (None: all sequences, the thesis's setting).
     :param time_budget: planner time budget per assembly [s].
     :param ks: the k of Precision@k.
@@ -110,6 +110,8 @@ def evaluate_records(
     :param fallback_thresholds: planner fallback thresholds (not the thesis's setting).
     """
     t0 = time.perf_counter()
+    if threshold is None:
+        threshold = float(getattr(policy, "threshold", 0.5))
     recs = [r for r in records if r.feasible]
     ks = list(ks)
     if replay == "env" and env is None:
