@@ -21,6 +21,9 @@ and composes them exactly for any state::
 Contact (``supported``) and the profiles-first rule are geometry, computed exactly from the assembly as
 the simulator does. Everything here is a function of the part poses: no simulator runs at planning time.
 Thresholded at 0.5 the probabilities give a :class:`~asp_gym.core.ValidityTable` (:meth:`predict_table`).
+
+A fitted model is specific to the robot, gripper and base pose of the dataset it was fitted on (the
+grasp poses are in world coordinates; ``asp-gym generate --robot`` chooses the robot).
 """
 
 from __future__ import annotations
@@ -148,6 +151,10 @@ class ValidityModel(nn.Module):
         self.block = _mlp(PAIR_DIM, cfg.hidden, cfg.layers)
         self._cache: dict[Any, tuple] = {}
 
+    def train(self, mode: bool = True) -> ValidityModel:
+        self._cache.clear()  # the cached facts belong to the current weights
+        return super().train(mode)
+
     def features(self, assembly: Assembly) -> GraspFeatures:
         return grasp_features(assembly, self.config.max_opening_mm)
 
@@ -159,16 +166,11 @@ class ValidityModel(nn.Module):
         hit = self._cache.get(key)
         if hit is not None:
             return hit
-        was = self.training
-        self.eval()
-        try:
-            f = self.features(assembly)
-            pr = torch.sigmoid(self.reach(f.reach).squeeze(-1)) * f.variant_mask
-            pb = torch.sigmoid(self.block(f.pair).squeeze(-1))
-            n = pb.shape[0]
-            pb = pb * (1.0 - torch.eye(n)).unsqueeze(1) * f.variant_mask.unsqueeze(-1)
-        finally:
-            self.train(was)
+        f = self.features(assembly)  # (plain MLPs: no train/eval difference)
+        pr = torch.sigmoid(self.reach(f.reach).squeeze(-1)) * f.variant_mask
+        pb = torch.sigmoid(self.block(f.pair).squeeze(-1))
+        n = pb.shape[0]
+        pb = pb * (1.0 - torch.eye(n)).unsqueeze(1) * f.variant_mask.unsqueeze(-1)
         out = (pr.numpy().astype(np.float64), pb.numpy().astype(np.float64), f.neighbours, f.first_allowed)
         if len(self._cache) > 256:
             self._cache.clear()

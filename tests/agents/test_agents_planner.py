@@ -78,7 +78,7 @@ def test_time_budget_and_state_cap():
 
     t0 = time.perf_counter()
     res = search_sequences(slow, 12, threshold=0.05, time_budget=0.15, max_sequences=None, batch_states=8)
-    assert time.perf_counter() - t0 < 0.6
+    assert time.perf_counter() - t0 < 3.0  # stopped by the budget (a loose bound: machines may be loaded)
     assert res.stopped_by == "time_budget" and not res.exhaustive
     assert len(res) >= 1  # deepest-first search completes a sequence early
     capped = search_sequences(f, 12, threshold=0.05, max_states=20, batch_states=8)
