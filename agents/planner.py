@@ -47,12 +47,11 @@ from typing import Any
 import numpy as np
 import torch
 
-from asp_gym.assembly import Assembly
-
 from agents.checkpoint import load_checkpoint, save_checkpoint
 from agents.graph_data import AssemblyTensors, DenseBatch, collate, state_flags
 from agents.model import GraphAssemblyNetwork
 from agents.validity_model import ValidityModel
+from asp_gym.assembly import Assembly
 
 __all__ = ["PlannedSequence", "PlanResult", "BCPolicy", "search_sequences", "SCORE_FUNCTIONS", "POLICY_MODES",
            "HEADS", "DEFAULT_THRESHOLDS"]
