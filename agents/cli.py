@@ -231,7 +231,7 @@ class DemoConfig:
 
 def run_demo(out: str | Path = "runs/demo", num_assemblies: int = DemoConfig.num_assemblies,
              epochs: int = DemoConfig.epochs, variant: str = DemoConfig.variant, seed: int = 0, workers: int = 1,
-             stream=sys.stdout) -> dict:
+             stream=sys.stdout, validity_min_steps: int = 4000) -> dict:
     """Generate a small dataset (reused when present), train, plan held-out assemblies, print metrics,
     replay the top plans through the env and save a PNG strip of one planned sequence."""
     import os
@@ -275,7 +275,7 @@ def run_demo(out: str | Path = "runs/demo", num_assemblies: int = DemoConfig.num
     print(f"[demo] with validity pruning (the planner also drops actions the env's ValidityTable rejects): "
           f"top-1 replay success {vrep.replay_success:.3f}", file=stream)
     t2 = time.perf_counter()
-    vm = fit_validity_model(train, seed=seed)
+    vm = fit_validity_model(train, seed=seed, min_steps=validity_min_steps)
     lpol = BCPolicy(pol.model, validity=vm)
     lckpt = lpol.save(out / "model_validity.pt")
     lrep = evaluate_records(lpol, test.feasible_only(), threshold=lpol.threshold, replay="env", env=env,

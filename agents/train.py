@@ -251,7 +251,7 @@ def train_model(
 
 
 def train_bc(dataset, *, epochs: int = 33, seed: int = 0, val_dataset=None, validity: bool = False,
-             validity_epochs: int = 10, **options):
+             validity_epochs: int = 10, validity_min_steps: int = 4000, **options):
     """Train a :class:`~agents.planner.BCPolicy` by behaviour cloning of the expert.
 
     :param dataset: what :func:`experts.load_dataset` returns (any sequence of records with
@@ -262,7 +262,7 @@ def train_bc(dataset, *, epochs: int = 33, seed: int = 0, val_dataset=None, vali
     :param val_dataset: optional explicit validation records (else ``val_fraction`` of ``dataset``).
     :param validity: also fit a :class:`~agents.validity_model.ValidityModel` to the records' validity
         tables (not in the thesis); the policy then plans with it (``head="valid"``, see :class:`BCPolicy`).
-    :param validity_epochs: its epochs.
+    :param validity_epochs: its epochs (at least ``validity_min_steps`` optimiser steps).
     :param options: any :class:`TrainConfig` field (``batch_size``, ``lr``, ``patience``, ``binary``,
         ``progress``, ...), :class:`~agents.model.GANConfig` field (``variant``, ``hidden_channels``,
         ``surface_blocks``, ...) or :class:`~agents.graph_data.FeatureConfig` field (``pe_mode``, ...);
@@ -294,6 +294,7 @@ def train_bc(dataset, *, epochs: int = 33, seed: int = 0, val_dataset=None, vali
         from agents.validity_model import fit_validity_model
 
         vm = fit_validity_model(dataset, epochs=validity_epochs, seed=seed, num_threads=tc.num_threads,
+                                min_steps=validity_min_steps,
                                 progress=tc.progress)
         info["validity_model"] = vm.train_info
     return BCPolicy(model, train_info=info, validity=vm)

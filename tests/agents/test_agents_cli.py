@@ -53,7 +53,7 @@ def test_demo_runs_end_to_end_on_a_tiny_budget(tmp_path):
     import io
 
     stream = io.StringIO()
-    summary = cli.run_demo(tmp_path / "demo", num_assemblies=60, epochs=1, stream=stream)
+    summary = cli.run_demo(tmp_path / "demo", num_assemblies=60, epochs=1, stream=stream, validity_min_steps=100)
     text = stream.getvalue()
     assert "[demo] dataset: 60 assemblies" in text and "with validity pruning" in text
     assert "learned validity model" in text and (tmp_path / "demo" / "model_validity.pt").exists()
@@ -61,5 +61,6 @@ def test_demo_runs_end_to_end_on_a_tiny_budget(tmp_path):
     assert (tmp_path / "demo" / "model.pt").exists() and (tmp_path / "demo" / "demo.json").exists()
     assert summary["report"]["by_size"] and summary["validated_report"]["replay_success"] is not None
     # a second run reuses the generated dataset
-    again = cli.run_demo(tmp_path / "demo", num_assemblies=60, epochs=1, stream=io.StringIO())
+    again = cli.run_demo(tmp_path / "demo", num_assemblies=60, epochs=1, stream=io.StringIO(),
+                         validity_min_steps=100)
     assert again["dataset"] == summary["dataset"]

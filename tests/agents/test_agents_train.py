@@ -48,7 +48,8 @@ def test_train_bc_api_seeding_and_early_stopping(toy_records):
 
 
 def test_train_bc_with_validity_model(tmp_path, toy_records):
-    pol = agents.train_bc(toy_records, epochs=1, hidden_channels=8, progress=False, validity=True, validity_epochs=1)
+    pol = agents.train_bc(toy_records, epochs=1, hidden_channels=8, progress=False, validity=True, validity_epochs=1,
+                          validity_min_steps=20)
     assert pol.validity is not None and pol.head == "valid" and pol.threshold == 0.5
     assert pol.train_info["validity_model"]["num_pair_samples"] > 0
     pol.save(tmp_path / "v.pt")
