@@ -166,7 +166,7 @@ def evaluate_records(
             step_sizes.append(np.full(probs.size, n))
             step_true.append(bits.ravel())
             step_prob.append(probs.ravel())
-            valid = np.array([[(int(table.valid_actions(s)) >> i) & 1 for i in range(n)] for s in states])
+            valid = table.valid_action_masks(np.asarray(states, dtype=np.int64)).astype(np.int64)
             placed = np.array([[(s >> i) & 1 for i in range(n)] for s in states])
             passed = plan_probs >= threshold  # what the planner follows
             c = errors.setdefault(n, np.zeros(6, dtype=np.int64))

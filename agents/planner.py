@@ -160,12 +160,9 @@ class BCPolicy:
             raise ValueError(f"mode={mode!r} is not one of {POLICY_MODES}")
         if head is None:
             head = "valid" if validity is not None else "expert"
-        if head not in HEADS:
-            raise ValueError(f"head={head!r} is not one of {HEADS}")
-        if head != "expert" and validity is None:
-            raise ValueError(f"head={head!r} needs a validity model (BCPolicy(..., validity=ValidityModel))")
-        self.head = head
         self.validity = validity.eval() if validity is not None else None
+        self._check_head(head)
+        self.head = head
         threshold = DEFAULT_THRESHOLDS[head] if threshold is None else threshold
         self.model = model.eval()
         self.threshold = float(threshold)
@@ -218,13 +215,16 @@ class BCPolicy:
         """
         return self._step_function(source, head or self.head)[1]([int(s) for s in states])
 
-    def _step_function(self, source, head: str, generator=None):
-        """``(tensors, f)`` with ``f(states) -> (len(states), N)`` step probabilities of ``head``, and the
-        network evaluator (for its call count)."""
+    def _check_head(self, head: str) -> None:
         if head not in HEADS:
             raise ValueError(f"head={head!r} is not one of {HEADS}")
         if head != "expert" and self.validity is None:
             raise ValueError(f"head={head!r} needs a validity model (BCPolicy(..., validity=ValidityModel))")
+
+    def _step_function(self, source, head: str, generator=None):
+        """``(tensors, f, ev)``: the assembly's tensors, ``f(states) -> (len(states), N)`` step probabilities
+        of ``head``, and the network evaluator (for its call count; None when the network is not used)."""
+        self._check_head(head)
         if head != "expert" and not isinstance(source, Assembly):
             raise ValueError(f"head={head!r} needs the Assembly (the validity model reads the part poses), "
                              f"got a {type(source).__name__}; pass the Assembly or use head='expert'")

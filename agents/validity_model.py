@@ -39,7 +39,7 @@ import torch
 from torch import Tensor, nn
 
 from asp_gym.assembly import Assembly
-from asp_gym.core import ValidityTable
+from asp_gym.core import ValidityTable, support_facts
 from asp_gym.parts import PartType
 from asp_gym.sim.grasps import MAX_VARIANTS, grasp_point, grasp_variants
 
@@ -121,9 +121,7 @@ def grasp_features(assembly: Assembly, max_opening_mm: float = 85.0) -> GraspFea
             row[:, 9 + t0:9 + t0 + k] = eye_v[v_i]
             row[:, 9 + t0 + k:] = (r, math.sin(az), math.cos(az))
             row[a] = 0.0
-    touching = assembly.touching
-    nb = np.array([sum(1 << j for j in range(n) if touching[i, j]) for i in range(n)], dtype=np.int64)
-    first = np.array([p.type != PartType.ANGLE_BRACKET for p in parts], dtype=bool)
+    nb, first = support_facts(assembly)
     return GraspFeatures(torch.from_numpy(reach), torch.from_numpy(pair), torch.from_numpy(vmask), nb, first)
 
 

@@ -34,6 +34,7 @@ __all__ = [
     "state_from_parts",
     "parts_from_state",
     "successor",
+    "support_facts",
 ]
 
 
@@ -71,6 +72,21 @@ def parts_from_state(state: int) -> tuple[int, ...]:
 def successor(state: int, action: int) -> int:
     """The state after placing part ``action`` (no validity check; see :meth:`ValidityTable.is_valid`)."""
     return state | (1 << int(action))
+
+
+def support_facts(assembly) -> tuple[np.ndarray, np.ndarray]:
+    """The geometric half of a :class:`ValidityTable`: ``(neighbours, first_allowed)`` of an assembly.
+
+    ``neighbours[a]`` is the bitmask of the parts touching part ``a``; ``first_allowed[a]`` says whether
+    part ``a`` may be placed in the empty state (profiles yes, angle brackets no).
+    """
+    from asp_gym.parts import PartType
+
+    n = assembly.num_parts
+    touching = assembly.touching
+    neighbours = np.array([sum(1 << j for j in range(n) if touching[i, j]) for i in range(n)], dtype=np.int64)
+    first = np.array([p.type != PartType.ANGLE_BRACKET for p in assembly.parts], dtype=bool)
+    return neighbours, first
 
 
 @dataclass(frozen=True, eq=False)

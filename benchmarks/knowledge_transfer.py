@@ -48,7 +48,7 @@ class Args:
     patience: int | None = 3
     threshold: float = 0.5
     validity: bool = field(default=False, metadata={"help": "also fit the learned validity model on each job's "
-                                                            "training records and plan with it (head min)"})
+                                                            "training records and plan with it (heads min, valid)"})
     validity_threshold: float = field(default=0.05, metadata={"help": "planner threshold with the validity model"})
     validity_min_steps: int = field(default=4000, metadata={"help": "minimum optimiser steps of the validity model"})
     seed: int = 0

@@ -24,7 +24,7 @@ import mujoco
 import numpy as np
 
 from asp_gym.assembly import Assembly, Part
-from asp_gym.core import FailureReason, ValidityTable, parts_from_state
+from asp_gym.core import FailureReason, ValidityTable, parts_from_state, support_facts
 from asp_gym.parts import PartType
 from asp_gym.sim.grasps import (
     DESCENT_OFFSETS_MM,
@@ -218,9 +218,7 @@ class PlacementChecker:
                 reachable[a, k], blocked[a, k] = self._run_descent(scene, part, k)
                 m.geom_contype[hg] = 0
             m.geom_conaffinity[own] = 1
-        touching = assembly.touching
-        neighbours = np.array([sum(1 << j for j in range(n) if touching[i, j]) for i in range(n)], dtype=np.int64)
-        first = np.array([p.type != PartType.ANGLE_BRACKET for p in assembly.parts], dtype=bool)
+        neighbours, first = support_facts(assembly)
         names = tuple(tuple(v.name for v in self.variants(p.type)) for p in assembly.parts)
         return ValidityTable(reachable, blocked, neighbours, first, names)
 
