@@ -1,45 +1,52 @@
 """agents: learned assembly sequence planning on top of ``asp_gym`` and ``experts``.
 
-The Graph Assembly Network of the thesis (a heterogeneous GNN over the assembly graph), behaviour
-cloning of the exact expert, the Algorithm-1 sequence planner, a policy protocol with ``evaluate``, and
-the thesis's metrics::
+Behaviour cloning of the exact expert with the thesis's Graph Assembly Network (a heterogeneous GNN over
+the assembly graph), a learned validity model (not in the thesis), the Algorithm-1 sequence search, a
+policy protocol with ``evaluate``, and the thesis's metrics::
 
     import experts, agents
 
-    data = experts.load_dataset("runs/data/ds5k")
+    data = experts.load_dataset("runs/data/default20k")
     train, test = data.feasible_only().split((0.9, 0.1), seed=0)
-    policy = agents.train_bc(train, epochs=33, seed=0)
-    plans = policy.plan(test[0].assembly)          # ranked: plans[0].sequence, plans[0].score
+    policy = agents.train_bc(train)                      # the best measured planner
+    plans = policy.plan(test[0].assembly)                # ranked: plans[0].sequence, plans[0].score
     policy.save("runs/bc.pt"); policy = agents.BCPolicy.load("runs/bc.pt")
+    thesis = agents.train_bc(train, network="thesis", validity=False)   # the thesis's reproduction
 
-Not in the thesis: ``agents.train_bc(train, validity=True)`` also fits a :class:`ValidityModel` (the
-robot's reachability and pairwise collision facts predicted from the part poses, composed exactly for
-every state); the policy then plans model-only with it (``head="valid"``; ``"min"`` also uses the network).
+Data flow: records -> :mod:`agents.samples` (imitation samples) -> :mod:`agents.graph_data` (graphs,
+dense batches; node inputs from :mod:`agents.features`) -> :mod:`agents.model` (the network) ->
+:mod:`agents.train` -> :mod:`agents.bc_policy` (planning with :mod:`agents.search`, optionally with
+:mod:`agents.validity_model`) -> :mod:`agents.evaluation` (env episodes and the thesis's metrics of
+:mod:`agents.metrics`). Configuration is dataclasses: :class:`NetworkConfig`, :class:`FeatureConfig`,
+:class:`TrainConfig`, :class:`ValidityModelConfig`, :class:`SearchConfig`, :class:`DemoConfig`.
 """
 
 from agents import metrics
+from agents.bc_policy import BCPolicy, RobotMismatchError
 from agents.checkpoint import load_checkpoint, save_checkpoint
-from agents.evaluation import EvaluationReport, evaluate_records
-from agents.graph_data import (
-    AssemblyTensors,
-    DenseBatch,
-    FeatureConfig,
-    StateDataset,
-    assembly_to_heterodata,
-    build_samples,
-    collate,
-    obs_to_heterodata,
-    sinusoidal_encoding,
+from agents.demo import DemoConfig, run_demo
+from agents.evaluation import EpisodeStats, PlanningReport, evaluate, evaluate_records, replay_sequence
+from agents.features import FeatureConfig, sinusoidal_encoding
+from agents.graph_data import AssemblyTensors, DenseBatch, assembly_to_heterodata, collate, obs_to_heterodata
+from agents.model import VARIANTS, GraphAssemblyNetwork, NetworkConfig, network_config, pooled_latent
+from agents.policies import MaskedRandomPolicy, Policy, RandomPolicy
+from agents.samples import StateDataset, build_samples
+from agents.search import (
+    DEFAULT_THRESHOLDS,
+    HEADS,
+    PlannedSequence,
+    PlanResult,
+    SearchConfig,
+    search_sequences,
 )
-from agents.model import GANConfig, GraphAssemblyNetwork, pooled_latent
-from agents.planner import BCPolicy, PlannedSequence, PlanResult, search_sequences
-from agents.policies import EvalResult, MaskedRandomPolicy, Policy, RandomPolicy, evaluate
 from agents.train import TrainConfig, bc_loss, train_bc
 from agents.validity_model import ValidityModel, ValidityModelConfig, fit_validity_model
 
 __all__ = [
     "GraphAssemblyNetwork",
-    "GANConfig",
+    "NetworkConfig",
+    "network_config",
+    "VARIANTS",
     "pooled_latent",
     "FeatureConfig",
     "sinusoidal_encoding",
@@ -54,20 +61,27 @@ __all__ = [
     "train_bc",
     "bc_loss",
     "BCPolicy",
+    "RobotMismatchError",
+    "SearchConfig",
+    "HEADS",
+    "DEFAULT_THRESHOLDS",
     "PlannedSequence",
     "PlanResult",
     "search_sequences",
     "Policy",
     "RandomPolicy",
     "MaskedRandomPolicy",
-    "EvalResult",
+    "EpisodeStats",
     "evaluate",
+    "PlanningReport",
     "evaluate_records",
-    "EvaluationReport",
+    "replay_sequence",
     "save_checkpoint",
     "load_checkpoint",
     "metrics",
     "ValidityModel",
     "ValidityModelConfig",
     "fit_validity_model",
+    "DemoConfig",
+    "run_demo",
 ]

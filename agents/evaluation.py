@@ -1,6 +1,10 @@
-"""Evaluation of a :class:`~agents.planner.BCPolicy` against the expert on labelled records.
+"""Evaluation: policies acting in the env, and planners against the expert on labelled records.
 
-One call computes, per assembly size, the thesis's sequence-prediction metrics (Sec. 5.2.1):
+* :func:`evaluate` runs any policy (``act(obs, info) -> int``) for episodes of ``AssemblySeq-v0`` and
+  counts successes, dead ends and invalid actions (:class:`EpisodeStats`);
+* :func:`evaluate_records` plans every feasible record with a :class:`~agents.bc_policy.BCPolicy` and
+  computes, per assembly size, the thesis's sequence-prediction metrics (Sec. 5.2.1,
+  :class:`PlanningReport`):
 
 * step-by-step PR AUC over all expert states (every real part node of every state on some complete
   expert sequence; targets = expert actions);
@@ -13,7 +17,9 @@ when replayed through ``AssemblySeq-v0`` (or through the record's validity table
 
 from __future__ import annotations
 
+import dataclasses
 import time
+from collections import Counter
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -22,11 +28,11 @@ import numpy as np
 
 from agents import metrics as M
 
-__all__ = ["EvaluationReport", "evaluate_records", "replay_sequence"]
+__all__ = ["EpisodeStats", "evaluate", "PlanningReport", "evaluate_records", "replay_sequence"]
 
 
 @dataclass
-class EvaluationReport:
+class PlanningReport:
     """Metrics of one evaluation (see :func:`evaluate_records`).
 
     :param by_size: ``{n: {...}}`` with ``num_assemblies``, ``seq_auc``, ``seq_auc_pooled``, ``step_auc``,
@@ -66,22 +72,110 @@ def replay_sequence(env, assembly, sequence: Sequence[int]) -> tuple[bool, str |
     return bool(info.get("is_success")), info.get("failure")
 
 
-def _replay_table(table, sequence: Sequence[int]) -> bool:
-    s = 0
-    for a in sequence:
-        if not table.is_valid(s, int(a)):
-            return False
-        s |= 1 << int(a)
-    return s == table.full_state
+@dataclass
+class EpisodeStats:
+    """Outcome of :func:`evaluate`.
+
+    :param episodes: number of episodes run.
+    :param success_rate: fraction of episodes that placed every part.
+    :param dead_end_rate: fraction that ended with a valid placement leaving no valid action.
+    :param invalid_rate: fraction that ended with an invalid action (any other failure).
+    :param mean_steps: mean number of env steps per episode.
+    :param failures: count of each ``info["failure"]`` reason.
+    :param by_size: ``{num_parts: {"episodes", "success_rate", "dead_end_rate", "invalid_rate"}}``.
+    :param seconds: wall time [s].
+    :param mean_act_ms: mean time of one ``act`` call [ms].
+    """
+
+    episodes: int
+    success_rate: float
+    dead_end_rate: float
+    invalid_rate: float
+    mean_steps: float
+    failures: dict[str, int] = field(default_factory=dict)
+    by_size: dict[int, dict[str, float]] = field(default_factory=dict)
+    seconds: float = 0.0
+    mean_act_ms: float = 0.0
+
+    def summary(self) -> str:
+        return (f"{self.episodes} episodes: success {self.success_rate:.3f}, dead end {self.dead_end_rate:.3f}, "
+                f"invalid {self.invalid_rate:.3f}, {self.mean_steps:.2f} steps/episode")
+
+
+def evaluate(policy, env, episodes: int | None = 100, *, assemblies: Iterable | None = None,
+             seed: int | None = 0) -> EpisodeStats:
+    """Run ``policy`` in ``env`` and measure success, dead ends and steps.
+
+    :param policy: any object with ``act(obs, info) -> int`` (``reset(seed=...)`` is called when present).
+    :param env: an ``AssemblySeq-v0`` env (wrapped or not).
+    :param episodes: number of episodes from the env's own assembly source (ignored with ``assemblies``).
+    :param assemblies: optional explicit assemblies, one episode each (``options={"assembly": a}``).
+    :param seed: episode ``i`` resets with ``seed + i`` (None: unseeded).
+    :raises agents.RobotMismatchError: when the policy was trained for another robot than the env's.
+    """
+    if not callable(getattr(policy, "act", None)):
+        raise TypeError(f"evaluate: {type(policy).__name__} has no act(obs, info) method")
+    check = getattr(policy, "check_robot", None)
+    env_robot = getattr(getattr(env, "unwrapped", env), "robot", None)
+    if callable(check) and env_robot is not None:
+        check(env_robot)  # a learned policy knows the robot it was trained for
+    items = list(assemblies) if assemblies is not None else [None] * int(episodes or 0)
+    success = dead = invalid = steps = 0
+    failures: Counter[str] = Counter()
+    per: dict[int, Counter] = {}
+    act_time, act_calls = 0.0, 0
+    t0 = time.perf_counter()
+    for i, asm in enumerate(items):
+        opts = {"assembly": asm} if asm is not None else None
+        obs, info = env.reset(seed=None if seed is None else seed + i, options=opts)
+        reset = getattr(policy, "reset", None)
+        if callable(reset):
+            try:
+                reset(seed=None if seed is None else seed + i)
+            except TypeError:
+                reset()
+        n = int(info.get("num_parts", np.asarray(obs["part_mask"]).sum()))
+        done = False
+        while not done:
+            ta = time.perf_counter()
+            a = policy.act(obs, info)
+            act_time += time.perf_counter() - ta
+            act_calls += 1
+            obs, _, term, trunc, info = env.step(int(a))
+            steps += 1
+            done = term or trunc
+        c = per.setdefault(n, Counter())
+        c["episodes"] += 1
+        if info.get("is_success"):
+            success += 1
+            c["success"] += 1
+        else:
+            reason = info.get("failure") or ("truncated" if trunc else "unknown")
+            failures[reason] += 1
+            if reason == "dead_end":
+                dead += 1
+                c["dead_end"] += 1
+            else:
+                invalid += 1
+                c["invalid"] += 1
+    k = max(len(items), 1)
+    by_size = {
+        n: {"episodes": c["episodes"], "success_rate": c["success"] / c["episodes"],
+            "dead_end_rate": c["dead_end"] / c["episodes"], "invalid_rate": c["invalid"] / c["episodes"]}
+        for n, c in sorted(per.items())
+    }
+    return EpisodeStats(
+        episodes=len(items), success_rate=success / k, dead_end_rate=dead / k, invalid_rate=invalid / k,
+        mean_steps=steps / k, failures=dict(failures), by_size=by_size, seconds=time.perf_counter() - t0,
+        mean_act_ms=1000.0 * act_time / max(act_calls, 1),
+    )
 
 
 def evaluate_records(
     policy,
     records: Iterable,
     *,
-    threshold: float | None = None,
-    max_sequences: int | None = None,
-    time_budget: float | None = None,
+    search=None,
     ks: Iterable[int] = range(1, 11),
     replay: str | None = "table",
     env=None,
@@ -89,16 +183,14 @@ def evaluate_records(
     max_relevant: int = 100_000,
     progress: bool = False,
     validate: bool = False,
-    fallback_thresholds: Sequence[float] = (),
-) -> EvaluationReport:
+) -> PlanningReport:
     """Plan every feasible record and compare with the expert.
 
-    :param policy: a :class:`~agents.planner.BCPolicy`.
+    :param policy: a :class:`~agents.bc_policy.BCPolicy`.
     :param records: labelled records (``.assembly``, ``.solution``, ``.feasible``, optionally ``.table``);
         infeasible ones are skipped.
-    :param threshold: planner threshold lambda (None: the policy's ``threshold``, else 0.5).
-    :param max_sequences: planner cap (None: all sequences, the thesis's setting).
-    :param time_budget: planner time budget per assembly [s].
+    :param search: the planner's :class:`~agents.search.SearchConfig` (default: the policy's, with every
+        sequence returned, ``max_sequences=None``, the thesis's setting).
     :param ks: the k of Precision@k.
     :param replay: ``"env"`` (replay the top sequence through ``env``), ``"table"`` (through the record's
         validity table, the env's pure core) or None.
@@ -107,11 +199,12 @@ def evaluate_records(
     :param max_relevant: assemblies with more expert sequences than this are skipped (REL is enumerated).
     :param progress: tqdm progress bar.
     :param validate: prune the planner with each record's validity table (not the thesis's setting).
-    :param fallback_thresholds: planner fallback thresholds (not the thesis's setting).
     """
     t0 = time.perf_counter()
-    if threshold is None:
-        threshold = float(getattr(policy, "threshold", 0.5))
+    cfg = search if search is not None else dataclasses.replace(policy.search, max_sequences=None)
+    head = cfg.head or policy.head
+    threshold = cfg.threshold if cfg.threshold is not None else policy.with_search(head=head).threshold
+    cfg = dataclasses.replace(cfg, head=head, threshold=threshold)
     recs = [r for r in records if r.feasible]
     ks = list(ks)
     if replay == "env" and env is None:
@@ -141,8 +234,7 @@ def evaluate_records(
         a = rec.assembly
         tp = time.perf_counter()
         table = getattr(rec, "table", None) or sol.table
-        plans = policy.plan(a, threshold=threshold, max_sequences=max_sequences, time_budget=time_budget,
-                            validate=table if validate else None, fallback_thresholds=fallback_thresholds)
+        plans = policy.plan(a, cfg, validate=table if validate else None)
         plan_ms.setdefault(n, []).append(1000.0 * (time.perf_counter() - tp))
         rel = list(sol.sequences())
         seq_items.append(M.sequence_metrics(n, plans, rel, ks))
@@ -153,15 +245,15 @@ def evaluate_records(
                 if replay == "env":
                     ok, _ = replay_sequence(env, a, plans[0].sequence)
                 else:
-                    ok = _replay_table(table, plans[0].sequence)
+                    ok = table.is_valid_sequence(plans[0].sequence)
             replays.setdefault(n, []).append(ok)
         if step_metrics:
             states = [int(s) for s in sol.expert_states()]
-            if getattr(policy, "head", "expert") == "expert":
-                probs = plan_probs = policy.probabilities(a, states)
-            else:  # the thesis's step metric is of the expert head; the error breakdown of what is followed
-                probs = policy.probabilities(a, states, head="expert")
-                plan_probs = policy.probabilities(a, states)
+            if head == "network":
+                probs = plan_probs = policy.probabilities(a, states, head=head)
+            else:  # the thesis's step metric is of the network; the error breakdown of what is followed
+                probs = policy.probabilities(a, states, head="network")
+                plan_probs = policy.probabilities(a, states, head=head)
             bits = np.array([[(int(sol.expert_action_mask(s)) >> i) & 1 for i in range(n)] for s in states])
             step_sizes.append(np.full(probs.size, n))
             step_true.append(bits.ravel())
@@ -175,7 +267,7 @@ def evaluate_records(
                 c[2 * k] += int(cls.sum())
                 c[2 * k + 1] += int((cls & (passed if k else ~passed)).sum())
     agg = M.aggregate_by_size(seq_items)
-    rep = EvaluationReport()
+    rep = PlanningReport()
     step_per: dict[int, float] = {}
     if step_metrics and step_sizes:
         step_per, rep.step_auc_macro = M.step_pr_auc_by_size(

@@ -11,26 +11,30 @@ A part block is the same layer on the bipartite surface -> part edges (each part
 the part's input enters through ``W_r``), followed by a per-graph instance norm and tanh. The head is a
 linear layer + sigmoid per part node: the probability that placing that part now agrees with the expert.
 
-Variants (``GANConfig.variant``):
+Named configurations (:func:`network_config`; a :class:`NetworkConfig` can change any field of either):
 
-* ``"original"``: as in the thesis. The surface blocks never see the state; the assembled-flag of a part
+* ``"thesis"``: as in the thesis. The surface blocks never see the state; the assembled-flag of a part
   enters only the part block, as that part's own input, where GATv2 uses it to weigh the part's own
   surfaces, and afterwards through the per-graph statistics of the part-level instance norm. A part
   cannot see *which* other parts are placed, and the per-graph instance norm before a linear head pins
   the mean logit over a graph's parts, so "all parts placeable" and "one part placeable" are hard to
-  express. Measured: it does not fit this environment's expert (see benchmarks/ablations.py).
-* ``"improved"``: the same surface and part blocks, then ``relation_layers`` (default 3) of relational
+  express. Measured: it does not fit this environment's expert (benchmarks/ablations.py has the
+  changes that make it learn).
+* ``"relational"``: the same surface and part blocks, then ``relation_layers`` (3) of relational
   attention over the complete *part* graph, with the assembled-flags as inputs and learned part-pair edge
   features (a mean over the two parts' surface pairs of an MLP of both surface embeddings and their
-  relation value). Per target part i and source part j (heads h, width d, edge feature e_ij)::
+  relation value), plus the geometric inputs of :class:`~agents.features.FeatureConfig` (``contact``,
+  ``workspace``). Per target part i and source part j (heads h, width d, edge feature e_ij)::
 
       a_ij = softmax_j( q_i . (k_j + W_e e_ij) / sqrt(d) )        q, k, v = linear([x, flag])
       x_i' = tanh(LayerNorm(W_o sum_j a_ij (v_j + W_e e_ij) + W_s [x_i, flag_i]))
 
   (the update of PyG's ``TransformerConv`` with edge features and a root weight, plus a norm). The pair
   features depend only on the assembly, so they are computed once per assembly; the relational layers
-  cost O(N^2) per state, not O(M^2). Optionally ``state_blocks`` final surface blocks also take the
-  owning part's assembled-flag as an input channel.
+  cost O(N^2) per state, not O(M^2).
+
+``state_blocks`` final surface blocks may also take the owning part's assembled-flag as an input channel
+(any configuration).
 
 Two equivalent forward paths: :meth:`GraphAssemblyNetwork.forward` on a (batched) PyG ``HeteroData``
 with PyG's ``GATv2Conv``/``InstanceNorm``, and :meth:`GraphAssemblyNetwork.forward_dense` on a
@@ -51,17 +55,21 @@ from torch_geometric.nn import GATv2Conv
 from torch_geometric.nn.norm import InstanceNorm
 from torch_geometric.utils import scatter, to_dense_adj, to_dense_batch
 
-from agents.graph_data import SP_EDGE, SS_EDGE, DenseBatch, FeatureConfig
+from agents.features import FeatureConfig
+from agents.graph_data import SP_EDGE, SS_EDGE, DenseBatch
 
-__all__ = ["GANConfig", "make_config", "IMPROVED_FEATURES", "GraphAssemblyNetwork", "PairEncoder", "PartRelationLayer", "pooled_latent", "VARIANTS", "NORMS"]
+__all__ = ["NetworkConfig", "network_config", "VARIANTS", "NORMS", "GraphAssemblyNetwork", "PairEncoder",
+           "PartRelationLayer", "pooled_latent"]
 
-VARIANTS = ("original", "improved")
+VARIANTS = ("thesis", "relational")
+"""Named network configurations of :func:`network_config`."""
 NORMS = ("instance", "layer", "none")
+"""Choices of :attr:`NetworkConfig.norm`."""
 
 
 @dataclass(frozen=True)
-class GANConfig:
-    """Architecture of the Graph Assembly Network (defaults: thesis Table 4.1).
+class NetworkConfig:
+    """Architecture of the Graph Assembly Network (defaults: the thesis's network, Table 4.1).
 
     :param hidden_channels: width of every block (94).
     :param surface_blocks: number of surface blocks (3).
@@ -70,15 +78,15 @@ class GANConfig:
     :param dropout: dropout probability on the attention coefficients (0.02).
     :param heads: attention heads per block (1); heads are averaged, so the width stays ``hidden_channels``.
     :param norm_affine: learned scale and shift in the norms (thesis Eq. 4.7: yes).
-    :param norm: ``"instance"`` (thesis: per graph and channel over the graph's nodes), ``"layer"`` (per
-        node over channels) or ``"none"``.
-    :param variant: ``"original"`` or ``"improved"`` (see the module docstring).
-    :param state_blocks: number of final surface blocks that also take the owning part's assembled-flag
-        (``"improved"`` only; default 0).
-    :param relation_layers: relational part-graph layers (``None``: 0 for ``"original"``, 3 for ``"improved"``).
-    :param relation_heads: attention heads of those layers (4; each of width ``hidden_channels // heads``).
-    :param pair_channels: size of the learned part-pair edge features (32).
-    :param features: node input construction (:class:`~agents.graph_data.FeatureConfig`).
+    :param norm: the norm of every block: ``"instance"`` (thesis: per graph and channel over the graph's
+        nodes), ``"layer"`` (per node over channels) or ``"none"``.
+    :param state_blocks: how many of the last surface blocks also take the owning part's assembled-flag
+        as an input channel (thesis: 0, the surfaces never see the state).
+    :param relation_layers: relational attention layers over the complete part graph after the part
+        blocks, with the assembled-flags as inputs (thesis: 0; ``"relational"``: 3).
+    :param relation_heads: attention heads of those layers (each of width ``hidden_channels // heads``).
+    :param pair_channels: size of the learned part-pair edge features of those layers.
+    :param features: node input construction (:class:`~agents.features.FeatureConfig`).
     """
 
     hidden_channels: int = 94
@@ -88,45 +96,38 @@ class GANConfig:
     dropout: float = 0.02
     heads: int = 1
     norm_affine: bool = True
-    norm: str = "instance"
-    variant: str = "original"
-    state_blocks: int | None = None
-    relation_layers: int | None = None
+    norm: str = field(default="instance", metadata={"choices": NORMS})
+    state_blocks: int = 0
+    relation_layers: int = 0
     relation_heads: int = 4
     pair_channels: int = 32
     features: FeatureConfig = field(default_factory=FeatureConfig)
 
     def __post_init__(self) -> None:
+        where = "NetworkConfig"
         if self.norm not in NORMS:
-            raise ValueError(f"norm={self.norm!r} is not one of {NORMS}")
-        if self.variant not in VARIANTS:
-            raise ValueError(f"variant={self.variant!r} is not one of {VARIANTS}")
+            raise ValueError(f"{where}: norm={self.norm!r} is not one of {NORMS}")
         if self.surface_blocks < 1 or self.part_blocks < 1:
-            raise ValueError("surface_blocks and part_blocks must be >= 1")
+            raise ValueError(f"{where}: surface_blocks and part_blocks must be >= 1")
         if self.hidden_channels < 1 or self.heads < 1:
-            raise ValueError("hidden_channels and heads must be >= 1")
+            raise ValueError(f"{where}: hidden_channels and heads must be >= 1")
         if isinstance(self.features, dict):
             object.__setattr__(self, "features", FeatureConfig(**self.features))
-        sb = self.num_state_blocks
-        if not 0 <= sb <= self.surface_blocks:
-            raise ValueError(f"state_blocks={sb} must be in [0, surface_blocks={self.surface_blocks}]")
-        rl = self.num_relation_layers
-        if self.variant == "original" and (sb or rl):
-            raise ValueError("variant='original' has no state blocks or relation layers; use variant='improved'")
-        if rl < 0:
-            raise ValueError(f"relation_layers={rl} must be >= 0")
-        if rl and not 1 <= self.relation_heads <= self.hidden_channels:
-            raise ValueError(f"relation_heads={self.relation_heads} must be in [1, hidden_channels]")
+        if not 0 <= self.state_blocks <= self.surface_blocks:
+            raise ValueError(f"{where}: state_blocks={self.state_blocks} must be in [0, surface_blocks="
+                             f"{self.surface_blocks}]")
+        if self.relation_layers < 0:
+            raise ValueError(f"{where}: relation_layers={self.relation_layers} must be >= 0")
+        if self.relation_layers and not 1 <= self.relation_heads <= self.hidden_channels:
+            raise ValueError(f"{where}: relation_heads={self.relation_heads} must be in [1, hidden_channels]")
 
     @property
-    def num_state_blocks(self) -> int:
-        return 0 if self.state_blocks is None else int(self.state_blocks)
-
-    @property
-    def num_relation_layers(self) -> int:
-        if self.relation_layers is not None:
-            return int(self.relation_layers)
-        return 0 if self.variant == "original" else 3
+    def variant(self) -> str:
+        """``"thesis"`` or ``"relational"`` when this is exactly that named configuration, else ``"custom"``."""
+        for name in VARIANTS:
+            if self == network_config(name):
+                return name
+        return "custom"
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -134,42 +135,52 @@ class GANConfig:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict) -> GANConfig:
+    def from_dict(cls, d: dict) -> NetworkConfig:
+        """Inverse of :meth:`to_dict`; also reads the configs of checkpoints from before the variants were
+        renamed (``variant="original"`` is the thesis network, ``"improved"`` the relational one)."""
+        d = dict(d)
+        feats = dict(d.pop("features", {}) or {})
+        legacy = d.pop("variant", None)
+        if legacy is not None:
+            if legacy not in ("original", "improved"):
+                raise ValueError(f"unknown network variant {legacy!r} in a stored config")
+            if d.get("relation_layers") is None:
+                d["relation_layers"] = 3 if legacy == "improved" else 0
+            if d.get("state_blocks") is None:
+                d["state_blocks"] = 0
+        for key, neutral in (("type_encoding", "scalar"), ("relation_scale", 1.0)):
+            if key in feats:
+                if feats.pop(key) != neutral:
+                    raise ValueError(f"a stored config uses the removed feature option {key!r}")
         known = {f.name for f in fields(cls)}
         unknown = set(d) - known
         if unknown:
-            raise ValueError(f"unknown GANConfig field(s) {sorted(unknown)}")
-        d = dict(d)
-        if "features" in d and isinstance(d["features"], dict):
-            d["features"] = FeatureConfig(**d["features"])
-        return cls(**d)
-
-    def with_features(self, **changes) -> GANConfig:
-        return replace(self, features=replace(self.features, **changes))
+            raise ValueError(f"unknown NetworkConfig field(s) {sorted(unknown)}")
+        fknown = {f.name for f in fields(FeatureConfig)}
+        if set(feats) - fknown:
+            raise ValueError(f"unknown FeatureConfig field(s) {sorted(set(feats) - fknown)}")
+        return cls(**d, features=FeatureConfig(**feats))
 
 
-IMPROVED_FEATURES = {"contact": True, "workspace": True}
-"""Feature defaults of ``variant="improved"`` in :func:`make_config` (explicit options win)."""
+def network_config(variant: str = "relational", **changes) -> NetworkConfig:
+    """A named network configuration, with optional field changes.
 
+    * ``"thesis"``: the thesis's Graph Assembly Network (Table 4.1; 51,701 parameters), thesis inputs.
+    * ``"relational"`` (the default, measured best): the thesis's blocks, then 3 relational attention
+      layers over the part graph that see which parts are placed (see the module docstring), and the
+      geometric inputs (``FeatureConfig(contact=True, workspace=True)``; 203,309 parameters).
 
-def make_config(**options) -> GANConfig:
-    """A :class:`GANConfig` from flat options (``GANConfig`` and ``FeatureConfig`` field names mixed).
-
-    With ``variant="improved"``, the contact edge features and the workspace features are switched on
-    unless ``contact`` / ``workspace`` are given: the improved variant is the architecture *and* the
-    richer inputs; pass ``contact=False, workspace=False`` for the architecture alone.
+    :param variant: one of :data:`VARIANTS`.
+    :param changes: :class:`NetworkConfig` fields to change (``features=FeatureConfig(...)`` included).
+    :raises ValueError: for an unknown variant.
     """
-    feat_keys = {f.name for f in fields(FeatureConfig)}
-    model_keys = {f.name for f in fields(GANConfig)} - {"features"}
-    unknown = set(options) - feat_keys - model_keys
-    if unknown:
-        raise TypeError(f"unknown option(s) {sorted(unknown)} (GANConfig: {sorted(model_keys)}; "
-                        f"FeatureConfig: {sorted(feat_keys)})")
-    feat = {k: v for k, v in options.items() if k in feat_keys}
-    model = {k: v for k, v in options.items() if k in model_keys}
-    if model.get("variant") == "improved":
-        feat = {**IMPROVED_FEATURES, **feat}
-    return GANConfig(**model, features=FeatureConfig(**feat))
+    if variant == "thesis":
+        base = NetworkConfig()
+    elif variant == "relational":
+        base = NetworkConfig(relation_layers=3, features=FeatureConfig(contact=True, workspace=True))
+    else:
+        raise ValueError(f"unknown network variant {variant!r}; choose one of {VARIANTS}")
+    return replace(base, **changes) if changes else base
 
 
 class GraphAssemblyNetwork(nn.Module):
@@ -177,31 +188,25 @@ class GraphAssemblyNetwork(nn.Module):
 
     ``GraphAssemblyNetwork()`` is the thesis-sized model (51,701 trainable parameters with the defaults:
     3 x GATv2 surface blocks 39,950 + 1 GATv2 part block 10,904 + 4 affine instance norms 752 + head 95).
-    ``GraphAssemblyNetwork(variant="improved")`` adds 2 relational layers and the pair encoder (153,625).
+    ``GraphAssemblyNetwork(network_config("relational"))`` adds 3 relational layers, the pair encoder and
+    the geometric inputs (203,309).
 
-    :param config: a :class:`GANConfig`; keyword arguments override its fields. Without ``config`` the
-        keyword arguments go through :func:`make_config` (so ``variant="improved"`` brings its features).
+    :param config: a :class:`NetworkConfig` (default: the thesis's).
 
     Shapes: a batch with P part nodes and S surface nodes gives logits (P,) from :meth:`forward`; a
     :class:`DenseBatch` with B states and at most Np parts gives logits (B, Np) from :meth:`forward_dense`.
     """
 
-    def __init__(self, config: GANConfig | None = None, **overrides) -> None:
+    def __init__(self, config: NetworkConfig | None = None) -> None:
         super().__init__()
-        if config is None:
-            cfg = make_config(**overrides)
-        elif overrides:
-            feat_keys = {f.name for f in fields(FeatureConfig)}
-            feat = {k: overrides.pop(k) for k in list(overrides) if k in feat_keys}
-            cfg = replace(config, **overrides)
-            if feat:
-                cfg = cfg.with_features(**feat)
-        else:
-            cfg = config
+        cfg = NetworkConfig() if config is None else config
+        if not isinstance(cfg, NetworkConfig):
+            raise TypeError(f"GraphAssemblyNetwork(config) takes a NetworkConfig, got {type(cfg).__name__}; "
+                            "use agents.network_config('thesis' | 'relational', ...)")
         self.config = cfg
         c, h = cfg.hidden_channels, cfg.heads
         fs, fp = cfg.features.surface_dim, cfg.features.part_dim
-        first_state = cfg.surface_blocks - cfg.num_state_blocks
+        first_state = cfg.surface_blocks - cfg.state_blocks
         self.surface_convs = nn.ModuleList()
         self.surface_norms = nn.ModuleList()
         for i in range(cfg.surface_blocks):
@@ -220,10 +225,10 @@ class GraphAssemblyNetwork(nn.Module):
         self.first_state_block = first_state
         self.pair = None
         self.relation = nn.ModuleList()
-        if cfg.num_relation_layers:
+        if cfg.relation_layers:
             cs = c if first_state > 0 else fs  # width of the state-independent surface embeddings
             self.pair = PairEncoder(cs, cfg.pair_channels, cfg.features.edge_dim)
-            for _ in range(cfg.num_relation_layers):
+            for _ in range(cfg.relation_layers):
                 self.relation.append(PartRelationLayer(c + 1, c, cfg.relation_heads, cfg.pair_channels, cfg.dropout))
         self.head = nn.Linear(c, 1)
         self.reset_parameters()
@@ -526,7 +531,7 @@ def _dense_pool(conv: GATv2Conv, xl: Tensor, x_part: Tensor, owner: Tensor, smas
     return out + conv.bias
 
 
-def _make_norm(cfg: GANConfig, c: int) -> nn.Module:
+def _make_norm(cfg: NetworkConfig, c: int) -> nn.Module:
     if cfg.norm == "instance":
         return InstanceNorm(c, affine=cfg.norm_affine)
     if cfg.norm == "layer":

@@ -16,61 +16,65 @@ import copy
 import math
 import os
 import time
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 
-from agents.graph_data import DenseBatch, FeatureConfig, StateDataset, build_samples
-from agents.model import GANConfig, GraphAssemblyNetwork, make_config
+from agents.graph_data import DenseBatch
+from agents.model import GraphAssemblyNetwork, NetworkConfig, network_config
+from agents.samples import StateDataset, build_samples
+from agents.search import SearchConfig
+from agents.validity_model import ValidityModelConfig, fit_validity_model
 
-__all__ = ["TrainConfig", "train_bc", "train_model", "bc_loss", "split_assemblies", "evaluate_loss"]
+__all__ = ["TrainConfig", "train_bc", "train_network", "bc_loss", "split_assemblies", "evaluate_loss"]
 
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """Training options (defaults: thesis Table 4.1 where it gives one).
+    """Behaviour-cloning options (defaults: thesis Table 4.1 where it gives one).
 
-    :param epochs: maximum number of epochs (33).
-    :param batch_size: states per batch (256); batches are made of whole assemblies.
-    :param lr: Adam learning rate (0.002182).
-    :param lr_schedule: ``"constant"`` (thesis) or ``"cosine"`` (decay to 0 over ``epochs``).
-    :param reg_weight: weight delta of the already-placed regulariser (0.3).
-    :param weight_decay: Adam weight decay (0).
-    :param val_fraction: fraction of assemblies held out for validation (0.1; 0 disables validation and
-        early stopping).
-    :param patience: epochs without validation improvement before stopping (None: never stop early).
-    :param min_delta: improvement of the validation loss that counts.
-    :param seed: seeds weight init, the split, shuffling and stochastic features.
+    :param epochs: maximum number of epochs (thesis: 33).
+    :param batch_size: states per batch (thesis: 256); batches are made of whole assemblies.
+    :param lr: Adam learning rate (thesis: 0.002182).
+    :param reg_weight: weight delta of the already-placed regulariser (thesis: 0.3).
+    :param val_fraction: fraction of assemblies held out for validation (0 disables validation and early
+        stopping).
+    :param patience: epochs without validation improvement before stopping (None: never stop early); the
+        best weights are kept.
+    :param seed: seeds weight init, the split, shuffling, dropout and stochastic features.
     :param binary: include infeasible assemblies (initial state, all-zero target; thesis Sec. 5.4.4 (a)).
     :param max_states_per_assembly: optional cap of samples per assembly (subsampled, seeded).
-    :param negatives: ``"none"`` (thesis) or ``"successors"`` (also train on states one wrong move off the
-        expert tree with all-zero targets; see :func:`agents.graph_data.build_samples`).
-    :param negative_ratio: at most this many such states per expert state.
     :param num_threads: torch intra-op threads during training (None: leave torch's setting).
     :param progress: show a tqdm progress bar (on stderr).
-    :param max_seconds: optional wall-clock limit [s]; training stops after the epoch that crosses it.
     """
 
     epochs: int = 33
     batch_size: int = 256
     lr: float = 0.002182
-    lr_schedule: str = "constant"
     reg_weight: float = 0.3
-    weight_decay: float = 0.0
     val_fraction: float = 0.1
     patience: int | None = 5
-    min_delta: float = 0.0
     seed: int = 0
     binary: bool = False
     max_states_per_assembly: int | None = None
-    negatives: str = "none"
-    negative_ratio: float = 1.0
     num_threads: int | None = None
     progress: bool = True
-    max_seconds: float | None = None
+
+    def __post_init__(self) -> None:
+        where = "TrainConfig"
+        if self.epochs < 1 or self.batch_size < 1:
+            raise ValueError(f"{where}: epochs={self.epochs} and batch_size={self.batch_size} must be >= 1")
+        if self.lr <= 0:
+            raise ValueError(f"{where}: lr={self.lr} must be > 0")
+        if not 0.0 <= self.val_fraction < 1.0:
+            raise ValueError(f"{where}: val_fraction={self.val_fraction} must be in [0, 1)")
+        if self.patience is not None and self.patience < 1:
+            raise ValueError(f"{where}: patience={self.patience} must be >= 1 (or None)")
+        if self.num_threads is not None and self.num_threads < 1:
+            raise ValueError(f"{where}: num_threads={self.num_threads} must be >= 1 (or None)")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -127,49 +131,31 @@ def split_assemblies(data: StateDataset, val_fraction: float, seed: int) -> tupl
     return data.subset(train_ids), data.subset(val_ids)
 
 
-def _split_options(options: dict[str, Any]) -> tuple[dict, dict, dict]:
-    tkeys = {f.name for f in fields(TrainConfig)}
-    mkeys = {f.name for f in fields(GANConfig)} - {"features"}
-    fkeys = {f.name for f in fields(FeatureConfig)}
-    t, m, f = {}, {}, {}
-    for k, v in options.items():
-        if k in tkeys:
-            t[k] = v
-        elif k in mkeys:
-            m[k] = v
-        elif k in fkeys:
-            f[k] = v
-        else:
-            raise TypeError(
-                f"train_bc: unknown option {k!r} (TrainConfig: {sorted(tkeys)}; GANConfig: {sorted(mkeys)}; "
-                f"FeatureConfig: {sorted(fkeys)})"
-            )
-    return t, m, f
-
-
-def _as_samples(dataset, tc: TrainConfig) -> StateDataset:
+def _as_samples(dataset, tc: TrainConfig, robot) -> StateDataset:
     if isinstance(dataset, StateDataset):
         return dataset
-    if isinstance(dataset, (str, os.PathLike)):
-        import experts
-
-        dataset = experts.load_dataset(dataset)
     return build_samples(dataset, binary=tc.binary, max_states_per_assembly=tc.max_states_per_assembly,
-                         seed=tc.seed, negatives=tc.negatives,
-                         negative_ratio=tc.negative_ratio)
+                         seed=tc.seed, robot=robot)
 
 
-def train_model(
+def train_network(
     samples: StateDataset,
-    model_config: GANConfig,
-    train_config: TrainConfig,
+    network: NetworkConfig,
+    train: TrainConfig,
     val_samples: StateDataset | None = None,
 ) -> tuple[GraphAssemblyNetwork, dict[str, Any]]:
-    """Train a fresh network; returns ``(model in eval mode, info)`` with the per-epoch history."""
-    tc = train_config
+    """Train a fresh network on prepared samples; returns ``(model in eval mode, info)`` with the per-epoch
+    history. Everything random is seeded by ``train.seed``; the global torch RNG is left as it was."""
+    tc = train
     if tc.num_threads is not None:
         torch.set_num_threads(int(tc.num_threads))
-    torch.manual_seed(tc.seed)
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(tc.seed)  # weight init and dropout, inside the fork only
+        return _train(samples, network, tc, val_samples)
+
+
+def _train(samples: StateDataset, model_config: NetworkConfig, tc: TrainConfig,
+           val_samples: StateDataset | None) -> tuple[GraphAssemblyNetwork, dict[str, Any]]:
     rng = np.random.default_rng(tc.seed)
     gen = torch.Generator().manual_seed(tc.seed)
     if val_samples is None:
@@ -179,10 +165,7 @@ def train_model(
     if len(train_s) == 0:
         raise ValueError("train_bc: no training samples (is the dataset empty or all infeasible?)")
     model = GraphAssemblyNetwork(model_config)
-    opt = torch.optim.Adam(model.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
-    if tc.lr_schedule not in ("constant", "cosine"):
-        raise ValueError(f"lr_schedule={tc.lr_schedule!r} is not one of ('constant', 'cosine')")
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(tc.epochs, 1)) if tc.lr_schedule == "cosine" else None
+    opt = torch.optim.Adam(model.parameters(), lr=tc.lr)
     history: list[dict[str, float]] = []
     best_val, best_state, best_epoch, bad = math.inf, None, -1, 0
     t0 = time.perf_counter()
@@ -208,14 +191,12 @@ def train_model(
                 bce_s += parts["bce"] * k
                 reg_s += parts["reg"] * k
                 cnt += k
-            if sched is not None:
-                sched.step()
             row = {"epoch": epoch + 1, "train_loss": tot / max(cnt, 1), "train_bce": bce_s / max(cnt, 1),
                    "train_reg": reg_s / max(cnt, 1), "epoch_seconds": time.perf_counter() - te}
             if val_s is not None and len(val_s):
                 v = evaluate_loss(model, val_s, reg_weight=tc.reg_weight, seed=tc.seed)
                 row["val_loss"] = v
-                if v < best_val - tc.min_delta:
+                if v < best_val:
                     best_val, best_epoch, bad = v, epoch + 1, 0
                     best_state = copy.deepcopy(model.state_dict())
                 else:
@@ -226,9 +207,6 @@ def train_model(
                 bar.set_postfix({k: f"{row[k]:.4f}" for k in ("train_loss", "val_loss") if k in row})
             if tc.patience is not None and val_s is not None and bad >= tc.patience:
                 stopped = "early_stopping"
-                break
-            if tc.max_seconds is not None and time.perf_counter() - t0 > tc.max_seconds:
-                stopped = "max_seconds"
                 break
     finally:
         if bar is not None:
@@ -250,53 +228,77 @@ def train_model(
     return model, info
 
 
-def train_bc(dataset, *, epochs: int = 33, seed: int = 0, val_dataset=None, validity: bool = False,
-             validity_epochs: int = 10, validity_min_steps: int = 4000, **options):
-    """Train a :class:`~agents.planner.BCPolicy` by behaviour cloning of the expert.
+def train_bc(
+    dataset,
+    *,
+    network: NetworkConfig | str = "relational",
+    train: TrainConfig | None = None,
+    validity: ValidityModelConfig | bool = True,
+    search: SearchConfig | None = None,
+    epochs: int | None = None,
+    seed: int | None = None,
+    robot=None,
+    val_dataset=None,
+):
+    """Train a :class:`~agents.bc_policy.BCPolicy` by behaviour cloning of the expert.
 
-    :param dataset: what :func:`experts.load_dataset` returns (any sequence of records with
-        ``.assembly``, ``.feasible``, ``.solution``), a dataset path, or a prepared
-        :class:`~agents.graph_data.StateDataset`.
-    :param epochs: maximum number of epochs (thesis: 33).
-    :param seed: seed of everything random in training.
-    :param val_dataset: optional explicit validation records (else ``val_fraction`` of ``dataset``).
-    :param validity: also fit a :class:`~agents.validity_model.ValidityModel` to the records' validity
-        tables (not in the thesis); the policy then plans with it (``head="valid"``, see :class:`BCPolicy`).
-    :param validity_epochs: its epochs (at least ``validity_min_steps`` optimiser steps).
-    :param options: any :class:`TrainConfig` field (``batch_size``, ``lr``, ``patience``, ``binary``,
-        ``progress``, ...), :class:`~agents.model.GANConfig` field (``variant``, ``hidden_channels``,
-        ``surface_blocks``, ...) or :class:`~agents.graph_data.FeatureConfig` field (``pe_mode``, ...);
-        see :func:`agents.model.make_config` for the feature defaults of ``variant="improved"``.
+    With no options this returns the best planner measured (benchmarks/README.md): the ``"relational"``
+    network and a learned validity model, planning with the validity model (``head="validity"``). The
+    thesis's reproduction is ``train_bc(data, network="thesis", validity=False)``.
+
+    :param dataset: what :func:`experts.load_dataset` returns (or a split of it, or any sequence of
+        records with ``.assembly``, ``.feasible``, ``.solution``), a dataset path, or a prepared
+        :class:`~agents.samples.StateDataset` (then ``validity=False``).
+    :param network: a :class:`~agents.model.NetworkConfig` or a variant name of
+        :func:`~agents.model.network_config` (``"relational"``, ``"thesis"``).
+    :param train: training options (:class:`TrainConfig`; default: its defaults).
+    :param validity: fit a learned :class:`~agents.validity_model.ValidityModel` to the records' validity
+        tables (True: with :class:`~agents.validity_model.ValidityModelConfig` defaults; a config; or
+        False). Not in the thesis.
+    :param search: the policy's planner settings (:class:`~agents.search.SearchConfig`; default: the best
+        head available with its default threshold).
+    :param epochs: shortcut for ``train.epochs``.
+    :param seed: shortcut for ``train.seed`` (seeds the validity model too).
+    :param robot: the robot of the data (default: ``dataset.robot``, which
+        :func:`experts.load_dataset` datasets record; else the default robot).
+    :param val_dataset: optional explicit validation records (else ``train.val_fraction`` of ``dataset``).
     :return: the trained policy; ``policy.train_info`` holds the history and timings.
+    :raises ValueError: for an unknown variant, an empty dataset, or ``validity`` with a ``StateDataset``.
     """
-    from agents.planner import BCPolicy
+    from agents.bc_policy import BCPolicy
 
-    t_opts, m_opts, f_opts = _split_options(options)
-    tc = TrainConfig(epochs=epochs, seed=seed, **t_opts)
+    tc = train or TrainConfig()
+    if epochs is not None:
+        tc = replace(tc, epochs=int(epochs))
+    if seed is not None:
+        tc = replace(tc, seed=int(seed))
+    nc = network_config(network) if isinstance(network, str) else network
+    if not isinstance(nc, NetworkConfig):
+        raise TypeError(f"train_bc: network must be a NetworkConfig or a variant name, got {type(network).__name__}")
+    vc = ValidityModelConfig() if validity is True else (validity or None)
     if isinstance(dataset, (str, os.PathLike)):
         import experts
 
         dataset = experts.load_dataset(dataset)
-    if validity and isinstance(dataset, StateDataset):
-        raise ValueError("train_bc(validity=True) needs the dataset records (their validity tables), "
-                         "not a StateDataset")
-    mc = make_config(**m_opts, **f_opts)
+    if vc is not None and isinstance(dataset, StateDataset):
+        raise ValueError("train_bc: a learned validity model needs the dataset records (their validity tables), "
+                         "not a StateDataset; pass the records or validity=False")
+    if robot is None:
+        robot = getattr(dataset, "robot", None)
     t0 = time.perf_counter()
-    samples = _as_samples(dataset, tc)
-    val = None
-    if val_dataset is not None:
-        val = _as_samples(val_dataset, tc)
+    samples = _as_samples(dataset, tc, robot)
+    if robot is None:
+        robot = samples.robot
+    val = _as_samples(val_dataset, tc, robot) if val_dataset is not None else None
     prep = time.perf_counter() - t0
-    model, info = train_model(samples, mc, tc, val)
+    model, info = train_network(samples, nc, tc, val)
     info["prepare_seconds"] = prep
+    info["network_config"] = nc.to_dict()
+    info["variant"] = nc.variant
     vm = None
-    if validity:
-        from agents.validity_model import fit_validity_model
-
-        vm = fit_validity_model(dataset, epochs=validity_epochs, seed=seed, num_threads=tc.num_threads,
-                                min_steps=validity_min_steps,
+    if vc is not None:
+        vm = fit_validity_model(dataset, vc, seed=tc.seed, robot=robot, num_threads=tc.num_threads,
                                 progress=tc.progress)
         info["validity_model"] = vm.train_info
-    return BCPolicy(model, train_info=info, validity=vm)
-
-
+    info["wall_seconds"] = time.perf_counter() - t0
+    return BCPolicy(model, validity=vm, search=search, robot=robot, train_info=info)

@@ -22,8 +22,9 @@ Contact (``supported``) and the profiles-first rule are geometry, computed exact
 the simulator does. Everything here is a function of the part poses: no simulator runs at planning time.
 Thresholded at 0.5 the probabilities give a :class:`~asp_gym.core.ValidityTable` (:meth:`predict_table`).
 
-A fitted model is specific to the robot, gripper and base pose of the dataset it was fitted on (the
-grasp poses are in world coordinates; ``asp-gym generate --robot`` chooses the robot).
+A fitted model is specific to the robot and gripper of the dataset it was fitted on: the grasp poses
+enter in that robot's base frame, and the model keeps the robot (:attr:`ValidityModel.robot`, saved with
+it). ``asp-gym generate --robot`` chooses the robot of a dataset.
 """
 
 from __future__ import annotations
@@ -38,17 +39,20 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
+from agents.checkpoint import robot_from_plain, robot_to_plain
 from asp_gym.assembly import Assembly
 from asp_gym.core import ValidityTable, support_facts
+from asp_gym.features import base_pose
 from asp_gym.parts import PartType
 from asp_gym.sim.grasps import MAX_VARIANTS, grasp_point, grasp_variants
+from asp_gym.sim.robot import RobotSpec, get_robot
 
 __all__ = ["ValidityModelConfig", "ValidityModel", "GraspFeatures", "grasp_features", "fit_validity_model"]
 
 _NUM_TYPES = len(PartType)
 REACH_DIM = 2 + 3 + 2 + _NUM_TYPES + MAX_VARIANTS
-"""Per-variant inputs: tcp x, y [m]; distance and azimuth (sin, cos) from the base; tool yaw (sin, cos);
-part type one-hot; variant slot one-hot."""
+"""Per-variant inputs: tcp x, y [m] in the robot base frame; distance and azimuth (sin, cos) from the base;
+tool yaw relative to the base (sin, cos); part type one-hot; variant slot one-hot."""
 PAIR_DIM = 3 + 4 + 2 + 2 * _NUM_TYPES + MAX_VARIANTS + 3
 """Per (variant, other part) inputs: other part's centre in the tool frame (x, y [dm], distance); its yaw
 relative to the tool (sin, cos of 1x and 2x); its centre in the placed part's frame (x, y [dm]); both part
@@ -57,16 +61,31 @@ types one-hot; variant slot one-hot; tcp distance from the base and azimuth (sin
 
 @dataclass(frozen=True)
 class ValidityModelConfig:
-    """Size of the two MLPs (reach and block) and the gripper stroke that defines the grasp variants.
+    """The two MLPs (reach and block), the gripper stroke that defines the grasp variants, and training.
 
-    :param hidden: width of the hidden layers (128).
-    :param layers: hidden layers per MLP (3).
+    :param hidden: width of the hidden layers.
+    :param layers: hidden layers per MLP.
     :param max_opening_mm: gripper stroke [mm] (the variants of :func:`asp_gym.sim.grasps.grasp_variants`).
+    :param epochs: passes over the pair samples (Adam, one-cycle learning-rate schedule).
+    :param min_steps: at least this many optimiser steps (more epochs for small datasets).
+    :param lr: peak learning rate.
+    :param batch_size: pair samples per step.
     """
 
     hidden: int = 128
     layers: int = 3
     max_opening_mm: float = 85.0
+    epochs: int = 10
+    min_steps: int = 4000
+    lr: float = 2e-3
+    batch_size: int = 1024
+
+    def __post_init__(self) -> None:
+        for name in ("hidden", "layers", "epochs", "batch_size"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"ValidityModelConfig: {name}={getattr(self, name)} must be >= 1")
+        if self.min_steps < 0 or self.lr <= 0 or self.max_opening_mm <= 0:
+            raise ValueError("ValidityModelConfig: min_steps must be >= 0, lr and max_opening_mm > 0")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -84,8 +103,12 @@ class GraspFeatures:
     first_allowed: np.ndarray
 
 
-def grasp_features(assembly: Assembly, max_opening_mm: float = 85.0) -> GraspFeatures:
-    """The model's inputs for ``assembly`` (part poses in the robot base frame, as in the env's table)."""
+def grasp_features(assembly: Assembly, max_opening_mm: float = 85.0, robot=None) -> GraspFeatures:
+    """The model's inputs for ``assembly``: grasp poses in ``robot``'s base frame (None: the default robot),
+    the other parts relative to each grasp."""
+    (bx0, by0), byaw = base_pose(robot)
+    byaw = math.radians(byaw)
+    cb, sb = math.cos(byaw), math.sin(byaw)
     parts = assembly.parts
     n, k = len(parts), MAX_VARIANTS
     reach = np.zeros((n, k, REACH_DIM), np.float32)
@@ -102,9 +125,10 @@ def grasp_features(assembly: Assembly, max_opening_mm: float = 85.0) -> GraspFea
         ex, ey = cx - cx[a], cy - cy[a]
         px, py = ca * ex + sa * ey, -sa * ex + ca * ey
         for v_i, v in enumerate(grasp_variants(part.type, max_opening_mm)):
-            (gx, gy, _), yaw = grasp_point(part, v)
-            r, az = math.hypot(gx, gy), math.atan2(gy, gx)
-            reach[a, v_i, :7] = (gx, gy, r, math.sin(az), math.cos(az), math.sin(yaw), math.cos(yaw))
+            (gx, gy, _), yaw = grasp_point(part, v)  # world frame [m], [rad]
+            lx, ly = cb * (gx - bx0) + sb * (gy - by0), -sb * (gx - bx0) + cb * (gy - by0)  # base frame
+            r, az = math.hypot(lx, ly), math.atan2(ly, lx)
+            reach[a, v_i, :7] = (lx, ly, r, math.sin(az), math.cos(az), math.sin(yaw - byaw), math.cos(yaw - byaw))
             reach[a, v_i, 7:7 + _NUM_TYPES] = types[a]
             reach[a, v_i, 7 + _NUM_TYPES:] = eye_v[v_i]
             vmask[a, v_i] = True
@@ -136,15 +160,16 @@ def _mlp(cin: int, hidden: int, layers: int) -> nn.Sequential:
 class ValidityModel(nn.Module):
     """Learned reachability and pairwise collision facts; validity probabilities for any state.
 
-    :param config: :class:`ValidityModelConfig` (keyword arguments override its fields).
+    :param config: :class:`ValidityModelConfig`.
+    :param robot: the robot whose facts the model learns (a :class:`~asp_gym.sim.RobotSpec` or name;
+        None: the default robot). Its base pose defines the frame of the grasp inputs.
     """
 
-    def __init__(self, config: ValidityModelConfig | None = None, **overrides) -> None:
+    def __init__(self, config: ValidityModelConfig | None = None, robot: RobotSpec | str | None = None) -> None:
         super().__init__()
         cfg = config or ValidityModelConfig()
-        if overrides:
-            cfg = ValidityModelConfig(**{**cfg.to_dict(), **overrides})
         self.config = cfg
+        self.robot = get_robot(robot)
         self.reach = _mlp(REACH_DIM, cfg.hidden, cfg.layers)
         self.block = _mlp(PAIR_DIM, cfg.hidden, cfg.layers)
         self._cache: dict[Any, tuple] = {}
@@ -154,7 +179,7 @@ class ValidityModel(nn.Module):
         return super().train(mode)
 
     def features(self, assembly: Assembly) -> GraspFeatures:
-        return grasp_features(assembly, self.config.max_opening_mm)
+        return grasp_features(assembly, self.config.max_opening_mm, self.robot)
 
     @torch.no_grad()
     def facts(self, assembly: Assembly) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -198,12 +223,13 @@ class ValidityModel(nn.Module):
 
     # ------------------------------------------------------------------ persistence (plain data)
     def to_plain(self) -> dict[str, Any]:
-        return {"config": self.config.to_dict(),
+        return {"config": self.config.to_dict(), "robot": robot_to_plain(self.robot),
                 "state_dict": {k: v.detach().clone() for k, v in self.state_dict().items()}}
 
     @classmethod
     def from_plain(cls, d: dict[str, Any]) -> ValidityModel:
-        m = cls(ValidityModelConfig(**d["config"]))
+        known = {k: v for k, v in d["config"].items() if k in ValidityModelConfig.__dataclass_fields__}
+        m = cls(ValidityModelConfig(**known), robot=robot_from_plain(d.get("robot")))
         m.load_state_dict(d["state_dict"], strict=True)
         return m.eval()
 
@@ -221,21 +247,38 @@ def _targets(table: ValidityTable, f: GraspFeatures) -> tuple[Tensor, Tensor, Te
     return reach, block, pmask
 
 
-def fit_validity_model(records: Iterable, *, epochs: int = 10, seed: int = 0, lr: float = 2e-3,
-                       batch_size: int = 1024, min_steps: int = 4000, config: ValidityModelConfig | None = None,
-                       num_threads: int | None = None, progress: bool = False) -> ValidityModel:
+def fit_validity_model(records: Iterable, config: ValidityModelConfig | None = None, *, seed: int = 0,
+                       robot: RobotSpec | str | None = None, num_threads: int | None = None,
+                       progress: bool = False) -> ValidityModel:
     """Fit a :class:`ValidityModel` to the validity tables of dataset records (``.assembly``, ``.table``
     or ``.solution.table``); infeasible records count too (their tables are as exact).
 
-    Adam with a one-cycle schedule over ``epochs`` passes of the pair samples, extended to at least
-    ``min_steps`` optimiser steps for small datasets.
+    Adam with a one-cycle schedule over ``config.epochs`` passes of the pair samples, extended to at least
+    ``config.min_steps`` optimiser steps for small datasets. The global torch RNG is left untouched.
 
-    ``model.train_info`` holds the sample counts, the final training losses and the time.
+    :param records: the labelled records (an :func:`experts.load_dataset` dataset or a list of records).
+    :param config: model size and training (:class:`ValidityModelConfig`).
+    :param seed: seed of the initial weights and the sample order.
+    :param robot: the robot of the records (default: ``records.robot`` when the dataset records one, else
+        the default robot).
+    :param num_threads: torch intra-op threads while fitting (None: torch's setting).
+    :param progress: show a progress bar (stderr).
+    :return: the model in eval mode; ``model.train_info`` holds the sample counts, the final training
+        losses and the time.
     """
+    cfg = config or ValidityModelConfig()
+    if robot is None:
+        robot = getattr(records, "robot", None)
     if num_threads is not None:
         torch.set_num_threads(int(num_threads))
-    torch.manual_seed(seed)
-    model = ValidityModel(config)
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        model = ValidityModel(cfg, robot=robot)
+    return _fit(model, records, cfg, seed, progress)
+
+
+def _fit(model: ValidityModel, records: Iterable, cfg: ValidityModelConfig, seed: int, progress: bool) -> ValidityModel:
+    lr, batch_size, epochs, min_steps = cfg.lr, cfg.batch_size, cfg.epochs, cfg.min_steps
     t0 = time.perf_counter()
     rx, ry, px, py = [], [], [], []
     for rec in records:

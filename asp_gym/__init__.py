@@ -17,8 +17,9 @@ import gymnasium
 from asp_gym.assembly import MAX_ASSEMBLY_PARTS, Assembly, Part
 from asp_gym.core import FailureReason, ValidityTable, parts_from_state, state_from_parts, successor
 from asp_gym.errors import InvalidAssemblyError, InvalidRobotError
+from asp_gym.features import part_workspace_cm, surface_contact_cm, surface_workspace_m
 from asp_gym.generator import AssemblyGenerator
-from asp_gym.graph import AssemblyGraph, surface_relation_matrix, workspace_features
+from asp_gym.graph import AssemblyGraph, surface_relation_matrix
 from asp_gym.parts import PART_DIMS, PartType, SurfaceType
 
 __version__ = "0.1.0"
@@ -40,7 +41,9 @@ __all__ = [
     "AssemblyGenerator",
     "AssemblyGraph",
     "surface_relation_matrix",
-    "workspace_features",
+    "part_workspace_cm",
+    "surface_workspace_m",
+    "surface_contact_cm",
     "AssemblySeqEnv",
     "PlacementChecker",
     "RobotSpec",

@@ -15,6 +15,8 @@ __all__ = ["register", "env_demo", "main"]
 def _load_assembly(path: str):
     from asp_gym.assembly import Assembly
 
+    if Path(path).is_dir():
+        raise ValueError(f"{path} is a directory, not an assembly JSON file")
     return Assembly.from_json(Path(path).read_text())
 
 
@@ -46,14 +48,85 @@ def cmd_check(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parse_sequence(text: str) -> tuple[int, ...]:
+    try:
+        seq = tuple(int(tok) for tok in text.split(","))
+    except ValueError:
+        raise ValueError(f"--sequence must be comma-separated part indices such as 1,0,2; got {text!r}") from None
+    return seq
+
+
+def _first_valid_order(table) -> tuple[int, ...] | None:
+    """A complete valid placement order of ``table``'s assembly, by depth-first search over the pure core
+    (lowest part index first; dead-end states are remembered), or None if there is none."""
+    dead: set[int] = set()
+
+    def search(state: int) -> list[int] | None:
+        if state == table.full_state:
+            return []
+        if state in dead:
+            return None
+        for a in table.valid_action_list(state):
+            rest = search(state | (1 << a))
+            if rest is not None:
+                return [a, *rest]
+        dead.add(state)
+        return None
+
+    order = search(0)
+    return None if order is None else tuple(order)
+
+
+def _or(value, default):
+    return default if value is None else value
+
+
 def cmd_render(args: argparse.Namespace) -> int:
+    suffix = Path(args.out).suffix.lower()
+    if suffix == ".gif":
+        return _render_gif(args)
+    if suffix != ".png":
+        raise ValueError(f"--out {args.out!r} must end in .png (a still image) or .gif (an animation)")
+    if Path(args.out).is_dir():
+        raise ValueError(f"--out {args.out!r} is a directory; give a file name ending in .png or .gif")
+    if args.sequence is not None:
+        raise ValueError("--sequence animates a plan: give --out a .gif path (a .png is a still image)")
     from asp_gym.sim.render import SceneRenderer, save_png
 
     a = _load_assembly(args.assembly)
-    r = SceneRenderer(args.robot, height=args.height, width=args.width)
+    r = SceneRenderer(args.robot, height=_or(args.height, 480), width=_or(args.width, 640))
     save_png(args.out, r.render(a, state=(1 << a.num_parts) - 1 if args.placed else 0))
     r.close()
     print(f"wrote {args.out}")
+    return 0
+
+
+def _render_gif(args: argparse.Namespace) -> int:
+    from PIL import Image
+
+    from asp_gym.sim.animation import check_gif_path, render_sequence_gif
+    from asp_gym.sim.checker import PlacementChecker
+
+    out = check_gif_path(args.out)
+    if args.placed:
+        raise ValueError("--placed draws a still image: drop it, or give --out a .png path")
+    a = _load_assembly(args.assembly)
+    seq = _parse_sequence(args.sequence) if args.sequence is not None else None
+    checker = PlacementChecker(args.robot)
+    table = checker.table(a)
+    if seq is None:
+        seq = _first_valid_order(table)
+        if seq is None:
+            raise ValueError(f"{args.assembly}: no complete valid placement order exists for robot "
+                             f"{checker.robot.name!r} (every order reaches a dead end); pass --sequence to "
+                             "animate a valid partial one")
+    path = render_sequence_gif(a, seq, out, robot=checker.robot, width=_or(args.width, 480),
+                               height=_or(args.height, 360), frames_per_part=args.frames_per_part, fps=args.fps,
+                               table=table)
+    with Image.open(path) as im:
+        frames = im.n_frames
+    size = path.stat().st_size
+    print(f"wrote {path} (order {','.join(map(str, seq))}; {frames} frames, {size / 1024:.0f} KiB)")
     return 0
 
 
@@ -122,13 +195,20 @@ def register(subparsers) -> None:
     p.add_argument("--robot", default=None)
     p.set_defaults(func=cmd_check)
 
-    p = subparsers.add_parser("render", help="render an assembly JSON file to PNG (MUJOCO_GL=egl)")
+    p = subparsers.add_parser(
+        "render", help="render an assembly JSON file to a PNG, or animate a placement order to a GIF (MUJOCO_GL=egl)",
+        description="A .png --out is a still image of the assembly; a .gif --out animates the arm placing the parts "
+                    "in the --sequence order (default: the first complete valid order found by depth-first search).")
     p.add_argument("assembly")
-    p.add_argument("--out", default="assembly.png")
-    p.add_argument("--placed", action="store_true", help="draw all parts placed (default: all ghosts)")
+    p.add_argument("--out", default="assembly.png", help="output .png (still) or .gif (animation)")
+    p.add_argument("--placed", action="store_true", help="PNG: draw all parts placed (default: all ghosts)")
+    p.add_argument("--sequence", default=None, metavar="I,J,...",
+                   help="GIF: placement order as comma-separated part indices, e.g. 1,0,2")
     p.add_argument("--robot", default=None)
-    p.add_argument("--height", type=int, default=480)
-    p.add_argument("--width", type=int, default=640)
+    p.add_argument("--height", type=int, default=None, help="frame height [px] (default 480 PNG, 360 GIF)")
+    p.add_argument("--width", type=int, default=None, help="frame width [px] (default 640 PNG, 480 GIF)")
+    p.add_argument("--frames-per-part", type=int, default=12, help="GIF: frames per placed part (default 12)")
+    p.add_argument("--fps", type=float, default=8.0, help="GIF: frames per second (default 8)")
     p.set_defaults(func=cmd_render)
 
     p = subparsers.add_parser("env-demo", help="masked-random episodes in AssemblySeq-v0 + a rendered PNG")
@@ -148,4 +228,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())
+    try:
+        raise SystemExit(main())
+    except (FileNotFoundError, ValueError) as exc:  # one line, like agents.cli:main
+        print(f"asp-gym {sys.argv[1] if len(sys.argv) > 1 else ''}: error: {exc}", file=sys.stderr)
+        raise SystemExit(1) from None

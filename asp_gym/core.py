@@ -203,6 +203,17 @@ class ValidityTable:
         """True when parts remain unplaced but no action is valid."""
         return state != self.full_state and self.valid_actions(state) == 0
 
+    def is_valid_sequence(self, sequence) -> bool:
+        """True when placing ``sequence`` in order from the empty state is valid at every step and places
+        every part (what a replay through the env would report as success)."""
+        s = 0
+        for a in sequence:
+            a = int(a)
+            if not 0 <= a < self.num_parts or not self.is_valid(s, a):
+                return False
+            s |= 1 << a
+        return s == self.full_state
+
     # ------------------------------------------------------------------ serialisation
     def to_arrays(self) -> dict[str, np.ndarray]:
         return {

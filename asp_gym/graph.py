@@ -11,8 +11,8 @@ For an assembly with N parts and M surfaces at state ``S`` (bitmask of placed pa
 
 Only relative distances enter, so the graph is invariant to rotating or mirroring the whole assembly
 (up to the renumbering those transformations induce). It does NOT see where the assembly sits relative to
-the robot base, although reachability depends on it; :func:`workspace_features` exposes that optional
-information (per-part position in the robot base frame) for learners that want it.
+the robot base, although reachability depends on it; :mod:`asp_gym.features` gives that
+information (positions in the robot base frame, in named units) for learners that want it.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import numpy as np
 
 from asp_gym.assembly import Assembly
 
-__all__ = ["AssemblyGraph", "surface_relation_matrix", "workspace_features", "MAX_DISTANCE_CM"]
+__all__ = ["AssemblyGraph", "surface_relation_matrix", "MAX_DISTANCE_CM"]
 
 MAX_DISTANCE_CM = 400.0
 """Upper bound of any surface distance on the table [cm] (the table diagonal), used for space bounds."""
@@ -42,17 +42,6 @@ def surface_relation_matrix(assembly: Assembly) -> np.ndarray:
     rel = np.where(part[:, None] == part[None, :], 1.0, rel)
     np.fill_diagonal(rel, 0.0)
     return np.round(rel, 6).astype(np.float32)
-
-
-def workspace_features(assembly: Assembly, base_pos_m=(0.0, 0.0), base_yaw_deg: float = 0.0) -> np.ndarray:
-    """Per-part ``[radius_cm, x_cm, y_cm]`` of the part centre in the robot base frame, shape (N, 3)."""
-    c, s = np.cos(np.radians(base_yaw_deg)), np.sin(np.radians(base_yaw_deg))
-    out = np.zeros((assembly.num_parts, 3), dtype=np.float32)
-    for i, p in enumerate(assembly.parts):
-        dx, dy = p.x_mm / 10.0 - base_pos_m[0] * 100.0, p.y_mm / 10.0 - base_pos_m[1] * 100.0
-        x, y = c * dx + s * dy, -s * dx + c * dy
-        out[i] = (np.hypot(x, y), x, y)
-    return out
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,7 +1,9 @@
-"""Shared plumbing of the agents benchmarks: dataset subsets, training, tables, output files.
+"""Shared plumbing of the benchmarks: arguments, dataset subsets, training, tables, result files.
 
-Every benchmark writes ``runs/<name>/results.json``, ``runs/<name>/results.md`` and PNG plots, and prints
-the Markdown table.
+Every benchmark writes its small result files to ``benchmarks/results/`` (``<name>.json``, ``<name>.md``
+and ``<name>_*.png``; committed, so that every figure in the READMEs can be checked against the file it
+comes from) and prints the Markdown. Large intermediate outputs (trained models, per-fold caches) go
+under ``runs/`` (not committed). ``--results-dir`` redirects the result files (the smoke tests use it).
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ import platform
 import sys
 import time
 from collections.abc import Iterable, Sequence
-from dataclasses import asdict, fields
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -38,50 +40,26 @@ THESIS_ONE_TO_MANY_STEP_AUC = {
 """Thesis Table 5.1: step-by-step AUC."""
 
 
+RESULTS_DIR = Path(__file__).resolve().parent / "results"
+"""Where the committed result files live."""
+
+
 def parse_args(cls, argv: Sequence[str] | None, description: str):
-    """argparse over the fields of dataclass ``cls`` (``--field-name``; bools become flags)."""
+    """The benchmark's argument dataclass ``cls`` from the command line (``--field-name``; bools are
+    ``--flag/--no-flag``), via the project's one dataclass-to-argparse helper."""
     import argparse
 
+    from asp_gym.cli_args import add_dataclass_arguments, dataclass_from_arguments
+
     p = argparse.ArgumentParser(description=description)
-    for f in fields(cls):
-        name = "--" + f.name.replace("_", "-")
-        default = f.default
-        helptext = f.metadata.get("help", "") if f.metadata else ""
-        if f.type in ("bool", bool):
-            p.add_argument(name, action=argparse.BooleanOptionalAction, default=default, help=helptext)
-        elif f.type in ("tuple[int, ...]", "list[int]"):
-            p.add_argument(name, type=int, nargs="+", default=list(default), help=helptext)
-        elif f.type in ("int | None",):
-            p.add_argument(name, type=_opt(int), default=default, help=helptext)
-        elif f.type in ("float | None",):
-            p.add_argument(name, type=_opt(float), default=default, help=helptext)
-        elif f.type in ("int", int):
-            p.add_argument(name, type=int, default=default, help=helptext)
-        elif f.type in ("float", float):
-            p.add_argument(name, type=float, default=default, help=helptext)
-        else:
-            p.add_argument(name, type=str, default=default, help=helptext)
-    ns = p.parse_args(argv)
-    kw = {f.name: getattr(ns, f.name) for f in fields(cls)}
-    for f in fields(cls):
-        if f.type in ("tuple[int, ...]",):
-            kw[f.name] = tuple(kw[f.name])
-    return cls(**kw)
+    add_dataclass_arguments(p, cls)
+    return dataclass_from_arguments(cls, p.parse_args(argv))
 
 
-def _opt(t):
-    def conv(s: str):
-        return None if s.lower() in ("none", "null", "") else t(s)
-
-    return conv
-
-
-def setup(seed: int, threads: int | None) -> None:
-    """Explicit seeding block: numpy/torch global seeds (the libraries' own code uses explicit seeds too)."""
+def setup(threads: int | None) -> None:
+    """Torch threads for the run. Nothing is seeded globally: every random step takes an explicit seed."""
     import torch
 
-    np.random.seed(seed)
-    torch.manual_seed(seed)
     if threads is not None:
         torch.set_num_threads(int(threads))
 
@@ -100,18 +78,18 @@ def load_feasible(path: str, max_assemblies: int | None, seed: int, sizes: Itera
     return data
 
 
-def train(records, args, **overrides):
-    """``agents.train_bc`` with the benchmark's budget fields (epochs, seed, variant, ...)."""
-    from agents.train import train_bc
+def train(records, args, network=None, validity=False, **train_changes):
+    """``agents.train_bc`` with the benchmark's budget (``args.epochs``, ``seed``, ``patience``, ``threads``,
+    ``progress``) on the network ``network`` (a NetworkConfig, or None for ``args.variant``)."""
+    from agents import TrainConfig, network_config, train_bc
 
-    opts = dict(epochs=args.epochs, seed=args.seed, variant=args.variant, progress=args.progress,
-                num_threads=args.threads, patience=args.patience)
-    for name in ("lr_schedule", "negatives"):  # optional benchmark fields
-        if getattr(args, name, None) is not None:
-            opts[name] = getattr(args, name)
-    opts.update(overrides)
+    opts = dict(epochs=args.epochs, seed=args.seed, patience=args.patience, num_threads=args.threads,
+                progress=args.progress)
+    opts.update(train_changes)
+    tc = TrainConfig(**opts)
+    nc = network if network is not None else network_config(args.variant)
     t0 = time.perf_counter()
-    pol = train_bc(records, **opts)
+    pol = train_bc(records, network=nc, train=tc, validity=validity)
     pol.train_info["wall_seconds"] = time.perf_counter() - t0
     return pol
 
@@ -198,27 +176,50 @@ def cached_job(args, name: str, key: dict, fn) -> Any | None:
     return result
 
 
-def write_outputs(out_dir: str | Path, args, results: dict[str, Any], markdown: str,
+def write_outputs(name: str, args, results: dict[str, Any], markdown: str,
                   figures: dict[str, Any] | None = None, command: str | None = None) -> Path:
-    """Write results.json / results.md / PNGs into ``out_dir``; print the Markdown."""
+    """Write ``<name>.json`` / ``<name>.md`` / ``<name>_<figure>.png`` into ``args.results_dir`` (default
+    :data:`RESULTS_DIR`), atomically; print the Markdown."""
     from agents.metrics import as_jsonable
 
-    out = Path(out_dir)
+    out = Path(getattr(args, "results_dir", "") or RESULTS_DIR)
     out.mkdir(parents=True, exist_ok=True)
-    payload = {"args": asdict(args), "environment": environment(), "command": command, **results}
-    (out / "results.json").write_text(json.dumps(as_jsonable(payload), indent=2))
-    head = f"Command: `{command}`\n\n" if command else ""
-    (out / "results.md").write_text(head + markdown + "\n")
-    for name, fig in (figures or {}).items():
-        fig.savefig(out / name, dpi=110, bbox_inches="tight")
+    payload = {"benchmark": name, "command": command, "args": asdict(args), "environment": environment(), **results}
+    _write_text_atomic(out / f"{name}.json", json.dumps(as_jsonable(payload), indent=1) + "\n")
+    head = f"<!-- written by {command or name}; do not edit by hand -->\n\nCommand: `{command}`\n\n"
+    _write_text_atomic(out / f"{name}.md", head + markdown.rstrip() + "\n")
+    for fig_name, fig in (figures or {}).items():
+        path = out / f"{name}_{fig_name}"
+        tmp = path.with_name(path.stem + ".tmp" + path.suffix)
+        fig.savefig(tmp, dpi=100, bbox_inches="tight")
+        os.replace(tmp, path)
     print(markdown)
-    print(f"\nwrote {out / 'results.json'}, {out / 'results.md'}" + (f" and {len(figures)} PNG(s)" if figures else ""))
+    print(f"\nwrote {out / (name + '.json')}, {out / (name + '.md')}"
+          + (f" and {len(figures)} PNG(s)" if figures else ""))
     return out
 
 
+def _write_text_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
 def command_line(script: str, argv: Sequence[str] | None) -> str:
+    """The command that produced a result (``--results-dir`` left out: it says where, not what)."""
     args = list(sys.argv[1:] if argv is None else argv)
-    return " ".join([".venv/bin/python", script, *args])
+    keep, skip = [], False
+    for a in args:
+        if skip:
+            skip = False
+            continue
+        if a == "--results-dir":
+            skip = True
+            continue
+        if a.startswith("--results-dir="):
+            continue
+        keep.append(a)
+    return " ".join([".venv/bin/python", script, *keep])
 
 
 def plt():
@@ -228,3 +229,52 @@ def plt():
     import matplotlib.pyplot as pyplot
 
     return pyplot
+
+
+def result_name(base: str, suffix: str = "") -> str:
+    """The result files' name: ``base`` (the script's name), or ``base_<suffix>`` for another configuration
+    committed next to it (``--name``); ``suffix`` may hold letters, digits, ``-`` and ``_``."""
+    import re
+
+    suffix = suffix.strip()
+    if not suffix:
+        return base
+    if not re.fullmatch(r"[A-Za-z0-9_-]+", suffix):
+        raise SystemExit(f"--name {suffix!r}: use letters, digits, '-' and '_' only (it names result files)")
+    return f"{base}_{suffix}"
+
+
+def downsample_curve(curve, max_points: int = 200, nd: int = 4) -> list[list[float]]:
+    """``[precision, recall]`` of a PR curve at most ``max_points`` points long (evenly spaced along the
+    curve, first and last kept), rounded to ``nd`` decimals: small enough for a committed result file."""
+    prec, rec = (list(curve[0]), list(curve[1])) if curve is not None and len(curve) == 2 else ([], [])
+    if len(prec) > max_points:
+        keep = np.unique(np.linspace(0, len(prec) - 1, max_points).round().astype(int))
+        prec, rec = [prec[i] for i in keep], [rec[i] for i in keep]
+    return [[round(float(x), nd) for x in prec], [round(float(x), nd) for x in rec]]
+
+
+def is_perfect(values: Iterable[float | None], nd: int = 3) -> bool:
+    """Whether every non-missing value prints as 1 at ``nd`` decimals (AUC 1.000, replay 1.000)."""
+    v = [float(x) for x in values if x is not None and not np.isnan(x)]
+    return bool(v) and all(round(x, nd) >= 1.0 for x in v)
+
+
+def why_perfect(kind: str) -> str:
+    """Why a perfect result of a planner of kind ``kind`` is easy here (one sentence for the Markdown):
+    ``"validity"`` (a learned validity model plans), ``"table"`` (pruned by the simulator's own table)
+    or ``"network"`` (the network alone)."""
+    pairwise = ("validity in this simulator is pairwise and state-independent by construction (a fixed "
+                "descent per grasp variant: reachable or not, blocked or not by each other part), and a "
+                "complete sequence is an expert sequence exactly when every step is valid")
+    if kind == "validity":
+        return (f"Why this is easy: {pairwise}; the learned validity model is given the grasp set and "
+                "composes those per-part and per-pair facts exactly, so up to its per-fact error it "
+                "retrieves exactly the expert sequences.")
+    if kind == "table":
+        return ("Why this is easy: pruned with the simulator's own validity table, every retrieved sequence "
+                "is executable by construction; replay can fail only when no sequence is found.")
+    if kind == "network":
+        return (f"Why this is easy: {pairwise}, so a network that sees which parts are placed has only those "
+                "pairwise facts to learn.")
+    raise ValueError(f"why_perfect: unknown kind {kind!r}")

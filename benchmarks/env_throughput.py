@@ -1,6 +1,7 @@
 """Environment throughput and constraint statistics of AssemblySeq-v0 (issue: the env foundation).
 
-Prints and saves (JSON + Markdown + PNG) to ``--out`` (default ``runs/env_throughput``):
+Prints and saves ``benchmarks/results/env_throughput.{json,md}`` and ``env_throughput_results.png``
+(``--quick``: ``env_throughput_quick.*``; ``--results-dir`` redirects them):
 
 * env ``step()`` per second with the masked random policy (raw env and ``gym.make`` wrapped), and the
   ratio to gymnasium's ``CartPole-v1`` stepped in the same process;
@@ -18,13 +19,11 @@ Run on one core::
 
 from __future__ import annotations
 
-import argparse
-import json
 import os
 import time
 from dataclasses import asdict, dataclass
-from pathlib import Path
 
+import _common as C  # benchmarks/ is sys.path[0] when a script here runs
 import gymnasium as gym
 import numpy as np
 
@@ -36,7 +35,19 @@ from asp_gym.sim.checker import PlacementChecker
 
 @dataclass
 class Args:
-    out: str = "runs/env_throughput"
+    """Budget of the benchmark.
+
+    :param seed: seed of the assemblies and the policy.
+    :param mix_assemblies: assemblies of the 3-7 mix for the constraint statistics.
+    :param table_sizes: sizes of the validity-table timing.
+    :param tables_per_size: assemblies per size of that timing.
+    :param steps: env steps of the step-rate measurement.
+    :param resets: resets of the reset-rate measurement.
+    :param random_episodes: masked-random episodes per feasible assembly.
+    :param results_dir: where the result files go (default benchmarks/results).
+    :param quick: tiny budgets (smoke test).
+    """
+
     seed: int = 0
     mix_assemblies: int = 400
     table_sizes: tuple[int, ...] = tuple(range(3, 16))
@@ -44,7 +55,13 @@ class Args:
     steps: int = 100_000
     resets: int = 2_000
     random_episodes: int = 200
+    results_dir: str = ""
     quick: bool = False
+
+    def __post_init__(self) -> None:
+        if self.quick:
+            self.mix_assemblies, self.table_sizes, self.tables_per_size = 20, (3, 7), 2
+            self.steps, self.resets, self.random_episodes = 500, 40, 10
 
 
 def masked_random_success(table, rng, episodes: int) -> float:
@@ -205,12 +222,8 @@ def to_markdown(r: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def plot(r: dict, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+def plot(r: dict):
+    plt = C.plt()
     fig, ax = plt.subplots(1, 2, figsize=(10, 3.8))
     sizes = list(r["table_build_ms"])
     ax[0].plot(sizes, [r["table_build_ms"][n]["median"] for n in sizes], "o-", label="median")
@@ -223,29 +236,14 @@ def plot(r: dict, path: Path) -> None:
     ax[1].bar([str(n) for n in ns], [bs[n]["masked_random_success"] or 0 for n in ns])
     ax[1].set(xlabel="parts", ylabel="success rate", ylim=(0, 1), title="masked-random policy, feasible assemblies")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return fig
 
 
 def main(argv=None) -> dict:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--out", default=Args.out)
-    p.add_argument("--seed", type=int, default=Args.seed)
-    p.add_argument("--quick", action="store_true", help="tiny budgets (smoke test)")
-    ns = p.parse_args(argv)
-    args = Args(out=ns.out, seed=ns.seed, quick=ns.quick)
-    if ns.quick:
-        args = Args(out=ns.out, seed=ns.seed, quick=True, mix_assemblies=20, table_sizes=(3, 7),
-                    tables_per_size=2, steps=500, resets=40, random_episodes=10)
+    args = C.parse_args(Args, argv, __doc__.split("\n")[0])
     r = run(args)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "results.json").write_text(json.dumps(r, indent=2))
-    md = to_markdown(r)
-    (out / "results.md").write_text(md)
-    plot(r, out / "results.png")
-    print(md)
-    print(f"saved {out}/results.json, results.md, results.png")
+    C.write_outputs("env_throughput" + ("_quick" if args.quick else ""), args, r, to_markdown(r),
+                    {"results.png": plot(r)}, C.command_line("benchmarks/env_throughput.py", argv))
     return r
 
 

@@ -13,7 +13,8 @@ Measures, in one process (= per core), for random natural-mix assemblies
    (:meth:`PlacementChecker.check_direct`, what a simulator without the cached table must do; the
    thesis's data came from such an exhaustive simulation).
 
-Writes ``results.json``, ``results.md``, ``throughput.png`` and ``speedup.png`` to ``--out``.
+Writes ``benchmarks/results/expert_throughput.{json,md}`` and ``expert_throughput_{throughput,speedup}.png``
+(``--quick``: ``expert_throughput_quick.*``; ``--results-dir`` redirects them).
 
 Reproduce the published numbers::
 
@@ -23,16 +24,14 @@ Reproduce the published numbers::
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import itertools
-import json
 import platform
 import statistics
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
+import _common as C  # benchmarks/ is sys.path[0] when a script here runs
 import numpy as np
 
 
@@ -58,7 +57,8 @@ class Args:
     """assemblies per direct-check size"""
     robot: str = "iiwa7"
     seed: int = 0
-    out: str = "runs/expert_throughput"
+    results_dir: str = ""
+    """where the result files go (default benchmarks/results)"""
     quick: bool = False
     """tiny budget (smoke test)"""
 
@@ -68,21 +68,6 @@ class Args:
             self.per_size, self.mix = 2, 10
             self.bf_sizes, self.bf_per_size = (3, 5), 2
             self.env_sizes, self.direct_sizes, self.direct_per_size = (3,), (3,), 1
-
-
-def parse_args(argv=None) -> Args:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    for f in dataclasses.fields(Args):
-        default = f.default
-        if isinstance(default, tuple):
-            p.add_argument(f"--{f.name.replace('_', '-')}", type=int, nargs="+", default=list(default))
-        elif isinstance(default, bool):
-            p.add_argument(f"--{f.name.replace('_', '-')}", action="store_true")
-        else:
-            p.add_argument(f"--{f.name.replace('_', '-')}", type=type(default), default=default)
-    ns = p.parse_args(argv)
-    kw = {k: tuple(v) if isinstance(v, list) else v for k, v in vars(ns).items()}
-    return Args(**kw)
 
 
 def _bf_core(table) -> int:
@@ -240,9 +225,8 @@ def run(args: Args) -> dict:
     }
 
 
-def write_outputs(res: dict, out: Path) -> None:
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "results.json").write_text(json.dumps(res, indent=2, default=str) + "\n")
+def report(res: dict) -> tuple[str, dict]:
+    """The Markdown tables and the figures of a result."""
     lines = ["# Expert labelling throughput (one process = one core)", "",
              "| parts | asm/s | table [ms] | search [ms] | search max [ms] | label median [ms] | label max [ms] "
              "| feasible | max orders |",
@@ -268,17 +252,10 @@ def write_outputs(res: dict, out: Path) -> None:
         d_x = f"{r['speedup_vs_direct_end_to_end']:.0f}" if "speedup_vs_direct_end_to_end" in r else "-"
         lines.append(f"| {n} | {r['orders']} | {r['search_ms']:.3f} | {r['bf_core_ms']:.2f} | "
                      f"{r['speedup_search']:.1f} | {r['speedup_end_to_end']:.2f} | {env_ms} | {env_x} | {d_ms} | {d_x} |")
-    a = res["args"]
     lines += ["", "Speed-ups: search alone vs brute force alone; 'with table' = (table + brute force) / (table + "
-              "search); 'vs direct' = brute force with a direct MuJoCo check per placement / (table + search).",
-              "", f"Command: `MUJOCO_GL=egl .venv/bin/python benchmarks/expert_throughput.py"
-              f"{' --quick' if a['quick'] else ''} --seed {a['seed']} --out {a['out']}`", ""]
-    (out / "results.md").write_text("\n".join(lines))
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+              "search); 'vs direct' = brute force with a direct MuJoCo check per placement / (table + search).", ""]
+    plt = C.plt()
+    figs = {}
 
     sizes = list(res["per_size"])
     fig, ax = plt.subplots(figsize=(6, 4), layout="constrained")
@@ -289,8 +266,7 @@ def write_outputs(res: dict, out: Path) -> None:
     ax.set_xlabel("parts per assembly")
     ax.set_ylabel("assemblies / s per core")
     ax.legend()
-    fig.savefig(out / "throughput.png", dpi=110)
-    plt.close(fig)
+    figs["throughput.png"] = fig
     bsizes = list(res["brute_force"])
     fig, ax = plt.subplots(figsize=(6, 4), layout="constrained")
     ax.plot(bsizes, [res["brute_force"][n]["speedup_search"] for n in bsizes], "o-", label="search vs core replay")
@@ -302,15 +278,16 @@ def write_outputs(res: dict, out: Path) -> None:
     ax.set_xlabel("parts per assembly")
     ax.set_ylabel("speed-up over all N! orders")
     ax.legend()
-    fig.savefig(out / "speedup.png", dpi=110)
-    plt.close(fig)
+    figs["speedup.png"] = fig
+    return "\n".join(lines), figs
 
 
 def main(argv=None) -> dict:
-    args = parse_args(argv)
+    args = C.parse_args(Args, argv, __doc__.split("\n\n")[0])
     res = run(args)
-    write_outputs(res, Path(args.out))
-    print(f"wrote {args.out}/results.json, results.md, throughput.png, speedup.png")
+    md, figs = report(res)
+    C.write_outputs("expert_throughput" + ("_quick" if args.quick else ""), args, res, md, figs,
+                    C.command_line("benchmarks/expert_throughput.py", argv))
     return res
 
 

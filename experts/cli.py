@@ -4,6 +4,10 @@ The top-level ``asp-gym`` command adds these with :func:`register`; :func:`main`
 
     python -m experts.cli generate runs/data/asp20k --num 20000 --workers 2
     python -m experts.cli dataset-stats runs/data/asp20k
+
+The ``generate`` flags other than the path, ``--num``, ``--resume``, ``--progress`` and
+``--max-new-shards`` are the fields of :class:`experts.generate.GenerationConfig` (help text from its
+docstring), built with :mod:`asp_gym.cli_args`.
 """
 
 from __future__ import annotations
@@ -12,31 +16,47 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-__all__ = ["register", "main"]
+from asp_gym.cli_args import add_dataclass_arguments, dataclass_from_arguments, field_help
+
+__all__ = ["register", "main", "generation_config_from_args"]
+
+# GenerationConfig fields without a generated flag: size_weights has its own (it also takes the older
+# comma-separated form), generator_params is a mapping (Python API only).
+_CUSTOM_FIELDS = ("size_weights", "generator_params")
+
+
+def _weights(text: str) -> list[float]:
+    """One ``--size-weights`` value: a number, or several separated by commas."""
+    try:
+        return [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a number or a comma-separated list of numbers") from None
+
+
+def generation_config_from_args(args: argparse.Namespace):
+    """The :class:`~experts.generate.GenerationConfig` of parsed ``generate`` arguments.
+
+    A negative ``--infeasible-fraction`` (the older spelling) means None, the natural mix.
+
+    :raises ValueError: for an invalid field value (the message names the field).
+    """
+    from experts.generate import GenerationConfig
+
+    frac = args.infeasible_fraction
+    if frac is not None and frac < 0:
+        frac = None
+    weights = None if args.size_weights is None else tuple(x for part in args.size_weights for x in part)
+    return dataclass_from_arguments(GenerationConfig, args, exclude=_CUSTOM_FIELDS, infeasible_fraction=frac,
+                                    size_weights=weights or None)
 
 
 def _generate(args: argparse.Namespace) -> int:
-    from experts.dataset import generate_dataset
+    from experts.generate import generate_dataset
 
-    weights = None
-    if args.size_weights:
-        weights = [float(x) for x in args.size_weights.split(",")]
-    frac = None if args.infeasible_fraction < 0 else args.infeasible_fraction
-    res = generate_dataset(
-        args.path,
-        args.num,
-        infeasible_fraction=frac,
-        min_parts=args.min_parts,
-        max_parts=args.max_parts,
-        size_weights=weights,
-        robot=args.robot,
-        seed=args.seed,
-        workers=args.workers,
-        resume=args.resume,
-        shard_size=args.shard_size,
-        progress=not args.no_progress,
-        max_new_shards=args.max_new_shards,
-    )
+    config = generation_config_from_args(args)
+    res = generate_dataset(args.path, args.num, config, resume=args.resume, progress=args.progress,
+                           max_new_shards=args.max_new_shards)
     share = res.num_feasible / res.num_records if res.num_records else 0.0
     print(
         f"{res.path}: {res.num_records} assemblies ({res.num_feasible} feasible, {res.num_infeasible} infeasible, "
@@ -57,26 +77,25 @@ def _stats(args: argparse.Namespace) -> int:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``generate`` and ``dataset-stats`` subcommands (each sets ``func``)."""
-    g = subparsers.add_parser("generate", help="generate an expert-labelled assembly dataset",
-                              description="Generate random assemblies, label them with the exact expert, "
-                                          "and write them in atomic shards (see experts/dataset.py).")
+    from experts.generate import GenerationConfig
+
+    g = subparsers.add_parser(
+        "generate", help="generate an expert-labelled assembly dataset",
+        description="Generate random assemblies, label them with the exact expert, and write them in atomic, "
+                    "resumable shards (see experts/generate.py; the format is in experts/dataset.py). "
+                    "--infeasible-fraction none (or a negative value) keeps the generator's natural mix.")
     g.add_argument("path", help="output dataset directory")
-    g.add_argument("--num", type=int, default=20_000, help="number of assemblies (default 20000)")
-    g.add_argument("--infeasible-fraction", type=float, default=0.1,
-                   help="target share of infeasible assemblies (default 0.1 = thesis's 18000+2000; "
-                        "negative: keep the generator's natural mix)")
-    g.add_argument("--min-parts", type=int, default=3, help="smallest assembly (default 3)")
-    g.add_argument("--max-parts", type=int, default=7, help="largest assembly (default 7)")
-    g.add_argument("--size-weights", default=None,
-                   help="comma-separated relative draw frequency per size min..max (default uniform)")
-    g.add_argument("--robot", default=None, help="robot name (default iiwa7)")
-    g.add_argument("--seed", type=int, default=0, help="dataset seed (default 0)")
-    g.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
-    g.add_argument("--shard-size", type=int, default=250, help="records per shard (default 250)")
+    g.add_argument("--num", type=int, default=20_000, help="number of assemblies (default: %(default)s)")
+    add_dataclass_arguments(g, GenerationConfig, exclude=_CUSTOM_FIELDS)
+    g.add_argument("--size-weights", type=_weights, nargs="+", default=None, metavar="W",
+                   help=field_help(GenerationConfig)["size_weights"]
+                   + " Space- or comma-separated (default: uniform)")
     g.add_argument("--max-new-shards", type=int, default=None,
                    help="stop after this many new shards (continue later with --resume)")
-    g.add_argument("--resume", action="store_true", help="continue an interrupted generation")
-    g.add_argument("--no-progress", action="store_true", help="no progress bar")
+    g.add_argument("--resume", action="store_true",
+                   help="continue an interrupted generation (the other flags must match the first run)")
+    g.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
+                   help="show a progress bar on stderr (default: %(default)s)")
     g.set_defaults(func=_generate)
 
     s = subparsers.add_parser("dataset-stats", help="write a dataset card (Markdown + Fig. 5.2 plots)")
@@ -86,17 +105,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run one of this module's subcommands; returns the exit code (2 on a dataset error)."""
-    from experts.dataset import DatasetError
-
+    """Run one of this module's subcommands; returns the exit code (2 on a user error: a bad argument or a
+    missing, corrupt or mismatched dataset, printed as one line ``asp-gym <command>: error: ...``)."""
     parser = argparse.ArgumentParser(prog="asp-gym", description="expert dataset tools")
     sub = parser.add_subparsers(dest="command", required=True)
     register(sub)
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except DatasetError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    except (ValueError, OSError) as exc:  # DatasetError and InvalidRobotError are ValueErrors
+        print(f"asp-gym {args.command}: error: {exc}", file=sys.stderr)
         return 2
 
 

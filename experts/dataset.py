@@ -1,4 +1,7 @@
-"""Expert-labelled assembly datasets: generation in atomic shards, the on-disk format, loading, splits.
+"""Expert-labelled assembly datasets: the on-disk format, its record/table codec, loading, splits.
+
+Writing a dataset (shard tasks, workers, atomic writes, resume) is :mod:`experts.generate`; this module
+reads and verifies what it wrote.
 
 On-disk format ``asp_gym.expert_dataset``, version 1
 ====================================================
@@ -21,7 +24,8 @@ key                    content
 ``params``             everything a shard's content depends on: ``num_assemblies``, ``infeasible_fraction``
                        (``null``: the generator's natural mix, no rebalancing), ``min_parts``,
                        ``max_parts``, ``size_weights`` (normalised, one per size), ``robot`` (name),
-                       ``robot_spec`` (base pose), ``seed``, ``shard_size``, ``generator`` (the
+                       ``robot_spec`` (``base_pos_m``, ``base_yaw_deg``, ``mjcf``; with ``robot`` it gives
+                       :attr:`Dataset.robot`), ``seed``, ``shard_size``, ``generator`` (the
                        :class:`~asp_gym.generator.AssemblyGenerator` parameters), ``max_draws_per_record``
 ``requested``          ``num_assemblies``, ``num_feasible``, ``num_infeasible`` (null without rebalancing)
 ``num_shards``         number of shards when complete
@@ -48,17 +52,8 @@ Every label (feasibility, expert actions of every state, counts, sequences, fail
 recovered exactly by :func:`experts.search.solve_table` on the stored table; :class:`Record` does that
 lazily and checks it against the stored ``feasible`` / ``num_sequences``.
 
-Generation and determinism
-==========================
-
-Shard ``i`` holds records ``i * shard_size`` .. and has fixed quotas of feasible and infeasible
-assemblies (the requested fraction spread exactly over the records). Its content is a pure function of
-``params`` and ``i``: a Generator seeded with ``SeedSequence([seed, i])`` draws natural-mix assemblies
-(size from ``size_weights``, then :meth:`AssemblyGenerator.generate`), labels each with a fresh
-:class:`~asp_gym.sim.checker.PlacementChecker` and :func:`~experts.search.solve_table`, and keeps it
-while its class's quota is open. So the dataset does not depend on the number of workers or on
-interruptions. Shards and the manifest are written to a temporary file and ``os.replace``-d; a killed
-run loses at most the shards in flight, and ``resume=True`` regenerates exactly those.
+Generation (how shard ``i``'s content follows from ``params`` and ``i``, atomic writes, resume) is
+described in :mod:`experts.generate`.
 """
 
 from __future__ import annotations
@@ -66,18 +61,13 @@ from __future__ import annotations
 import dataclasses
 import gzip
 import hashlib
-import io
 import json
 import math
-import multiprocessing
 import os
-import time
 from collections import defaultdict
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from dataclasses import dataclass
-from fractions import Fraction
 from pathlib import Path
-from typing import Any, overload
+from typing import TYPE_CHECKING, Any, overload
 
 import numpy as np
 
@@ -85,15 +75,20 @@ from asp_gym.assembly import Assembly
 from asp_gym.core import ValidityTable
 from experts.search import Solution, solve_table
 
+if TYPE_CHECKING:
+    from asp_gym.sim.robot import RobotSpec
+
 __all__ = [
     "FORMAT_NAME",
     "FORMAT_VERSION",
+    "MANIFEST",
     "DatasetError",
     "Record",
     "Dataset",
-    "GenerationResult",
-    "generate_dataset",
     "load_dataset",
+    "read_manifest",
+    "shard_is_intact",
+    "record_to_json",
     "table_to_json",
     "table_from_json",
 ]
@@ -101,7 +96,7 @@ __all__ = [
 FORMAT_NAME = "asp_gym.expert_dataset"
 FORMAT_VERSION = 1
 MANIFEST = "manifest.json"
-DEFAULT_SHARD_SIZE = 250
+"""File name of the manifest inside a dataset directory."""
 
 
 class DatasetError(ValueError):
@@ -239,7 +234,8 @@ def _field(raw: dict[str, Any], key: str, typ: type):
     return v
 
 
-def _record_json(index: int, assembly: Assembly, table: ValidityTable, sol: Solution) -> dict[str, Any]:
+def record_to_json(index: int, assembly: Assembly, table: ValidityTable, sol: Solution) -> dict[str, Any]:
+    """The stored JSON object of one record (one shard line; see the module docstring)."""
     return {
         "index": index,
         "num_parts": assembly.num_parts,
@@ -255,7 +251,7 @@ class Dataset(Sequence[Record]):
     """A sequence of :class:`Record` s with filters and seeded splits.
 
     :ivar path: the dataset directory the records came from (subsets keep it; None if built in memory).
-    :ivar manifest: the parsed ``manifest.json`` (subsets keep it).
+    :ivar manifest: the parsed ``manifest.json`` (subsets keep it; ``{}`` if built in memory).
     """
 
     def __init__(self, records: Iterable[Record], path: Path | None = None, manifest: dict | None = None) -> None:
@@ -284,6 +280,38 @@ class Dataset(Sequence[Record]):
     def __repr__(self) -> str:
         nf = sum(r.feasible for r in self.records)
         return f"Dataset({len(self)} records, {nf} feasible, path={str(self.path)!r})"
+
+    @property
+    def robot(self) -> RobotSpec | None:
+        """The robot the records were labelled with: the registered robot of the manifest's
+        ``params.robot``, moved to the recorded ``params.robot_spec`` base pose if that differs from the
+        registered one. None for a dataset built in memory (no manifest). Loads MuJoCo.
+
+        :raises DatasetError: when the manifest names a robot that is not registered.
+        """
+        params = self.manifest.get("params") if self.manifest else None
+        if not isinstance(params, dict):
+            return None
+        from asp_gym.sim.robot import ROBOTS, get_robot
+
+        where = MANIFEST if self.path is None else self.path / MANIFEST
+        name = params.get("robot")
+        if name not in ROBOTS:
+            raise DatasetError(f"{where}: field 'params.robot': unknown robot {name!r}; known robots: "
+                               f"{', '.join(sorted(ROBOTS))} (the dataset needs the robot it was generated with)")
+        spec = get_robot(name)
+        recorded = params.get("robot_spec") or {}
+        try:
+            pos = tuple(float(v) for v in recorded.get("base_pos_m", spec.base_pos_m))
+            yaw = float(recorded.get("base_yaw_deg", spec.base_yaw_deg))
+        except (TypeError, ValueError, AttributeError):
+            raise DatasetError(f"{where}: field 'params.robot_spec': expected base_pos_m (3 numbers) and "
+                               f"base_yaw_deg, got {recorded!r}") from None
+        if len(pos) != 3:
+            raise DatasetError(f"{where}: field 'params.robot_spec.base_pos_m': needs 3 values, got {list(pos)}")
+        if pos != tuple(spec.base_pos_m) or yaw != spec.base_yaw_deg:
+            spec = dataclasses.replace(spec, base_pos_m=pos, base_yaw_deg=yaw)
+        return spec
 
     # ------------------------------------------------------------------ subsets
     def filter(self, pred: Callable[[Record], bool]) -> Dataset:
@@ -373,7 +401,13 @@ class Dataset(Sequence[Record]):
 
 
 # ---------------------------------------------------------------------------------------- loading
-def _read_manifest(path: Path) -> dict[str, Any]:
+def read_manifest(path: str | os.PathLike) -> dict[str, Any]:
+    """The parsed and checked ``manifest.json`` of dataset directory ``path``.
+
+    :raises DatasetError: when the directory or manifest is missing, not UTF-8 JSON, of another format or
+        version, or lacks a field.
+    """
+    path = Path(path)
     mpath = path / MANIFEST
     if not path.is_dir():
         raise DatasetError(f"{path}: not a dataset directory (does not exist or is not a directory)")
@@ -404,12 +438,22 @@ def _read_manifest(path: Path) -> dict[str, Any]:
     return m
 
 
+def shard_is_intact(path: str | os.PathLike, entry: dict[str, Any]) -> bool:
+    """Whether the shard file of manifest entry ``entry`` exists in ``path`` with the recorded sha256."""
+    fpath = Path(path) / entry["file"]
+    return fpath.is_file() and _sha256(fpath.read_bytes()) == entry["sha256"]
+
+
+def _sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
 def _read_shard(path: Path, entry: dict[str, Any], verify: bool) -> list[Record]:
     fpath = path / entry["file"]
     if not fpath.is_file():
         raise DatasetError(f"{fpath}: listed in {MANIFEST} but missing")
     data = fpath.read_bytes()
-    if verify and hashlib.sha256(data).hexdigest() != entry["sha256"]:
+    if verify and _sha256(data) != entry["sha256"]:
         raise DatasetError(f"{fpath}: sha256 does not match {MANIFEST} (the file changed after it was written)")
     try:
         text = gzip.decompress(data).decode("utf-8")
@@ -433,7 +477,7 @@ def _read_shard(path: Path, entry: dict[str, Any], verify: bool) -> list[Record]
 
 
 def load_dataset(path: str | os.PathLike, *, allow_incomplete: bool = False, verify: bool = True) -> Dataset:
-    """Load a dataset directory written by :func:`generate_dataset`.
+    """Load a dataset directory written by :func:`experts.generate.generate_dataset`.
 
     :param path: the dataset directory.
     :param allow_incomplete: load the finished shards of an interrupted generation instead of raising.
@@ -442,7 +486,7 @@ def load_dataset(path: str | os.PathLike, *, allow_incomplete: bool = False, ver
         unknown format version, or an incomplete dataset (unless ``allow_incomplete``).
     """
     path = Path(path)
-    m = _read_manifest(path)
+    m = read_manifest(path)
     if not m["complete"] and not allow_incomplete:
         raise DatasetError(
             f"{path / MANIFEST}: incomplete dataset ({len(m['shards'])} of {m['num_shards']} shards); finish it "
@@ -452,321 +496,3 @@ def load_dataset(path: str | os.PathLike, *, allow_incomplete: bool = False, ver
     for entry in sorted(m["shards"], key=lambda s: s["index"]):
         records.extend(_read_shard(path, entry, verify))
     return Dataset(records, path, m)
-
-
-# ---------------------------------------------------------------------------------------- generation
-@dataclass(frozen=True)
-class _ShardTask:
-    index: int
-    start: int
-    num_records: int
-    num_infeasible: int | None  # None: keep every draw (natural mix)
-    seed: int
-    sizes: tuple[int, ...]
-    size_weights: tuple[float, ...]
-    generator: dict[str, Any]
-    robot: Any  # RobotSpec (picklable)
-    max_draws: int
-    out_dir: str
-
-
-@dataclass(frozen=True)
-class GenerationResult:
-    """Summary of a :func:`generate_dataset` call.
-
-    :param path: the dataset directory.
-    :param num_shards: shards in the complete dataset.
-    :param shards_done: shards finished so far (including earlier runs).
-    :param shards_generated: shards generated by this call.
-    :param num_records: records in finished shards.
-    :param num_feasible: feasible records in finished shards.
-    :param draws: natural-mix assemblies drawn (and labelled) for the finished shards.
-    :param elapsed_s: wall time of this call [s].
-    :param complete: every shard is done.
-    """
-
-    path: Path
-    num_shards: int
-    shards_done: int
-    shards_generated: int
-    num_records: int
-    num_feasible: int
-    draws: int
-    elapsed_s: float
-    complete: bool
-
-    @property
-    def num_infeasible(self) -> int:
-        return self.num_records - self.num_feasible
-
-
-def _shard_name(i: int) -> str:
-    return f"shard-{i:05d}.jsonl.gz"
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
-def _make_shard(task: _ShardTask) -> dict[str, Any]:
-    """Generate, label and write one shard; returns its manifest entry. A pure function of the task."""
-    from asp_gym.generator import AssemblyGenerator
-    from asp_gym.sim.checker import PlacementChecker
-
-    rng = np.random.default_rng(np.random.SeedSequence([task.seed, task.index]))
-    gen = AssemblyGenerator(**task.generator, robot=task.robot)  # the robot matters in mode='feasible'
-    checker = PlacementChecker(task.robot)  # fresh per shard: nothing carries over between shards
-    sizes, p = np.asarray(task.sizes), np.asarray(task.size_weights)
-    if task.num_infeasible is None:
-        quota = None
-    else:
-        quota = {True: task.num_records - task.num_infeasible, False: task.num_infeasible}
-    kept: list[dict[str, Any]] = []
-    drawn: dict[int, list[int]] = {int(n): [0, 0] for n in sizes}
-    draws = 0
-    while len(kept) < task.num_records:
-        if draws >= task.max_draws:
-            nat = sum(v[1] for v in drawn.values()) / max(draws, 1)
-            need_f = quota[True] if quota else 0
-            need_i = quota[False] if quota else 0
-            have_f = sum(r["feasible"] for r in kept)
-            raise DatasetError(
-                f"shard {task.index}: after {draws} draws only {have_f}/{need_f} feasible and "
-                f"{len(kept) - have_f}/{need_i} infeasible assemblies were found; {nat:.1%} of natural "
-                f"{min(task.sizes)}-{max(task.sizes)}-part assemblies are infeasible, so this "
-                "infeasible_fraction is out of reach (change it or the size mix, or raise max_draws_per_record)"
-            )
-        n = int(sizes[rng.choice(sizes.size, p=p)])
-        assembly = gen.generate(n, rng)
-        table = checker.table(assembly)
-        sol = solve_table(table)
-        draws += 1
-        drawn[n][0 if sol.feasible else 1] += 1
-        if quota is not None:
-            if quota[sol.feasible] == 0:
-                continue
-            quota[sol.feasible] -= 1
-        kept.append(_record_json(task.start + len(kept), assembly, table, sol))
-    text = "".join(json.dumps(r, separators=(",", ":")) + "\n" for r in kept)
-    buf = io.BytesIO()
-    with gzip.GzipFile(filename="", mode="wb", compresslevel=6, fileobj=buf, mtime=0) as gz:
-        gz.write(text.encode("utf-8"))
-    data = buf.getvalue()
-    name = _shard_name(task.index)
-    _atomic_write(Path(task.out_dir) / name, data)
-    nf = sum(r["feasible"] for r in kept)
-    return {
-        "index": task.index,
-        "file": name,
-        "num_records": len(kept),
-        "num_feasible": nf,
-        "num_infeasible": len(kept) - nf,
-        "draws": draws,
-        "drawn_by_size": {str(k): v for k, v in sorted(drawn.items())},
-        "sha256": hashlib.sha256(data).hexdigest(),
-    }
-
-
-def _quotas(num: int, shard_size: int, frac: Fraction | None) -> list[tuple[int, int, int | None]]:
-    """(start, num_records, num_infeasible) per shard; the infeasible total is round(num * frac)."""
-    out = []
-    for start in range(0, num, shard_size):
-        stop = min(num, start + shard_size)
-        if frac is None:
-            out.append((start, stop - start, None))
-        else:
-            inf = math.floor(stop * frac + Fraction(1, 2)) - math.floor(start * frac + Fraction(1, 2))
-            out.append((start, stop - start, inf))
-    return out
-
-
-def _write_manifest(path: Path, m: dict[str, Any]) -> None:
-    m["shards"].sort(key=lambda s: s["index"])
-    m["complete"] = len(m["shards"]) == m["num_shards"]
-    _atomic_write(path / MANIFEST, (json.dumps(m, indent=2) + "\n").encode("utf-8"))
-
-
-def generate_dataset(
-    path: str | os.PathLike,
-    num_assemblies: int = 20_000,
-    *,
-    infeasible_fraction: float | None = 0.1,
-    min_parts: int = 3,
-    max_parts: int = 7,
-    size_weights: Sequence[float] | None = None,
-    robot=None,
-    seed: int = 0,
-    workers: int | None = None,
-    resume: bool = False,
-    shard_size: int = DEFAULT_SHARD_SIZE,
-    max_draws_per_record: int = 100,
-    progress: bool = True,
-    max_new_shards: int | None = None,
-    generator_params: dict[str, Any] | None = None,
-) -> GenerationResult:
-    """Generate an expert-labelled dataset of random assemblies (format: see the module docstring).
-
-    :param path: output directory (created; must not hold a dataset unless ``resume``).
-    :param num_assemblies: number of assemblies (records).
-    :param infeasible_fraction: target share of infeasible assemblies; the natural mix is rebalanced by
-        drawing assemblies and keeping each while its class's quota is open. Default 0.1: the thesis's
-        18,000 feasible + 2,000 infeasible. ``None`` keeps the natural mix.
-    :param min_parts: smallest assembly (parts).
-    :param max_parts: largest assembly (parts).
-    :param size_weights: relative frequency of each size ``min_parts..max_parts`` among the draws
-        (None: uniform). The kept mix differs where feasibility depends on size.
-    :param robot: robot name or RobotSpec (None: ``"iiwa7"``).
-    :param seed: dataset seed (>= 0); with the other parameters it fixes every byte of every shard.
-    :param workers: worker processes (None: ``os.cpu_count()``); shards are the tasks.
-    :param resume: continue an interrupted generation in ``path`` (the parameters must match).
-    :param shard_size: records per shard file.
-    :param max_draws_per_record: give up (DatasetError) when a shard needs more than this many draws per
-        record to fill its quotas (a class too rare in the natural mix).
-    :param progress: show a tqdm progress bar (on stderr).
-    :param max_new_shards: stop after generating this many shards (for chunked runs and tests; resume
-        later).
-    :param generator_params: extra :class:`~asp_gym.generator.AssemblyGenerator` arguments (e.g.
-        ``type_weights``); ``min_parts``/``max_parts`` are set from the arguments above.
-    :raises DatasetError: when ``path`` already holds a dataset and ``resume`` is false, when resuming with
-        different parameters, or when a quota cannot be filled.
-    """
-    import asp_gym
-    from asp_gym.generator import AssemblyGenerator
-    from asp_gym.sim.robot import get_robot
-
-    t0 = time.perf_counter()
-    path = Path(path)
-    if num_assemblies < 1:
-        raise ValueError(f"num_assemblies={num_assemblies} must be >= 1")
-    if infeasible_fraction is not None and not 0.0 <= infeasible_fraction <= 1.0:
-        raise ValueError(f"infeasible_fraction={infeasible_fraction} must be in [0, 1] or None")
-    if not 1 <= min_parts <= max_parts:
-        raise ValueError(f"need 1 <= min_parts ({min_parts}) <= max_parts ({max_parts})")
-    if seed < 0:
-        raise ValueError(f"seed={seed} must be >= 0")
-    if shard_size < 1:
-        raise ValueError(f"shard_size={shard_size} must be >= 1")
-    sizes = tuple(range(min_parts, max_parts + 1))
-    w = np.ones(len(sizes)) if size_weights is None else np.asarray(size_weights, dtype=float)
-    if w.shape != (len(sizes),) or (w < 0).any() or w.sum() <= 0:
-        raise ValueError(f"size_weights needs {len(sizes)} non-negative weights (sizes {sizes}), got {size_weights}")
-    w = tuple(float(x) for x in w / w.sum())
-    spec = get_robot(robot)
-    gparams = {f.name: getattr(AssemblyGenerator(), f.name) for f in dataclasses.fields(AssemblyGenerator)
-               if f.name not in ("robot", "min_parts", "max_parts")}
-    gparams.update(generator_params or {})
-    gparams.update(min_parts=min_parts, max_parts=max_parts)
-    AssemblyGenerator(**gparams)  # validate now, not in a worker
-    gparams_json = json.loads(json.dumps(gparams, default=list))
-    frac = None if infeasible_fraction is None else Fraction(str(infeasible_fraction))
-    quotas = _quotas(num_assemblies, shard_size, frac)
-    n_inf = None if frac is None else sum(q[2] for q in quotas)
-    params = {
-        "num_assemblies": int(num_assemblies),
-        "infeasible_fraction": infeasible_fraction,
-        "min_parts": min_parts,
-        "max_parts": max_parts,
-        "size_weights": list(w),
-        "robot": spec.name,
-        "robot_spec": {"base_pos_m": list(spec.base_pos_m), "base_yaw_deg": spec.base_yaw_deg, "mjcf": spec.mjcf},
-        "seed": int(seed),
-        "shard_size": int(shard_size),
-        "generator": gparams_json,
-        "max_draws_per_record": int(max_draws_per_record),
-    }
-    fresh = {
-        "format": FORMAT_NAME,
-        "format_version": FORMAT_VERSION,
-        "package_version": asp_gym.__version__,
-        "params": params,
-        "requested": {
-            "num_assemblies": int(num_assemblies),
-            "num_feasible": None if n_inf is None else num_assemblies - n_inf,
-            "num_infeasible": n_inf,
-        },
-        "num_shards": len(quotas),
-        "shards": [],
-        "complete": False,
-    }
-    if (path / MANIFEST).exists():
-        if not resume:
-            raise DatasetError(f"{path / MANIFEST}: a dataset already exists here; pass resume=True "
-                               "(--resume) to continue it, or choose another path")
-        manifest = _read_manifest(path)
-        now = dict(json.loads(json.dumps(params)), package_version=asp_gym.__version__)
-        disk = dict(manifest["params"], package_version=manifest.get("package_version"))
-        diffs = [f"{k}: on disk {disk.get(k)!r}, now {now.get(k)!r}"
-                 for k in sorted(set(now) | set(disk)) if disk.get(k) != now.get(k)]
-        if diffs:
-            raise DatasetError(f"{path / MANIFEST}: cannot resume with different arguments ({'; '.join(diffs)})")
-        # keep only shards whose files are intact; the rest are regenerated (identically)
-        ok = []
-        for s in manifest["shards"]:
-            f = path / s["file"]
-            if f.is_file() and hashlib.sha256(f.read_bytes()).hexdigest() == s["sha256"]:
-                ok.append(s)
-        manifest["shards"] = ok
-    else:
-        path.mkdir(parents=True, exist_ok=True)
-        manifest = fresh
-    for tmp in path.glob(".*.tmp-*"):  # leftovers of a killed run
-        tmp.unlink()
-    _write_manifest(path, manifest)
-
-    done = {s["index"] for s in manifest["shards"]}
-    pending = [i for i in range(len(quotas)) if i not in done]
-    if max_new_shards is not None:
-        pending = pending[: max(0, int(max_new_shards))]
-    max_draws = max(1, int(max_draws_per_record))
-    tasks = [
-        _ShardTask(i, quotas[i][0], quotas[i][1], quotas[i][2], int(seed), sizes, w, gparams, spec,
-                   max_draws * quotas[i][1], str(path))
-        for i in pending
-    ]
-    from tqdm.auto import tqdm
-
-    n_workers = (os.cpu_count() or 1) if workers is None else int(workers)
-    if n_workers < 1:
-        raise ValueError(f"workers={workers} must be >= 1")
-    bar = tqdm(total=num_assemblies, initial=sum(s["num_records"] for s in manifest["shards"]),
-               unit="asm", desc=f"generate {path.name}", disable=not progress, dynamic_ncols=True)
-    generated = 0
-
-    def finish(entry: dict[str, Any]) -> None:
-        nonlocal generated
-        manifest["shards"].append(entry)
-        _write_manifest(path, manifest)
-        generated += 1
-        bar.update(entry["num_records"])
-        draws = sum(s["draws"] for s in manifest["shards"])
-        nat = sum(v[0] for s in manifest["shards"] for v in s["drawn_by_size"].values()) / max(draws, 1)
-        bar.set_postfix(shards=f"{len(manifest['shards'])}/{len(quotas)}", natural_feasible=f"{nat:.0%}")
-
-    try:
-        if n_workers == 1 or len(tasks) <= 1:
-            for task in tasks:
-                finish(_make_shard(task))
-        else:
-            ctx = multiprocessing.get_context("spawn")  # MuJoCo state must not be forked
-            with ctx.Pool(min(n_workers, len(tasks))) as pool:
-                for entry in pool.imap_unordered(_make_shard, tasks, chunksize=1):
-                    finish(entry)
-    finally:
-        bar.close()
-    shards = manifest["shards"]
-    return GenerationResult(
-        path=path,
-        num_shards=len(quotas),
-        shards_done=len(shards),
-        shards_generated=generated,
-        num_records=sum(s["num_records"] for s in shards),
-        num_feasible=sum(s["num_feasible"] for s in shards),
-        draws=sum(s["draws"] for s in shards),
-        elapsed_s=time.perf_counter() - t0,
-        complete=manifest["complete"],
-    )

@@ -12,8 +12,9 @@ from gymnasium import spaces
 
 from asp_gym.assembly import MAX_ASSEMBLY_PARTS, Assembly
 from asp_gym.core import FailureReason, ValidityTable, parts_from_state
+from asp_gym.features import part_workspace_cm
 from asp_gym.generator import AssemblyGenerator
-from asp_gym.graph import MAX_DISTANCE_CM, AssemblyGraph, workspace_features
+from asp_gym.graph import MAX_DISTANCE_CM, AssemblyGraph
 from asp_gym.parts import MAX_SURFACES_PER_PART
 from asp_gym.sim.robot import RobotSpec, get_robot
 
@@ -80,8 +81,9 @@ class AssemblySeqEnv(gym.Env):
     ``is_success`` (bool), ``failure`` (None or one of ``"dead_end"``, ``"already_placed"``,
     ``"not_a_part"``, ``"unreachable"``, ``"blocked"``, ``"unsupported"``), ``failure_detail`` (a dict,
     empty unless there is a detail such as ``{"blocking_parts": [2, 5]}`` or ``{"remaining": [...]}``), ``placed`` (tuple of part
-    indices in placement order), ``num_parts`` and ``assembly`` (the episode's
-    :class:`~asp_gym.assembly.Assembly`, for policies that read the part poses). ``env.unwrapped.action_masks()`` returns the mask too
+    indices in placement order), ``num_parts``, ``assembly`` (the episode's
+    :class:`~asp_gym.assembly.Assembly`, for policies that read the part poses) and ``robot`` (the name of
+    the env's robot, so that a learned policy can check it was trained for it). ``env.unwrapped.action_masks()`` returns the mask too
     (all ones before the first reset, when no assembly is loaded).
 
     ## Arguments
@@ -295,7 +297,7 @@ class AssemblySeqEnv(gym.Env):
         }
         if self.workspace_features:
             ws = np.zeros((p, 3), np.float32)
-            ws[:n] = workspace_features(assembly, self.robot.base_pos_m[:2], self.robot.base_yaw_deg)
+            ws[:n] = part_workspace_cm(assembly, self.robot)
             static["part_workspace"] = ws
         for v in static.values():
             v.setflags(write=False)
@@ -315,6 +317,7 @@ class AssemblySeqEnv(gym.Env):
             "placed": tuple(self.placed),
             "num_parts": self.assembly.num_parts,
             "assembly": self.assembly,
+            "robot": self.robot.name,
         }
         self._last_info = info
         return dict(info, action_mask=info["action_mask"].copy())

@@ -1,40 +1,21 @@
-"""Dataset generation, format, resume, splits, corrupt-file errors, the CLI and the dataset card."""
+"""The dataset format and its reading (experts/dataset.py): round trip, codec, splits, corrupt-file
+errors, the robot of a dataset and the dataset card. Generation itself: test_expert_generate.py."""
 
 from __future__ import annotations
 
+import dataclasses
 import gzip
 import json
-import os
 import shutil
-import signal
-import subprocess
-import sys
-import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from asp_gym.sim.checker import PlacementChecker
-from experts import Dataset, DatasetError, generate_dataset, load_dataset
+from asp_gym.sim.robot import get_robot
+from experts import Dataset, DatasetError, GenerationConfig, generate_dataset, load_dataset
 from experts.cli import main as cli_main
 from experts.dataset import table_from_json, table_to_json
-
-ROOT = Path(__file__).resolve().parents[2]
-SMALL = dict(infeasible_fraction=0.25, min_parts=3, max_parts=6, seed=7, shard_size=8, progress=False)
-
-
-def files_of(path: Path) -> dict[str, bytes]:
-    return {p.name: p.read_bytes() for p in sorted(path.iterdir()) if p.is_file()}
-
-
-@pytest.fixture(scope="module")
-def reference(tmp_path_factory) -> Path:
-    """An uninterrupted 28-record run (shards of 8, 8, 8, 4)."""
-    path = tmp_path_factory.mktemp("ds") / "ref"
-    res = generate_dataset(path, 28, workers=1, **SMALL)
-    assert res.complete and res.shards_generated == 4 and res.num_records == 28
-    return path
 
 
 def test_round_trip_and_quotas(reference):
@@ -69,92 +50,6 @@ def test_shards_are_reproducible_gzip_jsonl(reference):
     rec = json.loads(lines[0])
     assert set(rec) == {"index", "num_parts", "feasible", "num_sequences", "assembly", "table"}
     assert isinstance(rec["num_sequences"], str) and rec["assembly"]["schema"] == "asp_gym.assembly"
-
-
-def test_resume_after_stopping_equals_uninterrupted_run(reference, tmp_path):
-    path = tmp_path / "part"
-    first = generate_dataset(path, 28, workers=1, max_new_shards=2, **SMALL)
-    assert not first.complete and first.shards_done == 2
-    with pytest.raises(DatasetError, match="incomplete"):
-        load_dataset(path)
-    assert len(load_dataset(path, allow_incomplete=True)) == 16
-    second = generate_dataset(path, 28, workers=1, resume=True, **SMALL)
-    assert second.complete and second.shards_generated == 2
-    assert files_of(path) == files_of(reference)
-
-
-def test_resume_after_losing_trailing_shards(reference, tmp_path):
-    # what a kill leaves: a finished shard file the manifest never recorded, a missing shard, a temp file
-    path = tmp_path / "killed"
-    shutil.copytree(reference, path)
-    m = json.loads((path / "manifest.json").read_text())
-    m["shards"] = [s for s in m["shards"] if s["index"] < 2]
-    m["complete"] = False
-    (path / "manifest.json").write_text(json.dumps(m))
-    (path / "shard-00003.jsonl.gz").unlink()
-    (path / ".shard-00003.jsonl.gz.tmp-123").write_bytes(b"partial")
-    res = generate_dataset(path, 28, workers=1, resume=True, **SMALL)
-    assert res.complete and res.shards_generated == 2
-    assert files_of(path) == files_of(reference)
-
-
-def test_worker_count_does_not_change_the_data(reference, tmp_path):
-    path = tmp_path / "two"
-    generate_dataset(path, 28, workers=2, **SMALL)
-    assert files_of(path) == files_of(reference)
-
-
-def test_killed_cli_run_resumes_to_the_same_bytes(reference, tmp_path):
-    path = tmp_path / "sigkill"
-    argv = [sys.executable, "-m", "experts.cli", "generate", str(path), "--num", "28", "--infeasible-fraction",
-            "0.25", "--min-parts", "3", "--max-parts", "6", "--seed", "7", "--shard-size", "8", "--workers", "1",
-            "--no-progress"]
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
-    proc = subprocess.Popen(argv, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline:
-            mpath = path / "manifest.json"
-            if mpath.exists() and json.loads(mpath.read_text())["shards"]:
-                break
-            time.sleep(0.02)
-        proc.send_signal(signal.SIGKILL)
-    finally:
-        proc.wait()
-    assert proc.returncode == -signal.SIGKILL
-    m = json.loads((path / "manifest.json").read_text())
-    assert 1 <= len(m["shards"]) < 4 and not m["complete"]
-    assert subprocess.run(argv + ["--resume"], cwd=ROOT, env=env, capture_output=True).returncode == 0
-    assert files_of(path) == files_of(reference)
-
-
-def test_resume_with_different_arguments_is_refused(reference, tmp_path):
-    path = tmp_path / "other"
-    shutil.copytree(reference, path)
-    with pytest.raises(DatasetError, match=r"cannot resume with different arguments \(seed: on disk 7, now 8"):
-        generate_dataset(path, 28, workers=1, resume=True, **dict(SMALL, seed=8))
-    with pytest.raises(DatasetError, match="already exists"):
-        generate_dataset(path, 28, workers=1, **SMALL)
-
-
-def test_too_rare_class_gives_a_clear_error(tmp_path):
-    with pytest.raises(DatasetError, match="out of reach"):
-        generate_dataset(tmp_path / "rare", 4, infeasible_fraction=1.0, min_parts=3, max_parts=3, workers=1,
-                         max_draws_per_record=1, progress=False)
-
-
-def test_argument_validation(tmp_path):
-    with pytest.raises(ValueError, match="infeasible_fraction"):
-        generate_dataset(tmp_path / "x", 4, infeasible_fraction=1.5, progress=False)
-    with pytest.raises(ValueError, match="size_weights"):
-        generate_dataset(tmp_path / "x", 4, size_weights=[1, 2], progress=False)
-
-
-def test_natural_mix_without_rebalancing(tmp_path):
-    res = generate_dataset(tmp_path / "nat", 6, infeasible_fraction=None, max_parts=5, workers=1, progress=False)
-    m = load_dataset(tmp_path / "nat").manifest
-    assert m["requested"]["num_infeasible"] is None
-    assert res.draws == 6  # every draw kept
 
 
 # ---------------------------------------------------------------------------- splits
@@ -294,15 +189,66 @@ def test_bad_record_lines_name_file_and_line(reference, tmp_path):
         _ = ds[0].solution
 
 
-# ---------------------------------------------------------------------------- CLI and card
-def test_cli_generate_and_dataset_stats(tmp_path, capsys):
+# ---------------------------------------------------------------------------- the robot of a dataset
+def test_robot_of_a_default_dataset(reference):
+    ds = load_dataset(reference)
+    assert ds.robot == get_robot("iiwa7")
+    assert ds.robot.base_pos_m == (0.0, 0.0, 0.0) and ds.robot.base_yaw_deg == 0.0
+    train, _ = ds.split((0.5, 0.5))
+    (fold_train, fold_test), *_ = ds.kfold(2)
+    for sub in (ds[:3], ds.feasible_only(), train, fold_train, fold_test, ds.by_size()[3]):
+        assert sub.robot == ds.robot
+    assert Dataset(list(ds)).robot is None  # built in memory: no manifest, no robot
+
+
+@pytest.fixture(scope="module")
+def offset_dataset(tmp_path_factory):
+    path = tmp_path_factory.mktemp("ds") / "offset"
+    generate_dataset(path, 20, GenerationConfig(robot="iiwa7_offset", shard_size=10, workers=1), progress=False)
+    return load_dataset(path)
+
+
+def test_robot_of_an_offset_dataset(offset_dataset):
+    robot = offset_dataset.robot
+    assert robot == get_robot("iiwa7_offset") and robot.name == "iiwa7_offset"
+    assert robot.base_pos_m == (-0.15, 0.30, 0.0) and robot.base_yaw_deg == 0.0
+    assert offset_dataset.manifest["params"]["robot_spec"]["base_pos_m"] == [-0.15, 0.3, 0.0]
+    assert offset_dataset.split((0.5, 0.5), seed=1)[1].robot == robot
+    # the stored tables are what that robot computes
+    checker = PlacementChecker(robot)
+    for r in list(offset_dataset)[:3]:
+        assert r.table == checker.table(r.assembly)
+
+
+def _with_manifest(reference, tmp_path, edit):
+    path = tmp_path / "edited"
+    shutil.copytree(reference, path)
+    m = json.loads((path / "manifest.json").read_text())
+    edit(m["params"])
+    (path / "manifest.json").write_text(json.dumps(m))
+    return load_dataset(path)
+
+
+def test_robot_with_a_recorded_base_pose_other_than_the_registered_one(reference, tmp_path):
+    def move(p):
+        p["robot_spec"]["base_pos_m"] = [0.1, -0.2, 0.0]
+        p["robot_spec"]["base_yaw_deg"] = 15.0
+
+    robot = _with_manifest(reference, tmp_path, move).robot
+    assert robot == dataclasses.replace(get_robot("iiwa7"), base_pos_m=(0.1, -0.2, 0.0), base_yaw_deg=15.0)
+
+
+def test_robot_unknown_to_this_code(reference, tmp_path):
+    ds = _with_manifest(reference, tmp_path, lambda p: p.update(robot="ur5"))
+    with pytest.raises(DatasetError, match=r"manifest.json: field 'params.robot': unknown robot 'ur5'"):
+        _ = ds.robot
+
+
+# ---------------------------------------------------------------------------- dataset card
+def test_dataset_stats_card(tmp_path):
     path = tmp_path / "cli"
-    rc = cli_main(["generate", str(path), "--num", "12", "--infeasible-fraction", "0.25", "--max-parts", "6",
-                   "--seed", "3", "--workers", "1", "--shard-size", "6", "--no-progress"])
-    assert rc == 0
-    assert "12 assemblies (9 feasible, 3 infeasible" in capsys.readouterr().out
-    assert cli_main(["generate", str(path), "--num", "12", "--workers", "1", "--no-progress"]) == 2
-    assert "already exists" in capsys.readouterr().err
+    generate_dataset(path, 12, GenerationConfig(infeasible_fraction=0.25, max_parts=6, seed=3, workers=1,
+                                                shard_size=6), progress=False)
     assert cli_main(["dataset-stats", str(path)]) == 0
     card = (path / "card" / "card.md").read_text()
     for heading in ("## Counts", "## By size", "## Part-type mix", "## Surface distances", "![fig5_2.png]"):

@@ -1,0 +1,357 @@
+"""The behaviour-cloned policy: a trained Graph Assembly Network (and, by default, a learned validity
+model) as a sequence planner (:meth:`BCPolicy.plan`) and as a step-by-step policy (:meth:`BCPolicy.act`).
+
+Step probabilities (:attr:`SearchConfig.head <agents.search.SearchConfig.head>`):
+
+* ``"network"``: the network's output, the probability that placing a part now is an expert action (the
+  thesis);
+* ``"validity"``: the learned :class:`~agents.validity_model.ValidityModel`'s probability that the
+  placement is valid for the robot, from the part poses alone (the network is not used);
+* ``"network_min_validity"``: the smaller of the two (the network ranks and steers the search).
+
+A complete sequence is an expert sequence exactly when each of its steps is valid, so each head retrieves
+the executable sequences; measured on this environment, ``"validity"`` is both the more accurate and the
+faster (benchmarks/README.md), and it is the default when the policy has a validity model.
+
+A policy knows the robot it was trained for (:attr:`BCPolicy.robot`, stored in checkpoints). Features use
+that robot's base frame; acting in an env with another robot raises :class:`RobotMismatchError`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import time
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import torch
+
+from agents.checkpoint import (
+    check_output_file,
+    load_checkpoint,
+    robot_from_plain,
+    robot_to_plain,
+    same_robot,
+    save_checkpoint,
+)
+from agents.graph_data import AssemblyTensors, DenseBatch, collate, state_flags, state_of_obs
+from agents.model import GraphAssemblyNetwork
+from agents.search import DEFAULT_THRESHOLDS, HEADS, PlanResult, SearchConfig, search_sequences
+from agents.validity_model import ValidityModel
+from asp_gym.assembly import Assembly
+from asp_gym.sim.robot import RobotSpec, get_robot
+
+__all__ = ["BCPolicy", "RobotMismatchError", "POLICY_MODES"]
+
+POLICY_MODES = ("plan", "greedy")
+"""Choices of :class:`BCPolicy` ``mode``."""
+
+
+class RobotMismatchError(ValueError):
+    """A policy was used with an env or assembly source whose robot differs from the one it was trained for."""
+
+
+class _NetworkEvaluator:
+    """Batched network evaluation of states of one assembly (static tensors and shared layers cached)."""
+
+    def __init__(self, model: GraphAssemblyNetwork, tensors: AssemblyTensors, generator=None) -> None:
+        self.model = model
+        self.n = tensors.num_parts
+        tmpl = collate([tensors], [0], [0], features=model.config.features, generator=generator)
+        self.tmpl = tmpl
+        self.pstatic = tmpl.x_part[:, :, 1:]
+        with torch.inference_mode():
+            self.shared = model.shared_surfaces(tmpl)
+        self.calls = 0
+
+    def __call__(self, states: Sequence[int]) -> np.ndarray:
+        b = len(states)
+        t = self.tmpl
+        flags = state_flags(torch.as_tensor(list(states), dtype=torch.long), self.n)
+        batch = DenseBatch(
+            x_surface=t.x_surface, relation=t.relation, surface_mask=t.surface_mask, surface_part=t.surface_part,
+            graph_index=torch.zeros(b, dtype=torch.long),
+            x_part=torch.cat([flags.unsqueeze(-1), self.pstatic.expand(b, -1, -1)], dim=-1),
+            part_mask=torch.ones(b, self.n, dtype=torch.bool),
+        )
+        with torch.inference_mode():
+            p = torch.sigmoid(self.model.forward_dense(batch, self.shared))
+        self.calls += 1
+        return p.numpy().astype(np.float64)
+
+
+class BCPolicy:
+    """A trained Graph Assembly Network (+ optional learned validity model) as a planner and a policy.
+
+    :param model: the network (put in eval mode).
+    :param validity: optional learned :class:`~agents.validity_model.ValidityModel` (kept in checkpoints);
+        it must be for the same robot.
+    :param search: how :meth:`plan` (and ``mode="plan"``) searches (:class:`~agents.search.SearchConfig`);
+        its ``head`` and ``threshold`` default to ``"validity"`` at 0.5 with a validity model, else
+        ``"network"`` at the thesis's 0.5.
+    :param mode: how :meth:`act` chooses: ``"plan"`` (default) plans once at the start of an episode and
+        follows the top-ranked sequence (greedy if the episode leaves it); ``"greedy"`` takes the unplaced
+        part with the highest step probability in the current state.
+    :param use_action_mask: let :meth:`act` restrict its choice to ``info["action_mask"]`` (off by default:
+        planning is model-only, and :meth:`act` never reads the mask unless this is set).
+    :param robot: the robot the policy was trained for (a :class:`~asp_gym.sim.RobotSpec` or name; None:
+        the validity model's robot, else the default robot).
+    :param train_info: training history and settings (kept in checkpoints).
+    """
+
+    def __init__(self, model: GraphAssemblyNetwork, *, validity: ValidityModel | None = None,
+                 search: SearchConfig | None = None, mode: str = "plan", use_action_mask: bool = False,
+                 robot: RobotSpec | str | None = None, train_info: dict[str, Any] | None = None) -> None:
+        if mode not in POLICY_MODES:
+            raise ValueError(f"BCPolicy: mode={mode!r} is not one of {POLICY_MODES}")
+        if robot is None and validity is not None:
+            robot = validity.robot
+        self.robot = get_robot(robot)
+        if validity is not None and not same_robot(validity.robot, self.robot):
+            raise RobotMismatchError(f"BCPolicy: the validity model is for robot {validity.robot.name!r}, the "
+                                     f"network for {self.robot.name!r}; fit both on the same dataset")
+        self.validity = validity.eval() if validity is not None else None
+        search = search or SearchConfig()
+        head = search.head or ("validity" if validity is not None else "network")
+        self._check_head(head)
+        threshold = DEFAULT_THRESHOLDS[head] if search.threshold is None else search.threshold
+        self.search = dataclasses.replace(search, head=head, threshold=float(threshold))
+        self.model = model.eval()
+        self.mode = mode
+        self.use_action_mask = bool(use_action_mask)
+        self.train_info = train_info or {}
+        self._episode_plan: tuple[int, ...] | None = None
+
+    @property
+    def head(self) -> str:
+        """The step probability the policy follows (see the module docstring)."""
+        return self.search.head
+
+    @property
+    def threshold(self) -> float:
+        """The planner threshold lambda."""
+        return self.search.threshold
+
+    @property
+    def config(self):
+        """The network's :class:`~agents.model.NetworkConfig`."""
+        return self.model.config
+
+    def with_search(self, **changes) -> BCPolicy:
+        """The same trained models with other :class:`~agents.search.SearchConfig` fields (a new ``head``
+        without a ``threshold`` takes that head's default threshold)."""
+        return BCPolicy(self.model, validity=self.validity, search=_changed(self.search, changes),
+                        mode=self.mode, use_action_mask=self.use_action_mask, robot=self.robot,
+                        train_info=self.train_info)
+
+    # ------------------------------------------------------------------------------- persistence
+    def save(self, path: str | os.PathLike, meta: dict[str, Any] | None = None):
+        """Write a checkpoint (weights, configs, robot, versions, training info) to ``path`` (atomically)."""
+        check_output_file(path, "checkpoint")
+        m = {"policy": {"mode": self.mode, "use_action_mask": self.use_action_mask},
+             "search": self.search.to_dict(),
+             "robot": robot_to_plain(self.robot),
+             "train_info": _plain(self.train_info)}
+        if meta:
+            m.update(_plain(meta))
+        if self.validity is not None:
+            m["validity_model"] = self.validity.to_plain()
+        return save_checkpoint(path, self.model, m)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike, search: SearchConfig | None = None, **policy_options) -> BCPolicy:
+        """Load a checkpoint written by :meth:`save` (safely, ``weights_only=True``).
+
+        :param search: replaces the stored search configuration.
+        :param policy_options: replace stored ``mode`` / ``use_action_mask``.
+        :raises FileNotFoundError, ValueError: see :func:`agents.checkpoint.load_checkpoint`.
+        """
+        model, info = load_checkpoint(path)
+        meta = info.get("meta", {}) or {}
+        kw: dict[str, Any] = {k: v for k, v in (meta.get("policy", {}) or {}).items() if k in ("mode", "use_action_mask")}
+        legacy = meta.get("policy", {}) or {}
+        try:
+            robot = robot_from_plain(meta.get("robot"))
+            validity = None
+            if "validity_model" in meta:
+                validity = ValidityModel.from_plain(meta["validity_model"])
+                if "robot" not in meta["validity_model"]:
+                    validity.robot = robot
+            if search is None:
+                stored = dict(meta.get("search") or {})
+                if not stored and legacy:  # checkpoints from before SearchConfig
+                    names = {"expert": "network", "valid": "validity", "min": "network_min_validity"}
+                    stored = {"head": names.get(legacy.get("head"), legacy.get("head")),
+                              "threshold": legacy.get("threshold")}
+                if "fallback_thresholds" in stored:
+                    stored["fallback_thresholds"] = tuple(stored["fallback_thresholds"])
+                search = SearchConfig(**stored)
+        except (KeyError, TypeError, ValueError, RuntimeError) as exc:
+            raise ValueError(f"{path}: incompatible policy checkpoint ({type(exc).__name__}: {exc})") from None
+        kw.update(policy_options)
+        return cls(model, validity=validity, search=search, robot=robot, train_info=meta.get("train_info", {}), **kw)
+
+    # ------------------------------------------------------------------------------- inference
+    def check_robot(self, robot: RobotSpec | str | None, where: str = "env") -> None:
+        """Raise :class:`RobotMismatchError` unless ``robot`` is the policy's robot."""
+        other = get_robot(robot)
+        if not same_robot(other, self.robot):
+            raise RobotMismatchError(
+                f"this policy was trained for robot {self.robot.name!r} (base at {tuple(self.robot.base_pos_m)} m, "
+                f"yaw {self.robot.base_yaw_deg} deg), but the {where} uses {other.name!r} (base at "
+                f"{tuple(other.base_pos_m)} m, yaw {other.base_yaw_deg} deg); train on a dataset generated "
+                f"with --robot {other.name}")
+
+    def probabilities(self, source, states: Sequence[int] = (0,), head: str | None = None) -> np.ndarray:
+        """Step probabilities (len(states), N) for states of one assembly.
+
+        :param source: an Assembly (any head), or its ``AssemblyGraph``/``AssemblyTensors``/env observation
+            (``"network"`` only: the validity model needs the part poses).
+        :param head: one of :data:`~agents.search.HEADS` (default: the policy's).
+        """
+        return self._step_function(source, head or self.head)[1]([int(s) for s in states])
+
+    def _check_head(self, head: str) -> None:
+        if head not in HEADS:
+            raise ValueError(f"head={head!r} is not one of {HEADS}")
+        if head != "network" and self.validity is None:
+            raise ValueError(f"head={head!r} needs a learned validity model: train with "
+                             "agents.train_bc(data) (the default) or pass BCPolicy(..., validity=...)")
+
+    def _step_function(self, source, head: str, generator=None):
+        """``(num_parts, f, ev)``: ``f(states) -> (len(states), N)`` step probabilities of ``head`` and the
+        network evaluator (for its call count; None when the network is not used)."""
+        self._check_head(head)
+        if head != "network" and not isinstance(source, Assembly):
+            raise ValueError(f"head={head!r} needs the Assembly (the validity model reads the part poses), "
+                             f"got a {type(source).__name__}; pass the Assembly or use head='network'")
+        if head == "validity":
+            def f(states):
+                return self.validity.valid_probabilities(source, states)
+            return source.num_parts, f, None
+        tensors = AssemblyTensors.coerce(source, self.robot)
+        ev = _NetworkEvaluator(self.model, tensors, generator)
+        if head == "network":
+            return tensors.num_parts, ev, ev
+
+        def g(states):
+            return np.minimum(ev(states), self.validity.valid_probabilities(source, states))
+        return tensors.num_parts, g, ev
+
+    def plan(self, assembly, search: SearchConfig | None = None, *, validate=None, seed: int = 0,
+             **changes) -> PlanResult:
+        """Complete sequences of Algorithm 1, ranked by sequence score (best first).
+
+        :param assembly: an :class:`~asp_gym.assembly.Assembly` (or, for ``head="network"``, its
+            ``AssemblyGraph``, an ``AssemblyTensors`` or an env observation).
+        :param search: the search configuration (default: the policy's); ``changes`` replace its fields,
+            e.g. ``plan(a, threshold=0.3, max_sequences=1)``.
+        :param validate: optional :class:`~asp_gym.core.ValidityTable`: prune the actions the simulator's
+            table rejects (not model-only any more).
+        :param seed: seed of stochastic features (random encodings / permutation ablations only).
+        """
+        cfg = _changed(self.search if search is None else search, changes)
+        head = cfg.head or self.head
+        lam0 = cfg.threshold if cfg.threshold is not None else DEFAULT_THRESHOLDS[head]
+        t0 = time.perf_counter()
+        gen = torch.Generator().manual_seed(seed) if self.config.features.stochastic else None
+        num_parts, step, ev = self._step_function(assembly, head, gen)
+        cache: dict[int, np.ndarray] = {}
+
+        def evaluate(states: list[int]) -> np.ndarray:
+            todo = [s for s in states if s not in cache]
+            if todo:
+                for s, p in zip(todo, step(todo), strict=True):
+                    cache[s] = p
+            return np.stack([cache[s] for s in states])
+
+        res = PlanResult()
+        for lam in (float(lam0), *cfg.fallback_thresholds):
+            budget = None
+            if cfg.time_budget_s is not None:
+                budget = max(1e-9, float(cfg.time_budget_s) - (time.perf_counter() - t0))
+            res = search_sequences(evaluate, num_parts, threshold=lam, config=cfg, validate=validate,
+                                   time_budget_s=budget)
+            if len(res) or res.stopped_by == "time_budget":
+                break
+        res.forward_passes = ev.calls if ev is not None else 0
+        res.states_evaluated = len(cache)
+        res.elapsed_s = time.perf_counter() - t0
+        return res
+
+    # ------------------------------------------------------------------------------- policy protocol
+    def reset(self, seed: int | None = None) -> None:
+        """Forget the current episode's plan."""
+        self._episode_plan = None
+
+    def act(self, obs: Mapping[str, np.ndarray], info: Mapping[str, Any] | None = None) -> int:
+        """The part to place next in the env observation ``obs`` (see ``mode``).
+
+        Reads the part poses from ``info["assembly"]`` when present (``AssemblySeq-v0`` provides it; the
+        validity heads need it) and checks ``info["robot"]`` against the policy's robot. Reads
+        ``info["action_mask"]`` only with ``use_action_mask=True``.
+
+        :raises RobotMismatchError: when ``info["robot"]`` names another robot.
+        """
+        info = info or {}
+        if "robot" in info:
+            self.check_robot(info["robot"])
+        source = info.get("assembly")
+        if not isinstance(source, Assembly):
+            if self.head != "network":
+                raise ValueError(f"BCPolicy.act with head={self.head!r} needs info['assembly'] (the part poses); "
+                                 "AssemblySeq-v0 puts it there")
+            source = AssemblyTensors.from_obs(obs, self.robot)
+        n = source.num_parts
+        state = state_of_obs(obs)
+        mask = np.array([not (state >> i) & 1 for i in range(n)], dtype=bool)
+        if self.use_action_mask and "action_mask" in info:
+            mask &= np.asarray(info["action_mask"][:n]).astype(bool)
+        if self.mode == "plan":
+            if state == 0 or self._episode_plan is None:
+                plans = self.plan(source, max_sequences=1)
+                self._episode_plan = plans[0].sequence if plans else None
+            seq = self._episode_plan
+            if seq is not None:
+                k = state.bit_count()
+                prefix = sum(1 << a for a in seq[:k])
+                if prefix == state and k < n and mask[seq[k]]:
+                    return int(seq[k])
+        p = self.probabilities(source, [state])[0]
+        if not mask.any():
+            mask = np.array([not (state >> i) & 1 for i in range(n)], dtype=bool)
+        if not mask.any():
+            return 0
+        p = np.where(mask, p, -math.inf)
+        return int(np.argmax(p))
+
+
+def _changed(search: SearchConfig, changes: dict[str, Any]) -> SearchConfig:
+    if not changes:
+        return search
+    if "head" in changes and "threshold" not in changes:
+        changes = {**changes, "threshold": None}
+    try:
+        return dataclasses.replace(search, **changes)
+    except TypeError:
+        names = [f.name for f in dataclasses.fields(SearchConfig)]
+        raise TypeError(f"unknown search option(s) {sorted(set(changes) - set(names))}; SearchConfig has "
+                        f"{names}") from None
+
+
+def _plain(obj):
+    """Plain-data copy (for ``weights_only`` checkpoints): numpy scalars -> Python, tuples -> lists."""
+    if isinstance(obj, Mapping):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if obj is None or isinstance(obj, (bool, int, float, str)):
+        return obj
+    return str(obj)

@@ -1,0 +1,134 @@
+"""Node input features of the assembly graph: the thesis's encodings and the options of the ablations.
+
+The part node input is ``[assembled-flag, part-type, PE(part-id)]`` and the surface node input
+``[surface-type, PE(surface-id)]`` (thesis Sec. 4.2), where ``PE`` is the 16-d sinusoidal positional
+encoding of Eq. 4.5-4.6 (:func:`sinusoidal_encoding`). :class:`FeatureConfig` says how they are built and
+which geometric inputs (not in the thesis; from :mod:`asp_gym.features`) are added.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+
+import torch
+from torch import Tensor
+
+__all__ = ["FeatureConfig", "sinusoidal_encoding", "NUM_PART_TYPES", "NUM_SURFACE_TYPES", "PE_MODES"]
+
+NUM_PART_TYPES = 3
+"""Part-type codes 0..2 (short profile, long profile, angle bracket)."""
+NUM_SURFACE_TYPES = 5
+"""Surface-type codes 0..4 (see :class:`asp_gym.parts.SurfaceType`)."""
+PE_MODES = ("sinusoidal", "none", "random")
+"""Choices of :attr:`FeatureConfig.pe_mode`."""
+
+
+@dataclass(frozen=True)
+class FeatureConfig:
+    """How node input features are built (defaults: the thesis's inputs).
+
+    :param pe_dim: length of the id positional encoding (thesis: 16).
+    :param pe_mode: ``"sinusoidal"`` (thesis Eq. 4.5-4.6), ``"none"`` (ids dropped; ablation) or
+        ``"random"`` (a fresh uniform [-1, 1] vector per node and sample instead of the encoding; ablation,
+        thesis Fig. 5.6a).
+    :param permute_parts: number parts by a random permutation instead of the canonical order (the
+        positional encodings of part ids are permuted; ablation, thesis Fig. 5.6b). Needs a generator.
+    :param permute_surfaces: the same for surface ids.
+    :param workspace: append where things are relative to the robot (not in the thesis: the assembly
+        graph is invariant to moving the assembly, but reachability and arm collisions are not): each
+        part's ``[radius, x, y]`` [m] in the robot base frame to the part input, each surface's outward
+        normal ``[nx, ny]`` and face centre ``[x, y]`` [m] in the base frame to the surface input
+        (:func:`asp_gym.features.part_workspace_cm`, :func:`asp_gym.features.surface_workspace_m`).
+    :param contact: add four surface-surface edge attributes (not in the thesis; invariant to rotating
+        the assembly, like the relation value): ``facing``, ``overlap`` [cm] and where that overlap lies on
+        the first face (:func:`asp_gym.features.surface_contact_cm`).
+    """
+
+    pe_dim: int = 16
+    pe_mode: str = "sinusoidal"
+    permute_parts: bool = False
+    permute_surfaces: bool = False
+    workspace: bool = False
+    contact: bool = False
+
+    def __post_init__(self) -> None:
+        if self.pe_mode not in PE_MODES:
+            raise ValueError(f"FeatureConfig: pe_mode={self.pe_mode!r} is not one of {PE_MODES}")
+        if self.pe_dim < 0 or self.pe_dim % 2:
+            raise ValueError(f"FeatureConfig: pe_dim={self.pe_dim} must be a non-negative even number")
+
+    @property
+    def id_dim(self) -> int:
+        return 0 if self.pe_mode == "none" else self.pe_dim
+
+    @property
+    def part_dim(self) -> int:
+        """Part node input size: assembled-flag + part-type + id encoding (+ workspace position)."""
+        return 2 + self.id_dim + 3 * self.workspace
+
+    @property
+    def surface_dim(self) -> int:
+        """Surface node input size: surface-type + id encoding (+ workspace pose)."""
+        return 1 + self.id_dim + 4 * self.workspace
+
+    @property
+    def edge_dim(self) -> int:
+        """Surface-surface edge attribute size: relation value (+ facing, overlap, lo, hi)."""
+        return 1 + 4 * self.contact
+
+    @property
+    def stochastic(self) -> bool:
+        """Whether featurisation draws random numbers (random encodings or permutations)."""
+        return self.pe_mode == "random" or self.permute_parts or self.permute_surfaces
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def sinusoidal_encoding(ids: Tensor | Sequence[int], dim: int = 16) -> Tensor:
+    """Sinusoidal positional encoding (Vaswani et al., 2017; thesis Eq. 4.5-4.6).
+
+    ``p_t[2k] = sin(w_k t)``, ``p_t[2k+1] = cos(w_k t)`` with ``w_k = 1 / 10000^(2k/d)``.
+
+    :param ids: integer ids t, shape (L,).
+    :param dim: encoding length d (even).
+    :return: float32 tensor (L, d).
+    """
+    if dim % 2:
+        raise ValueError(f"dim={dim} must be even")
+    t = torch.as_tensor(ids, dtype=torch.float64).reshape(-1, 1)
+    k = torch.arange(dim // 2, dtype=torch.float64)
+    omega = 1.0 / (10000.0 ** (2.0 * k / dim))
+    out = torch.empty(t.shape[0], dim, dtype=torch.float64)
+    out[:, 0::2] = torch.sin(t * omega)
+    out[:, 1::2] = torch.cos(t * omega)
+    return out.float()
+
+
+_PE_CACHE: dict[tuple[int, int], Tensor] = {}
+
+
+def _pe_table(n: int, dim: int) -> Tensor:
+    """Encodings of ids 0..n-1 (cached; rows of a larger table are identical)."""
+    size = max(32, 1 << max(0, n - 1).bit_length())
+    key = (size, dim)
+    tab = _PE_CACHE.get(key)
+    if tab is None:
+        tab = _PE_CACHE[key] = sinusoidal_encoding(range(size), dim)
+    return tab[:n]
+
+
+def id_features(n: int, cfg: FeatureConfig, perm: Tensor | None, gen: torch.Generator | None) -> Tensor:
+    """(n, id_dim) id encodings of nodes 0..n-1 (permuted by ``perm``; random ones drawn from ``gen``)."""
+    if cfg.pe_mode == "none":
+        return torch.zeros(n, 0)
+    if cfg.pe_mode == "random":
+        return torch.rand(n, cfg.pe_dim, generator=gen) * 2.0 - 1.0
+    tab = _pe_table(n, cfg.pe_dim)
+    return tab if perm is None else tab[perm]
+
+
+def type_features(codes: Tensor) -> Tensor:
+    """(L, 1) float32 type codes as the thesis feeds them (the raw code)."""
+    return codes.float().unsqueeze(-1)

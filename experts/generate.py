@@ -1,0 +1,524 @@
+"""Generating expert-labelled datasets: shard tasks, worker processes, atomic and resumable writes.
+
+:func:`generate_dataset` writes the directory format described in :mod:`experts.dataset` (which reads it
+back): ``manifest.json`` plus gzip JSON Lines shards. What a dataset holds is fixed by a
+:class:`GenerationConfig` and the number of assemblies; the output path, resuming, the progress bar and
+``max_new_shards`` only decide how the work is done.
+
+Generation and determinism
+==========================
+
+Shard ``i`` holds records ``i * shard_size`` .. and has fixed quotas of feasible and infeasible
+assemblies (the requested fraction spread exactly over the records). Its content is a pure function of
+``params`` and ``i``: a Generator seeded with ``SeedSequence([seed, i])`` draws natural-mix assemblies
+(size from ``size_weights``, then :meth:`AssemblyGenerator.generate`), labels each with a fresh
+:class:`~asp_gym.sim.checker.PlacementChecker` and :func:`~experts.search.solve_table`, and keeps it
+while its class's quota is open. So the dataset does not depend on the number of workers or on
+interruptions. Shards and the manifest are written to a temporary file and ``os.replace``-d; a killed
+run loses at most the shards in flight, and ``resume=True`` regenerates exactly those.
+
+Every argument is checked before anything is written: a bad one raises :class:`ValueError` (or
+:class:`~experts.dataset.DatasetError`) naming it, and leaves the disk untouched.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import gzip
+import hashlib
+import io
+import json
+import math
+import multiprocessing
+import operator
+import os
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from fractions import Fraction
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from asp_gym.assembly import MAX_ASSEMBLY_PARTS
+from experts.dataset import (
+    FORMAT_NAME,
+    FORMAT_VERSION,
+    MANIFEST,
+    DatasetError,
+    read_manifest,
+    record_to_json,
+    shard_is_intact,
+)
+from experts.search import solve_table
+
+if TYPE_CHECKING:
+    from asp_gym.sim.robot import RobotSpec
+
+__all__ = ["GenerationConfig", "GenerationResult", "generate_dataset", "DEFAULT_SHARD_SIZE"]
+
+DEFAULT_SHARD_SIZE = 250
+"""Records per shard file unless :attr:`GenerationConfig.shard_size` says otherwise."""
+
+_GENERATOR_OWN = ("robot", "min_parts", "max_parts")  # AssemblyGenerator fields set from the config itself
+
+
+# ---------------------------------------------------------------------------------------- configuration
+@dataclass(frozen=True)
+class GenerationConfig:
+    """What a generated dataset holds (besides its number of assemblies) and how many processes make it.
+
+    Every field is checked on construction (:class:`ValueError` naming the field; an unknown robot raises
+    :class:`~asp_gym.errors.InvalidRobotError`, also a ValueError). ``workers`` does not change the data.
+
+    :param infeasible_fraction: target share of infeasible assemblies in [0, 1]; the natural mix is
+        rebalanced by drawing assemblies and keeping each while its class's quota is open. Default 0.1:
+        the thesis's 18,000 feasible + 2,000 infeasible. None keeps the natural mix.
+    :param min_parts: smallest assembly (parts, >= 1).
+    :param max_parts: largest assembly (parts, at most asp_gym.MAX_ASSEMBLY_PARTS).
+    :param size_weights: relative frequency of each size min_parts..max_parts among the draws, one
+        non-negative weight per size (None: uniform). The kept mix differs where feasibility depends on size.
+    :param robot: registered robot name (asp_gym.sim.robot.ROBOTS, e.g. iiwa7, iiwa7_offset, iiwa14).
+    :param seed: dataset seed (>= 0); with the other fields it fixes every byte of every shard.
+    :param workers: worker processes (>= 1; None: all cores); shards are the tasks.
+    :param shard_size: records per shard file (>= 1).
+    :param max_draws_per_record: give up (DatasetError) when a shard needs more than this many draws per
+        record to fill its quotas (a class too rare in the natural mix); >= 1.
+    :param generator_params: extra AssemblyGenerator arguments (e.g. type_weights); min_parts, max_parts
+        and robot come from the fields above. Not a command-line flag.
+    """
+
+    infeasible_fraction: float | None = 0.1
+    min_parts: int = 3
+    max_parts: int = 7
+    size_weights: tuple[float, ...] | None = None
+    robot: str = "iiwa7"
+    seed: int = 0
+    workers: int | None = None
+    shard_size: int = DEFAULT_SHARD_SIZE
+    max_draws_per_record: int = 100
+    generator_params: Mapping[str, Any] | None = field(default=None, hash=False)
+
+    def __post_init__(self) -> None:
+        f = self.infeasible_fraction
+        if f is not None and (isinstance(f, bool) or not isinstance(f, (int, float)) or not 0.0 <= f <= 1.0):
+            raise ValueError(f"infeasible_fraction={f!r}: must be a number in [0, 1], or None for the "
+                             "natural mix")
+        _check_int("min_parts", self.min_parts, 1, "use at least 1 part")
+        _check_int("max_parts", self.max_parts, 1, "use at least 1 part")
+        if self.max_parts > MAX_ASSEMBLY_PARTS:
+            raise ValueError(f"max_parts={self.max_parts}: above asp_gym.MAX_ASSEMBLY_PARTS="
+                             f"{MAX_ASSEMBLY_PARTS}; choose max_parts <= {MAX_ASSEMBLY_PARTS}")
+        if self.min_parts > self.max_parts:
+            raise ValueError(f"min_parts={self.min_parts} > max_parts={self.max_parts}: min_parts must be <= "
+                             "max_parts (raise max_parts or lower min_parts)")
+        if self.size_weights is not None:
+            sizes = list(range(self.min_parts, self.max_parts + 1))
+            try:
+                w = tuple(float(x) for x in self.size_weights)
+            except (TypeError, ValueError):
+                w = ()
+            if len(w) != len(sizes) or not all(math.isfinite(x) and x >= 0 for x in w) or sum(w) <= 0:
+                raise ValueError(f"size_weights={_show(self.size_weights)}: needs {len(sizes)} non-negative "
+                                 f"weights, one per size {sizes[0]}..{sizes[-1]}, not all zero (or None for "
+                                 "uniform)")
+            object.__setattr__(self, "size_weights", w)
+        if not isinstance(self.robot, str):
+            raise ValueError(f"robot={self.robot!r}: must be a registered robot name (a string)")
+        from asp_gym.sim.robot import get_robot
+
+        get_robot(self.robot)  # InvalidRobotError (a ValueError) listing the known robots
+        _check_int("seed", self.seed, 0, "use a seed >= 0")
+        if self.workers is not None:
+            _check_int("workers", self.workers, 1, "use workers >= 1, or None for all cores")
+        _check_int("shard_size", self.shard_size, 1, "use shard_size >= 1")
+        _check_int("max_draws_per_record", self.max_draws_per_record, 1, "use max_draws_per_record >= 1")
+        if self.generator_params is not None:
+            gp = dict(self.generator_params)
+            own = sorted(set(gp) & set(_GENERATOR_OWN))
+            if own:
+                raise ValueError(f"generator_params: {', '.join(own)} cannot be set here; set the "
+                                 "GenerationConfig field(s) of the same name instead")
+            _generator_params(gp, self.min_parts, self.max_parts)  # validate now, not in a worker
+            object.__setattr__(self, "generator_params", gp)
+
+
+def _show(v: Any) -> str:
+    return repr(tuple(v)) if isinstance(v, (list, tuple)) else repr(v)
+
+
+def _check_int(name: str, value: Any, lo: int, fix: str) -> None:
+    try:
+        v = operator.index(value)
+    except TypeError:
+        raise ValueError(f"{name}={value!r}: must be an integer; {fix}") from None
+    if isinstance(value, bool) or v < lo:
+        raise ValueError(f"{name}={value!r}: must be an integer >= {lo}; {fix}")
+
+
+def _generator_params(extra: Mapping[str, Any] | None, min_parts: int, max_parts: int) -> dict[str, Any]:
+    """The full AssemblyGenerator arguments (without the robot), in manifest order; checked."""
+    from asp_gym.generator import AssemblyGenerator
+
+    gparams = {f.name: getattr(AssemblyGenerator(), f.name) for f in dataclasses.fields(AssemblyGenerator)
+               if f.name not in _GENERATOR_OWN}
+    gparams.update(extra or {})
+    gparams.update(min_parts=min_parts, max_parts=max_parts)
+    try:
+        AssemblyGenerator(**gparams)
+    except TypeError as exc:
+        raise ValueError(f"generator_params: {exc}; see asp_gym.generator.AssemblyGenerator for its "
+                         "arguments") from None
+    except ValueError as exc:
+        raise ValueError(f"generator_params: {exc}") from None
+    return gparams
+
+
+# ---------------------------------------------------------------------------------------- shard tasks
+@dataclass(frozen=True)
+class _ShardTask:
+    index: int
+    start: int
+    num_records: int
+    num_infeasible: int | None  # None: keep every draw (natural mix)
+    seed: int
+    sizes: tuple[int, ...]
+    size_weights: tuple[float, ...]
+    generator: dict[str, Any]
+    robot: Any  # RobotSpec (picklable)
+    max_draws: int
+    out_dir: str
+
+
+@dataclass(frozen=True)
+class GenerationResult:
+    """Summary of a :func:`generate_dataset` call.
+
+    :param path: the dataset directory.
+    :param num_shards: shards in the complete dataset.
+    :param shards_done: shards finished so far (including earlier runs).
+    :param shards_generated: shards generated by this call.
+    :param num_records: records in finished shards.
+    :param num_feasible: feasible records in finished shards.
+    :param draws: natural-mix assemblies drawn (and labelled) for the finished shards.
+    :param elapsed_s: wall time of this call [s].
+    :param complete: every shard is done.
+    """
+
+    path: Path
+    num_shards: int
+    shards_done: int
+    shards_generated: int
+    num_records: int
+    num_feasible: int
+    draws: int
+    elapsed_s: float
+    complete: bool
+
+    @property
+    def num_infeasible(self) -> int:
+        return self.num_records - self.num_feasible
+
+
+def _shard_name(i: int) -> str:
+    return f"shard-{i:05d}.jsonl.gz"
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    with open(tmp, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def _make_shard(task: _ShardTask) -> dict[str, Any]:
+    """Generate, label and write one shard; returns its manifest entry. A pure function of the task."""
+    from asp_gym.generator import AssemblyGenerator
+    from asp_gym.sim.checker import PlacementChecker
+
+    rng = np.random.default_rng(np.random.SeedSequence([task.seed, task.index]))
+    gen = AssemblyGenerator(**task.generator, robot=task.robot)  # the robot matters in mode='feasible'
+    checker = PlacementChecker(task.robot)  # fresh per shard: nothing carries over between shards
+    sizes, p = np.asarray(task.sizes), np.asarray(task.size_weights)
+    if task.num_infeasible is None:
+        quota = None
+    else:
+        quota = {True: task.num_records - task.num_infeasible, False: task.num_infeasible}
+    kept: list[dict[str, Any]] = []
+    drawn: dict[int, list[int]] = {int(n): [0, 0] for n in sizes}
+    draws = 0
+    while len(kept) < task.num_records:
+        if draws >= task.max_draws:
+            nat = sum(v[1] for v in drawn.values()) / max(draws, 1)
+            need_f = quota[True] if quota else 0
+            need_i = quota[False] if quota else 0
+            have_f = sum(r["feasible"] for r in kept)
+            raise DatasetError(
+                f"shard {task.index}: after {draws} draws only {have_f}/{need_f} feasible and "
+                f"{len(kept) - have_f}/{need_i} infeasible assemblies were found; {nat:.1%} of natural "
+                f"{min(task.sizes)}-{max(task.sizes)}-part assemblies are infeasible, so this "
+                "infeasible_fraction is out of reach (change it or the size mix, or raise max_draws_per_record)"
+            )
+        n = int(sizes[rng.choice(sizes.size, p=p)])
+        assembly = gen.generate(n, rng)
+        table = checker.table(assembly)
+        sol = solve_table(table)
+        draws += 1
+        drawn[n][0 if sol.feasible else 1] += 1
+        if quota is not None:
+            if quota[sol.feasible] == 0:
+                continue
+            quota[sol.feasible] -= 1
+        kept.append(record_to_json(task.start + len(kept), assembly, table, sol))
+    text = "".join(json.dumps(r, separators=(",", ":")) + "\n" for r in kept)
+    buf = io.BytesIO()
+    with gzip.GzipFile(filename="", mode="wb", compresslevel=6, fileobj=buf, mtime=0) as gz:
+        gz.write(text.encode("utf-8"))
+    data = buf.getvalue()
+    name = _shard_name(task.index)
+    _atomic_write(Path(task.out_dir) / name, data)
+    nf = sum(r["feasible"] for r in kept)
+    return {
+        "index": task.index,
+        "file": name,
+        "num_records": len(kept),
+        "num_feasible": nf,
+        "num_infeasible": len(kept) - nf,
+        "draws": draws,
+        "drawn_by_size": {str(k): v for k, v in sorted(drawn.items())},
+        "sha256": hashlib.sha256(data).hexdigest(),
+    }
+
+
+def _quotas(num: int, shard_size: int, frac: Fraction | None) -> list[tuple[int, int, int | None]]:
+    """(start, num_records, num_infeasible) per shard; the infeasible total is round(num * frac)."""
+    out = []
+    for start in range(0, num, shard_size):
+        stop = min(num, start + shard_size)
+        if frac is None:
+            out.append((start, stop - start, None))
+        else:
+            inf = math.floor(stop * frac + Fraction(1, 2)) - math.floor(start * frac + Fraction(1, 2))
+            out.append((start, stop - start, inf))
+    return out
+
+
+def _write_manifest(path: Path, m: dict[str, Any]) -> None:
+    m["shards"].sort(key=lambda s: s["index"])
+    m["complete"] = len(m["shards"]) == m["num_shards"]
+    _atomic_write(path / MANIFEST, (json.dumps(m, indent=2) + "\n").encode("utf-8"))
+
+
+# ---------------------------------------------------------------------------------------- checks
+def _resolve_robot(robot: str | RobotSpec | None, default: str) -> RobotSpec:
+    """The RobotSpec to label with: ``robot`` (a registered name, or a RobotSpec of a registered robot,
+    e.g. moved with :meth:`~asp_gym.sim.robot.RobotSpec.with_base`), else the config's ``default``."""
+    from asp_gym.sim.robot import ROBOTS, RobotSpec, get_robot
+
+    if robot is None:
+        return get_robot(default)
+    if isinstance(robot, str):
+        return get_robot(robot)  # InvalidRobotError (a ValueError) listing the known robots
+    if not isinstance(robot, RobotSpec):
+        raise ValueError(f"robot={robot!r}: must be a registered robot name or an asp_gym RobotSpec")
+    reg = ROBOTS.get(robot.name)
+    if reg is None or dataclasses.replace(robot, base_pos_m=reg.base_pos_m, base_yaw_deg=reg.base_yaw_deg) != reg:
+        raise ValueError(f"robot={robot.name!r}: a RobotSpec must be a registered robot "
+                         f"({', '.join(sorted(ROBOTS))}) with at most its base pose changed, so the dataset "
+                         "can name it; register it first")
+    return robot
+
+
+def _check_path(path: Path) -> None:
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"path={str(path)!r}: is an existing file, not a directory; choose a new directory "
+                         "for the dataset")
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise ValueError(f"path={str(path)!r}: {str(parent)!r} is a file, not a directory; choose a "
+                                 "path inside a directory")
+            break
+
+
+def _manifest_params(num: int, cfg: GenerationConfig, spec: RobotSpec, gparams: dict[str, Any]) -> dict[str, Any]:
+    """The manifest's ``params``: everything a shard's content depends on (in the on-disk key order)."""
+    n_sizes = cfg.max_parts - cfg.min_parts + 1
+    w = np.ones(n_sizes) if cfg.size_weights is None else np.asarray(cfg.size_weights, dtype=float)
+    return {
+        "num_assemblies": int(num),
+        "infeasible_fraction": cfg.infeasible_fraction,
+        "min_parts": cfg.min_parts,
+        "max_parts": cfg.max_parts,
+        "size_weights": [float(x) for x in w / w.sum()],
+        "robot": spec.name,
+        "robot_spec": {"base_pos_m": list(spec.base_pos_m), "base_yaw_deg": spec.base_yaw_deg, "mjcf": spec.mjcf},
+        "seed": int(cfg.seed),
+        "shard_size": int(cfg.shard_size),
+        "generator": json.loads(json.dumps(gparams, default=list)),
+        "max_draws_per_record": int(cfg.max_draws_per_record),
+    }
+
+
+# ---------------------------------------------------------------------------------------- generation
+def generate_dataset(
+    path: str | os.PathLike,
+    num_assemblies: int = 20_000,
+    config: GenerationConfig | None = None,
+    *,
+    resume: bool = False,
+    progress: bool = True,
+    max_new_shards: int | None = None,
+    seed: int | None = None,
+    workers: int | None = None,
+    shard_size: int | None = None,
+    min_parts: int | None = None,
+    max_parts: int | None = None,
+    robot: str | RobotSpec | None = None,
+) -> GenerationResult:
+    """Generate an expert-labelled dataset of random assemblies (format: :mod:`experts.dataset`).
+
+    Every argument is checked before anything is written to disk.
+
+    :param path: output directory (created; must not hold a dataset unless ``resume``; must not be a file).
+    :param num_assemblies: number of assemblies (records), >= 1.
+    :param config: what to generate (None: ``GenerationConfig()``, the thesis's mix).
+    :param resume: continue an interrupted generation in ``path`` (the parameters must match).
+    :param progress: show a tqdm progress bar (on stderr).
+    :param max_new_shards: stop after generating this many shards (>= 0; for chunked runs and tests;
+        resume later).
+    :param seed: overrides ``config.seed`` when given.
+    :param workers: overrides ``config.workers`` when given.
+    :param shard_size: overrides ``config.shard_size`` when given.
+    :param min_parts: overrides ``config.min_parts`` when given.
+    :param max_parts: overrides ``config.max_parts`` when given.
+    :param robot: overrides ``config.robot`` when given: a registered name, or a RobotSpec of a registered
+        robot whose base pose may differ (e.g. ``get_robot("iiwa7").with_base((0.1, 0.0, 0.0))``; the
+        manifest records the pose and :attr:`Dataset.robot <experts.dataset.Dataset.robot>` restores it).
+    :raises ValueError: for a bad argument (named in the message), before anything is written.
+    :raises DatasetError: when ``path`` already holds a dataset and ``resume`` is false, when resuming with
+        different parameters, or when a quota cannot be filled.
+    """
+    import asp_gym
+
+    t0 = time.perf_counter()
+    # ------------------------------------------------------------------ checks (nothing written yet)
+    if config is None:
+        config = GenerationConfig()
+    elif not isinstance(config, GenerationConfig):
+        raise ValueError(f"config={config!r}: must be an experts.GenerationConfig (or None for the defaults)")
+    _check_int("num_assemblies", num_assemblies, 1, "generate at least 1 assembly")
+    if max_new_shards is not None:
+        _check_int("max_new_shards", max_new_shards, 0, "use max_new_shards >= 0, or None for all shards")
+    spec = _resolve_robot(robot, config.robot)
+    overrides = {k: v for k, v in (("seed", seed), ("workers", workers), ("shard_size", shard_size),
+                                   ("min_parts", min_parts), ("max_parts", max_parts)) if v is not None}
+    if spec.name != config.robot:
+        overrides["robot"] = spec.name
+    if overrides:
+        if "min_parts" in overrides or "max_parts" in overrides:
+            n_old = config.max_parts - config.min_parts + 1
+            n_new = overrides.get("max_parts", config.max_parts) - overrides.get("min_parts", config.min_parts) + 1
+            if config.size_weights is not None and n_new != n_old:
+                raise ValueError(f"min_parts/max_parts override the config's size range, but its size_weights "
+                                 f"has {n_old} weights; set size_weights for the new range in the config")
+        config = dataclasses.replace(config, **overrides)  # re-checks every field
+    path = Path(path)
+    _check_path(path)
+    num = int(num_assemblies)
+    gparams = _generator_params(config.generator_params, config.min_parts, config.max_parts)
+    params = _manifest_params(num, config, spec, gparams)
+    sizes = tuple(range(config.min_parts, config.max_parts + 1))
+    w = tuple(params["size_weights"])
+    frac = None if config.infeasible_fraction is None else Fraction(str(config.infeasible_fraction))
+    quotas = _quotas(num, config.shard_size, frac)
+    n_inf = None if frac is None else sum(q[2] for q in quotas)
+    n_workers = (os.cpu_count() or 1) if config.workers is None else int(config.workers)
+    if (path / MANIFEST).exists():
+        if not resume:
+            raise DatasetError(f"{path / MANIFEST}: a dataset already exists here; pass resume=True "
+                               "(--resume) to continue it, or choose another path")
+        manifest = read_manifest(path)
+        now = dict(json.loads(json.dumps(params)), package_version=asp_gym.__version__)
+        disk = dict(manifest["params"], package_version=manifest.get("package_version"))
+        diffs = [f"{k}: on disk {disk.get(k)!r}, now {now.get(k)!r}"
+                 for k in sorted(set(now) | set(disk)) if disk.get(k) != now.get(k)]
+        if diffs:
+            raise DatasetError(f"{path / MANIFEST}: cannot resume with different arguments ({'; '.join(diffs)})")
+        # keep only shards whose files are intact; the rest are regenerated (identically)
+        manifest["shards"] = [s for s in manifest["shards"] if shard_is_intact(path, s)]
+        fresh_dir = False
+    else:
+        manifest = {
+            "format": FORMAT_NAME,
+            "format_version": FORMAT_VERSION,
+            "package_version": asp_gym.__version__,
+            "params": params,
+            "requested": {
+                "num_assemblies": num,
+                "num_feasible": None if n_inf is None else num - n_inf,
+                "num_infeasible": n_inf,
+            },
+            "num_shards": len(quotas),
+            "shards": [],
+            "complete": False,
+        }
+        fresh_dir = True
+    from tqdm.auto import tqdm
+
+    # ------------------------------------------------------------------ writing
+    if fresh_dir:
+        path.mkdir(parents=True, exist_ok=True)
+    for tmp in path.glob(".*.tmp-*"):  # leftovers of a killed run
+        tmp.unlink()
+    _write_manifest(path, manifest)
+
+    done = {s["index"] for s in manifest["shards"]}
+    pending = [i for i in range(len(quotas)) if i not in done]
+    if max_new_shards is not None:
+        pending = pending[: int(max_new_shards)]
+    tasks = [
+        _ShardTask(i, quotas[i][0], quotas[i][1], quotas[i][2], int(config.seed), sizes, w, gparams, spec,
+                   int(config.max_draws_per_record) * quotas[i][1], str(path))
+        for i in pending
+    ]
+    bar = tqdm(total=num, initial=sum(s["num_records"] for s in manifest["shards"]),
+               unit="asm", desc=f"generate {path.name}", disable=not progress, dynamic_ncols=True)
+    generated = 0
+
+    def finish(entry: dict[str, Any]) -> None:
+        nonlocal generated
+        manifest["shards"].append(entry)
+        _write_manifest(path, manifest)
+        generated += 1
+        bar.update(entry["num_records"])
+        draws = sum(s["draws"] for s in manifest["shards"])
+        nat = sum(v[0] for s in manifest["shards"] for v in s["drawn_by_size"].values()) / max(draws, 1)
+        bar.set_postfix(shards=f"{len(manifest['shards'])}/{len(quotas)}", natural_feasible=f"{nat:.0%}")
+
+    try:
+        if n_workers == 1 or len(tasks) <= 1:
+            for task in tasks:
+                finish(_make_shard(task))
+        else:
+            ctx = multiprocessing.get_context("spawn")  # MuJoCo state must not be forked
+            with ctx.Pool(min(n_workers, len(tasks))) as pool:
+                for entry in pool.imap_unordered(_make_shard, tasks, chunksize=1):
+                    finish(entry)
+    finally:
+        bar.close()
+    shards = manifest["shards"]
+    return GenerationResult(
+        path=path,
+        num_shards=len(quotas),
+        shards_done=len(shards),
+        shards_generated=generated,
+        num_records=sum(s["num_records"] for s in shards),
+        num_feasible=sum(s["num_feasible"] for s in shards),
+        draws=sum(s["draws"] for s in shards),
+        elapsed_s=time.perf_counter() - t0,
+        complete=manifest["complete"],
+    )

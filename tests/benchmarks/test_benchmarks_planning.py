@@ -1,0 +1,54 @@
+"""Smoke runs of the planning benchmarks (planning_time.py, default_planner.py) through their real entry
+points, with tiny budgets; result files go to a temporary directory, never to benchmarks/results."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _run(script: str, *args: str) -> subprocess.CompletedProcess:
+    env = dict(os.environ, MPLBACKEND="Agg", MUJOCO_GL="egl", PYTHONWARNINGS="ignore")
+    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / script), *args], cwd=ROOT, env=env,
+                          capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
+    return proc
+
+
+@pytest.mark.slow
+def test_planning_time_every_head(tiny_dataset_dir, tmp_path):
+    _run("planning_time.py", "--dataset", str(tiny_dataset_dir), "--out", str(tmp_path / "run"), "--epochs", "1",
+         "--sizes", "3", "9", "--per-size", "2", "--time-budget", "0.2", "--results-dir", str(tmp_path))
+    res = json.loads((tmp_path / "planning_time.json").read_text())
+    assert res["heads"] == ["network", "validity", "network_min_validity"]  # one command, every head
+    assert set(res["by_size"]) == {"3", "9"}
+    for head in res["heads"]:
+        assert 0.0 <= res["by_size"]["9"][head]["replay_success"] <= 1.0
+        assert res["by_size"]["9"][head]["plan_ms_median"] > 0
+    md = (tmp_path / "planning_time.md").read_text()
+    assert "head `validity`" in md and "head `network_min_validity`" in md
+    ckpt = res["checkpoint"]
+    _run("planning_time.py", "--checkpoint", ckpt, "--heads", "validity", "--sizes", "3", "--per-size", "2",
+         "--results-dir", str(tmp_path), "--name", "again")
+    again = json.loads((tmp_path / "planning_time_again.json").read_text())
+    assert again["heads"] == ["validity"] and again["robot"] == "iiwa7"
+
+
+@pytest.mark.slow
+def test_default_planner_offset_robot(tmp_path):
+    _run("default_planner.py", "--robots", "iiwa7_offset", "--num-assemblies", "40", "--train-assemblies", "25",
+         "--epochs", "1", "--max-test", "6", "--validity-min-steps", "100", "--out", str(tmp_path / "run"), "--results-dir", str(tmp_path))
+    res = json.loads((tmp_path / "default_planner.json").read_text())
+    (row,) = res["runs"]
+    assert row["robot"] == row["default_robot"] == "iiwa7_offset"  # the robot travels with the data
+    assert row["default"]["variant"] == "relational" and row["default"]["head"] == "validity"
+    assert row["thesis"]["variant"] == "thesis" and row["thesis"]["head"] == "network"
+    assert row["default"]["episodes"]["episodes"] == row["test_assemblies"] == 6
+    assert "iiwa7_offset" in (tmp_path / "default_planner.md").read_text()
