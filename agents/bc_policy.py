@@ -38,6 +38,7 @@ from agents.checkpoint import (
     save_checkpoint,
 )
 from agents.graph_data import AssemblyTensors, DenseBatch, collate, state_flags, state_of_obs
+from agents.metrics import as_jsonable
 from agents.model import GraphAssemblyNetwork
 from agents.search import DEFAULT_THRESHOLDS, HEADS, PlanResult, SearchConfig, search_sequences
 from agents.validity_model import ValidityModel
@@ -154,9 +155,9 @@ class BCPolicy:
         m = {"policy": {"mode": self.mode, "use_action_mask": self.use_action_mask},
              "search": self.search.to_dict(),
              "robot": robot_to_plain(self.robot),
-             "train_info": _plain(self.train_info)}
+             "train_info": as_jsonable(self.train_info)}
         if meta:
-            m.update(_plain(meta))
+            m.update(as_jsonable(meta))
         if self.validity is not None:
             m["validity_model"] = self.validity.to_plain()
         return save_checkpoint(path, self.model, m)
@@ -291,13 +292,14 @@ class BCPolicy:
         """The part to place next in the env observation ``obs`` (see ``mode``).
 
         Reads the part poses from ``info["assembly"]`` when present (``AssemblySeq-v0`` provides it; the
-        validity heads need it) and checks ``info["robot"]`` against the policy's robot. Reads
+        validity heads need it) and checks the robot name ``info["robot"]`` against the policy's robot
+        (:func:`agents.evaluate` also compares the env's base pose). Reads
         ``info["action_mask"]`` only with ``use_action_mask=True``.
 
         :raises RobotMismatchError: when ``info["robot"]`` names another robot.
         """
         info = info or {}
-        if "robot" in info:
+        if "robot" in info and info["robot"] != self.robot.name:  # the env reports its robot by name
             self.check_robot(info["robot"])
         source = info.get("assembly")
         if not isinstance(source, Assembly):
@@ -340,18 +342,3 @@ def _changed(search: SearchConfig, changes: dict[str, Any]) -> SearchConfig:
         names = [f.name for f in dataclasses.fields(SearchConfig)]
         raise TypeError(f"unknown search option(s) {sorted(set(changes) - set(names))}; SearchConfig has "
                         f"{names}") from None
-
-
-def _plain(obj):
-    """Plain-data copy (for ``weights_only`` checkpoints): numpy scalars -> Python, tuples -> lists."""
-    if isinstance(obj, Mapping):
-        return {str(k): _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if obj is None or isinstance(obj, (bool, int, float, str)):
-        return obj
-    return str(obj)

@@ -212,7 +212,10 @@ def evaluate_records(
 
         import asp_gym  # noqa: F401
 
-        env = gym.make("AssemblySeq-v0", max_parts=max(24, max((r.num_parts for r in recs), default=7)))
+        env = gym.make("AssemblySeq-v0", max_parts=max(24, max((r.num_parts for r in recs), default=7)),
+                       robot=getattr(policy, "robot", None))
+    elif replay == "env" and callable(getattr(policy, "check_robot", None)):
+        policy.check_robot(env.unwrapped.robot)
     it = recs
     if progress:
         from tqdm.auto import tqdm

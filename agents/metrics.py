@@ -289,15 +289,17 @@ def mean_std(values: Iterable[float | None]) -> tuple[float, float]:
 
 
 def as_jsonable(obj):
-    """Dataclasses / numpy values -> plain JSON types (dict keys become strings)."""
+    """Dataclasses / numpy values and arrays -> plain JSON types (dict keys become strings, NaN None)."""
     if hasattr(obj, "__dataclass_fields__"):
         return {k: as_jsonable(getattr(obj, k)) for k in obj.__dataclass_fields__}
     if isinstance(obj, Mapping):
         return {str(k): as_jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
         return [as_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return as_jsonable(obj.tolist())
     if isinstance(obj, np.generic):
-        return obj.item()
+        return as_jsonable(obj.item())
     if isinstance(obj, float) and np.isnan(obj):
         return None
     return obj

@@ -25,6 +25,7 @@ import torch.nn.functional as F
 
 from agents.graph_data import DenseBatch
 from agents.model import GraphAssemblyNetwork, NetworkConfig, network_config
+from agents.runtime import torch_threads
 from agents.samples import StateDataset, build_samples
 from agents.search import SearchConfig
 from agents.validity_model import ValidityModelConfig, fit_validity_model
@@ -147,9 +148,7 @@ def train_network(
     """Train a fresh network on prepared samples; returns ``(model in eval mode, info)`` with the per-epoch
     history. Everything random is seeded by ``train.seed``; the global torch RNG is left as it was."""
     tc = train
-    if tc.num_threads is not None:
-        torch.set_num_threads(int(tc.num_threads))
-    with torch.random.fork_rng(devices=[]):
+    with torch_threads(tc.num_threads), torch.random.fork_rng(devices=[]):
         torch.manual_seed(tc.seed)  # weight init and dropout, inside the fork only
         return _train(samples, network, tc, val_samples)
 

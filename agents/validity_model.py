@@ -40,6 +40,7 @@ import torch
 from torch import Tensor, nn
 
 from agents.checkpoint import robot_from_plain, robot_to_plain
+from agents.runtime import torch_threads
 from asp_gym.assembly import Assembly
 from asp_gym.core import ValidityTable, support_facts
 from asp_gym.features import base_pose
@@ -269,12 +270,11 @@ def fit_validity_model(records: Iterable, config: ValidityModelConfig | None = N
     cfg = config or ValidityModelConfig()
     if robot is None:
         robot = getattr(records, "robot", None)
-    if num_threads is not None:
-        torch.set_num_threads(int(num_threads))
-    with torch.random.fork_rng(devices=[]):
-        torch.manual_seed(seed)
-        model = ValidityModel(cfg, robot=robot)
-    return _fit(model, records, cfg, seed, progress)
+    with torch_threads(num_threads):
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed)
+            model = ValidityModel(cfg, robot=robot)
+        return _fit(model, records, cfg, seed, progress)
 
 
 def _fit(model: ValidityModel, records: Iterable, cfg: ValidityModelConfig, seed: int, progress: bool) -> ValidityModel:

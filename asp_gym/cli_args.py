@@ -143,19 +143,6 @@ def dataclass_from_arguments(cls: type, namespace: argparse.Namespace, *, prefix
 
     :param fixed: values for fields that have no flag (or override the parsed ones).
     """
-    hints = typing.get_type_hints(cls)
-    skip = set(exclude)
-    kw: dict[str, Any] = {}
-    for f in dataclasses.fields(cls):
-        if f.name in skip or not f.init or f.name in fixed:
-            continue
-        dest = _dest(prefix, f.name)
-        if not hasattr(namespace, dest):
-            continue
-        value = getattr(namespace, dest)
-        tp, _ = _unwrap(hints[f.name])
-        if typing.get_origin(tp) is tuple and value is not None:
-            value = tuple(value)
-        kw[f.name] = value
+    kw = dataclass_changes(cls, namespace, prefix=prefix, exclude=exclude)
     kw.update(fixed)
     return cls(**kw)

@@ -278,3 +278,18 @@ def why_perfect(kind: str) -> str:
         return (f"Why this is easy: {pairwise}, so a network that sees which parts are placed has only those "
                 "pairwise facts to learn.")
     raise ValueError(f"why_perfect: unknown kind {kind!r}")
+
+
+def perfect_mark(*values: Iterable[float | None] | float | None) -> str:
+    """``" †"`` when any of ``values`` (numbers or lists of per-fold numbers) is perfect (:func:`is_perfect`),
+    else ``""``: appended to a table cell, with :func:`perfect_footnote` under the table."""
+    for v in values:
+        seq = v if isinstance(v, (list, tuple)) else [v]
+        if is_perfect(seq):
+            return " †"
+    return ""
+
+
+def perfect_footnote(kind: str) -> str:
+    """The line under a table whose cells :func:`perfect_mark` marked: why those results are easy."""
+    return f"† perfect (prints as 1.000). {why_perfect(kind)}"

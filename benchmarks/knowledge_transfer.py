@@ -7,17 +7,22 @@ are evaluated on the same test sets:
 * many-to-one (i): trained on the pools of every size but i, tested on size i;
 * one-to-many (i): trained on the pool of size i alone, tested on every other size.
 
-Reported: complete-sequence and step-by-step AUC, P@1/P@2, the many-to-one drop against the baseline
-(thesis: 4.6 points on average) and the one-to-many table next to the thesis's Table 5.1. Outputs
-``runs/knowledge_transfer/`` (results.json, results.md, many_to_one.png, one_to_many.png).
+Reported per planner (the result keys name the network variant and the head: ``"<variant> network, head
+network"``, and with ``--validity`` ``"<variant> network + learned validity model (head
+network_min_validity)"`` and ``"learned validity model alone (head validity)"``, the validity model
+fitted on each job's training records; not in the thesis): complete-sequence and step-by-step AUC,
+P@1/P@2, top-1 replay through the record's validity table, the many-to-one drop against the baseline
+(thesis: ``_common.THESIS_MANY_TO_ONE_DROP``) and the one-to-many table next to the thesis's Table 5.1.
 
-Each trained model is a job whose result is stored in ``<out>/jobs/<name>.json`` and reused by a later
-run with the same settings (an interrupted run resumes; ``--only baseline,all_but_3`` splits the jobs
-between processes, ``--report-only`` aggregates).
+Writes ``benchmarks/results/knowledge_transfer[_<name>].json``, ``.md``, ``_many_to_one.png`` and
+``_one_to_many.png`` (``--results-dir`` elsewhere, ``--name`` suffixes the name). Each trained model is a
+job whose result is stored in ``<out>/jobs/<name>.json`` and reused by a later run with the same settings
+(an interrupted run resumes; ``--only baseline,all_but_3`` splits the jobs between processes,
+``--report-only`` aggregates).
 
-Run (default budget, about 30 min on 2 cores)::
+Run (the default budget)::
 
-    .venv/bin/python benchmarks/knowledge_transfer.py --dataset runs/data/default20k
+    .venv/bin/python benchmarks/knowledge_transfer.py --dataset runs/data/default20k --validity --threads 1
 """
 
 from __future__ import annotations
@@ -28,38 +33,57 @@ from dataclasses import dataclass, field
 import _common as C  # benchmarks/ is sys.path[0] when a script here runs
 import numpy as np
 
+NAME = "knowledge_transfer"
+CACHE_VERSION = 2
+"""Bumped when a job result's content changes, so older job caches are recomputed."""
+HEADS = ("network", "network_min_validity", "validity")
+"""Planner heads, in report order."""
+
 
 @dataclass
 class Args:
     dataset: str = field(default="runs/data/default20k", metadata={"help": "dataset directory"})
-    out: str = field(default="runs/knowledge_transfer", metadata={"help": "output directory"})
+    out: str = field(default="runs/knowledge_transfer", metadata={"help": "directory of the per-job results"})
+    results_dir: str = field(default="", metadata={"help": "where the result files go (default benchmarks/results)"})
+    name: str = field(default="", metadata={"help": "suffix of the result files' name (knowledge_transfer_<name>), "
+                                                    "to commit several configurations side by side"})
     epochs: int = field(default=8, metadata={"help": "max training epochs per model (thesis: 33)"})
     max_assemblies: int | None = field(default=5000, metadata={"help": "feasible records used (0: all)"})
     test_fraction: float = field(default=0.2, metadata={"help": "per-size test share"})
     max_test_per_size: int | None = field(default=200, metadata={"help": "cap on test assemblies per size"})
     sizes: tuple[int, ...] = field(default=(3, 4, 5, 6, 7), metadata={"help": "assembly sizes"})
     one_to_many_sizes: tuple[int, ...] = field(default=(4, 5, 6), metadata={"help": "training sizes (thesis: 4 5 6)"})
-    many_to_one: bool = True
-    one_to_many: bool = True
-    lr_schedule: str = field(default="constant", metadata={"help": "constant (thesis) | cosine"})
+    many_to_one: bool = field(default=True, metadata={"help": "run the many-to-one jobs"})
+    one_to_many: bool = field(default=True, metadata={"help": "run the one-to-many jobs"})
     only: str = field(default="", metadata={"help": "comma list of jobs to compute here (baseline, all_but_i, only_i)"})
     report_only: bool = field(default=False, metadata={"help": "only aggregate stored job results"})
-    variant: str = field(default="improved", metadata={"help": "original | improved"})
-    patience: int | None = 3
-    threshold: float = 0.5
+    variant: str = field(default="relational", metadata={"help": "network variant", "choices": ("thesis", "relational")})
+    patience: int | None = field(default=3, metadata={"help": "early-stopping patience (none: never stop early)"})
+    threshold: float = field(default=0.5, metadata={"help": "planner threshold of head network (thesis: 0.5)"})
     validity: bool = field(default=False, metadata={"help": "also fit the learned validity model on each job's "
-                                                            "training records and plan with it (heads min, valid)"})
-    validity_threshold: float = field(default=0.05, metadata={"help": "planner threshold with the validity model"})
+                                                            "training records and plan with it (heads "
+                                                            "network_min_validity and validity)"})
+    validity_epochs: int = field(default=10, metadata={"help": "epochs of the validity model"})
     validity_min_steps: int = field(default=4000, metadata={"help": "minimum optimiser steps of the validity model"})
-    seed: int = 0
-    threads: int | None = None
-    progress: bool = False
+    validity_threshold: float | None = field(default=None, metadata={
+        "help": "planner threshold of the two validity heads (none: each head's default, agents.DEFAULT_THRESHOLDS)"})
+    seed: int = field(default=0, metadata={"help": "seed of the subset, the splits and the training"})
+    threads: int | None = field(default=None, metadata={"help": "torch threads"})
+    progress: bool = field(default=False, metadata={"help": "progress bars"})
+
+
+def label(args: Args, head: str) -> str:
+    """The name of a planner in the result JSON and the Markdown: the network variant and the head."""
+    return {"network": f"{args.variant} network, head network",
+            "network_min_validity": f"{args.variant} network + learned validity model (head network_min_validity)",
+            "validity": "learned validity model alone (head validity)"}[head]
 
 
 def run(args: Args) -> dict:
-    from agents.evaluation import evaluate_records
+    import experts
+    from agents import BCPolicy, ValidityModelConfig, evaluate_records, fit_validity_model
 
-    C.setup(args.seed, args.threads)
+    C.setup(args.threads)
     data = C.load_feasible(args.dataset, args.max_assemblies or None, args.seed, sizes=args.sizes)
     pools, tests = {}, {}
     for n, d in data.by_size().items():
@@ -69,14 +93,13 @@ def run(args: Args) -> dict:
         pools[n], tests[n] = pool, test
     sizes = sorted(pools)
 
-    def records(ns):
-        return [r for n in ns for r in pools[n]]
+    def records(ns):  # a Dataset, so that training knows the dataset's robot
+        return experts.Dataset([r for n in ns for r in pools[n]], data.path, data.manifest)
 
-    def evaluate(pol, ns, threshold=args.threshold):
+    def evaluate(pol, ns):
         out = {}
         for n in ns:
-            rep = evaluate_records(pol, tests[n], threshold=threshold, replay="table",
-                                   step_metrics=pol.head == "expert")
+            rep = evaluate_records(pol, tests[n], replay="table", step_metrics=pol.head == "network")
             d = rep.by_size.get(n)
             if d:
                 out[n] = {"seq_auc": d["seq_auc"], "step_auc": d["step_auc"], "p1": d["p_at_k"].get(1),
@@ -84,148 +107,205 @@ def run(args: Args) -> dict:
                           "num_assemblies": d["num_assemblies"]}
         return out
 
-    res: dict = {"dataset": args.dataset, "pool_sizes": {n: len(p) for n, p in pools.items()},
-                 "test_sizes": {n: len(t) for n, t in tests.items()}, "train_seconds": {}}
-    key = {k: getattr(args, k) for k in ("dataset", "epochs", "max_assemblies", "test_fraction", "max_test_per_size",
-                                         "sizes", "variant", "patience", "threshold", "seed", "lr_schedule",
-                                         "validity", "validity_threshold")}
+    res: dict = {"dataset": args.dataset, "num_feasible_used": len(data), "pool_sizes": {n: len(p) for n, p in pools.items()},
+                 "test_sizes": {n: len(t) for n, t in tests.items()}, "jobs": {}, "planners": {}}
+    key = {"cache_version": CACHE_VERSION,
+           **{k: getattr(args, k) for k in ("dataset", "epochs", "max_assemblies", "test_fraction", "max_test_per_size",
+                                            "sizes", "variant", "patience", "threshold", "seed", "validity",
+                                            "validity_epochs", "validity_min_steps", "validity_threshold")}}
 
     def job(name, train_sizes, test_sizes):
         def fn():
-            pol = C.train(records(train_sizes), args)
-            out = {"train_seconds": pol.train_info["wall_seconds"], "eval": evaluate(pol, test_sizes)}
+            train = records(train_sizes)
+            pol = C.train(train, args)
+            net = pol.with_search(head="network", threshold=args.threshold)
+            info = pol.train_info
+            out = {"train_seconds": info["wall_seconds"], "epochs_run": len(info["history"]),
+                   "parameters": pol.model.num_parameters(), "num_train": len(train),
+                   "eval": {"network": evaluate(net, test_sizes)}, "thresholds": {"network": net.threshold}}
             if args.validity:
-                from agents.planner import BCPolicy
-                from agents.validity_model import fit_validity_model
-
-                vm = fit_validity_model(records(train_sizes), seed=args.seed, num_threads=args.threads,
-                                        min_steps=args.validity_min_steps)
-                out["validity_fit_seconds"] = vm.train_info["train_seconds"]
-                for head in ("min", "valid"):
-                    out[f"eval_{head}"] = evaluate(BCPolicy(pol.model, validity=vm, head=head), test_sizes,
-                                                   args.validity_threshold)
+                vm = fit_validity_model(train, ValidityModelConfig(epochs=args.validity_epochs,
+                                                                   min_steps=args.validity_min_steps),
+                                        seed=args.seed, robot=train.robot, num_threads=args.threads,
+                                        progress=args.progress)
+                out["validity_fit_seconds"] = vm.train_info["prepare_seconds"] + vm.train_info["train_seconds"]
+                both = BCPolicy(pol.model, validity=vm, robot=pol.robot)
+                for head in ("network_min_validity", "validity"):
+                    hp = both.with_search(head=head) if args.validity_threshold is None else \
+                        both.with_search(head=head, threshold=args.validity_threshold)
+                    out["eval"][head] = evaluate(hp, test_sizes)
+                    out["thresholds"][head] = hp.threshold
             return out
 
         out = C.cached_job(args, name, {**key, "train": list(train_sizes), "test": list(test_sizes)}, fn)
         if out is None:
             print(f"{name}: not run in this process", flush=True)
             return None
-        res["train_seconds"][name] = out["train_seconds"]
-        ev = {int(n): v for n, v in out["eval"].items()}
-        print(name, {n: round(v["seq_auc"], 3) for n, v in ev.items()}, flush=True)
-        for head in ("min", "valid"):
-            if f"eval_{head}" in out:
-                res.setdefault(f"validity_{head}", {})[name] = {int(n): v for n, v in out[f"eval_{head}"].items()}
-                print(f"{name} (validity model, head {head})",
-                      {int(n): round(v["seq_auc"], 3) for n, v in out[f"eval_{head}"].items()}, flush=True)
-        return ev
+        res["jobs"][name] = {k: out[k] for k in ("train_seconds", "epochs_run", "parameters", "num_train",
+                                                 "validity_fit_seconds") if k in out}
+        res["jobs"][name]["train_sizes"] = list(train_sizes)
+        for head, ev in out["eval"].items():
+            p = res["planners"].setdefault(label(args, head), {"id": head, "threshold": out["thresholds"][head],
+                                                               "jobs": {}})
+            p["jobs"][name] = {int(n): v for n, v in ev.items()}
+            print(f"{name} ({label(args, head)})", {int(n): round(v["seq_auc"], 3) for n, v in ev.items()}, flush=True)
+        return out
 
-    res["baseline"] = job("baseline", sizes, sizes)
+    jobs = [("baseline", sizes, sizes)]
     if args.many_to_one:
-        res["many_to_one"] = {}
-        for i in sizes:
-            ev = job(f"all_but_{i}", [n for n in sizes if n != i], [i])
-            if ev is not None:
-                res["many_to_one"][i] = ev[i]
+        jobs += [(f"all_but_{i}", [n for n in sizes if n != i], [i]) for i in sizes]
     if args.one_to_many:
-        res["one_to_many"] = {}
-        for i in args.one_to_many_sizes:
-            if i not in pools:
-                continue
-            ev = job(f"only_{i}", [i], sizes)
-            if ev is not None:
-                res["one_to_many"][i] = ev
-    if res.get("many_to_one") and res["baseline"] is not None:
-        drops = [res["baseline"][i]["seq_auc"] - res["many_to_one"][i]["seq_auc"] for i in res["many_to_one"]]
-        res["many_to_one_mean_drop"] = float(np.mean(drops))
+        jobs += [(f"only_{i}", [i], sizes) for i in args.one_to_many_sizes if i in pools]
+    for name, train_sizes, test_sizes in jobs:
+        job(name, train_sizes, test_sizes)
+    for p in res["planners"].values():
+        base = p["jobs"].get("baseline")
+        if args.many_to_one:
+            p["many_to_one"] = {i: p["jobs"][f"all_but_{i}"][i] for i in sizes
+                                if i in p["jobs"].get(f"all_but_{i}", {})}
+            if base is not None and p["many_to_one"]:
+                p["many_to_one_mean_drop"] = float(np.mean([base[i]["seq_auc"] - d["seq_auc"]
+                                                            for i, d in p["many_to_one"].items() if i in base]))
+        if args.one_to_many:
+            p["one_to_many"] = {i: p["jobs"][f"only_{i}"] for i in args.one_to_many_sizes if f"only_{i}" in p["jobs"]}
+    res["planners"] = {label(args, h): res["planners"][label(args, h)] for h in HEADS
+                       if label(args, h) in res["planners"]}
     return res
 
 
+def _describe(args: Args, res: dict) -> str:
+    jobs = res["jobs"]
+    params = next((j["parameters"] for j in jobs.values()), None)
+    text = (f"Each size's feasible assemblies of `{args.dataset}`"
+            + (f" ({res['num_feasible_used']} used: a seeded size-stratified subset of at most {args.max_assemblies})"
+               if args.max_assemblies else "")
+            + f" are split once (seed {args.seed}) into a training pool and a test set ({args.test_fraction:g} of "
+            f"each size" + (f", at most {args.max_test_per_size}" if args.max_test_per_size else "") + "): "
+            f"pools {_sizes(res['pool_sizes'])}, test sets {_sizes(res['test_sizes'])}. Jobs (each trains one "
+            f"network): {', '.join(f'`{k}`' for k in jobs)} (baseline: all pools; `all_but_i`: every pool but "
+            f"size i, tested on size i; `only_i`: the pool of size i alone, tested on every size). Network: the "
+            f"{args.variant} network" + (f" ({params:,} parameters)" if params else "") +
+            f", at most {_n(args.epochs, 'epoch')} per job (early-stopping patience {args.patience}; epochs run: "
+            + ", ".join(f"{k} {j['epochs_run']}" for k, j in jobs.items()) + "). ")
+    if args.validity:
+        text += (f"Learned validity model: fitted per job to the same training records "
+                 f"({_n(args.validity_epochs, 'epoch')}, at least {args.validity_min_steps} optimiser steps). ")
+    text += ("Planner: Algorithm 1, every complete sequence returned; the top-ranked sequence is replayed through "
+             "the record's validity table (the env's pure core).")
+    return text
+
+
+def _n(k, word: str) -> str:
+    return f"{k} {word}" + ("" if k == 1 else "s")
+
+
+def _auc(x) -> str:
+    return C.fmt(x) + C.perfect_mark(x)
+
+
+def _sizes(d: dict) -> str:
+    return ", ".join(f"A{n}: {c}" for n, c in d.items())
+
+
 def report(args: Args, res: dict) -> tuple[str, dict]:
-    md = [f"## Knowledge transfer ({args.variant} network, {args.epochs} epochs max)\n",
-          f"Pools {res['pool_sizes']}, test sets {res['test_sizes']} (feasible assemblies of `{args.dataset}`).\n"]
-    base = res["baseline"]
+    md = [f"## Knowledge transfer between assembly sizes ({args.variant} network)\n", _describe(args, res) + "\n"]
     figs = {}
     plt = C.plt()
-    if res.get("many_to_one") and base is not None:
+    net = res["planners"].get(label(args, "network"))
+    base = net["jobs"].get("baseline") if net else None
+    if net and net.get("many_to_one") and base is not None:
         rows = []
-        for i, d in res["many_to_one"].items():
+        for i, d in net["many_to_one"].items():
             b = base[i]
-            rows.append([i, b["seq_auc"], d["seq_auc"], b["seq_auc"] - d["seq_auc"], b["step_auc"], d["step_auc"],
-                         d["p1"], d["p2"]])
-        md.append("### Many-to-one (train on all sizes but i, test on i)\n")
+            rows.append([i, _auc(b["seq_auc"]), _auc(d["seq_auc"]), b["seq_auc"] - d["seq_auc"], b["step_auc"],
+                         d["step_auc"], d["p1"], d["p2"]])
+        md.append(f"### {label(args, 'network')}: many-to-one (train on all sizes but i, test on i)\n")
         md.append(C.md_table(["i", "baseline seq AUC", "many-to-one seq AUC", "drop", "baseline step AUC",
                               "many-to-one step AUC", "P@1", "P@2"], rows))
-        md.append(f"\nMean drop {100 * res['many_to_one_mean_drop']:.1f} AUC points "
+        md.append(f"\nMean drop {100 * net['many_to_one_mean_drop']:.1f} AUC points "
                   f"(thesis: {100 * C.THESIS_MANY_TO_ONE_DROP:.1f}).\n")
+        if any("†" in str(c) for r in rows for c in r):
+            md.append(C.perfect_footnote("network") + "\n")
         fig, ax = plt.subplots(figsize=(5, 3))
-        ks = list(res["many_to_one"])
+        ks = list(net["many_to_one"])
         ax.bar(np.arange(len(ks)) - 0.2, [base[i]["seq_auc"] for i in ks], 0.4, label="baseline")
-        ax.bar(np.arange(len(ks)) + 0.2, [res["many_to_one"][i]["seq_auc"] for i in ks], 0.4, label="many-to-one")
+        ax.bar(np.arange(len(ks)) + 0.2, [net["many_to_one"][i]["seq_auc"] for i in ks], 0.4, label="many-to-one")
         ax.set_xticks(range(len(ks)), [f"A{i}" for i in ks])
         ax.set_ylabel("complete-sequence AUC")
+        ax.set_title(label(args, "network"), fontsize=9)
         ax.set_ylim(0, 1.05)
         ax.legend()
         fig.tight_layout()
         figs["many_to_one.png"] = fig
-    if res.get("one_to_many"):
-        sizes = sorted({j for d in res["one_to_many"].values() for j in d})
+    if net and net.get("one_to_many"):
+        otm = net["one_to_many"]
+        sizes = sorted({j for d in otm.values() for j in d})
 
         def with_thesis(metric: str, thesis: dict) -> list:
             """One-to-many rows of ``metric``, the thesis's value in parentheses where it has one."""
             rows = []
-            for i, d in res["one_to_many"].items():
+            for i, d in otm.items():
                 th = thesis.get(i, {})
                 rows.append([f"A{i}"] + [f"{d[j][metric]:.2f}" + (f" ({th[j]:.2f})" if j in th else "")
+                                         + (C.perfect_mark(d[j][metric]) if metric == "seq_auc" else "")
                                          if j in d else "-" for j in sizes])
             return rows
 
-        md.append("### One-to-many: complete-sequence AUC (thesis Table 5.1 in parentheses)\n")
-        md.append(C.md_table(["trained on"] + [f"A{j}" for j in sizes],
-                             with_thesis("seq_auc", C.THESIS_ONE_TO_MANY_SEQ_AUC)))
-        md.append("\n### One-to-many: step-by-step AUC (thesis in parentheses)\n")
+        md.append(f"### {label(args, 'network')}: one-to-many, complete-sequence AUC (thesis Table 5.1 in "
+                  "parentheses)\n")
+        seq_rows = with_thesis("seq_auc", C.THESIS_ONE_TO_MANY_SEQ_AUC)
+        md.append(C.md_table(["trained on"] + [f"A{j}" for j in sizes], seq_rows))
+        if any("†" in str(c) for r in seq_rows for c in r):
+            md.append("\n" + C.perfect_footnote("network"))
+        md.append(f"\n### {label(args, 'network')}: one-to-many, step-by-step AUC (thesis in parentheses)\n")
         md.append(C.md_table(["trained on"] + [f"A{j}" for j in sizes],
                              with_thesis("step_auc", C.THESIS_ONE_TO_MANY_STEP_AUC)))
-        rows = [[f"A{i}"] + [d[j]["p1"] if j in d else None for j in sizes] for i, d in res["one_to_many"].items()]
-        md.append("\n### One-to-many: P@1\n")
+        rows = [[f"A{i}"] + [d[j]["p1"] if j in d else None for j in sizes] for i, d in otm.items()]
+        md.append(f"\n### {label(args, 'network')}: one-to-many, P@1\n")
         md.append(C.md_table(["trained on"] + [f"A{j}" for j in sizes], rows))
         fig, ax = plt.subplots(figsize=(5, 3))
-        for i, d in res["one_to_many"].items():
+        for i, d in otm.items():
             ax.plot(sizes, [d[j]["seq_auc"] if j in d else np.nan for j in sizes], "o-", label=f"trained on A{i}")
         ax.set_xlabel("test size")
         ax.set_ylabel("complete-sequence AUC")
+        ax.set_title(label(args, "network"), fontsize=9)
         ax.set_ylim(0, 1.05)
         ax.legend(fontsize=8)
         fig.tight_layout()
         figs["one_to_many.png"] = fig
-    for head, label in (("min", "network + learned validity model (head min)"),
-                        ("valid", "learned validity model alone (head valid)")):
-        vres = res.get(f"validity_{head}")
-        if not vres:
+    for head in ("network_min_validity", "validity"):
+        p = res["planners"].get(label(args, head))
+        if not p:
             continue
-        sizes = sorted({j for d in vres.values() for j in d})
-        rows = [[name] + [f"{d[j]['seq_auc']:.3f} / {d[j]['replay_success']:.3f}" if j in d else "-" for j in sizes]
-                for name, d in vres.items()]
-        md.append(f"\n### With the {label}, threshold {args.validity_threshold}: seq AUC / top-1 replay\n")
+        sizes = sorted({j for d in p["jobs"].values() for j in d})
+        rows = [[name] + [f"{d[j]['seq_auc']:.3f} / {d[j]['replay_success']:.3f}"
+                          + C.perfect_mark(d[j]["seq_auc"], d[j]["replay_success"]) if j in d else "-" for j in sizes]
+                for name, d in p["jobs"].items()]
+        md.append(f"\n### {label(args, head)}, threshold {p['threshold']}: seq AUC / top-1 replay\n")
         md.append("Not in the thesis. The validity model is fitted on the same training records as the job's "
                   "network.\n")
         md.append(C.md_table(["job (trained on)"] + [f"A{j}" for j in sizes], rows))
-        if "baseline" in vres and any(k.startswith("all_but_") for k in vres):
-            drops = [vres["baseline"][int(k[8:])]["seq_auc"] - vres[k][int(k[8:])]["seq_auc"]
-                     for k in vres if k.startswith("all_but_")]
-            md.append(f"\nMany-to-one mean drop: {100 * float(np.mean(drops)):.2f} AUC points.\n")
-    md.append(f"\nTraining wall time [s]: {', '.join(f'{k} {v:.0f}' for k, v in res['train_seconds'].items())}\n")
+        if "many_to_one_mean_drop" in p:
+            md.append(f"\nMany-to-one mean drop: {100 * p['many_to_one_mean_drop']:.2f} AUC points.")
+        if "†" in md[-1] or "†" in md[-2]:
+            md.append("\n" + C.perfect_footnote("validity"))
+        md.append("")
+    md.append("\nTraining wall time [s]: " + ", ".join(f"{k} {v['train_seconds']:.0f}" for k, v in res["jobs"].items())
+              + ("; validity model fit [s]: " + ", ".join(f"{k} {v['validity_fit_seconds']:.0f}"
+                                                         for k, v in res["jobs"].items() if "validity_fit_seconds" in v)
+                 if any("validity_fit_seconds" in v for v in res["jobs"].values()) else "") + "\n")
     return "\n".join(md), figs
 
 
 def main(argv=None) -> int:
     args = C.parse_args(Args, argv, __doc__.split("\n")[0])
+    name = C.result_name(NAME, args.name)
     res = run(args)
-    if res["baseline"] is None and not res.get("one_to_many"):
+    if not res["jobs"]:
         print("no job results to report")
         return 0
     md, figs = report(args, res)
-    C.write_outputs(args.out, args, res, md, figs, C.command_line("benchmarks/knowledge_transfer.py", argv))
+    C.write_outputs(name, args, res, md, figs, C.command_line("benchmarks/knowledge_transfer.py", argv))
     return 0
 
 

@@ -1,78 +1,145 @@
 """Sequence prediction, baseline setup (thesis Sec. 5.3.1, Fig. 5.3 / A.1).
 
-k-fold cross-validation (k = 4) over the feasible assemblies of a mixed 3-7 part dataset; each fold's
-model is evaluated per assembly size: step-by-step PR AUC, complete-sequence IR PR AUC, P@1..P@10
-(threshold 0.5, all sequences), and the success rate of the top-ranked sequence replayed through
-``AssemblySeq-v0``. Outputs ``runs/sequence_prediction/`` (results.json, results.md, pr_curves.png,
-p_at_k.png).
+k-fold cross-validation (k = 4, as in the thesis) over the feasible assemblies of a mixed 3-7 part
+dataset. Each evaluated fold's planners are scored per assembly size on the held-out fold: step-by-step
+PR AUC (of the network), complete-sequence IR PR AUC and P@1..P@10 of all sequences Algorithm 1 returns,
+and the success rate of the top-ranked sequence replayed through ``AssemblySeq-v0`` (``--replay env``)
+or the record's validity table (``--replay table``, the env's pure core).
 
-Run (default budget, about 25 min on 2 cores)::
+Planners (the result keys name the network variant and the head):
+
+* ``"<variant> network, head network"``: the network alone, model-only (thesis Algorithm 1);
+* ``"<variant> network, head network, pruned by the simulator's validity table"`` (``--validated``, on by
+  default; not model-only);
+* with ``--validity``, a learned validity model fitted per fold to the training assemblies' validity
+  tables (not in the thesis): ``"<variant> network + learned validity model (head
+  network_min_validity)"`` and ``"learned validity model alone (head validity)"``.
+
+Writes ``benchmarks/results/sequence_prediction[_<name>].json``, ``.md``, ``_pr_curves.png`` and
+``_p_at_k.png`` (``--results-dir`` elsewhere, ``--name`` suffixes the name); the fold models
+(``<out>/models/fold<i>.pt``, ``fold<i>_validity.pt``) and the per-fold results
+(``<out>/folds/fold<i>.json``) stay under ``--out``.
+
+The committed results (fold 0 of the 20k dataset; the thesis network is trained by a separate run whose
+fold models ``--models-from`` evaluates)::
 
     .venv/bin/asp-gym generate runs/data/default20k --num 20000 --workers 2     # once
-    .venv/bin/python benchmarks/sequence_prediction.py --dataset runs/data/default20k
-
-Full thesis scale: ``--max-assemblies 0 --epochs 33`` (0 = all records).
+    .venv/bin/python benchmarks/sequence_prediction.py --dataset runs/data/default20k --max-assemblies 0 \\
+        --max-folds 1 --epochs 33 --patience 5 --validity --threads 1 --out runs/sp_relational
+    .venv/bin/python benchmarks/sequence_prediction.py --dataset runs/data/default20k --max-assemblies 0 \\
+        --max-folds 1 --variant thesis --models-from runs/sp_thesis --threads 1 --out runs/sp_thesis_eval \\
+        --name thesis
 
 Each fold's result is stored in ``<out>/folds/fold<i>.json`` (atomically) and reused by a later run with
 the same settings, so an interrupted run resumes. On 2 cores, run two single-threaded processes with
 ``--only-folds 0,2 --threads 1`` and ``--only-folds 1,3 --threads 1``, then ``--report-only``.
+``--models-from DIR`` evaluates the fold models ``DIR/models/fold<i>.pt`` of an earlier run (also ones
+written before the agents refactor) instead of training them. It refuses a model not trained on this
+fold's training split (the test fold must be held out): checkpoints written here record the split; for
+older ones the training seed (``--seed`` + fold) and the number of training assemblies are checked.
 """
 
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass, field
+import time
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import _common as C  # benchmarks/ is sys.path[0] when a script here runs
 import numpy as np
 
+NAME = "sequence_prediction"
+CACHE_VERSION = 2
+"""Bumped when a fold result's content changes, so older fold caches are recomputed."""
+
+PLANNERS = ("network", "network_validated", "network_min_validity", "validity")
+"""Planner ids, in report order (``label`` names them)."""
+
 
 @dataclass
 class Args:
     dataset: str = field(default="runs/data/default20k", metadata={"help": "dataset directory (asp-gym generate)"})
-    out: str = field(default="runs/sequence_prediction", metadata={"help": "output directory"})
+    out: str = field(default="runs/sequence_prediction",
+                     metadata={"help": "directory of the heavy outputs: fold models and per-fold results"})
+    results_dir: str = field(default="", metadata={"help": "where the result files go (default benchmarks/results)"})
+    name: str = field(default="", metadata={"help": "suffix of the result files' name (sequence_prediction_<name>), "
+                                                    "to commit several configurations side by side"})
     folds: int = field(default=4, metadata={"help": "cross-validation folds (thesis: 4)"})
     max_folds: int | None = field(default=None, metadata={"help": "run only the first N folds"})
     epochs: int = field(default=12, metadata={"help": "max training epochs per fold (thesis: 33)"})
     max_assemblies: int | None = field(default=6000, metadata={"help": "feasible records used (0: all)"})
-    variant: str = field(default="improved", metadata={"help": "original | improved"})
-    patience: int | None = field(default=3, metadata={"help": "early-stopping patience"})
-    lr_schedule: str = field(default="constant", metadata={"help": "constant (thesis) | cosine"})
-    validated: bool = field(default=True, metadata={"help": "also plan with the validity table (hybrid)"})
+    variant: str = field(default="relational", metadata={"help": "network variant", "choices": ("thesis", "relational")})
+    patience: int | None = field(default=3, metadata={"help": "early-stopping patience (none: never stop early)"})
+    validated: bool = field(default=True, metadata={"help": "also plan with the network pruned by the simulator's "
+                                                            "validity table (not model-only)"})
     only_folds: str = field(default="", metadata={"help": "comma list: run only these folds (parallel processes)"})
     report_only: bool = field(default=False, metadata={"help": "only aggregate the stored fold results"})
-    models_from: str = field(default="", metadata={"help": "evaluate the fold models of an earlier run's output "
-                                                           "directory instead of training (other planner settings); "
-                                                           "folds without a stored model are trained"})
+    models_from: str = field(default="", metadata={"help": "evaluate the fold models <dir>/models/fold<i>.pt of an "
+                                                           "earlier run instead of training; folds without a stored "
+                                                           "model are trained"})
     permute_ids: bool = field(default=False, metadata={"help": "number parts and surfaces by a random permutation "
                                                                "in training and planning (augmentation)"})
-    fallback: str = field(default="", metadata={"help": "comma list of fallback thresholds for the validated planner"})
-    threshold: float = field(default=0.5, metadata={"help": "planner threshold"})
+    fallback: str = field(default="", metadata={"help": "comma list of fallback thresholds of the validated planner"})
+    threshold: float = field(default=0.5, metadata={"help": "planner threshold of head network (thesis: 0.5)"})
     validity: bool = field(default=False, metadata={"help": "also fit a learned validity model per fold and plan "
-                                                            "with it (head 'min') and with it alone (head 'valid')"})
+                                                            "with it (heads network_min_validity and validity)"})
     validity_epochs: int = field(default=10, metadata={"help": "epochs of the validity model"})
-    validity_threshold: float = field(default=0.05, metadata={"help": "planner threshold with the validity model"})
     validity_min_steps: int = field(default=4000, metadata={"help": "minimum optimiser steps of the validity model"})
-    replay: str = field(default="env", metadata={"help": "env | table: how the top sequence is replayed"})
-    seed: int = 0
+    validity_threshold: float | None = field(default=None, metadata={
+        "help": "planner threshold of the two validity heads (none: each head's default, agents.DEFAULT_THRESHOLDS)"})
+    replay: str = field(default="env", metadata={"help": "how the top sequence is replayed", "choices": ("env", "table")})
+    seed: int = field(default=0, metadata={"help": "seed of the subset, the folds (kfold) and fold i's training (seed + i)"})
     threads: int | None = field(default=None, metadata={"help": "torch threads"})
-    progress: bool = False
+    progress: bool = field(default=False, metadata={"help": "progress bars"})
+
+
+def label(args: Args, planner: str) -> str:
+    """The name of a planner in the result JSON and the Markdown: the network variant and the head."""
+    net = f"{args.variant} network" + (" (ids permuted)" if args.permute_ids else "")
+    return {
+        "network": f"{net}, head network",
+        "network_validated": f"{net}, head network, pruned by the simulator's validity table",
+        "network_min_validity": f"{net} + learned validity model (head network_min_validity)",
+        "validity": "learned validity model alone (head validity)",
+    }[planner]
+
+
+def _network(args: Args):
+    """The NetworkConfig this run trains (and expects of stored fold models)."""
+    from agents import network_config
+
+    nc = network_config(args.variant)
+    if args.permute_ids:
+        nc = replace(nc, features=replace(nc.features, permute_parts=True, permute_surfaces=True))
+    return nc
 
 
 def _fold_path(args: Args, i: int) -> Path:
     return Path(args.out) / "folds" / f"fold{i}.json"
 
 
-def _fold_key(args: Args) -> dict:
-    """The settings a stored fold result must match to be reused."""
+def _fold_key(args: Args, i: int) -> dict:
+    """The settings a stored fold result must match to be reused (with ``--models-from``, also the stored
+    checkpoint's size and modification time, so a re-trained model is evaluated again)."""
     keep = ("dataset", "folds", "epochs", "max_assemblies", "variant", "patience", "threshold", "replay", "seed",
-            "lr_schedule", "validated", "models_from", "fallback", "permute_ids", "validity", "validity_epochs",
-            "validity_threshold")
-    return {k: getattr(args, k) for k in keep}
+            "validated", "models_from", "fallback", "permute_ids", "validity", "validity_epochs",
+            "validity_min_steps", "validity_threshold")
+    key = {"cache_version": CACHE_VERSION, **{k: getattr(args, k) for k in keep}}
+    stored = _stored_model(args.models_from, i) if args.models_from else None
+    if stored is not None:
+        st = stored.stat()
+        key["checkpoint"] = {"path": str(stored), "size": st.st_size, "mtime_ns": st.st_mtime_ns}
+    return C.as_plain(key)
 
 
-def _stored_model(run_dir: str, i: int) -> Path:
+def _split_key(args: Args, i: int) -> dict:
+    """What decides fold ``i``'s training split (stored in new checkpoints, checked by ``--models-from``)."""
+    return C.as_plain({"dataset": str(Path(args.dataset).resolve()), "max_assemblies": args.max_assemblies or None,
+                       "folds": args.folds, "seed": args.seed, "fold": i})
+
+
+def _stored_model(run_dir: str, i: int) -> Path | None:
     """Fold ``i``'s checkpoint in an earlier run's output directory (``models/fold<i>.pt``; ``model.pt`` for
     fold 0 of runs that saved only that one), or None."""
     for p in (Path(run_dir) / "models" / f"fold{i}.pt", *([Path(run_dir) / "model.pt"] if i == 0 else [])):
@@ -81,225 +148,386 @@ def _stored_model(run_dir: str, i: int) -> Path:
     return None
 
 
-def run_fold(args: Args, i: int, train, test) -> dict:
-    """Train and evaluate fold ``i``; the result is written atomically to ``out/folds/fold{i}.json``."""
-    from agents.evaluation import evaluate_records
-    from agents.planner import BCPolicy
+def _expected_train_assemblies(train, val_fraction: float) -> int:
+    """How many assemblies ``agents.train_bc`` trains on from ``train`` after holding out ``val_fraction`` of
+    each size for validation (``agents.train.split_assemblies``)."""
+    sizes = [r.num_parts for r in train if r.feasible]
+    if val_fraction <= 0 or len(sizes) < 2:
+        return len(sizes)
+    n_val = sum(int(round(val_fraction * sizes.count(n))) for n in set(sizes)) or 1
+    return len(sizes) - min(n_val, len(sizes) - 1)
+
+
+def _load_fold_model(args: Args, i: int, path: Path, train, robot):
+    """Fold ``i``'s stored policy, after checking that it is this run's network and was trained on this
+    fold's training split (so that the test fold is held out)."""
+    from agents import BCPolicy, load_checkpoint
+    from agents.checkpoint import same_robot
+
+    pol = BCPolicy.load(path)
+    meta = load_checkpoint(path)[1].get("meta", {}) or {}
+    info = pol.train_info or {}
+    expected = _network(args)
+    if pol.config != expected:
+        what = pol.config.variant if pol.config.variant != "custom" else f"custom {pol.config.to_dict()}"
+        raise SystemExit(f"{path}: holds a {what} network, not the --variant {args.variant} network"
+                         + (" with permuted ids" if args.permute_ids else "")
+                         + " this run evaluates; pass the variant it was trained with")
+    if robot is not None and not same_robot(pol.robot, robot):
+        raise SystemExit(f"{path}: trained for robot {pol.robot.name!r}, the dataset is for {robot.name!r}")
+    why = None
+    if "split" in meta:
+        if C.as_plain(meta["split"]) != _split_key(args, i):
+            why = f"it records the split {meta['split']}, this run's fold {i} is {_split_key(args, i)}"
+    else:  # checkpoints from before the split was recorded: the training seed and the assembly count
+        tc = info.get("train_config") or {}
+        got = info.get("num_train_assemblies")
+        want = _expected_train_assemblies(train, float(tc.get("val_fraction", 0.1)))
+        if "seed" in tc and int(tc["seed"]) != args.seed + i:
+            why = f"it was trained with seed {tc['seed']}, fold {i} of --seed {args.seed} trains with {args.seed + i}"
+        elif got is not None and int(got) != want:
+            why = (f"it was trained on {got} assemblies, fold {i}'s training split here gives {want} (after the "
+                   f"validation hold-out)")
+    if why is not None:
+        raise SystemExit(f"{path}: not trained on fold {i} of this run's split: {why}. --dataset, "
+                         "--max-assemblies, --folds and --seed must be those of the run that trained it.")
+    return pol
+
+
+def run_fold(args: Args, i: int, train, test, robot) -> dict:
+    """Train (or load) and evaluate fold ``i``; the result is written atomically to ``out/folds/fold{i}.json``."""
+    from agents import evaluate_records
 
     stored = _stored_model(args.models_from, i) if args.models_from else None
     if stored is not None:
-        pol = BCPolicy.load(stored, head="expert")
-        info = {**pol.train_info, "wall_seconds": pol.train_info.get("wall_seconds", float("nan"))}
+        pol = _load_fold_model(args, i, stored, train, robot)
+        info = pol.train_info
+        source = str(stored)
         print(f"fold {i}: network from {stored}", flush=True)
     else:
-        extra = {"permute_parts": True, "permute_surfaces": True} if args.permute_ids else {}
-        pol = C.train(train, args, seed=args.seed + i, **extra)
-        pol.save(Path(args.out) / "models" / f"fold{i}.pt", meta={"benchmark": "sequence_prediction", "fold": i})
+        pol = C.train(train, args, network=_network(args), seed=args.seed + i)
+        meta = {"benchmark": NAME, "fold": i, "split": _split_key(args, i)}
+        pol.save(Path(args.out) / "models" / f"fold{i}.pt", meta=meta)
         if i == 0:
-            pol.save(Path(args.out) / "model.pt", meta={"benchmark": "sequence_prediction", "fold": 0})
+            pol.save(Path(args.out) / "model.pt", meta=meta)
         info = pol.train_info
-    rep = evaluate_records(pol, test, threshold=args.threshold, replay=args.replay)
-    row = {"fold": i, "key": _fold_key(args), "train_seconds": info["wall_seconds"],
-           "epochs_run": len(info["history"]), "best_epoch": info["best_epoch"], "stopped": info["stopped"],
-           "num_train_samples": info["num_train_samples"], **rep.to_dict(),
-           "curves": {str(n): c for n, c in rep.curves.items()}}
-    print(f"fold {i}: seq AUC macro {rep.seq_auc_macro:.3f}, step AUC macro {rep.step_auc_macro:.3f}, "
-          f"replay {rep.replay_success:.3f}, train {info['wall_seconds']:.0f} s", flush=True)
+        source = "trained"
+    tc = info.get("train_config") or {}
+    row = {"fold": i, "key": _fold_key(args, i), "network_source": source, "num_train": len(train),
+           "num_test": sum(r.feasible for r in test), "parameters": pol.model.num_parameters(),
+           "train_seconds": info.get("wall_seconds", info.get("train_seconds")),
+           "max_epochs": tc.get("epochs"), "patience": tc.get("patience"), "epochs_run": len(info.get("history", [])),
+           "best_epoch": info.get("best_epoch"), "stopped": info.get("stopped"),
+           "num_train_samples": info.get("num_train_samples"), "planners": {}}
+
+    def score(pid: str, policy, **kw) -> None:
+        import torch
+
+        with torch.random.fork_rng(devices=[]):  # random features (--permute-ids) drawn reproducibly
+            torch.manual_seed(args.seed + i)
+            rep = evaluate_records(policy, test, replay=args.replay, **kw)
+        row["planners"][pid] = {"head": policy.head, "threshold": policy.threshold, **rep.to_dict(),
+                                "curves": {str(n): C.downsample_curve(c) for n, c in rep.curves.items()}}
+        print(f"fold {i} ({label(args, pid)}, threshold {policy.threshold}): seq AUC macro "
+              f"{rep.seq_auc_macro:.3f}, replay {rep.replay_success:.3f}", flush=True)
+
+    net = pol.with_search(head="network", threshold=args.threshold)
+    score("network", net)
     if args.validated:
-        fb = [float(x) for x in args.fallback.split(",") if x.strip()]
-        vrep = evaluate_records(pol, test, threshold=args.threshold, replay=args.replay, validate=True,
-                                step_metrics=False, fallback_thresholds=fb)
-        row["validated"] = vrep.to_dict()
-        print(f"fold {i} (validated planner): seq AUC macro {vrep.seq_auc_macro:.3f}, "
-              f"replay {vrep.replay_success:.3f}", flush=True)
+        fb = tuple(float(x) for x in args.fallback.split(",") if x.strip())
+        score("network_validated", net.with_search(fallback_thresholds=fb), validate=True, step_metrics=False)
     if args.validity:
-        row.update(_validity_results(args, i, pol, train, test))
+        row.update(_validity_results(args, i, pol, train, test, robot, score))
     C.write_json_atomic(_fold_path(args, i), row)
     return row
 
 
-def _validity_results(args: Args, i: int, pol, train, test) -> dict:
-    """Fit the learned validity model on the fold's training records; plan with it (heads min and valid)."""
-    import time
-
-    from agents.evaluation import evaluate_records
-    from agents.planner import BCPolicy
-    from agents.validity_model import fit_validity_model
+def _validity_results(args: Args, i: int, pol, train, test, robot, score) -> dict:
+    """Fit the learned validity model on the fold's training records; plan with it (both validity heads)."""
+    from agents import BCPolicy, ValidityModelConfig, fit_validity_model
 
     t0 = time.perf_counter()
-    vm = fit_validity_model(train, epochs=args.validity_epochs, seed=args.seed + i, num_threads=args.threads,
-                            min_steps=args.validity_min_steps)
+    vm = fit_validity_model(train, ValidityModelConfig(epochs=args.validity_epochs, min_steps=args.validity_min_steps),
+                            seed=args.seed + i, robot=robot, num_threads=args.threads, progress=args.progress)
     fit_s = time.perf_counter() - t0
-    wrong = total = 0
-    for r in test:  # state validity of the thresholded model against the simulator's table, every state
-        if r.num_parts > 12:
-            continue
-        states = np.arange(1 << r.num_parts)
-        truth = r.solution.table.valid_action_masks(states)
-        wrong += int((vm.predict_table(r.assembly).valid_action_masks(states) != truth).sum())
-        total += truth.size
-    out = {"validity_fit_seconds": fit_s, "validity_state_error": wrong / max(total, 1)}
-    for head in ("min", "valid"):
-        hp = BCPolicy(pol.model, validity=vm, head=head)
-        if head == "valid":  # the policy's default head with a validity model
-            hp.save(Path(args.out) / "models" / f"fold{i}_validity.pt",
-                    meta={"benchmark": "sequence_prediction", "fold": i})
-        rep = evaluate_records(hp, test, threshold=args.validity_threshold, replay=args.replay, step_metrics=False)
-        out[f"learned_{head}"] = rep.to_dict()
-        print(f"fold {i} (learned validity, head {head}): seq AUC macro {rep.seq_auc_macro:.3f}, "
-              f"replay {rep.replay_success:.3f}", flush=True)
-    print(f"fold {i}: validity model fit {fit_s:.0f} s, state-validity error {out['validity_state_error']:.2e}",
-          flush=True)
+    out = {"validity_fit_seconds": fit_s, "validity_parameters": sum(p.numel() for p in vm.parameters()),
+           **_validity_errors(vm, test)}
+    both = BCPolicy(pol.model, validity=vm, robot=pol.robot, train_info=pol.train_info)
+    both.save(Path(args.out) / "models" / f"fold{i}_validity.pt",  # head validity, the default with a validity model
+              meta={"benchmark": NAME, "fold": i, "split": _split_key(args, i)})
+    for pid in ("network_min_validity", "validity"):
+        hp = both.with_search(head=pid) if args.validity_threshold is None else \
+            both.with_search(head=pid, threshold=args.validity_threshold)
+        score(pid, hp, step_metrics=False)
+    print(f"fold {i}: validity model fit {fit_s:.0f} s, per-fact error {out['validity_fact_error']:.2e}, "
+          f"state-validity error {out['validity_state_error']:.2e}", flush=True)
     return out
+
+
+def _validity_errors(vm, test) -> dict:
+    """Errors of the validity model thresholded at 0.5 against the simulator's tables of ``test``: per fact
+    (reachability of each grasp variant; whether each other part blocks a reachable variant) and per state
+    (the valid-action sets of every state, assemblies of at most 12 parts)."""
+    fact_wrong = fact_total = state_wrong = state_total = 0
+    for r in test:
+        truth = r.solution.table
+        pred = vm.predict_table(r.assembly)
+        n, kt = truth.reachable.shape
+        reach_t = np.asarray(truth.reachable, bool)
+        reach_p = np.asarray(pred.reachable, bool)
+        fact_wrong += int((reach_p[:, :kt] != reach_t).sum() + reach_p[:, kt:].sum())
+        fact_total += int(reach_p.size)
+        bits = np.arange(n, dtype=np.int64)
+        bt = (np.asarray(truth.blocked_by, np.int64)[:, :, None] >> bits) & 1
+        bp = (np.asarray(pred.blocked_by, np.int64)[:, :kt, None] >> bits) & 1
+        mask = reach_t[:, :, None] & ~np.eye(n, dtype=bool)[:, None, :]  # blocking matters for reachable variants
+        fact_wrong += int((bt != bp)[mask].sum())
+        fact_total += int(mask.sum())
+        if r.num_parts <= 12:
+            states = np.arange(1 << r.num_parts)
+            t = truth.valid_action_masks(states)
+            state_wrong += int((pred.valid_action_masks(states) != t).sum())
+            state_total += t.size
+    return {"validity_fact_error": fact_wrong / max(fact_total, 1),
+            "validity_state_error": state_wrong / max(state_total, 1)}
 
 
 def run(args: Args) -> dict:
-    import agents  # noqa: F401
-
-    C.setup(args.seed, args.threads)
+    C.setup(args.threads)
     data = C.load_feasible(args.dataset, args.max_assemblies or None, args.seed)
+    robot = data.robot
     folds = data.kfold(args.folds, seed=args.seed)
     count = len(folds) if args.max_folds is None else min(args.max_folds, len(folds))
     mine = range(count) if not args.only_folds else [int(x) for x in args.only_folds.split(",")]
-    key = C.as_plain(_fold_key(args))
     per_fold = []
     for i in range(count):
         stored = C.read_json(_fold_path(args, i))
-        if stored is not None and stored.get("key") == key:
+        if stored is not None and stored.get("key") == _fold_key(args, i):
             print(f"fold {i}: reusing {_fold_path(args, i)}", flush=True)
             per_fold.append(stored)
         elif i in mine and not args.report_only:
-            per_fold.append(C.as_plain(run_fold(args, i, *folds[i])))
+            per_fold.append(C.as_plain(run_fold(args, i, *folds[i], robot)))
     if len(per_fold) < count:
         print(f"{count - len(per_fold)} of {count} folds not available yet (run the others, then --report-only)")
-    curves: dict[int, list] = {}
-    for f in per_fold:
-        for n, c in f["curves"].items():
-            curves.setdefault(int(n), []).append(c)
-    sizes = sorted({int(n) for f in per_fold for n in f["by_size"]})
-    agg = {}
-    for n in sizes:
-        rows = [f["by_size"][str(n)] for f in per_fold if str(n) in f["by_size"]]
-        agg[n] = {
-            "num_assemblies": int(sum(r["num_assemblies"] for r in rows)),
-            "seq_auc": [r["seq_auc"] for r in rows],
-            "step_auc": [r["step_auc"] for r in rows],
-            "replay_success": [r["replay_success"] for r in rows],
-            "p_at_k": {k: [r["p_at_k"].get(str(k)) for r in rows] for k in range(1, 11)},
-            "plan_ms_median": [r["plan_ms_median"] for r in rows],
-            "mean_relevant": [r["mean_relevant"] for r in rows],
-            "mean_retrieved": [r["mean_retrieved"] for r in rows],
-        }
-        vrows = [f["validated"]["by_size"][str(n)] for f in per_fold
-                 if "validated" in f and str(n) in f["validated"]["by_size"]]
-        for head in ("min", "valid"):
-            lrows = [f[f"learned_{head}"]["by_size"][str(n)] for f in per_fold
-                     if f"learned_{head}" in f and str(n) in f[f"learned_{head}"]["by_size"]]
-            if lrows:
-                agg[n][f"learned_{head}"] = {
-                    "seq_auc": [r["seq_auc"] for r in lrows],
-                    "p_at_1": [r["p_at_k"].get("1") for r in lrows],
-                    "replay_success": [r["replay_success"] for r in lrows],
-                    "plan_ms_median": [r["plan_ms_median"] for r in lrows],
-                }
-        if vrows:
-            agg[n]["validated_seq_auc"] = [r["seq_auc"] for r in vrows]
-            agg[n]["validated_replay_success"] = [r["replay_success"] for r in vrows]
-            agg[n]["validated_plan_ms_median"] = [r["plan_ms_median"] for r in vrows]
-    replay_all = [f["replay_success"] for f in per_fold]
-    out = {"dataset": args.dataset, "num_feasible_used": len(data), "per_fold": per_fold, "by_size": agg,
-           "replay_success": float(np.mean(replay_all)), "curves": curves}
-    vall = [f["validated"]["replay_success"] for f in per_fold if "validated" in f]
-    if vall:
-        out["validated_replay_success"] = float(np.mean(vall))
-    for head in ("min", "valid"):
-        lall = [f[f"learned_{head}"]["replay_success"] for f in per_fold if f"learned_{head}" in f]
-        if lall:
-            out[f"learned_{head}_replay_success"] = float(np.mean(lall))
-    if any("validity_state_error" in f for f in per_fold):
-        out["validity_state_error"] = [f.get("validity_state_error") for f in per_fold]
-        out["validity_fit_seconds"] = [f.get("validity_fit_seconds") for f in per_fold]
-    return out
+    planners: dict[str, dict] = {}
+    curves: dict[str, dict] = {}
+    for pid in PLANNERS:
+        rows = [f["planners"][pid] for f in per_fold if pid in f["planners"]]
+        if not rows:
+            continue
+        sizes = sorted({int(n) for r in rows for n in r["by_size"]})
+        by_size = {}
+        for n in sizes:
+            rs = [r["by_size"][str(n)] for r in rows if str(n) in r["by_size"]]
+            by_size[n] = {"num_assemblies": int(sum(r["num_assemblies"] for r in rs)),
+                          **{k: [r.get(k) for r in rs] for k in ("seq_auc", "step_auc", "replay_success",
+                                                                   "plan_ms_median", "mean_relevant",
+                                                                   "mean_retrieved", "no_sequence_rate")},
+                          "p_at_k": {k: [r["p_at_k"].get(str(k)) for r in rs] for k in range(1, 11)}}
+        planners[label(args, pid)] = {
+            "id": pid, "head": rows[0]["head"], "threshold": rows[0]["threshold"],
+            "folds": [f["fold"] for f in per_fold if pid in f["planners"]],
+            "seq_auc_macro": [r["seq_auc_macro"] for r in rows],
+            "step_auc_macro": [r["step_auc_macro"] for r in rows] if pid == "network" else None,
+            "replay_success": [r["replay_success"] for r in rows], "by_size": by_size}
+        if pid != "network_validated":  # (not plotted: pruned by the table, every retrieved sequence is valid)
+            points = max(20, 200 // len(rows))  # at most about 200 points per planner and size, over all folds
+            curves[label(args, pid)] = {n: [C.downsample_curve(r["curves"][str(n)], points) for r in rows
+                                            if str(n) in r["curves"]] for n in sizes}
+    fold_info = [{k: v for k, v in f.items() if k not in ("planners", "key")} for f in per_fold]
+    return {"dataset": args.dataset, "num_feasible_used": len(data), "models": _summary(planners, fold_info),
+            "num_by_size": {n: len(d) for n, d in data.by_size().items()}, "folds": args.folds,
+            "folds_evaluated": [f["fold"] for f in per_fold], "per_fold": fold_info, "planners": planners,
+            "curves": curves}
+
+
+def _summary(planners: dict, per_fold: list) -> list[dict]:
+    """One line per planner, means over the evaluated folds (for tables that compare runs)."""
+    def mean(values):
+        v = [float(x) for x in values if x is not None and not np.isnan(x)]
+        return float(np.mean(v)) if v else None
+
+    net = mean([f["parameters"] for f in per_fold])
+    vm = mean([f.get("validity_parameters") for f in per_fold])
+    params = {"network": net, "network_validated": net, "validity": vm,
+              "network_min_validity": None if net is None or vm is None else net + vm}
+    return [{"label": name, "id": p["id"], "head": p["head"], "threshold": p["threshold"],
+             "parameters": None if params[p["id"]] is None else int(params[p["id"]]),
+             "seq_auc_macro": mean(p["seq_auc_macro"]), "replay_success": mean(p["replay_success"]),
+             "seq_auc_by_size": {n: mean(d["seq_auc"]) for n, d in p["by_size"].items()},
+             "plan_ms_median_7": mean(_size(p["by_size"], 7).get("plan_ms_median", []))}
+            for name, p in planners.items()]
+
+
+def _describe(args: Args, res: dict) -> str:
+    """The one-paragraph description of what was run."""
+    pf = res["per_fold"]
+    sizes = ", ".join(f"{c} of {n} parts" for n, c in res["num_by_size"].items())
+    folds = ", ".join(str(f["fold"]) for f in pf)
+    split = "; ".join(f"fold {f['fold']}: {f['num_train']} training / {f['num_test']} test assemblies" for f in pf)
+    trained = [f for f in pf if f["network_source"] == "trained"]
+    loaded = [f for f in pf if f["network_source"] != "trained"]
+    nets = []
+    if trained:
+        nets.append(f"trained here for at most {_n(args.epochs, 'epoch')} (early-stopping patience {args.patience}; "
+                    f"epochs run: {', '.join(str(f['epochs_run']) for f in trained)})")
+    if loaded:
+        where = ", ".join("`" + f["network_source"] + "`" for f in loaded)
+        nets.append(f"loaded from {where} (trained for at most "
+                    f"{', '.join(C.fmt(f['max_epochs']) for f in loaded)} epochs, patience "
+                    f"{', '.join(C.fmt(f['patience']) for f in loaded)}; epochs run: "
+                    f"{', '.join(str(f['epochs_run']) for f in loaded)})")
+    text = (f"{args.folds}-fold cross-validation (seed {args.seed}) over the {res['num_feasible_used']} feasible "
+            f"assemblies used of `{args.dataset}`" + (f" (a seeded subset of at most {args.max_assemblies})" if args.max_assemblies
+                                                 else "") +
+            f" ({sizes}); evaluated fold(s) {folds} of {args.folds} ({split}). Network: the {args.variant} network"
+            + (" with permuted ids" if args.permute_ids else "") +
+            f" ({pf[0]['parameters']:,} parameters), {' and '.join(nets)}. ")
+    if args.validity:
+        text += (f"Learned validity model: fitted per fold to the training assemblies' validity tables "
+                 f"({_n(args.validity_epochs, 'epoch')}, at least {args.validity_min_steps} optimiser steps). ")
+    replay = ("through AssemblySeq-v0 (MuJoCo)" if args.replay == "env"
+              else "through the record's validity table (the env's pure core)")
+    text += (f"Planner: Algorithm 1, every complete sequence returned, threshold per head as listed; the "
+             f"top-ranked sequence is replayed {replay}. Values are mean ± std over the evaluated folds.")
+    return text
+
+
+def _n(k, word: str) -> str:
+    return f"{k} {word}" + ("" if k == 1 else "s")
+
+
+def _size(d: dict, n: int) -> dict:
+    return d.get(n, d.get(str(n), {}))
+
+
+def _cell(values, nd: int = 3) -> str:
+    """``mean ± std`` over folds, marked when every fold is perfect."""
+    return C.pm(values, nd) + C.perfect_mark(values)
 
 
 def report(args: Args, res: dict) -> tuple[str, dict]:
-    agg = res["by_size"]
-    headers = ["parts", "assemblies", "step AUC", "seq AUC", "thesis seq AUC", "P@1", "P@2", "P@3", "P@5", "P@10",
-               "top-1 replay", "plan ms (median)"]
-    rows = []
-    for n, d in agg.items():
-        rows.append([n, d["num_assemblies"], C.pm(d["step_auc"]), C.pm(d["seq_auc"]), C.THESIS_SEQ_AUC.get(n),
-                     C.pm(d["p_at_k"][1]), C.pm(d["p_at_k"][2]), C.pm(d["p_at_k"][3]), C.pm(d["p_at_k"][5]),
-                     C.pm(d["p_at_k"][10]), C.pm(d["replay_success"]), C.pm(d["plan_ms_median"], 1)])
-    t_train = [f["train_seconds"] for f in res["per_fold"]]
-    md = (f"## Sequence prediction, {len(res['per_fold'])}-fold CV ({args.variant} network, "
-          f"{args.lr_schedule} learning rate)\n\n"
-          f"{res['num_feasible_used']} feasible assemblies of `{args.dataset}`; threshold {args.threshold}; "
-          f"mean ± std over folds. Model-only planner (thesis Algorithm 1).\n\n" + C.md_table(headers, rows) +
-          f"\n\nTop-ranked sequence replayed through AssemblySeq-v0 ({args.replay}): success "
-          f"{res['replay_success']:.3f} of held-out feasible assemblies. Training {np.mean(t_train):.0f} s per fold.\n")
-    if "validated_replay_success" in res:
+    planners = res["planners"]
+    by_id = {p["id"]: (name, p) for name, p in planners.items()}
+    md = ["## Sequence prediction (thesis Sec. 5.3.1)\n", _describe(args, res) + "\n"]
+    if "network" in by_id:
+        name, p = by_id["network"]
+        sizes = sorted(int(n) for n in p["by_size"])
+        headers = ["parts", "assemblies", "step AUC", "seq AUC", "thesis seq AUC", "P@1", "P@2", "P@3", "P@5",
+                   "P@10", "top-1 replay", "plan ms (median)"]
+        rows = []
+        for n in sizes:
+            d = _size(p["by_size"], n)
+            rows.append([n, d["num_assemblies"], C.pm(d["step_auc"]), _cell(d["seq_auc"]), C.THESIS_SEQ_AUC.get(n),
+                         *(C.pm(_size(d["p_at_k"], k)) for k in (1, 2, 3, 5, 10)), _cell(d["replay_success"]),
+                         C.pm(d["plan_ms_median"], 1)])
+        md.append(f"### {name} (threshold {p['threshold']}; model-only, thesis Algorithm 1)\n")
+        md.append(C.md_table(headers, rows))
+        md.append(f"\nMacro seq AUC {_cell(p['seq_auc_macro'])}, step AUC {C.pm(p['step_auc_macro'])}; top-ranked "
+                  f"sequence replayed successfully for {_cell(p['replay_success'])} of the held-out assemblies. "
+                  f"Training {C.pm([f['train_seconds'] for f in res['per_fold']], 0)} s per fold.")
+        if "†" in md[-1] or "†" in md[-2]:
+            md.append("\n" + C.perfect_footnote("network"))
+        md.append("")
+    if "network_validated" in by_id:
         # (no AUC here: with pruning every retrieved sequence is valid, so the AUC would be the recall alone)
-        vh = ["parts", "top-1 replay (validated)", "plan ms (median)"]
-        vr = [[n, C.pm(d.get("validated_replay_success", [])), C.pm(d.get("validated_plan_ms_median", []), 1)]
-              for n, d in agg.items()]
-        md += ("\n### Validated planner (hybrid: the same network, actions the ValidityTable rejects are pruned)\n\n"
-               + C.md_table(vh, vr) + f"\n\nTop-ranked sequence replayed through AssemblySeq-v0: success "
-               f"{res['validated_replay_success']:.3f}. The table is the record's (plan times exclude building it: "
-               f"5.1 ms median at 7 parts, benchmarks/env_throughput.py).\n")
-    if "learned_min_replay_success" in res:
-        lh = ["parts", "seq AUC (network + validity)", "P@1", "top-1 replay", "plan ms", "seq AUC (validity alone)",
-              "top-1 replay", "plan ms"]
-        lr = []
-        for n, d in agg.items():
-            a, b = d.get("learned_min", {}), d.get("learned_valid", {})
-            lr.append([n, C.pm(a.get("seq_auc", [])), C.pm(a.get("p_at_1", [])), C.pm(a.get("replay_success", [])),
-                       C.pm(a.get("plan_ms_median", []), 1), C.pm(b.get("seq_auc", [])),
-                       C.pm(b.get("replay_success", [])), C.pm(b.get("plan_ms_median", []), 1)])
-        err = ", ".join(f"{x:.1e}" for x in res["validity_state_error"])
-        md += (f"\n### Learned validity model (model-only; not in the thesis)\n\n"
-               f"A `ValidityModel` fitted per fold to the training assemblies' validity tables "
-               f"({np.mean(res['validity_fit_seconds']):.0f} s per fold) predicts reachability and pairwise "
-               f"collisions from the part poses. Head `min` = min(network, validity) at threshold "
-               f"{args.validity_threshold}; head `valid` = the validity model alone. State-validity error on the "
-               f"held-out assemblies (every state, every part): {err} per fold.\n\n" + C.md_table(lh, lr) +
-               f"\n\nTop-ranked sequence replayed through AssemblySeq-v0: success "
-               f"{res['learned_min_replay_success']:.4f} (network + validity), "
-               f"{res.get('learned_valid_replay_success', float('nan')):.4f} (validity alone).\n")
+        name, p = by_id["network_validated"]
+        rows = [[n, _cell(_size(p["by_size"], n)["replay_success"]), C.pm(_size(p["by_size"], n)["plan_ms_median"], 1)]
+                for n in sorted(int(x) for x in p["by_size"])]
+        md.append(f"### {name} (threshold {p['threshold']}"
+                  + (f", fallback thresholds {args.fallback}" if args.fallback else "") + ")\n")
+        md.append(C.md_table(["parts", "top-1 replay", "plan ms (median)"], rows))
+        md.append(f"\nTop-ranked sequence replayed successfully for {_cell(p['replay_success'])} of the held-out "
+                  "assemblies. The table is the record's stored one; plan times exclude building it (one MuJoCo "
+                  "check per grasp variant and part pair, see benchmarks/env_throughput.py).")
+        if "†" in md[-1] or "†" in md[-2]:
+            md.append("\n" + C.perfect_footnote("table"))
+        md.append("")
+    vids = [pid for pid in ("network_min_validity", "validity") if pid in by_id]
+    if vids:
+        sizes = sorted({int(n) for pid in vids for n in by_id[pid][1]["by_size"]})
+        headers = ["parts"]
+        for pid in vids:
+            short = "network + validity" if pid == "network_min_validity" else "validity alone"
+            headers += [f"seq AUC ({short})", f"P@1 ({short})", f"top-1 replay ({short})", f"plan ms ({short})"]
+        rows = []
+        for n in sizes:
+            row = [n]
+            for pid in vids:
+                d = _size(by_id[pid][1]["by_size"], n)
+                row += [_cell(d.get("seq_auc", [])), C.pm(_size(d.get("p_at_k", {}), 1)),
+                        _cell(d.get("replay_success", [])), C.pm(d.get("plan_ms_median", []), 1)]
+            rows.append(row)
+        fact = ", ".join(f"{f['validity_fact_error']:.1e}" for f in res["per_fold"] if "validity_fact_error" in f)
+        state = ", ".join(f"{f['validity_state_error']:.1e}" for f in res["per_fold"] if "validity_state_error" in f)
+        fit = C.pm([f["validity_fit_seconds"] for f in res["per_fold"] if "validity_fit_seconds" in f], 0)
+        md.append("### Learned validity model (model-only; not in the thesis)\n")
+        md.append("A `ValidityModel` fitted per fold to the training assemblies' validity tables "
+                  f"({fit} s per fold) predicts reachability and pairwise collisions from the part poses. Planners: "
+                  + "; ".join(f"**{by_id[pid][0]}** at threshold {by_id[pid][1]['threshold']}" for pid in vids)
+                  + f". Error of the thresholded model on the held-out assemblies' tables, per fact: {fact}; "
+                  f"per state (every state, every part): {state} (per fold).\n")
+        md.append(C.md_table(headers, rows))
+        md.append("")
+        for pid in vids:
+            name, p = by_id[pid]
+            md.append(f"{name}: macro seq AUC {_cell(p['seq_auc_macro'])}, top-ranked sequence replayed "
+                      f"successfully for {_cell(p['replay_success'])} of the held-out assemblies.\n")
+        if any("†" in x for x in md[-2 - len(vids):]):  # the table and the lines under it
+            md.append(C.perfect_footnote("validity") + "\n")
+    return "\n".join(md), _figures(res)
+
+
+def _figures(res: dict) -> dict:
     plt = C.plt()
-    fig1, ax = plt.subplots(1, len(agg), figsize=(3.2 * len(agg), 3.0), squeeze=False)
-    for j, n in enumerate(agg):
+    figs = {}
+    names = [name for name in res["planners"] if name in res["curves"]]
+    if not names:
+        return figs
+    sizes = sorted({int(n) for name in names for n in res["curves"][name]})
+    fig1, ax = plt.subplots(1, len(sizes), figsize=(3.2 * len(sizes), 3.2), squeeze=False)
+    styles = ["-", "--", ":"]
+    for j, n in enumerate(sizes):
         a = ax[0, j]
-        for prec, rec in res["curves"].get(n, []):
-            a.step(rec, prec, where="post", alpha=0.7)
-        a.set_title(f"A{n}: seq AUC {np.mean([x for x in agg[n]['seq_auc'] if x is not None]):.3f}")
+        for s, name in enumerate(names):
+            for f, (prec, rec) in enumerate(_size(res["curves"][name], n)):
+                a.step(rec, prec, where="post", alpha=0.8, linestyle=styles[s % 3], color=f"C{s}",
+                       label=name if (j == 0 and f == 0) else None)
+        a.set_title(f"A{n}")
         a.set_xlabel("IR recall")
         a.set_ylim(0, 1.02)
         a.set_xlim(0, 1.02)
     ax[0, 0].set_ylabel("IR precision")
+    fig1.legend(loc="lower center", ncol=max(1, len(names)), fontsize=8, bbox_to_anchor=(0.5, -0.08))
     fig1.tight_layout()
+    figs["pr_curves.png"] = fig1
     fig2, a2 = plt.subplots(figsize=(6.5, 3.2))
-    width = 0.8 / max(len(agg), 1)
-    for j, n in enumerate(agg):
-        got = [[x for x in agg[n]["p_at_k"][k] if x is not None] for k in range(1, 11)]
+    p = res["planners"][names[0]]
+    psizes = sorted(int(n) for n in p["by_size"])
+    width = 0.8 / max(len(psizes), 1)
+    for j, n in enumerate(psizes):
+        got = [[x for x in _size(_size(p["by_size"], n)["p_at_k"], k) if x is not None] for k in range(1, 11)]
         vals = [float(np.mean(v)) if v else np.nan for v in got]
-        a2.bar(np.arange(1, 11) + (j - len(agg) / 2) * width, vals, width, label=f"A{n}")
+        a2.bar(np.arange(1, 11) + (j - len(psizes) / 2) * width, vals, width, label=f"A{n}")
+    a2.set_title(names[0], fontsize=9)
     a2.set_xlabel("k")
     a2.set_ylabel("Precision@k")
     a2.set_ylim(0, 1.05)
     a2.legend(ncol=5, fontsize=8)
     fig2.tight_layout()
-    return md, {"pr_curves.png": fig1, "p_at_k.png": fig2}
+    figs["p_at_k.png"] = fig2
+    return figs
 
 
 def main(argv=None) -> int:
     args = C.parse_args(Args, argv, __doc__.split("\n")[0])
+    name = C.result_name(NAME, args.name)
     res = run(args)
     if not res["per_fold"]:
         print("no fold results to report")
         return 0
     md, figs = report(args, res)
-    C.write_outputs(args.out, args, res, md, figs, C.command_line("benchmarks/sequence_prediction.py", argv))
+    C.write_outputs(name, args, res, md, figs, C.command_line("benchmarks/sequence_prediction.py", argv))
     return 0
 
 

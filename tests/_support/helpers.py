@@ -1,4 +1,6 @@
-"""Hand-built assemblies with known answers, shared by several test modules."""
+"""Hand-built assemblies with known answers and env replay helpers, shared by several test modules."""
+
+import itertools
 
 from asp_gym import Assembly, Part, PartType
 
@@ -26,3 +28,19 @@ def t_joint_with_bracket() -> Assembly:
         Part(S, 540, 0, 0),           # x in [510, 570], y in [-10, 10]
         Part(B, 520, 20, 0),          # x in [510, 530], y in [10, 30]: touches both
     ))
+
+
+def replay(env, assembly, order):
+    """Place ``order`` one part at a time from a fresh reset; returns the last info."""
+    _, info = env.reset(options={"assembly": assembly})
+    for a in order:
+        _, _, terminated, truncated, info = env.step(a)
+        if terminated or truncated:
+            break
+    return info
+
+
+def successful_orders(env, assembly):
+    """Every order of ``assembly``'s parts that the env reports as a success (brute force over N!)."""
+    n = assembly.num_parts
+    return {order for order in itertools.permutations(range(n)) if replay(env, assembly, order)["is_success"]}

@@ -1,4 +1,5 @@
-"""Tiny hand-built assemblies with synthetic validity tables, shared by the agents tests."""
+"""Tiny hand-built assemblies with synthetic validity tables, and reference implementations, shared by
+the agents tests."""
 
 from __future__ import annotations
 
@@ -63,3 +64,38 @@ def synthetic_table(assembly: Assembly, seed: int) -> ValidityTable:
 def make_record(assembly: Assembly, table: ValidityTable) -> ToyRecord:
     sol = solve_table(table)
     return ToyRecord(assembly, table, sol, bool(sol.feasible), assembly.num_parts, int(sol.num_sequences))
+
+
+def toy_probs(n: int, seed: int):
+    """A deterministic 'network': probabilities per (state, part) from a seeded hash."""
+    def probs(states):
+        out = np.zeros((len(states), n))
+        for k, s in enumerate(states):
+            out[k] = np.random.default_rng([seed, s]).random(n)
+        return out
+    return probs
+
+
+def algorithm1(probs, n: int, lam: float, score: str = "min"):
+    """The thesis's TRAVERSE-TREE (recursive DFS over the state tree), placed parts skipped: the reference
+    the planner is checked against.
+
+    :return: ``({sequence: score}, set of the states whose probabilities were needed)``.
+    """
+    out = []
+    visited = set()
+
+    def rec(state, seq, ps):
+        if state == (1 << n) - 1:
+            out.append((tuple(seq), ps))
+            return
+        visited.add(state)
+        y = probs([state])[0]
+        for i in range(n):
+            if (state >> i) & 1 or y[i] < lam:
+                continue
+            rec(state | (1 << i), seq + [i], ps + [y[i]])
+
+    rec(0, [], [])
+    agg = min if score == "min" else np.prod
+    return {s: float(agg(p)) for s, p in out}, visited

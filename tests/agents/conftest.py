@@ -1,72 +1,21 @@
-"""Fixtures for the agents tests: tiny hand-built assemblies with synthetic validity tables."""
+"""Fixtures for the agents tests (the toy assemblies themselves are in ``tests/_support/toys.py``).
+
+Real data: ``tiny_dataset_dir`` (60 assemblies for the default robot) and ``offset_dataset_dir`` (30 for
+``iiwa7_offset``) are generated once per session with MuJoCo (about a second each); ``heldout_validity``
+is a validity model fitted on 47 of the 60 assemblies, tested on the other 13.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pytest
+from toys import ToyRecord, make_record, synthetic_table, toy_assemblies
 
-from asp_gym import Assembly, Part, PartType, ValidityTable
+from asp_gym import ValidityTable
 
-S, L, B = PartType.SHORT_PROFILE, PartType.LONG_PROFILE, PartType.ANGLE_BRACKET
-
-
-def solve_table(table):
-    import experts
-
-    fn = getattr(experts, "solve_table", None)
-    if fn is None:  # the package root may not re-export it yet
-        from experts.search import solve_table as fn
-    return fn(table)
-
-
-@dataclass
-class ToyRecord:
-    """The fields of an experts dataset Record that agents use."""
-
-    assembly: Assembly
-    table: ValidityTable
-    solution: object
-    feasible: bool
-    num_parts: int
-    num_sequences: int
-
-
-def toy_assemblies() -> list[Assembly]:
-    return [
-        # T-joint: a long profile along y, a short profile butting against it, a bracket in the corner.
-        Assembly((Part(L, 500, 0, 90), Part(S, 540, 0, 0), Part(B, 520, 20, 0))),
-        # Three flush long profiles stacked in y.
-        Assembly((Part(L, 500, 0, 0), Part(L, 500, 20, 0), Part(L, 500, -20, 0))),
-        # A long profile with a short profile on each side and a bracket at its end.
-        Assembly((Part(L, 500, 0, 0), Part(S, 500, 20, 0), Part(S, 500, -20, 0), Part(B, 600, 0, 0))),
-        # An L corner of two long profiles with a bracket inside and a short profile extension.
-        Assembly((Part(L, 500, 0, 0), Part(L, 580, 100, 90), Part(B, 560, 20, 0), Part(S, 620, 0, 0))),
-    ]
-
-
-def synthetic_table(assembly: Assembly, seed: int) -> ValidityTable:
-    """Two grasp variants per part, each blocked by a random subset of the part's touching neighbours."""
-    rng = np.random.default_rng(seed)
-    n = assembly.num_parts
-    touch = assembly.touching
-    nb = np.array([sum(1 << j for j in range(n) if touch[i, j]) for i in range(n)], dtype=np.int64)
-    blocked = np.zeros((n, 2), dtype=np.int64)
-    for i in range(n):
-        for k in range(2):
-            blocked[i, k] = sum(1 << j for j in range(n) if touch[i, j] and rng.random() < 0.6)
-    return ValidityTable(
-        reachable=np.ones((n, 2), dtype=bool),
-        blocked_by=blocked,
-        neighbours=nb,
-        first_allowed=np.array([p.type != B for p in assembly.parts]),
-    )
-
-
-def make_record(assembly: Assembly, table: ValidityTable) -> ToyRecord:
-    sol = solve_table(table)
-    return ToyRecord(assembly, table, sol, bool(sol.feasible), assembly.num_parts, int(sol.num_sequences))
+HELDOUT_VALIDITY_CONFIG = {"hidden": 64, "layers": 3, "epochs": 1, "min_steps": 1500, "batch_size": 256,
+                           "lr": 4e-3}
+"""A validity model small enough to fit in a few seconds that still generalises to held-out assemblies."""
 
 
 @pytest.fixture(scope="session")
@@ -96,3 +45,51 @@ def tiny_dataset_dir(tmp_path_factory):
     path = tmp_path_factory.mktemp("data") / "tiny"
     experts.generate_dataset(path, 60, workers=1, progress=False, seed=3, shard_size=30)
     return path
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset(tiny_dataset_dir):
+    import experts
+
+    return experts.load_dataset(tiny_dataset_dir)
+
+
+@pytest.fixture(scope="session")
+def offset_dataset_dir(tmp_path_factory):
+    """A real 30-assembly dataset labelled with the ``iiwa7_offset`` robot (base at (-0.15, 0.30) m)."""
+    import experts
+
+    path = tmp_path_factory.mktemp("data") / "offset"
+    experts.generate_dataset(path, 30, workers=1, progress=False, robot="iiwa7_offset", shard_size=15)
+    return path
+
+
+@pytest.fixture(scope="session")
+def offset_dataset(offset_dataset_dir):
+    import experts
+
+    data = experts.load_dataset(offset_dataset_dir)
+    assert data.robot.name == "iiwa7_offset"
+    return data
+
+
+@pytest.fixture(scope="session")
+def heldout_validity(tiny_dataset):
+    """``(model, train records, held-out records)``: a validity model fitted on 47 of the 60 real assemblies
+    (split stratified by size and feasibility, seed 0)."""
+    from agents import ValidityModelConfig, fit_validity_model
+
+    train, test = tiny_dataset.split((0.75, 0.25), seed=0)
+    model = fit_validity_model(train, ValidityModelConfig(**HELDOUT_VALIDITY_CONFIG), seed=0)
+    return model, train, test
+
+
+@pytest.fixture(scope="session")
+def offset_policy(offset_dataset):
+    """A policy trained (tiny budget) on ``iiwa7_offset`` records: relational network + validity model."""
+    import agents
+
+    return agents.train_bc(
+        offset_dataset.feasible_only(), network=agents.network_config("relational", hidden_channels=16),
+        train=agents.TrainConfig(epochs=1, progress=False),
+        validity=agents.ValidityModelConfig(hidden=16, layers=1, epochs=1, min_steps=20))

@@ -1,10 +1,19 @@
-"""The asp-gym command: agents subcommands and the other layers' registration."""
+"""The asp-gym command: agents subcommands (train, plan, evaluate, demo) and the other layers' registration."""
 
+import io
 import json
 
 import pytest
+import torch
 
+import agents
+import agents.train
+import experts
 from agents import cli
+from agents.demo import DemoConfig, run_demo
+
+TINY_TRAIN = ["--epochs", "1", "--validity-epochs", "1", "--validity-min-steps", "20", "--no-progress",
+              "--hidden-channels", "16", "--validity-hidden", "16", "--validity-layers", "1"]
 
 
 def test_parser_has_every_layer():
@@ -16,27 +25,76 @@ def test_parser_has_every_layer():
     assert {"sample", "render", "env-demo"} <= names  # asp_gym.cli
 
 
-@pytest.mark.slow
-def test_train_plan_evaluate(tiny_dataset_dir, tmp_path, capsys):
-    ckpt = tmp_path / "m.pt"
-    assert cli.main(["train", str(tiny_dataset_dir), "--out", str(ckpt), "--epochs", "1", "--no-progress",
-                     "--variant", "improved", "--threads", "1", "--validity"]) == 0
-    assert ckpt.exists() and "fitted the validity model" in capsys.readouterr().out
-    import experts
+def _one_line_error(capsys, command: str) -> str:
+    err = capsys.readouterr().err
+    assert err.endswith("\n") and err.count("\n") == 1, err  # one line, no traceback
+    assert err.startswith(f"asp-gym {command}: error: ")
+    return err
 
-    rec = next(r for r in experts.load_dataset(tiny_dataset_dir) if r.feasible)
+
+@pytest.mark.parametrize("kind", ["directory", "under_a_file"])
+def test_train_refuses_a_bad_out_path_before_any_work(tiny_dataset_dir, tmp_path, monkeypatch, capsys, kind):
+    def unreachable(*args, **kwargs):
+        raise AssertionError("train did work before checking --out")
+
+    monkeypatch.setattr(agents.train, "train_bc", unreachable)
+    monkeypatch.setattr(experts, "load_dataset", unreachable)
+    if kind == "directory":
+        out = tmp_path / "runs"
+        out.mkdir()
+        target, expected = out, "is a directory"
+    else:
+        out = tmp_path / "notes.txt"
+        out.write_text("x")
+        target, expected = out / "model.pt", "is a file"
+    assert cli.main(["train", str(tiny_dataset_dir), "--out", str(target), *TINY_TRAIN]) == 2
+    assert expected in _one_line_error(capsys, "train")
+    assert sorted(p.name for p in tmp_path.iterdir()) == [out.name]  # nothing written (no .tmp either)
+    if out.is_dir():
+        assert list(out.iterdir()) == []
+
+
+def test_train_plan_evaluate(offset_dataset_dir, tiny_dataset_dir, tmp_path, capsys):
+    ckpt = tmp_path / "m.pt"
+    assert cli.main(["train", str(offset_dataset_dir), "--out", str(ckpt), *TINY_TRAIN,
+                     "--max-sequences", "50"]) == 0
+    out = capsys.readouterr().out
+    assert "fitted the validity model" in out and "'iiwa7_offset'" in out
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.pt"]
+    meta = torch.load(ckpt, weights_only=True)["meta"]
+    assert meta["robot"]["name"] == "iiwa7_offset" and meta["robot"]["base_pos_m"] == [-0.15, 0.30, 0.0]
+    assert (meta["search"]["head"], meta["search"]["threshold"], meta["search"]["max_sequences"]) == \
+        ("validity", 0.5, 50)
+    assert meta["dataset"] == str(offset_dataset_dir) and "validity_model" in meta
+    pol = agents.BCPolicy.load(ckpt)
+    assert pol.config.hidden_channels == 16 and pol.config.relation_layers == 3  # relational, narrowed
+    assert pol.validity.config.hidden == 16 and pol.robot.name == "iiwa7_offset"
+
+    rec = next(r for r in experts.load_dataset(offset_dataset_dir) if r.feasible and r.num_parts >= 4)
     asm = tmp_path / "a.json"
     asm.write_text(rec.assembly.to_json())
     capsys.readouterr()
     assert cli.main(["plan", str(ckpt), str(asm), "--json", "--replay", "--threshold", "0.0"]) == 0
-    out = json.loads(capsys.readouterr().out)
-    assert out["num_parts"] == rec.num_parts and out["sequences"] and "replay" in out
-    assert cli.main(["plan", str(ckpt), str(asm), "--json", "--head", "expert", "--threshold", "0.0"]) == 0
-    assert json.loads(capsys.readouterr().out)["sequences"]
-    assert cli.main(["evaluate", str(ckpt), "--dataset", str(tiny_dataset_dir), "--max-assemblies", "5"]) == 0
+    planned = json.loads(capsys.readouterr().out)
+    assert (planned["num_parts"], planned["head"], planned["threshold"]) == (rec.num_parts, "validity", 0.0)
+    assert planned["sequences"]
+    top = tuple(planned["sequences"][0]["sequence"])
+    # replayed in an env of the checkpoint's robot: the outcome the record's table predicts
+    assert planned["replay"]["success"] == rec.solution.table.is_valid_sequence(top)
+    assert cli.main(["plan", str(ckpt), str(asm), "--json", "--head", "network", "--threshold", "0.3"]) == 0
+    overridden = json.loads(capsys.readouterr().out)
+    assert (overridden["head"], overridden["threshold"]) == ("network", 0.3)
+    expected = pol.plan(rec.assembly, head="network", threshold=0.3)
+    assert overridden["num_sequences"] == len(expected)
+
+    assert cli.main(["evaluate", str(ckpt), "--episodes", "2", "--max-parts", "5"]) == 0
+    assert capsys.readouterr().out.startswith("2 episodes")
+    assert cli.main(["evaluate", str(ckpt), "--dataset", str(offset_dataset_dir), "--max-assemblies", "3"]) == 0
     assert "seq AUC" in capsys.readouterr().out
-    assert cli.main(["evaluate", str(ckpt), "--episodes", "3"]) == 0
-    assert "episodes" in capsys.readouterr().out
+    # a dataset of another robot is refused with one line naming both robots
+    assert cli.main(["evaluate", str(ckpt), "--dataset", str(tiny_dataset_dir), "--max-assemblies", "3"]) == 2
+    err = _one_line_error(capsys, "evaluate")
+    assert "'iiwa7_offset'" in err and "'iiwa7'" in err
 
 
 def test_errors_are_reported(tmp_path, capsys):
@@ -44,23 +102,33 @@ def test_errors_are_reported(tmp_path, capsys):
     bad.write_bytes(b"junk")
     asm = tmp_path / "a.json"
     asm.write_text("{}")
-    assert cli.main(["plan", str(bad), str(asm)]) == 1
-    assert "bad.pt" in capsys.readouterr().err
+    assert cli.main(["plan", str(bad), str(asm)]) == 2
+    assert "bad.pt" in _one_line_error(capsys, "plan")
+    assert cli.main(["plan", str(tmp_path / "missing.pt"), str(asm)]) == 2
+    assert "missing.pt" in _one_line_error(capsys, "plan")
+    assert cli.main([]) == 0
+    capsys.readouterr()
 
 
-@pytest.mark.slow
 def test_demo_runs_end_to_end_on_a_tiny_budget(tmp_path):
-    import io
-
     stream = io.StringIO()
-    summary = cli.run_demo(tmp_path / "demo", num_assemblies=60, epochs=1, stream=stream, validity_min_steps=100)
+    out = tmp_path / "demo"
+    tiny_validity = agents.ValidityModelConfig(hidden=16, layers=1, epochs=1, min_steps=20)
+    config = DemoConfig(out=str(out), num_assemblies=40, epochs=1, test_fraction=0.25)
+    summary = run_demo(config, train=agents.TrainConfig(progress=False), validity=tiny_validity, stream=stream)
     text = stream.getvalue()
-    assert "[demo] dataset: 60 assemblies" in text and "with validity pruning" in text
-    assert "learned validity model" in text and (tmp_path / "demo" / "model_validity.pt").exists()
-    assert summary["learned_validity_report"]["replay_success"] is not None
-    assert (tmp_path / "demo" / "model.pt").exists() and (tmp_path / "demo" / "demo.json").exists()
-    assert summary["report"]["by_size"] and summary["validated_report"]["replay_success"] is not None
+    assert "[demo] dataset: 40 assemblies" in text and "learned validity model" in text
+    assert summary["variant"] == "relational" and summary["head"] == "validity"
+    assert (out / "model.pt").exists() and (out / "demo.json").exists()
+    assert json.loads((out / "demo.json").read_text())["checkpoint"] == str(out / "model.pt")
+    held_out = sum(d["num_assemblies"] for d in summary["report"]["by_size"].values())
+    assert held_out >= 8 and summary["episodes"]["episodes"] == held_out
+    weighted = sum(d["replay_success"] * d["num_assemblies"] for d in summary["report"]["by_size"].values())
+    assert summary["report"]["replay_success"] == pytest.approx(weighted / held_out)
+    assert summary["network_report"]["by_size"].keys() == summary["report"]["by_size"].keys()
+    assert summary["gif"] == str(out / "planned_sequence.gif")
+    assert (out / "planned_sequence.gif").read_bytes()[:4] == b"GIF8"
     # a second run reuses the generated dataset
-    again = cli.run_demo(tmp_path / "demo", num_assemblies=60, epochs=1, stream=io.StringIO(),
-                         validity_min_steps=100)
-    assert again["dataset"] == summary["dataset"]
+    again = run_demo(DemoConfig(out=str(out), num_assemblies=40, epochs=1, test_fraction=0.25, gif=False),
+                     train=agents.TrainConfig(progress=False), validity=tiny_validity, stream=io.StringIO())
+    assert again["dataset"] == summary["dataset"] and again["gif"] is None

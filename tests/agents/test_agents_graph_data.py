@@ -1,41 +1,30 @@
-"""Graph conversion: positional encodings, HeteroData layout, dense batches, imitation samples."""
+"""Assembly graphs as model inputs: HeteroData layout, observations, dense batches, permutations, and the
+robot whose base frame the geometric inputs use."""
 
-import math
-
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch
-from conftest import toy_assemblies
 from torch_geometric.data import Batch
+from toys import toy_assemblies
 
+import asp_gym  # noqa: F401  (registers AssemblySeq-v0)
+from agents.features import FeatureConfig, sinusoidal_encoding
 from agents.graph_data import (
     SP_EDGE,
     SS_EDGE,
     AssemblyTensors,
-    FeatureConfig,
     assembly_to_heterodata,
-    build_samples,
     collate,
     obs_to_heterodata,
-    sinusoidal_encoding,
+    state_of_obs,
 )
 from asp_gym import AssemblyGraph
+from asp_gym.features import part_workspace_cm, surface_contact_cm, surface_workspace_m
+from asp_gym.generator import AssemblyGenerator
+from asp_gym.sim.robot import get_robot
 
-
-def test_positional_encoding_values():
-    pe = sinusoidal_encoding([0, 1, 5], 16)
-    assert pe.shape == (3, 16)
-    np.testing.assert_allclose(pe[0, 0::2], 0.0)
-    np.testing.assert_allclose(pe[0, 1::2], 1.0)
-    assert float(pe[1, 0]) == pytest.approx(math.sin(1.0))
-    assert float(pe[1, 1]) == pytest.approx(math.cos(1.0))
-    w1 = 1.0 / 10000 ** (2 / 16)
-    assert float(pe[2, 2]) == pytest.approx(math.sin(5 * w1), abs=1e-6)
-    assert float(pe[2, 3]) == pytest.approx(math.cos(5 * w1), abs=1e-6)
-    w7 = 1.0 / 10000 ** (14 / 16)
-    assert float(pe[2, 15]) == pytest.approx(math.cos(5 * w7), abs=1e-6)
-    with pytest.raises(ValueError):
-        sinusoidal_encoding([1], 15)
+GEOMETRY = FeatureConfig(contact=True, workspace=True)
 
 
 def test_heterodata_layout_on_t_joint():
@@ -58,26 +47,55 @@ def test_heterodata_layout_on_t_joint():
     assert sp.shape == (2, 10)
     np.testing.assert_array_equal(sp[1].numpy(), g.surface_part)
     np.testing.assert_array_equal(d["part"].y.numpy(), [1, 0, 1])
+    np.testing.assert_array_equal(assembly_to_heterodata(a, 0, target=[0, 1, 1])["part"].y.numpy(), [0, 1, 1])
+    with pytest.raises(ValueError, match="shape"):
+        assembly_to_heterodata(a, 0, target=[0, 1])
 
 
-def test_onehot_and_no_pe_dims():
+def test_no_id_encoding_dims():
     a = toy_assemblies()[0]
-    cfg = FeatureConfig(type_encoding="onehot", pe_mode="none")
-    d = assembly_to_heterodata(a, 0, cfg)
-    assert d["part"].x.shape == (3, cfg.part_dim) == (3, 4)
-    assert d["surface"].x.shape == (10, cfg.surface_dim) == (10, 5)
-    assert torch.all(d["surface"].x.sum(1) == 1)
+    cfg = FeatureConfig(pe_mode="none")
+    d = assembly_to_heterodata(a, 0b001, cfg)
+    assert d["part"].x.shape == (3, cfg.part_dim) == (3, 2)
+    assert d["surface"].x.shape == (10, cfg.surface_dim) == (10, 1)
+    types = AssemblyGraph.from_assembly(a).part_type
+    np.testing.assert_array_equal(d["part"].x.numpy(), np.stack([[1, 0, 0], types], axis=1))  # [flag, type]
+
+
+def test_geometric_inputs_and_their_robot():
+    a = toy_assemblies()[0]
+    d = assembly_to_heterodata(a, 0, GEOMETRY)
+    assert d["part"].x.shape[1] == GEOMETRY.part_dim == 18 + 3
+    assert d["surface"].x.shape[1] == GEOMETRY.surface_dim == 17 + 4
+    assert d[SS_EDGE].edge_attr.shape == (100, 5)
+    # part 0 is the long profile at (500, 0) mm: radius 0.5 m, x 0.5 m, y 0 m
+    np.testing.assert_allclose(d["part"].x[0, -3:].numpy(), [0.5, 0.5, 0.0], atol=1e-6)
+    base = AssemblyTensors.from_assembly(a)
+    off = AssemblyTensors.from_assembly(a, "iiwa7_offset")
+    np.testing.assert_allclose(off.workspace_m.numpy(), part_workspace_cm(a, "iiwa7_offset") / 100.0)
+    np.testing.assert_allclose(off.surface_workspace_m.numpy(), surface_workspace_m(a, "iiwa7_offset"))
+    assert not torch.allclose(off.workspace_m, base.workspace_m)
+    assert not torch.allclose(off.surface_workspace_m, base.surface_workspace_m)
+    # the graph itself and the face contacts do not depend on the robot
+    torch.testing.assert_close(off.relation, base.relation)
+    torch.testing.assert_close(off.contact_cm, base.contact_cm)
+    np.testing.assert_allclose(base.contact_cm.numpy(), surface_contact_cm(a))
+    d_off = assembly_to_heterodata(a, 0, GEOMETRY, robot="iiwa7_offset")
+    torch.testing.assert_close(d_off["part"].x, assembly_to_heterodata(off, 0, GEOMETRY)["part"].x)
+    assert not torch.allclose(d_off["part"].x, d["part"].x)
+    with pytest.raises(ValueError, match="workspace"):
+        AssemblyTensors(base.part_type, base.surface_type, base.surface_part, base.relation).part_x_static(GEOMETRY)
+    with pytest.raises(ValueError, match="contact"):
+        AssemblyTensors(base.part_type, base.surface_type, base.surface_part, base.relation).edge_attr(GEOMETRY)
 
 
 def test_obs_to_heterodata_matches_assembly():
-    gym = pytest.importorskip("gymnasium")
-    import asp_gym  # noqa: F401
-
     a = toy_assemblies()[2]
     env = gym.make("AssemblySeq-v0", max_parts=7)
     obs, info = env.reset(seed=0, options={"assembly": a})
     a0 = int(np.flatnonzero(info["action_mask"])[0])
     obs, *_ = env.step(a0)
+    assert state_of_obs(obs) == 1 << a0
     d1 = obs_to_heterodata(obs)
     d2 = assembly_to_heterodata(a, 1 << a0)
     for key in ("part", "surface"):
@@ -85,6 +103,24 @@ def test_obs_to_heterodata_matches_assembly():
     for et in (SS_EDGE, SP_EDGE):
         torch.testing.assert_close(d1[et].edge_index, d2[et].edge_index)
     torch.testing.assert_close(d1[SS_EDGE].edge_attr, d2[SS_EDGE].edge_attr)
+    env.close()
+
+
+@pytest.mark.parametrize("robot", [None, "iiwa7_offset", get_robot("iiwa7").with_base((0.05, -0.1, 0.0), 90.0)],
+                         ids=["default", "offset", "turned"])
+def test_obs_geometry_reconstruction_matches_assembly(robot):
+    """An env observation with ``workspace_features=True`` holds enough to rebuild every geometric input,
+    in the env robot's base frame (translated or turned)."""
+    env = gym.make("AssemblySeq-v0", max_parts=7, workspace_features=True, robot=robot)
+    rng = np.random.default_rng(0)
+    gen = AssemblyGenerator(3, 7)
+    for a in toy_assemblies() + [gen.sample(rng) for _ in range(3)]:
+        obs, _ = env.reset(options={"assembly": a})
+        d1 = obs_to_heterodata(obs, GEOMETRY, robot=robot)
+        d2 = assembly_to_heterodata(a, 0, GEOMETRY, robot=robot)
+        torch.testing.assert_close(d1["part"].x, d2["part"].x, atol=1e-4, rtol=1e-5)
+        torch.testing.assert_close(d1["surface"].x, d2["surface"].x, atol=1e-4, rtol=1e-5)
+        torch.testing.assert_close(d1[SS_EDGE].edge_attr, d2[SS_EDGE].edge_attr, atol=1e-4, rtol=1e-5)
     env.close()
 
 
@@ -101,6 +137,7 @@ def test_collate_matches_heterodata_batch():
     # padded relation entries are zero and masked out
     m0 = ts[0].num_surfaces
     assert torch.all(b.relation[0, m0:, :] == 0) and not b.surface_mask[0, m0:].any()
+    torch.testing.assert_close(b.flags, b.x_part[..., 0])
 
 
 def test_permuted_ids_are_a_permutation():
@@ -111,102 +148,10 @@ def test_permuted_ids_are_a_permutation():
     rows = {tuple(np.round(r, 5)) for r in d["surface"].x[:, 1:].numpy()}
     assert rows == {tuple(np.round(r, 5)) for r in canon["surface"].x[:, 1:].numpy()}
     assert not torch.equal(d["surface"].x, canon["surface"].x)
+    torch.testing.assert_close(d["surface"].x[:, 0], canon["surface"].x[:, 0])  # types stay in place
     rnd = assembly_to_heterodata(a, 0, FeatureConfig(pe_mode="random"), generator=torch.Generator().manual_seed(0))
-    assert rnd["part"].x.shape == canon["part"].x.shape and rnd["part"].x[:, 2:].abs().max() <= 1
-
-
-def test_build_samples(toy_records):
-    feas = [r for r in toy_records if r.feasible]
-    ds = build_samples(toy_records)
-    assert ds.num_assemblies == len(feas)
-    assert len(ds) == sum(len(r.solution.expert_states()) for r in feas)
-    for k in range(len(ds)):
-        rec = feas[int(ds.graph_index[k])]
-        assert int(ds.targets[k]) == rec.solution.expert_action_mask(int(ds.states[k]))
-    binary = build_samples(toy_records, binary=True)
-    assert binary.num_assemblies == len(toy_records) and len(binary) == len(ds) + 1
-    last = binary.graph_index == binary.num_assemblies - 1
-    assert binary.states[last].tolist() == [0] and binary.targets[last].tolist() == [0]
-    # batches cover every sample exactly once and keep assemblies whole
-    seen = 0
-    for b in ds.batches(5, shuffle=True, rng=np.random.default_rng(0)):
-        seen += b.num_states
-    assert seen == len(ds)
-    capped = build_samples(toy_records, max_states_per_assembly=2)
-    assert np.bincount(capped.graph_index).max() <= 2 and 0 in capped.states.tolist()
-
-
-def test_workspace_features_and_relation_scale():
-    a = toy_assemblies()[0]
-    cfg = FeatureConfig(workspace=True, relation_scale=0.1)
-    d = assembly_to_heterodata(a, 0, cfg)
-    assert d["part"].x.shape[1] == cfg.part_dim == 18 + 3
-    assert d["surface"].x.shape[1] == cfg.surface_dim == 17 + 4
-    # part 0 is the long profile at (500, 0) mm: radius 0.5 m, x 0.5 m, y 0 m
-    np.testing.assert_allclose(d["part"].x[0, -3:].numpy(), [0.5, 0.5, 0.0], atol=1e-6)
-    normals = d["surface"].x[:, -4:-2].numpy()
-    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-6)
-    base = assembly_to_heterodata(a, 0)
-    torch.testing.assert_close(d[SS_EDGE].edge_attr, base[SS_EDGE].edge_attr * 0.1)
-    with pytest.raises(ValueError, match="workspace"):
-        t = AssemblyTensors.from_assembly(a)
-        AssemblyTensors(t.part_type, t.surface_type, t.surface_part, t.relation).part_x_static(cfg)
-
-
-def test_negative_states(toy_records):
-    feas = [r for r in toy_records if r.feasible]
-    ds = build_samples(toy_records, negatives="successors", negative_ratio=10.0)
-    plain = build_samples(toy_records)
-    assert len(ds) > len(plain)
-    for k in range(len(ds)):
-        rec = feas[int(ds.graph_index[k])]
-        s = int(ds.states[k])
-        if s in rec.solution.expert_states():
-            assert int(ds.targets[k]) == rec.solution.expert_action_mask(s)
-        else:  # one wrong move off the expert tree: all-zero target
-            assert int(ds.targets[k]) == 0
-    with pytest.raises(ValueError):
-        build_samples(toy_records, negatives="all")
-
-
-def test_contact_features():
-    from agents.graph_data import surface_contact
-
-    a = toy_assemblies()[1]  # three long profiles stacked flush in y: 0 in the middle
-    c = surface_contact(a)
-    surfs = a.surfaces
-    g = AssemblyGraph.from_assembly(a)
-    for i, si in enumerate(surfs):
-        for j, sj in enumerate(surfs):
-            touching = (si.part != sj.part and g.relation[i, j] == 0 and si.normal[1] == sj.normal[1] == "y"
-                        and si.normal != sj.normal)
-            if touching:  # the long faces between neighbouring profiles: facing, 18 cm overlap
-                assert c[i, j, 0] == 1 and c[i, j, 1] == pytest.approx(18.0)
-    np.testing.assert_array_equal(c[..., :2], c[..., :2].transpose(1, 0, 2))
-    # coplanar end faces of the stacked profiles (same normal, distance 0) are not facing
-    ends = [i for i, s in enumerate(surfs) if s.normal == "+x"]
-    assert all(c[i, j, 0] == 0 for i in ends for j in ends)
-    d = assembly_to_heterodata(a, 0, FeatureConfig(contact=True))
-    assert d[SS_EDGE].edge_attr.shape == (len(surfs) ** 2, 5)
-    # overlap ends on face i are symmetric about its centre for these equal-length stacked profiles
-    i, j = np.argwhere(c[:, :, 0] == 1)[0]
-    assert c[i, j, 2] == pytest.approx(-9.0) and c[i, j, 3] == pytest.approx(9.0)
-
-
-def test_obs_geometry_reconstruction_matches_assembly():
-    gym = pytest.importorskip("gymnasium")
-    import asp_gym  # noqa: F401
-    from asp_gym.generator import AssemblyGenerator
-
-    cfg = FeatureConfig(contact=True, workspace=True)
-    env = gym.make("AssemblySeq-v0", max_parts=7, workspace_features=True)
-    rng = np.random.default_rng(0)
-    gen = AssemblyGenerator(3, 7)
-    for a in toy_assemblies() + [gen.sample(rng) for _ in range(6)]:
-        obs, _ = env.reset(options={"assembly": a})
-        d1 = obs_to_heterodata(obs, cfg)
-        d2 = assembly_to_heterodata(a, 0, cfg)
-        torch.testing.assert_close(d1["part"].x, d2["part"].x, atol=1e-4, rtol=1e-5)
-        torch.testing.assert_close(d1["surface"].x, d2["surface"].x, atol=1e-4, rtol=1e-5)
-        torch.testing.assert_close(d1[SS_EDGE].edge_attr, d2[SS_EDGE].edge_attr, atol=1e-4, rtol=1e-5)
-    env.close()
+    ids = rnd["part"].x[:, 2:]
+    assert ids.shape == canon["part"].x[:, 2:].shape and ids.abs().max() <= 1
+    assert not torch.allclose(ids, canon["part"].x[:, 2:])
+    again = assembly_to_heterodata(a, 0, FeatureConfig(pe_mode="random"), generator=torch.Generator().manual_seed(0))
+    torch.testing.assert_close(again["part"].x, rnd["part"].x)  # seeded by the generator

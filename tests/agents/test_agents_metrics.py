@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from sklearn.metrics import average_precision_score, roc_auc_score
 
@@ -47,25 +47,31 @@ def test_ir_auc_perfect_and_empty():
     assert M.ir_pr_auc([((0, 1, 2), 0.9)], rel) == pytest.approx(0.5)
 
 
+items_strategy = st.lists(st.tuples(st.booleans(), st.integers(0, 20)), min_size=1, max_size=30)
+
+
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.tuples(st.booleans(), st.integers(0, 20)), min_size=1, max_size=30),
-       st.integers(0, 5))
+@given(items_strategy, st.integers(0, 5))
 def test_ir_auc_matches_sklearn_average_precision(items, missing):
     # retrieved sequences: i-th with a quantised score (ties happen); relevant ones flagged.
+    assume(any(r for r, _ in items))  # sklearn's AP needs a positive; the other cases are tested below
     ret = [((i,), s / 20) for i, (_, s) in enumerate(items)]
     rel = [(i,) for i, (r, _) in enumerate(items) if r]
     rel_all = rel + [(1000 + j,) for j in range(missing)]  # relevant but never retrieved
-    got = M.ir_pr_auc(ret, rel_all)
-    if not rel_all:
-        assert got is None
-        return
-    if not rel:
-        assert got == 0.0
-        return
     y = np.array([r for r, _ in items])
     s = np.array([x / 20 for _, x in items])
     expected = average_precision_score(y, s) * len(rel) / len(rel_all)
-    assert got == pytest.approx(expected, abs=1e-12)
+    assert M.ir_pr_auc(ret, rel_all) == pytest.approx(expected, abs=1e-12)
+
+
+@settings(max_examples=30, deadline=None)
+@given(items_strategy, st.integers(1, 5))
+def test_ir_auc_without_relevant_retrievals(items, missing):
+    ret = [((i,), s / 20) for i, (_, s) in enumerate(items)]
+    missed = [(1000 + j,) for j in range(missing)]
+    # nothing relevant exists: undefined; relevant sequences exist but none was retrieved: 0
+    assert M.ir_pr_auc(ret, []) is None
+    assert M.ir_pr_auc(ret, missed) == 0.0
 
 
 def test_ir_curve_values():

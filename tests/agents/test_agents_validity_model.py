@@ -8,11 +8,12 @@ from agents.validity_model import (
     PAIR_DIM,
     REACH_DIM,
     ValidityModel,
+    ValidityModelConfig,
     _targets,
     fit_validity_model,
     grasp_features,
 )
-from asp_gym import Assembly, Part, PartType
+from asp_gym import Assembly, Part, PartType, ValidityTable
 from asp_gym.sim.grasps import MAX_VARIANTS, grasp_variants
 
 L, S = PartType.LONG_PROFILE, PartType.SHORT_PROFILE
@@ -37,7 +38,7 @@ def test_features_known_geometry():
 
 
 def test_composition_with_exact_facts_reproduces_the_table(toy_records, monkeypatch):
-    vm = ValidityModel(hidden=8, layers=1)
+    vm = ValidityModel(ValidityModelConfig(hidden=8, layers=1))
     for rec in toy_records:
         facts = _exact_facts(rec.table)
         monkeypatch.setattr(vm, "facts", lambda _a, facts=facts: facts)
@@ -49,7 +50,7 @@ def test_composition_with_exact_facts_reproduces_the_table(toy_records, monkeypa
 
 
 def test_composition_probabilities(monkeypatch):
-    vm = ValidityModel(hidden=8, layers=1)
+    vm = ValidityModel(ValidityModelConfig(hidden=8, layers=1))
     # part 0: two variants (reach 0.5 and 1.0), the second blocked by part 1 with p 0.8; part 1 always free
     pr = np.array([[0.5, 1.0], [1.0, 0.0]])
     pb = np.zeros((2, 2, 2))
@@ -71,24 +72,57 @@ def test_targets_match_the_table(toy_records):
     assert not pmask[np.arange(rec.num_parts), :, np.arange(rec.num_parts)].any()
 
 
-def test_fit_learns_the_real_tables(tiny_dataset_dir, tmp_path):
-    import experts
+def state_validity_error(table_of, records) -> float:
+    """Fraction of (state, unplaced part) pairs, over every state of every record, where ``table_of(record)``
+    disagrees with the record's stored (MuJoCo) validity table."""
+    wrong = total = 0
+    for r in records:
+        n = r.num_parts
+        states = np.arange(1 << n)
+        truth = r.solution.table.valid_action_masks(states)
+        unplaced = ((states[:, None] >> np.arange(n)) & 1) == 0
+        wrong += int((table_of(r).valid_action_masks(states) != truth)[unplaced].sum())
+        total += int(unplaced.sum())
+    return wrong / total
 
-    data = experts.load_dataset(tiny_dataset_dir)
-    vm = fit_validity_model(data, epochs=30, batch_size=256, seed=0)
+
+def always_valid(r) -> ValidityTable:
+    """The trivial model: every grasp reachable and never blocked (contact and profiles-first kept)."""
+    t = r.solution.table
+    return ValidityTable(np.ones_like(t.reachable), np.zeros_like(t.blocked_by), t.neighbours, t.first_allowed)
+
+
+def test_fit_generalises_to_held_out_assemblies(heldout_validity):
+    """Fitted on 47 real assemblies, tested on 13 others (every state, every unplaced part).
+
+    Measured (seed 0): held-out error 0.030 (training split 0.004); the always-valid model 0.115, the
+    untrained model 0.60. The bound 0.06 is half the always-valid model's error.
+    """
+    vm, train, held_out = heldout_validity
+    assert len(held_out) == 13 and not {r.index for r in train} & {r.index for r in held_out}
     hist = vm.train_info["history"]
     assert hist[-1]["block_bce"] < 0.5 * hist[0]["block_bce"]
-    wrong = total = base = 0
-    for r in data:
-        states = np.arange(1 << r.num_parts)
-        truth = r.table.valid_action_masks(states)
-        wrong += int((vm.predict_table(r.assembly).valid_action_masks(states) != truth).sum())
-        total += truth.size
-        base += int(truth.sum())
-    majority = max(base, total - base) / total
-    assert 1 - wrong / total > majority + 0.5 * (1 - majority)  # halves the majority rule's error, in training
+    fitted = state_validity_error(lambda r: vm.predict_table(r.assembly), held_out)
+    assert fitted < 0.06
+    assert state_validity_error(lambda r: vm.predict_table(r.assembly), train) < 0.06
+    assert state_validity_error(always_valid, held_out) > 0.1
+    with torch.random.fork_rng():
+        torch.manual_seed(0)
+        untrained = ValidityModel(vm.config)
+    assert state_validity_error(lambda r: untrained.predict_table(r.assembly), held_out) > 0.3
+
+
+def test_fitted_model_persists_and_keeps_its_robot(heldout_validity, offset_dataset):
+    vm, _, held_out = heldout_validity
     back = ValidityModel.from_plain(vm.to_plain())
-    a = data[0].assembly
+    a = held_out[0].assembly
     np.testing.assert_allclose(back.valid_probabilities(a, [0, 1]), vm.valid_probabilities(a, [0, 1]))
+    assert back.robot == vm.robot and back.config == vm.config
     with pytest.raises(ValueError, match="no records"):
-        fit_validity_model([], epochs=1)
+        fit_validity_model([], ValidityModelConfig(epochs=1))
+    off = fit_validity_model(offset_dataset[:5], ValidityModelConfig(hidden=8, layers=1, epochs=1, min_steps=5))
+    assert off.robot.name == "iiwa7_offset"  # from Dataset.robot
+    assert ValidityModel.from_plain(off.to_plain()).robot == off.robot
+    b = offset_dataset[0].assembly
+    torch.testing.assert_close(off.features(b).reach, grasp_features(b, robot="iiwa7_offset").reach)
+    assert not torch.allclose(off.features(b).reach, grasp_features(b).reach)

@@ -1,9 +1,16 @@
 import numpy as np
 from helpers import L, S
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from asp_gym import Assembly, AssemblyGenerator, AssemblyGraph, Part, surface_relation_matrix
+from asp_gym import (
+    Assembly,
+    AssemblyGenerator,
+    AssemblyGraph,
+    InvalidAssemblyError,
+    Part,
+    surface_relation_matrix,
+)
 
 
 def test_relation_matrix_known_values():
@@ -52,11 +59,9 @@ def test_graph_invariant_under_rotation_and_mirroring(seed, n, turns, mirror):
     a = AssemblyGenerator(min_parts=n, max_parts=n).sample(np.random.default_rng(seed))
     try:
         b, part_map, surf_map = _correspondence(a, turns, mirror)
-    except Exception as exc:  # the transformed layout may leave the table or enter the robot keep-out
-        from asp_gym import InvalidAssemblyError
-
-        assert isinstance(exc, InvalidAssemblyError)
-        return
+    except InvalidAssemblyError:  # the turned layout left the table or entered the robot keep-out
+        b = None
+    assume(b is not None)  # hypothesis discards (and counts) such examples instead of passing them
     ga, gb = AssemblyGraph.from_assembly(a), AssemblyGraph.from_assembly(b)
     sm = np.array(surf_map)
     assert np.array_equal(gb.relation[np.ix_(sm, sm)], ga.relation)

@@ -7,6 +7,7 @@ import itertools
 import gymnasium as gym
 import numpy as np
 import pytest
+from helpers import replay, successful_orders
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -21,24 +22,6 @@ _CHECKER = PlacementChecker()
 
 def make_env(assembly=None):
     return gym.make("AssemblySeq-v0", max_parts=MAX_PARTS, assemblies=None if assembly is None else [assembly])
-
-
-def replay(env, assembly, order):
-    """Place ``order`` one part at a time from a fresh reset; returns the last info."""
-    _, info = env.reset(options={"assembly": assembly})
-    for a in order:
-        _, _, terminated, truncated, info = env.step(a)
-        if terminated or truncated:
-            break
-    return info
-
-
-def successful_orders(env, assembly):
-    return {
-        order
-        for order in itertools.permutations(range(assembly.num_parts))
-        if replay(env, assembly, order)["is_success"]
-    }
 
 
 def find_assembly(n, feasible, seed=0):
@@ -90,7 +73,7 @@ def test_every_order_of_an_infeasible_assembly_fails():
     for order in itertools.permutations(range(a.num_parts)):
         info = replay(env, a, order)
         assert not info["is_success"]
-        assert info["failure"] is not None
+        assert info["failure"] in {"dead_end", "unreachable", "blocked", "unsupported"}
         failures.add(frozenset(info["placed"]) if info["failure"] == "dead_end" else None)
     # the dead ends the env reports are exactly the expert's failure states
     dead = {s for s in failures if s is not None}

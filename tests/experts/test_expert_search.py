@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import time
 from collections import Counter
 
 import numpy as np
@@ -173,16 +172,14 @@ def test_uniform_int_beyond_int64():
     assert 0.4 < np.mean([x / n for x in xs]) < 0.6
 
 
-def test_fifteen_part_count_is_exact_and_fast():
+def test_fifteen_part_count_is_exact():
     # complete contact graph, any part first, nothing blocks: every one of the 15! orders works
+    # (the speed of this is measured by benchmarks/expert_throughput.py, not asserted here)
     n = 15
     tbl = make_table(n, [[j for j in range(n) if j != i] for i in range(n)], [True] * n)
-    t0 = time.perf_counter()
     sol = solve_table(tbl)
-    elapsed = time.perf_counter() - t0
     assert sol.num_sequences == math.factorial(15) and isinstance(sol.num_sequences, int)
     assert sol.num_reachable_states == 2**15
-    assert elapsed < 1.0
     assert len(list(sol.sequences(limit=10))) == 10
     assert len(sol.sample_sequences(np.random.default_rng(0), 3)) == 3
 

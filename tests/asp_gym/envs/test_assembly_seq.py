@@ -1,29 +1,14 @@
-import itertools
 import pickle
 
 import gymnasium as gym
 import numpy as np
 import pytest
-from helpers import L, flanked, t_joint_with_bracket
+from helpers import L, flanked, replay, successful_orders, t_joint_with_bracket
 
 import asp_gym
 from asp_gym import Assembly, Part
 
 ENV_ID = "AssemblySeq-v0"
-
-
-def replay(env, assembly, order):
-    obs, info = env.reset(options={"assembly": assembly})
-    for a in order:
-        obs, r, term, trunc, info = env.step(a)
-        if term or trunc:
-            break
-    return info
-
-
-def successful_orders(env, assembly):
-    n = assembly.num_parts
-    return {order for order in itertools.permutations(range(n)) if replay(env, assembly, order)["is_success"]}
 
 
 @pytest.fixture(scope="module")

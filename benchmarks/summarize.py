@@ -1,0 +1,202 @@
+"""Write the results sections of README.md and benchmarks/README.md from the committed result files.
+
+Every figure in the two READMEs comes from a file in ``benchmarks/results/`` that a benchmark script
+wrote; this script copies them in, between ``<!-- results:begin ... -->`` / ``<!-- results:end -->``
+markers, so no figure is typed by hand. ``--check`` exits with status 1 when a README is out of date
+(a test runs it)::
+
+    .venv/bin/python benchmarks/summarize.py            # rewrite the sections
+    .venv/bin/python benchmarks/summarize.py --check    # fail if they differ from the result files
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+BEGIN = "<!-- results:begin (written by benchmarks/summarize.py from benchmarks/results/*.json; do not edit) -->"
+END = "<!-- results:end -->"
+
+THESIS_SEQ_AUC = {5: 0.96, 6: 0.93, 7: 0.97}
+"""Thesis Fig. 5.3: complete-sequence AUC of its network (4-fold CV, its own simulator and data)."""
+
+SECTIONS = [
+    ("default_planner", "What `agents.train_bc` gives with its defaults"),
+    ("sequence_prediction", "Sequence prediction on the 20k dataset: relational network and learned validity model"),
+    ("sequence_prediction_thesis", "Sequence prediction on the 20k dataset: the thesis network"),
+    ("ablations", "Ablations: what makes the thesis network learn; positional encodings"),
+    ("planning_time", "Planning time per assembly size"),
+    ("knowledge_transfer", "Knowledge transfer across assembly sizes"),
+    ("env_throughput", "Environment throughput and constraint statistics"),
+    ("expert_throughput", "Expert labelling throughput"),
+]
+"""(result name, heading) of the per-script sections of benchmarks/README.md, in order."""
+
+
+def _load(name: str) -> dict | None:
+    path = RESULTS / f"{name}.json"
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def _f(x, nd: int = 3, pct: bool = False) -> str:
+    if x is None or (isinstance(x, float) and x != x):
+        return "-"
+    return f"{100 * x:.{max(nd - 2, 0)}f}%" if pct else f"{x:.{nd}f}"
+
+
+def _src(name: str) -> str:
+    return f"[{name}.json](benchmarks/results/{name}.json)"
+
+
+# ------------------------------------------------------------------------------------------ README
+def _glance_sequence(rows: list[list[str]]) -> None:
+    sp, th = _load("sequence_prediction"), _load("sequence_prediction_thesis")
+    rows.append(["thesis network, as reported (its own simulator and data)", "51,701 (≈52k)",
+                 *[_f(THESIS_SEQ_AUC.get(n), 2) for n in range(3, 8)], "-", "\"a few seconds\"", "the thesis, Fig. 5.3"])
+    for res, name in ((th, "sequence_prediction_thesis"), (sp, "sequence_prediction")):
+        if res is None:
+            continue
+        for model in res.get("models", []):
+            auc = model["seq_auc_by_size"]
+            rows.append([model["label"], f"{model['parameters']:,}" if model.get("parameters") else "-",
+                         *[_f(auc.get(str(n))) for n in range(3, 8)], _f(model["replay_success"], 4, pct=True),
+                         _f(model.get("plan_ms_median_7"), 1) + " ms", _src(name)])
+
+
+def readme_section() -> str:
+    out = []
+    rows: list[list[str]] = []
+    _glance_sequence(rows)
+    if rows:
+        out += ["**Planning held-out feasible assemblies** (complete-sequence PR AUC per assembly size, thesis "
+                "Sec. 5.3.1; top-1 replay = the top-ranked plan replayed through `AssemblySeq-v0`):", "",
+                "| model (variant, head) | parameters | A3 | A4 | A5 | A6 | A7 | top-1 replay | plan time, 7 parts "
+                "| source |", "|---|---|---|---|---|---|---|---|---|---|"]
+        out += ["| " + " | ".join(r) + " |" for r in rows]
+        out += ["", "The learned validity model is exact here, and that is why it is easy: validity in this "
+                "simulator is pairwise and state-independent by construction (a fixed descent per grasp variant), "
+                "and the model is given the grasp set; it learns per-grasp reachability and per-pair collisions "
+                "from the part poses and composes them exactly for every state, so up to those facts' error it "
+                "retrieves exactly the expert sequences. The thesis network has to learn the expert's action sets "
+                "directly, and does not fit this environment (see the ablation below).", ""]
+    dp = _load("default_planner")
+    if dp:
+        out += ["**What a new user gets**: `agents.train_bc(records, epochs=15, seed=0)` and nothing else, on "
+                f"{dp['runs'][0]['train_assemblies']:,} freshly generated feasible assemblies, evaluated on the "
+                "held-out feasible ones of the same robot:", "",
+                "| robot | model | top-1 replay | episodes with an invalid action (`agents.evaluate`) | source |",
+                "|---|---|---|---|---|"]
+        for r in dp["runs"]:
+            for key, label in (("default", "defaults: relational network + learned validity model (head validity)"),
+                               ("thesis", "`network=\"thesis\", validity=False`")):
+                if key in r:
+                    d = r[key]
+                    out.append(f"| {r['robot']} | {label} | {_f(d['replay_success'], 3, pct=True)} | "
+                               f"{_f(d['episodes']['invalid_rate'], 3, pct=True)} | {_src('default_planner')} |")
+        out.append("")
+    ab = _load("ablations")
+    if ab and ab.get("variants"):
+        out += ["**The thesis network, understood** (same data and budget for every row; "
+                f"{ab['variants']['train']:,} training and {ab['variants']['test']:,} test assemblies):", "",
+                "| network | parameters | complete-sequence AUC (macro) | step AUC (macro) | top-1 replay | source |",
+                "|---|---|---|---|---|---|"]
+        for v in ab["variants"]["results"].values():
+            out.append(f"| {v['label']} | {v['parameters']:,} | {_f(v['seq_auc_macro'])} | {_f(v['step_auc_macro'])} | "
+                       f"{_f(v['replay_success'], 3, pct=True)} | {_src('ablations')} |")
+        out.append("")
+    speed = []
+    pt = _load("planning_time")
+    if pt:
+        for n in ("7", "15"):
+            if n in pt["by_size"] and "validity" in pt["by_size"][n]:
+                d = pt["by_size"][n]["validity"]
+                speed.append(f"planning a {n}-part assembly with the learned validity model: median "
+                             f"{_f(d['plan_ms_median'], 1)} ms, top-1 replay {_f(d['replay_success'], 3, pct=True)} "
+                             f"({_src('planning_time')}; the thesis: \"a few seconds\")")
+    et = _load("env_throughput")
+    if et:
+        speed.append(f"`AssemblySeq-v0` with cached validity tables: {et['steps_per_s_wrapped']:,.0f} steps/s "
+                     f"(`gym.make`-wrapped, one core; {_src('env_throughput')})")
+    xt = _load("expert_throughput")
+    if xt:
+        speed.append(f"expert labelling (MuJoCo table + exact search), 3-7 part mix: "
+                     f"{xt['mix_3_7']['rate_per_s']:,.0f} assemblies/s per core ({_src('expert_throughput')})")
+    if speed:
+        out += ["**Speed**:", ""] + [f"* {s}" for s in speed] + [""]
+    out.append("Each script's full table, command and plots: [benchmarks/README.md](benchmarks/README.md).")
+    return "\n".join(out)
+
+
+# ------------------------------------------------------------------------------------------ benchmarks/README
+def benchmarks_section() -> str:
+    out = []
+    for name, heading in SECTIONS:
+        md_path = RESULTS / f"{name}.md"
+        res = _load(name)
+        if res is None or not md_path.exists():
+            continue
+        body = md_path.read_text()
+        body = re.sub(r"^<!--.*?-->\s*", "", body, flags=re.S)  # the do-not-edit header
+        body = re.sub(r"^Command: `.*?`\s*", "", body)
+        body = re.sub(r"^(#+) ", lambda m: "#" * (len(m.group(1)) + 2) + " ", body, flags=re.M)  # nest headings
+        out += [f"### {heading}", "", f"Script `benchmarks/{res.get('benchmark_script', _script(name))}`; "
+                f"result files `benchmarks/results/{name}.json` / `.md`.", "", "```bash",
+                res.get("command") or "", "```", "", body.strip(), ""]
+        for png in sorted(RESULTS.glob(f"{name}_*.png")):
+            if _figure_owner(png.name) == name:
+                out += [f"![{png.stem}](results/{png.name})", ""]
+    return "\n".join(out)
+
+
+def _script(name: str) -> str:
+    for script in sorted((ROOT / "benchmarks").glob("*.py")):
+        if name == script.stem or name.startswith(script.stem + "_"):
+            return script.name
+    return f"{name}.py"
+
+
+def _figure_owner(png: str) -> str:
+    """The longest result name that the figure's name starts with (``sequence_prediction_thesis_x.png``
+    belongs to ``sequence_prediction_thesis``, not to ``sequence_prediction``)."""
+    names = [p.stem for p in RESULTS.glob("*.json")]
+    return max((n for n in names if png.startswith(n + "_")), key=len, default="")
+
+
+# ------------------------------------------------------------------------------------------ main
+def _replace(text: str, section: str, where: Path) -> str:
+    start = text.find(BEGIN)
+    stop = text.find(END)
+    if start < 0 or stop < start:
+        raise SystemExit(f"{where}: no '{BEGIN}' ... '{END}' markers")
+    return text[: start + len(BEGIN)] + "\n" + section.strip() + "\n" + text[stop:]
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--check", action="store_true", help="exit 1 if a README differs from the result files")
+    args = p.parse_args(argv)
+    jobs: list[tuple[Path, Callable[[], str]]] = [(ROOT / "README.md", readme_section),
+                                                  (ROOT / "benchmarks" / "README.md", benchmarks_section)]
+    stale = []
+    for path, make in jobs:
+        text = path.read_text()
+        new = _replace(text, make(), path)
+        if new != text:
+            stale.append(path)
+            if not args.check:
+                path.write_text(new)
+    if args.check and stale:
+        print("out of date (run .venv/bin/python benchmarks/summarize.py): " + ", ".join(str(p) for p in stale))
+        return 1
+    print("up to date" if args.check else f"wrote {', '.join(str(p) for p in stale) or 'nothing (up to date)'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

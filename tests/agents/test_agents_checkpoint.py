@@ -1,0 +1,126 @@
+"""Checkpoints: round trip, errors, and checkpoints written before the rename (issue 9)."""
+
+import numpy as np
+import pytest
+import torch
+
+import agents
+from agents import BCPolicy, GraphAssemblyNetwork, SearchConfig, TrainConfig, network_config
+from agents.checkpoint import check_output_file
+from agents.validity_model import ValidityModel, ValidityModelConfig
+
+
+def test_checkpoint_round_trip(tmp_path, toy_records):
+    pol = agents.train_bc(toy_records, network=network_config("relational", hidden_channels=16),
+                          train=TrainConfig(epochs=1, progress=False), validity=False,
+                          search=SearchConfig(threshold=0.3, max_sequences=5, fallback_thresholds=(0.1,)))
+    path = pol.save(tmp_path / "sub" / "bc.pt", meta={"dataset": "toy"})
+    assert path == tmp_path / "sub" / "bc.pt" and not list(path.parent.glob("*.tmp"))
+    back = BCPolicy.load(path)
+    assert back.config == pol.config and back.search == pol.search and back.robot == pol.robot
+    assert back.search.fallback_thresholds == (0.1,)
+    a = toy_records[2].assembly
+    np.testing.assert_allclose(back.probabilities(a, [0, 1, 3]), pol.probabilities(a, [0, 1, 3]))
+    assert back.train_info["history"] == pol.train_info["history"]
+    payload = torch.load(path, weights_only=True)
+    assert payload["format"] == "asp_gym.bc" and payload["version"] == 1
+    assert {"torch", "torch_geometric", "asp_gym"} <= set(payload["versions"])
+    assert payload["meta"]["dataset"] == "toy" and payload["meta"]["robot"]["name"] == "iiwa7"
+    assert payload["meta"]["search"]["head"] == "network" and payload["meta"]["search"]["threshold"] == 0.3
+    override = BCPolicy.load(path, search=SearchConfig(threshold=0.9), mode="greedy")
+    assert (override.threshold, override.mode) == (0.9, "greedy")
+
+
+def test_checkpoint_errors(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        BCPolicy.load(tmp_path / "missing.pt")
+    bad = tmp_path / "corrupt.pt"
+    bad.write_bytes(b"not a checkpoint at all")
+    with pytest.raises(ValueError, match="corrupt.pt"):
+        BCPolicy.load(bad)
+    other = tmp_path / "other.pt"
+    torch.save({"format": "something.else"}, other)
+    with pytest.raises(ValueError, match="not a asp_gym.bc checkpoint"):
+        BCPolicy.load(other)
+    m = GraphAssemblyNetwork(network_config("thesis", hidden_channels=8))
+    path = agents.save_checkpoint(tmp_path / "ok.pt", m)
+    payload = torch.load(path, weights_only=True)
+    payload["config"]["hidden_channels"] = 9  # weights no longer fit
+    torch.save(payload, tmp_path / "incompatible.pt")
+    with pytest.raises(ValueError, match="incompatible"):
+        BCPolicy.load(tmp_path / "incompatible.pt")
+    payload["version"] = 99
+    torch.save(payload, tmp_path / "future.pt")
+    with pytest.raises(ValueError, match="version"):
+        BCPolicy.load(tmp_path / "future.pt")
+
+
+def test_saving_checks_the_path_first(tmp_path):
+    pol = BCPolicy(GraphAssemblyNetwork(network_config("thesis", hidden_channels=8)))
+    with pytest.raises(ValueError, match="is a directory"):
+        pol.save(tmp_path)
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(ValueError, match="is a file"):
+        pol.save(blocker / "m.pt")
+    with pytest.raises(ValueError, match="is a directory"):
+        check_output_file(tmp_path, "checkpoint")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]  # nothing written
+
+
+# --------------------------------------------------------------------------- checkpoints before the rename
+def _old_network_config(new_cfg, variant: str) -> dict:
+    """``new_cfg`` as the pre-rename GANConfig.to_dict() wrote it."""
+    d = new_cfg.to_dict()
+    d.update(variant=variant, relation_layers=None, state_blocks=None)
+    feats = d["features"]
+    d["features"] = {"pe_dim": feats["pe_dim"], "pe_mode": feats["pe_mode"], "type_encoding": "scalar",
+                     "permute_parts": feats["permute_parts"], "permute_surfaces": feats["permute_surfaces"],
+                     "workspace": feats["workspace"], "relation_scale": 1.0, "contact": feats["contact"]}
+    return d
+
+
+def _old_payload(model, variant: str, policy: dict, validity: ValidityModel | None = None) -> dict:
+    meta = {"policy": policy, "train_info": {"history": [{"epoch": 1, "train_loss": 0.5}]}}
+    if validity is not None:  # the old ValidityModelConfig had three fields and no robot
+        cfg = validity.config
+        meta["validity_model"] = {"config": {"hidden": cfg.hidden, "layers": cfg.layers,
+                                             "max_opening_mm": cfg.max_opening_mm},
+                                  "state_dict": {k: v.clone() for k, v in validity.state_dict().items()}}
+    return {"format": "asp_gym.bc", "version": 1, "config": _old_network_config(model.config, variant),
+            "state_dict": {k: v.clone() for k, v in model.state_dict().items()},
+            "versions": {"torch": "2.5.0", "asp_gym": "0.1.0"}, "meta": meta}
+
+
+@pytest.mark.parametrize("old_variant,new_variant,old_head,new_head,threshold", [
+    ("original", "thesis", "expert", "network", 0.4),
+    ("improved", "relational", "valid", "validity", 0.5),
+    ("improved", "relational", "min", "network_min_validity", 0.05),
+])
+def test_pre_rename_checkpoints_load(tmp_path, toy_records, old_variant, new_variant, old_head, new_head,
+                                     threshold):
+    torch.manual_seed(0)
+    model = GraphAssemblyNetwork(network_config(new_variant))  # the named size, so the variant is recognised
+    vm = None if old_head == "expert" else ValidityModel(ValidityModelConfig(hidden=16, layers=1))
+    policy = {"threshold": threshold, "mode": "greedy", "use_action_mask": True, "head": old_head}
+    path = tmp_path / f"old_{old_variant}_{old_head}.pt"
+    torch.save(_old_payload(model, old_variant, policy, vm), path)
+    back = BCPolicy.load(path)
+    assert back.config == model.config and back.config.variant == new_variant
+    assert (back.head, back.threshold, back.mode, back.use_action_mask) == (new_head, threshold, "greedy", True)
+    assert back.robot.name == "iiwa7"  # checkpoints without a robot are for the default robot
+    assert back.train_info["history"][0]["train_loss"] == 0.5
+    a = toy_records[3].assembly
+    expected = BCPolicy(model, validity=vm, search=SearchConfig(head=new_head)).probabilities(a, [0, 1, 6])
+    np.testing.assert_allclose(back.probabilities(a, [0, 1, 6]), expected, atol=1e-6)
+    if vm is not None:
+        assert back.validity.robot.name == "iiwa7" and back.validity.config.hidden == 16
+
+
+def test_pre_rename_checkpoint_with_a_removed_feature_option_is_refused(tmp_path):
+    model = GraphAssemblyNetwork(network_config("thesis", hidden_channels=8))
+    payload = _old_payload(model, "original", {"threshold": 0.5, "head": "expert"})
+    payload["config"]["features"]["type_encoding"] = "onehot"
+    torch.save(payload, tmp_path / "onehot.pt")
+    with pytest.raises(ValueError, match="type_encoding"):
+        BCPolicy.load(tmp_path / "onehot.pt")
