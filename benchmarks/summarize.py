@@ -57,7 +57,7 @@ def _src(name: str) -> str:
 # ------------------------------------------------------------------------------------------ README
 def _glance_sequence(rows: list[list[str]]) -> None:
     sp, th = _load("sequence_prediction"), _load("sequence_prediction_thesis")
-    rows.append(["thesis network, as reported (its own simulator and data)", "51,701 (≈52k)",
+    rows.append(["the thesis's network, as the thesis reports it (4-fold CV on its own simulator and data)", "≈52k",
                  *[_f(THESIS_SEQ_AUC.get(n), 2) for n in range(3, 8)], "-", "\"a few seconds\"", "the thesis, Fig. 5.3"])
     for res, name in ((th, "sequence_prediction_thesis"), (sp, "sequence_prediction")):
         if res is None:
@@ -69,13 +69,23 @@ def _glance_sequence(rows: list[list[str]]) -> None:
                          _f(model.get("plan_ms_median_7"), 1) + " ms", _src(name)])
 
 
+def _split_text(res: dict | None) -> str:
+    if not res or not res.get("per_fold"):
+        return ""
+    f = res["per_fold"][0]
+    return (f"`{res['dataset']}`, fold {f['fold']} of a {res['folds']}-fold split: {f['num_train']:,} training and "
+            f"{f['num_test']:,} held-out feasible assemblies of 3-7 parts")
+
+
 def readme_section() -> str:
     out = []
     rows: list[list[str]] = []
     _glance_sequence(rows)
     if rows:
+        split = _split_text(_load("sequence_prediction"))
         out += ["**Planning held-out feasible assemblies** (complete-sequence PR AUC per assembly size, thesis "
-                "Sec. 5.3.1; top-1 replay = the top-ranked plan replayed through `AssemblySeq-v0`):", "",
+                f"Sec. 5.3.1; {split}; top-1 replay = the top-ranked plan replayed through `AssemblySeq-v0`; "
+                "every row but the pruned ones plans model-only):", "",
                 "| model (variant, head) | parameters | A3 | A4 | A5 | A6 | A7 | top-1 replay | plan time, 7 parts "
                 "| source |", "|---|---|---|---|---|---|---|---|---|---|"]
         out += ["| " + " | ".join(r) + " |" for r in rows]
@@ -109,6 +119,15 @@ def readme_section() -> str:
         for v in ab["variants"]["results"].values():
             out.append(f"| {v['label']} | {v['parameters']:,} | {_f(v['seq_auc_macro'])} | {_f(v['step_auc_macro'])} | "
                        f"{_f(v['replay_success'], 3, pct=True)} | {_src('ablations')} |")
+        res = ab["variants"]["results"]
+        single = {k: v for k, v in res.items() if v["label"].startswith("thesis + ") and v["label"].count(" + ") == 1}
+        if "thesis" in res and single:
+            k = max(single, key=lambda k: single[k]["replay_success"])
+            out += ["", f"The one change to the thesis network that helps most is *{single[k]['label']}* (top-1 replay "
+                    f"{_f(res['thesis']['replay_success'], 3, pct=True)} -> {_f(single[k]['replay_success'], 3, pct=True)}): "
+                    "a part cannot see which other parts are placed when the assembled-flag enters only its own "
+                    "part node. No single change of that kind comes close to relational attention over the part "
+                    "graph with the flags as inputs, and the geometric inputs add the rest."]
         out.append("")
     speed = []
     pt = _load("planning_time")
@@ -144,7 +163,8 @@ def benchmarks_section() -> str:
         body = md_path.read_text()
         body = re.sub(r"^<!--.*?-->\s*", "", body, flags=re.S)  # the do-not-edit header
         body = re.sub(r"^Command: `.*?`\s*", "", body)
-        body = re.sub(r"^(#+) ", lambda m: "#" * (len(m.group(1)) + 2) + " ", body, flags=re.M)  # nest headings
+        body = re.sub(r"^## [^\n]*\n", "", body.lstrip(), count=1)  # the section heading replaces the file's own
+        body = re.sub(r"^(#+) ", lambda m: "#" * (len(m.group(1)) + 1) + " ", body, flags=re.M)  # nest headings
         out += [f"### {heading}", "", f"Script `benchmarks/{res.get('benchmark_script', _script(name))}`; "
                 f"result files `benchmarks/results/{name}.json` / `.md`.", "", "```bash",
                 res.get("command") or "", "```", "", body.strip(), ""]

@@ -1,0 +1,32 @@
+"""The READMEs' result sections are exactly what benchmarks/summarize.py builds from the committed result
+files: no figure in them is typed by hand or left stale."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_readmes_match_the_result_files():
+    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "summarize.py"), "--check"], cwd=ROOT,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_every_result_file_names_its_command_and_links_resolve():
+    results = sorted((ROOT / "benchmarks" / "results").glob("*.json"))
+    assert results, "no committed result files"
+    for path in results:
+        res = json.loads(path.read_text())
+        assert res["command"].startswith(".venv/bin/python benchmarks/"), path
+        assert (ROOT / res["command"].split()[1]).is_file(), path  # the script that wrote it exists
+        assert path.with_suffix(".md").is_file(), path
+    for readme in (ROOT / "README.md", ROOT / "benchmarks" / "README.md"):
+        for link in re.findall(r"\]\(((?:benchmarks/)?results/[^)]+)\)", readme.read_text()):
+            target = (readme.parent / link).resolve()
+            assert target.is_file(), f"{readme}: broken link {link}"
