@@ -44,6 +44,10 @@ class Args:
     max_assemblies: int | None = field(default=4000, metadata={"help": "training records without --checkpoint"})
     variant: str = field(default="relational", metadata={"help": "network variant without --checkpoint"})
     patience: int | None = 3
+    validity_min_steps: int | None = field(default=None, metadata={"help": "smoke tests only: fewer optimiser "
+                                                                           "steps of the validity model trained "
+                                                                           "without --checkpoint (default: the "
+                                                                           "library default)"})
     seed: int = 0
     threads: int | None = field(default=1, metadata={"help": "torch threads while planning (1 = one core)"})
     progress: bool = False
@@ -100,7 +104,10 @@ def run(args: Args) -> dict:
     else:
         C.setup(None)
         data = C.load_feasible(args.dataset, args.max_assemblies or None, args.seed)
-        pol = C.train(data, args, validity=True)
+        from agents import ValidityModelConfig
+
+        vc = True if args.validity_min_steps is None else ValidityModelConfig(min_steps=args.validity_min_steps)
+        pol = C.train(data, args, validity=vc)
         ckpt = Path(args.out) / "model.pt"
         pol.save(ckpt)
         res["checkpoint"] = str(ckpt)

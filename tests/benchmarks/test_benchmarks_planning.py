@@ -25,7 +25,8 @@ def _run(script: str, *args: str) -> subprocess.CompletedProcess:
 @pytest.mark.slow
 def test_planning_time_every_head(tiny_dataset_dir, tmp_path):
     _run("planning_time.py", "--dataset", str(tiny_dataset_dir), "--out", str(tmp_path / "run"), "--epochs", "1",
-         "--sizes", "3", "9", "--per-size", "2", "--time-budget", "0.2", "--results-dir", str(tmp_path))
+         "--sizes", "3", "9", "--per-size", "2", "--time-budget", "0.2", "--validity-min-steps", "100",
+         "--results-dir", str(tmp_path))
     res = json.loads((tmp_path / "planning_time.json").read_text())
     assert res["heads"] == ["network", "validity", "network_min_validity"]  # one command, every head
     assert set(res["by_size"]) == {"3", "9"}
