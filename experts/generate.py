@@ -32,7 +32,9 @@ import math
 import multiprocessing
 import operator
 import os
+import sys
 import time
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -364,6 +366,21 @@ def _manifest_params(num: int, cfg: GenerationConfig, spec: RobotSpec, gparams: 
 
 
 # ---------------------------------------------------------------------------------------- generation
+def _main_module_is_spawn_safe() -> bool:
+    """Whether ``spawn`` workers can start: they re-import the ``__main__`` script, so a script that calls
+    :func:`generate_dataset` at top level without an ``if __name__ == "__main__":`` guard would make every
+    worker start a generation of its own (and the pool would never finish)."""
+    main = sys.modules.get("__main__")
+    file = getattr(main, "__file__", None)
+    if not file or getattr(main, "__spec__", None) is not None:  # interactive, -c, or run as a module (-m, entry point)
+        return True
+    try:
+        text = Path(file).read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return True
+    return "__name__" in text and "__main__" in text
+
+
 def generate_dataset(
     path: str | os.PathLike,
     num_assemblies: int = 20_000,
@@ -499,6 +516,12 @@ def generate_dataset(
         nat = sum(v[0] for s in manifest["shards"] for v in s["drawn_by_size"].values()) / max(draws, 1)
         bar.set_postfix(shards=f"{len(manifest['shards'])}/{len(quotas)}", natural_feasible=f"{nat:.0%}")
 
+    if n_workers > 1 and len(tasks) > 1 and not _main_module_is_spawn_safe():
+        warnings.warn(f"generate_dataset: generating in this process, not in {n_workers} workers: the script "
+                      f"{sys.modules['__main__'].__file__} has no 'if __name__ == \"__main__\":' guard, which "
+                      "worker processes (started with 'spawn') need; add the guard to use the workers",
+                      RuntimeWarning, stacklevel=2)
+        n_workers = 1
     try:
         if n_workers == 1 or len(tasks) <= 1:
             for task in tasks:

@@ -258,3 +258,22 @@ def test_cli_generate_reports_and_refuses_an_existing_dataset(tmp_path, capsys):
     assert cli_main(["generate", str(path), "--num", "12", "--workers", "1", "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("asp-gym generate: error: ") and "already exists" in err
+
+
+def test_unguarded_script_generates_in_process_instead_of_hanging(tmp_path):
+    # spawn workers re-import __main__: a script without an `if __name__ == "__main__":` guard would make
+    # every worker start its own generation; the library falls back to one process and says why
+    import subprocess
+    import sys
+
+    script = tmp_path / "make_data.py"
+    target = str(tmp_path / "ds")
+    script.write_text(f"import experts\nexperts.generate_dataset({target!r}, 40, workers=2, shard_size=10, "
+                      "progress=False)\n")
+    proc = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=300,
+                          env={**__import__("os").environ, "MUJOCO_GL": "egl"})
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "has no 'if __name__ == \"__main__\":' guard" in proc.stderr
+    import experts
+
+    assert len(experts.load_dataset(tmp_path / "ds")) == 40
