@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from agents import metrics as M
+from agents.search import DEFAULT_THRESHOLDS
 
 __all__ = ["EpisodeStats", "evaluate", "PlanningReport", "evaluate_records", "replay_sequence"]
 
@@ -203,7 +204,7 @@ def evaluate_records(
     t0 = time.perf_counter()
     cfg = search if search is not None else dataclasses.replace(policy.search, max_sequences=None)
     head = cfg.head or policy.head
-    threshold = cfg.threshold if cfg.threshold is not None else policy.with_search(head=head).threshold
+    threshold = cfg.threshold if cfg.threshold is not None else DEFAULT_THRESHOLDS[head]
     cfg = dataclasses.replace(cfg, head=head, threshold=threshold)
     recs = [r for r in records if r.feasible]
     ks = list(ks)
