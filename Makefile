@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test fuzz lint bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -20,6 +20,12 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -n 2 --durations=15
+
+# The fuzz suite with many more (random) examples than the bounded, derandomized run inside `make test`.
+# FUZZ_PROFILE=fuzz-ci reproduces the CI run; the example counts are printed per test.
+FUZZ_PROFILE ?= fuzz-deep
+fuzz: $(STAMP)
+	ASP_GYM_FUZZ_PROFILE=$(FUZZ_PROFILE) $(BIN)/python -m pytest -q -n 2 tests/fuzz --hypothesis-show-statistics
 
 lint: $(STAMP)
 	$(BIN)/ruff check asp_gym experts agents benchmarks tests

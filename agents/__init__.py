@@ -23,13 +23,15 @@ dense batches; node inputs from :mod:`agents.features`) -> :mod:`agents.model` (
 
 from agents import metrics
 from agents.bc_policy import BCPolicy, RobotMismatchError
-from agents.checkpoint import load_checkpoint, save_checkpoint
+from agents.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from agents.demo import DemoConfig, run_demo
 from agents.evaluation import EpisodeStats, PlanningReport, evaluate, evaluate_records, replay_sequence
+from agents.feasibility import FeasibilityConfig, FeasibilityScorer, FlowConfig, fit_feasibility
 from agents.features import FeatureConfig, sinusoidal_encoding
 from agents.graph_data import AssemblyTensors, DenseBatch, assembly_to_heterodata, collate, obs_to_heterodata
 from agents.model import VARIANTS, GraphAssemblyNetwork, NetworkConfig, network_config, pooled_latent
 from agents.policies import MaskedRandomPolicy, Policy, RandomPolicy
+from agents.rl import RLConfig, RLPolicy, SearchAgent, evaluate_rl, train_rl
 from agents.samples import StateDataset, build_samples
 from agents.search import (
     DEFAULT_THRESHOLDS,
@@ -78,10 +80,20 @@ __all__ = [
     "replay_sequence",
     "save_checkpoint",
     "load_checkpoint",
+    "CheckpointError",
     "metrics",
     "ValidityModel",
     "ValidityModelConfig",
     "fit_validity_model",
+    "FeasibilityConfig",
+    "FlowConfig",
+    "FeasibilityScorer",
+    "fit_feasibility",
     "DemoConfig",
     "run_demo",
+    "RLConfig",
+    "RLPolicy",
+    "train_rl",
+    "evaluate_rl",
+    "SearchAgent",
 ]

@@ -24,12 +24,27 @@ from typing import Any
 import torch
 
 from agents.model import GraphAssemblyNetwork, NetworkConfig
+from asp_gym.errors import EXIT_CHECKPOINT, AspGymError
+from asp_gym.files import atomic_path
+from asp_gym.files import check_output_file as _check_output_file
 
-__all__ = ["CHECKPOINT_FORMAT", "CHECKPOINT_VERSION", "save_checkpoint", "load_checkpoint", "library_versions",
-           "check_output_file", "robot_to_plain", "robot_from_plain", "same_robot"]
+__all__ = ["CHECKPOINT_FORMAT", "CHECKPOINT_VERSION", "CheckpointError", "CheckpointNotFoundError", "save_checkpoint",
+           "load_checkpoint", "library_versions", "check_output_file", "robot_to_plain", "robot_from_plain",
+           "same_robot"]
 
 CHECKPOINT_FORMAT = "asp_gym.bc"
 CHECKPOINT_VERSION = 1
+
+
+class CheckpointError(AspGymError, ValueError):
+    """A checkpoint file is corrupt, not an ``asp_gym.bc`` checkpoint, of an unsupported version, or its
+    weights do not fit its config (the message names the file)."""
+
+    exit_code = EXIT_CHECKPOINT
+
+
+class CheckpointNotFoundError(CheckpointError, FileNotFoundError):
+    """No checkpoint file at the given path (also a ``FileNotFoundError``)."""
 
 
 def library_versions() -> dict[str, str]:
@@ -48,20 +63,12 @@ def library_versions() -> dict[str, str]:
 
 
 def check_output_file(path: str | os.PathLike, what: str = "output file") -> Path:
-    """Check, before any expensive work, that a file can be written at ``path``.
+    """Check, before any expensive work, that a file can be written at ``path`` (nothing is created).
 
-    :raises ValueError: when ``path`` is an existing directory, or its parent exists and is not a
-        directory (the message says what to pass instead).
+    :raises OutputPathError: (a ValueError) when ``path`` is an existing directory, an existing ancestor is
+        a file, or the directory is not writable (the message says what to pass instead).
     """
-    path = Path(path)
-    if path.is_dir():
-        raise ValueError(f"{path}: is a directory; give the {what} a file name, e.g. {path / 'model.pt'}")
-    for parent in path.parents:
-        if parent.exists():
-            if not parent.is_dir():
-                raise ValueError(f"{path}: cannot create the {what}, {parent} is a file")
-            break
-    return path
+    return _check_output_file(path, what)
 
 
 def robot_to_plain(robot) -> dict[str, Any]:
@@ -100,7 +107,6 @@ def save_checkpoint(path: str | os.PathLike, model: GraphAssemblyNetwork, meta: 
     ``weights_only=True``.
     """
     path = check_output_file(path, "checkpoint")
-    path.parent.mkdir(parents=True, exist_ok=True)
     payload = {
         "format": CHECKPOINT_FORMAT,
         "version": CHECKPOINT_VERSION,
@@ -109,13 +115,8 @@ def save_checkpoint(path: str | os.PathLike, model: GraphAssemblyNetwork, meta: 
         "versions": library_versions(),
         "meta": meta or {},
     }
-    tmp = path.with_name(path.name + ".tmp")
-    try:
+    with atomic_path(path) as tmp:  # a temporary file next to it, replacing it only when complete
         torch.save(payload, tmp)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
     return path
 
 
@@ -123,29 +124,77 @@ def load_checkpoint(path: str | os.PathLike) -> tuple[GraphAssemblyNetwork, dict
     """Read a checkpoint written by :func:`save_checkpoint`.
 
     :return: ``(model in eval mode, payload without the state dict)``.
-    :raises FileNotFoundError: when ``path`` does not exist.
-    :raises ValueError: when the file is corrupt, not an ``asp_gym.bc`` checkpoint, of an unsupported
-        version, or its weights do not fit its config (the message names the file).
+    :raises CheckpointNotFoundError: (a FileNotFoundError) when ``path`` does not exist.
+    :raises CheckpointError: (a ValueError) when the file is a directory, corrupt, not an ``asp_gym.bc``
+        checkpoint, of an unsupported version, or its weights do not fit its config (the message names
+        the file). Nothing in the file is executed (``weights_only=True``).
     """
     path = Path(path)
+    if path.is_dir():
+        raise CheckpointError(f"{path}: is a directory, not a checkpoint file")
     if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such checkpoint file")
+        raise CheckpointNotFoundError(f"{path}: no such checkpoint file")
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # corrupt, truncated, or holding non-allowlisted objects
-        raise ValueError(f"{path}: not a readable {CHECKPOINT_FORMAT} checkpoint ({type(exc).__name__}: {exc})") from None
+        raise CheckpointError(f"{path}: not a readable {CHECKPOINT_FORMAT} checkpoint ({type(exc).__name__}: "
+                              f"{_first_line(exc)})") from None
     if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
         fmt = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
-        raise ValueError(f"{path}: not a {CHECKPOINT_FORMAT} checkpoint (format {fmt!r})")
+        raise CheckpointError(f"{path}: not a {CHECKPOINT_FORMAT} checkpoint (format {_short(fmt)})")
     version = payload.get("version")
-    if version != CHECKPOINT_VERSION:
-        raise ValueError(f"{path}: unsupported checkpoint version {version!r} (this code reads {CHECKPOINT_VERSION})")
+    if type(version) is not int or version != CHECKPOINT_VERSION:
+        raise CheckpointError(f"{path}: unsupported checkpoint version {_short(version)} (this code reads "
+                              f"{CHECKPOINT_VERSION})")
+    meta = payload.get("meta", {})
+    if meta is None:
+        meta = payload["meta"] = {}
+    if not isinstance(meta, dict):
+        raise CheckpointError(f"{path}: field 'meta': a {type(meta).__name__}, expected a dict")
+    for key in ("policy", "search", "robot", "validity_model", "train_info"):
+        if meta.get(key) is not None and not isinstance(meta[key], dict):
+            raise CheckpointError(f"{path}: field 'meta.{key}': a {type(meta[key]).__name__}, expected a dict")
+    policy = meta.get("policy") or {}
+    for key, typ in (("mode", str), ("use_action_mask", bool)):
+        if key in policy and not isinstance(policy[key], typ):
+            raise CheckpointError(f"{path}: field 'meta.policy.{key}': {_short(policy[key])} is not a {typ.__name__}")
     try:
         config = NetworkConfig.from_dict(payload["config"])
+        state = payload["state_dict"]
+        if not isinstance(state, dict):
+            raise TypeError(f"state_dict is a {type(state).__name__}, not a dict")
+        _check_shapes(config, state)  # before building: a hostile config cannot make a huge model
         model = GraphAssemblyNetwork(config)
-        model.load_state_dict(payload["state_dict"], strict=True)
-    except (KeyError, TypeError, ValueError, RuntimeError) as exc:
-        raise ValueError(f"{path}: incompatible {CHECKPOINT_FORMAT} checkpoint ({type(exc).__name__}: {exc})") from None
+        model.load_state_dict(state, strict=True)
+    except (KeyError, TypeError, ValueError, RuntimeError, AttributeError, IndexError, OverflowError) as exc:
+        raise CheckpointError(f"{path}: incompatible {CHECKPOINT_FORMAT} checkpoint ({type(exc).__name__}: "
+                              f"{_first_line(exc)})") from None
     model.eval()
     info = {k: v for k, v in payload.items() if k != "state_dict"}
     return model, info
+
+
+def _short(v: Any) -> str:
+    text = repr(v)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _first_line(exc: BaseException) -> str:
+    lines = str(exc).strip().splitlines()
+    return lines[0][:300] if lines else type(exc).__name__
+
+
+def _check_shapes(config: NetworkConfig, state: dict) -> None:
+    """Raise ValueError unless ``state`` holds exactly the tensors, of the shapes, of a network built from
+    ``config``; the network is built on the ``meta`` device (shapes only, no memory)."""
+    for key, value in config.to_dict().items():  # every block or layer has a weight: cheap bound first
+        if (key.endswith("_blocks") or key.endswith("_layers")) and isinstance(value, int) and value > len(state):
+            raise ValueError(f"the config asks for {value} {key} but the file holds only {len(state)} tensors")
+    with torch.device("meta"):
+        skeleton = GraphAssemblyNetwork(config)
+    want = {k: tuple(v.shape) for k, v in skeleton.state_dict().items()}
+    have = {k: tuple(v.shape) if isinstance(v, torch.Tensor) else type(v).__name__ for k, v in state.items()}
+    if want != have:
+        key = next(k for k in sorted(set(want) | set(have)) if want.get(k) != have.get(k))
+        raise ValueError(f"the weights do not fit the config: {key!r} is {have.get(key, 'missing')} in the file, "
+                         f"{want.get(key, 'not in the network')} in a network of this config")

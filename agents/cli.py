@@ -15,7 +15,12 @@ dataclasses (:class:`~agents.train.TrainConfig`, :class:`~agents.model.NetworkCo
     asp-gym evaluate runs/bc/model.pt --dataset runs/data/default20k --max-assemblies 500
     asp-gym demo                      # generate a small dataset, train, plan, evaluate, write a GIF
 
-A user error prints one line ``asp-gym COMMAND: error: ...`` and exits with status 2; no traceback.
+A user error prints one line ``asp-gym COMMAND: error: ...`` and exits with the status of its class (2 a
+bad argument, 3 a bad input file, 4 a dataset, 5 a checkpoint, 6 an output path, 7 a busy dataset, 8 no
+rendering; see :mod:`asp_gym.errors`); Ctrl-C prints one line and exits 130; ``--debug`` shows the
+traceback instead. This holds for every subcommand registered in :func:`build_parser`, since
+:func:`main` runs them all through :func:`asp_gym.cli.run`. Arguments and output paths are checked before
+a dataset or checkpoint is loaded.
 """
 
 from __future__ import annotations
@@ -26,17 +31,26 @@ import sys
 import time
 from collections.abc import Sequence
 from dataclasses import replace
-from pathlib import Path
 
+import agents.feasibility.cli
+import agents.rl.cli
 import asp_gym.cli
 import experts.cli
+import experts.explain_cli
+import experts.minari_cli
 from agents.demo import DemoConfig, report_table
 from agents.features import FeatureConfig
 from agents.model import VARIANTS, NetworkConfig
 from agents.search import SearchConfig
 from agents.train import TrainConfig
 from agents.validity_model import ValidityModelConfig
-from asp_gym.cli_args import add_dataclass_arguments, dataclass_changes, dataclass_from_arguments
+from asp_gym.cli_args import (
+    add_dataclass_arguments,
+    dataclass_changes,
+    dataclass_from_arguments,
+    int_at_least,
+)
+from experts.dataset import read_manifest
 
 __all__ = ["main", "build_parser"]
 
@@ -48,6 +62,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     asp_gym.cli.register(sub)
     experts.cli.register(sub)
+    experts.explain_cli.register(sub)
+    experts.minari_cli.register(sub)
+    agents.feasibility.cli.register(sub)
+    agents.rl.cli.register(sub)
     _register_agents(sub)
     return parser
 
@@ -59,7 +77,7 @@ def _register_agents(sub) -> None:
                                    "validity model); --variant thesis --no-validity reproduces the thesis.")
     t.add_argument("dataset", help="dataset directory (asp-gym generate)")
     t.add_argument("--out", default="runs/bc/model.pt", help="checkpoint file (default: %(default)s)")
-    t.add_argument("--max-assemblies", type=int, default=None, help="use at most this many records")
+    t.add_argument("--max-assemblies", type=int_at_least(1), default=None, help="use at most this many records")
     t.add_argument("--variant", choices=VARIANTS, default="relational",
                    help="named network configuration (default: %(default)s); the network flags below change it")
     g = t.add_argument_group("training (TrainConfig)")
@@ -82,7 +100,7 @@ def _register_agents(sub) -> None:
     p.add_argument("assembly", help="assembly JSON file")
     g = p.add_argument_group("planner (SearchConfig; unset flags keep the checkpoint's)")
     add_dataclass_arguments(g, SearchConfig, only_given=True)
-    p.add_argument("--top", type=int, default=5, help="sequences to print (default: %(default)s)")
+    p.add_argument("--top", type=int_at_least(0), default=5, help="sequences to print (default: %(default)s)")
     p.add_argument("--replay", action="store_true", help="replay the top sequence in AssemblySeq-v0")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=cmd_plan)
@@ -90,11 +108,13 @@ def _register_agents(sub) -> None:
     e = sub.add_parser("evaluate", help="evaluate a checkpoint: expert metrics on a dataset, or env episodes")
     e.add_argument("checkpoint", help="checkpoint file")
     e.add_argument("--dataset", default=None, help="labelled dataset: compute the thesis metrics on its records")
-    e.add_argument("--max-assemblies", type=int, default=500, help="records to evaluate (default: %(default)s)")
-    e.add_argument("--episodes", type=int, default=100, help="env episodes without --dataset (default: %(default)s)")
+    e.add_argument("--max-assemblies", type=int_at_least(1), default=500,
+                   help="records to evaluate (default: %(default)s)")
+    e.add_argument("--episodes", type=int_at_least(1), default=100,
+                   help="env episodes without --dataset (default: %(default)s)")
     e.add_argument("--mode", choices=("plan", "greedy"), default="plan", help="policy mode for episodes")
-    e.add_argument("--min-parts", type=int, default=3)
-    e.add_argument("--max-parts", type=int, default=7)
+    e.add_argument("--min-parts", type=int_at_least(1), default=3)
+    e.add_argument("--max-parts", type=int_at_least(1), default=7)
     e.add_argument("--seed", type=int, default=0)
     g = e.add_argument_group("planner (SearchConfig; unset flags keep the checkpoint's)")
     add_dataclass_arguments(g, SearchConfig, only_given=True)
@@ -109,19 +129,8 @@ def _register_agents(sub) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return 0 if args.command is None else 2
-    try:
-        return int(args.func(args) or 0)
-    except (OSError, ValueError) as exc:
-        print(f"asp-gym {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"asp-gym {args.command}: interrupted", file=sys.stderr)
-        return 130
+    """The ``asp-gym`` command; returns the exit status (see the module docstring)."""
+    return asp_gym.cli.run(build_parser(), argv)
 
 
 # --------------------------------------------------------------------------------------- commands
@@ -139,6 +148,7 @@ def cmd_train(args) -> int:
     nc = replace(base, **changes, features=replace(base.features, **feats))
     vc = dataclass_from_arguments(ValidityModelConfig, args, prefix="validity_") if args.validity else False
     search = SearchConfig(**dataclass_changes(SearchConfig, args))
+    read_manifest(args.dataset)  # a dataset directory (DatasetError otherwise), before any work
     data = experts.load_dataset(args.dataset)
     if args.max_assemblies is not None:
         data = data[: args.max_assemblies]
@@ -157,19 +167,26 @@ def cmd_train(args) -> int:
     return 0
 
 
-def _load_policy(args, **policy_options):
+def _search_changes(args) -> dict:
+    """The planner flags given, checked now (a SearchConfig with them), before a checkpoint is loaded."""
+    changes = dataclass_changes(SearchConfig, args)
+    SearchConfig(**changes)
+    return changes
+
+
+def _load_policy(args, changes: dict, **policy_options):
     from agents.bc_policy import BCPolicy
 
     pol = BCPolicy.load(args.checkpoint, **policy_options)
-    changes = dataclass_changes(SearchConfig, args)
     return pol.with_search(**changes) if changes else pol
 
 
 def cmd_plan(args) -> int:
     from asp_gym.assembly import Assembly
 
-    pol = _load_policy(args)
-    a = Assembly.from_json(_read_text(args.assembly))
+    changes = _search_changes(args)
+    a = Assembly.from_file(args.assembly)  # before the checkpoint: a bad file is found first
+    pol = _load_policy(args, changes)
     res = pol.plan(a)
     out = {"num_parts": a.num_parts, "head": pol.head, "threshold": pol.threshold, "num_sequences": len(res),
            "elapsed_ms": 1000 * res.elapsed_s, "exhaustive": res.exhaustive, "sequences": [
@@ -197,11 +214,13 @@ def cmd_plan(args) -> int:
 
 
 def cmd_evaluate(args) -> int:
+    changes = _search_changes(args)
     if args.dataset:
         import experts
         from agents.evaluation import evaluate_records
 
-        pol = _load_policy(args)
+        read_manifest(args.dataset)  # a dataset directory, before the checkpoint is loaded
+        pol = _load_policy(args, changes)
         data = experts.load_dataset(args.dataset)
         if data.robot is not None:
             pol.check_robot(data.robot, where=f"dataset {args.dataset}")
@@ -214,27 +233,22 @@ def cmd_evaluate(args) -> int:
     import asp_gym  # noqa: F401
     from agents.evaluation import evaluate
 
-    pol = _load_policy(args, mode=args.mode)
+    if args.min_parts > args.max_parts:
+        raise ValueError(f"--min-parts {args.min_parts} > --max-parts {args.max_parts}")
+    pol = _load_policy(args, changes, mode=args.mode)
     env = gym.make("AssemblySeq-v0", min_parts=args.min_parts, max_parts=args.max_parts, robot=pol.robot)
     res = evaluate(pol, env, episodes=args.episodes, seed=args.seed)
     print(res.summary())
     return 0
 
 
-def _read_text(path: str) -> str:
-    p = Path(path)
-    if p.is_dir():
-        raise IsADirectoryError(f"{p}: is a directory, expected an assembly JSON file")
-    try:
-        return p.read_text(encoding="utf-8")
-    except UnicodeDecodeError as exc:
-        raise ValueError(f"{p}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-
-
 def cmd_demo(args) -> int:
     from agents.demo import run_demo
+    from asp_gym.files import check_output_dir
 
-    run_demo(dataclass_from_arguments(DemoConfig, args))
+    config = dataclass_from_arguments(DemoConfig, args)
+    check_output_dir(config.out, "demo output directory")  # before generating and training
+    run_demo(config)
     return 0
 
 

@@ -16,11 +16,18 @@ import gymnasium
 
 from asp_gym.assembly import MAX_ASSEMBLY_PARTS, Assembly, Part
 from asp_gym.core import FailureReason, ValidityTable, parts_from_state, state_from_parts, successor
-from asp_gym.errors import InvalidAssemblyError, InvalidRobotError
+from asp_gym.errors import (
+    AspGymError,
+    InputFileError,
+    InvalidAssemblyError,
+    InvalidRobotError,
+    OutputPathError,
+)
 from asp_gym.features import part_workspace_cm, surface_contact_cm, surface_workspace_m
 from asp_gym.generator import AssemblyGenerator
 from asp_gym.graph import AssemblyGraph, surface_relation_matrix
 from asp_gym.parts import PART_DIMS, PartType, SurfaceType
+from asp_gym.wrappers import FeasibilityFilter
 
 __version__ = "0.1.0"
 
@@ -33,6 +40,9 @@ __all__ = [
     "MAX_ASSEMBLY_PARTS",
     "InvalidAssemblyError",
     "InvalidRobotError",
+    "AspGymError",
+    "InputFileError",
+    "OutputPathError",
     "ValidityTable",
     "FailureReason",
     "state_from_parts",
@@ -49,6 +59,7 @@ __all__ = [
     "RobotSpec",
     "get_robot",
     "build_validity_table",
+    "FeasibilityFilter",
     "__version__",
 ]
 

@@ -9,12 +9,19 @@ Numbering follows the thesis (Sec. 4.2): parts are sorted from the one closest t
 origin (ties broken by x, then y, then part type); surfaces are numbered part by part, clockwise in plan
 view starting from the part's top (the face whose outward normal is world +y), i.e. top, right, bottom,
 left. The constructor always puts parts in this canonical order, so ``Assembly.parts[i]`` is part ``i``.
+
+Error messages name parts by their position in the input (the order of the user's file or of the
+sequence given to the constructor), not by the canonical number, so that "part 3" is the fourth part the
+user wrote. Input is bounded before it is parsed: a JSON text longer than ``MAX_ASSEMBLY_JSON_BYTES`` or
+holding more than ``MAX_ASSEMBLY_PARTS`` parts is refused first, and nesting too deep for the parser or a
+number too long to convert gives an :class:`~asp_gym.errors.InvalidAssemblyError` like any other flaw.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -22,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from asp_gym.errors import InvalidAssemblyError
+from asp_gym.errors import InputFileError, InvalidAssemblyError
 from asp_gym.parts import PART_DIMS, PartType, SurfaceType, surface_faces
 
 __all__ = [
@@ -31,7 +38,10 @@ __all__ = [
     "Surface",
     "TABLE_BOUNDS_MM",
     "ROBOT_KEEPOUT_RADIUS_MM",
+    "ROBOT_BASES_MM",
     "MAX_ASSEMBLY_PARTS",
+    "MAX_ASSEMBLY_JSON_BYTES",
+    "keepout_violation",
     "SCHEMA_NAME",
     "SCHEMA_VERSION",
 ]
@@ -45,7 +55,21 @@ TABLE_BOUNDS_MM = (-400.0, 1200.0, -800.0, 800.0)
 """Table top extent (x_min, x_max, y_min, y_max) [mm] in the world frame; the robot base is at the origin."""
 
 ROBOT_KEEPOUT_RADIUS_MM = 120.0
-"""No part footprint may come closer than this to the default robot base axis [mm] (the base flange)."""
+"""No part footprint may come closer than this to a robot base axis [mm] (the base flange)."""
+
+ROBOT_BASES_MM: dict[str, tuple[float, float]] = {
+    "iiwa7": (0.0, 0.0),
+    "iiwa7_offset": (-150.0, 300.0),
+    "iiwa14": (0.0, 0.0),
+}
+"""Table positions (x, y) [mm] of the bases of the registered robots (``asp_gym.sim.robot.ROBOTS``; a test
+checks that the two agree). The keep-out zone is around every one of them, so one assembly is valid on
+the table whichever registered robot stands at it."""
+
+MAX_ASSEMBLY_JSON_BYTES = 1 << 20
+"""Longest assembly JSON text accepted [bytes] (1 MiB; a pretty-printed 24-part assembly is ~3 KB)."""
+
+_MAX_YAW_DEG = 360
 
 _EPS_MM = 1e-6
 _PART_TYPE_NAMES = {t.name.lower(): t for t in PartType}
@@ -68,7 +92,9 @@ class Part:
     :param x_mm: x of the footprint centre in the world frame [mm].
     :param y_mm: y of the footprint centre in the world frame [mm].
     :param yaw_deg: rotation about the vertical axis [deg], one of 0, 90, 180, 270 (other multiples of 90
-        are normalised into this range).
+        in [-360, 360] are normalised into this range).
+    :raises InvalidAssemblyError: for a type that is not a :class:`PartType` or its integer code (a bool or
+        float is refused), a coordinate that is not a finite number, or another yaw.
     """
 
     type: PartType
@@ -78,7 +104,7 @@ class Part:
 
     def __post_init__(self) -> None:
         _check_part_fields(None, self.type, self.x_mm, self.y_mm, self.yaw_deg)
-        object.__setattr__(self, "type", PartType(self.type))
+        object.__setattr__(self, "type", PartType(int(self.type)))
         object.__setattr__(self, "x_mm", float(self.x_mm))
         object.__setattr__(self, "y_mm", float(self.y_mm))
         object.__setattr__(self, "yaw_deg", int(self.yaw_deg) % 360)
@@ -131,24 +157,36 @@ class Surface:
     offset_mm: float
 
 
+def _number(where: str, name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise InvalidAssemblyError(f"{where}: field {name!r}: {_short(value)} is not a number")
+    try:
+        v = float(value)
+    except OverflowError:
+        v = math.inf
+    if not math.isfinite(v):
+        raise InvalidAssemblyError(f"{where}: field {name!r}: {_short(value)} is not finite")
+    return v
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
 def _check_part_fields(index: int | None, ptype: Any, x: Any, y: Any, yaw: Any) -> None:
     where = "part" if index is None else f"part {index}"
-    try:
-        PartType(ptype)
-    except (ValueError, TypeError):
+    if isinstance(ptype, (bool, np.bool_)) or not isinstance(ptype, (int, np.integer)) or not 0 <= int(ptype) <= 2:
         raise InvalidAssemblyError(
-            f"{where}: field 'type': unknown part type {ptype!r} (expected one of "
-            f"{sorted(_PART_TYPE_NAMES)} or codes 0-2)"
-        ) from None
-    for name, value in (("x_mm", x), ("y_mm", y)):
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-            raise InvalidAssemblyError(f"{where}: field {name!r}: {value!r} is not a number")
-        if not math.isfinite(float(value)):
-            raise InvalidAssemblyError(f"{where}: field {name!r}: {value!r} is not finite")
-    if isinstance(yaw, bool) or not isinstance(yaw, (int, float, np.integer, np.floating)):
-        raise InvalidAssemblyError(f"{where}: field 'yaw_deg': {yaw!r} is not a number")
-    if not math.isfinite(float(yaw)) or float(yaw) % 90 != 0:
-        raise InvalidAssemblyError(f"{where}: field 'yaw_deg': {yaw!r} is not a multiple of 90")
+            f"{where}: field 'type': unknown part type {_short(ptype)} (expected one of "
+            f"{sorted(_PART_TYPE_NAMES)} or the integer codes 0-2)"
+        )
+    _number(where, "x_mm", x)
+    _number(where, "y_mm", y)
+    v = _number(where, "yaw_deg", yaw)
+    if v % 90 != 0 or abs(v) > _MAX_YAW_DEG:
+        raise InvalidAssemblyError(f"{where}: field 'yaw_deg': {_short(yaw)} is not a multiple of 90 in "
+                                   f"[-{_MAX_YAW_DEG}, {_MAX_YAW_DEG}]")
 
 
 def _canonical_key(p: Part) -> tuple:
@@ -181,9 +219,8 @@ class Assembly:
         for i, p in enumerate(parts):
             if not isinstance(p, Part):
                 raise InvalidAssemblyError(f"part {i}: expected a Part, got {type(p).__name__}")
-        parts = tuple(sorted(parts, key=_canonical_key))
-        object.__setattr__(self, "parts", parts)
-        _validate_layout(parts)
+        _validate_layout(parts)  # in the given order, so messages name the parts as the user numbered them
+        object.__setattr__(self, "parts", tuple(sorted(parts, key=_canonical_key)))
 
     # ----------------------------------------------------------------- derived geometry
     @property
@@ -249,14 +286,26 @@ class Assembly:
 
     @classmethod
     def from_dict(cls, data: Any) -> Assembly:
+        """Build an assembly from :meth:`to_dict` data (e.g. parsed JSON).
+
+        :raises InvalidAssemblyError: on a missing, unknown or wrongly typed field, an unsupported schema
+            version, more than ``MAX_ASSEMBLY_PARTS`` parts (checked before any part is read), or an
+            impossible layout; parts are named by their position in ``data["parts"]``.
+        """
         if not isinstance(data, dict):
             raise InvalidAssemblyError(f"assembly: expected a JSON object, got {type(data).__name__}")
-        if data.get("schema", SCHEMA_NAME) != SCHEMA_NAME:
-            raise InvalidAssemblyError(f"assembly: field 'schema': {data.get('schema')!r} is not {SCHEMA_NAME!r}")
+        unknown = set(data) - {"schema", "version", "parts"}
+        if unknown:
+            raise InvalidAssemblyError(f"assembly: unknown field(s) {sorted(map(str, unknown))} (expected "
+                                       "'schema', 'version' and 'parts')")
+        schema = data.get("schema", SCHEMA_NAME)
+        if not isinstance(schema, str) or schema != SCHEMA_NAME:
+            raise InvalidAssemblyError(f"assembly: field 'schema': {_short(schema)} is not {SCHEMA_NAME!r}")
         version = data.get("version")
-        if version != SCHEMA_VERSION:
+        if type(version) is not int or version != SCHEMA_VERSION:
             raise InvalidAssemblyError(
-                f"assembly: field 'version': unsupported schema version {version!r} (this is {SCHEMA_VERSION})"
+                f"assembly: field 'version': unsupported schema version {_short(version)} (this is the integer "
+                f"{SCHEMA_VERSION})"
             )
         raw = data.get("parts")
         if not isinstance(raw, list):
@@ -274,31 +323,85 @@ class Assembly:
                     raise InvalidAssemblyError(f"part {i}: field {key!r}: missing")
             unknown = set(item) - {"type", "x_mm", "y_mm", "yaw_deg"}
             if unknown:
-                raise InvalidAssemblyError(f"part {i}: unknown field(s) {sorted(unknown)}")
+                raise InvalidAssemblyError(f"part {i}: unknown field(s) {sorted(map(str, unknown))}")
             ptype = item["type"]
             if isinstance(ptype, str):
                 if ptype.lower() not in _PART_TYPE_NAMES:
                     raise InvalidAssemblyError(
-                        f"part {i}: field 'type': unknown part type {ptype!r} (expected one of "
+                        f"part {i}: field 'type': unknown part type {_short(ptype)} (expected one of "
                         f"{sorted(_PART_TYPE_NAMES)})"
                     )
                 ptype = _PART_TYPE_NAMES[ptype.lower()]
             yaw = item.get("yaw_deg", 0)
             _check_part_fields(i, ptype, item["x_mm"], item["y_mm"], yaw)
-            parts.append(Part(PartType(ptype), item["x_mm"], item["y_mm"], int(yaw)))
+            parts.append(Part(PartType(int(ptype)), item["x_mm"], item["y_mm"], int(yaw)))
         return cls(tuple(parts))
 
     @classmethod
     def from_json(cls, text: str | bytes) -> Assembly:
         """Parse JSON text written by :meth:`to_json`.
 
-        :raises InvalidAssemblyError: on malformed JSON or any invalid field (the message says where).
+        :raises InvalidAssemblyError: on text longer than ``MAX_ASSEMBLY_JSON_BYTES`` (before parsing),
+            malformed JSON (including nesting too deep to parse and numbers too long to convert), or any
+            invalid field (the message says where).
         """
+        if not isinstance(text, (str, bytes, bytearray)):
+            raise InvalidAssemblyError(f"assembly: expected JSON text (str or bytes), got {type(text).__name__}")
+        if len(text) > MAX_ASSEMBLY_JSON_BYTES:
+            raise InvalidAssemblyError(f"assembly: {len(text):,} characters of JSON is more than the limit of "
+                                       f"{MAX_ASSEMBLY_JSON_BYTES:,} (an assembly has at most {MAX_ASSEMBLY_PARTS} "
+                                       "parts)")
         try:
             data = json.loads(text)
-        except (json.JSONDecodeError, UnicodeDecodeError, TypeError) as exc:
+        except json.JSONDecodeError as exc:
             raise InvalidAssemblyError(f"assembly: malformed JSON: {exc}") from None
+        except UnicodeDecodeError as exc:
+            raise InvalidAssemblyError(f"assembly: not UTF-8 text (byte offset {exc.start})") from None
+        except RecursionError:
+            raise InvalidAssemblyError("assembly: malformed JSON: nested too deeply to parse (an assembly is "
+                                       "an object holding a list of flat part objects)") from None
+        except ValueError as exc:  # e.g. an integer with more digits than int() converts
+            raise InvalidAssemblyError(f"assembly: malformed JSON: {str(exc).split(';')[0]}") from None
         return cls.from_dict(data)
+
+    @classmethod
+    def from_file(cls, path: str | os.PathLike) -> Assembly:
+        """Read an assembly JSON file (:meth:`to_json`).
+
+        :raises InvalidAssemblyError: when the file is missing, a directory, larger than
+            ``MAX_ASSEMBLY_JSON_BYTES`` (refused before reading), not UTF-8, or not a valid assembly; the
+            message starts with the file name.
+        """
+        from asp_gym.files import read_text_file
+
+        try:
+            text = read_text_file(path, "an assembly JSON file", MAX_ASSEMBLY_JSON_BYTES)
+            return cls.from_json(text)
+        except (InputFileError, InvalidAssemblyError) as exc:
+            msg = str(exc)
+            raise InvalidAssemblyError(msg if msg.startswith(os.fspath(path)) else f"{os.fspath(path)}: {msg}") from None
+
+
+def keepout_violation(footprint_mm: tuple[float, float, float, float],
+                      bases_mm: Iterable[tuple[float, float]] | None = None) -> tuple[float, float] | None:
+    """The first robot base (x, y) [mm] whose keep-out circle (``ROBOT_KEEPOUT_RADIUS_MM``) the footprint
+    ``(x_min, x_max, y_min, y_max)`` [mm] enters, or None.
+
+    :param bases_mm: the base positions (default: every registered robot's, ``ROBOT_BASES_MM``).
+    """
+    x0, x1, y0, y1 = footprint_mm
+    for bx, by in (ROBOT_BASES_MM.values() if bases_mm is None else bases_mm):
+        # distance from the base axis to the footprint rectangle
+        dx = max(x0 - bx, 0.0, bx - x1)
+        dy = max(y0 - by, 0.0, by - y1)
+        if math.hypot(dx, dy) < ROBOT_KEEPOUT_RADIUS_MM - _EPS_MM:
+            return (float(bx), float(by))
+    return None
+
+
+def _robots_at(base: tuple[float, float]) -> str:
+    names = [n for n, b in ROBOT_BASES_MM.items() if b == base]
+    return f" ({', '.join(names)})" if names else ""
 
 
 def _validate_layout(parts: Sequence[Part]) -> None:
@@ -309,13 +412,11 @@ def _validate_layout(parts: Sequence[Part]) -> None:
             raise InvalidAssemblyError(f"part {i}: field 'x_mm': footprint {fp[:2]} leaves the table {xmin, xmax}")
         if fp[2] < ymin - _EPS_MM or fp[3] > ymax + _EPS_MM:
             raise InvalidAssemblyError(f"part {i}: field 'y_mm': footprint {fp[2:]} leaves the table {ymin, ymax}")
-        # distance from the origin to the footprint rectangle
-        dx = max(fp[0], 0.0, -fp[1])
-        dy = max(fp[2], 0.0, -fp[3])
-        if math.hypot(dx, dy) < ROBOT_KEEPOUT_RADIUS_MM - _EPS_MM:
+        base = keepout_violation(fp)
+        if base is not None:
             raise InvalidAssemblyError(
                 f"part {i}: field 'x_mm'/'y_mm': footprint comes within {ROBOT_KEEPOUT_RADIUS_MM:.0f} mm "
-                "of the robot base"
+                f"of the robot base at ({base[0]:.0f}, {base[1]:.0f}) mm{_robots_at(base)}"
             )
     for i in range(len(parts)):
         for j in range(i):

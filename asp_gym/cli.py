@@ -1,27 +1,109 @@
 """Subcommands of the ``asp-gym`` command that need only asp_gym: ``sample``, ``check``, ``render`` and
-``env-demo``. The top-level command (``agents.cli:main``) gathers these with the experts' and agents'."""
+``env-demo``; and :func:`run`, the error handling every ``asp-gym`` entry point shares. The top-level
+command (``agents.cli:main``) gathers these with the experts' and agents' subcommands.
+
+Errors: a subcommand raises; :func:`run` prints one line ``asp-gym COMMAND: error: MESSAGE`` on stderr
+and returns the exit status of the error's class (:func:`asp_gym.errors.exit_code_for`: 2 a bad argument,
+3 a bad input file, 4 a dataset, 5 a checkpoint, 6 an output path, 7 a busy dataset, 8 no rendering,
+10 another OS error, 1 a bug). Ctrl-C prints one line and exits 130. ``--debug`` (before or after the
+subcommand) shows the traceback instead.
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
+import warnings
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["register", "env_demo", "main"]
+from asp_gym.cli_args import int_at_least
+from asp_gym.errors import EXIT_INTERNAL, AspGymError, Interrupted, exit_code_for
+
+__all__ = ["register", "env_demo", "main", "run", "add_debug_flag", "error_line"]
 
 
 def _load_assembly(path: str):
     from asp_gym.assembly import Assembly
 
-    if Path(path).is_dir():
-        raise ValueError(f"{path} is a directory, not an assembly JSON file")
-    return Assembly.from_json(Path(path).read_text())
+    return Assembly.from_file(path)
+
+
+# --------------------------------------------------------------------------------------- error handling
+def add_debug_flag(parser: argparse.ArgumentParser) -> None:
+    """Add ``--debug`` to ``parser`` and to every subcommand parser under it (those registered later
+    by other layers included, when called after they are), so it works before or after the subcommand."""
+
+    def walk(p: argparse.ArgumentParser, top: bool) -> None:
+        if not any("--debug" in a.option_strings for a in p._actions):
+            p.add_argument("--debug", action="store_true", default=False if top else argparse.SUPPRESS,
+                           help="on an error, show the full traceback instead of one line")
+        for action in p._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for child in dict.fromkeys(action.choices.values()):
+                    walk(child, False)
+
+    walk(parser, True)
+
+
+def error_line(exc: BaseException) -> str:
+    """The one-line description of ``exc`` that :func:`run` prints after ``asp-gym COMMAND: ``."""
+    if isinstance(exc, OSError) and not isinstance(exc, AspGymError) and exc.filename is not None:
+        text = f"{exc.filename}: {exc.strerror or exc}"
+    else:
+        text = str(exc) or type(exc).__name__
+    text = " ".join(text.split())
+    if isinstance(exc, Interrupted):
+        return f"interrupted: {text}"
+    if isinstance(exc, KeyboardInterrupt):
+        return "interrupted (Ctrl-C)"
+    if exit_code_for(exc) == EXIT_INTERNAL:
+        return (f"internal error: {type(exc).__name__}: {text} (this is a bug; rerun with --debug for the "
+                "traceback and report it)")
+    return f"error: {text}"
+
+
+def run(parser: argparse.ArgumentParser, argv: Sequence[str] | None = None,
+        stderr=None) -> int:
+    """Parse ``argv`` with ``parser`` and run the chosen subcommand's ``func(args)``.
+
+    Any exception becomes one line on ``stderr`` and the exit status of its class (see the module
+    docstring); warnings are shown as one ``asp-gym COMMAND: warning: ...`` line each. With ``--debug``
+    the exception propagates (a traceback). Usage errors are argparse's (exit status 2).
+
+    :returns: the exit status (0 on success).
+    """
+    add_debug_flag(parser)
+    args = parser.parse_args(argv)
+    func: Callable | None = getattr(args, "func", None)
+    command = getattr(args, "command", None)
+    if func is None:
+        parser.print_help()
+        return 0 if command is None else 2
+    prog = f"{parser.prog} {command}" if command else parser.prog
+    err = sys.stderr if stderr is None else stderr
+
+    def show(message, category, filename, lineno, file=None, line=None) -> None:
+        print(f"{prog}: warning: {' '.join(str(message).split())}", file=err)
+
+    with warnings.catch_warnings():
+        warnings.showwarning = show
+        try:
+            return int(func(args) or 0)
+        except (Exception, KeyboardInterrupt) as exc:
+            if getattr(args, "debug", False):
+                raise
+            print(f"{prog}: {error_line(exc)}", file=err)
+            return exit_code_for(exc)
 
 
 def cmd_sample(args: argparse.Namespace) -> int:
     from asp_gym.generator import AssemblyGenerator
+    from asp_gym.sim.robot import get_robot
+
+    get_robot(args.robot)  # an unknown name is an error even in the natural mode, which does not use it
 
     gen = AssemblyGenerator(min_parts=args.min_parts, max_parts=args.max_parts, mode=args.mode, robot=args.robot)
     rng = np.random.default_rng(args.seed)
@@ -82,34 +164,45 @@ def _or(value, default):
 
 
 def cmd_render(args: argparse.Namespace) -> int:
+    from asp_gym.errors import OutputPathError
+    from asp_gym.files import check_output_file
+
     suffix = Path(args.out).suffix.lower()
+    if suffix not in (".png", ".gif"):
+        raise OutputPathError(f"--out {args.out!r} must end in .png (a still image) or .gif (an animation)")
+    out = check_output_file(args.out, "image" if suffix == ".png" else "animation", suffixes=(suffix,))
     if suffix == ".gif":
-        return _render_gif(args)
-    if suffix != ".png":
-        raise ValueError(f"--out {args.out!r} must end in .png (a still image) or .gif (an animation)")
-    if Path(args.out).is_dir():
-        raise ValueError(f"--out {args.out!r} is a directory; give a file name ending in .png or .gif")
+        return _render_gif(args, out)
     if args.sequence is not None:
         raise ValueError("--sequence animates a plan: give --out a .gif path (a .png is a still image)")
-    from asp_gym.sim.render import SceneRenderer, save_png
+    from asp_gym.sim.render import SceneRenderer, require_offscreen_gl, save_png
 
-    a = _load_assembly(args.assembly)
+    require_offscreen_gl()
     r = SceneRenderer(args.robot, height=_or(args.height, 480), width=_or(args.width, 640))
-    save_png(args.out, r.render(a, state=(1 << a.num_parts) - 1 if args.placed else 0))
-    r.close()
-    print(f"wrote {args.out}")
+    a = _load_assembly(args.assembly)
+    try:
+        frame = r.render(a, state=(1 << a.num_parts) - 1 if args.placed else 0)
+    finally:
+        r.close()
+    save_png(out, frame)
+    print(f"wrote {out}")
     return 0
 
 
-def _render_gif(args: argparse.Namespace) -> int:
+def _render_gif(args: argparse.Namespace, out: Path) -> int:
     from PIL import Image
 
-    from asp_gym.sim.animation import check_gif_path, render_sequence_gif
+    from asp_gym.sim.animation import _check_size, render_sequence_gif
     from asp_gym.sim.checker import PlacementChecker
+    from asp_gym.sim.render import require_offscreen_gl
 
-    out = check_gif_path(args.out)
     if args.placed:
         raise ValueError("--placed draws a still image: drop it, or give --out a .png path")
+    width, height = _or(args.width, 480), _or(args.height, 360)
+    _check_size(width, height, args.frames_per_part)
+    if not 0.0 < args.fps <= 50.0:
+        raise ValueError(f"--fps {args.fps}: must be in (0, 50]")
+    require_offscreen_gl()
     a = _load_assembly(args.assembly)
     seq = _parse_sequence(args.sequence) if args.sequence is not None else None
     checker = PlacementChecker(args.robot)
@@ -120,9 +213,8 @@ def _render_gif(args: argparse.Namespace) -> int:
             raise ValueError(f"{args.assembly}: no complete valid placement order exists for robot "
                              f"{checker.robot.name!r} (every order reaches a dead end); pass --sequence to "
                              "animate a valid partial one")
-    path = render_sequence_gif(a, seq, out, robot=checker.robot, width=_or(args.width, 480),
-                               height=_or(args.height, 360), frames_per_part=args.frames_per_part, fps=args.fps,
-                               table=table)
+    path = render_sequence_gif(a, seq, out, robot=checker.robot, width=width, height=height,
+                               frames_per_part=args.frames_per_part, fps=args.fps, table=table)
     with Image.open(path) as im:
         frames = im.n_frames
     size = path.stat().st_size
@@ -137,11 +229,15 @@ def env_demo(out_dir: str | Path = "runs/demo", episodes: int = 20, seed: int = 
     import gymnasium as gym
 
     import asp_gym  # noqa: F401  (registers the env)
-    from asp_gym.sim.render import save_png
+    from asp_gym.files import check_output_dir, check_output_file
+    from asp_gym.sim.render import require_offscreen_gl, save_png
     from asp_gym.text_view import plan_view
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"episodes={episodes!r}: must be an integer >= 1")
+    out = check_output_dir(out_dir, "demo output directory")
+    check_output_file(out / "scene.png", "image")
+    require_offscreen_gl()
     env = gym.make("AssemblySeq-v0", render_mode="rgb_array", robot=robot)
     rng = np.random.default_rng(seed)
     successes, failures, first_frame = 0, {}, None
@@ -182,7 +278,7 @@ def cmd_env_demo(args: argparse.Namespace) -> int:
 def register(subparsers) -> None:
     """Add this layer's subcommands to an argparse ``subparsers`` object."""
     p = subparsers.add_parser("sample", help="print random assemblies as JSON lines")
-    p.add_argument("--num", type=int, default=5)
+    p.add_argument("--num", type=int_at_least(0), default=5)
     p.add_argument("--min-parts", type=int, default=3)
     p.add_argument("--max-parts", type=int, default=7)
     p.add_argument("--mode", choices=["natural", "feasible"], default="natural")
@@ -213,23 +309,19 @@ def register(subparsers) -> None:
 
     p = subparsers.add_parser("env-demo", help="masked-random episodes in AssemblySeq-v0 + a rendered PNG")
     p.add_argument("--out", default="runs/demo")
-    p.add_argument("--episodes", type=int, default=20)
+    p.add_argument("--episodes", type=int_at_least(1), default=20)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--robot", default=None)
     p.set_defaults(func=cmd_env_demo)
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run only this layer's subcommands (the full command is ``agents.cli:main``)."""
+    """Run only this layer's subcommands (the full command is ``agents.cli:main``); returns the exit
+    status (errors as one line, see :func:`run`)."""
     parser = argparse.ArgumentParser(prog="asp-gym")
     register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    return int(args.func(args) or 0)
+    return run(parser, argv)
 
 
 if __name__ == "__main__":  # pragma: no cover
-    try:
-        raise SystemExit(main())
-    except (FileNotFoundError, ValueError) as exc:  # one line, like agents.cli:main
-        print(f"asp-gym {sys.argv[1] if len(sys.argv) > 1 else ''}: error: {exc}", file=sys.stderr)
-        raise SystemExit(1) from None
+    sys.exit(main())

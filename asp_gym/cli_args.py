@@ -25,7 +25,8 @@ import typing
 from collections.abc import Iterable
 from typing import Any
 
-__all__ = ["add_dataclass_arguments", "dataclass_from_arguments", "dataclass_changes", "field_help"]
+__all__ = ["add_dataclass_arguments", "dataclass_from_arguments", "dataclass_changes", "field_help", "int_at_least",
+           "float_in"]
 
 _PARAM = re.compile(r":param (\w+):\s*(.*?)(?=\n\s*:param |\n\s*\n|\Z)", re.S)
 
@@ -34,6 +35,45 @@ def field_help(cls: type) -> dict[str, str]:
     """``{field: help}`` from the ``:param name: text`` lines of ``cls``'s docstring."""
     doc = cls.__doc__ or ""
     return {m.group(1): " ".join(m.group(2).split()) for m in _PARAM.finditer(doc)}
+
+
+def int_at_least(lo: int):
+    """An argparse ``type`` for integers ``>= lo``: anything else is a usage error naming the bound.
+
+    :param lo: the smallest accepted value.
+    """
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if value < lo:
+            raise argparse.ArgumentTypeError(f"{value} must be >= {lo}")
+        return value
+
+    parse.__name__ = "int"
+    return parse
+
+
+def float_in(lo: float, hi: float):
+    """An argparse ``type`` for finite numbers in ``[lo, hi]`` (``nan`` and ``inf`` are refused).
+
+    :param lo: the smallest accepted value.
+    :param hi: the largest accepted value.
+    """
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        if not lo <= value <= hi:  # False for nan
+            raise argparse.ArgumentTypeError(f"{text} must be a number in [{lo:g}, {hi:g}]")
+        return value
+
+    parse.__name__ = "float"
+    return parse
 
 
 def _none_or(conv):

@@ -20,11 +20,21 @@ polynomially with the number of parts, never by whole-assembly rejection. Two mo
 
 from __future__ import annotations
 
+import math
+import operator
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from asp_gym.assembly import ROBOT_KEEPOUT_RADIUS_MM, TABLE_BOUNDS_MM, Assembly, Part
+from asp_gym.assembly import (
+    MAX_ASSEMBLY_PARTS,
+    ROBOT_BASES_MM,
+    TABLE_BOUNDS_MM,
+    Assembly,
+    Part,
+    keepout_violation,
+)
 from asp_gym.errors import InvalidAssemblyError
 from asp_gym.parts import PartType
 
@@ -48,7 +58,9 @@ class AssemblyGenerator:
     :param radius_mm: (min, max) distance of the layout centre from the world origin [mm].
     :param bearing_deg: (min, max) bearing of the layout centre, 0 = world +x [deg].
     :param mode: ``"natural"`` or ``"feasible"`` (see the module docstring).
-    :param robot: robot used by ``mode="feasible"`` (name or RobotSpec; default iiwa7).
+    :param robot: robot used by ``mode="feasible"`` (name or RobotSpec; default iiwa7). Parts also keep
+        clear of its base when it stands somewhere other than a registered robot's base.
+    :raises ValueError: for an argument out of range (the message names it).
     """
 
     min_parts: int = 3
@@ -62,14 +74,27 @@ class AssemblyGenerator:
     robot: object = None
 
     def __post_init__(self) -> None:
-        if not 1 <= self.min_parts <= self.max_parts:
+        _int_in("min_parts", self.min_parts, 1, MAX_ASSEMBLY_PARTS)
+        _int_in("max_parts", self.max_parts, 1, MAX_ASSEMBLY_PARTS)
+        if self.min_parts > self.max_parts:
             raise ValueError(f"need 1 <= min_parts ({self.min_parts}) <= max_parts ({self.max_parts})")
         if self.mode not in ("natural", "feasible"):
             raise ValueError(f"mode={self.mode!r} must be 'natural' or 'feasible'")
-        w = np.asarray(self.type_weights, dtype=float)
-        if w.shape != (3,) or (w < 0).any() or w.sum() <= 0:
-            raise ValueError(f"type_weights={self.type_weights!r} must be 3 non-negative weights")
+        w = _floats(self.type_weights, 3)
+        if w is None or (w < 0).any() or w.sum() <= 0:
+            raise ValueError(f"type_weights={self.type_weights!r} must be 3 finite non-negative weights, not all 0")
+        _int_in("candidates", self.candidates, 1, 10_000)
+        b = self.bracket_corner_bias
+        if isinstance(b, bool) or not isinstance(b, (int, float)) or not 0.0 <= b <= 1.0:
+            raise ValueError(f"bracket_corner_bias={b!r} must be a probability in [0, 1]")
+        r = _floats(self.radius_mm, 2)
+        if r is None or not 0.0 <= r[0] <= r[1]:
+            raise ValueError(f"radius_mm={self.radius_mm!r} must be (min, max) distances [mm] with 0 <= min <= max")
+        t = _floats(self.bearing_deg, 2)
+        if t is None or not t[0] <= t[1]:
+            raise ValueError(f"bearing_deg={self.bearing_deg!r} must be (min, max) angles [deg] with min <= max")
         self._p = w / w.sum()
+        self._bases = _keepout_bases(self.robot)
         self._checker = None
 
     def sample(self, rng: np.random.Generator) -> Assembly:
@@ -78,7 +103,8 @@ class AssemblyGenerator:
         return self.generate(n, rng)
 
     def generate(self, num_parts: int, rng: np.random.Generator) -> Assembly:
-        """One assembly of exactly ``num_parts`` parts."""
+        """One assembly of exactly ``num_parts`` parts (1 .. ``MAX_ASSEMBLY_PARTS``)."""
+        _int_in("num_parts", num_parts, 1, MAX_ASSEMBLY_PARTS)
         for _ in range(20):
             if self.mode == "feasible":
                 # Grow directly in the table frame so each validity check sees the final poses.
@@ -90,7 +116,8 @@ class AssemblyGenerator:
             placed = self._place(layout, rng)
             if placed is not None:
                 return placed
-        raise RuntimeError(f"could not generate a {num_parts}-part assembly")  # pragma: no cover
+        raise RuntimeError(f"could not generate a {num_parts}-part assembly in 20 attempts with radius_mm="
+                           f"{self.radius_mm} and bearing_deg={self.bearing_deg}; widen them")  # pragma: no cover
 
     def _start_pose(self, rng: np.random.Generator) -> tuple[float, float]:
         r = rng.uniform(*self.radius_mm)
@@ -123,7 +150,7 @@ class AssemblyGenerator:
     def _grow(self, n: int, rng: np.random.Generator, start: tuple[float, float] | None = None):
         x0, y0 = start if start is not None else (0.0, 0.0)
         parts = [Part(self._new_type(rng, True), x0, y0, int(rng.integers(2)) * 90)]
-        if start is not None and not (_inside(parts) and self._placeable_last([], parts[0])):
+        if start is not None and not (_inside(parts, self._bases) and self._placeable_last([], parts[0])):
             return None
         stalls = 0
         while len(parts) < n:
@@ -132,7 +159,7 @@ class AssemblyGenerator:
             for _ in range(self.candidates):
                 anchor = parts[int(rng.integers(len(parts)))]
                 c = self._candidate(anchor, ptype, rng)
-                if any(c.overlaps(p) for p in parts) or (start is not None and not _inside([c])):
+                if any(c.overlaps(p) for p in parts) or (start is not None and not _inside([c], self._bases)):
                     continue
                 if ptype == PartType.ANGLE_BRACKET and not any(_leg_contact(c, p) for p in parts):
                     continue  # a bracket is fastened by a leg, not hung by a lateral cheek
@@ -170,7 +197,7 @@ class AssemblyGenerator:
     def _place(self, layout: list[Part], rng: np.random.Generator) -> Assembly | None:
         for _ in range(10):
             parts = self._transform(layout, rng)
-            if not _inside(parts):
+            if not _inside(parts, self._bases):
                 continue
             try:
                 return Assembly(tuple(parts))
@@ -204,14 +231,45 @@ def _snap(v: float) -> float:
     return float(GRID_MM * round(v / GRID_MM))
 
 
-def _inside(parts: list[Part]) -> bool:
+def _inside(parts: list[Part], bases: tuple[tuple[float, float], ...]) -> bool:
+    """Whether every part is on the table and clear of every robot base in ``bases``."""
     xmin, xmax, ymin, ymax = TABLE_BOUNDS_MM
     for p in parts:
         fp = p.footprint_mm
         if fp[0] < xmin or fp[1] > xmax or fp[2] < ymin or fp[3] > ymax:
             return False
-        dx = max(fp[0], 0.0, -fp[1])
-        dy = max(fp[2], 0.0, -fp[3])
-        if np.hypot(dx, dy) < ROBOT_KEEPOUT_RADIUS_MM:
+        if keepout_violation(fp, bases) is not None:
             return False
     return True
+
+
+def _keepout_bases(robot: Any) -> tuple[tuple[float, float], ...]:
+    """The registered robots' base positions [mm], plus ``robot``'s if it is a RobotSpec standing elsewhere."""
+    bases = list(dict.fromkeys(ROBOT_BASES_MM.values()))
+    pos = getattr(robot, "base_pos_m", None)
+    if pos is not None:
+        own = (round(1000.0 * float(pos[0]), 6), round(1000.0 * float(pos[1]), 6))
+        if own not in bases:
+            bases.append(own)
+    return tuple(bases)
+
+
+def _int_in(name: str, value: Any, lo: int, hi: int) -> None:
+    try:
+        v = operator.index(value)
+    except TypeError:
+        raise ValueError(f"{name}={value!r} must be an integer in [{lo}, {hi}]") from None
+    if isinstance(value, bool) or not lo <= v <= hi:
+        raise ValueError(f"{name}={value!r} must be an integer in [{lo}, {hi}]"
+                         + (" (asp_gym.MAX_ASSEMBLY_PARTS)" if hi == MAX_ASSEMBLY_PARTS else ""))
+
+
+def _floats(value: Any, n: int) -> np.ndarray | None:
+    """``value`` as ``n`` finite floats, or None."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        return None
+    if arr.shape != (n,) or not all(math.isfinite(x) for x in arr):
+        return None
+    return arr

@@ -15,7 +15,7 @@ Writes ``benchmarks/results/ablations[_<name>].json``, ``.md``, ``_positional_en
 ``_thesis_network.png`` (``--results-dir`` elsewhere, ``--name`` suffixes the name). Each trained model
 is a job whose result is stored in ``<out>/jobs/<job>.json`` and reused by a later run with the same
 settings (``--only pe_sinusoidal,preset_thesis`` splits the jobs between processes, ``--report-only``
-aggregates).
+aggregates; ``--backend ray`` runs each study's jobs concurrently as Ray tasks, ``benchmarks/_jobs.py``).
 
 Run (the default budget: the presets on 4000 assemblies, at most 10 epochs each)::
 
@@ -28,6 +28,7 @@ import sys
 from dataclasses import dataclass, field, replace
 
 import _common as C  # benchmarks/ is sys.path[0] when a script here runs
+import _jobs as J
 import numpy as np
 
 from agents import FeatureConfig, NetworkConfig, network_config
@@ -83,7 +84,7 @@ PRESET_CHANGES = {
 
 
 @dataclass
-class Args:
+class Args(J.JobArgs):  # --backend ray runs the jobs of each study concurrently as Ray tasks
     dataset: str = field(default="runs/data/default20k", metadata={"help": "dataset directory"})
     out: str = field(default="runs/ablations", metadata={"help": "directory of the per-job results"})
     results_dir: str = field(default="", metadata={"help": "where the result files go (default benchmarks/results)"})
@@ -166,6 +167,7 @@ def run(args: Args) -> dict:
                                                      "test_fraction", "max_test", "patience", "threshold", "seed",
                                                      "replay")}}
         by_train: dict[tuple, list[str]] = {}
+        pe_jobs = []
         for name, (train_opts, _) in PE_SETTINGS.items():
             by_train.setdefault(tuple(sorted(train_opts.items())), []).append(name)
         for tkey, names in by_train.items():
@@ -185,7 +187,8 @@ def run(args: Args) -> dict:
                                  "train_seconds": pol.train_info["wall_seconds"]}
                 return out
 
-            got = C.cached_job(args, job, {**base_key, "train_opts": train_opts}, fn)
+            pe_jobs.append(J.Job(job, {**base_key, "train_opts": train_opts}, fn))
+        for got in J.cached_jobs(args, pe_jobs).values():
             for name, d in (got or {}).items():
                 res["pe"]["results"][name] = d
                 print(f"PE {name}: seq AUC {d['seq_auc']:.3f} step AUC {d['step_auc']:.3f}", flush=True)
@@ -202,6 +205,7 @@ def run(args: Args) -> dict:
         vkey = {"cache_version": CACHE_VERSION,
                 **{k: getattr(args, k) for k in ("dataset", "epochs", "variant_max_assemblies", "test_fraction",
                                                  "max_test", "patience", "threshold", "seed", "replay")}}
+        variant_jobs = []
         for pid in ids:
             nc = PRESETS[PRESET_IDS[pid]]
 
@@ -221,7 +225,11 @@ def run(args: Args) -> dict:
                                 | {"p1": d["p_at_k"].get(1)} for n, d in rep.by_size.items()},
                 }
 
-            r = C.cached_job(args, f"preset_{pid}", {**vkey, "network": nc.to_dict()}, fn)
+            variant_jobs.append(J.Job(f"preset_{pid}", {**vkey, "network": nc.to_dict()}, fn))
+        got = J.cached_jobs(args, variant_jobs)
+        for pid in ids:
+            nc = PRESETS[PRESET_IDS[pid]]
+            r = got[f"preset_{pid}"]
             if r is None:
                 continue
             res["variants"]["results"][pid] = {"label": PRESET_IDS[pid], "network": nc.to_dict(), **r}

@@ -18,7 +18,7 @@ Writes ``benchmarks/results/knowledge_transfer[_<name>].json``, ``.md``, ``_many
 ``_one_to_many.png`` (``--results-dir`` elsewhere, ``--name`` suffixes the name). Each trained model is a
 job whose result is stored in ``<out>/jobs/<name>.json`` and reused by a later run with the same settings
 (an interrupted run resumes; ``--only baseline,all_but_3`` splits the jobs between processes,
-``--report-only`` aggregates).
+``--report-only`` aggregates; ``--backend ray`` runs them concurrently as Ray tasks, ``benchmarks/_jobs.py``).
 
 Run (the default budget)::
 
@@ -31,6 +31,7 @@ import sys
 from dataclasses import dataclass, field
 
 import _common as C  # benchmarks/ is sys.path[0] when a script here runs
+import _jobs as J
 import numpy as np
 
 NAME = "knowledge_transfer"
@@ -41,7 +42,7 @@ HEADS = ("network", "network_min_validity", "validity")
 
 
 @dataclass
-class Args:
+class Args(J.JobArgs):  # --backend ray runs the jobs concurrently as Ray tasks
     dataset: str = field(default="runs/data/default20k", metadata={"help": "dataset directory"})
     out: str = field(default="runs/knowledge_transfer", metadata={"help": "directory of the per-job results"})
     results_dir: str = field(default="", metadata={"help": "where the result files go (default benchmarks/results)"})
@@ -137,7 +138,9 @@ def run(args: Args) -> dict:
                     out["thresholds"][head] = hp.threshold
             return out
 
-        out = C.cached_job(args, name, {**key, "train": list(train_sizes), "test": list(test_sizes)}, fn)
+        return J.Job(name, {**key, "train": list(train_sizes), "test": list(test_sizes)}, fn)
+
+    def collect(name, train_sizes, out):
         if out is None:
             print(f"{name}: not run in this process", flush=True)
             return None
@@ -156,8 +159,9 @@ def run(args: Args) -> dict:
         jobs += [(f"all_but_{i}", [n for n in sizes if n != i], [i]) for i in sizes]
     if args.one_to_many:
         jobs += [(f"only_{i}", [i], sizes) for i in args.one_to_many_sizes if i in pools]
-    for name, train_sizes, test_sizes in jobs:
-        job(name, train_sizes, test_sizes)
+    outs = J.cached_jobs(args, [job(*j) for j in jobs])
+    for name, train_sizes, _ in jobs:
+        collect(name, train_sizes, outs[name])
     for p in res["planners"].values():
         base = p["jobs"].get("baseline")
         if args.many_to_one:

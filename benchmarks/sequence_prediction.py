@@ -32,7 +32,9 @@ fold models ``--models-from`` evaluates)::
 
 Each fold's result is stored in ``<out>/folds/fold<i>.json`` (atomically) and reused by a later run with
 the same settings, so an interrupted run resumes. On 2 cores, run two single-threaded processes with
-``--only-folds 0,2 --threads 1`` and ``--only-folds 1,3 --threads 1``, then ``--report-only``.
+``--only-folds 0,2 --threads 1`` and ``--only-folds 1,3 --threads 1``, then ``--report-only``; or
+``--backend ray --threads 1``: the folds run concurrently as Ray tasks, on this machine or on a cluster
+(``--address``; ``benchmarks/_jobs.py``), with the same results and caches.
 ``--models-from DIR`` evaluates the fold models ``DIR/models/fold<i>.pt`` of an earlier run (also ones
 written before the agents refactor) instead of training them. It refuses a model not trained on this
 fold's training split (the test fold must be held out): checkpoints written here record the split; for
@@ -41,12 +43,14 @@ older ones the training seed (``--seed`` + fold) and the number of training asse
 
 from __future__ import annotations
 
+import functools
 import sys
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import _common as C  # benchmarks/ is sys.path[0] when a script here runs
+import _jobs as J
 import numpy as np
 
 NAME = "sequence_prediction"
@@ -58,7 +62,7 @@ PLANNERS = ("network", "network_validated", "network_min_validity", "validity")
 
 
 @dataclass
-class Args:
+class Args(J.JobArgs):  # --backend ray runs the folds concurrently as Ray tasks
     dataset: str = field(default="runs/data/default20k", metadata={"help": "dataset directory (asp-gym generate)"})
     out: str = field(default="runs/sequence_prediction",
                      metadata={"help": "directory of the heavy outputs: fold models and per-fold results"})
@@ -195,7 +199,7 @@ def _load_fold_model(args: Args, i: int, path: Path, train, robot):
 
 
 def run_fold(args: Args, i: int, train, test, robot) -> dict:
-    """Train (or load) and evaluate fold ``i``; the result is written atomically to ``out/folds/fold{i}.json``."""
+    """Train (or load) and evaluate fold ``i`` (:func:`run` stores the result in ``out/folds/fold{i}.json``)."""
     from agents import evaluate_records
 
     stored = _stored_model(args.models_from, i) if args.models_from else None
@@ -238,7 +242,6 @@ def run_fold(args: Args, i: int, train, test, robot) -> dict:
         score("network_validated", net.with_search(fallback_thresholds=fb), validate=True, step_metrics=False)
     if args.validity:
         row.update(_validity_results(args, i, pol, train, test, robot, score))
-    C.write_json_atomic(_fold_path(args, i), row)
     return row
 
 
@@ -299,14 +302,22 @@ def run(args: Args) -> dict:
     folds = data.kfold(args.folds, seed=args.seed)
     count = len(folds) if args.max_folds is None else min(args.max_folds, len(folds))
     mine = range(count) if not args.only_folds else [int(x) for x in args.only_folds.split(",")]
-    per_fold = []
+    got, todo = {}, {}
     for i in range(count):
         stored = C.read_json(_fold_path(args, i))
         if stored is not None and stored.get("key") == _fold_key(args, i):
             print(f"fold {i}: reusing {_fold_path(args, i)}", flush=True)
-            per_fold.append(stored)
+            got[i] = stored
         elif i in mine and not args.report_only:
-            per_fold.append(C.as_plain(run_fold(args, i, *folds[i], robot)))
+            todo[f"fold {i}"] = functools.partial(run_fold, args, i, *folds[i], robot)
+
+    def store(name: str, row: dict) -> None:  # in this process, as soon as the fold is done
+        i = int(row["fold"])
+        got[i] = C.as_plain(row)
+        C.write_json_atomic(_fold_path(args, i), row)
+
+    J.run_jobs(args, todo, on_result=store)
+    per_fold = [got[i] for i in range(count) if i in got]
     if len(per_fold) < count:
         print(f"{count - len(per_fold)} of {count} folds not available yet (run the others, then --report-only)")
     planners: dict[str, dict] = {}

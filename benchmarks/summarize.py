@@ -32,9 +32,14 @@ SECTIONS = [
     ("sequence_prediction_thesis", "Sequence prediction on the 20k dataset: the thesis network"),
     ("ablations", "Ablations: what makes the thesis network learn; positional encodings"),
     ("planning_time", "Planning time per assembly size"),
+    ("feasibility", "Feasibility prediction: scorers, transfer across sizes, the FeasibilityFilter"),
+    ("explain_agreement", "Explanations of infeasibility against the exact expert"),
     ("knowledge_transfer", "Knowledge transfer across assembly sizes"),
     ("env_throughput", "Environment throughput and constraint statistics"),
     ("expert_throughput", "Expert labelling throughput"),
+    ("generation_backends", "Dataset generation on Ray and on local processes"),
+    ("bc_vs_rl", "Imitation versus RL on one env: BC and the RL baselines on held-out assemblies"),
+    ("episode_throughput", "Episode throughput with stored validity tables"),
 ]
 """(result name, heading) of the per-script sections of benchmarks/README.md, in order."""
 
@@ -129,6 +134,8 @@ def readme_section() -> str:
                     "part node. No single change of that kind comes close to relational attention over the part "
                     "graph with the flags as inputs, and the geometric inputs add the rest."]
         out.append("")
+    _glance_feasibility(out)
+    _glance_bc_vs_rl(out)
     speed = []
     pt = _load("planning_time")
     if pt:
@@ -150,6 +157,75 @@ def readme_section() -> str:
         out += ["**Speed**:", ""] + [f"* {s}" for s in speed] + [""]
     out.append("Each script's full table, command and plots: [benchmarks/README.md](benchmarks/README.md).")
     return "\n".join(out)
+
+
+def _glance_feasibility(out: list[str]) -> None:
+    fe = _load("feasibility")
+    if not fe:
+        return
+    per = fe["by_train_size"]
+    sizes = [n for n in ("5", "6") if n in per]
+    if not sizes:
+        return
+    thesis = fe.get("thesis_table_5_2", {})
+    out += ["**Predicting feasibility from feasible assemblies only** (ROC AUC on balanced test sets, fitted and "
+            "tested on the same size, thesis Table 5.2; `binary` rows also train on infeasible ones):", "",
+            "| scorer | " + " | ".join(f"A{n}" for n in sizes) + " | thesis " + " / ".join(f"A{n}" for n in sizes)
+            + " | source |", "|---|" + "---|" * (len(sizes) + 2)]
+    for s in fe["scorers"]:
+        aucs = [_f(per[n][s]["by_test_size"][n]["roc_auc"]) for n in sizes]
+        th = thesis.get(s)
+        tcol = " / ".join(f"{v:.2f}" for v in th[: len(sizes)]) if th else "-"
+        out.append(f"| `{s}` | " + " | ".join(aucs) + f" | {tcol} | {_src('feasibility')} |")
+    w = (fe.get("wrapper") or {}).get("by_scorer", {})
+    if w:
+        out += ["", "`asp_gym.wrappers.FeasibilityFilter` on natural 3-7-part episodes, thresholds from feasible "
+                "data only: " + "; ".join(
+                    f"`{s}` rejects {_f(r['infeasible_rejected'], 3, pct=True)} of infeasible and "
+                    f"{_f(r['feasible_rejected'], 3, pct=True)} of feasible episodes, "
+                    f"{r['cpu_ms_mean']:.1f} ms of CPU per assembly" for s, r in w.items()) + f" ({_src('feasibility')})."]
+    out.append("")
+
+
+def _glance_bc_vs_rl(out: list[str]) -> None:
+    res = _load("bc_vs_rl")
+    if not res or not res.get("jobs"):
+        return
+    jobs = res["jobs"]
+    labels = {"expert": "expert (ceiling)", "masked_random": "masked-random",
+              "maskable_ppo_graph": "MaskablePPO + graph extractor", "maskable_ppo_graph_bc": "MaskablePPO + graph, from BC",
+              "ppo_graph": "PPO + graph", "dqn_graph": "DQN + graph", "maskable_ppo_mlp": "MaskablePPO + MLP",
+              "ppo_mlp": "PPO + MLP", "dqn_mlp": "DQN + MLP"}
+    bcs = sorted((v["demos"], k) for k, v in jobs.items() if k.startswith("bc_"))
+    rows = [(k, labels[k]) for k in ("expert", "masked_random") if k in jobs]
+    rows += [(k, f"BC (graph network), {d:,} demonstrations") for d, k in bcs]
+    rows += [(k, labels[k]) for k in labels if k in jobs and k not in ("expert", "masked_random")]
+    budgets = res.get("args", {})
+    short, long_ = budgets.get("search_budget_ms"), budgets.get("search_budget_long_ms")
+    out += [f"**Imitation versus RL on one env** ({res['test_assemblies']} held-out feasible assemblies of 3-7 parts; "
+            "greedy = the most probable action, MaskablePPO and BC among the valid ones; with search = the agent's "
+            "probabilities ordering a depth-first search over the env's validity table, the same time per episode "
+            "for every agent):", "",
+            f"| agent | env steps | training time | greedy success | dead end | with search, {short:g} ms | "
+            f"with search, {long_:g} ms | source |", "|---|---|---|---|---|---|---|---|"]
+    for k, label in rows:
+        v = jobs[k]
+        g = v["greedy"]
+        steps = f"{v['timesteps']:,}" if "timesteps" in v else "-"
+        wall = f"{v['train_seconds']:.0f} s" if "train_seconds" in v else "-"
+        search = _f(v["search"]["success_rate"], 3, pct=True) if "search" in v else "-"
+        search_long = _f(v["search_long"]["success_rate"], 3, pct=True) if "search_long" in v else "-"
+        out.append(f"| {label} | {steps} | {wall} | {_f(g['success_rate'], 3, pct=True)} | "
+                   f"{_f(g['dead_end_rate'], 3, pct=True)} | {search} | {search_long} | {_src('bc_vs_rl')} |")
+    out.append("")
+    et = _load("episode_throughput")
+    if et:
+        p = et["pool"]
+        out += [f"Episodes from a 20k-record dataset (stored validity tables, no MuJoCo at reset): "
+                f"{p['warm']['steps_per_cpu_s']:,.0f} masked-random steps per CPU-second end to end "
+                f"({p['cold']['steps_per_cpu_s']:,.0f} while every assembly is still new), "
+                f"{et['resets_parsed_records']['per_cpu_s']:,.0f} resets per CPU-second on new assemblies "
+                f"({_src('episode_throughput')}).", ""]
 
 
 # ------------------------------------------------------------------------------------------ benchmarks/README

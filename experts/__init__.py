@@ -3,14 +3,20 @@
 * :mod:`experts.search` -- :func:`solve` / :func:`solve_table` -> :class:`Solution`: exact search over the
   placement states of an assembly (feasibility, expert actions of every state, exact order counts, lazy
   enumeration, uniform sampling, failure states);
+* :mod:`experts.explain` -- :func:`explain_infeasible` -> :class:`InfeasibilityExplanation`: why an
+  assembly is infeasible (its kind, the largest placeable set, a reason per part left over);
 * :mod:`experts.policy` -- :class:`ExpertPolicy`: the expert acting in ``AssemblySeq-v0``;
 * :mod:`experts.dataset` -- the on-disk dataset format, :func:`load_dataset` -> :class:`Dataset` of
   :class:`Record` s (filters, seeded splits, k-fold, :attr:`Dataset.robot`), :class:`DatasetError`;
 * :mod:`experts.generate` -- :func:`generate_dataset` with a :class:`GenerationConfig` ->
   :class:`GenerationResult`: expert-labelled datasets in atomic, resumable shards;
+* :mod:`experts.ray_backend` -- the Ray backend of :func:`generate_dataset` (``backend="ray"``);
+* :mod:`experts.minari_export` -- :func:`export_minari`: expert episodes as a Minari dataset
+  (``asp-gym export-minari``, :mod:`experts.minari_cli`);
 * :mod:`experts.stats` -- :func:`compute_stats` / :func:`write_card`: the dataset card (Markdown + the
   thesis's Fig. 5.2 plots);
-* :mod:`experts.cli` -- the ``asp-gym generate`` and ``asp-gym dataset-stats`` commands.
+* :mod:`experts.cli` -- the ``asp-gym generate`` and ``asp-gym dataset-stats`` commands;
+  :mod:`experts.explain_cli` -- ``asp-gym explain``.
 
 Only the pure core of ``asp_gym`` is imported here; MuJoCo loads when a validity table is computed, a
 :class:`GenerationConfig` is checked or :attr:`Dataset.robot` is read.
@@ -18,8 +24,18 @@ Only the pure core of ``asp_gym`` is imported here; MuJoCo loads when a validity
 
 from __future__ import annotations
 
-from experts.dataset import FORMAT_NAME, FORMAT_VERSION, Dataset, DatasetError, Record, load_dataset
-from experts.generate import GenerationConfig, GenerationResult, generate_dataset
+from experts.dataset import (
+    FORMAT_NAME,
+    FORMAT_VERSION,
+    Dataset,
+    DatasetError,
+    DatasetLockedError,
+    Record,
+    load_dataset,
+)
+from experts.explain import InfeasibilityExplanation, InfeasibilityKind, explain_infeasible
+from experts.generate import GenerationConfig, GenerationInterrupted, GenerationResult, generate_dataset
+from experts.minari_export import episode_assembly, export_minari
 from experts.policy import ExpertPolicy
 from experts.search import Solution, brute_force_sequences, solve, solve_table
 from experts.stats import compute_stats, write_card
@@ -29,16 +45,23 @@ __all__ = [
     "solve",
     "solve_table",
     "brute_force_sequences",
+    "explain_infeasible",
+    "InfeasibilityExplanation",
+    "InfeasibilityKind",
     "ExpertPolicy",
     "Dataset",
     "Record",
     "DatasetError",
+    "DatasetLockedError",
     "load_dataset",
     "FORMAT_NAME",
     "FORMAT_VERSION",
     "GenerationConfig",
     "GenerationResult",
+    "GenerationInterrupted",
     "generate_dataset",
+    "export_minari",
+    "episode_assembly",
     "compute_stats",
     "write_card",
 ]

@@ -13,12 +13,14 @@ docstring), built with :mod:`asp_gym.cli_args`.
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import shlex
 import sys
 from collections.abc import Sequence
 
 from asp_gym.cli_args import add_dataclass_arguments, dataclass_from_arguments, field_help
 
-__all__ = ["register", "main", "generation_config_from_args"]
+__all__ = ["register", "main", "generation_config_from_args", "resume_command"]
 
 # GenerationConfig fields without a generated flag: size_weights has its own (it also takes the older
 # comma-separated form), generator_params is a mapping (Python API only).
@@ -51,12 +53,42 @@ def generation_config_from_args(args: argparse.Namespace):
                                     size_weights=weights or None)
 
 
+def resume_command(path: str, num: int, config, progress: bool = True) -> str:
+    """The ``asp-gym generate ... --resume`` command line that continues a generation of ``num``
+    assemblies with ``config`` into ``path`` (flags only for fields that differ from the defaults)."""
+    from experts.generate import GenerationConfig
+
+    default = GenerationConfig()
+    argv = ["asp-gym", "generate", str(path), "--num", str(num)]
+    for f in dataclasses.fields(config):
+        value = getattr(config, f.name)
+        if f.name == "generator_params" or value == getattr(default, f.name):
+            continue
+        flag = "--" + f.name.replace("_", "-")
+        if value is None:
+            argv += [flag, "none"]
+        elif isinstance(value, tuple):
+            argv += [flag, *(f"{v:g}" if isinstance(v, float) else str(v) for v in value)]
+        else:
+            argv += [flag, str(value)]
+    if not progress:
+        argv.append("--no-progress")
+    return shlex.join([*argv, "--resume"])
+
+
 def _generate(args: argparse.Namespace) -> int:
-    from experts.generate import generate_dataset
+    from asp_gym.errors import Interrupted
+    from experts.generate import GenerationInterrupted, generate_dataset
 
     config = generation_config_from_args(args)
-    res = generate_dataset(args.path, args.num, config, resume=args.resume, progress=args.progress,
-                           max_new_shards=args.max_new_shards)
+    try:
+        res = generate_dataset(args.path, args.num, config, resume=args.resume, progress=args.progress,
+                               max_new_shards=args.max_new_shards)
+    except GenerationInterrupted as exc:
+        r = exc.result
+        raise Interrupted(f"stopped by a signal: {r.shards_done} of {r.num_shards} shards ({r.num_records} "
+                          f"assemblies) are finished and kept in {r.path}; continue with: "
+                          f"{resume_command(args.path, args.num, config, args.progress)}", exc.signum) from None
     share = res.num_feasible / res.num_records if res.num_records else 0.0
     print(
         f"{res.path}: {res.num_records} assemblies ({res.num_feasible} feasible, {res.num_infeasible} infeasible, "
@@ -68,9 +100,15 @@ def _generate(args: argparse.Namespace) -> int:
 
 
 def _stats(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from asp_gym.files import check_output_dir
+    from experts.dataset import read_manifest
     from experts.stats import write_card
 
-    card = write_card(args.path, args.out)
+    read_manifest(args.path)  # a dataset directory (DatasetError otherwise), before any work
+    out = check_output_dir(args.out if args.out is not None else Path(args.path) / "card", "card directory")
+    card = write_card(args.path, out)
     print(f"wrote {card}")
     return 0
 
@@ -105,17 +143,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run one of this module's subcommands; returns the exit code (2 on a user error: a bad argument or a
-    missing, corrupt or mismatched dataset, printed as one line ``asp-gym <command>: error: ...``)."""
+    """Run one of this module's subcommands; returns the exit status (a user error is one line
+    ``asp-gym <command>: error: ...`` with the status of its class, see :func:`asp_gym.cli.run`)."""
+    from asp_gym.cli import run
+
     parser = argparse.ArgumentParser(prog="asp-gym", description="expert dataset tools")
     sub = parser.add_subparsers(dest="command", required=True)
     register(sub)
-    args = parser.parse_args(argv)
-    try:
-        return args.func(args)
-    except (ValueError, OSError) as exc:  # DatasetError and InvalidRobotError are ValueErrors
-        print(f"asp-gym {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+    return run(parser, argv)
 
 
 if __name__ == "__main__":

@@ -59,11 +59,12 @@ described in :mod:`experts.generate`.
 from __future__ import annotations
 
 import dataclasses
-import gzip
 import hashlib
 import json
 import math
 import os
+import re
+import zlib
 from collections import defaultdict
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
@@ -71,8 +72,9 @@ from typing import TYPE_CHECKING, Any, overload
 
 import numpy as np
 
-from asp_gym.assembly import Assembly
+from asp_gym.assembly import MAX_ASSEMBLY_PARTS, Assembly
 from asp_gym.core import ValidityTable
+from asp_gym.errors import EXIT_BUSY, EXIT_DATASET, AspGymError
 from experts.search import Solution, solve_table
 
 if TYPE_CHECKING:
@@ -83,6 +85,7 @@ __all__ = [
     "FORMAT_VERSION",
     "MANIFEST",
     "DatasetError",
+    "DatasetLockedError",
     "Record",
     "Dataset",
     "load_dataset",
@@ -98,10 +101,32 @@ FORMAT_VERSION = 1
 MANIFEST = "manifest.json"
 """File name of the manifest inside a dataset directory."""
 
+MAX_MANIFEST_BYTES = 64 << 20
+"""Largest manifest accepted [bytes] (a 20,000-assembly dataset's is ~30 KB)."""
 
-class DatasetError(ValueError):
+MAX_RECORD_BYTES = 256 << 10
+"""Largest decompressed shard line accepted, per record [bytes] (a 24-part record is ~5 KB); bounds the
+memory a corrupt or hostile shard can make the reader allocate."""
+
+MAX_VARIANTS = 64
+"""Largest number of grasp-variant slots per part a stored table may declare."""
+
+_SHARD_FILE = re.compile(r"shard-\d{5,}\.jsonl\.gz")
+_SHA256 = re.compile(r"[0-9a-f]{64}")
+
+
+class DatasetError(AspGymError, ValueError):
     """A dataset directory, manifest or shard is missing, corrupt, of an unknown version, or does not
     match the arguments of a resumed generation. The message names the file (and line)."""
+
+    exit_code = EXIT_DATASET
+
+
+class DatasetLockedError(DatasetError):
+    """Another process holds the generation lock of a dataset directory (the message names its pid and
+    host), or the lock file cannot be taken."""
+
+    exit_code = EXIT_BUSY
 
 
 # ---------------------------------------------------------------------------------------- table codec
@@ -122,12 +147,31 @@ def table_from_json(d: dict[str, Any]) -> ValidityTable:
 
     :raises ValueError: when a field is missing or has the wrong shape.
     """
+    if not isinstance(d, dict):
+        raise ValueError(f"expected an object, got {type(d).__name__}")
     for key in ("variants", "reachable", "blocked_by", "neighbours", "first_allowed"):
         if key not in d:
             raise ValueError(f"field 'table.{key}': missing")
-    k = int(d["variants"])
-    reach = np.array([[(int(m) >> j) & 1 for j in range(k)] for m in d["reachable"]], dtype=bool)
+    k = d["variants"]
+    if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= MAX_VARIANTS:
+        raise ValueError(f"field 'table.variants': {k!r} is not an integer in [1, {MAX_VARIANTS}]")
+    for key in ("reachable", "blocked_by", "neighbours", "first_allowed"):
+        v = d[key]
+        if not isinstance(v, list) or len(v) > MAX_ASSEMBLY_PARTS:
+            raise ValueError(f"field 'table.{key}': expected a list of at most {MAX_ASSEMBLY_PARTS} entries")
     n = len(d["reachable"])
+    full = (1 << n) - 1
+    for key in ("reachable", "neighbours", "first_allowed"):
+        if len(d[key]) != n or any(isinstance(m, bool) or not isinstance(m, int) or m < 0 for m in d[key]):
+            raise ValueError(f"field 'table.{key}': expected {n} non-negative integers")
+    if any(m >> k for m in d["reachable"]) or any(m & ~full for m in d["neighbours"]) \
+            or any(m > 1 for m in d["first_allowed"]):
+        raise ValueError("field 'table': a bitmask has bits beyond the parts or variants")
+    rows = d["blocked_by"]
+    if len(rows) != n or any(not isinstance(r, list) or len(r) != k for r in rows) or any(
+            isinstance(m, bool) or not isinstance(m, int) or m < 0 or m & ~full for r in rows for m in r):
+        raise ValueError(f"field 'table.blocked_by': expected {n} lists of {k} bitmasks over the parts")
+    reach = np.array([[(int(m) >> j) & 1 for j in range(k)] for m in d["reachable"]], dtype=bool)
     blocked = np.array(d["blocked_by"], dtype=np.int64).reshape(n, k) if n else np.zeros((0, k), np.int64)
     return ValidityTable(
         reachable=reach.reshape(n, k),
@@ -157,11 +201,16 @@ class Record:
         try:
             self.index = _field(raw, "index", int)
             self.num_parts = _field(raw, "num_parts", int)
+            if not 1 <= self.num_parts <= MAX_ASSEMBLY_PARTS:
+                raise ValueError(f"field 'num_parts': {self.num_parts} is not in [1, {MAX_ASSEMBLY_PARTS}]")
             self.feasible = _field(raw, "feasible", bool)
             ns = raw.get("num_sequences")
-            if isinstance(ns, bool) or not isinstance(ns, (str, int)):
-                raise ValueError(f"field 'num_sequences': expected a decimal string, got {ns!r}")
+            if isinstance(ns, bool) or not isinstance(ns, (str, int)) or (
+                    isinstance(ns, str) and not (ns.isascii() and ns.isdigit() and len(ns) <= 30)):
+                raise ValueError(f"field 'num_sequences': expected a decimal string, got {_short(ns)}")
             self.num_sequences = int(ns)
+            if self.num_sequences < 0:
+                raise ValueError(f"field 'num_sequences': {self.num_sequences} is negative")
             for key in ("assembly", "table"):
                 if not isinstance(raw.get(key), dict):
                     raise ValueError(f"field {key!r}: missing or not an object")
@@ -225,13 +274,30 @@ class Record:
                 f"num_sequences={self.num_sequences})")
 
 
+def _short(v: Any) -> str:
+    text = repr(v)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
 def _field(raw: dict[str, Any], key: str, typ: type):
     v = raw.get(key)
     if typ is int and (isinstance(v, bool) or not isinstance(v, int)):
-        raise ValueError(f"field {key!r}: expected an integer, got {v!r}")
+        raise ValueError(f"field {key!r}: expected an integer, got {_short(v)}")
     if typ is bool and not isinstance(v, bool):
-        raise ValueError(f"field {key!r}: expected true/false, got {v!r}")
+        raise ValueError(f"field {key!r}: expected true/false, got {_short(v)}")
     return v
+
+
+def _json_loads(text: str | bytes) -> Any:
+    """``json.loads`` whose every failure is a ValueError with a one-line reason."""
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"line {exc.lineno}: invalid JSON: {exc.msg}") from None
+    except RecursionError:
+        raise ValueError("invalid JSON: nested too deeply") from None
+    except ValueError as exc:  # an integer longer than int() converts
+        raise ValueError(f"invalid JSON: {str(exc).split(';')[0]}") from None
 
 
 def record_to_json(index: int, assembly: Assembly, table: ValidityTable, sol: Solution) -> dict[str, Any]:
@@ -296,7 +362,7 @@ class Dataset(Sequence[Record]):
 
         where = MANIFEST if self.path is None else self.path / MANIFEST
         name = params.get("robot")
-        if name not in ROBOTS:
+        if not isinstance(name, str) or name not in ROBOTS:
             raise DatasetError(f"{where}: field 'params.robot': unknown robot {name!r}; known robots: "
                                f"{', '.join(sorted(ROBOTS))} (the dataset needs the robot it was generated with)")
         spec = get_robot(name)
@@ -414,12 +480,19 @@ def read_manifest(path: str | os.PathLike) -> dict[str, Any]:
     if not mpath.is_file():
         raise DatasetError(f"{mpath}: not found (is {path} a dataset directory?)")
     try:
-        text = mpath.read_text(encoding="utf-8")
-        m = json.loads(text)
+        size = mpath.stat().st_size
+        if size > MAX_MANIFEST_BYTES:
+            raise DatasetError(f"{mpath}: {size:,} bytes is larger than the {MAX_MANIFEST_BYTES:,}-byte limit of "
+                               "a manifest")
+        m = _json_loads(mpath.read_bytes().decode("utf-8"))
     except UnicodeDecodeError as exc:
-        raise DatasetError(f"{mpath}: not UTF-8 text: {exc}") from None
-    except json.JSONDecodeError as exc:
-        raise DatasetError(f"{mpath}: line {exc.lineno}: invalid JSON: {exc.msg}") from None
+        raise DatasetError(f"{mpath}: not UTF-8 text (byte offset {exc.start})") from None
+    except ValueError as exc:
+        if isinstance(exc, DatasetError):
+            raise
+        raise DatasetError(f"{mpath}: {exc}") from None
+    except OSError as exc:
+        raise DatasetError(f"{mpath}: cannot read ({exc.strerror or exc})") from None
     if not isinstance(m, dict):
         raise DatasetError(f"{mpath}: expected a JSON object")
     if m.get("format") != FORMAT_NAME:
@@ -432,9 +505,25 @@ def read_manifest(path: str | os.PathLike) -> dict[str, Any]:
     for key, typ in (("params", dict), ("shards", list), ("num_shards", int), ("complete", bool)):
         if not isinstance(m.get(key), typ):
             raise DatasetError(f"{mpath}: field {key!r}: missing or not a {typ.__name__}")
+    if m["num_shards"] < 0 or isinstance(m["num_shards"], bool):
+        raise DatasetError(f"{mpath}: field 'num_shards': {m['num_shards']!r} is not a non-negative integer")
+    seen: set[int] = set()
     for j, s in enumerate(m["shards"]):
         if not isinstance(s, dict) or not all(k in s for k in ("index", "file", "num_records", "sha256")):
             raise DatasetError(f"{mpath}: field 'shards[{j}]': needs index, file, num_records and sha256")
+        i, f, nr, sha = s["index"], s["file"], s["num_records"], s["sha256"]
+        if isinstance(i, bool) or not isinstance(i, int) or not 0 <= i < m["num_shards"] or i in seen:
+            raise DatasetError(f"{mpath}: field 'shards[{j}].index': {_short(i)} is not a distinct shard index "
+                               f"in [0, {m['num_shards']})")
+        seen.add(i)
+        if not isinstance(f, str) or not _SHARD_FILE.fullmatch(f):  # a plain name: never a path out of the dir
+            raise DatasetError(f"{mpath}: field 'shards[{j}].file': {_short(f)} is not a shard file name "
+                               "like 'shard-00000.jsonl.gz'")
+        if isinstance(nr, bool) or not isinstance(nr, int) or nr < 0:
+            raise DatasetError(f"{mpath}: field 'shards[{j}].num_records': {_short(nr)} is not a non-negative "
+                               "integer")
+        if not isinstance(sha, str) or not _SHA256.fullmatch(sha):
+            raise DatasetError(f"{mpath}: field 'shards[{j}].sha256': {_short(sha)} is not a sha256 hex digest")
     return m
 
 
@@ -455,25 +544,45 @@ def _read_shard(path: Path, entry: dict[str, Any], verify: bool) -> list[Record]
     data = fpath.read_bytes()
     if verify and _sha256(data) != entry["sha256"]:
         raise DatasetError(f"{fpath}: sha256 does not match {MANIFEST} (the file changed after it was written)")
+    limit = MAX_RECORD_BYTES * (int(entry["num_records"]) + 1)
     try:
-        text = gzip.decompress(data).decode("utf-8")
-    except (OSError, EOFError, UnicodeDecodeError) as exc:
+        text = _gunzip(data, limit).decode("utf-8")
+    except (OSError, EOFError, zlib.error, UnicodeDecodeError) as exc:
         raise DatasetError(f"{fpath}: not a readable gzip JSON Lines file: {exc}") from None
+    except MemoryError:
+        raise DatasetError(f"{fpath}: decompresses to more than {limit:,} bytes for {entry['num_records']} "
+                           "records; the file is corrupt") from None
     out = []
     for lineno, line in enumerate(text.splitlines(), start=1):
         if not line.strip():
             continue
         where = f"{fpath}:{lineno}"
         try:
-            raw = json.loads(line)
-        except json.JSONDecodeError as exc:
-            raise DatasetError(f"{fpath}: line {lineno}: invalid JSON: {exc.msg}") from None
+            raw = _json_loads(line)
+        except ValueError as exc:
+            raise DatasetError(f"{fpath}: line {lineno}: {str(exc).removeprefix('line 1: ')}") from None
         if not isinstance(raw, dict):
             raise DatasetError(f"{fpath}: line {lineno}: expected a JSON object")
         out.append(Record(raw, where))
     if len(out) != entry["num_records"]:
         raise DatasetError(f"{fpath}: {len(out)} records, but {MANIFEST} says {entry['num_records']}")
     return out
+
+
+def _gunzip(data: bytes, limit: int) -> bytes:
+    """Decompress gzip ``data`` (one or more members), refusing (MemoryError) to produce more than ``limit``
+    bytes; raises OSError/EOFError/zlib.error on corrupt data."""
+    out = bytearray()
+    while data:
+        d = zlib.decompressobj(16 + zlib.MAX_WBITS)
+        chunk = d.decompress(data, limit + 1 - len(out))
+        out += chunk
+        if len(out) > limit or d.unconsumed_tail:
+            raise MemoryError
+        if not d.eof:
+            raise EOFError("compressed file ended before the end-of-stream marker was reached")
+        data = d.unused_data.lstrip(b"\x00")
+    return bytes(out)
 
 
 def load_dataset(path: str | os.PathLike, *, allow_incomplete: bool = False, verify: bool = True) -> Dataset:

@@ -1,5 +1,7 @@
 import os
 
+import pytest
+
 # Offscreen rendering backend; must be set before MuJoCo is imported anywhere.
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -12,3 +14,14 @@ def pytest_configure(config):
     except ImportError:  # pragma: no cover
         return
     torch.set_num_threads(1)
+
+
+@pytest.fixture(scope="session")
+def ray_cluster():
+    """One local 2-CPU Ray cluster per test process (starting one takes seconds), for the Ray backend's
+    tests; yields its address (for ``--address``). Tasks submitted from this process reuse its workers."""
+    import ray
+
+    ray.init(address="local", num_cpus=2, include_dashboard=False, logging_level="WARNING")
+    yield ray.get_runtime_context().gcs_address
+    ray.shutdown()

@@ -12,7 +12,8 @@ from gymnasium import spaces
 
 from asp_gym.assembly import MAX_ASSEMBLY_PARTS, Assembly
 from asp_gym.core import FailureReason, ValidityTable, parts_from_state
-from asp_gym.features import part_workspace_cm
+from asp_gym.episodes import EpisodeItem, EpisodePool, build_pool, is_item_with_table, resolve_item
+from asp_gym.features import part_workspace_cm, surface_contact_cm, surface_workspace_m
 from asp_gym.generator import AssemblyGenerator
 from asp_gym.graph import MAX_DISTANCE_CM, AssemblyGraph
 from asp_gym.parts import MAX_SURFACES_PER_PART
@@ -20,7 +21,7 @@ from asp_gym.sim.robot import RobotSpec, get_robot
 
 __all__ = ["AssemblySeqEnv"]
 
-AssemblySource = Sequence[Assembly] | Callable[[np.random.Generator], Assembly] | None
+AssemblySource = Sequence[EpisodeItem] | Callable[[np.random.Generator], Assembly] | None
 
 
 class AssemblySeqEnv(gym.Env):
@@ -39,7 +40,9 @@ class AssemblySeqEnv(gym.Env):
 
     ## Action Space
     ``Discrete(max_parts)``: action ``i`` places part ``i`` (parts numbered as in the thesis, from the one
-    closest to the world origin = robot base). Indices ``>= assembly.num_parts`` are padding.
+    closest to the world origin = robot base). Indices ``>= assembly.num_parts`` are padding. An action is
+    a Python int or a NumPy integer (a 0-d integer array too); anything else (bool, float, str, a shaped
+    array) raises ``TypeError``, and an integer outside ``[0, max_parts)`` raises ``ValueError``.
 
     ## Observation Space
     A ``Dict`` of padded arrays holding the thesis's assembly graph at the current state
@@ -55,16 +58,28 @@ class AssemblySeqEnv(gym.Env):
     | ``surface_relation``| (M, M)   | float32 | 1 same part, -1 orthogonal, parallel distance [cm], 0 self      |
     | ``part_workspace``  | (P, 3)   | float32 | only with ``workspace_features=True``: ``[radius, x, y]`` [cm] of |
     |                     |          |         | each part centre in the robot base frame                        |
+    | ``surface_workspace``| (M, 4)  | float32 | only with ``geometry_features=True``: ``[nx, ny, x_m, y_m]``,    |
+    |                     |          |         | each face's outward normal and centre in the robot base frame   |
+    | ``surface_contact`` | (M, M, 4)| float32 | only with ``geometry_features=True``: ``[facing, overlap_cm,``   |
+    |                     |          |         | ``lo_cm, hi_cm]`` of every face pair                            |
 
     The graph is invariant to rotating or mirroring the whole assembly. Reachability, however, depends
     on where the assembly sits relative to the robot base, which the graph cannot see; ``part_workspace``
     exposes it for learners that want it (it is not rotation invariant, by design).
+    ``geometry_features`` adds the face geometry of :func:`asp_gym.features.surface_workspace_m` and
+    :func:`asp_gym.features.surface_contact_cm`, the inputs of graph learners with geometric features.
+    The state-independent arrays are built once per assembly and kept, so a reset only copies them.
 
     ## Starting State
     Nothing placed. The assembly comes from ``options["assembly"]`` if given, else from the episode
     source: a sequence of assemblies (drawn uniformly with the env's seeded RNG) or a sampler callable
     ``sampler(np_random) -> Assembly``; by default a seeded :class:`asp_gym.generator.AssemblyGenerator`
     of ``min_parts``..``max_parts`` parts (a natural mix of feasible and infeasible assemblies).
+    Items of a sequence (and ``options["assembly"]``) may carry their validity table: any object with
+    ``.assembly`` and ``.table`` (:class:`asp_gym.episodes.AssemblyWithTable`, e.g. the records of
+    ``experts.load_dataset(path)`` or a split of it); then no MuJoCo check runs at reset. With
+    ``pool_size=N`` and no ``assemblies``, N generated assemblies and their tables are built up front
+    (:func:`asp_gym.episodes.build_pool`, in worker processes) and episodes are drawn from them.
 
     ## Rewards
     ``reward_step`` (default 0) for a valid placement that does not finish, ``reward_success`` (default
@@ -91,12 +106,21 @@ class AssemblySeqEnv(gym.Env):
     :param max_parts: padding size of the observation/action spaces and largest generated assembly.
     :param assemblies: the episode source (see Starting State); each assembly must have at most
         ``max_parts`` parts.
-    :param robot: a :class:`asp_gym.sim.RobotSpec` or registered robot name (default ``"iiwa7"``).
+    :param robot: a :class:`asp_gym.sim.RobotSpec` or registered robot name (default: the robot of
+        ``assemblies`` when it records one, like an expert dataset, else ``"iiwa7"``); a robot other
+        than the one a dataset's tables were built for raises ValueError.
     :param render_mode: ``"rgb_array"`` (MuJoCo offscreen, placed parts solid, pending parts as ghosts,
         the arm at its last placement) or ``"ansi"`` (a text plan view).
     :param workspace_features: add ``part_workspace`` to the observation.
+    :param geometry_features: add ``surface_workspace`` and ``surface_contact`` to the observation.
+    :param pool_size: without ``assemblies``: draw episodes from this many generated assemblies whose
+        tables are built at construction (0: a fresh assembly and table at every reset).
+    :param pool_seed: seed of the pool's assemblies.
+    :param pool_workers: processes building the pool's tables (None: every available CPU).
     :param reward_step, reward_success, reward_failure: reward values (see Rewards).
-    :param table_cache_size: number of validity tables kept (an LRU keyed by assembly).
+    :param table_cache_size: number of validity tables and observation templates kept for assemblies
+        from a sampler or ``options["assembly"]`` (an LRU keyed by assembly); a sequence source keeps
+        those of all its items.
     :param render_size: (height, width) of rgb_array frames [px].
 
     ## Version History
@@ -118,6 +142,10 @@ class AssemblySeqEnv(gym.Env):
         reward_failure: float = -1.0,
         table_cache_size: int = 4096,
         render_size: tuple[int, int] = (480, 640),
+        geometry_features: bool = False,
+        pool_size: int = 0,
+        pool_seed: int = 0,
+        pool_workers: int | None = None,
     ) -> None:
         if not 1 <= max_parts <= MAX_ASSEMBLY_PARTS:
             raise ValueError(f"max_parts={max_parts} must be in [1, {MAX_ASSEMBLY_PARTS}]")
@@ -127,13 +155,17 @@ class AssemblySeqEnv(gym.Env):
             raise ValueError(f"render_mode={render_mode!r} is not one of {self.metadata['render_modes']}")
         self.min_parts, self.max_parts = int(min_parts), int(max_parts)
         self.max_surfaces = MAX_SURFACES_PER_PART * self.max_parts
-        self.robot = get_robot(robot)
+        self.robot = _episode_robot(assemblies, robot)
         self.render_mode = render_mode
         self.render_size = tuple(render_size)
         self.workspace_features = bool(workspace_features)
+        self.geometry_features = bool(geometry_features)
         self.reward_step, self.reward_success, self.reward_failure = (
             float(reward_step), float(reward_success), float(reward_failure))
-        self._source = self._make_source(assemblies)
+        self._pool, self._source = self._make_source(assemblies, int(pool_size), int(pool_seed), pool_workers)
+        npool = len(self._pool) if self._pool is not None else 0
+        self._pool_static: list[tuple[AssemblyGraph, dict[str, np.ndarray]] | None] = [None] * npool
+        self._pool_tables: list[ValidityTable | None] = [None] * npool  # for pooled bare assemblies
         self._table_cache: OrderedDict[Assembly, ValidityTable] = OrderedDict()
         self._obs_cache: OrderedDict[Assembly, tuple[AssemblyGraph, dict[str, np.ndarray]]] = OrderedDict()
         self._table_cache_size = int(table_cache_size)
@@ -149,6 +181,9 @@ class AssemblySeqEnv(gym.Env):
         }
         if self.workspace_features:
             obs["part_workspace"] = spaces.Box(-MAX_DISTANCE_CM, MAX_DISTANCE_CM, (p, 3), np.float32)
+        if self.geometry_features:
+            obs["surface_workspace"] = spaces.Box(-MAX_DISTANCE_CM, MAX_DISTANCE_CM, (m, 4), np.float32)
+            obs["surface_contact"] = spaces.Box(-MAX_DISTANCE_CM, MAX_DISTANCE_CM, (m, m, 4), np.float32)
         self.observation_space = spaces.Dict(obs)
         self.action_space = spaces.Discrete(p)
 
@@ -165,20 +200,27 @@ class AssemblySeqEnv(gym.Env):
         self._renderer = None
 
     # ------------------------------------------------------------------ episode source
-    def _make_source(self, assemblies: AssemblySource) -> Callable[[np.random.Generator], Assembly]:
+    def _make_source(self, assemblies: AssemblySource, pool_size: int, pool_seed: int, pool_workers: int | None
+                     ) -> tuple[EpisodePool | None, Callable[[np.random.Generator], Assembly] | None]:
+        """``(pool, None)`` for a sequence (or a pre-built pool), ``(None, sampler)`` otherwise."""
+        if pool_size < 0:
+            raise ValueError(f"pool_size={pool_size} must be >= 0 (0: a fresh assembly at every reset)")
+        if pool_size and assemblies is not None:
+            raise ValueError("pool_size: builds a pool from the default generator; it cannot be combined with "
+                             "assemblies (pass only one of them)")
+        if pool_size:
+            items = build_pool(pool_size, min_parts=self.min_parts, max_parts=self.max_parts, robot=self.robot,
+                               seed=pool_seed, workers=pool_workers)
+            return EpisodePool(items, self.max_parts), None
         if assemblies is None:
             gen = AssemblyGenerator(min_parts=self.min_parts, max_parts=self.max_parts)
-            return gen.sample
+            return None, gen.sample
         if callable(assemblies):
-            return assemblies
-        items = tuple(assemblies)
-        if not items:
-            raise ValueError("assemblies: the episode source is an empty sequence")
-        for i, a in enumerate(items):
-            if not isinstance(a, Assembly):
-                raise TypeError(f"assemblies[{i}]: expected an Assembly, got {type(a).__name__}")
-            self._check_size(a, f"assemblies[{i}]")
-        return lambda rng: items[int(rng.integers(len(items)))]
+            return None, assemblies
+        if isinstance(assemblies, (Assembly, str)) or is_item_with_table(assemblies):
+            raise TypeError(f"assemblies: expected a sequence of assemblies (or of records), got one "
+                            f"{type(assemblies).__name__}; wrap it in a list")
+        return EpisodePool(assemblies, self.max_parts), None
 
     def _check_size(self, assembly: Assembly, where: str) -> None:
         if assembly.num_parts > self.max_parts:
@@ -209,20 +251,31 @@ class AssemblySeqEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         options = options or {}
-        assembly = options.get("assembly")
-        if assembly is None:
-            assembly = self._source(self.np_random)
-        if not isinstance(assembly, Assembly):
-            raise TypeError(f"options['assembly']: expected an Assembly, got {type(assembly).__name__}")
-        self._check_size(assembly, "options['assembly']")
+        item = options.get("assembly")
+        if item is None and self._pool is not None:
+            i = self._pool.draw(self.np_random)
+            assembly, table = self._pool.get(i)
+            if table is None:
+                table = self._pool_tables[i]
+                if table is None:
+                    table = self._pool_tables[i] = self.checker.table(assembly)
+            cached = self._pool_static[i]
+            if cached is None:
+                cached = self._pool_static[i] = self._build_static_obs(assembly)
+        else:
+            where = "options['assembly']" if item is not None else "the sampler's assembly"
+            assembly, table = resolve_item(self._source(self.np_random) if item is None else item, where)
+            self._check_size(assembly, where)
+            if table is None:
+                table = self.validity_table(assembly)
+            cached = self._obs_cache.get(assembly)
+            if cached is None:
+                cached = self._build_static_obs(assembly)
+                self._obs_cache[assembly] = cached
+                if len(self._obs_cache) > self._table_cache_size:
+                    self._obs_cache.popitem(last=False)
         self.assembly = assembly
-        self.table = self.validity_table(assembly)
-        cached = self._obs_cache.get(assembly)
-        if cached is None:
-            cached = self._build_static_obs(assembly)
-            self._obs_cache[assembly] = cached
-            if len(self._obs_cache) > self._table_cache_size:
-                self._obs_cache.popitem(last=False)
+        self.table = table
         self.graph, self._static_obs = cached
         self._bit_index = np.arange(self.graph.num_parts)
         self.state = 0
@@ -235,10 +288,21 @@ class AssemblySeqEnv(gym.Env):
     def step(self, action):
         if self.assembly is None:
             raise RuntimeError("call reset() before step()")
+        # An action is a part index: a Python int or a NumPy integer scalar (SB3 passes np.int64, sometimes
+        # as a 0-d array). A bool, float, str or shaped array is refused, not coerced by int().
+        if isinstance(action, np.ndarray) and action.shape == () and np.issubdtype(action.dtype, np.integer):
+            action = action[()]
+        if isinstance(action, bool) or not isinstance(action, (int, np.integer)):
+            text = repr(action) if len(repr(action)) <= 60 else repr(action)[:57] + "..."
+            raise TypeError(f"action {text} ({type(action).__name__}): expected an integer part index in "
+                            f"[0, {self.max_parts}) (a Python int or a NumPy integer scalar)")
+        a = int(action)
+        if not 0 <= a < self.max_parts:
+            raise ValueError(f"action {a} is outside the action space Discrete({self.max_parts}): expected a part "
+                             f"index in [0, {self.max_parts})")
         if self._done:
             info = dict(self._last_info, action_mask=self.action_masks())
             return self._obs(), 0.0, True, False, info
-        a = int(action)
         table = self.table
         reason, blockers = table.reason(self.state, a) if a < table.num_parts else (FailureReason.NOT_A_PART, ())
         if reason is not None:
@@ -299,13 +363,22 @@ class AssemblySeqEnv(gym.Env):
             ws = np.zeros((p, 3), np.float32)
             ws[:n] = part_workspace_cm(assembly, self.robot)
             static["part_workspace"] = ws
+        if self.geometry_features:
+            sws = np.zeros((m, 4), np.float32)
+            sws[:k] = surface_workspace_m(assembly, self.robot)
+            static["surface_workspace"] = sws
+            contact = np.zeros((m, m, 4), np.float32)
+            contact[:k, :k] = surface_contact_cm(assembly)
+            static["surface_contact"] = contact
         for v in static.values():
             v.setflags(write=False)
         return g, static
 
     def _obs(self) -> dict[str, np.ndarray]:
         obs = {k: v.copy() for k, v in self._static_obs.items()}
-        obs["part_features"][: self.graph.num_parts, 0] = (self.state >> self._bit_index) & 1
+        n = self.graph.num_parts
+        flags = _assembled_flags(n)
+        obs["part_features"][:n, 0] = flags[self.state] if flags is not None else (self.state >> self._bit_index) & 1
         return obs
 
     def _info(self, failure: str | None, detail: dict | None, success: bool = False) -> dict[str, Any]:
@@ -352,8 +425,39 @@ class AssemblySeqEnv(gym.Env):
         state["_checker"] = None
         state["_renderer"] = None
         state["_obs_cache"] = OrderedDict()
+        state["_pool_static"] = [None] * len(self._pool_static)  # rebuilt lazily
         return state
 
     def parts_placed(self) -> tuple[int, ...]:
         """Placed part indices (sorted)."""
         return parts_from_state(self.state)
+
+
+_FLAG_TABLES: dict[int, np.ndarray] = {}
+
+
+def _assembled_flags(n: int) -> np.ndarray | None:
+    """(2**n, n) float32 assembled-flags of every state of n parts (n <= 12; None above: computed per step)."""
+    table = _FLAG_TABLES.get(n)
+    if table is None and n <= 12:
+        states = np.arange(1 << n)[:, None]
+        table = _FLAG_TABLES[n] = ((states >> np.arange(n)[None, :]) & 1).astype(np.float32)
+        table.setflags(write=False)
+    return table
+
+
+def _episode_robot(assemblies: AssemblySource, robot: RobotSpec | str | None) -> RobotSpec:
+    """The env's robot: ``robot``, else the robot an episode source records (an expert dataset's
+    ``.robot``), else the default; a ``robot`` that differs from the recorded one raises ValueError."""
+    recorded = None if assemblies is None or callable(assemblies) else getattr(assemblies, "robot", None)
+    if not isinstance(recorded, RobotSpec):
+        return get_robot(robot)
+    if robot is None:
+        return recorded
+    spec = get_robot(robot)
+    if (spec.name, tuple(spec.base_pos_m), float(spec.base_yaw_deg)) != (
+            recorded.name, tuple(recorded.base_pos_m), float(recorded.base_yaw_deg)):
+        raise ValueError(f"robot={spec.name!r}: the assemblies' validity tables were built for robot "
+                         f"{recorded.name!r} (base at {tuple(recorded.base_pos_m)} m, yaw {recorded.base_yaw_deg} "
+                         f"deg); leave robot unset or use a dataset generated with --robot {spec.name}")
+    return spec

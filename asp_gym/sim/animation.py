@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,10 +27,11 @@ import numpy as np
 
 from asp_gym.assembly import Assembly
 from asp_gym.core import FailureReason, ValidityTable, parts_from_state
+from asp_gym.files import atomic_path, check_output_file
 from asp_gym.parts import PART_DIMS
 from asp_gym.sim.checker import PlacementChecker
 from asp_gym.sim.grasps import descent_targets, finger_opening_m
-from asp_gym.sim.render import SceneRenderer, framing_camera
+from asp_gym.sim.render import MAX_FRAME_PX, SceneRenderer, framing_camera
 from asp_gym.sim.robot import RobotSpec
 
 __all__ = ["check_gif_path", "render_sequence_frames", "render_sequence_gif"]
@@ -53,7 +53,7 @@ MIN_VIEW_M = 0.3
 """The view covers at least a square of this side around the assembly's centre on the table [m], so
 that a small assembly is not shown as a close-up of the gripper."""
 
-_MAX_FRAME_PX = (960, 1280)  # (height, width) of the scene's offscreen buffer (scene_template)
+_MAX_FRAME_PX = MAX_FRAME_PX  # (height, width) of the scene's offscreen buffer (scene_template)
 
 
 @dataclass(frozen=True)
@@ -70,26 +70,12 @@ class _Step:
 
 def check_gif_path(path: str | os.PathLike) -> Path:
     """The output path of a GIF, checked before any work: it must end in ``.gif``, must not be a
-    directory, and its parent directory must exist or be creatable (it is not created here).
+    directory, and its parent directory must exist or be creatable and be writable (nothing is created
+    here).
 
-    :raises ValueError: with a one-line message saying what to fix.
+    :raises OutputPathError: (a ValueError) with a one-line message saying what to fix.
     """
-    p = Path(os.fspath(path)).expanduser()
-    if p.suffix.lower() != ".gif":
-        raise ValueError(f"output {str(p)!r} must end in .gif")
-    if p.is_dir():
-        raise ValueError(f"output {str(p)!r} is a directory; give a file name ending in .gif")
-    parent = p.parent
-    ancestor = parent
-    while not ancestor.exists():
-        if ancestor.parent == ancestor:
-            break
-        ancestor = ancestor.parent
-    if not ancestor.is_dir():
-        raise ValueError(f"output directory {str(parent)!r} cannot be created: {str(ancestor)!r} is a file")
-    if not os.access(ancestor, os.W_OK | os.X_OK):
-        raise ValueError(f"output directory {str(ancestor)!r} is not writable")
-    return p
+    return check_output_file(path, "animation", suffixes=(".gif",))
 
 
 def _why(table: ValidityTable, state: int, part: int) -> str:
@@ -306,15 +292,6 @@ def render_sequence_gif(
     durations = [step_ms] * len(images)
     durations[-1] = max(step_ms, LAST_FRAME_HOLD_MS)
 
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            images[0].save(fh, format="GIF", save_all=True, append_images=images[1:], duration=durations,
-                           loop=0)
-        os.chmod(tmp, 0o644)  # mkstemp creates 0600
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_path(out) as tmp:
+        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=durations, loop=0)
     return out

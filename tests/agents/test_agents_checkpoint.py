@@ -1,5 +1,7 @@
 """Checkpoints: round trip, errors, and checkpoints written before the rename (issue 9)."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -124,3 +126,46 @@ def test_pre_rename_checkpoint_with_a_removed_feature_option_is_refused(tmp_path
     torch.save(payload, tmp_path / "onehot.pt")
     with pytest.raises(ValueError, match="type_encoding"):
         BCPolicy.load(tmp_path / "onehot.pt")
+
+
+# --------------------------------------------------------------------------- issue 10: hostile checkpoints
+def test_hostile_checkpoints_are_checkpoint_errors(tmp_path):
+    from agents.checkpoint import CheckpointError, CheckpointNotFoundError, load_checkpoint
+
+    m = GraphAssemblyNetwork(network_config("thesis", hidden_channels=8))
+    path = agents.save_checkpoint(tmp_path / "ok.pt", m)
+    payload = torch.load(path, weights_only=True)
+    with pytest.raises(CheckpointNotFoundError) as exc:
+        load_checkpoint(tmp_path / "missing.pt")
+    assert isinstance(exc.value, FileNotFoundError) and exc.value.exit_code == 5
+    with pytest.raises(CheckpointError, match="is a directory"):
+        load_checkpoint(tmp_path)
+    cases = {
+        # a config that would build a network of ~10^12 parameters: refused from the shapes alone
+        "huge": (dict(payload, config=dict(payload["config"], hidden_channels=10 ** 6)), "do not fit the config"),
+        "deep": (dict(payload, config=dict(payload["config"], surface_blocks=10 ** 4)),
+                 "asks for 10000 surface_blocks but the file holds only"),
+        "meta": (dict(payload, meta=[1, 2]), "field 'meta': a list"),
+        "policy": (dict(payload, meta={"policy": "greedy"}), "field 'meta.policy': a str"),
+        "version": (dict(payload, version=True), "unsupported checkpoint version True"),
+        "weights": (dict(payload, state_dict=[1]), "state_dict is a list"),
+    }
+    for name, (bad, match) in cases.items():
+        torch.save(bad, tmp_path / f"{name}.pt")
+        with pytest.raises(CheckpointError, match=match):
+            load_checkpoint(tmp_path / f"{name}.pt")
+
+
+def test_a_failed_save_leaves_the_old_checkpoint(tmp_path, monkeypatch):
+    m = GraphAssemblyNetwork(network_config("thesis", hidden_channels=8))
+    path = agents.save_checkpoint(tmp_path / "m.pt", m)
+    old = path.read_bytes()
+
+    def disk_full(obj, f, *args, **kwargs):
+        Path(f).write_bytes(b"partial")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(torch, "save", disk_full)
+    with pytest.raises(OSError, match="No space left"):
+        agents.save_checkpoint(path, m)
+    assert path.read_bytes() == old and sorted(p.name for p in tmp_path.iterdir()) == ["m.pt"]

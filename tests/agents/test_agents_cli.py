@@ -5,12 +5,16 @@ import json
 
 import pytest
 import torch
+from helpers import t_joint_with_bracket
 
 import agents
 import agents.train
+import asp_gym.cli as asp_gym_cli
 import experts
 from agents import cli
 from agents.demo import DemoConfig, run_demo
+from asp_gym import InvalidAssemblyError
+from asp_gym.errors import EXIT_CHECKPOINT, EXIT_DATASET, EXIT_INPUT, EXIT_OUTPUT, EXIT_USAGE
 
 TINY_TRAIN = ["--epochs", "1", "--validity-epochs", "1", "--validity-min-steps", "20", "--no-progress",
               "--hidden-channels", "16", "--validity-hidden", "16", "--validity-layers", "1"]
@@ -47,7 +51,7 @@ def test_train_refuses_a_bad_out_path_before_any_work(tiny_dataset_dir, tmp_path
         out = tmp_path / "notes.txt"
         out.write_text("x")
         target, expected = out / "model.pt", "is a file"
-    assert cli.main(["train", str(tiny_dataset_dir), "--out", str(target), *TINY_TRAIN]) == 2
+    assert cli.main(["train", str(tiny_dataset_dir), "--out", str(target), *TINY_TRAIN]) == EXIT_OUTPUT
     assert expected in _one_line_error(capsys, "train")
     assert sorted(p.name for p in tmp_path.iterdir()) == [out.name]  # nothing written (no .tmp either)
     if out.is_dir():
@@ -101,13 +105,94 @@ def test_errors_are_reported(tmp_path, capsys):
     bad = tmp_path / "bad.pt"
     bad.write_bytes(b"junk")
     asm = tmp_path / "a.json"
-    asm.write_text("{}")
-    assert cli.main(["plan", str(bad), str(asm)]) == 2
+    asm.write_text(t_joint_with_bracket().to_json())
+    assert cli.main(["plan", str(bad), str(asm)]) == EXIT_CHECKPOINT
     assert "bad.pt" in _one_line_error(capsys, "plan")
-    assert cli.main(["plan", str(tmp_path / "missing.pt"), str(asm)]) == 2
+    assert cli.main(["plan", str(tmp_path / "missing.pt"), str(asm)]) == EXIT_CHECKPOINT
     assert "missing.pt" in _one_line_error(capsys, "plan")
+    assert cli.main(["plan", str(tmp_path), str(asm)]) == EXIT_CHECKPOINT
+    assert "is a directory" in _one_line_error(capsys, "plan")
+    asm.write_text("{}")  # the assembly file is checked before the checkpoint is read
+    assert cli.main(["plan", str(bad), str(asm)]) == EXIT_INPUT
+    assert "a.json" in _one_line_error(capsys, "plan")
     assert cli.main([]) == 0
     capsys.readouterr()
+
+
+def _forbid(monkeypatch, *targets):
+    def unreachable(*args, **kwargs):
+        raise AssertionError("expensive work started before the arguments were checked")
+
+    for obj, name in targets:
+        monkeypatch.setattr(obj, name, unreachable)
+
+
+@pytest.mark.parametrize(("flags", "match"), [
+    (["--threshold", "5"], "threshold=5.0 must be in [0, 1]"),
+    (["--threshold", "nan"], "threshold=nan must be in [0, 1]"),
+    (["--max-sequences", "0"], "max_sequences=0"),
+])
+def test_plan_checks_planner_flags_before_loading(tmp_path, monkeypatch, capsys, flags, match):
+    # issue 10: `plan --threshold 5` / `nan` were accepted
+    _forbid(monkeypatch, (agents.BCPolicy, "load"))
+    asm = tmp_path / "a.json"
+    asm.write_text(t_joint_with_bracket().to_json())
+    assert cli.main(["plan", str(tmp_path / "m.pt"), str(asm), *flags]) == EXIT_USAGE
+    assert match in _one_line_error(capsys, "plan")
+
+
+def test_plan_top_must_not_be_negative(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:  # argparse's usage error
+        cli.main(["plan", "m.pt", "a.json", "--top", "-1"])
+    assert exc.value.code == EXIT_USAGE and "--top: -1 must be >= 0" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("flags", "match"), [
+    (["--batch-size", "0"], "batch_size=0 must be >= 1"),
+    (["--val-fraction", "1"], "val_fraction=1.0 must be in [0, 1)"),
+])
+def test_train_checks_its_config_before_loading(tiny_dataset_dir, tmp_path, monkeypatch, capsys, flags, match):
+    # issue 10: `train --batch-size 0` and `--val-fraction 1` were accepted
+    _forbid(monkeypatch, (experts, "load_dataset"), (agents.train, "train_bc"))
+    assert cli.main(["train", str(tiny_dataset_dir), "--out", str(tmp_path / "m.pt"), *flags]) == EXIT_USAGE
+    assert match in _one_line_error(capsys, "train")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_train_and_evaluate_name_a_missing_dataset(tmp_path, capsys):
+    afile = tmp_path / "a.json"
+    afile.write_text("{}")
+    assert cli.main(["train", str(afile), "--out", str(tmp_path / "m.pt")]) == EXIT_DATASET
+    assert "not a dataset directory" in _one_line_error(capsys, "train")
+    assert cli.main(["evaluate", str(tmp_path / "m.pt"), "--dataset", str(tmp_path)]) == EXIT_DATASET
+    assert "manifest.json: not found" in _one_line_error(capsys, "evaluate")
+
+
+def test_every_subcommand_gets_debug_and_one_line_errors(monkeypatch, capsys):
+    # subcommands other layers register in build_parser go through the same handler
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    asp_gym_cli.add_debug_flag(parser)
+    assert all(any("--debug" in a.option_strings for a in p._actions) for p in sub.choices.values())
+
+    def boom(args):
+        raise InvalidAssemblyError("part 2: field 'type': bad")
+
+    build = cli.build_parser
+
+    def patched():
+        p = build()
+        s = next(a for a in p._actions if a.dest == "command")
+        s.choices["plan"].set_defaults(func=boom)
+        return p
+
+    monkeypatch.setattr(cli, "build_parser", patched)
+    assert cli.main(["plan", "m.pt", "a.json"]) == EXIT_INPUT
+    assert _one_line_error(capsys, "plan").endswith("error: part 2: field 'type': bad\n")
+    with pytest.raises(InvalidAssemblyError):
+        cli.main(["plan", "m.pt", "a.json", "--debug"])
+    with pytest.raises(InvalidAssemblyError):
+        cli.main(["--debug", "plan", "m.pt", "a.json"])
 
 
 def test_demo_runs_end_to_end_on_a_tiny_budget(tmp_path):

@@ -103,3 +103,110 @@ def test_disconnected_groups_are_rejected():
     parts = (Part(L, 500, 0, 0), Part(L, 500, 20, 0), Part(L, 500, 300, 0), Part(L, 500, 320, 0))
     with pytest.raises(InvalidAssemblyError, match="not connected"):
         Assembly(parts)
+
+
+# ----------------------------------------------------------------------------- issue 10 regressions
+def _doc(parts, **top) -> dict:
+    return {"schema": "asp_gym.assembly", "version": 1, "parts": parts, **top}
+
+
+def test_layout_errors_name_parts_in_the_users_order():
+    # issue 10: part 0 of the file overlapped part 3, but the message named canonical parts 4 and 1
+    parts = [
+        {"type": "long_profile", "x_mm": 700, "y_mm": 0},    # canonical 3 (after the three below)
+        {"type": "long_profile", "x_mm": 520, "y_mm": 20},
+        {"type": "long_profile", "x_mm": 520, "y_mm": -20},
+        {"type": "short_profile", "x_mm": 700, "y_mm": 10},  # overlaps the first part
+    ]
+    with pytest.raises(InvalidAssemblyError, match=r"^part 3: field 'x_mm'/'y_mm': overlaps part 0$"):
+        Assembly.from_dict(_doc(parts))
+    dup = [parts[1], parts[2], dict(parts[1])]
+    with pytest.raises(InvalidAssemblyError, match=r"^part 2: .*overlaps part 0$"):
+        Assembly.from_dict(_doc(dup))
+    # the constructor names positions in the sequence it was given, too
+    with pytest.raises(InvalidAssemblyError, match=r"^part 1: field 'x_mm'/'y_mm': touches no other part$"):
+        Assembly((Part(L, 560, 0, 0), Part(L, 560, 300, 0), Part(L, 560, 20, 0)))
+
+
+def test_keepout_covers_every_registered_robot_base():
+    # issue 10: parts inside the base of iiwa7_offset (at (-150, 300) mm) were accepted
+    from asp_gym.assembly import ROBOT_BASES_MM, ROBOT_KEEPOUT_RADIUS_MM
+    from asp_gym.sim.robot import ROBOTS
+
+    assert {n: (round(1000 * r.base_pos_m[0], 6), round(1000 * r.base_pos_m[1], 6)) for n, r in ROBOTS.items()} \
+        == ROBOT_BASES_MM
+    with pytest.raises(InvalidAssemblyError, match=r"part 0: .*robot base at \(-150, 300\) mm \(iiwa7_offset\)"):
+        Assembly((Part(S, -150, 300, 0),))
+    edge = -150 + ROBOT_KEEPOUT_RADIUS_MM + 30  # the footprint's near end exactly at the keep-out radius
+    Assembly((Part(S, edge, 300, 0),))
+    with pytest.raises(InvalidAssemblyError, match="robot base at"):
+        Assembly((Part(S, edge - 1, 300, 0),))
+
+
+def test_generator_keeps_clear_of_every_base_and_of_its_robots_own():
+    from asp_gym.assembly import keepout_violation
+    from asp_gym.sim.robot import get_robot
+
+    moved = get_robot("iiwa7").with_base((0.3, 0.3, 0.0))  # a base at the inner edge of the generator's ring
+
+    def inside_the_moved_base(robot) -> int:
+        g, rng = AssemblyGenerator(min_parts=5, max_parts=7, robot=robot), np.random.default_rng(0)
+        return sum(any(keepout_violation(p.footprint_mm, [(300.0, 300.0)]) for p in g.sample(rng).parts)
+                   for _ in range(40))
+
+    assert inside_the_moved_base(None) > 5  # the registered bases alone do not keep this spot clear
+    assert inside_the_moved_base(moved) == 0
+
+
+@pytest.mark.parametrize(("change", "fragments"), [
+    ({"type": True}, ["part 0", "'type'", "unknown part type True"]),
+    ({"type": 1.0}, ["part 0", "'type'", "unknown part type 1.0"]),
+    ({"type": 3}, ["part 0", "'type'", "unknown part type 3"]),
+    ({"yaw_deg": 1e300}, ["part 0", "'yaw_deg'", "not a multiple of 90 in [-360, 360]"]),
+    ({"yaw_deg": 450}, ["part 0", "'yaw_deg'"]),
+    ({"yaw_deg": True}, ["part 0", "'yaw_deg'", "not a number"]),
+    ({"x_mm": 10 ** 400}, ["part 0", "'x_mm'", "not finite"]),
+    ({"x_mm": float("inf")}, ["part 0", "'x_mm'", "not finite"]),
+])
+def test_wrongly_typed_fields_are_refused(change, fragments):
+    # issue 10: "type": true / 1.0 and "yaw_deg": 1e300 were accepted
+    with pytest.raises(InvalidAssemblyError) as exc:
+        Assembly.from_dict(_doc([dict(GOOD, **change)]))
+    for f in fragments:
+        assert f in str(exc.value), (f, str(exc.value))
+
+
+@pytest.mark.parametrize(("doc", "fragment"), [
+    (_doc([GOOD], version=True), "field 'version': unsupported schema version True"),
+    (_doc([GOOD], version=1.0), "field 'version': unsupported schema version 1.0"),
+    (_doc([GOOD], extra=1), "unknown field(s) ['extra']"),
+    (_doc([GOOD], schema=["asp_gym.assembly"]), "field 'schema'"),
+    (_doc([GOOD] * (MAX_ASSEMBLY_PARTS + 1)), f"{MAX_ASSEMBLY_PARTS + 1} parts is more than the maximum"),
+])
+def test_top_level_fields_are_strict(doc, fragment):
+    with pytest.raises(InvalidAssemblyError) as exc:
+        Assembly.from_dict(doc)
+    assert fragment in str(exc.value)
+
+
+@pytest.mark.parametrize(("text", "fragment"), [
+    ("[" * 100_000 + "]" * 100_000, "nested too deeply"),
+    ('{"version": ' + "1" * 5000 + "}", "Exceeds the limit (4300 digits) for integer string conversion"),
+    (" " * (1 << 20) + "{}", "more than the limit of 1,048,576"),
+    (b"\xff{}", "not UTF-8"),
+    (12, "expected JSON text"),
+])
+def test_hostile_json_gives_one_clear_error(text, fragment):
+    # issue 10: deep nesting gave a RecursionError traceback, a 5,000-digit integer a plain ValueError
+    with pytest.raises(InvalidAssemblyError) as exc:
+        Assembly.from_json(text)
+    assert fragment in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_from_file_names_the_file(tmp_path):
+    path = tmp_path / "a.json"
+    path.write_text(json.dumps(_doc([dict(GOOD, yaw_deg=45)])))
+    with pytest.raises(InvalidAssemblyError, match=rf"^{path}: part 0: field 'yaw_deg'"):
+        Assembly.from_file(path)
+    path.write_text(t_joint_with_bracket().to_json(indent=2))
+    assert Assembly.from_file(path) == t_joint_with_bracket()

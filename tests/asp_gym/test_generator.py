@@ -76,3 +76,25 @@ def test_natural_mode_mixes_feasible_and_infeasible():
     gen = AssemblyGenerator(min_parts=5, max_parts=7)
     flags = [_completable(checker.table(gen.sample(rng))) for _ in range(30)]
     assert 0 < sum(flags) < len(flags)
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    (dict(max_parts=30), r"max_parts=30 must be an integer in \[1, 24\]"),  # issue 10: a RuntimeError before
+    (dict(min_parts=0), r"min_parts=0 must be an integer"),
+    (dict(min_parts=2.5), r"min_parts=2.5 must be an integer"),
+    (dict(max_parts=True), r"max_parts=True must be an integer"),
+    (dict(type_weights=(1, float("nan"), 1)), "type_weights"),
+    (dict(type_weights=(0, 0, 0)), "type_weights"),
+    (dict(candidates=0), "candidates=0"),
+    (dict(bracket_corner_bias=1.5), "bracket_corner_bias=1.5"),
+    (dict(radius_mm=(600.0, 500.0)), "radius_mm"),
+    (dict(bearing_deg=(10.0, float("inf"))), "bearing_deg"),
+])
+def test_arguments_are_checked_on_construction(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        AssemblyGenerator(**kwargs)
+
+
+def test_generate_checks_the_size():
+    with pytest.raises(ValueError, match=r"num_parts=25 must be an integer in \[1, 24\]"):
+        AssemblyGenerator().generate(25, np.random.default_rng(0))

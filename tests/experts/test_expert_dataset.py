@@ -276,3 +276,70 @@ def test_surface_distance_stats_known_values():
     assert mn == pytest.approx(2.0)  # long faces 2 cm apart (the touching pair, 0 cm, is excluded)
     single = Assembly((Part(PartType.SHORT_PROFILE, 500.0, 0.0),))
     assert all(np.isnan(surface_distance_stats(single)))
+
+
+# ---------------------------------------------------------------------------- issue 10: hostile datasets
+def _edit_manifest(path, fn):
+    m = json.loads((path / "manifest.json").read_text())
+    fn(m)
+    (path / "manifest.json").write_text(json.dumps(m))
+
+
+@pytest.mark.parametrize(("edit", "match"), [
+    (lambda m: m["shards"][0].update(file="../../etc/passwd"), r"shards\[0\].file': '../../etc/passwd' is not a shard"),
+    (lambda m: m["shards"][0].update(file="/etc/passwd"), r"shards\[0\].file'"),
+    (lambda m: m["shards"][1].update(index=0), r"shards\[1\].index': 0 is not a distinct shard index"),
+    (lambda m: m["shards"][0].update(num_records="8"), r"shards\[0\].num_records'"),
+    (lambda m: m["shards"][0].update(sha256=None), r"shards\[0\].sha256'"),
+    (lambda m: m.update(num_shards=-1), r"'num_shards'"),
+])
+def test_manifest_entries_are_checked_before_any_file_is_opened(reference, tmp_path, edit, match):
+    path = _copy(reference, tmp_path, "m")
+    _edit_manifest(path, edit)
+    with pytest.raises(DatasetError, match=match):
+        load_dataset(path)
+
+
+@pytest.mark.parametrize(("text", "match"), [
+    ("[" * 100_000 + "]" * 100_000, "nested too deeply"),
+    ('{"format": ' + "7" * 5000 + "}", "Exceeds the limit"),
+    ('{"format": NaN', "line 1: invalid JSON"),
+])
+def test_hostile_manifest_text_is_one_dataset_error(reference, tmp_path, text, match):
+    path = _copy(reference, tmp_path, "h")
+    (path / "manifest.json").write_text(text)
+    with pytest.raises(DatasetError, match=match) as exc:
+        load_dataset(path)
+    assert "\n" not in str(exc.value)
+
+
+def test_hostile_shard_contents_are_dataset_errors(reference, tmp_path):
+    path = _copy(reference, tmp_path, "s")
+    f = path / "shard-00000.jsonl.gz"
+    f.write_bytes(gzip.compress(b"\n" * (10 << 20), compresslevel=1))  # 10 MB of nothing for 8 records
+    with pytest.raises(DatasetError, match="decompresses to more than"):
+        load_dataset(path, verify=False)
+    path = _copy(reference, tmp_path, "d")
+    _rewrite_shard(path, lambda ls: ["[" * 50_000 + "]" * 50_000] + ls[1:])
+    with pytest.raises(DatasetError, match=r"shard-00000.jsonl.gz: line 1: invalid JSON: nested too deeply"):
+        load_dataset(path, verify=False)
+
+    def huge_table(ls):
+        rec = json.loads(ls[0])
+        rec["table"]["variants"] = 10 ** 9  # would allocate a billion bits per part
+        return [json.dumps(rec)] + ls[1:]
+
+    path = _copy(reference, tmp_path, "t")
+    _rewrite_shard(path, huge_table)
+    with pytest.raises(DatasetError, match=r"shard-00000.jsonl.gz:1: field 'table': field 'table.variants'"):
+        _ = load_dataset(path, verify=False)[0].table
+
+
+def test_dataset_stats_checks_its_paths_first(reference, tmp_path, capsys):
+    from asp_gym.errors import EXIT_DATASET, EXIT_OUTPUT
+
+    (tmp_path / "blocker").write_text("x")
+    assert cli_main(["dataset-stats", str(reference), "--out", str(tmp_path / "blocker")]) == EXIT_OUTPUT
+    assert "blocker: is a file" in capsys.readouterr().err
+    assert cli_main(["dataset-stats", str(tmp_path / "blocker")]) == EXIT_DATASET
+    assert "not a dataset directory" in capsys.readouterr().err

@@ -13,6 +13,7 @@ from PIL import Image, ImageSequence
 
 from asp_gym.cli import _first_valid_order, main
 from asp_gym.core import ValidityTable
+from asp_gym.errors import EXIT_OUTPUT, EXIT_USAGE
 from asp_gym.sim import render_sequence_gif
 from asp_gym.sim.checker import PlacementChecker
 
@@ -94,7 +95,7 @@ def test_bad_output_paths_fail_before_any_work(tmp_path, assembly):
         (tmp_path, "must end in .gif"),
         (tmp_path / "dir.gif", "is a directory"),
         (tmp_path / "plan.txt", "must end in .gif"),
-        (tmp_path / "a_file" / "plan.gif", "cannot be created"),
+        (tmp_path / "a_file" / "plan.gif", "is a file, not a directory"),
     ]
     for path, message in cases:
         # An invalid order too: the path must be rejected first, before the table or any rendering.
@@ -132,15 +133,19 @@ def test_cli_render_gif(tmp_path, assembly, capsys):
     printed = capsys.readouterr().out
     assert f"wrote {out}" in printed and "order 0,1,2" in printed and "12 frames" in printed
     assert len(_frames(out)) == 12
-    with pytest.raises(ValueError, match="--sequence must be comma-separated"):
-        main(["render", str(src), "--out", str(out), "--sequence", "0,x"])
-    with pytest.raises(ValueError, match="give --out a .gif"):
-        main(["render", str(src), "--out", str(tmp_path / "a.png"), "--sequence", "0,1,2"])
-    with pytest.raises(ValueError, match="must end in .png .* or .gif"):
-        main(["render", str(src), "--out", str(tmp_path / "a.txt")])
+    cases = [
+        (["--out", str(out), "--sequence", "0,x"], EXIT_USAGE, "--sequence must be comma-separated"),
+        (["--out", str(tmp_path / "a.png"), "--sequence", "0,1,2"], EXIT_USAGE, "give --out a .gif"),
+        (["--out", str(tmp_path / "a.txt")], EXIT_OUTPUT, "must end in .png (a still image) or .gif"),
+        (["--out", str(tmp_path / "d.png")], EXIT_OUTPUT, "is a directory"),
+        (["--out", str(tmp_path / "d.gif")], EXIT_OUTPUT, "is a directory"),
+    ]
     (tmp_path / "d.png").mkdir()
-    with pytest.raises(ValueError, match="is a directory"):
-        main(["render", str(src), "--out", str(tmp_path / "d.png")])
+    (tmp_path / "d.gif").mkdir()
+    for flags, code, message in cases:
+        assert main(["render", str(src), *flags]) == code
+        err = capsys.readouterr().err
+        assert err.startswith("asp-gym render: error: ") and err.count("\n") == 1 and message in err, err
 
 
 def test_cli_bad_order_is_one_error_line(tmp_path, assembly):
@@ -152,7 +157,7 @@ def test_cli_bad_order_is_one_error_line(tmp_path, assembly):
         [sys.executable, "-m", "asp_gym.cli", "render", str(src), "--out", str(out), "--sequence", "0,2,1"],
         capture_output=True, text=True, env=env, timeout=120,
     )
-    assert res.returncode == 1
+    assert res.returncode == EXIT_USAGE
     assert res.stderr.strip().splitlines() == [
         "asp-gym render: error: step 2 of the sequence (part 1) is not valid after parts [0, 2]: blocked by "
         "parts [2] (every reachable grasp variant touches one of them)"

@@ -1,0 +1,45 @@
+"""Feasibility prediction (thesis Sec. 4.5 and 5.4): how likely an assembly is to be completable by the
+robot, learned from feasible assemblies only (the binary set-size baseline excepted)::
+
+    import experts, agents
+
+    data = experts.load_dataset("runs/data/default20k")
+    scorer = agents.fit_feasibility(data)                 # the best measured: the learned validity model
+    scorer(assembly), scorer.threshold, scorer.predict(assembly)
+    flow = agents.fit_feasibility(data, "flow", input="latent", network="thesis")   # the thesis's flow
+    scorer.save("runs/feasibility.pt"); scorer = agents.FeasibilityScorer.load("runs/feasibility.pt")
+
+Modules: :mod:`~agents.feasibility.config` (the options), :mod:`~agents.feasibility.inputs` (what a scorer
+reads of an assembly), :mod:`~agents.feasibility.flow` (the RealNVP flow), :mod:`~agents.feasibility.ocsvm`
+(the one-class SVM), :mod:`~agents.feasibility.thresholds`, :mod:`~agents.feasibility.scorer` (the fitted
+scorer and its checkpoint), :mod:`~agents.feasibility.fit` (:func:`fit_feasibility`).
+"""
+
+from agents.feasibility.config import FLOW_INPUTS, METHODS, THRESHOLD_RULES, FeasibilityConfig, FlowConfig
+from agents.feasibility.fit import fit_feasibility
+from agents.feasibility.flow import DensityFlow, fit_flow
+from agents.feasibility.inputs import assembly_vectors, best_sequence_score, latent_vectors, validity_summary
+from agents.feasibility.ocsvm import OneClassModel, fit_ocsvm
+from agents.feasibility.scorer import FeasibilityScorer
+from agents.feasibility.thresholds import balanced_threshold, quantile_threshold, rates
+
+__all__ = [
+    "METHODS",
+    "FLOW_INPUTS",
+    "THRESHOLD_RULES",
+    "FeasibilityConfig",
+    "FlowConfig",
+    "fit_feasibility",
+    "FeasibilityScorer",
+    "DensityFlow",
+    "fit_flow",
+    "OneClassModel",
+    "fit_ocsvm",
+    "assembly_vectors",
+    "latent_vectors",
+    "validity_summary",
+    "best_sequence_score",
+    "quantile_threshold",
+    "balanced_threshold",
+    "rates",
+]

@@ -1,0 +1,170 @@
+"""Configuration of the feasibility scorers: one dataclass, shared by the API, the CLI and the benchmark."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+from agents.validity_model import ValidityModelConfig
+
+__all__ = ["METHODS", "FLOW_INPUTS", "THRESHOLD_RULES", "FlowConfig", "FeasibilityConfig"]
+
+METHODS = ("validity", "flow", "ocsvm", "set_size")
+"""Scoring methods (:func:`agents.fit_feasibility`):
+
+* ``"validity"``: the learned validity model fitted on feasible assemblies; the score is the best sequence
+  score of the planner's search over its predicted probabilities (not in the thesis; measured best);
+* ``"flow"``: a RealNVP normalizing flow (nflows) on a per-assembly vector; score = log-likelihood
+  (thesis Sec. 4.5.1);
+* ``"ocsvm"``: a one-class SVM (RBF kernel) on the same vector (thesis Sec. 5.4.1);
+* ``"set_size"``: the Graph Assembly Network's planner: the assembly is feasible when some planned sequence
+  passes the threshold, so the score is the best sequence score (thesis Sec. 4.5.2); ``binary=True``
+  trains the network on infeasible initial states too (all-zero target)."""
+
+FLOW_INPUTS = ("latent", "validity")
+"""What the flow and the one-class SVM model: ``"latent"``, the channel-wise mean of the Graph Assembly
+Network's part embeddings on the initial-state graph (thesis Sec. 4.5.1); ``"validity"``, what the learned
+validity model predicts about the assembly's parts (see :func:`agents.feasibility.inputs.validity_summary`)."""
+
+THRESHOLD_RULES = ("quantile", "mixed")
+"""How the decision threshold is chosen: ``"quantile"`` needs no infeasible example (the
+``1 - keep_rate`` quantile of held-out feasible scores, so that about ``keep_rate`` of feasible assemblies
+are kept); ``"mixed"`` is the thesis's selection on a validation set of both classes (the threshold with the
+best balanced accuracy, and for the flow the epoch with the best ROC AUC)."""
+
+
+@dataclass(frozen=True)
+class FlowConfig:
+    """The RealNVP flow (affine coupling layers from nflows, learned diagonal Gaussian base) and its training.
+
+    The thesis used 749 coupling layers with 94 hidden channels (16.8M parameters, Table 4.2); on these
+    inputs a few layers fit as well (benchmarks/README.md, feasibility), so the default is small.
+
+    :param num_layers: affine coupling layers (alternating masks, a fixed random permutation between).
+    :param hidden: hidden channels of each layer's shift-and-scale residual network.
+    :param blocks: residual blocks of each shift-and-scale network.
+    :param epochs: maximum passes over the training vectors (Adam); the best epoch on the validation set
+        is kept (held-out log-likelihood, or ROC AUC with the ``"mixed"`` rule).
+    :param lr: Adam learning rate.
+    :param weight_decay: Adam weight decay.
+    :param batch_size: vectors per step.
+    :param noise_std: standard deviation of the Gaussian noise added to the standardized training vectors
+        (keeps the density from collapsing onto the low-dimensional set that tanh latents lie on).
+    :param patience: epochs without validation improvement before stopping.
+    """
+
+    num_layers: int = 6
+    hidden: int = 64
+    blocks: int = 2
+    epochs: int = 300
+    lr: float = 1e-3
+    weight_decay: float = 1e-5
+    batch_size: int = 128
+    noise_std: float = 0.05
+    patience: int = 30
+
+    def __post_init__(self) -> None:
+        for name in ("num_layers", "hidden", "blocks", "epochs", "batch_size", "patience"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"FlowConfig: {name}={v!r} must be an integer >= 1")
+        if not (self.lr > 0 and math.isfinite(self.lr)):
+            raise ValueError(f"FlowConfig: lr={self.lr!r} must be a finite number > 0")
+        if not (self.weight_decay >= 0 and self.noise_std >= 0):
+            raise ValueError("FlowConfig: weight_decay and noise_std must be >= 0")
+
+
+@dataclass(frozen=True)
+class FeasibilityConfig:
+    """Which scorer, what it models, how its threshold is set, and the networks it trains when no policy is
+    given. Defaults: the best measured (benchmarks/results/feasibility.json).
+
+    :param method: the scorer: validity (learned validity model + search), flow (RealNVP log-likelihood),
+        ocsvm (one-class SVM) or set_size (the network's best sequence score).
+    :param input: what flow and ocsvm model: latent (the network's pooled part embeddings) or validity (the
+        validity model's predictions per assembly).
+    :param network: network variant trained for the latent and for set_size when no policy is given.
+    :param binary: set_size only: train the network on infeasible initial states too (the thesis's
+        binary-class baseline); needs infeasible records.
+    :param bc_epochs: epochs of that network's behaviour cloning.
+    :param threshold_rule: quantile (from feasible records only: keep about keep_rate of them) or mixed
+        (the thesis: best balanced accuracy on validation records of both classes).
+    :param keep_rate: quantile rule: the target share of feasible assemblies kept.
+    :param val_fraction: share of the feasible records (and, for the mixed rule, of the infeasible ones)
+        held out to choose the threshold and the flow's epoch.
+    :param ocsvm_nu: the one-class SVM's nu (upper bound on the share of training outliers).
+    :param flow: the flow's architecture and training (FlowConfig).
+    :param validity_model: the learned validity model fitted when no policy provides one
+        (ValidityModelConfig).
+    :param num_threads: torch threads while fitting (None: leave torch's setting).
+    """
+
+    method: str = field(default="validity", metadata={"choices": METHODS})
+    input: str = field(default="validity", metadata={"choices": FLOW_INPUTS})
+    network: str = field(default="relational", metadata={"choices": ("relational", "thesis")})
+    binary: bool = False
+    bc_epochs: int = 15
+    threshold_rule: str = field(default="quantile", metadata={"choices": THRESHOLD_RULES})
+    keep_rate: float = 0.99
+    val_fraction: float = 0.2
+    ocsvm_nu: float = 0.1
+    flow: FlowConfig = field(default_factory=FlowConfig)
+    validity_model: ValidityModelConfig = field(default_factory=ValidityModelConfig)
+    num_threads: int | None = None
+
+    def __post_init__(self) -> None:
+        where = "FeasibilityConfig"
+        if self.method not in METHODS:
+            raise ValueError(f"{where}: method={self.method!r} is not one of {METHODS}")
+        if self.input not in FLOW_INPUTS:
+            raise ValueError(f"{where}: input={self.input!r} is not one of {FLOW_INPUTS}")
+        if self.network not in ("relational", "thesis"):
+            raise ValueError(f"{where}: network={self.network!r} is not 'relational' or 'thesis'")
+        if self.threshold_rule not in THRESHOLD_RULES:
+            raise ValueError(f"{where}: threshold_rule={self.threshold_rule!r} is not one of {THRESHOLD_RULES}")
+        if not 0.0 < self.keep_rate < 1.0:
+            raise ValueError(f"{where}: keep_rate={self.keep_rate!r} must be in (0, 1), e.g. 0.99")
+        if not 0.0 < self.val_fraction < 1.0:
+            raise ValueError(f"{where}: val_fraction={self.val_fraction!r} must be in (0, 1)")
+        if not 0.0 < self.ocsvm_nu <= 1.0:
+            raise ValueError(f"{where}: ocsvm_nu={self.ocsvm_nu!r} must be in (0, 1]")
+        if isinstance(self.bc_epochs, bool) or not isinstance(self.bc_epochs, int) or self.bc_epochs < 1:
+            raise ValueError(f"{where}: bc_epochs={self.bc_epochs!r} must be an integer >= 1")
+        if self.binary and self.method != "set_size":
+            raise ValueError(f"{where}: binary=True applies to method='set_size' only (got {self.method!r})")
+        if self.num_threads is not None and self.num_threads < 1:
+            raise ValueError(f"{where}: num_threads={self.num_threads!r} must be >= 1 (or None)")
+        if isinstance(self.flow, dict):
+            object.__setattr__(self, "flow", FlowConfig(**self.flow))
+        if isinstance(self.validity_model, dict):
+            object.__setattr__(self, "validity_model", ValidityModelConfig(**self.validity_model))
+
+    @property
+    def uses_network(self) -> bool:
+        """Whether this scorer needs a Graph Assembly Network (the latent or the set-size planner)."""
+        return self.method == "set_size" or (self.method in ("flow", "ocsvm") and self.input == "latent")
+
+    @property
+    def uses_validity_model(self) -> bool:
+        """Whether this scorer needs a learned validity model."""
+        return self.method == "validity" or (self.method in ("flow", "ocsvm") and self.input == "validity")
+
+    @property
+    def name(self) -> str:
+        """A short variant name, e.g. ``"flow[latent, thesis]"`` or ``"set_size[binary, thesis]"``."""
+        if self.method in ("flow", "ocsvm"):
+            return f"{self.method}[{self.input}" + (f", {self.network}]" if self.input == "latent" else "]")
+        if self.method == "set_size":
+            return f"set_size[{'binary' if self.binary else 'single'}, {self.network}]"
+        return "validity"
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> FeasibilityConfig:
+        known = {k: v for k, v in d.items() if k in cls.__dataclass_fields__}
+        for name, sub in (("flow", FlowConfig), ("validity_model", ValidityModelConfig)):
+            if isinstance(known.get(name), dict):
+                known[name] = sub(**{k: v for k, v in known[name].items() if k in sub.__dataclass_fields__})
+        return cls(**known)

@@ -1,0 +1,230 @@
+"""A fitted feasibility scorer: ``scorer(assembly) -> float`` (higher = more likely feasible), its threshold,
+and safe persistence.
+
+Checkpoint layout (``torch.save`` of plain data, read back with ``weights_only=True``, so loading never runs
+pickled code)::
+
+    {"format": "asp_gym.feasibility", "version": 1, "config": FeasibilityConfig.to_dict(),
+     "threshold": float, "threshold_info": {...}, "robot": {...},
+     "network": {"config": ..., "state_dict": ...} | None,    # the Graph Assembly Network, if used
+     "validity_model": {...} | None, "flow": {"features": F, "state_dict": ...} | None,
+     "ocsvm": {...} | None, "train_info": {...}, "versions": {...}}
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from agents.checkpoint import (
+    CheckpointError,
+    CheckpointNotFoundError,
+    check_output_file,
+    library_versions,
+    robot_from_plain,
+    robot_to_plain,
+)
+from agents.feasibility.config import FeasibilityConfig
+from agents.feasibility.flow import DensityFlow
+from agents.feasibility.inputs import assembly_vectors, best_sequence_score
+from agents.feasibility.ocsvm import OneClassModel
+from agents.metrics import as_jsonable
+from agents.model import GraphAssemblyNetwork, NetworkConfig
+from agents.validity_model import ValidityModel
+from asp_gym.assembly import Assembly
+from asp_gym.sim.robot import get_robot
+
+__all__ = ["FEASIBILITY_FORMAT", "FEASIBILITY_VERSION", "FeasibilityScorer"]
+
+FEASIBILITY_FORMAT = "asp_gym.feasibility"
+FEASIBILITY_VERSION = 1
+
+
+class FeasibilityScorer:
+    """How likely an assembly is to be feasible, from a model fitted by :func:`agents.fit_feasibility`.
+
+    ``scorer(assembly)`` returns the score (higher = more likely feasible; what it means depends on the
+    method: a log-likelihood for ``"flow"``, a decision value for ``"ocsvm"``, a best sequence score in
+    [0, 1] for ``"set_size"`` and ``"validity"``). ``predict(assembly)`` is ``score >= threshold``. Any
+    such callable plugs into :class:`asp_gym.wrappers.FeasibilityFilter`.
+
+    :param config: the :class:`~agents.feasibility.config.FeasibilityConfig` it was fitted with.
+    :param threshold: decision threshold on the score.
+    :param network: the Graph Assembly Network (latent inputs, set-size planner), if the method uses one.
+    :param validity: the learned validity model, if the method uses one.
+    :param flow: the fitted :class:`~agents.feasibility.flow.DensityFlow` (``"flow"``).
+    :param ocsvm: the fitted :class:`~agents.feasibility.ocsvm.OneClassModel` (``"ocsvm"``).
+    :param robot: the robot of the training data (scores are meaningful for that robot only).
+    :param threshold_info: how the threshold was chosen (rule, validation rates).
+    :param train_info: fitting history and timings.
+    """
+
+    def __init__(self, config: FeasibilityConfig, threshold: float, *, network: GraphAssemblyNetwork | None = None,
+                 validity: ValidityModel | None = None, flow: DensityFlow | None = None,
+                 ocsvm: OneClassModel | None = None, robot=None, threshold_info: dict | None = None,
+                 train_info: dict | None = None) -> None:
+        self.config = config
+        self.threshold = float(threshold)
+        self.network = network.eval() if network is not None else None
+        self.validity = validity.eval() if validity is not None else None
+        self.flow = flow.eval() if flow is not None else None
+        self.ocsvm = ocsvm
+        self.robot = get_robot(robot)
+        self.threshold_info = threshold_info or {}
+        self.train_info = train_info or {}
+        m = config.method
+        if config.uses_network and network is None:
+            raise ValueError(f"FeasibilityScorer: method {config.name} needs a network")
+        if config.uses_validity_model and validity is None:
+            raise ValueError(f"FeasibilityScorer: method {config.name} needs a validity model")
+        if m == "flow" and flow is None or m == "ocsvm" and ocsvm is None:
+            raise ValueError(f"FeasibilityScorer: method {config.name} needs its fitted {m}")
+
+    @property
+    def method(self) -> str:
+        return self.config.method
+
+    @property
+    def name(self) -> str:
+        """The variant name, e.g. ``"flow[latent, thesis]"``."""
+        return self.config.name
+
+    def __repr__(self) -> str:
+        return f"FeasibilityScorer({self.name}, threshold={self.threshold:.4g}, robot={self.robot.name!r})"
+
+    # ------------------------------------------------------------------------------------------ scoring
+    def vectors(self, assemblies: Sequence[Assembly]) -> np.ndarray:
+        """The per-assembly vectors the flow / one-class SVM model (N, F)."""
+        return assembly_vectors(self.config.input, assemblies, network=self.network, validity=self.validity,
+                                robot=self.robot)
+
+    def scores(self, assemblies: Sequence[Assembly]) -> np.ndarray:
+        """Scores (N,) float64 of many assemblies (batched where the method allows)."""
+        assemblies = [_check_assembly(a) for a in assemblies]
+        m = self.method
+        if m == "flow":
+            return self.flow.log_likelihood(self.vectors(assemblies))
+        if m == "ocsvm":
+            return self.ocsvm.decision(self.vectors(assemblies))
+        if m == "validity":
+            return np.array([best_sequence_score(self.validity, a) for a in assemblies], dtype=np.float64)
+        return np.array([self._set_size_score(a) for a in assemblies], dtype=np.float64)
+
+    def _set_size_score(self, assembly: Assembly) -> float:
+        from agents.bc_policy import BCPolicy
+        from agents.search import SearchConfig
+
+        policy = BCPolicy(self.network, search=SearchConfig(head="network", threshold=0.0, max_sequences=1),
+                          robot=self.robot)
+        best = policy.plan(assembly).best
+        return float(best.score) if best is not None else 0.0
+
+    def __call__(self, assembly: Assembly) -> float:
+        """The score of one assembly (higher = more likely feasible)."""
+        return float(self.scores([assembly])[0])
+
+    def predict(self, assembly: Assembly) -> bool:
+        """Whether the assembly is predicted feasible (``score >= threshold``)."""
+        return self(assembly) >= self.threshold
+
+    def log_likelihood_parts(self, assemblies: Sequence[Assembly]) -> dict[str, np.ndarray]:
+        """``{"total", "base", "logdet"}`` of the flow's log-likelihood (thesis Fig. 5.15); flow only."""
+        if self.flow is None:
+            raise ValueError(f"log_likelihood_parts: {self.name} has no flow")
+        total, base, logdet = self.flow.log_likelihood(self.vectors(list(assemblies)), parts=True)
+        return {"total": total, "base": base, "logdet": logdet}
+
+    def explain(self, assembly: Assembly):
+        """Why the assembly is predicted infeasible, from the validity model's predicted table (the same
+        explanation :func:`experts.explain_infeasible` gives from the simulator's table), or None when this
+        scorer has no validity model."""
+        if self.validity is None:
+            return None
+        from experts import explain_infeasible
+
+        return explain_infeasible(assembly, table=self.validity.predict_table(assembly), robot=self.robot)
+
+    # --------------------------------------------------------------------------------------- persistence
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the scorer to ``path`` atomically (parent directories are created)."""
+        path = check_output_file(path, "feasibility scorer")
+        net = None
+        if self.network is not None:
+            net = {"config": self.network.config.to_dict(),
+                   "state_dict": {k: v.detach().clone() for k, v in self.network.state_dict().items()}}
+        flow = None
+        if self.flow is not None:
+            flow = {"features": self.flow.features,
+                    "state_dict": {k: v.detach().clone() for k, v in self.flow.state_dict().items()}}
+        payload = {"format": FEASIBILITY_FORMAT, "version": FEASIBILITY_VERSION,
+                   "config": self.config.to_dict(), "threshold": self.threshold,
+                   "threshold_info": as_jsonable(self.threshold_info), "robot": robot_to_plain(self.robot),
+                   "network": net, "validity_model": self.validity.to_plain() if self.validity else None,
+                   "flow": flow, "ocsvm": self.ocsvm.to_plain() if self.ocsvm is not None else None,
+                   "train_info": as_jsonable(self.train_info), "versions": library_versions()}
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".tmp")
+        try:
+            torch.save(payload, tmp)
+            os.replace(tmp, path)
+        finally:
+            if tmp.exists():
+                tmp.unlink()
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> FeasibilityScorer:
+        """Read a scorer written by :meth:`save` (safely: ``weights_only=True``).
+
+        :raises CheckpointNotFoundError: (a FileNotFoundError) when ``path`` does not exist.
+        :raises CheckpointError: (a ValueError) when the file is a directory, corrupt, not a feasibility scorer, of another version, or does
+            not fit its config (the message names the file).
+        """
+        path = Path(path)
+        if path.is_dir():
+            raise CheckpointError(f"{path}: is a directory, not a feasibility scorer file")
+        if not path.is_file():
+            raise CheckpointNotFoundError(f"{path}: no such feasibility scorer file")
+        try:
+            d = torch.load(path, map_location="cpu", weights_only=True)
+        except Exception as exc:  # corrupt, truncated, or holding non-allowlisted objects
+            raise CheckpointError(f"{path}: not a readable {FEASIBILITY_FORMAT} file ({type(exc).__name__}: {exc})") from None
+        if not isinstance(d, dict) or d.get("format") != FEASIBILITY_FORMAT:
+            fmt = d.get("format") if isinstance(d, dict) else type(d).__name__
+            hint = " (that is a policy checkpoint: load it with agents.BCPolicy.load)" if fmt == "asp_gym.bc" else ""
+            raise CheckpointError(f"{path}: not a {FEASIBILITY_FORMAT} file (format {fmt!r}){hint}")
+        if d.get("version") != FEASIBILITY_VERSION:
+            raise CheckpointError(f"{path}: unsupported {FEASIBILITY_FORMAT} version {d.get('version')!r} "
+                             f"(this code reads {FEASIBILITY_VERSION})")
+        try:
+            cfg = FeasibilityConfig.from_dict(d["config"])
+            net = None
+            if d.get("network"):
+                net = GraphAssemblyNetwork(NetworkConfig.from_dict(d["network"]["config"]))
+                net.load_state_dict(d["network"]["state_dict"], strict=True)
+            vm = ValidityModel.from_plain(d["validity_model"]) if d.get("validity_model") else None
+            flow = None
+            if d.get("flow"):
+                flow = DensityFlow(int(d["flow"]["features"]), cfg.flow)
+                flow.load_state_dict(d["flow"]["state_dict"], strict=True)
+            oc = OneClassModel.from_plain(d["ocsvm"]) if d.get("ocsvm") else None
+            threshold = float(d["threshold"])
+            if not math.isfinite(threshold):
+                raise ValueError(f"threshold {threshold} is not finite")
+            return cls(cfg, threshold, network=net, validity=vm, flow=flow, ocsvm=oc,
+                       robot=robot_from_plain(d.get("robot")), threshold_info=d.get("threshold_info") or {},
+                       train_info=d.get("train_info") or {})
+        except (KeyError, TypeError, ValueError, RuntimeError) as exc:
+            raise CheckpointError(f"{path}: incompatible {FEASIBILITY_FORMAT} file ({type(exc).__name__}: {exc})") from None
+
+
+def _check_assembly(a: Any) -> Assembly:
+    if not isinstance(a, Assembly):
+        raise TypeError(f"FeasibilityScorer: expected an asp_gym Assembly, got {type(a).__name__}")
+    return a

@@ -1,0 +1,53 @@
+"""RL baselines on ``AssemblySeq-v0``: stable-baselines3 PPO and DQN, sb3-contrib MaskablePPO, with an MLP
+or the Graph Assembly Network as the observation encoder::
+
+    import experts, agents
+
+    train, test = experts.load_dataset("runs/data/default20k").feasible_only().split((0.9, 0.1), seed=0)
+    rl = agents.train_rl("maskable_ppo", train, eval_assemblies=test, total_timesteps=200_000)
+    rl.train_info["curve"]                       # held-out success / dead-end rate vs env steps
+    rl.save("runs/rl/mppo.pt"); rl = agents.RLPolicy.load("runs/rl/mppo.pt")
+    agents.evaluate(rl, env, assemblies=test)    # rl.act(obs, info), like any policy
+
+* :mod:`agents.rl.config` -- :class:`RLConfig` (API, CLI and benchmark);
+* :mod:`agents.rl.extractor` -- :class:`GraphFeaturesExtractor` (the BC network's trunk on the padded
+  observation) and the policies with per-part logits / Q-values;
+* :mod:`agents.rl.train` -- :func:`train_rl`, :func:`evaluate_rl` (batched held-out episodes);
+* :mod:`agents.rl.policy` -- :class:`RLPolicy` (acting, per-part probabilities, safe checkpoints);
+* :mod:`agents.rl.search_agent` -- :class:`SearchAgent`: any policy with per-part probabilities (BC or
+  RL) ordering the planner's depth-first search;
+* :mod:`agents.rl.cli` -- ``asp-gym rl train|evaluate``.
+"""
+
+from agents.rl.config import ALGOS, EXTRACTORS, RL_NETWORKS, VEC_ENVS, RLConfig
+from agents.rl.extractor import (
+    GraphActorCriticPolicy,
+    GraphDQNPolicy,
+    GraphFeaturesExtractor,
+    MaskableGraphActorCriticPolicy,
+    dense_batch_from_obs,
+)
+from agents.rl.models import rl_network_config
+from agents.rl.policy import RLPolicy
+from agents.rl.search_agent import DEFAULT_AGENT_SEARCH, SearchAgent
+from agents.rl.train import evaluate_rl, make_vec_env, train_rl
+
+__all__ = [
+    "RLConfig",
+    "ALGOS",
+    "EXTRACTORS",
+    "VEC_ENVS",
+    "RL_NETWORKS",
+    "GraphFeaturesExtractor",
+    "GraphActorCriticPolicy",
+    "MaskableGraphActorCriticPolicy",
+    "GraphDQNPolicy",
+    "dense_batch_from_obs",
+    "rl_network_config",
+    "RLPolicy",
+    "SearchAgent",
+    "DEFAULT_AGENT_SEARCH",
+    "train_rl",
+    "evaluate_rl",
+    "make_vec_env",
+]

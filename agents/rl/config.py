@@ -1,0 +1,127 @@
+"""Configuration of the RL baselines: one dataclass for the API, the CLI and the benchmark."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+
+__all__ = ["RLConfig", "ALGOS", "EXTRACTORS", "VEC_ENVS", "RL_NETWORKS"]
+
+ALGOS = ("maskable_ppo", "ppo", "dqn")
+"""RL algorithms: sb3-contrib ``MaskablePPO`` (uses the env's action mask), SB3 ``PPO`` and ``DQN`` (no
+mask: an invalid action ends the episode with the failure reward, as for any unmasked agent)."""
+EXTRACTORS = ("graph", "mlp")
+"""Observation encoders: ``"graph"`` (the Graph Assembly Network trunk with per-part heads,
+:class:`~agents.rl.extractor.GraphFeaturesExtractor`) or ``"mlp"`` (SB3's ``MultiInputPolicy``: an MLP
+over the flattened observation)."""
+VEC_ENVS = ("dummy", "subproc")
+"""Vector envs: SB3 ``DummyVecEnv`` (all envs in this process) or ``SubprocVecEnv`` (one process per env,
+``spawn`` start method)."""
+RL_NETWORKS = ("compact", "relational", "thesis")
+"""Graph networks of :class:`RLConfig` ``network``: ``"compact"`` is the relational network at a width and
+depth RL can afford on a CPU (:func:`agents.rl.rl_network_config`); the others are
+:func:`agents.network_config`'s variants."""
+
+
+@dataclass(frozen=True)
+class RLConfig:
+    """Options of :func:`agents.train_rl` (defaults: the best configuration measured with MaskablePPO and the
+    graph extractor -- 10 epochs of 128-state minibatches at learning rate 1e-3 learned more per env step
+    than 4 epochs of 256 at 3e-4 -- and SB3's own defaults where nothing was varied).
+
+    :param total_timesteps: training budget [env steps, summed over the vector envs].
+    :param n_envs: parallel envs (None: 16 with ``vec_env="dummy"``, one per available CPU with
+        ``"subproc"``).
+    :param vec_env: ``"dummy"`` (every env in this process; the env steps in ~20 us, so batching the
+        network over many envs pays more than processes) or ``"subproc"`` (``SubprocVecEnv``, spawn).
+    :param seed: seeds the networks, the algorithm and the envs (env i starts from ``seed + i``).
+    :param extractor: ``"graph"`` or ``"mlp"`` (see :data:`EXTRACTORS`).
+    :param network: graph network from scratch (see :data:`RL_NETWORKS`; ``init_from`` uses the BC
+        checkpoint's network instead).
+    :param learning_rate: Adam learning rate.
+    :param gamma: discount (episodes last at most ``max_parts`` steps and reward only the end).
+    :param n_steps: PPO: steps per env per rollout.
+    :param batch_size: PPO minibatch / DQN batch size.
+    :param n_epochs: PPO epochs per rollout.
+    :param gae_lambda: PPO GAE lambda.
+    :param clip_range: PPO clip range.
+    :param ent_coef: PPO entropy bonus.
+    :param minibatch_episodes: PPO: build minibatches from runs of consecutive steps of one env (whole
+        episodes, mostly), so that states of one assembly share the graph network's state-independent
+        layers (False: SB3's uniform shuffle).
+    :param buffer_size: DQN replay buffer size [transitions] (a graph observation is ~16 kB, stored twice).
+    :param learning_starts: DQN: steps before learning starts.
+    :param train_freq: DQN: env steps (per env) between updates.
+    :param target_update_interval: DQN: env steps between target network updates.
+    :param exploration_fraction: DQN: fraction of the budget over which epsilon decays.
+    :param exploration_final_eps: DQN: final epsilon.
+    :param workspace_features: give the MLP policy ``part_workspace`` (the part positions relative to the
+        robot; the graph extractor takes what its network needs).
+    :param eval_every: evaluate on the held-out assemblies every this many env steps (0: only at the end).
+    :param eval_episodes: held-out assemblies per evaluation (None: all).
+    :param tensorboard_log: TensorBoard log directory (None: no logs).
+    :param progress: show a progress bar (on stderr).
+    :param num_threads: torch intra-op threads during training (None: leave torch's setting).
+    """
+
+    total_timesteps: int = 200_000
+    n_envs: int | None = None
+    vec_env: str = field(default="dummy", metadata={"choices": VEC_ENVS})
+    seed: int = 0
+    extractor: str = field(default="graph", metadata={"choices": EXTRACTORS})
+    network: str = field(default="compact", metadata={"choices": RL_NETWORKS})
+    learning_rate: float = 1e-3
+    gamma: float = 1.0
+    n_steps: int = 64
+    batch_size: int = 128
+    n_epochs: int = 10
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.01
+    minibatch_episodes: bool = True
+    buffer_size: int = 20_000
+    learning_starts: int = 1_000
+    train_freq: int = 4
+    target_update_interval: int = 2_000
+    exploration_fraction: float = 0.3
+    exploration_final_eps: float = 0.02
+    workspace_features: bool = True
+    eval_every: int = 10_000
+    eval_episodes: int | None = 500
+    tensorboard_log: str | None = None
+    progress: bool = True
+    num_threads: int | None = 1
+
+    def __post_init__(self) -> None:
+        where = "RLConfig"
+        if self.total_timesteps < 1:
+            raise ValueError(f"{where}: total_timesteps={self.total_timesteps} must be >= 1")
+        if self.n_envs is not None and self.n_envs < 1:
+            raise ValueError(f"{where}: n_envs={self.n_envs} must be >= 1 (or None)")
+        for name, choices in (("vec_env", VEC_ENVS), ("extractor", EXTRACTORS), ("network", RL_NETWORKS)):
+            if getattr(self, name) not in choices:
+                raise ValueError(f"{where}: {name}={getattr(self, name)!r} is not one of {choices}")
+        for name in ("n_steps", "batch_size", "n_epochs", "buffer_size", "train_freq", "target_update_interval"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{where}: {name}={getattr(self, name)} must be >= 1")
+        if self.learning_rate <= 0:
+            raise ValueError(f"{where}: learning_rate={self.learning_rate} must be > 0")
+        for name in ("gamma", "gae_lambda", "exploration_fraction", "exploration_final_eps"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{where}: {name}={getattr(self, name)} must be in [0, 1]")
+        if self.eval_every < 0 or self.learning_starts < 0:
+            raise ValueError(f"{where}: eval_every and learning_starts must be >= 0")
+        if self.eval_episodes is not None and self.eval_episodes < 1:
+            raise ValueError(f"{where}: eval_episodes={self.eval_episodes} must be >= 1 (or None for all)")
+        if self.num_threads is not None and self.num_threads < 1:
+            raise ValueError(f"{where}: num_threads={self.num_threads} must be >= 1 (or None)")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> RLConfig:
+        known = {f.name for f in fields(cls)}
+        unknown = set(d) - known
+        if unknown:
+            raise ValueError(f"unknown RLConfig field(s) {sorted(unknown)}")
+        return cls(**d)

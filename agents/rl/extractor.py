@@ -1,0 +1,316 @@
+"""The Graph Assembly Network as a stable-baselines3 features extractor, and policies whose action logits
+(or Q-values) belong to parts.
+
+SB3 has no graph observation space, so the extractor reads the env's padded ``Dict`` observation (which
+SB3 casts to float32, index arrays included) and rebuilds, in torch and for the whole batch at once, the
+:class:`~agents.graph_data.DenseBatch` that behaviour cloning trains on: the same node inputs
+(:class:`~agents.features.FeatureConfig`), so a BC checkpoint's weights fit the extractor unchanged.
+
+* :class:`GraphFeaturesExtractor` runs the network trunk (:meth:`GraphAssemblyNetwork.embed_dense
+  <agents.model.GraphAssemblyNetwork.embed_dense>`) and outputs, per observation, the part embeddings
+  padded to ``max_parts`` and flattened, followed by the part mask: ``(B, P * (C + 1))``.
+* :class:`PartActorCritic` (the "mlp extractor" of an actor-critic policy) turns them into one logit per
+  part, ``w . h_i + b`` (the BC head's form, so it can start from the BC head), with padding slots at
+  -1e8, and a value from the mean- and max-pooled part embeddings.
+* :class:`GraphActorCriticPolicy` (PPO) and :class:`MaskableGraphActorCriticPolicy` (MaskablePPO) use
+  those logits directly as the action distribution's logits; :class:`GraphDQNPolicy` has one Q-value per
+  part from a small MLP of its embedding, padding slots fixed at the return of an invalid action.
+
+Shapes: ``B`` observations, ``P = max_parts`` part slots, ``M = 4 P`` surface slots, ``C`` the network
+width. Batches may mix assemblies of any size; the dense batch is cut to the largest one in the batch.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import torch
+from sb3_contrib.common.maskable.policies import MaskableMultiInputActorCriticPolicy
+from stable_baselines3.common.policies import MultiInputActorCriticPolicy
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from stable_baselines3.dqn.policies import MultiInputPolicy as DQNMultiInputPolicy
+from stable_baselines3.dqn.policies import QNetwork
+from torch import Tensor, nn
+
+from agents.features import FeatureConfig, sinusoidal_encoding
+from agents.graph_data import DenseBatch
+from agents.model import GraphAssemblyNetwork, NetworkConfig, network_config
+
+__all__ = ["GraphFeaturesExtractor", "dense_batch_from_obs", "PartActorCritic", "PartQHead",
+           "GraphActorCriticPolicy", "MaskableGraphActorCriticPolicy", "GraphDQNPolicy", "PADDING_LOGIT",
+           "required_env_kwargs", "as_network_config"]
+
+PADDING_LOGIT = -1e8
+"""Logit of a padding slot (not a part): never sampled (the value sb3-contrib uses for masked actions)."""
+
+
+def as_network_config(network: NetworkConfig | dict | str) -> NetworkConfig:
+    """A :class:`NetworkConfig` from a config, its ``to_dict()`` form or a variant name."""
+    if isinstance(network, NetworkConfig):
+        return network
+    if isinstance(network, str):
+        return network_config(network)
+    if isinstance(network, dict):
+        return NetworkConfig.from_dict(network)
+    raise TypeError(f"network: expected a NetworkConfig, its dict or a variant name, got {type(network).__name__}")
+
+
+def required_env_kwargs(features: FeatureConfig) -> dict[str, bool]:
+    """The ``AssemblySeq-v0`` observation options a graph extractor with these node inputs needs."""
+    return {"workspace_features": bool(features.workspace), "geometry_features": bool(features.workspace
+                                                                                      or features.contact)}
+
+
+def dense_batch_from_obs(obs: dict[str, Tensor], features: FeatureConfig, pe: Tensor,
+                         share_assemblies: bool = True) -> DenseBatch:
+    """A :class:`DenseBatch` of a batch of padded observations, one graph per distinct assembly.
+
+    The node inputs are those of :func:`agents.graph_data.collate` for the same assemblies and states:
+    ``[flag, part-type, PE(part-id)(, workspace [m])]`` per part, ``[surface-type, PE(surface-id)(, normal,
+    face centre [m])]`` per surface and ``[relation(, contact)]`` per surface pair. Observations whose
+    state-independent inputs are equal (states of one assembly) share one graph, so the network's
+    state-independent layers run once for them (as in BC training); the grouping is checked exactly.
+
+    :param obs: float tensors of the observation keys (SB3's casts are undone here).
+    :param features: the network's :class:`FeatureConfig` (deterministic encodings only).
+    :param pe: (at least M, id_dim) id encodings of ids 0, 1, ...
+    :param share_assemblies: group observations by assembly (False: one graph per observation).
+    """
+    pmask_full = obs["part_mask"] > 0.5
+    smask_full = obs["surface_mask"] > 0.5
+    b = pmask_full.shape[0]
+    n = max(int(pmask_full.sum(1).max()), 1) if b else 1
+    m = max(int(smask_full.sum(1).max()), 1) if b else 1
+    pmask, smask = pmask_full[:, :n], smask_full[:, :m]
+    pf = obs["part_features"][:, :n]
+    sf = obs["surface_features"][:, :m]
+    pcols = [torch.round(pf[..., 0:2]), pe[:n].expand(b, n, pe.shape[1])]
+    scols = [torch.round(sf[..., 0:1]), pe[:m].expand(b, m, pe.shape[1])]
+    if features.workspace:
+        pcols.append(obs["part_workspace"][:, :n] / 100.0)  # [cm] -> [m]
+        scols.append(obs["surface_workspace"][:, :m])
+    x_part = torch.cat(pcols, dim=-1) * pmask.unsqueeze(-1)
+    x_surface = torch.cat(scols, dim=-1) * smask.unsqueeze(-1)
+    rel = obs["surface_relation"][:, :m, :m].unsqueeze(-1)
+    if features.contact:
+        rel = torch.cat([rel, obs["surface_contact"][:, :m, :m]], dim=-1)
+    surface_part = torch.round(obs["surface_part"][:, :m]).long().clamp(0, n - 1) * smask
+    gi = torch.arange(b)
+    if share_assemblies and b > 1:
+        first, inv = _group_equal_rows(torch.cat([x_surface.flatten(1), rel.flatten(1), surface_part.float(),
+                                                  x_part[..., 1:].flatten(1)], dim=1))
+        if first is not None:
+            x_surface, rel, smask, surface_part, gi = (x_surface[first], rel[first], smask[first],
+                                                       surface_part[first], inv)
+    return DenseBatch(x_surface=x_surface, relation=rel, surface_mask=smask, surface_part=surface_part,
+                      graph_index=gi, x_part=x_part, part_mask=pmask)
+
+
+def _group_equal_rows(rows: Tensor) -> tuple[Tensor | None, Tensor]:
+    """``(first, inverse)`` with ``rows[first][inverse] == rows`` exactly and ``first`` one index per
+    distinct row, or ``(None, _)`` when all rows differ. Rows are grouped by a random projection (a
+    fixed one; float64) and the grouping is verified; on a (never observed) collision nothing is shared."""
+    gen = torch.Generator().manual_seed(0)
+    w = torch.rand(rows.shape[1], generator=gen, dtype=torch.float64) + 0.5
+    key = rows.detach().double() @ w
+    uniq, inv = torch.unique(key, return_inverse=True)
+    if uniq.numel() == rows.shape[0]:
+        return None, inv
+    first = torch.full((uniq.numel(),), rows.shape[0], dtype=torch.long)
+    first = first.scatter_reduce(0, inv, torch.arange(rows.shape[0]), reduce="amin")
+    if not torch.equal(rows[first][inv], rows):
+        return None, inv
+    return first, inv
+
+
+class GraphFeaturesExtractor(BaseFeaturesExtractor):
+    """The Graph Assembly Network trunk on ``AssemblySeq-v0`` observations (an SB3 features extractor).
+
+    :param observation_space: the env's ``Dict`` observation space; it must hold the inputs the network
+        config needs (``workspace_features=True`` and ``geometry_features=True`` for the geometric
+        inputs; :func:`required_env_kwargs` says which).
+    :param network: a :class:`NetworkConfig`, its ``to_dict()`` form or a variant name (default
+        ``"relational"``, the measured best BC network).
+
+    Output: ``(B, P * (C + 1))``: the part embeddings ``(B, P, C)`` (zeros on padding) flattened, then the
+    part mask ``(B, P)``; :meth:`split` undoes it.
+    """
+
+    def __init__(self, observation_space: gym.spaces.Dict, network: NetworkConfig | dict | str = "relational"):
+        cfg = as_network_config(network)
+        if cfg.features.stochastic:
+            raise ValueError("GraphFeaturesExtractor: random encodings or id permutations (ablations) are not "
+                             "supported; use a network with FeatureConfig(pe_mode='sinusoidal') and no permutations")
+        keys = set(observation_space.spaces)
+        need = {"part_features", "part_mask", "surface_features", "surface_mask", "surface_part", "surface_relation"}
+        if cfg.features.workspace:
+            need |= {"part_workspace", "surface_workspace"}
+        if cfg.features.contact:
+            need.add("surface_contact")
+        missing = sorted(need - keys)
+        if missing:
+            raise ValueError(f"GraphFeaturesExtractor: the observation lacks {missing}, which this network's inputs "
+                             f"need; make the env with {required_env_kwargs(cfg.features)}")
+        num_parts = int(observation_space["part_mask"].shape[0])
+        num_surfaces = int(observation_space["surface_mask"].shape[0])
+        channels = cfg.hidden_channels
+        super().__init__(observation_space, features_dim=num_parts * (channels + 1))
+        self.config = cfg
+        self.num_parts, self.channels = num_parts, channels
+        self.network = GraphAssemblyNetwork(cfg)
+        ids = max(num_parts, num_surfaces)
+        pe = sinusoidal_encoding(range(ids), cfg.features.pe_dim) if cfg.features.id_dim else torch.zeros(ids, 0)
+        self.register_buffer("pe", pe, persistent=False)
+
+    def forward(self, observations: dict[str, Tensor]) -> Tensor:
+        batch = dense_batch_from_obs(observations, self.config.features, self.pe)
+        hp = self.network.embed_dense(batch)  # (B, n, C)
+        b, n, c = hp.shape
+        out = hp.new_zeros(b, self.num_parts, c)
+        out[:, :n] = hp
+        mask = (observations["part_mask"] > 0.5).to(hp.dtype)
+        return torch.cat([out.reshape(b, -1), mask], dim=1)
+
+    def split(self, features: Tensor) -> tuple[Tensor, Tensor]:
+        """``(embeddings (B, P, C), part mask (B, P) bool)`` of this extractor's output."""
+        return split_features(features, self.num_parts, self.channels)
+
+
+def split_features(features: Tensor, num_parts: int, channels: int) -> tuple[Tensor, Tensor]:
+    b = features.shape[0]
+    hp = features[:, : num_parts * channels].reshape(b, num_parts, channels)
+    return hp, features[:, num_parts * channels:] > 0.5
+
+
+def _pool(hp: Tensor, mask: Tensor) -> Tensor:
+    """(B, 2C): mean and max of the real parts' embeddings."""
+    m = mask.unsqueeze(-1).to(hp.dtype)
+    mean = (hp * m).sum(1) / m.sum(1).clamp(min=1.0)
+    mx = hp.masked_fill(~mask.unsqueeze(-1), -1e4).amax(1)
+    return torch.cat([mean, torch.where(mask.any(1, keepdim=True), mx, torch.zeros_like(mx))], dim=1)
+
+
+class PartActorCritic(nn.Module):
+    """Per-part action logits and a pooled value latent from :class:`GraphFeaturesExtractor` features.
+
+    ``logit_i = w . h_i + b`` for real parts (padding: :data:`PADDING_LOGIT`); value latent
+    ``tanh(W [mean_i h_i, max_i h_i] + c)``. Plays the role of SB3's ``mlp_extractor``: ``latent_dim_pi``
+    is the number of part slots (the policy's action net is the identity), ``latent_dim_vf`` the value
+    latent's size.
+
+    :param num_parts: part slots P (the action space size).
+    :param channels: embedding width C.
+    :param value_hidden: value latent size.
+    """
+
+    def __init__(self, num_parts: int, channels: int, value_hidden: int = 64) -> None:
+        super().__init__()
+        self.num_parts, self.channels = num_parts, channels
+        self.latent_dim_pi = num_parts
+        self.latent_dim_vf = value_hidden
+        self.actor = nn.Linear(channels, 1)
+        self.critic = nn.Sequential(nn.Linear(2 * channels, value_hidden), nn.Tanh())
+
+    def forward_actor(self, features: Tensor) -> Tensor:
+        hp, mask = split_features(features, self.num_parts, self.channels)
+        logits = self.actor(hp).squeeze(-1)
+        return logits.masked_fill(~mask, PADDING_LOGIT)
+
+    def forward_critic(self, features: Tensor) -> Tensor:
+        hp, mask = split_features(features, self.num_parts, self.channels)
+        return self.critic(_pool(hp, mask))
+
+    def forward(self, features: Tensor) -> tuple[Tensor, Tensor]:
+        return self.forward_actor(features), self.forward_critic(features)
+
+
+class _PartLogitsMixin:
+    """Actor-critic policies whose action logits are :class:`PartActorCritic`'s per-part logits."""
+
+    def _build_mlp_extractor(self) -> None:
+        fe = self.features_extractor
+        if not isinstance(fe, GraphFeaturesExtractor):
+            raise TypeError(f"{type(self).__name__} needs features_extractor_class=GraphFeaturesExtractor")
+        if fe.num_parts != self.action_space.n:
+            raise ValueError(f"{type(self).__name__}: {fe.num_parts} part slots but {self.action_space.n} actions")
+        self.mlp_extractor = PartActorCritic(fe.num_parts, fe.channels, **getattr(self, "_head_kwargs", {}))
+
+    def _build(self, lr_schedule) -> None:
+        super()._build(lr_schedule)
+        self.action_net = nn.Identity()  # the logits come per part from the embeddings
+        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
+
+
+class GraphActorCriticPolicy(_PartLogitsMixin, MultiInputActorCriticPolicy):
+    """PPO's ``MultiInputPolicy`` with the graph extractor and per-part logits (no orthogonal init: the
+    network has its own)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("features_extractor_class", GraphFeaturesExtractor)
+        kwargs.setdefault("ortho_init", False)
+        super().__init__(*args, **kwargs)
+
+
+class MaskableGraphActorCriticPolicy(_PartLogitsMixin, MaskableMultiInputActorCriticPolicy):
+    """MaskablePPO's ``MultiInputPolicy`` with the graph extractor and per-part logits (the env's action
+    mask is applied on top of them)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("features_extractor_class", GraphFeaturesExtractor)
+        kwargs.setdefault("ortho_init", False)
+        super().__init__(*args, **kwargs)
+
+
+class PartQHead(nn.Module):
+    """One Q-value per part: ``q_i = MLP(h_i)`` for real parts; padding slots hold ``padding_value``
+    (the return of an invalid action: the episode ends with the failure reward).
+
+    :param num_parts: part slots P.
+    :param channels: embedding width C.
+    :param hidden: hidden layer size of the MLP.
+    :param padding_value: Q-value of a padding slot.
+    """
+
+    def __init__(self, num_parts: int, channels: int, hidden: int = 64, padding_value: float = -1.0) -> None:
+        super().__init__()
+        self.num_parts, self.channels = num_parts, channels
+        self.padding_value = float(padding_value)
+        self.mlp = nn.Sequential(nn.Linear(channels, hidden), nn.ReLU(), nn.Linear(hidden, 1))
+
+    def forward(self, features: Tensor) -> Tensor:
+        hp, mask = split_features(features, self.num_parts, self.channels)
+        q = self.mlp(hp).squeeze(-1)
+        return torch.where(mask, q, torch.full_like(q, self.padding_value))
+
+
+class PartQNetwork(QNetwork):
+    """SB3's ``QNetwork`` with :class:`PartQHead` instead of an MLP over the flattened features."""
+
+    def __init__(self, *args: Any, padding_value: float = -1.0, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        fe = self.features_extractor
+        if not isinstance(fe, GraphFeaturesExtractor):
+            raise TypeError("GraphDQNPolicy needs features_extractor_class=GraphFeaturesExtractor")
+        self.q_net = PartQHead(fe.num_parts, fe.channels, padding_value=padding_value)
+
+
+class GraphDQNPolicy(DQNMultiInputPolicy):
+    """DQN's ``MultiInputPolicy`` with the graph extractor and per-part Q-values.
+
+    :param padding_value: Q-value of padding slots (default -1, the failure reward of the env's defaults).
+    """
+
+    def __init__(self, *args: Any, padding_value: float = -1.0, **kwargs: Any) -> None:
+        kwargs.setdefault("features_extractor_class", GraphFeaturesExtractor)
+        self._padding_value = float(padding_value)
+        super().__init__(*args, **kwargs)
+
+    def make_q_net(self) -> PartQNetwork:
+        net_args = self._update_features_extractor(self.net_args, features_extractor=None)
+        return PartQNetwork(**net_args, padding_value=self._padding_value).to(self.device)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data["padding_value"] = self._padding_value
+        return data

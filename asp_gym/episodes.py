@@ -1,0 +1,256 @@
+"""Episode sources of ``AssemblySeq-v0``: pools of assemblies with their validity tables.
+
+An episode needs an assembly and its :class:`~asp_gym.core.ValidityTable`. Building the table runs MuJoCo
+(IK and collision checks, ~6 ms for 7 parts), so an env that builds one at every reset is limited to about
+a thousand steps per second. Expert datasets already store the table of every assembly; this module lets
+the env use them:
+
+* :class:`AssemblyWithTable` is what an episode item may be besides a bare
+  :class:`~asp_gym.assembly.Assembly`: any object exposing ``.assembly`` and ``.table`` (a record of
+  ``experts.load_dataset(...)`` is one, and so is :class:`PooledAssembly`). ``asp_gym`` imports nothing
+  from ``experts``: the protocol is all it needs;
+* :class:`EpisodePool` is a fixed sequence of such items, resolved lazily (a dataset record parses its
+  assembly and table on first use), checked against the env's size limit, and drawn uniformly;
+* :func:`build_pool` generates assemblies and builds their tables up front, in ``spawn`` worker
+  processes, for an env that should not call MuJoCo at reset.
+
+Train/test splits are made on the item sequence (``Dataset.split`` of ``experts``, or any slicing), so
+that an env for training and one for evaluation draw from disjoint assemblies::
+
+    train, test = experts.load_dataset("runs/data/default20k").split((0.9, 0.1), seed=0)
+    env = gym.make("AssemblySeq-v0", assemblies=train)        # tables from the dataset, no MuJoCo
+    eval_env = gym.make("AssemblySeq-v0", assemblies=test)
+"""
+
+from __future__ import annotations
+
+import inspect
+import multiprocessing
+import os
+import sys
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from asp_gym.assembly import Assembly
+from asp_gym.core import ValidityTable
+
+__all__ = ["AssemblyWithTable", "EpisodeItem", "PooledAssembly", "EpisodePool", "build_pool", "is_item_with_table"]
+
+
+class AssemblyWithTable(Protocol):
+    """An assembly with its validity table for the env's robot (e.g. a record of an expert dataset)."""
+
+    @property
+    def assembly(self) -> Assembly: ...
+
+    @property
+    def table(self) -> ValidityTable: ...
+
+
+EpisodeItem = Assembly | AssemblyWithTable
+"""One episode's assembly: bare (the env builds its table with MuJoCo) or with its table."""
+
+
+@dataclass(frozen=True, eq=False)
+class PooledAssembly:
+    """An assembly and its validity table (what :func:`build_pool` returns).
+
+    :param assembly: the assembly.
+    :param table: its validity table for the robot it was built with.
+    """
+
+    assembly: Assembly
+    table: ValidityTable
+
+    def __post_init__(self) -> None:
+        if self.table.num_parts != self.assembly.num_parts:
+            raise ValueError(f"PooledAssembly: the table has {self.table.num_parts} parts, the assembly "
+                             f"{self.assembly.num_parts}")
+
+    @property
+    def num_parts(self) -> int:
+        return self.assembly.num_parts
+
+
+_CLASS_ITEMS: dict[type, bool] = {}
+
+
+def is_item_with_table(item: Any) -> bool:
+    """Whether ``item`` exposes ``.assembly`` and ``.table`` (checked without evaluating them, so a lazy
+    dataset record is not parsed; the answer is kept per class when the class itself defines both)."""
+    cls = type(item)
+    known = _CLASS_ITEMS.get(cls)
+    if known is not None:
+        return known
+    missing = object()
+    if all(inspect.getattr_static(cls, name, missing) is not missing for name in ("assembly", "table")):
+        _CLASS_ITEMS[cls] = True  # properties or slots: every instance has them
+        return True
+    return all(inspect.getattr_static(item, name, missing) is not missing for name in ("assembly", "table"))
+
+
+class EpisodePool:
+    """A fixed sequence of episode items (:data:`EpisodeItem`), resolved on first use.
+
+    Item ``i``'s assembly and table are read (and checked) the first time it is drawn and kept; items that
+    are bare assemblies have no table here (the env builds and keeps one).
+
+    :param items: the assemblies, or objects with ``.assembly`` and ``.table``.
+    :param max_parts: the env's largest assembly; larger items raise :class:`ValueError` when they are
+        resolved (at once for items that report ``num_parts`` without parsing, like dataset records).
+    :param where: the argument name used in error messages.
+    :raises ValueError: for an empty sequence or an item that is too large.
+    :raises TypeError: for an item that is neither an Assembly nor exposes ``.assembly`` / ``.table``.
+    """
+
+    def __init__(self, items: Sequence[EpisodeItem], max_parts: int, where: str = "assemblies") -> None:
+        self.items: tuple = tuple(items)
+        self.max_parts = int(max_parts)
+        self.where = where
+        if not self.items:
+            raise ValueError(f"{where}: the episode source is an empty sequence; pass at least one assembly")
+        for i, item in enumerate(self.items):
+            if isinstance(item, Assembly):
+                self._check_size(item.num_parts, i)
+            elif is_item_with_table(item):
+                n = getattr(item, "num_parts", None)  # records know their size without parsing
+                if isinstance(n, int):
+                    self._check_size(n, i)
+            else:
+                raise TypeError(f"{where}[{i}]: expected an Assembly or an object with .assembly and .table "
+                                f"(e.g. a dataset record), got {type(item).__name__}")
+        self._assembly: list[Assembly | None] = [None] * len(self.items)
+        self._table: list[ValidityTable | None] = [None] * len(self.items)
+        self._resolved = bytearray(len(self.items))
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def __getstate__(self):
+        return {"items": self.items, "max_parts": self.max_parts, "where": self.where}
+
+    def __setstate__(self, st):
+        self.__init__(st["items"], st["max_parts"], st["where"])
+
+    def _check_size(self, n: int, i: int) -> None:
+        if n > self.max_parts:
+            raise ValueError(f"{self.where}[{i}]: assembly has {n} parts > max_parts={self.max_parts}; "
+                             f"make the env with max_parts>={n} or leave such assemblies out")
+
+    def draw(self, rng: np.random.Generator) -> int:
+        """A uniformly drawn item index."""
+        return int(rng.integers(len(self.items)))
+
+    def get(self, i: int) -> tuple[Assembly, ValidityTable | None]:
+        """``(assembly, table or None)`` of item ``i`` (resolved and checked on first use)."""
+        if self._resolved[i]:
+            return self._assembly[i], self._table[i]
+        assembly, table = resolve_item(self.items[i], f"{self.where}[{i}]")
+        self._check_size(assembly.num_parts, i)
+        self._assembly[i], self._table[i] = assembly, table
+        self._resolved[i] = 1
+        return assembly, table
+
+
+def resolve_item(item: Any, where: str) -> tuple[Assembly, ValidityTable | None]:
+    """``(assembly, table or None)`` of an :data:`EpisodeItem`, checked.
+
+    :raises TypeError: when ``item`` is not an episode item, or its ``.assembly`` / ``.table`` have the
+        wrong types.
+    :raises ValueError: when the table does not fit the assembly.
+    """
+    if isinstance(item, Assembly):
+        return item, None
+    if not is_item_with_table(item):
+        raise TypeError(f"{where}: expected an Assembly or an object with .assembly and .table, got "
+                        f"{type(item).__name__}")
+    assembly, table = item.assembly, item.table
+    if not isinstance(assembly, Assembly):
+        raise TypeError(f"{where}.assembly: expected an Assembly, got {type(assembly).__name__}")
+    if not isinstance(table, ValidityTable):
+        raise TypeError(f"{where}.table: expected an asp_gym.ValidityTable, got {type(table).__name__}")
+    if table.num_parts != assembly.num_parts:
+        raise ValueError(f"{where}: the table has {table.num_parts} parts, the assembly {assembly.num_parts}")
+    return assembly, table
+
+
+# ---------------------------------------------------------------------------------------- pre-built pools
+def _main_module_is_spawn_safe() -> bool:
+    """Whether ``spawn`` workers can start: they re-import the ``__main__`` script, so a script without an
+    ``if __name__ == "__main__":`` guard would make every worker run the script again."""
+    main = sys.modules.get("__main__")
+    file = getattr(main, "__file__", None)
+    if not file or getattr(main, "__spec__", None) is not None:  # interactive, -c, -m or an entry point
+        return True
+    try:
+        text = Path(file).read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return True
+    return "__name__" in text and "__main__" in text
+
+
+def _tables(job: tuple[Any, list[Assembly]]) -> list[ValidityTable]:
+    from asp_gym.sim.checker import PlacementChecker
+
+    robot, assemblies = job
+    checker = PlacementChecker(robot)
+    return [checker.table(a) for a in assemblies]
+
+
+def build_pool(num_assemblies: int, *, min_parts: int = 3, max_parts: int = 7, robot=None, seed: int = 0,
+               workers: int | None = None, generator=None) -> list[PooledAssembly]:
+    """Generate assemblies and build their validity tables up front (MuJoCo, in worker processes).
+
+    The assemblies are drawn in this process from one seeded generator (the same seed gives the same
+    pool, whatever the number of workers); the tables are built in ``workers`` ``spawn`` processes (MuJoCo
+    state must not be forked). Inside a daemon process (e.g. a vector-env worker), or from a script
+    without an ``if __name__ == "__main__":`` guard, everything runs in this process.
+
+    :param num_assemblies: pool size.
+    :param min_parts: smallest assembly of the default generator.
+    :param max_parts: largest assembly of the default generator.
+    :param robot: the robot the tables are for (a :class:`~asp_gym.sim.RobotSpec` or name; None: default).
+    :param seed: seed of the assembly draws.
+    :param workers: worker processes (None: the CPUs this process may use; 1: none).
+    :param generator: an :class:`~asp_gym.generator.AssemblyGenerator` (or any object with
+        ``sample(rng) -> Assembly``) instead of the default natural mix of ``min_parts``..``max_parts``.
+    :return: one :class:`PooledAssembly` per assembly, in draw order (a natural mix of feasible and
+        infeasible assemblies with the default generator).
+    :raises ValueError: for a non-positive size or worker count.
+    """
+    from asp_gym.generator import AssemblyGenerator
+    from asp_gym.sim.robot import get_robot
+
+    if num_assemblies < 1:
+        raise ValueError(f"build_pool: num_assemblies={num_assemblies} must be >= 1")
+    if workers is not None and workers < 1:
+        raise ValueError(f"build_pool: workers={workers} must be >= 1 (or None for every available CPU)")
+    spec = get_robot(robot)
+    gen = generator if generator is not None else AssemblyGenerator(min_parts=min_parts, max_parts=max_parts)
+    rng = np.random.default_rng(seed)
+    assemblies = [gen.sample(rng) for _ in range(int(num_assemblies))]
+    n_workers = len(os.sched_getaffinity(0)) if workers is None else int(workers)
+    n_workers = min(n_workers, len(assemblies))
+    if n_workers > 1 and multiprocessing.current_process().daemon:
+        n_workers = 1  # daemon processes may not have children
+    if n_workers > 1 and not _main_module_is_spawn_safe():
+        warnings.warn(f"build_pool: building the tables in this process, not in {n_workers} workers: the script "
+                      f"{sys.modules['__main__'].__file__} has no 'if __name__ == \"__main__\":' guard, which "
+                      "worker processes (started with 'spawn') need; add the guard to use the workers",
+                      RuntimeWarning, stacklevel=2)
+        n_workers = 1
+    if n_workers == 1:
+        tables = _tables((spec, assemblies))
+    else:
+        chunks = [assemblies[k::n_workers] for k in range(n_workers)]
+        with multiprocessing.get_context("spawn").Pool(n_workers) as pool:
+            parts = pool.map(_tables, [(spec, c) for c in chunks])
+        tables = [None] * len(assemblies)
+        for k, part in enumerate(parts):
+            tables[k::n_workers] = part
+    return [PooledAssembly(a, t) for a, t in zip(assemblies, tables, strict=True)]

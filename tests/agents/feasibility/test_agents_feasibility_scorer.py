@@ -1,0 +1,169 @@
+"""``agents.fit_feasibility`` and ``FeasibilityScorer`` on a real tiny dataset: every method fits, scores
+finitely, saves and loads to identical scores; errors say what is wrong; a filtered env end to end."""
+
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+import pytest
+from conftest import HELDOUT_VALIDITY_CONFIG
+
+import agents
+from agents import BCPolicy, FeasibilityScorer, FlowConfig, ValidityModelConfig, fit_feasibility
+
+TINY_FLOW = FlowConfig(num_layers=2, hidden=16, epochs=4, patience=4)
+
+
+@pytest.fixture(scope="module")
+def tiny_policy(tiny_dataset, heldout_validity):
+    """A one-epoch thesis network with the held-out validity model."""
+    net = agents.train_bc(tiny_dataset, network="thesis", validity=False, epochs=1, seed=0,
+                          train=agents.TrainConfig(progress=False))
+    return BCPolicy(net.model, validity=heldout_validity[0])
+
+
+@pytest.fixture(scope="module")
+def fitted(tiny_dataset, tiny_policy):
+    out = {}
+    for name, ch in {"validity": {"method": "validity"},
+                     "flow[validity]": {"method": "flow", "input": "validity"},
+                     "ocsvm[validity]": {"method": "ocsvm", "input": "validity"},
+                     "flow[latent, relational]": {"method": "flow", "input": "latent"},
+                     "ocsvm[latent, relational]": {"method": "ocsvm", "input": "latent"},
+                     "set_size[single, relational]": {"method": "set_size"}}.items():
+        out[name] = fit_feasibility(tiny_dataset, policy=tiny_policy, flow=TINY_FLOW, seed=0, **ch)
+    return out
+
+
+NAMES = ["validity", "flow[validity]", "ocsvm[validity]", "flow[latent, relational]", "ocsvm[latent, relational]",
+         "set_size[single, relational]"]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_every_method_scores_finitely_and_keeps_its_validation_share(fitted, tiny_dataset, name):
+    scorer = fitted[name]
+    assert scorer.name == name
+    s = scorer.scores([r.assembly for r in tiny_dataset])
+    assert s.shape == (len(tiny_dataset),) and np.isfinite(s).all() and np.isfinite(scorer.threshold)
+    assert isinstance(scorer.predict(tiny_dataset[0].assembly), bool)
+    assert scorer(tiny_dataset[0].assembly) == pytest.approx(s[0], rel=1e-3, abs=1e-6)  # batched vs alone
+    v = scorer.threshold_info["validation"]
+    assert v["feasible_kept"] >= scorer.config.keep_rate  # the quantile rule, by construction
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_scorers_save_load_and_score_identically(fitted, tiny_dataset, tmp_path, name):
+    scorer = fitted[name]
+    path = scorer.save(tmp_path / "sub" / "scorer.pt")
+    again = FeasibilityScorer.load(path)
+    a = [r.assembly for r in tiny_dataset[:12]]
+    np.testing.assert_array_equal(again.scores(a), scorer.scores(a))
+    assert again.threshold == scorer.threshold and again.config == scorer.config
+    assert again.robot.name == scorer.robot.name
+    assert not list(tmp_path.rglob("*.tmp"))
+
+
+def test_validity_score_is_the_planners_best_sequence_score(fitted, tiny_policy, tiny_dataset):
+    scorer = fitted["validity"]
+    for rec in tiny_dataset[:10]:
+        plans = tiny_policy.plan(rec.assembly, head="validity", threshold=0.0, max_sequences=1)
+        assert scorer(rec.assembly) == pytest.approx(plans[0].score if plans else 0.0)
+
+
+def test_validity_scorer_explains_with_its_predicted_table(fitted, tiny_dataset):
+    scorer = fitted["validity"]
+    rec = next(r for r in tiny_dataset if not r.feasible)
+    exp = scorer.explain(rec.assembly)
+    assert exp is not None and isinstance(exp.text, str) and exp.text
+    assert fitted["flow[latent, relational]"].explain(rec.assembly) is None
+
+
+def test_flow_log_likelihood_parts_add_up(fitted, tiny_dataset):
+    parts = fitted["flow[validity]"].log_likelihood_parts([r.assembly for r in tiny_dataset[:8]])
+    np.testing.assert_allclose(parts["total"], parts["base"] + parts["logdet"])
+    with pytest.raises(ValueError, match="has no flow"):
+        fitted["validity"].log_likelihood_parts([tiny_dataset[0].assembly])
+
+
+def test_fit_trains_what_it_needs_without_a_policy(tiny_dataset):
+    """The binary set-size baseline trains its network on infeasible initial states too."""
+    scorer = fit_feasibility(tiny_dataset, "set_size", binary=True, network="thesis", bc_epochs=1, seed=0)
+    assert scorer.train_info["network"]["binary"] is True and scorer.train_info["train_infeasible"] > 0
+    quick = {**HELDOUT_VALIDITY_CONFIG, "min_steps": 200}
+    vm = fit_feasibility(tiny_dataset, validity_model=ValidityModelConfig(**quick), seed=0)
+    assert vm.method == "validity" and isinstance(vm.train_info["validity_model"], dict)
+
+
+def test_mixed_rule_picks_the_best_balanced_threshold(tiny_dataset, tiny_policy):
+    scorer = fit_feasibility(tiny_dataset, policy=tiny_policy, threshold_rule="mixed", val_fraction=0.5, seed=0)
+    assert scorer.threshold_info["rule"] == "mixed" and scorer.train_info["val_infeasible"] > 0
+    assert 0.0 <= scorer.threshold_info["validation"]["balanced_accuracy"] <= 1.0
+
+
+def test_fit_errors_say_what_is_wrong(tiny_dataset, tiny_policy, offset_policy):
+    feasible = tiny_dataset.feasible_only()
+    with pytest.raises(ValueError, match="binary=True needs infeasible records"):
+        fit_feasibility(feasible, "set_size", binary=True, policy=tiny_policy)
+    with pytest.raises(ValueError, match="needs infeasible validation records"):
+        fit_feasibility(feasible, policy=tiny_policy, threshold_rule="mixed")
+    with pytest.raises(ValueError, match="need feasible records"):
+        fit_feasibility(tiny_dataset.infeasible_only(), policy=tiny_policy)
+    with pytest.raises(ValueError, match="unknown option"):
+        fit_feasibility(tiny_dataset, policy=tiny_policy, keep=0.9)
+    with pytest.raises(agents.RobotMismatchError):
+        fit_feasibility(tiny_dataset, policy=offset_policy)
+
+
+def test_load_refuses_what_is_not_a_scorer(tmp_path, tiny_policy):
+    with pytest.raises(FileNotFoundError, match="no such feasibility scorer"):
+        FeasibilityScorer.load(tmp_path / "missing.pt")
+    policy_file = tiny_policy.save(tmp_path / "policy.pt")
+    with pytest.raises(ValueError, match="policy checkpoint"):
+        FeasibilityScorer.load(policy_file)
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"\x00not a torch file")
+    with pytest.raises(ValueError, match="junk.pt"):
+        FeasibilityScorer.load(junk)
+
+
+class _Payload:
+    ran = False
+
+    def __reduce__(self):
+        return (_mark_ran, ())
+
+
+def _mark_ran():
+    _Payload.ran = True
+    return {}
+
+
+def test_load_never_runs_pickled_code(tmp_path):
+    path = tmp_path / "evil.pt"
+    path.write_bytes(pickle.dumps(_Payload()))
+    with pytest.raises(ValueError, match="evil.pt"):
+        FeasibilityScorer.load(path)
+    assert _Payload.ran is False
+
+
+def test_end_to_end_tiny_dataset_to_filtered_env(fitted, tiny_dataset):
+    """A fitted scorer plugs into the wrapper: rejected episodes are never played, the rest play."""
+    import gymnasium as gym
+
+    from asp_gym.wrappers import FeasibilityFilter
+
+    scorer = fitted["validity"]
+    env = FeasibilityFilter(gym.make("AssemblySeq-v0", assemblies=[r.assembly for r in tiny_dataset]), scorer,
+                            on_reject="resample", max_resamples=50)
+    _, info = env.reset(seed=0)
+    for _ in range(10):
+        assert info["feasibility_score"] >= scorer.threshold or info["resamples_exhausted"]
+        done = False
+        while not done:
+            mask = info["action_mask"]
+            _, _, term, trunc, info = env.step(int(np.flatnonzero(mask)[0]))
+            done = term or trunc
+        _, info = env.reset()
+    assert env.stats()["episodes"] == 11
+    env.close()

@@ -1,0 +1,104 @@
+"""The graph features extractor: the BC network's trunk on padded observations, as SB3 feeds them."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from stable_baselines3.common.preprocessing import preprocess_obs
+from toys import toy_assemblies
+
+from agents import AssemblyTensors, collate, network_config
+from agents.rl import GraphFeaturesExtractor, dense_batch_from_obs, rl_network_config
+from agents.rl.extractor import PADDING_LOGIT, PartActorCritic
+from asp_gym.envs.assembly_seq import AssemblySeqEnv
+
+NETWORKS = {"compact": rl_network_config("compact"), "thesis": network_config("thesis", hidden_channels=16),
+            "relational": network_config("relational", hidden_channels=16, relation_heads=2)}
+
+
+def _observations(env, toys, rng):
+    """Observations of assemblies of 3 and 4 parts in random reachable states (padded to max_parts=7)."""
+    obs, states = [], []
+    for k in range(12):
+        a = toys[k % len(toys)]
+        o, info = env.reset(options={"assembly": a})
+        for _ in range(int(rng.integers(0, a.num_parts))):
+            valid = np.flatnonzero(info["action_mask"])
+            if not len(valid):
+                break
+            o, _, term, _, info = env.step(int(rng.choice(valid)))
+            if term:
+                break
+        obs.append(o)
+        states.append((a, env.state))
+    return obs, states
+
+
+@pytest.fixture(scope="module")
+def batch():
+    from toys import synthetic_table
+
+    from asp_gym.episodes import PooledAssembly
+
+    toys = toy_assemblies()
+    env = AssemblySeqEnv(assemblies=[PooledAssembly(a, synthetic_table(a, 0)) for a in toys],
+                         workspace_features=True, geometry_features=True)
+    obs, states = _observations(env, [PooledAssembly(a, synthetic_table(a, 0)) for a in toys],
+                                np.random.default_rng(0))
+    stacked = {k: torch.as_tensor(np.stack([o[k] for o in obs])) for k in obs[0]}
+    # exactly what SB3 hands the extractor: every array cast to float32 (surface_part included)
+    return env, preprocess_obs(stacked, env.observation_space), [(s[0].assembly, s[1]) for s in states]
+
+
+@pytest.mark.parametrize("name", sorted(NETWORKS))
+def test_extractor_matches_the_bc_network_on_mixed_padded_batches(batch, name):
+    env, obs, states = batch
+    assert obs["surface_part"].dtype == torch.float32 and obs["part_mask"].dtype == torch.float32
+    torch.manual_seed(0)
+    fe = GraphFeaturesExtractor(env.observation_space, NETWORKS[name]).eval()
+    with torch.no_grad():
+        feats = fe(obs)
+        assert feats.shape == (len(states), 7 * (fe.channels + 1))
+        hp, mask = fe.split(feats)
+        logits = fe.network.head(hp).squeeze(-1)
+        for k, (a, s) in enumerate(states):
+            n = a.num_parts
+            ref = fe.network.forward_dense(collate([AssemblyTensors.from_assembly(a, env.robot)], [0], [s],
+                                                   features=fe.config.features))[0]
+            torch.testing.assert_close(logits[k, :n], ref, atol=2e-5, rtol=1e-5)
+            assert mask[k, :n].all() and not mask[k, n:].any()
+            assert not hp[k, n:].any()  # padding parts embed to zeros
+
+
+def test_grouping_states_of_one_assembly_changes_nothing(batch):
+    env, obs, _ = batch
+    fe = GraphFeaturesExtractor(env.observation_space, NETWORKS["relational"]).eval()
+    shared = dense_batch_from_obs(obs, fe.config.features, fe.pe)
+    single = dense_batch_from_obs(obs, fe.config.features, fe.pe, share_assemblies=False)
+    assert shared.x_surface.shape[0] == len(toy_assemblies()) < single.x_surface.shape[0] == 12
+    with torch.no_grad():
+        torch.testing.assert_close(fe.network.embed_dense(shared), fe.network.embed_dense(single), atol=2e-5, rtol=1e-5)
+
+
+def test_per_part_logits_mask_padding(batch):
+    env, obs, states = batch
+    fe = GraphFeaturesExtractor(env.observation_space, NETWORKS["compact"])
+    head = PartActorCritic(fe.num_parts, fe.channels)
+    with torch.no_grad():
+        f = fe(obs)
+        logits, value = head(f)
+    for k, (a, _) in enumerate(states):
+        assert (logits[k, a.num_parts:] == PADDING_LOGIT).all() and (logits[k, : a.num_parts] > -1e3).all()
+    assert value.shape == (len(states), head.latent_dim_vf)
+
+
+def test_missing_inputs_are_named():
+    env = AssemblySeqEnv()  # no workspace or geometry features
+    with pytest.raises(ValueError, match=r"lacks \['part_workspace', 'surface_contact', 'surface_workspace'\]"):
+        GraphFeaturesExtractor(env.observation_space, "relational")
+    GraphFeaturesExtractor(env.observation_space, "thesis")  # the thesis inputs are in the default observation
+    with pytest.raises(ValueError, match="random encodings"):
+        from agents import FeatureConfig
+
+        GraphFeaturesExtractor(env.observation_space, network_config("thesis", features=FeatureConfig(pe_mode="random")))

@@ -1,0 +1,100 @@
+"""Acting with search: any policy's per-part probabilities order the planner's depth-first search."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from toys import make_record, synthetic_table, toy_assemblies
+
+import agents
+from agents import SearchAgent
+from agents.rl.search_agent import DEFAULT_AGENT_SEARCH
+from asp_gym.envs.assembly_seq import AssemblySeqEnv
+
+UNTIMED = dataclasses.replace(DEFAULT_AGENT_SEARCH, time_budget_s=None)  # no wall-clock dependence in tests
+
+
+class Preference:
+    """A policy with fixed per-part preferences (the same in every state) and a greedy act."""
+
+    def __init__(self, weights) -> None:
+        self.w = np.asarray(weights, dtype=float)
+
+    def probabilities(self, obs, states, masks):
+        n = len(obs["part_mask"])
+        p = np.zeros((len(states), n))
+        p[:, : len(self.w)] = self.w / self.w.sum()
+        return p
+
+    def act(self, obs, info):
+        return int(np.flatnonzero(info["action_mask"])[0])
+
+
+@pytest.fixture(scope="module")
+def feasible():
+    out = []
+    for i, a in enumerate(toy_assemblies()):
+        for seed in range(200):
+            rec = make_record(a, synthetic_table(a, 500 + 100 * i + seed))
+            if rec.feasible and rec.num_sequences > 1:
+                out.append(rec)
+                break
+    return out
+
+
+def _best_by_min_score(rec, w):
+    """Brute force: the complete valid order with the largest min step probability (ties: any)."""
+    p = np.asarray(w, float) / np.sum(w)
+    seqs = list(rec.solution.sequences())
+    best = max(min(p[list(s)]) for s in seqs)
+    return {tuple(s) for s in seqs if min(p[list(s)]) == best}
+
+
+def test_the_plan_is_the_best_valid_order_under_the_policy(feasible):
+    search = UNTIMED
+    for k, rec in enumerate(feasible):
+        w = np.random.default_rng(k).random(rec.num_parts) + 0.05
+        env = AssemblySeqEnv(assemblies=[rec])
+        agent = SearchAgent(Preference(w), env=env, search=search)
+        stats = agents.evaluate(agent, env, assemblies=[rec])
+        assert stats.success_rate == 1.0  # the plan is valid: it is replayed through the env
+        assert agent.last_plan.stopped_by in (None, "max_sequences")  # the whole tree was searched
+        assert tuple(agent._plan) in _best_by_min_score(rec, w)
+
+
+def test_search_completes_every_feasible_assembly_under_bad_preferences(feasible):
+    """Preferences that lead greedy into dead ends on some toy (checked) only reorder the search."""
+    greedy_ok, search_ok = [], []
+    for rec in feasible:
+        env = AssemblySeqEnv(assemblies=[rec])
+        for w in (np.arange(rec.num_parts, 0, -1.0), np.arange(1.0, rec.num_parts + 1)):
+            class Greedy(Preference):
+                def act(self, obs, info):
+                    valid = np.flatnonzero(info["action_mask"])
+                    return int(valid[np.argmax(self.w[valid])]) if len(valid) else 0
+
+            greedy_ok.append(agents.evaluate(Greedy(w), env, assemblies=[rec]).success_rate)
+            search_ok.append(agents.evaluate(SearchAgent(Greedy(w), env=env, search=UNTIMED), env, assemblies=[rec]).success_rate)
+    assert min(greedy_ok) == 0.0  # greedy dead-ends somewhere
+    assert min(search_ok) == 1.0
+
+
+def test_with_a_bc_policy_and_the_learned_validity_model(heldout_validity):
+    model, train, test = heldout_validity
+    bc = agents.train_bc(train.feasible_only(), network=agents.network_config("relational", hidden_channels=16),
+                         validity=False, train=agents.TrainConfig(epochs=1, progress=False))
+    env = AssemblySeqEnv(assemblies=test.feasible_only())
+    by_table = agents.evaluate(SearchAgent(bc, env=env, search=UNTIMED), env, assemblies=test.feasible_only())
+    assert by_table.success_rate == 1.0  # the env's own table: every feasible assembly is completed
+    learned = SearchAgent(bc, validity=model, search=UNTIMED)
+    stats = agents.evaluate(learned, env, assemblies=test.feasible_only())
+    assert stats.success_rate >= 0.75 and learned.planned_episodes == stats.episodes
+
+
+def test_errors():
+    with pytest.raises(ValueError, match="pass env="):
+        SearchAgent(Preference([1, 1]))
+    with pytest.raises(TypeError, match="must be 'table' or a learned ValidityModel"):
+        SearchAgent(Preference([1, 1]), validity="oracle")

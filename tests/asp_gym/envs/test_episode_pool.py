@@ -1,0 +1,185 @@
+"""Episodes with their validity tables: dataset-backed pools, lazy items, generated pools, geometry features."""
+
+from __future__ import annotations
+
+import pickle
+from collections.abc import Sequence
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from toys import synthetic_table, toy_assemblies
+
+import asp_gym  # noqa: F401
+from asp_gym.envs.assembly_seq import AssemblySeqEnv
+from asp_gym.episodes import EpisodePool, PooledAssembly, build_pool, is_item_with_table
+from asp_gym.features import surface_contact_cm, surface_workspace_m
+from asp_gym.sim.checker import PlacementChecker
+from asp_gym.sim.robot import get_robot
+
+
+class LazyRecord:
+    """Like an experts dataset record: ``.assembly`` / ``.table`` computed on first access (counted)."""
+
+    def __init__(self, assembly, table) -> None:
+        self._a, self._t = assembly, table
+        self.num_parts = assembly.num_parts
+        self.reads = 0
+
+    @property
+    def assembly(self):
+        self.reads += 1
+        return self._a
+
+    @property
+    def table(self):
+        self.reads += 1
+        return self._t
+
+
+class RobotDataset(Sequence):
+    """A sequence of items that records its robot (as ``experts.Dataset`` does)."""
+
+    def __init__(self, items, robot) -> None:
+        self.items, self.robot = list(items), get_robot(robot)
+
+    def __len__(self):
+        return len(self.items)
+
+    def __getitem__(self, i):
+        return self.items[i]
+
+
+@pytest.fixture(scope="module")
+def pooled():
+    """The toy assemblies with synthetic tables (no MuJoCo)."""
+    return [PooledAssembly(a, synthetic_table(a, i)) for i, a in enumerate(toy_assemblies())]
+
+
+def _run(env, actions_seed: int, steps: int):
+    rng = np.random.default_rng(actions_seed)
+    obs, info = env.reset(seed=0)
+    trace = []
+    for _ in range(steps):
+        valid = np.flatnonzero(info["action_mask"])
+        a = int(rng.choice(valid)) if len(valid) else 0
+        obs, r, term, trunc, info = env.step(a)
+        trace.append((a, r, term, info["failure"], obs["part_features"].tobytes()))
+        if term or trunc:
+            obs, info = env.reset()
+    return trace
+
+
+def test_items_with_tables_use_their_tables_not_mujoco(pooled):
+    env = gym.make("AssemblySeq-v0", assemblies=pooled)
+    trace = _run(env, 0, 60)
+    u = env.unwrapped
+    assert u._checker is None  # no MuJoCo checker was ever created
+    assert any(t[2] for t in trace)
+    # every episode's table is the item's own
+    for _ in range(10):
+        env.reset()
+        assert any(u.table is p.table for p in pooled if p.assembly == u.assembly)
+
+
+def test_pool_episodes_follow_the_item_tables(pooled):
+    """An episode over an item with a table behaves as its table says (valid masks and rewards)."""
+    env = AssemblySeqEnv(assemblies=pooled)
+    for p in pooled:
+        obs, info = env.reset(options={"assembly": p})
+        assert env.table is p.table
+        s = 0
+        while True:
+            mask = info["action_mask"][: p.table.num_parts].astype(bool)
+            assert list(np.flatnonzero(mask)) == list(p.table.valid_action_list(s))
+            if not mask.any():
+                break
+            a = int(np.flatnonzero(mask)[0])
+            obs, r, term, _, info = env.step(a)
+            s |= 1 << a
+            if term:
+                assert info["is_success"] == (s == p.table.full_state)
+                break
+
+
+def test_lazy_items_are_not_read_until_drawn(pooled):
+    recs = [LazyRecord(p.assembly, p.table) for p in pooled]
+    env = AssemblySeqEnv(assemblies=recs)
+    assert all(r.reads == 0 for r in recs)  # construction checks sizes from num_parts only
+    env.reset(seed=1)
+    assert sum(r.reads > 0 for r in recs) == 1
+    assert is_item_with_table(recs[0]) and recs[0].reads == 0
+
+
+def test_same_observations_as_bare_assemblies_with_mujoco_tables():
+    """Items carrying the tables the checker builds give the same episodes as bare assemblies."""
+    assemblies = toy_assemblies()[:2]
+    checker = PlacementChecker()
+    items = [PooledAssembly(a, checker.table(a)) for a in assemblies]
+    bare = gym.make("AssemblySeq-v0", assemblies=assemblies, workspace_features=True)
+    pool = gym.make("AssemblySeq-v0", assemblies=items, workspace_features=True)
+    assert _run(bare, 3, 40) == _run(pool, 3, 40)
+
+
+def test_item_errors(pooled):
+    with pytest.raises(TypeError, match=r"assemblies\[1\]: expected an Assembly or an object with .assembly"):
+        AssemblySeqEnv(assemblies=[pooled[0], "not an assembly"])
+    with pytest.raises(ValueError, match=r"assemblies\[0\]: assembly has 4 parts > max_parts=3"):
+        AssemblySeqEnv(assemblies=[pooled[2]], max_parts=3)
+    with pytest.raises(ValueError, match="empty sequence"):
+        AssemblySeqEnv(assemblies=[])
+    with pytest.raises(TypeError, match="wrap it in a list"):
+        AssemblySeqEnv(assemblies=pooled[0])
+    bad = LazyRecord(pooled[0].assembly, pooled[2].table)  # a 4-part table for a 3-part assembly
+    env = AssemblySeqEnv(assemblies=[bad])
+    with pytest.raises(ValueError, match=r"assemblies\[0\]: the table has 4 parts, the assembly 3"):
+        env.reset(seed=0)
+    with pytest.raises(TypeError, match=r"options\['assembly'\]: expected an Assembly"):
+        env.reset(options={"assembly": 3})
+
+
+def test_robot_comes_from_the_source(pooled):
+    data = RobotDataset(pooled, "iiwa7_offset")
+    assert AssemblySeqEnv(assemblies=data).robot.name == "iiwa7_offset"
+    assert AssemblySeqEnv(assemblies=data, robot="iiwa7_offset").robot.name == "iiwa7_offset"
+    with pytest.raises(ValueError, match="tables were built for robot 'iiwa7_offset'"):
+        AssemblySeqEnv(assemblies=data, robot="iiwa7")
+
+
+def test_geometry_features(pooled):
+    env = AssemblySeqEnv(assemblies=pooled, workspace_features=True, geometry_features=True)
+    check_env(env, skip_render_check=True)
+    for p in pooled:
+        obs, _ = env.reset(options={"assembly": p})
+        a, m = p.assembly, len(p.assembly.surfaces)
+        assert env.observation_space.contains(obs)
+        np.testing.assert_array_equal(obs["surface_workspace"][:m], surface_workspace_m(a, env.robot))
+        np.testing.assert_array_equal(obs["surface_contact"][:m, :m], surface_contact_cm(a))
+        assert not obs["surface_contact"][m:].any() and not obs["surface_workspace"][m:].any()
+
+
+def test_pool_env_pickles_and_replays(pooled):
+    env = AssemblySeqEnv(assemblies=[LazyRecord(p.assembly, p.table) for p in pooled])
+    env.reset(seed=5)
+    clone = pickle.loads(pickle.dumps(env))
+    o1, _ = env.reset(seed=9)
+    o2, _ = clone.reset(seed=9)
+    assert all(np.array_equal(o1[k], o2[k]) for k in o1)
+    pool = EpisodePool(pooled, 7)
+    assert len(pickle.loads(pickle.dumps(pool))) == len(pooled)
+
+
+def test_build_pool_is_seeded_and_matches_the_checker():
+    a = build_pool(3, min_parts=3, max_parts=4, seed=7, workers=1)
+    b = build_pool(3, min_parts=3, max_parts=4, seed=7, workers=1)
+    assert [x.assembly for x in a] == [x.assembly for x in b]
+    checker = PlacementChecker()
+    assert all(x.table == checker.table(x.assembly) for x in a)
+    with pytest.raises(ValueError, match="num_assemblies=0"):
+        build_pool(0)
+    env = AssemblySeqEnv(pool_size=2, pool_seed=7, pool_workers=1, min_parts=3, max_parts=4)
+    env.reset(seed=0)
+    assert env._checker is None and len(env._pool) == 2
+    with pytest.raises(ValueError, match="cannot be combined with assemblies"):
+        AssemblySeqEnv(pool_size=2, assemblies=a)
