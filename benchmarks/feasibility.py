@@ -77,6 +77,8 @@ class Args:
     only: str = field(default="", metadata={"help": "comma list of job names this process computes (the others "
                                                     "are reused when cached, else left out); to share the jobs "
                                                     "between processes. Results are written when all are done"})
+    allow_missing: bool = field(default=False, metadata={"help": "write the results even when some jobs were "
+                                                                 "left out (they are listed as not run)"})
     seed: int = 0
     threads: int | None = field(default=1, metadata={"help": "torch threads (1 = one core)"})
     progress: bool = False
@@ -332,10 +334,11 @@ def main(argv=None) -> int:
     results["wall_seconds"] = time.perf_counter() - t_start
     missing = [f"train{n}:{s}" for n, per in results["by_train_size"].items() for s, r in per.items() if r is None]
     missing += [f"wrapper:{s}" for s, r in results.get("wrapper", {}).get("by_scorer", {}).items() if r is None]
-    if missing:
+    if missing and not args.allow_missing:
         print(f"partial run (--only): {len(missing)} jobs left to other processes: {', '.join(missing)}; "
               "rerun without --only to write the results")
         return 0
+    results["not_run"] = missing
     md, figs = report(results, args)
     C.write_outputs(name, args, _strip_scores(results), md, figs, command)
     return 0
@@ -383,6 +386,8 @@ def _strip_scores(results: dict) -> dict:
     r = copy.deepcopy(results)
     for per in r["by_train_size"].values():
         for res in per.values():
+            if res is None:
+                continue
             res.pop("ll_parts", None)
             for t in res["by_test_size"].values():
                 t.pop("scores", None)
@@ -403,9 +408,12 @@ def report(results: dict, args: Args):
                   f"{args.per_class} feasible + {args.per_class} infeasible assemblies per size:", ""]
         rows = []
         for s in scorers:
-            a = per[s]["by_test_size"]
             thesis = THESIS_TABLE_5_2.get(s)
             tcol = "-" if thesis is None or tr not in ("5", "6") else f"{thesis[0 if tr == '5' else 1]:.2f}"
+            if per.get(s) is None:
+                rows.append([f"`{s}`", *["not run" for _ in sizes], tcol])
+                continue
+            a = per[s]["by_test_size"]
             rows.append([f"`{s}`", *[C.fmt(a[n]["roc_auc"]) + (" (in-size)" if n == tr else "") for n in sizes], tcol])
         lines += [C.md_table(["scorer", *[f"{n} parts" for n in sizes], f"thesis ({tr} parts)"], rows), ""]
     lines += ["### Thresholds: from feasible data only (quantile rule) vs the thesis's mixed validation set", "",
@@ -413,7 +421,7 @@ def report(results: dict, args: Args):
     rows = []
     for tr, per in results["by_train_size"].items():
         for s in scorers:
-            t = per[s]["by_test_size"].get(tr)
+            t = (per.get(s) or {}).get("by_test_size", {}).get(tr)
             if t is None:
                 continue
             q, m = t["quantile"], t["mixed"]
@@ -439,7 +447,7 @@ def report(results: dict, args: Args):
     fig, axes = pyplot.subplots(1, len(trs), figsize=(5.5 * len(trs), 4.5), squeeze=False)
     for ax, tr in zip(axes[0], trs, strict=True):
         for s in scorers:
-            t = results["by_train_size"][tr][s]["by_test_size"].get(tr)
+            t = (results["by_train_size"][tr].get(s) or {}).get("by_test_size", {}).get(tr)
             if t is None:
                 continue
             fpr, tpr, _ = roc_curve(t["labels"], t["scores"])
@@ -453,6 +461,8 @@ def report(results: dict, args: Args):
     for ax, tr in zip(axes[0], trs, strict=True):
         width = 0.8 / len(scorers)
         for k, s in enumerate(scorers):
+            if results["by_train_size"][tr].get(s) is None:
+                continue
             a = results["by_train_size"][tr][s]["by_test_size"]
             ax.bar(np.arange(len(sizes)) + k * width, [a[n]["roc_auc"] for n in sizes], width, label=s)
         ax.set_xticks(np.arange(len(sizes)) + 0.4 - width / 2, [f"{n} parts" for n in sizes])
@@ -462,7 +472,8 @@ def report(results: dict, args: Args):
     # log-likelihood terms (Fig. 5.15)
     flows = [s for s in scorers if s.startswith("flow")]
     tr0 = trs[0]
-    if flows and "ll_parts" in results["by_train_size"][tr0][flows[0]]:
+    flows = [s for s in flows if (results["by_train_size"][tr0].get(s) or {}).get("ll_parts")]
+    if flows:
         fig, axes = pyplot.subplots(len(flows), 3, figsize=(12, 3 * len(flows)), squeeze=False)
         for row, s in zip(axes, flows, strict=True):
             res = results["by_train_size"][tr0][s]
@@ -477,6 +488,9 @@ def report(results: dict, args: Args):
             row[0].legend(fontsize=7)
         fig.tight_layout()
         figs["ll_parts.png"] = fig
+    lines_not_run = results.get("not_run") or []
+    if lines_not_run:
+        lines += [f"Not run in this result (time budget of the session): {', '.join(lines_not_run)}.", ""]
     if results.get("tsne"):
         t = results["tsne"]
         xy = np.array(t["xy"])

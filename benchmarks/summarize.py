@@ -173,10 +173,16 @@ def _glance_feasibility(out: list[str]) -> None:
             "| scorer | " + " | ".join(f"A{n}" for n in sizes) + " | thesis " + " / ".join(f"A{n}" for n in sizes)
             + " | source |", "|---|" + "---|" * (len(sizes) + 2)]
     for s in fe["scorers"]:
-        aucs = [_f(per[n][s]["by_test_size"][n]["roc_auc"]) for n in sizes]
+        aucs = [_f(per[n][s]["by_test_size"][n]["roc_auc"]) if per[n].get(s) else "not run" for n in sizes]
         th = thesis.get(s)
         tcol = " / ".join(f"{v:.2f}" for v in th[: len(sizes)]) if th else "-"
         out.append(f"| `{s}` | " + " | ".join(aucs) + f" | {tcol} | {_src('feasibility')} |")
+    out += ["", "Why the validity rows are easy: the learned validity model predicts the simulator's own facts "
+            "(per-grasp reachability, per-pair collisions; state-independent by construction) from feasible "
+            "assemblies, and the score is the best order those predictions allow, so infeasibility follows from "
+            "them. The thesis network's pooled latent separates nothing here (about chance): like its sequence "
+            "prediction above, it does not fit this environment, and the relational network's latent carries only "
+            "part of the signal. `not run`: left out of this result for time."]
     w = (fe.get("wrapper") or {}).get("by_scorer", {})
     if w:
         out += ["", "`asp_gym.wrappers.FeasibilityFilter` on natural 3-7-part episodes, thresholds from feasible "
