@@ -28,7 +28,8 @@ from asp_gym.errors import EXIT_CHECKPOINT, AspGymError
 from asp_gym.files import atomic_path
 from asp_gym.files import check_output_file as _check_output_file
 
-__all__ = ["CHECKPOINT_FORMAT", "CHECKPOINT_VERSION", "CheckpointError", "CheckpointNotFoundError", "save_checkpoint",
+__all__ = ["CHECKPOINT_FORMAT", "CHECKPOINT_VERSION", "CheckpointError", "CheckpointNotFoundError", "read_payload",
+           "save_checkpoint",
            "load_checkpoint", "library_versions", "check_output_file", "robot_to_plain", "robot_from_plain",
            "same_robot"]
 
@@ -120,6 +121,41 @@ def save_checkpoint(path: str | os.PathLike, model: GraphAssemblyNetwork, meta: 
     return path
 
 
+def read_payload(path: str | os.PathLike, fmt: str, version: int, what: str,
+                 hints: dict[str, str] | None = None) -> dict[str, Any]:
+    """Read a ``torch.save`` dict of plain data safely (``weights_only=True``: nothing in the file runs) and
+    check its ``format`` and ``version`` fields; shared by every checkpoint kind of the package.
+
+    :param path: the file.
+    :param fmt: the expected ``format`` field (e.g. ``"asp_gym.bc"``).
+    :param version: the expected ``version`` field.
+    :param what: what the file is, for messages (``"checkpoint"``, ``"feasibility scorer"``).
+    :param hints: ``{other format: advice}`` appended when the file is of another known format.
+    :raises CheckpointNotFoundError: (a FileNotFoundError) when ``path`` does not exist.
+    :raises CheckpointError: (a ValueError) when it is a directory, unreadable, or of another format or
+        version (the message names the file).
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise CheckpointError(f"{path}: is a directory, not a {what} file")
+    if not path.is_file():
+        raise CheckpointNotFoundError(f"{path}: no such {what} file")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # corrupt, truncated, or holding non-allowlisted objects
+        raise CheckpointError(f"{path}: not a readable {fmt} {what} ({type(exc).__name__}: "
+                              f"{_first_line(exc)})") from None
+    if not isinstance(payload, dict) or payload.get("format") != fmt:
+        got = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
+        hint = (hints or {}).get(got, "") if isinstance(got, str) else ""
+        raise CheckpointError(f"{path}: not a {fmt} {what} (format {_short(got)}){hint}")
+    got_version = payload.get("version")
+    if type(got_version) is not int or got_version != version:
+        raise CheckpointError(f"{path}: unsupported {what} version {_short(got_version)} (this code reads "
+                              f"{version})")
+    return payload
+
+
 def load_checkpoint(path: str | os.PathLike) -> tuple[GraphAssemblyNetwork, dict[str, Any]]:
     """Read a checkpoint written by :func:`save_checkpoint`.
 
@@ -130,22 +166,7 @@ def load_checkpoint(path: str | os.PathLike) -> tuple[GraphAssemblyNetwork, dict
         the file). Nothing in the file is executed (``weights_only=True``).
     """
     path = Path(path)
-    if path.is_dir():
-        raise CheckpointError(f"{path}: is a directory, not a checkpoint file")
-    if not path.is_file():
-        raise CheckpointNotFoundError(f"{path}: no such checkpoint file")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # corrupt, truncated, or holding non-allowlisted objects
-        raise CheckpointError(f"{path}: not a readable {CHECKPOINT_FORMAT} checkpoint ({type(exc).__name__}: "
-                              f"{_first_line(exc)})") from None
-    if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
-        fmt = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
-        raise CheckpointError(f"{path}: not a {CHECKPOINT_FORMAT} checkpoint (format {_short(fmt)})")
-    version = payload.get("version")
-    if type(version) is not int or version != CHECKPOINT_VERSION:
-        raise CheckpointError(f"{path}: unsupported checkpoint version {_short(version)} (this code reads "
-                              f"{CHECKPOINT_VERSION})")
+    payload = read_payload(path, CHECKPOINT_FORMAT, CHECKPOINT_VERSION, "checkpoint")
     meta = payload.get("meta", {})
     if meta is None:
         meta = payload["meta"] = {}

@@ -24,9 +24,10 @@ import torch
 
 from agents.checkpoint import (
     CheckpointError,
-    CheckpointNotFoundError,
+    _check_shapes,
     check_output_file,
     library_versions,
+    read_payload,
     robot_from_plain,
     robot_to_plain,
 )
@@ -38,6 +39,7 @@ from agents.metrics import as_jsonable
 from agents.model import GraphAssemblyNetwork, NetworkConfig
 from agents.validity_model import ValidityModel
 from asp_gym.assembly import Assembly
+from asp_gym.files import atomic_path
 from asp_gym.sim.robot import get_robot
 
 __all__ = ["FEASIBILITY_FORMAT", "FEASIBILITY_VERSION", "FeasibilityScorer"]
@@ -168,14 +170,8 @@ class FeasibilityScorer:
                    "network": net, "validity_model": self.validity.to_plain() if self.validity else None,
                    "flow": flow, "ocsvm": self.ocsvm.to_plain() if self.ocsvm is not None else None,
                    "train_info": as_jsonable(self.train_info), "versions": library_versions()}
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp")
-        try:
+        with atomic_path(path) as tmp:  # a temporary file next to it, replacing it only when complete
             torch.save(payload, tmp)
-            os.replace(tmp, path)
-        finally:
-            if tmp.exists():
-                tmp.unlink()
         return path
 
     @classmethod
@@ -187,26 +183,15 @@ class FeasibilityScorer:
             not fit its config (the message names the file).
         """
         path = Path(path)
-        if path.is_dir():
-            raise CheckpointError(f"{path}: is a directory, not a feasibility scorer file")
-        if not path.is_file():
-            raise CheckpointNotFoundError(f"{path}: no such feasibility scorer file")
-        try:
-            d = torch.load(path, map_location="cpu", weights_only=True)
-        except Exception as exc:  # corrupt, truncated, or holding non-allowlisted objects
-            raise CheckpointError(f"{path}: not a readable {FEASIBILITY_FORMAT} file ({type(exc).__name__}: {exc})") from None
-        if not isinstance(d, dict) or d.get("format") != FEASIBILITY_FORMAT:
-            fmt = d.get("format") if isinstance(d, dict) else type(d).__name__
-            hint = " (that is a policy checkpoint: load it with agents.BCPolicy.load)" if fmt == "asp_gym.bc" else ""
-            raise CheckpointError(f"{path}: not a {FEASIBILITY_FORMAT} file (format {fmt!r}){hint}")
-        if d.get("version") != FEASIBILITY_VERSION:
-            raise CheckpointError(f"{path}: unsupported {FEASIBILITY_FORMAT} version {d.get('version')!r} "
-                             f"(this code reads {FEASIBILITY_VERSION})")
+        d = read_payload(path, FEASIBILITY_FORMAT, FEASIBILITY_VERSION, "feasibility scorer",
+                         hints={"asp_gym.bc": " (that is a policy checkpoint: load it with agents.BCPolicy.load)"})
         try:
             cfg = FeasibilityConfig.from_dict(d["config"])
             net = None
             if d.get("network"):
-                net = GraphAssemblyNetwork(NetworkConfig.from_dict(d["network"]["config"]))
+                ncfg = NetworkConfig.from_dict(d["network"]["config"])
+                _check_shapes(ncfg, d["network"]["state_dict"])  # before building: no huge hostile network
+                net = GraphAssemblyNetwork(ncfg)
                 net.load_state_dict(d["network"]["state_dict"], strict=True)
             vm = ValidityModel.from_plain(d["validity_model"]) if d.get("validity_model") else None
             flow = None
@@ -220,7 +205,7 @@ class FeasibilityScorer:
             return cls(cfg, threshold, network=net, validity=vm, flow=flow, ocsvm=oc,
                        robot=robot_from_plain(d.get("robot")), threshold_info=d.get("threshold_info") or {},
                        train_info=d.get("train_info") or {})
-        except (KeyError, TypeError, ValueError, RuntimeError) as exc:
+        except (KeyError, TypeError, ValueError, RuntimeError, AttributeError, IndexError, OverflowError) as exc:
             raise CheckpointError(f"{path}: incompatible {FEASIBILITY_FORMAT} file ({type(exc).__name__}: {exc})") from None
 
 
