@@ -26,7 +26,12 @@ The default budgets are meant for the shared 2-core machine, two processes (one 
     .venv/bin/python benchmarks/bc_vs_rl.py --only maskable_ppo_graph,dqn_graph,maskable_ppo_mlp,ppo_mlp,dqn_mlp
     .venv/bin/python benchmarks/bc_vs_rl.py --report-only
 
-``--long`` trains every RL baseline for 1M env steps (hours on this machine).
+``--long`` trains every RL baseline for 1M env steps (hours on this machine). The committed longer run of
+MaskablePPO + graph extractor (``bc_vs_rl_long``; ``bc_1600``, ``expert`` and ``masked_random`` copied from
+the default run's jobs) is::
+
+    .venv/bin/python benchmarks/bc_vs_rl.py --only maskable_ppo_graph --graph-steps 150000 --curve-points 15 --name long --out runs/bc_vs_rl_long
+    .venv/bin/python benchmarks/bc_vs_rl.py --report-only --graph-steps 150000 --curve-points 15 --name long --out runs/bc_vs_rl_long
 """
 
 from __future__ import annotations
@@ -240,31 +245,47 @@ def _feasible(item) -> bool:
     return experts.solve_table(item.table).feasible
 
 
+def _natural_scorer(args, train):
+    """The default feasibility scorer fitted on feasible dataset records (cached in ``--out``)."""
+    from agents import FeasibilityScorer, fit_feasibility
+
+    path = Path(args.out) / "models" / "feasibility.pt"
+    if path.exists():
+        return FeasibilityScorer.load(path), None
+    t0 = time.perf_counter()
+    tiny = {"validity_model": {"hidden": 16, "layers": 1, "epochs": 1, "min_steps": 20}} if args.quick else {}
+    scorer = fit_feasibility(_subset(train, args.feasibility_records, args.seed), seed=args.seed, **tiny)
+    fit_s = time.perf_counter() - t0
+    scorer.save(path)
+    return scorer, fit_s
+
+
 def job_natural(args, train, test, robot, with_filter: bool) -> dict:
-    from agents import RLConfig, evaluate_rl, fit_feasibility, train_rl
+    from agents import RLConfig, evaluate_rl, train_rl
 
     pool, held = _natural(args, robot)
-    scorer, filt = None, {}
-    if with_filter:
-        t0 = time.perf_counter()
-        tiny = {"validity_model": {"hidden": 16, "layers": 1, "epochs": 1, "min_steps": 20}} if args.quick else {}
-        scorer = fit_feasibility(_subset(train, args.feasibility_records, args.seed), seed=args.seed, **tiny)
-        feas = np.array([_feasible(x) for x in held])
-        keep = np.array([scorer(x.assembly) >= scorer.threshold for x in held])
-        filt = {"method": scorer.config.method, "threshold": scorer.threshold, "fit_seconds": time.perf_counter() - t0,
-                "held_out_feasible_kept": float(keep[feas].mean()) if feas.any() else None,
-                "held_out_infeasible_rejected": float((~keep[~feas]).mean()) if (~feas).any() else None}
+    scorer, fit_s = _natural_scorer(args, train)
+    feas = np.array([_feasible(x) for x in held])
+    keep = np.array([scorer(x.assembly) >= scorer.threshold for x in held])
+    filt = {"method": scorer.config.method, "threshold": scorer.threshold, "fit_seconds": fit_s,
+            "held_out_feasible_kept": float(keep[feas].mean()) if feas.any() else None,
+            "held_out_infeasible_rejected": float((~keep[~feas]).mean()) if (~feas).any() else None}
     cfg = RLConfig(total_timesteps=args.natural_steps, n_envs=args.n_envs, seed=args.seed, extractor="mlp",
                    eval_every=max(args.natural_steps // args.curve_points, 1), eval_episodes=None,
                    progress=args.progress, num_threads=args.threads)
-    pol = train_rl("maskable_ppo", pool, eval_assemblies=held, feasibility_filter=scorer, config=cfg,
-                   env_kwargs={"robot": robot})
+    pol = train_rl("maskable_ppo", pool, eval_assemblies=held, feasibility_filter=scorer if with_filter else None,
+                   config=cfg, env_kwargs={"robot": robot})
     info = pol.train_info
-    feas_held = [x for x in held if _feasible(x)]
-    return {"filter": filt, "timesteps": info["timesteps"], "train_seconds": info["train_seconds"],
-            "curve": info["curve"], "held_out": len(held), "held_out_feasible_fraction": len(feas_held) / len(held),
+    kw = dict(pol.env_options, robot=robot)
+    kept = [x for x, k in zip(held, keep, strict=True) if k]
+    return {"filter": filt if with_filter else {}, "scorer_on_held_out": filt, "timesteps": info["timesteps"],
+            "train_seconds": info["train_seconds"], "train_episodes": info["train_episodes"],
+            "train_successes": info["train_successes"], "curve": info["curve"], "held_out": len(held),
+            "held_out_feasible_fraction": float(feas.mean()),
             "train_feasible_fraction": float(np.mean([_feasible(x) for x in pool])),
-            "greedy_feasible_only": _stats(evaluate_rl(pol, feas_held, env_kwargs=dict(pol.env_options, robot=robot)))}
+            "greedy_feasible_only": _stats(evaluate_rl(pol, [x for x, f in zip(held, feas, strict=True) if f],
+                                                       env_kwargs=kw)),
+            "greedy_filter_accepted": _stats(evaluate_rl(pol, kept, env_kwargs=kw)) if kept else None}
 
 
 def run(args: Args) -> dict:
@@ -332,7 +353,12 @@ def report(args: Args, res: dict) -> str:
           f"(RL: episodes drawn from them with their stored tables). Every evaluation is one episode per held-out "
           f"assembly in `AssemblySeq-v0`. *Greedy*: the most probable action (MaskablePPO and masked BC among the "
           f"valid ones); *with search*: `agents.SearchAgent`, the policy's probabilities ordering a depth-first "
-          f"search pruned by the env's validity table, {args.search_budget_ms:g} ms per episode for every agent.",
+          f"search pruned by the env's validity table, {args.search_budget_ms:g} ms per episode for every agent. "
+          "Training times, steps/s and the equal-time search ran single-threaded on a shared 2-core machine "
+          "(other jobs beside them): wall-clock figures are upper bounds.",
+          *(["", f"The jobs were computed beforehand by processes running this script with `--only <jobs>` and the "
+                 f"same other options (see the script's docstring), and read back from `{args.out}/jobs/`."]
+            if args.report_only else []),
           "", "### Success on held-out feasible assemblies", "",
           f"| agent | env steps | training time | greedy success | dead end | invalid | with search, "
           f"{args.search_budget_ms:g} ms | with search, {args.search_budget_long_ms:g} ms | "
@@ -388,24 +414,35 @@ def report(args: Args, res: dict) -> str:
                       f"{_pct(v.get('search_long', {}).get('success_rate'))} |")
     if any(k in jobs for k in NATURAL_ARMS):
         md += ["", "### Natural mix, with and without the FeasibilityFilter (MaskablePPO + MLP)", ""]
-        nf = jobs.get("natural_filter", {}).get("filter") or {}
         any_nat = jobs.get("natural_filter") or jobs.get("natural_nofilter")
+        nf = any_nat.get("scorer_on_held_out") or any_nat.get("filter") or {}
+        fit = f" in {nf['fit_seconds']:.0f} s" if nf.get("fit_seconds") else ""
         md.append(f"Generated natural mix ({args.natural_pool:,} training and {any_nat['held_out']} held-out "
                   f"assemblies; feasible: {_pct(any_nat['train_feasible_fraction'])} of training, "
                   f"{_pct(any_nat['held_out_feasible_fraction'])} of held-out, which bounds the held-out success). "
-                  + (f"Filter: `agents.fit_feasibility` default (`{nf.get('method')}`, threshold {nf.get('threshold'):.3g}), "
-                     f"fitted on {args.feasibility_records:,} feasible dataset records in {nf.get('fit_seconds', 0):.0f} s; "
-                     f"on the held-out pool it keeps {_pct(nf.get('held_out_feasible_kept'))} of the feasible and "
-                     f"rejects {_pct(nf.get('held_out_infeasible_rejected'))} of the infeasible assemblies."
-                     if nf else ""))
-        md += ["", "| env steps | " + " | ".join(n.replace("natural_", "") for n in NATURAL_ARMS if n in jobs)
-               + " |", "|---|" + "---|" * sum(n in jobs for n in NATURAL_ARMS)]
-        curves = {n: {p["timesteps"]: p["success_rate"] for p in jobs[n]["curve"]} for n in NATURAL_ARMS if n in jobs}
+                  + (f"Filter: `asp_gym.wrappers.FeasibilityFilter` with the default scorer of `agents.fit_feasibility` "
+                     f"(`{nf.get('method')}`, threshold {nf.get('threshold'):.3g}), fitted on "
+                     f"{args.feasibility_records:,} feasible dataset records{fit}; on the held-out pool it keeps "
+                     f"{_pct(nf.get('held_out_feasible_kept'))} of the feasible and rejects "
+                     f"{_pct(nf.get('held_out_infeasible_rejected'))} of the infeasible assemblies." if nf else ""))
+        arms = [n for n in NATURAL_ARMS if n in jobs]
+        md += ["", "| trained on | env steps | training episodes | successful training episodes per 1,000 env "
+               "steps | held-out success (all) | held-out success (feasible ones) | held-out success (the ones the "
+               "filter accepts) |", "|---|---|---|---|---|---|---|"]
+        for n in arms:
+            v = jobs[n]
+            per_k = 1000.0 * v.get("train_successes", 0) / max(v["timesteps"], 1)
+            acc = v.get("greedy_filter_accepted") or {}
+            md.append(f"| {'filtered' if n == 'natural_filter' else 'all'} | {v['timesteps']:,} | "
+                      f"{v.get('train_episodes', 0):,} | {per_k:.1f} | {_pct(v['curve'][-1]['success_rate'])} | "
+                      f"{_pct(v['greedy_feasible_only']['success_rate'])} | {_pct(acc.get('success_rate'))} |")
+        md += ["", "Held-out success (all natural-mix assemblies, infeasible ones count as failures) along training:", "",
+               "| env steps | " + " | ".join(n.replace("natural_", "") for n in arms) + " |", "|---|" + "---|" * len(arms)]
+        curves = {n: {p["timesteps"]: p["success_rate"] for p in jobs[n]["curve"]} for n in arms}
         for t in sorted({t for c in curves.values() for t in c}):
             md.append(f"| {t:,} | " + " | ".join(_pct(c.get(t)) for c in curves.values()) + " |")
-        md += ["", "Held-out natural-mix greedy success (infeasible assemblies count as failures) against training env "
-               "steps; `nofilter` trains on every generated assembly, `filter` on those the FeasibilityFilter lets "
-               "through (resampling the rejected ones)."]
+        md += ["", "`nofilter` trains on every generated assembly; `filter` on those the FeasibilityFilter lets through "
+               "(rejected draws are resampled), so fewer of its env steps go to assemblies no order completes."]
     return "\n".join(md) + "\n"
 
 
@@ -428,14 +465,16 @@ def figures(res: dict) -> dict:
                 a.axhline(ref[1]["greedy"]["success_rate"], color="k", ls="--", lw=0.8, label=f"BC greedy ({ref[1]['demos']} demos)")
             if "masked_random" in jobs:
                 a.axhline(jobs["masked_random"]["greedy"]["success_rate"], color="grey", ls=":", lw=0.8, label="masked-random")
-        ax[0].set(xlabel="env steps", ylabel="held-out greedy success", ylim=(0, 1.02), xscale="symlog")
+        ax[0].set(xlabel="env steps", ylabel="held-out greedy success", ylim=(0, 1.02), xlim=(0, None))
         ax[1].set(xlabel="training wall-clock [s]", ylabel="held-out greedy success", ylim=(0, 1.02))
-        ax[2].set(xlabel="env steps", ylabel="held-out dead-end rate", ylim=(0, 1.02), xscale="symlog")
+        ax[2].set(xlabel="env steps", ylabel="held-out dead-end rate", ylim=(0, 1.02), xlim=(0, None))
+        for a in (ax[0], ax[2]):
+            a.xaxis.set_major_formatter(plt.FuncFormatter(lambda x, _: f"{x / 1000:g}k"))
         ax[0].legend(fontsize=7)
         fig.tight_layout()
         out["curves.png"] = fig
     bcs = sorted((v["demos"], k) for k, v in jobs.items() if k.startswith("bc_"))
-    if bcs:
+    if len(bcs) > 1:
         fig, ax = plt.subplots(figsize=(5, 3.6))
         d = [x for x, _ in bcs]
         for key, label in (("greedy", "greedy (masked)"), ("greedy_unmasked", "greedy (no mask)"), ("search", "with search")):

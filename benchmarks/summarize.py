@@ -39,6 +39,7 @@ SECTIONS = [
     ("expert_throughput", "Expert labelling throughput"),
     ("generation_backends", "Dataset generation on Ray and on local processes"),
     ("bc_vs_rl", "Imitation versus RL on one env: BC and the RL baselines on held-out assemblies"),
+    ("bc_vs_rl_long", "Imitation versus RL: a longer MaskablePPO + graph extractor run"),
     ("episode_throughput", "Episode throughput with stored validity tables"),
 ]
 """(result name, heading) of the per-script sections of benchmarks/README.md, in order."""

@@ -237,7 +237,8 @@ def train_rl(
     :param out: optional policy file: checked before any work, written when training ends
         (:meth:`RLPolicy.save`).
     :return: the trained :class:`~agents.rl.RLPolicy`; ``train_info["curve"]`` holds the held-out learning
-        curve (env steps, training wall time, success / dead-end / invalid rates).
+        curve (env steps, training wall time, success / dead-end / invalid rates, and the training episodes
+        and successes so far).
     :raises ValueError: for an unknown algorithm or option, ``init_from`` with the MLP extractor, or a BC
         policy trained for another robot.
     """
@@ -398,6 +399,7 @@ class _Tracker(BaseCallback):
         self.bar = None
         self.t0 = 0.0
         self.final: EpisodeStats | None = None
+        self.train_episodes = self.train_successes = 0
 
     def _on_training_start(self) -> None:
         self.t0 = time.perf_counter()
@@ -413,6 +415,10 @@ class _Tracker(BaseCallback):
     def _on_step(self) -> bool:
         if self.bar is not None:
             self.bar.update(self.model.n_envs)
+        for done, info in zip(self.locals.get("dones", ()), self.locals.get("infos", ()), strict=False):
+            if done:  # a training episode ended
+                self.train_episodes += 1
+                self.train_successes += bool(info.get("is_success"))
         if self.eval_items and self.cfg.eval_every and self.num_timesteps >= self.next_eval:
             self._evaluate()
             while self.next_eval <= self.num_timesteps:
@@ -426,7 +432,8 @@ class _Tracker(BaseCallback):
         self.eval_seconds += time.perf_counter() - te
         point = {"timesteps": int(self.num_timesteps), "train_seconds": self.train_seconds,
                  "success_rate": stats.success_rate, "dead_end_rate": stats.dead_end_rate,
-                 "invalid_rate": stats.invalid_rate, "by_size": stats.by_size}
+                 "invalid_rate": stats.invalid_rate, "by_size": stats.by_size,
+                 "train_episodes": self.train_episodes, "train_successes": self.train_successes}
         if self.curve and self.curve[-1]["timesteps"] == point["timesteps"]:
             self.curve[-1] = point
         else:
@@ -454,6 +461,7 @@ class _Tracker(BaseCallback):
         steps = int(self.num_timesteps)
         out: dict[str, Any] = {"timesteps": steps, "train_seconds": self.seconds,
                                "steps_per_s": steps / max(self.seconds, 1e-9), "eval_seconds": self.eval_seconds,
+                               "train_episodes": self.train_episodes, "train_successes": self.train_successes,
                                "curve": self.curve}
         if self.final is not None:
             f = self.final

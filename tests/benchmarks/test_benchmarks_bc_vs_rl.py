@@ -35,7 +35,7 @@ def test_bc_vs_rl_quick(tiny_dataset_dir, tmp_path):
     assert j["natural_filter"]["filter"]["method"] and j["natural_filter"]["held_out"] == 8
     md = (tmp_path / "bc_vs_rl_quick.md").read_text()
     assert "MaskablePPO + MLP" in md and "FeasibilityFilter" in md and "BC, " in md
-    for fig in ("curves.png", "bc_demos.png", "natural.png"):
+    for fig in ("curves.png", "natural.png"):  # (the BC-vs-demonstrations plot needs two BC sizes)
         assert (tmp_path / f"bc_vs_rl_quick_{fig}").stat().st_size > 1000
     assert (tmp_path / "out" / "models" / "bc_8.pt").exists() and (tmp_path / "out" / "jobs" / "bc_8.json").exists()
 
