@@ -30,6 +30,7 @@ import numpy as np
 import torch
 
 from agents.checkpoint import (
+    CheckpointError,
     check_output_file,
     load_checkpoint,
     robot_from_plain,
@@ -190,8 +191,8 @@ class BCPolicy:
                 if "fallback_thresholds" in stored:
                     stored["fallback_thresholds"] = tuple(stored["fallback_thresholds"])
                 search = SearchConfig(**stored)
-        except (KeyError, TypeError, ValueError, RuntimeError) as exc:
-            raise ValueError(f"{path}: incompatible policy checkpoint ({type(exc).__name__}: {exc})") from None
+        except (KeyError, TypeError, ValueError, RuntimeError, AttributeError) as exc:
+            raise CheckpointError(f"{path}: incompatible policy checkpoint ({type(exc).__name__}: {exc})") from None
         kw.update(policy_options)
         return cls(model, validity=validity, search=search, robot=robot, train_info=meta.get("train_info", {}), **kw)
 
@@ -214,6 +215,16 @@ class BCPolicy:
         :param head: one of :data:`~agents.search.HEADS` (default: the policy's).
         """
         return self._step_function(source, head or self.head)[1]([int(s) for s in states])
+
+    def step_probabilities(self, source, head: str | None = None):
+        """A function ``f(states) -> (len(states), N)`` of step probabilities for many states of one
+        assembly; the network's state-independent layers run once per call of this method, so a search
+        over one assembly's states should reuse ``f``.
+
+        :param source: as for :meth:`probabilities`.
+        :param head: one of :data:`~agents.search.HEADS` (default: the policy's).
+        """
+        return self._step_function(source, head or self.head)[1]
 
     def _check_head(self, head: str) -> None:
         if head not in HEADS:

@@ -77,11 +77,20 @@ _DIRS = {"+x": (1, 0), "-x": (-1, 0), "+y": (0, 1), "-y": (0, -1)}
 _CLOCKWISE = ("+y", "+x", "-y", "-x")  # top, right, bottom, left in plan view
 
 
-def _rotate_dir(local: str, yaw_deg: int) -> str:
+def _rotated(local: str, yaw_deg: int) -> str:
     dx, dy = _DIRS[local]
     c, s = round(math.cos(math.radians(yaw_deg))), round(math.sin(math.radians(yaw_deg)))
     world = (c * dx - s * dy, s * dx + c * dy)
     return next(k for k, v in _DIRS.items() if v == world)
+
+
+_ROTATED = {(d, yaw): _rotated(d, yaw) for d in _DIRS for yaw in (0, 90, 180, 270)}
+_PART_TYPES = tuple(PartType)  # indexed by code: faster than calling the enum on the parsing hot path
+
+
+def _rotate_dir(local: str, yaw_deg: int) -> str:
+    """The world direction of the local face direction ``local`` of a part at ``yaw_deg`` (0/90/180/270)."""
+    return _ROTATED[local, yaw_deg]
 
 
 @dataclass(frozen=True)
@@ -104,17 +113,19 @@ class Part:
 
     def __post_init__(self) -> None:
         _check_part_fields(None, self.type, self.x_mm, self.y_mm, self.yaw_deg)
-        object.__setattr__(self, "type", PartType(int(self.type)))
+        object.__setattr__(self, "type", _PART_TYPES[int(self.type)])
         object.__setattr__(self, "x_mm", float(self.x_mm))
         object.__setattr__(self, "y_mm", float(self.y_mm))
         object.__setattr__(self, "yaw_deg", int(self.yaw_deg) % 360)
+        d = PART_DIMS[self.type]
+        ex, ey = (d.length_mm, d.width_mm) if self.yaw_deg in (0, 180) else (d.width_mm, d.length_mm)
+        x, y = self.x_mm, self.y_mm
+        object.__setattr__(self, "_footprint", (x - ex / 2, x + ex / 2, y - ey / 2, y + ey / 2))
 
     @property
     def footprint_mm(self) -> tuple[float, float, float, float]:
         """Axis-aligned footprint (x_min, x_max, y_min, y_max) [mm]."""
-        d = PART_DIMS[self.type]
-        ex, ey = (d.length_mm, d.width_mm) if self.yaw_deg in (0, 180) else (d.width_mm, d.length_mm)
-        return (self.x_mm - ex / 2, self.x_mm + ex / 2, self.y_mm - ey / 2, self.y_mm + ey / 2)
+        return self._footprint
 
     def touches(self, other: Part) -> bool:
         """True when the two footprints share a boundary segment of positive length (face contact)."""
@@ -334,7 +345,7 @@ class Assembly:
                 ptype = _PART_TYPE_NAMES[ptype.lower()]
             yaw = item.get("yaw_deg", 0)
             _check_part_fields(i, ptype, item["x_mm"], item["y_mm"], yaw)
-            parts.append(Part(PartType(int(ptype)), item["x_mm"], item["y_mm"], int(yaw)))
+            parts.append(Part(_PART_TYPES[int(ptype)], item["x_mm"], item["y_mm"], int(yaw)))
         return cls(tuple(parts))
 
     @classmethod

@@ -116,9 +116,8 @@ class ValidityTable:
         for name in ("reachable", "blocked_by", "neighbours", "first_allowed"):
             getattr(self, name).setflags(write=False)
         # Precomputed Python ints for the hot path (env step, expert search).
-        indexed = tuple(
-            tuple((j, int(self.blocked_by[a, j])) for j in range(k) if self.reachable[a, j]) for a in range(n)
-        )
+        reach, blocked = self.reachable.tolist(), self.blocked_by.tolist()
+        indexed = tuple(tuple((j, blocked[a][j]) for j in range(k) if reach[a][j]) for a in range(n))
         object.__setattr__(self, "_indexed_variants", indexed)
         object.__setattr__(self, "_variants", tuple(tuple(b for _, b in row) for row in indexed))
         object.__setattr__(self, "_nbrs", tuple(int(x) for x in self.neighbours))

@@ -100,4 +100,4 @@ MAX_SURFACES_PER_PART = max(SURFACES_PER_PART.values())
 
 def surface_faces(part_type: PartType) -> tuple[tuple[str, SurfaceType], ...]:
     """The surface-node faces of a part type as (local normal direction, surface type) pairs."""
-    return _SURFACE_FACES[PartType(part_type)]
+    return _SURFACE_FACES[part_type]  # IntEnum members hash as their codes, so a code works too

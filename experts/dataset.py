@@ -171,7 +171,7 @@ def table_from_json(d: dict[str, Any]) -> ValidityTable:
     if len(rows) != n or any(not isinstance(r, list) or len(r) != k for r in rows) or any(
             isinstance(m, bool) or not isinstance(m, int) or m < 0 or m & ~full for r in rows for m in r):
         raise ValueError(f"field 'table.blocked_by': expected {n} lists of {k} bitmasks over the parts")
-    reach = np.array([[(int(m) >> j) & 1 for j in range(k)] for m in d["reachable"]], dtype=bool)
+    reach = (np.array(d["reachable"], dtype=np.int64)[:, None] >> np.arange(k)) & 1 != 0
     blocked = np.array(d["blocked_by"], dtype=np.int64).reshape(n, k) if n else np.zeros((0, k), np.int64)
     return ValidityTable(
         reachable=reach.reshape(n, k),

@@ -28,9 +28,9 @@ import torch
 
 from agents.checkpoint import (
     CheckpointError,
-    CheckpointNotFoundError,
     check_output_file,
     library_versions,
+    read_payload,
     robot_from_plain,
     robot_to_plain,
     same_robot,
@@ -183,19 +183,8 @@ class RLPolicy:
         from asp_gym.envs.assembly_seq import AssemblySeqEnv
 
         path = Path(path)
-        if not path.is_file():
-            raise CheckpointNotFoundError(f"{path}: no such RL policy file")
-        try:
-            payload = torch.load(path, map_location="cpu", weights_only=True)
-        except Exception as exc:  # corrupt, truncated, or holding non-allowlisted objects
-            raise CheckpointError(f"{path}: not a readable {RL_FORMAT} file ({type(exc).__name__}: {exc})") from None
-        if not isinstance(payload, dict) or payload.get("format") != RL_FORMAT:
-            fmt = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
-            hint = " (a BC checkpoint: load it with agents.BCPolicy.load)" if fmt == "asp_gym.bc" else ""
-            raise CheckpointError(f"{path}: not an {RL_FORMAT} policy file (format {fmt!r}){hint}")
-        if payload.get("version") != RL_VERSION:
-            raise CheckpointError(f"{path}: unsupported {RL_FORMAT} version {payload.get('version')!r} "
-                             f"(this code reads {RL_VERSION})")
+        payload = read_payload(path, RL_FORMAT, RL_VERSION, "RL policy file",
+                               hints={"asp_gym.bc": " (a BC checkpoint: load it with agents.BCPolicy.load)"})
         try:
             config = RLConfig.from_dict(payload["config"])
             network = NetworkConfig.from_dict(payload["network"]) if payload["network"] is not None else None

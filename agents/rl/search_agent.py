@@ -99,7 +99,7 @@ class SearchAgent:
 
         if isinstance(self.policy, BCPolicy):
             # the network's probabilities; one evaluator per episode (its state-independent layers run once)
-            _, network, _ = self.policy._step_function(assembly if assembly is not None else obs, "network")
+            network = self.policy.step_probabilities(assembly if assembly is not None else obs, "network")
 
         def f(states):
             ok = allowed(states)

@@ -119,6 +119,11 @@ def test_heads_choose_the_step_probability(tmp_path, toy_records):
     np.testing.assert_allclose(pv, vm.valid_probabilities(a, states))
     np.testing.assert_allclose(pm, np.minimum(pe, pv), atol=1e-7)
     np.testing.assert_allclose(BCPolicy(net, validity=vm).probabilities(a, states, head="network"), pe)
+    for head in agents.HEADS:  # the reusable per-assembly function gives the same probabilities
+        pol = BCPolicy(net, validity=vm)
+        f = pol.step_probabilities(a, head)
+        np.testing.assert_allclose(f(states), pol.probabilities(a, states, head=head), atol=1e-7)
+        np.testing.assert_allclose(f(states[:2]), pol.probabilities(a, states[:2], head=head), atol=1e-7)
     for head in agents.HEADS:
         pol = BCPolicy(net, validity=vm, search=SearchConfig(head=head))
 

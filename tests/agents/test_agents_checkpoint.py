@@ -156,6 +156,19 @@ def test_hostile_checkpoints_are_checkpoint_errors(tmp_path):
             load_checkpoint(tmp_path / f"{name}.pt")
 
 
+def test_a_checkpoint_whose_validity_model_is_mangled_is_a_checkpoint_error(tmp_path):
+    from agents.checkpoint import CheckpointError
+
+    vm = ValidityModel(ValidityModelConfig(hidden=8))
+    path = BCPolicy(GraphAssemblyNetwork(network_config("thesis", hidden_channels=8)), validity=vm).save(tmp_path / "p.pt")
+    payload = torch.load(path, weights_only=True)
+    for bad in ("a string", {"config": "a string"}, {"config": {"hidden": "wide"}}):
+        payload["meta"]["validity_model"] = bad
+        torch.save(payload, tmp_path / "bad.pt")
+        with pytest.raises(CheckpointError, match=r"bad\.pt: "):
+            BCPolicy.load(tmp_path / "bad.pt")
+
+
 def test_a_failed_save_leaves_the_old_checkpoint(tmp_path, monkeypatch):
     m = GraphAssemblyNetwork(network_config("thesis", hidden_channels=8))
     path = agents.save_checkpoint(tmp_path / "m.pt", m)
