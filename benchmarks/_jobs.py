@@ -11,7 +11,7 @@ node dies is retried (:data:`experts.ray_backend.MAX_RETRIES`). Either way every
 process, atomically, as soon as its job is done (a killed run keeps the finished jobs; a rerun reuses
 them), in the same files and format: the backend changes neither what is computed nor what is cached.
 
-On a cluster (``--address``, see the README's "Beyond one machine"), every node needs asp-gym installed;
+On a cluster (``--address``, see docs/scale-out.md), every node needs asp-gym installed;
 the scripts' own modules are sent with the tasks. A task runs in this process's working directory when
 that directory exists on its node, so relative ``--dataset`` / ``--out`` paths work on a shared
 filesystem; the results are written here, model checkpoints a job saves by the node that trains it.
