@@ -339,9 +339,36 @@ def main(argv=None) -> int:
               "rerun without --only to write the results")
         return 0
     results["not_run"] = missing
+    results["by_kind"] = auc_by_kind(results, tests)
     md, figs = report(results, args)
     C.write_outputs(name, args, _strip_scores(results), md, figs, command)
     return 0
+
+
+def auc_by_kind(results: dict, tests: dict[int, list]) -> dict:
+    """In-size ROC AUC of every scorer against each kind of infeasibility separately: the feasible test
+    assemblies against only the infeasible ones of that kind (:func:`experts.explain_infeasible` on their
+    stored tables)."""
+    from agents.metrics import roc_auc
+    from experts import explain_infeasible
+
+    out: dict = {}
+    for tr, per in results["by_train_size"].items():
+        recs = tests.get(int(tr))
+        if not recs:
+            continue
+        kinds = np.array(["feasible" if r.feasible else explain_infeasible(r.assembly, table=r.table).kind.value
+                          for r in recs])
+        counts = {k: int((kinds == k).sum()) for k in sorted(set(kinds)) if k != "feasible"}
+        out[tr] = {"infeasible_by_kind": counts, "roc_auc": {}}
+        for s, res in per.items():
+            t = (res or {}).get("by_test_size", {}).get(tr)
+            if t is None:
+                continue
+            sc, y = np.asarray(t["scores"]), np.asarray(t["labels"])
+            out[tr]["roc_auc"][s] = {k: roc_auc(y[(kinds == k) | (y == 1)], sc[(kinds == k) | (y == 1)])
+                                     for k in counts}
+    return out
 
 
 def _wrapper_part(args: Args, train_all) -> dict:
@@ -429,6 +456,21 @@ def report(results: dict, args: Args):
                          C.fmt(m["feasible_kept"]), C.fmt(m["infeasible_rejected"])])
     lines += [C.md_table(["train size", "scorer", "quantile: kept", "quantile: rejected", "mixed: kept",
                           "mixed: rejected"], rows), ""]
+    bk = results.get("by_kind") or {}
+    if bk:
+        lines += ["### ROC AUC by kind of infeasibility (in-size test sets)", "",
+                  "Each column: the feasible test assemblies against only the infeasible ones of that kind "
+                  "(`experts.explain_infeasible` on the stored validity tables): an *ordering conflict* has every "
+                  "part reachable but no order completes it; an *unreachable part* has a part no grasp reaches.", ""]
+        kinds = sorted({k for v in bk.values() for k in v["infeasible_by_kind"]})
+        rows = []
+        for tr, v in bk.items():
+            for s, a in v["roc_auc"].items():
+                rows.append([tr, f"`{s}`", *[C.fmt(a.get(k)) for k in kinds]])
+        counts = "; ".join(f"{tr} parts: " + ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in v["infeasible_by_kind"].items())
+                           for tr, v in bk.items())
+        lines += [C.md_table(["train size", "scorer", *[k.replace("_", " ") for k in kinds]], rows), "",
+                  f"Infeasible test assemblies by kind: {counts}.", ""]
     w = results.get("wrapper")
     if w:
         lines += ["### `FeasibilityFilter` on natural episodes (3-7 parts, thresholds from feasible data only)", ""]

@@ -183,7 +183,25 @@ def _glance_feasibility(out: list[str]) -> None:
             "assemblies, and the score is the best order those predictions allow, so infeasibility follows from "
             "them. The thesis network's pooled latent separates nothing here (about chance): like its sequence "
             "prediction above, it does not fit this environment, and the relational network's latent carries only "
-            "part of the signal. `not run`: left out of this result for time."]
+            "part of the signal."]
+    if any("not run" in line for line in out):
+        out[-1] += " `not run`: left out of this result for time."
+    bk = fe.get("by_kind") or {}
+    b, th = "set_size[binary, relational]", thesis.get("set_size[binary, thesis]")
+    if th and b in fe["scorers"] and all(b in (bk.get(n) or {}).get("roc_auc", {}) for n in sizes):
+        got = [per[n][b]["by_test_size"][n]["roc_auc"] for n in sizes]
+        verdict = "is reproduced" if all(g >= t - 0.02 for g, t in zip(got, th, strict=False)) else "is not reproduced"
+        kind_auc = {k: " / ".join(_f(bk[n]["roc_auc"][b].get(k)) for n in sizes)
+                    for k in ("ordering_conflict", "unreachable_part")}
+        share = " / ".join(f"{bk[n]['infeasible_by_kind'].get('unreachable_part', 0)} of "
+                           f"{sum(bk[n]['infeasible_by_kind'].values())}" for n in sizes)
+        un_ok = all((bk[n]["roc_auc"][b].get("unreachable_part") or 0) >= 0.8 for n in sizes)
+        out[-1] += (f" The thesis's binary baseline ({' / '.join(f'{v:.2f}' for v in th[:len(sizes)])}) {verdict} "
+                    f"here: trained on infeasible assemblies too, the relational network reaches "
+                    f"{' / '.join(_f(g) for g in got)}. It separates the infeasible assemblies with an ordering "
+                    f"conflict ({kind_auc['ordering_conflict']}) {'and' if un_ok else 'but not'} those with an unreachable part "
+                    f"({kind_auc['unreachable_part']}; {share} infeasible test assemblies), by-kind table in "
+                    "[benchmarks/README.md](benchmarks/README.md).")
     w = (fe.get("wrapper") or {}).get("by_scorer", {})
     if w:
         out += ["", "`asp_gym.wrappers.FeasibilityFilter` on natural 3-7-part episodes, thresholds from feasible "
