@@ -33,6 +33,7 @@ SECTIONS = [
     ("ablations", "Ablations: what makes the thesis network learn; positional encodings"),
     ("planning_time", "Planning time per assembly size"),
     ("feasibility", "Feasibility prediction: scorers, transfer across sizes, the FeasibilityFilter"),
+    ("feasibility_binary", "Feasibility prediction: the binary set-size baseline under other training choices"),
     ("explain_agreement", "Explanations of infeasibility against the exact expert"),
     ("knowledge_transfer", "Knowledge transfer across assembly sizes"),
     ("env_throughput", "Environment throughput and constraint statistics"),

@@ -50,6 +50,11 @@ def best_sequence_score(validity: ValidityModel, assembly: Assembly) -> float:
     evaluation of the validity model; a test checks the two agree):
     ``best(full) = 1``, ``best(s) = max over unplaced a of min(p_valid(a | s), best(s + a))``.
     """
+    return _best_and_step_probabilities(validity, assembly)[0]
+
+
+def _best_and_step_probabilities(validity: ValidityModel, assembly: Assembly) -> tuple[float, np.ndarray]:
+    """:func:`best_sequence_score` and the step probabilities (2^N, N) of every state it evaluated."""
     n = assembly.num_parts
     states = np.arange(1 << n, dtype=np.int64)
     p = validity.valid_probabilities(assembly, states)  # (2^N, N), 0 for placed parts
@@ -63,7 +68,7 @@ def best_sequence_score(validity: ValidityModel, assembly: Assembly) -> float:
         placed = (idx[:, None] & bits[None, :]) != 0
         cand = np.where(placed, 0.0, np.minimum(p[idx], best[succ]))
         best[idx] = cand.max(axis=1)
-    return float(best[0])
+    return float(best[0]), p
 
 
 def _loglog(p) -> np.ndarray:
@@ -79,8 +84,8 @@ def validity_summary(validity: ValidityModel, assembly: Assembly) -> np.ndarray:
     ``log(-log p)``, which spreads out the values near 1 that feasible assemblies have."""
     pr, _, _, _ = validity.facts(assembly)
     reach = pr.max(axis=1)
-    first = validity.valid_probabilities(assembly, [0])[0]
-    ps = [best_sequence_score(validity, assembly), float(first.max()), float(reach.min()), float(reach.mean())]
+    best, p = _best_and_step_probabilities(validity, assembly)
+    ps = [best, float(p[0].max()), float(reach.min()), float(reach.mean())]
     return _loglog(ps)
 
 
