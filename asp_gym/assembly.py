@@ -19,6 +19,7 @@ number too long to convert gives an :class:`~asp_gym.errors.InvalidAssemblyError
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -91,6 +92,18 @@ _PART_TYPES = tuple(PartType)  # indexed by code: faster than calling the enum o
 def _rotate_dir(local: str, yaw_deg: int) -> str:
     """The world direction of the local face direction ``local`` of a part at ``yaw_deg`` (0/90/180/270)."""
     return _ROTATED[local, yaw_deg]
+
+
+_FOOTPRINT_INDEX = {"+x": 1, "-x": 0, "+y": 3, "-y": 2}  # the face plane's entry of Part.footprint_mm
+
+
+@functools.cache
+def _faces_in_world(ptype: PartType, yaw_deg: int) -> tuple[tuple[SurfaceType, str, int], ...]:
+    """``(surface type, world normal, footprint index of its plane)`` of a part's surface faces, clockwise
+    from the top in plan view (the surface numbering of the module docstring)."""
+    faces = [(stype, _rotate_dir(local, yaw_deg)) for local, stype in surface_faces(ptype)]
+    faces.sort(key=lambda f: _CLOCKWISE.index(f[1]))
+    return tuple((stype, normal, _FOOTPRINT_INDEX[normal]) for stype, normal in faces)
 
 
 @dataclass(frozen=True)
@@ -252,13 +265,7 @@ class Assembly:
         out: list[Surface] = []
         for i, p in enumerate(self.parts):
             fp = p.footprint_mm
-            faces = []
-            for local, stype in surface_faces(p.type):
-                normal = _rotate_dir(local, p.yaw_deg)
-                offset = {"+x": fp[1], "-x": fp[0], "+y": fp[3], "-y": fp[2]}[normal]
-                faces.append(Surface(i, stype, normal, offset))
-            faces.sort(key=lambda s: _CLOCKWISE.index(s.normal))
-            out.extend(faces)
+            out.extend(Surface(i, stype, normal, fp[k]) for stype, normal, k in _faces_in_world(p.type, p.yaw_deg))
         return tuple(out)
 
     @cached_property
