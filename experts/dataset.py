@@ -193,10 +193,13 @@ class Record:
     :ivar source: ``"<shard file>:<line>"`` where the record is stored.
     """
 
-    __slots__ = ("index", "num_parts", "feasible", "num_sequences", "source", "_raw", "_assembly", "_table",
-                 "_solution")
+    __slots__ = ("index", "num_parts", "feasible", "num_sequences", "source", "_raw", "_text", "_assembly",
+                 "_table", "_solution")
 
-    def __init__(self, raw: dict[str, Any], source: str) -> None:
+    def __init__(self, raw: dict[str, Any], source: str, text: str | None = None) -> None:
+        """``raw``: the parsed JSON object; ``text``: optionally the JSON line it was parsed from. With the
+        text, the record keeps only it (a string, which the cyclic garbage collector never scans: a loaded
+        dataset of many records then costs nothing at every collection) and parses it again at first use."""
         self.source = source
         try:
             self.index = _field(raw, "index", int)
@@ -216,7 +219,8 @@ class Record:
                     raise ValueError(f"field {key!r}: missing or not an object")
         except ValueError as exc:
             raise DatasetError(f"{source}: {exc}") from None
-        self._raw = raw
+        self._raw: dict[str, Any] | None = None if text is not None else raw
+        self._text = text
         self._assembly: Assembly | None = None
         self._table: ValidityTable | None = None
         self._solution: Solution | None = None
@@ -225,24 +229,27 @@ class Record:
     def assembly(self) -> Assembly:
         if self._assembly is None:
             try:
-                self._assembly = Assembly.from_dict(self._raw["assembly"])
+                a = Assembly.from_dict(self._fields()["assembly"])
             except ValueError as exc:
                 raise DatasetError(f"{self.source}: field 'assembly': {exc}") from None
-            if self._assembly.num_parts != self.num_parts:
+            if a.num_parts != self.num_parts:
                 raise DatasetError(f"{self.source}: field 'num_parts': {self.num_parts} but the assembly has "
-                                   f"{self._assembly.num_parts} parts")
+                                   f"{a.num_parts} parts")
+            self._assembly = a
+            self._drop_parsed()
         return self._assembly
 
     @property
     def table(self) -> ValidityTable:
         if self._table is None:
             try:
-                t = table_from_json(self._raw["table"])
+                t = table_from_json(self._fields()["table"])
             except (ValueError, TypeError) as exc:
                 raise DatasetError(f"{self.source}: field 'table': {exc}") from None
             if t.num_parts != self.num_parts:
                 raise DatasetError(f"{self.source}: field 'table': {t.num_parts} parts, expected {self.num_parts}")
             self._table = t
+            self._drop_parsed()
         return self._table
 
     @property
@@ -259,12 +266,23 @@ class Record:
             self._solution = sol
         return self._solution
 
-    def to_json(self) -> dict[str, Any]:
-        """The stored JSON object."""
+    def _fields(self) -> dict[str, Any]:
+        """The parsed JSON object, parsed from the text at most once until both the assembly and the table are
+        built (then only the text is kept)."""
+        if self._raw is None:
+            self._raw = json.loads(self._text)
         return self._raw
 
+    def _drop_parsed(self) -> None:
+        if self._text is not None and self._assembly is not None and self._table is not None:
+            self._raw = None
+
+    def to_json(self) -> dict[str, Any]:
+        """The stored JSON object."""
+        return self._raw if self._text is None else json.loads(self._text)
+
     def __getstate__(self):
-        return {"raw": self._raw, "source": self.source}
+        return {"raw": self.to_json(), "source": self.source}
 
     def __setstate__(self, st):
         self.__init__(st["raw"], st["source"])
@@ -563,7 +581,7 @@ def _read_shard(path: Path, entry: dict[str, Any], verify: bool) -> list[Record]
             raise DatasetError(f"{fpath}: line {lineno}: {str(exc).removeprefix('line 1: ')}") from None
         if not isinstance(raw, dict):
             raise DatasetError(f"{fpath}: line {lineno}: expected a JSON object")
-        out.append(Record(raw, where))
+        out.append(Record(raw, where, text=line))
     if len(out) != entry["num_records"]:
         raise DatasetError(f"{fpath}: {len(out)} records, but {MANIFEST} says {entry['num_records']}")
     return out

@@ -11,6 +11,7 @@ import shutil
 import numpy as np
 import pytest
 
+from asp_gym.assembly import Assembly
 from asp_gym.sim.checker import PlacementChecker
 from asp_gym.sim.robot import get_robot
 from experts import Dataset, DatasetError, GenerationConfig, generate_dataset, load_dataset
@@ -107,6 +108,21 @@ def test_records_pickle(reference):
     back = pickle.loads(pickle.dumps(ds))
     assert [r.num_sequences for r in back] == [r.num_sequences for r in ds]
     assert back[0].solution.num_sequences == ds[0].num_sequences
+
+
+def test_loaded_records_keep_their_line_as_text_and_parse_it_once(reference):
+    import gc
+
+    ds = load_dataset(reference)
+    r = ds[0]
+    assert isinstance(r._text, str) and r._raw is None and not gc.is_tracked(r._text)
+    obj = r.to_json()
+    assert obj["index"] == r.index and obj["num_parts"] == r.num_parts
+    a = r.assembly
+    assert r._raw is not None  # parsed once, kept until the table is built too
+    t = r.table
+    assert r._raw is None and r.assembly is a and r.table is t  # then only the text again
+    assert r.to_json() == obj and Assembly.from_dict(obj["assembly"]) == a
 
 
 # ---------------------------------------------------------------------------- corrupt files
