@@ -30,8 +30,8 @@ The default budgets are meant for the shared 2-core machine, two processes (one 
 MaskablePPO + graph extractor (``bc_vs_rl_long``; ``bc_1600``, ``expert`` and ``masked_random`` copied from
 the default run's jobs) is::
 
-    .venv/bin/python benchmarks/bc_vs_rl.py --only maskable_ppo_graph --graph-steps 150000 --curve-points 15 --name long --out runs/bc_vs_rl_long
-    .venv/bin/python benchmarks/bc_vs_rl.py --report-only --graph-steps 150000 --curve-points 15 --name long --out runs/bc_vs_rl_long
+    .venv/bin/python benchmarks/bc_vs_rl.py --only maskable_ppo_graph --graph-steps 500000 --curve-points 20 --name long --out runs/bc_vs_rl_long
+    .venv/bin/python benchmarks/bc_vs_rl.py --report-only --graph-steps 500000 --curve-points 20 --name long --out runs/bc_vs_rl_long
 """
 
 from __future__ import annotations

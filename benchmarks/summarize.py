@@ -243,6 +243,14 @@ def _glance_bc_vs_rl(out: list[str]) -> None:
         search_long = _f(v["search_long"]["success_rate"], 3, pct=True) if "search_long" in v else "-"
         out.append(f"| {label} | {steps} | {wall} | {_f(g['success_rate'], 3, pct=True)} | "
                    f"{_f(g['dead_end_rate'], 3, pct=True)} | {search} | {search_long} | {_src('bc_vs_rl')} |")
+    long_run = ((_load("bc_vs_rl_long") or {}).get("jobs") or {}).get("maskable_ppo_graph")
+    if long_run:
+        v, g = long_run, long_run["greedy"]
+        out.append(f"| {labels['maskable_ppo_graph']}, longer run | {v['timesteps']:,} | {v['train_seconds']:.0f} s | "
+                   f"{_f(g['success_rate'], 3, pct=True)} | {_f(g['dead_end_rate'], 3, pct=True)} | "
+                   f"{_f(v['search']['success_rate'], 3, pct=True) if 'search' in v else '-'} | "
+                   f"{_f(v['search_long']['success_rate'], 3, pct=True) if 'search_long' in v else '-'} | "
+                   f"{_src('bc_vs_rl_long')} |")
     out.append("")
     et = _load("episode_throughput")
     if et:
@@ -250,8 +258,9 @@ def _glance_bc_vs_rl(out: list[str]) -> None:
         out += [f"Episodes from a 20k-record dataset (stored validity tables, no MuJoCo at reset): "
                 f"{p['warm']['steps_per_cpu_s']:,.0f} masked-random steps per CPU-second end to end "
                 f"({p['cold']['steps_per_cpu_s']:,.0f} while every assembly is still new), "
-                f"{et['resets_parsed_records']['per_cpu_s']:,.0f} resets per CPU-second on new assemblies "
-                f"({_src('episode_throughput')}).", ""]
+                f"{et['resets_parsed_records']['per_cpu_s']:,.0f} resets per CPU-second on new assemblies, "
+                f"{et['resets_fresh_records']['per_cpu_s']:,.0f} when each record's JSON is also decoded and "
+                f"validated at that reset ({_src('episode_throughput')}).", ""]
 
 
 # ------------------------------------------------------------------------------------------ benchmarks/README
