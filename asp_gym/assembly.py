@@ -350,9 +350,10 @@ class Assembly:
                         f"{sorted(_PART_TYPE_NAMES)})"
                     )
                 ptype = _PART_TYPE_NAMES[ptype.lower()]
-            yaw = item.get("yaw_deg", 0)
-            _check_part_fields(i, ptype, item["x_mm"], item["y_mm"], yaw)
-            parts.append(Part(_PART_TYPES[int(ptype)], item["x_mm"], item["y_mm"], int(yaw)))
+            try:  # Part checks its fields; its message names "part", made "part i" here
+                parts.append(Part(ptype, item["x_mm"], item["y_mm"], item.get("yaw_deg", 0)))
+            except InvalidAssemblyError as exc:
+                raise InvalidAssemblyError(f"part {i}{str(exc).removeprefix('part')}") from None
         return cls(tuple(parts))
 
     @classmethod

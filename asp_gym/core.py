@@ -116,12 +116,12 @@ class ValidityTable:
         for name in ("reachable", "blocked_by", "neighbours", "first_allowed"):
             getattr(self, name).setflags(write=False)
         # Precomputed Python ints for the hot path (env step, expert search).
-        reach, blocked = self.reachable.tolist(), self.blocked_by.tolist()
-        indexed = tuple(tuple((j, blocked[a][j]) for j in range(k) if reach[a][j]) for a in range(n))
+        indexed = tuple(tuple([(j, b) for j, (r, b) in enumerate(zip(ra, ba, strict=True)) if r])
+                        for ra, ba in zip(self.reachable.tolist(), self.blocked_by.tolist(), strict=True))
         object.__setattr__(self, "_indexed_variants", indexed)
-        object.__setattr__(self, "_variants", tuple(tuple(b for _, b in row) for row in indexed))
-        object.__setattr__(self, "_nbrs", tuple(int(x) for x in self.neighbours))
-        object.__setattr__(self, "_first", tuple(bool(x) for x in self.first_allowed))
+        object.__setattr__(self, "_variants", tuple(tuple([b for _, b in row]) for row in indexed))
+        object.__setattr__(self, "_nbrs", tuple(self.neighbours.tolist()))
+        object.__setattr__(self, "_first", tuple(self.first_allowed.tolist()))
         object.__setattr__(self, "_mask_cache", {})
 
     @property
