@@ -17,7 +17,7 @@ task's own code otherwise (a :class:`~experts.dataset.DatasetError`, a ValueErro
 raised again in the caller as itself, not retried.
 
 For dataset generation (:func:`run_shards`) a task computes a shard with exactly the code the process
-backend runs (:func:`experts.generate._make_shard`, into a scratch directory of the node it runs on) and
+backend runs (:func:`experts.shards.make_shard`, into a scratch directory of the node it runs on) and
 returns the file's bytes; the driver checks them against the shard's sha256 and writes them with the same
 atomic write. So the dataset's bytes do not depend on the backend, the number of workers or nodes, and
 only the driver's machine needs the output directory.
@@ -240,10 +240,10 @@ def map_unordered(fn: Callable[[Any], Any], items: Iterable[Any], *, num_cpus: f
 def _remote_shard(task) -> tuple[dict[str, Any], bytes]:
     """A Ray task: shard ``task`` made by the process backend's own code in a scratch directory of this
     node; returns its manifest entry and the file's bytes."""
-    from experts.generate import _make_shard
+    from experts.shards import make_shard
 
     with tempfile.TemporaryDirectory(prefix="asp_gym-shard-") as tmp:
-        entry = _make_shard(dataclasses.replace(task, out_dir=tmp))
+        entry = make_shard(dataclasses.replace(task, out_dir=tmp))
         data = (Path(tmp) / entry["file"]).read_bytes()
     return entry, data
 
@@ -261,7 +261,7 @@ def run_shards(tasks: list, out_dir: str | os.PathLike, *, workers: int | None =
     :param address: the cluster (see :func:`check_backend`); None starts a local one.
     :raises DatasetError: as the process backend does, e.g. when a shard's quota cannot be filled.
     """
-    from experts.generate import _atomic_write
+    from experts.shards import write_shard_file
 
     if not tasks:
         _disconnect()  # (a connection check_backend made)
@@ -272,5 +272,5 @@ def run_shards(tasks: list, out_dir: str | os.PathLike, *, workers: int | None =
             if hashlib.sha256(data).hexdigest() != entry["sha256"]:  # pragma: no cover (transport damage)
                 raise OSError(f"{out / entry['file']}: the bytes received from the Ray task do not match "
                               "their sha256; rerun with --resume")
-            _atomic_write(out / entry["file"], data)
+            write_shard_file(out / entry["file"], data)
             yield entry

@@ -1,0 +1,117 @@
+"""One shard of an expert dataset: generate its assemblies, label them with the exact expert and write the
+gzip JSON Lines file (shared by the process backend of :mod:`experts.generate` and the Ray backend of
+:mod:`experts.ray_backend`). A shard is a pure function of its :class:`ShardTask`."""
+
+from __future__ import annotations
+
+import gzip
+import hashlib
+import io
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from experts.dataset import DatasetError, record_to_json
+from experts.search import solve_table
+
+__all__ = ["ShardTask", "make_shard", "shard_name", "write_shard_file"]
+
+
+@dataclass(frozen=True)
+class ShardTask:
+    """One shard of a dataset generation: everything :func:`make_shard` needs (picklable)."""
+
+    index: int
+    start: int
+    num_records: int
+    num_infeasible: int | None  # None: keep every draw (natural mix)
+    seed: int
+    sizes: tuple[int, ...]
+    size_weights: tuple[float, ...]
+    generator: dict[str, Any]
+    robot: Any  # RobotSpec (picklable)
+    max_draws: int
+    out_dir: str
+
+
+def shard_name(i: int) -> str:
+    """The file name of shard ``i``."""
+    return f"shard-{i:05d}.jsonl.gz"
+
+
+def write_shard_file(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through ``.<name>.tmp-<pid>`` (fsynced, then renamed); an interrupted
+    write leaves no partial file (and a killed run's temporary files are removed when generation resumes)."""
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:  # an interrupt or a full disk: leave no partial file behind
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def make_shard(task: ShardTask) -> dict[str, Any]:
+    """Generate, label and write one shard; returns its manifest entry. A pure function of the task."""
+    from asp_gym.generator import AssemblyGenerator
+    from asp_gym.sim.checker import PlacementChecker
+
+    rng = np.random.default_rng(np.random.SeedSequence([task.seed, task.index]))
+    gen = AssemblyGenerator(**task.generator, robot=task.robot)  # the robot matters in mode='feasible'
+    checker = PlacementChecker(task.robot)  # fresh per shard: nothing carries over between shards
+    sizes, p = np.asarray(task.sizes), np.asarray(task.size_weights)
+    if task.num_infeasible is None:
+        quota = None
+    else:
+        quota = {True: task.num_records - task.num_infeasible, False: task.num_infeasible}
+    kept: list[dict[str, Any]] = []
+    drawn: dict[int, list[int]] = {int(n): [0, 0] for n in sizes}
+    draws = 0
+    while len(kept) < task.num_records:
+        if draws >= task.max_draws:
+            nat = sum(v[1] for v in drawn.values()) / max(draws, 1)
+            need_f = quota[True] if quota else 0
+            need_i = quota[False] if quota else 0
+            have_f = sum(r["feasible"] for r in kept)
+            raise DatasetError(
+                f"shard {task.index}: after {draws} draws only {have_f}/{need_f} feasible and "
+                f"{len(kept) - have_f}/{need_i} infeasible assemblies were found; {nat:.1%} of natural "
+                f"{min(task.sizes)}-{max(task.sizes)}-part assemblies are infeasible, so this "
+                "infeasible_fraction is out of reach (change it or the size mix, or raise max_draws_per_record)"
+            )
+        n = int(sizes[rng.choice(sizes.size, p=p)])
+        assembly = gen.generate(n, rng)
+        table = checker.table(assembly)
+        sol = solve_table(table)
+        draws += 1
+        drawn[n][0 if sol.feasible else 1] += 1
+        if quota is not None:
+            if quota[sol.feasible] == 0:
+                continue
+            quota[sol.feasible] -= 1
+        kept.append(record_to_json(task.start + len(kept), assembly, table, sol))
+    text = "".join(json.dumps(r, separators=(",", ":")) + "\n" for r in kept)
+    buf = io.BytesIO()
+    with gzip.GzipFile(filename="", mode="wb", compresslevel=6, fileobj=buf, mtime=0) as gz:
+        gz.write(text.encode("utf-8"))
+    data = buf.getvalue()
+    name = shard_name(task.index)
+    write_shard_file(Path(task.out_dir) / name, data)
+    nf = sum(r["feasible"] for r in kept)
+    return {
+        "index": task.index,
+        "file": name,
+        "num_records": len(kept),
+        "num_feasible": nf,
+        "num_infeasible": len(kept) - nf,
+        "draws": draws,
+        "drawn_by_size": {str(k): v for k, v in sorted(drawn.items())},
+        "sha256": hashlib.sha256(data).hexdigest(),
+    }
