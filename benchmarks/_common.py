@@ -53,7 +53,26 @@ def parse_args(cls, argv: Sequence[str] | None, description: str):
 
     p = argparse.ArgumentParser(description=description)
     add_dataclass_arguments(p, cls)
-    return dataclass_from_arguments(cls, p.parse_args(argv))
+    args = dataclass_from_arguments(cls, p.parse_args(argv))
+    check_output_dirs(args)
+    return args
+
+
+def check_output_dirs(args) -> None:
+    """Check, before any work, that the result directory (``results_dir``, default :data:`RESULTS_DIR`) and
+    the job directory (``out``) of a benchmark's arguments are or can become writable directories; exits
+    with one line naming the flag otherwise."""
+    from asp_gym.errors import OutputPathError
+    from asp_gym.files import check_output_dir
+
+    dirs = [("--results-dir", getattr(args, "results_dir", "") or RESULTS_DIR)] if hasattr(args, "results_dir") else []
+    if isinstance(getattr(args, "out", None), str):
+        dirs.append(("--out", args.out))
+    for flag, path in dirs:
+        try:
+            check_output_dir(path, f"{flag} directory")
+        except OutputPathError as exc:
+            raise SystemExit(f"error: {exc}") from None
 
 
 def setup(threads: int | None) -> None:
