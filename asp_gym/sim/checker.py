@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from asp_gym.assembly import Assembly, Part
+from asp_gym.assembly import ROBOT_KEEPOUT_RADIUS_MM, Assembly, Part, keepout_violation
 from asp_gym.core import FailureReason, ValidityTable, parts_from_state, support_facts
 from asp_gym.parts import PartType
 from asp_gym.sim.grasps import (
@@ -197,8 +197,25 @@ class PlacementChecker:
         return slots.scene
 
     # ------------------------------------------------------------------ cached table
+    def check_keepout(self, assembly: Assembly) -> None:
+        """Refuse an assembly that enters this robot's base keep-out zone. Assemblies are checked against
+        every registered robot's base when they are built; this covers a base moved with
+        :meth:`~asp_gym.sim.robot.RobotSpec.with_base`.
+
+        :raises InvalidAssemblyError: naming the part (canonical numbering) and the base.
+        """
+        from asp_gym.errors import InvalidAssemblyError
+
+        base = (1000.0 * self.robot.base_pos_m[0], 1000.0 * self.robot.base_pos_m[1])
+        for i, p in enumerate(assembly.parts):
+            if keepout_violation(p.footprint_mm, [base]) is not None:
+                raise InvalidAssemblyError(
+                    f"part {i} (canonical numbering): footprint comes within {ROBOT_KEEPOUT_RADIUS_MM:.0f} mm of "
+                    f"the base of robot {self.robot.name!r} at ({base[0]:.0f}, {base[1]:.0f}) mm")
+
     def table(self, assembly: Assembly, parts: Iterable[int] | None = None) -> ValidityTable:
         """The validity table of ``assembly`` (rows only for ``parts`` if given; others unreachable)."""
+        self.check_keepout(assembly)
         n = assembly.num_parts
         rows = range(n) if parts is None else sorted(set(int(i) for i in parts))
         reachable = np.zeros((n, MAX_VARIANTS), dtype=bool)

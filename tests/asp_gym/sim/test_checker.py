@@ -71,3 +71,17 @@ def test_second_robot_changes_feasibility():
         if base.table(a) != moved.table(a):
             differ += 1
     assert differ >= 3
+
+
+def test_a_base_moved_under_the_assembly_is_refused_before_any_check():
+    from asp_gym.assembly import Assembly, Part
+    from asp_gym.errors import InvalidAssemblyError
+    from asp_gym.parts import PartType
+    from asp_gym.sim.robot import get_robot
+
+    a = Assembly((Part(PartType.LONG_PROFILE, 500.0, 0.0, 90), Part(PartType.SHORT_PROFILE, 520.0, 0.0, 90)))
+    PlacementChecker(get_robot("iiwa7").with_base((0.05, 0.0, 0.0))).check_keepout(a)  # 440 mm away: fine
+    moved = PlacementChecker(get_robot("iiwa7").with_base((0.45, 0.0, 0.0)))
+    with pytest.raises(InvalidAssemblyError, match=r"part \d \(canonical numbering\): footprint comes within 120 mm "
+                                                   r"of the base of robot 'iiwa7' at \(450, 0\) mm"):
+        moved.table(a)
