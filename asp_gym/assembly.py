@@ -78,20 +78,15 @@ _DIRS = {"+x": (1, 0), "-x": (-1, 0), "+y": (0, 1), "-y": (0, -1)}
 _CLOCKWISE = ("+y", "+x", "-y", "-x")  # top, right, bottom, left in plan view
 
 
-def _rotated(local: str, yaw_deg: int) -> str:
+def _rotate_dir(local: str, yaw_deg: int) -> str:
+    """The world direction of the local face direction ``local`` of a part at ``yaw_deg`` (0/90/180/270)."""
     dx, dy = _DIRS[local]
     c, s = round(math.cos(math.radians(yaw_deg))), round(math.sin(math.radians(yaw_deg)))
     world = (c * dx - s * dy, s * dx + c * dy)
     return next(k for k, v in _DIRS.items() if v == world)
 
 
-_ROTATED = {(d, yaw): _rotated(d, yaw) for d in _DIRS for yaw in (0, 90, 180, 270)}
 _PART_TYPES = tuple(PartType)  # indexed by code: faster than calling the enum on the parsing hot path
-
-
-def _rotate_dir(local: str, yaw_deg: int) -> str:
-    """The world direction of the local face direction ``local`` of a part at ``yaw_deg`` (0/90/180/270)."""
-    return _ROTATED[local, yaw_deg]
 
 
 _FOOTPRINT_INDEX = {"+x": 1, "-x": 0, "+y": 3, "-y": 2}  # the face plane's entry of Part.footprint_mm
@@ -100,7 +95,8 @@ _FOOTPRINT_INDEX = {"+x": 1, "-x": 0, "+y": 3, "-y": 2}  # the face plane's entr
 @functools.cache
 def _faces_in_world(ptype: PartType, yaw_deg: int) -> tuple[tuple[SurfaceType, str, int], ...]:
     """``(surface type, world normal, footprint index of its plane)`` of a part's surface faces, clockwise
-    from the top in plan view (the surface numbering of the module docstring)."""
+    from the top in plan view (the surface numbering of the module docstring); cached, as there are only
+    twelve (type, yaw) pairs."""
     faces = [(stype, _rotate_dir(local, yaw_deg)) for local, stype in surface_faces(ptype)]
     faces.sort(key=lambda f: _CLOCKWISE.index(f[1]))
     return tuple((stype, normal, _FOOTPRINT_INDEX[normal]) for stype, normal in faces)
@@ -125,7 +121,7 @@ class Part:
     yaw_deg: int = 0
 
     def __post_init__(self) -> None:
-        _check_part_fields(None, self.type, self.x_mm, self.y_mm, self.yaw_deg)
+        _check_part_fields(self.type, self.x_mm, self.y_mm, self.yaw_deg)
         object.__setattr__(self, "type", _PART_TYPES[int(self.type)])
         object.__setattr__(self, "x_mm", float(self.x_mm))
         object.__setattr__(self, "y_mm", float(self.y_mm))
@@ -198,8 +194,8 @@ def _short(value: Any) -> str:
     return text if len(text) <= 40 else text[:37] + "..."
 
 
-def _check_part_fields(index: int | None, ptype: Any, x: Any, y: Any, yaw: Any) -> None:
-    where = "part" if index is None else f"part {index}"
+def _check_part_fields(ptype: Any, x: Any, y: Any, yaw: Any) -> None:
+    where = "part"  # Assembly.from_dict adds the part's index
     if isinstance(ptype, (bool, np.bool_)) or not isinstance(ptype, (int, np.integer)) or not 0 <= int(ptype) <= 2:
         raise InvalidAssemblyError(
             f"{where}: field 'type': unknown part type {_short(ptype)} (expected one of "

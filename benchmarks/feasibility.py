@@ -345,29 +345,39 @@ def main(argv=None) -> int:
     return 0
 
 
-def auc_by_kind(results: dict, tests: dict[int, list]) -> dict:
-    """In-size ROC AUC of every scorer against each kind of infeasibility separately: the feasible test
-    assemblies against only the infeasible ones of that kind (:func:`experts.explain_infeasible` on their
-    stored tables)."""
-    from agents.metrics import roc_auc
+def infeasibility_kinds(records) -> np.ndarray:
+    """``"feasible"`` or the :class:`experts.InfeasibilityKind` value of each record (exact, from its stored
+    table)."""
     from experts import explain_infeasible
 
+    return np.array(["feasible" if r.feasible else explain_infeasible(r.assembly, table=r.table).kind.value
+                     for r in records])
+
+
+def roc_auc_per_kind(scores, labels, kinds: np.ndarray) -> dict[str, float]:
+    """ROC AUC of the feasible records against only the infeasible ones of each kind."""
+    from agents.metrics import roc_auc
+
+    s, y = np.asarray(scores), np.asarray(labels)
+    return {k: roc_auc(y[(kinds == k) | (y == 1)], s[(kinds == k) | (y == 1)])
+            for k in sorted(set(kinds.tolist())) if k != "feasible"}
+
+
+def auc_by_kind(results: dict, tests: dict[int, list]) -> dict:
+    """In-size ROC AUC of every scorer against each kind of infeasibility separately: the feasible test
+    assemblies against only the infeasible ones of that kind."""
     out: dict = {}
     for tr, per in results["by_train_size"].items():
         recs = tests.get(int(tr))
         if not recs:
             continue
-        kinds = np.array(["feasible" if r.feasible else explain_infeasible(r.assembly, table=r.table).kind.value
-                          for r in recs])
-        counts = {k: int((kinds == k).sum()) for k in sorted(set(kinds)) if k != "feasible"}
+        kinds = infeasibility_kinds(recs)
+        counts = {k: int((kinds == k).sum()) for k in sorted(set(kinds.tolist())) if k != "feasible"}
         out[tr] = {"infeasible_by_kind": counts, "roc_auc": {}}
         for s, res in per.items():
             t = (res or {}).get("by_test_size", {}).get(tr)
-            if t is None:
-                continue
-            sc, y = np.asarray(t["scores"]), np.asarray(t["labels"])
-            out[tr]["roc_auc"][s] = {k: roc_auc(y[(kinds == k) | (y == 1)], sc[(kinds == k) | (y == 1)])
-                                     for k in counts}
+            if t is not None:
+                out[tr]["roc_auc"][s] = roc_auc_per_kind(t["scores"], t["labels"], kinds)
     return out
 
 

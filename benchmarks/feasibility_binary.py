@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import _common as C  # benchmarks/ is sys.path[0] when a script here runs
 import numpy as np
-from feasibility import _balanced
+from feasibility import _balanced, infeasibility_kinds, roc_auc_per_kind
 
 
 @dataclass
@@ -68,7 +68,6 @@ VARIANTS = ("natural", "natural, thesis epochs", "natural, infeasible x K", "bal
 def _job(variant: str, size: int, train: list, tests: list, args: Args) -> dict:
     from agents import BCPolicy, TrainConfig, fit_feasibility, network_config, train_bc
     from agents.metrics import roc_auc
-    from experts import explain_infeasible
 
     t0 = time.perf_counter()
     epochs = args.thesis_epochs if variant == "natural, thesis epochs" else args.epochs
@@ -82,10 +81,8 @@ def _job(variant: str, size: int, train: list, tests: list, args: Args) -> dict:
                              seed=args.seed, num_threads=args.threads)
     s = scorer.scores([r.assembly for r in tests])
     y = np.array([int(r.feasible) for r in tests])
-    kinds = np.array(["feasible" if r.feasible else explain_infeasible(r.assembly, table=r.table).kind.value
-                      for r in tests])
-    by_kind = {k: roc_auc(y[(kinds == k) | (y == 1)], s[(kinds == k) | (y == 1)])
-               for k in sorted(set(kinds)) if k != "feasible"}
+    kinds = infeasibility_kinds(tests)
+    by_kind = roc_auc_per_kind(s, y, kinds)
     return {"variant": variant, "size": size, "epochs": epochs, "train_assemblies": len(train),
             "train_infeasible": sum(not r.feasible for r in train), "train_samples_records": len(recs),
             "roc_auc": roc_auc(y, s), "roc_auc_by_kind": by_kind,
