@@ -14,11 +14,18 @@ code, unlike SB3's own zip files, whose ``data`` holds cloudpickled objects)::
 
 Loading rebuilds the SB3 model from these (a DQN gets a one-transition replay buffer: a loaded model
 acts; train a new one to learn more).
+
+A policy acts on any ``AssemblySeq-v0`` env of its robot, not only on one made with its training options
+(:meth:`RLPolicy.observation`): the workspace and geometry inputs the training env added
+(``workspace_features`` / ``geometry_features``) are computed from ``info["assembly"]`` and the policy's
+robot exactly as the env computes them, other padding sizes (``max_parts``) are padded or cut, and inputs
+the model does not read are dropped.
 """
 
 from __future__ import annotations
 
 import os
+from collections import OrderedDict
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -40,13 +47,17 @@ from agents.model import NetworkConfig
 from agents.rl.config import RLConfig
 from asp_gym.files import atomic_path
 
-__all__ = ["RLPolicy", "RL_FORMAT", "RL_VERSION", "ENV_OPTIONS"]
+__all__ = ["RLPolicy", "RL_FORMAT", "RL_VERSION", "ENV_OPTIONS", "COMPUTED_INPUTS"]
 
 RL_FORMAT = "asp_gym.rl"
 RL_VERSION = 1
 ENV_OPTIONS = ("min_parts", "max_parts", "workspace_features", "geometry_features", "reward_step",
                "reward_success", "reward_failure")
 """The env arguments a trained model depends on (stored in checkpoints; episode sources are not)."""
+COMPUTED_INPUTS = {"part_workspace": "workspace_features", "surface_workspace": "geometry_features",
+                   "surface_contact": "geometry_features"}
+"""Observation inputs a policy computes itself when the env does not give them: ``{key: the env option that
+adds it}``."""
 
 
 class RLPolicy:
@@ -70,6 +81,7 @@ class RLPolicy:
         self.env_options = {k: env_options[k] for k in ENV_OPTIONS if k in env_options}
         self.robot = robot
         self.train_info = train_info or {}
+        self._inputs = _ModelInputs(model.observation_space, robot)
 
     @property
     def masked(self) -> bool:
@@ -84,38 +96,85 @@ class RLPolicy:
 
         other = get_robot(robot)
         if not same_robot(other, self.robot):
-            raise RobotMismatchError(f"this RL policy was trained for robot {self.robot.name!r}, but the {where} "
-                                     f"uses {other.name!r}; train it on envs of that robot")
+            raise RobotMismatchError(
+                f"this RL policy was trained for robot {self.robot.name!r} (base at {tuple(self.robot.base_pos_m)} m, "
+                f"yaw {self.robot.base_yaw_deg} deg), but the {where} uses {other.name!r} (base at "
+                f"{tuple(other.base_pos_m)} m, yaw {other.base_yaw_deg} deg); train it on envs of that robot "
+                f"(train_rl env_kwargs robot=, or asp-gym rl train on a dataset generated with --robot {other.name})")
 
     def reset(self, seed: int | None = None) -> None:
         """Nothing to reset: the policy is Markov (greedy on the current observation)."""
 
+    def observation(self, obs: Mapping[str, np.ndarray], info: Mapping[str, Any] | None = None
+                    ) -> dict[str, np.ndarray]:
+        """``obs`` (of any ``AssemblySeq-v0`` env of the policy's robot) as the model was trained to read it.
+
+        Inputs the training env added and ``obs`` lacks (:data:`COMPUTED_INPUTS`) are computed from
+        ``info["assembly"]`` with the policy's robot, as the env computes them (the face geometry, without
+        an assembly, from ``obs["part_workspace"]``); arrays are padded or cut to the model's ``max_parts``
+        slots; inputs the model does not read are dropped. An ``obs`` of an env made with the training
+        options is returned as it is.
+
+        :param obs: the env's observation.
+        :param info: the env's info (``AssemblySeq-v0`` gives ``assembly`` and ``robot``).
+        :raises agents.RobotMismatchError: when ``info["robot"]`` names another robot.
+        :raises ValueError: when an input is missing and cannot be computed (no ``info["assembly"]``), when
+            ``info["assembly"]`` is not the observation's assembly, or when the assembly has more parts than
+            the model's ``max_parts``.
+        """
+        info = info or {}
+        if "robot" in info and info["robot"] != self.robot.name:  # the env reports its robot by name
+            self.check_robot(info["robot"])
+        return self._inputs(obs, info)
+
     def act(self, obs: Mapping[str, np.ndarray], info: Mapping[str, Any] | None = None) -> int:
         """The most probable action (the greedy policy); MaskablePPO chooses among ``info["action_mask"]``.
 
-        :raises ValueError: for a MaskablePPO policy when ``info`` has no ``action_mask``.
+        Acts on any ``AssemblySeq-v0`` env of its robot (see :meth:`observation`).
+
+        :raises ValueError: for a MaskablePPO policy when ``info`` has no ``action_mask``, and as
+            :meth:`observation`.
+        :raises agents.RobotMismatchError: when ``info["robot"]`` names another robot.
         """
         return int(self.act_batch([obs], [info or {}])[0])
 
     def act_batch(self, observations: Sequence[Mapping[str, np.ndarray]], infos: Sequence[Mapping[str, Any]]
                   ) -> np.ndarray:
-        """Greedy actions of a batch of observations (one forward pass)."""
-        obs = {k: np.stack([np.asarray(o[k]) for o in observations]) for k in observations[0]}
-        masks = None
+        """Greedy actions of a batch of observations (one forward pass); each action is a slot of its own
+        observation (below its env's ``max_parts``)."""
+        if len(observations) != len(infos):
+            raise ValueError(f"RLPolicy.act_batch: {len(observations)} observations but {len(infos)} infos")
+        slots = [len(o["part_mask"]) for o in observations]
+        converted = [self.observation(o, i) for o, i in zip(observations, infos, strict=True)]
+        obs = {k: np.stack([o[k] for o in converted]) for k in converted[0]}
+        p = self._inputs.num_parts
         if self.masked:
             if any("action_mask" not in i for i in infos):
                 raise ValueError("RLPolicy.act: a MaskablePPO policy needs info['action_mask'] (AssemblySeq-v0 "
                                  "puts it there); MaskablePPO.predict ignores masks that are not passed")
-            masks = np.stack([np.asarray(i["action_mask"]).astype(bool) for i in infos])
+            masks = np.stack([_fit(np.asarray(i["action_mask"]).astype(bool), (p,)) for i in infos])
             actions, _ = self.model.predict(obs, deterministic=True, action_masks=masks)
+        elif min(slots) < p:  # the env has fewer slots than the model: the greedy choice among those it has
+            masks = np.arange(p)[None, :] < np.asarray(slots)[:, None]
+            actions = self._greedy(obs, masks)
         else:
             actions, _ = self.model.predict(obs, deterministic=True)
         return np.asarray(actions).reshape(-1)
 
     @torch.no_grad()
+    def _greedy(self, obs: dict[str, np.ndarray], masks: np.ndarray) -> np.ndarray:
+        """PPO / DQN greedy actions among ``masks`` (what ``predict(deterministic=True)`` gives when the
+        best action lies in the masks)."""
+        policy = self.model.policy
+        obs_t, _ = policy.obs_to_tensor(obs)
+        scores = policy.q_net(obs_t) if self.algo == "dqn" else policy.get_distribution(obs_t).distribution.logits
+        return scores.masked_fill(~torch.as_tensor(masks), -torch.inf).argmax(dim=1).numpy()
+
+    @torch.no_grad()
     def probabilities(self, obs: Mapping[str, np.ndarray], states: Sequence[int] = (),
-                      masks: np.ndarray | None = None) -> np.ndarray:
-        """Per-part probabilities of the assembly of ``obs`` in other states, ``(len(states), P)``.
+                      masks: np.ndarray | None = None, info: Mapping[str, Any] | None = None) -> np.ndarray:
+        """Per-part probabilities of the assembly of ``obs`` in other states, ``(len(states), P)`` with ``P``
+        the slots of ``obs`` (its env's ``max_parts``).
 
         For PPO / MaskablePPO the action distribution (restricted to ``masks`` when given, the valid
         actions of each state); for DQN a softmax of the Q-values (temperature 0.1, so that it ranks the
@@ -124,15 +183,26 @@ class RLPolicy:
         :param obs: one observation of the assembly (any state); its state-independent arrays are reused.
         :param states: bitmask states (default: the observation's own).
         :param masks: optional (len(states), P) valid-action masks.
+        :param info: the env's info of ``obs``: its ``assembly`` gives the inputs an env made without the
+            training options does not (see :meth:`observation`).
         """
         from agents.graph_data import state_of_obs
 
+        slots = len(obs["part_mask"])
         states = [int(s) for s in states] or [state_of_obs(obs)]
+        obs = self.observation(obs, info)
+        p = self._inputs.num_parts
         n = int(np.asarray(obs["part_mask"]).sum())
         bits = np.arange(n)
         batch = {k: np.repeat(np.asarray(v)[None], len(states), axis=0) for k, v in obs.items()}
         batch["part_features"] = batch["part_features"].astype(np.float32)
         batch["part_features"][:, :n, 0] = (np.asarray(states)[:, None] >> bits) & 1
+        if masks is not None:
+            masks = np.asarray(masks).astype(bool)
+            if masks.shape != (len(states), slots):
+                raise ValueError(f"RLPolicy.probabilities: masks of shape {masks.shape}, expected "
+                                 f"{(len(states), slots)} (one row per state, one column per slot of obs)")
+            masks = _fit(masks, (len(states), p))
         policy = self.model.policy
         obs_t, _ = policy.obs_to_tensor(batch)
         real = np.asarray(obs["part_mask"]).astype(bool)
@@ -140,18 +210,19 @@ class RLPolicy:
             q = policy.q_net(obs_t)
             q = q.masked_fill(~torch.as_tensor(real)[None], -torch.inf)
             if masks is not None:
-                q = q.masked_fill(~torch.as_tensor(np.asarray(masks).astype(bool)), -torch.inf)
-            p = torch.softmax(q / 0.1, dim=-1)
-            return torch.nan_to_num(p, nan=0.0).numpy()
-        if self.masked:
-            dist = policy.get_distribution(obs_t, action_masks=None if masks is None else np.asarray(masks))
+                q = q.masked_fill(~torch.as_tensor(masks), -torch.inf)
+            out = torch.nan_to_num(torch.softmax(q / 0.1, dim=-1), nan=0.0).numpy()
+        elif self.masked:
+            dist = policy.get_distribution(obs_t, action_masks=masks)
+            out = dist.distribution.probs.numpy() * real
         else:
             dist = policy.get_distribution(obs_t)
             if masks is not None:
-                logits = dist.distribution.logits.masked_fill(~torch.as_tensor(np.asarray(masks).astype(bool)),
-                                                              -torch.inf)
-                return torch.nan_to_num(torch.softmax(logits, -1), nan=0.0).numpy()
-        return dist.distribution.probs.numpy() * real
+                logits = dist.distribution.logits.masked_fill(~torch.as_tensor(masks), -torch.inf)
+                out = torch.nan_to_num(torch.softmax(logits, -1), nan=0.0).numpy()
+            else:
+                out = dist.distribution.probs.numpy() * real
+        return _fit(out, (len(states), slots))
 
     # ------------------------------------------------------------------------------- persistence
     def save(self, path: str | os.PathLike) -> Path:
@@ -183,7 +254,7 @@ class RLPolicy:
         from asp_gym.envs.assembly_seq import AssemblySeqEnv
 
         path = Path(path)
-        payload = read_payload(path, RL_FORMAT, RL_VERSION, "RL policy file",
+        payload = read_payload(path, RL_FORMAT, RL_VERSION, "RL policy",
                                hints={"asp_gym.bc": " (a BC checkpoint: load it with agents.BCPolicy.load)"})
         try:
             config = RLConfig.from_dict(payload["config"])
@@ -203,3 +274,102 @@ class RLPolicy:
     def __repr__(self) -> str:
         net = "mlp" if self.network is None else f"graph ({self.network.variant})"
         return f"RLPolicy({self.algo}, {net}, robot={self.robot.name!r})"
+
+
+class _ModelInputs:
+    """Builds a model's observations from any ``AssemblySeq-v0`` observation of its robot.
+
+    :param space: the model's observation space (the training env's).
+    :param robot: the policy's robot (the base frame of the workspace inputs).
+    :param cache_size: assemblies whose computed inputs are kept (an LRU keyed by assembly).
+    """
+
+    def __init__(self, space, robot, cache_size: int = 256) -> None:
+        self.shapes = {k: tuple(v.shape) for k, v in space.spaces.items()}
+        self.dtypes = {k: np.dtype(v.dtype) for k, v in space.spaces.items()}
+        self.num_parts = self.shapes["part_mask"][0]
+        self.num_surfaces = self.shapes["surface_mask"][0]
+        self.robot = robot
+        self.cache: OrderedDict[Any, dict[str, np.ndarray]] = OrderedDict()
+        self.cache_size = int(cache_size)
+
+    def __call__(self, obs: Mapping[str, np.ndarray], info: Mapping[str, Any]) -> dict[str, np.ndarray]:
+        if all(k in obs and np.shape(obs[k]) == shape for k, shape in self.shapes.items()) and len(obs) == len(
+                self.shapes):
+            return dict(obs)  # an observation of an env with the training options
+        pmask = np.asarray(obs["part_mask"]).astype(bool)
+        n, m = int(pmask.sum()), int(np.asarray(obs["surface_mask"]).astype(bool).sum())
+        if n > self.num_parts:
+            raise ValueError(f"RLPolicy: the assembly has {n} parts, but this policy was trained with "
+                             f"max_parts={self.num_parts} (its action space); train it with env_kwargs "
+                             f"max_parts={n} or more to act on it")
+        out = {k: _fit(np.asarray(obs[k]), shape) for k, shape in self.shapes.items() if k in obs}
+        missing = [k for k in self.shapes if k not in out]
+        if missing:
+            out.update(self._computed(obs, info, missing, n, m))
+        return {k: out[k] for k in self.shapes}
+
+    def _computed(self, obs, info, keys: list[str], n: int, m: int) -> dict[str, np.ndarray]:
+        unknown = [k for k in keys if k not in COMPUTED_INPUTS]
+        if unknown:
+            raise ValueError(f"RLPolicy: the observation lacks {unknown}, which this policy reads and cannot "
+                             f"compute; act on an AssemblySeq-v0 env")
+        assembly = info.get("assembly")
+        assembly = getattr(assembly, "assembly", assembly)  # a record with its table
+        if assembly is None:
+            return self._from_part_workspace(obs, keys, n, m)
+        part_types = np.rint(np.asarray(obs["part_features"], dtype=np.float32)[:n, 1]).astype(np.int64)
+        if assembly.num_parts != n or not np.array_equal(assembly.part_types, part_types):
+            raise ValueError(f"RLPolicy: info['assembly'] ({assembly.num_parts} parts) is not the assembly of the "
+                             f"observation ({n} parts, types {part_types.tolist()}); pass the info the env returned "
+                             f"with this observation")
+        cached = self.cache.get(assembly)
+        if cached is None:
+            cached = {}
+        else:
+            self.cache.move_to_end(assembly)
+        new = [k for k in keys if k not in cached]
+        if new:
+            from asp_gym.features import part_workspace_cm, surface_contact_cm, surface_workspace_m
+
+            compute = {"part_workspace": lambda: part_workspace_cm(assembly, self.robot),
+                       "surface_workspace": lambda: surface_workspace_m(assembly, self.robot),
+                       "surface_contact": lambda: surface_contact_cm(assembly)}
+            for k in new:
+                cached[k] = _fit(compute[k](), self.shapes[k], self.dtypes[k])
+                cached[k].setflags(write=False)
+            self.cache[assembly] = cached
+            if len(self.cache) > self.cache_size:
+                self.cache.popitem(last=False)
+        return {k: cached[k] for k in keys}
+
+    def _from_part_workspace(self, obs, keys: list[str], n: int, m: int) -> dict[str, np.ndarray]:
+        """The face geometry rebuilt from ``obs["part_workspace"]`` (an env with ``workspace_features``
+        only); anything else needs ``info["assembly"]``."""
+        if "part_workspace" in keys or "part_workspace" not in obs:
+            options = " and ".join(sorted({f"{COMPUTED_INPUTS[k]}=True" for k in keys}))
+            raise ValueError(f"RLPolicy: the observation lacks {keys} and info has no 'assembly' to compute them "
+                             f"from; pass the info the env returned with it (AssemblySeq-v0 puts the assembly "
+                             f"there), or make the env with {options} (as the training env was)")
+        from asp_gym.features import geometry_from_part_workspace, surface_contact_cm, surface_workspace_m
+
+        pf = np.asarray(obs["part_features"], dtype=np.float32)[:n]
+        stype = np.rint(np.asarray(obs["surface_features"], dtype=np.float32)[:m, 0]).astype(np.int64)
+        spart = np.rint(np.asarray(obs["surface_part"])[:m]).astype(np.int64)
+        rel = np.asarray(obs["surface_relation"], dtype=np.float32)[:m, :m]
+        geom = geometry_from_part_workspace(np.asarray(obs["part_workspace"], dtype=np.float32)[:n],
+                                            np.rint(pf[:, 1]).astype(np.int64), stype, spart, rel, self.robot)
+        compute = {"surface_workspace": lambda: surface_workspace_m(geom, self.robot),
+                   "surface_contact": lambda: surface_contact_cm(geom)}
+        return {k: _fit(compute[k](), self.shapes[k], self.dtypes[k]) for k in keys}
+
+
+def _fit(a: np.ndarray, shape: tuple[int, ...], dtype=None) -> np.ndarray:
+    """``a`` zero-padded or cut to ``shape`` along every axis (cuts drop only padding: the caller checks)."""
+    dtype = a.dtype if dtype is None else dtype
+    if a.shape == tuple(shape) and a.dtype == dtype:
+        return a
+    out = np.zeros(shape, dtype=dtype)
+    common = tuple(slice(0, min(s, t)) for s, t in zip(a.shape, shape, strict=True))
+    out[common] = a[common]
+    return out

@@ -110,7 +110,7 @@ def test_argument_errors(records, tmp_path):
     with pytest.raises(FileNotFoundError, match="no such RL policy file"):
         RLPolicy.load(tmp_path / "missing.pt")
     (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
-    with pytest.raises(ValueError, match="not a readable asp_gym.rl RL policy file"):
+    with pytest.raises(ValueError, match=r"not a readable asp_gym.rl RL policy \("):
         RLPolicy.load(tmp_path / "junk.pt")
     with pytest.raises(ValueError, match="is a directory, not a RL policy file"):
         RLPolicy.load(tmp_path)
