@@ -81,7 +81,7 @@ class RLPolicy:
         self.env_options = {k: env_options[k] for k in ENV_OPTIONS if k in env_options}
         self.robot = robot
         self.train_info = train_info or {}
-        self._inputs = _ModelInputs(model.observation_space, robot)
+        self._inputs = _ModelInputs(model.observation_space)
 
     @property
     def masked(self) -> bool:
@@ -125,7 +125,7 @@ class RLPolicy:
         info = info or {}
         if "robot" in info and info["robot"] != self.robot.name:  # the env reports its robot by name
             self.check_robot(info["robot"])
-        return self._inputs(obs, info)
+        return self._inputs(obs, info, self.robot)
 
     def act(self, obs: Mapping[str, np.ndarray], info: Mapping[str, Any] | None = None) -> int:
         """The most probable action (the greedy policy); MaskablePPO chooses among ``info["action_mask"]``.
@@ -280,20 +280,20 @@ class _ModelInputs:
     """Builds a model's observations from any ``AssemblySeq-v0`` observation of its robot.
 
     :param space: the model's observation space (the training env's).
-    :param robot: the policy's robot (the base frame of the workspace inputs).
     :param cache_size: assemblies whose computed inputs are kept (an LRU keyed by assembly).
     """
 
-    def __init__(self, space, robot, cache_size: int = 256) -> None:
+    def __init__(self, space, cache_size: int = 256) -> None:
         self.shapes = {k: tuple(v.shape) for k, v in space.spaces.items()}
         self.dtypes = {k: np.dtype(v.dtype) for k, v in space.spaces.items()}
         self.num_parts = self.shapes["part_mask"][0]
         self.num_surfaces = self.shapes["surface_mask"][0]
-        self.robot = robot
+        self.robot = None
         self.cache: OrderedDict[Any, dict[str, np.ndarray]] = OrderedDict()
         self.cache_size = int(cache_size)
 
-    def __call__(self, obs: Mapping[str, np.ndarray], info: Mapping[str, Any]) -> dict[str, np.ndarray]:
+    def __call__(self, obs: Mapping[str, np.ndarray], info: Mapping[str, Any], robot) -> dict[str, np.ndarray]:
+        """The model's observation of ``obs``; computed inputs use ``robot``'s base frame."""
         if all(k in obs and np.shape(obs[k]) == shape for k, shape in self.shapes.items()) and len(obs) == len(
                 self.shapes):
             return dict(obs)  # an observation of an env with the training options
@@ -306,6 +306,9 @@ class _ModelInputs:
         out = {k: _fit(np.asarray(obs[k]), shape) for k, shape in self.shapes.items() if k in obs}
         missing = [k for k in self.shapes if k not in out]
         if missing:
+            if robot is not self.robot:  # the computed inputs are those of one robot
+                self.robot = robot
+                self.cache.clear()
             out.update(self._computed(obs, info, missing, n, m))
         return {k: out[k] for k in self.shapes}
 
