@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import os
 import platform
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -63,13 +64,24 @@ def library_versions() -> dict[str, str]:
     }
 
 
-def check_output_file(path: str | os.PathLike, what: str = "output file") -> Path:
-    """Check, before any expensive work, that a file can be written at ``path`` (nothing is created).
+def check_output_file(path: str | os.PathLike, what: str = "output file", *,
+                      inputs: Iterable[str | os.PathLike | None] = ()) -> Path:
+    """Check, before any expensive work, that a file can be written at ``path`` (nothing is created): the
+    rule of :func:`asp_gym.files.check_output_file`, with every expert dataset directory treated as an
+    input, so no checkpoint, scorer or policy file is ever written into a dataset.
 
-    :raises OutputPathError: (a ValueError) when ``path`` is an existing directory, an existing ancestor is
+    :param path: the output file.
+    :param what: what the file is, for messages (e.g. ``"checkpoint"``).
+    :param inputs: the files and directories the producing command reads (e.g. its dataset directory and
+        the checkpoint it starts from; None entries are skipped).
+    :raises OutputPathError: (a ValueError) when ``path`` ends in ``/``, is an existing directory, is an
+        input file, lies inside an input directory or an expert dataset directory, an existing ancestor is
         a file, or the directory is not writable (the message says what to pass instead).
     """
-    return _check_output_file(path, what)
+    from experts.dataset import enclosing_dataset
+
+    found = enclosing_dataset(os.path.dirname(os.path.abspath(os.path.expanduser(os.fspath(path)))))
+    return _check_output_file(path, what, inputs=(*inputs, found))
 
 
 def robot_to_plain(robot) -> dict[str, Any]:

@@ -140,7 +140,7 @@ def cmd_train(args) -> int:
     from agents.model import network_config
     from agents.train import train_bc
 
-    out = check_output_file(args.out, "checkpoint")  # before any expensive work
+    out = check_output_file(args.out, "checkpoint", inputs=[args.dataset])  # before any work; not into the data
     tc = dataclass_from_arguments(TrainConfig, args, exclude=_TRAIN_EXCLUDE, progress=args.progress)
     base = network_config(args.variant)
     changes = dataclass_changes(NetworkConfig, args, exclude=("features",))

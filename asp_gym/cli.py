@@ -170,7 +170,8 @@ def cmd_render(args: argparse.Namespace) -> int:
     suffix = Path(args.out).suffix.lower()
     if suffix not in (".png", ".gif"):
         raise OutputPathError(f"--out {args.out!r} must end in .png (a still image) or .gif (an animation)")
-    out = check_output_file(args.out, "image" if suffix == ".png" else "animation", suffixes=(suffix,))
+    out = check_output_file(args.out, "image" if suffix == ".png" else "animation", suffixes=(suffix,),
+                            inputs=[args.assembly])
     if suffix == ".gif":
         return _render_gif(args, out)
     if args.sequence is not None:

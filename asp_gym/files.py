@@ -3,8 +3,12 @@ work, and atomic writes.
 
 * :func:`read_text_file` reads a UTF-8 input file after checking that it exists, is a file and is not
   larger than a limit (so a huge file is refused before it is read, let alone parsed);
-* :func:`check_output_file` checks, before the expensive work that produces it, that a file can be
-  written at a path (not a directory, parent creatable, writable, optional suffix);
+* :func:`check_output_file` and :func:`check_output_dir` check, before the expensive work that produces
+  an output, that it can be written at a path (not a directory, or not a file; parent creatable; writable;
+  optional suffix; a file path must not end in ``/``) and that it does not destroy an input: an output
+  equal to an input file, or inside an input directory (such as the dataset a command reads), is refused.
+  Paths are compared after resolving ``~``, relative parts and symlinks. Every command and API that
+  writes goes through these two, so this is the one rule for outputs;
 * :func:`atomic_write` writes through a temporary file in the same directory and ``os.replace``-s it, so
   a reader sees the old file or the new one, never a torn one, and a failure leaves no stray file.
 
@@ -67,25 +71,67 @@ def _nearest_existing(path: Path) -> Path:
     return Path(".")
 
 
+def _resolved(path: Path) -> Path:
+    """``path`` absolute, with symlinks and ``..`` resolved as far as it exists."""
+    try:
+        return path.resolve(strict=False)
+    except (OSError, RuntimeError):  # a symlink loop: compare the plain absolute path
+        return Path(os.path.abspath(path))
+
+
+def _check_not_an_input(p: Path, what: str, inputs: Iterable[str | os.PathLike | None]) -> None:
+    """Refuse an output ``p`` that is one of ``inputs`` (a file, or the same file through another name) or
+    lies inside one of them that is a directory; None entries are skipped."""
+    out = _resolved(p)
+    for item in inputs:
+        if item is None:
+            continue
+        q = Path(os.fspath(item)).expanduser()
+        src = _resolved(q)
+        same = out == src
+        if not same and p.exists() and q.exists():
+            with contextlib.suppress(OSError):
+                same = os.path.samefile(p, q)  # a hard link, or a case-insensitive file system
+        if same and not src.is_dir():
+            raise OutputPathError(f"{p}: the {what} would overwrite the input {q}; write it to another path")
+        if src.is_dir() and (same or out.is_relative_to(src)):
+            raise OutputPathError(f"{p}: the {what} would be written inside the input directory {q} and could "
+                                  f"damage it; write it to a path outside {q}")
+
+
+def _example_file(p: Path, what: str, allowed: tuple[str, ...] | None) -> Path:
+    return p / ("model.pt" if what == "checkpoint" else "out" + (allowed[0] if allowed else ""))
+
+
 def check_output_file(path: str | os.PathLike, what: str = "output file", *,
-                      suffixes: Iterable[str] | None = None) -> Path:
+                      suffixes: Iterable[str] | None = None,
+                      inputs: Iterable[str | os.PathLike | None] = ()) -> Path:
     """Check, before any expensive work, that a file can be written at ``path`` (nothing is created).
 
     :param path: the output file.
     :param what: what the file is, for messages (e.g. ``"checkpoint"``).
     :param suffixes: allowed file name endings (e.g. ``(".png", ".gif")``, compared case-insensitively);
         None allows any.
+    :param inputs: the files and directories the producing command reads (e.g. its dataset directory and
+        a checkpoint it starts from; None entries are skipped): the output must not be one of the files,
+        nor lie inside one of the directories.
     :returns: ``path`` as a :class:`~pathlib.Path` (``~`` expanded).
-    :raises OutputPathError: when ``path`` is an existing directory, has a wrong suffix, an existing
-        ancestor is not a directory, or the file or the directory it goes into is not writable.
+    :raises OutputPathError: when ``path`` ends in a path separator (it names a directory, not a file), is
+        an existing directory, has a wrong suffix, is an input or lies inside an input directory, an
+        existing ancestor is not a directory, or the file or the directory it goes into is not writable.
     """
-    p = Path(os.fspath(path)).expanduser()
+    raw = os.fspath(path)
+    p = Path(raw).expanduser()
     allowed = None if suffixes is None else tuple(s.lower() for s in suffixes)
+    if isinstance(raw, str) and raw.endswith(tuple(s for s in (os.sep, os.altsep) if s)):
+        raise OutputPathError(f"{raw}: ends in {raw[-1]!r}, so it names a directory; give the {what} a file "
+                              f"name, e.g. {_example_file(p, what, allowed)}")
     if allowed is not None and p.suffix.lower() not in allowed:
         raise OutputPathError(f"{p}: the {what} must end in {' or '.join(allowed)}")
     if p.is_dir():
-        example = p / ("model.pt" if what == "checkpoint" else "out" + (allowed[0] if allowed else ""))
-        raise OutputPathError(f"{p}: is a directory; give the {what} a file name, e.g. {example}")
+        raise OutputPathError(f"{p}: is a directory; give the {what} a file name, e.g. "
+                              f"{_example_file(p, what, allowed)}")
+    _check_not_an_input(p, what, inputs)
     ancestor = _nearest_existing(p)
     if not ancestor.is_dir():
         raise OutputPathError(f"{p}: cannot create the {what}: {ancestor} is a file, not a directory")
@@ -96,16 +142,23 @@ def check_output_file(path: str | os.PathLike, what: str = "output file", *,
     return p
 
 
-def check_output_dir(path: str | os.PathLike, what: str = "output directory") -> Path:
+def check_output_dir(path: str | os.PathLike, what: str = "output directory", *,
+                     inputs: Iterable[str | os.PathLike | None] = ()) -> Path:
     """Check, before any expensive work, that ``path`` is or can become a writable directory.
 
-    :raises OutputPathError: when ``path`` is a file, an existing ancestor is not a directory, or the
-        directory is not writable.
+    :param path: the output directory.
+    :param what: what the directory is, for messages (e.g. ``"card directory"``).
+    :param inputs: the files and directories the producing command reads (None entries are skipped): the
+        output directory must not be one of them, nor lie inside one of the directories.
+    :returns: ``path`` as a :class:`~pathlib.Path` (``~`` expanded).
+    :raises OutputPathError: when ``path`` is a file, is an input or lies inside an input directory, an
+        existing ancestor is not a directory, or the directory is not writable.
     """
     p = Path(os.fspath(path)).expanduser()
+    if p.exists() and not p.is_dir():
+        raise OutputPathError(f"{p}: is a file; the {what} must be a directory (choose another path)")
+    _check_not_an_input(p, what, inputs)
     if p.exists():
-        if not p.is_dir():
-            raise OutputPathError(f"{p}: is a file; the {what} must be a directory (choose another path)")
         if not os.access(p, os.W_OK | os.X_OK):
             raise OutputPathError(f"{p}: the {what} is not writable")
         return p

@@ -78,9 +78,11 @@ def resume_command(path: str, num: int, config, progress: bool = True) -> str:
 
 def _generate(args: argparse.Namespace) -> int:
     from asp_gym.errors import Interrupted
+    from asp_gym.files import check_output_dir
     from experts.generate import GenerationInterrupted, generate_dataset
 
     config = generation_config_from_args(args)
+    check_output_dir(args.path, "dataset directory")  # an OutputPathError (exit 6), before any work
     try:
         res = generate_dataset(args.path, args.num, config, resume=args.resume, progress=args.progress,
                                max_new_shards=args.max_new_shards)
@@ -107,7 +109,11 @@ def _stats(args: argparse.Namespace) -> int:
     from experts.stats import write_card
 
     read_manifest(args.path)  # a dataset directory (DatasetError otherwise), before any work
-    out = check_output_dir(args.out if args.out is not None else Path(args.path) / "card", "card directory")
+    default = Path(args.path) / "card"
+    out = Path(args.out if args.out is not None else default).expanduser()
+    # the card's own place is PATH/card (the loader ignores it); anywhere else inside the dataset is refused
+    same = out.resolve(strict=False) == default.resolve(strict=False)
+    out = check_output_dir(out, "card directory", inputs=() if same else [args.path])
     card = write_card(args.path, out)
     print(f"wrote {card}")
     return 0

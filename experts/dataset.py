@@ -90,6 +90,7 @@ __all__ = [
     "Dataset",
     "load_dataset",
     "read_manifest",
+    "enclosing_dataset",
     "shard_is_intact",
     "record_to_json",
     "table_to_json",
@@ -113,6 +114,7 @@ MAX_VARIANTS = 64
 
 _SHARD_FILE = re.compile(r"shard-\d{5,}\.jsonl\.gz")
 _SHA256 = re.compile(r"[0-9a-f]{64}")
+_FORMAT_FIELD = re.compile(rb'"format"\s*:\s*"' + re.escape(FORMAT_NAME.encode()) + rb'"')
 
 
 class DatasetError(AspGymError, ValueError):
@@ -543,6 +545,27 @@ def read_manifest(path: str | os.PathLike) -> dict[str, Any]:
         if not isinstance(sha, str) or not _SHA256.fullmatch(sha):
             raise DatasetError(f"{mpath}: field 'shards[{j}].sha256': {_short(sha)} is not a sha256 hex digest")
     return m
+
+
+def enclosing_dataset(path: str | os.PathLike) -> Path | None:
+    """The expert dataset directory ``path`` is, or lies inside (the nearest such directory or ancestor
+    whose ``manifest.json`` names this format in its first 4 KiB), else None. Writers use it to refuse an
+    output that would land inside a dataset (:func:`agents.checkpoint.check_output_file`)."""
+    p = Path(os.fspath(path)).expanduser()
+    try:
+        p = p.resolve(strict=False)
+    except (OSError, RuntimeError):
+        p = Path(os.path.abspath(p))
+    for d in (p, *p.parents):
+        m = d / MANIFEST
+        try:
+            if m.is_file():
+                with open(m, "rb") as fh:
+                    if _FORMAT_FIELD.search(fh.read(4096)):
+                        return d
+        except OSError:
+            continue
+    return None
 
 
 def shard_is_intact(path: str | os.PathLike, entry: dict[str, Any]) -> bool:

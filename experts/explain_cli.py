@@ -27,7 +27,7 @@ def _explain(args: argparse.Namespace) -> int:
     if args.out is not None:
         from asp_gym.sim.highlight import check_frame_size, check_png_path
 
-        out = check_png_path(args.out)
+        out = check_png_path(args.out, inputs=[args.assembly])
         check_frame_size(args.height, args.width)
     assembly = Assembly.from_file(args.assembly)  # the message names the file
     why = explain_infeasible(assembly, robot=robot)

@@ -19,17 +19,25 @@ workspace_features=...)``, so ``MinariDataset.recover_environment()`` rebuilds i
 ``asp-gym==<version>`` as its requirement. Episodes are built as Minari ``EpisodeBuffer`` s directly
 (Minari's ``DataCollector`` needs jax) and written with ``minari.create_dataset_from_buffers``.
 
-Where: Minari's datasets root, ``$MINARI_DATASETS_PATH`` or ``~/.minari/datasets``. The dataset is first
-written under a hidden staging directory of that root and then renamed into place, so a failed or killed
-export leaves no partial dataset behind. Minari is optional: ``pip install 'asp-gym[minari]'``.
+Where: Minari's datasets root, ``$MINARI_DATASETS_PATH`` or ``~/.minari/datasets``, checked before any
+work (writable, not inside the source dataset). The dataset is first written under a hidden staging
+directory of that root (``.asp_gym-export-*``, holding an ``.owner.json`` with the writer's host, pid and
+process start time) and then renamed into place, so a failed or killed export leaves no partial dataset
+behind. A staging directory left by a killed export (SIGKILL, power loss) is removed by the next export
+into that root: one whose owner on this host is no longer running, or, with no owner known on this host,
+one in which nothing has changed for an hour; a live concurrent export's is never touched. Minari is
+optional: ``pip install 'asp-gym[minari]'``.
 """
 
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import shutil
+import socket
 import tempfile
+import time
 import warnings
 from collections.abc import Iterator
 from pathlib import Path
@@ -37,6 +45,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from asp_gym.errors import OutputPathError
+from asp_gym.files import check_output_dir
 from experts.dataset import Dataset, DatasetError, load_dataset
 
 if TYPE_CHECKING:
@@ -46,6 +56,9 @@ __all__ = ["export_minari", "episode_assembly", "MINARI_INSTALL_HINT"]
 
 MINARI_INSTALL_HINT = "pip install 'asp-gym[minari]'"
 ENV_ID = "AssemblySeq-v0"
+_STAGING_PREFIX = ".asp_gym-export-"
+_OWNER_FILE = ".owner.json"
+_STALE_AFTER_S = 3600.0  # a staging directory of unknown owner untouched this long is a leftover
 
 
 def _import_minari():
@@ -76,6 +89,79 @@ def _robot_name(data: Dataset) -> str:
                          "robot by name, so register that robot pose first (asp_gym.sim.robot) and export a "
                          "dataset generated with it")
     return robot.name
+
+
+def _minari_root() -> Path:
+    """Minari's datasets root, as ``minari.storage.get_dataset_path`` finds it (without creating it)."""
+    env = os.environ.get("MINARI_DATASETS_PATH")
+    return Path(env) if env is not None else Path.home() / ".minari" / "datasets"
+
+
+def _process_start(pid: int) -> str | None:
+    """The start time of process ``pid`` (Linux ``/proc/<pid>/stat`` field 22), or None where unknown;
+    with the pid it names a process uniquely, so a reused pid is not taken for the export that died."""
+    try:
+        with open(f"/proc/{int(pid)}/stat", "rb") as fh:
+            data = fh.read()
+    except OSError:
+        return None
+    fields = data[data.rfind(b")") + 2:].split()  # after the command name, which may hold spaces
+    return fields[19].decode() if len(fields) > 19 else None
+
+
+def _owner_alive(owner: dict[str, Any]) -> bool:
+    pid = owner.get("pid")
+    if isinstance(pid, bool) or not isinstance(pid, int) or pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # PermissionError: another user's live process
+        return True
+    start = owner.get("start")
+    return start is None or _process_start(pid) in (None, start)
+
+
+def _is_stale(folder: Path, now: float) -> bool:
+    """Whether the staging directory ``folder`` was left by an export that is no longer running."""
+    try:
+        owner = json.loads((folder / _OWNER_FILE).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        owner = None
+    if isinstance(owner, dict) and owner.get("host") == socket.gethostname():
+        return not _owner_alive(owner)
+    newest = folder.lstat().st_mtime
+    for top, dirs, files in os.walk(folder):
+        for name in (*dirs, *files):
+            with contextlib.suppress(OSError):
+                newest = max(newest, os.lstat(os.path.join(top, name)).st_mtime)
+    return now - newest >= _STALE_AFTER_S
+
+
+def _remove_stale_staging(root: Path) -> list[Path]:
+    """Remove the staging directories of killed exports from the datasets root ``root``; returns them."""
+    removed: list[Path] = []
+    if not root.is_dir():
+        return removed
+    now = time.time()
+    for entry in root.iterdir():
+        try:
+            if (entry.name.startswith(_STAGING_PREFIX) and entry.is_dir() and not entry.is_symlink()
+                    and _is_stale(entry, now)):
+                shutil.rmtree(entry, ignore_errors=True)
+                removed.append(entry)
+        except OSError:
+            continue
+    return removed
+
+
+def _make_staging(root: Path) -> Path:
+    """A new staging directory under ``root``, marked with this process as its owner."""
+    staging = Path(tempfile.mkdtemp(prefix=_STAGING_PREFIX, dir=root))
+    owner = {"host": socket.gethostname(), "pid": os.getpid(), "start": _process_start(os.getpid())}
+    (staging / _OWNER_FILE).write_text(json.dumps(owner) + "\n", encoding="utf-8")
+    return staging
 
 
 @contextlib.contextmanager
@@ -141,7 +227,9 @@ def export_minari(
 ):
     """Write expert episodes of ``dataset`` as the Minari dataset ``dataset_id`` (see the module docstring).
 
-    Everything is checked, and every episode replayed, before anything is written.
+    Everything is checked (the arguments, and that the datasets root is writable and not inside the
+    source dataset), and every episode replayed, before anything is written. Staging directories left in
+    the root by killed exports are removed (see the module docstring).
 
     :param dataset: an expert dataset (:class:`~experts.dataset.Dataset`, or its directory); its feasible
         records are exported, in order (infeasible ones have no expert episode).
@@ -158,6 +246,7 @@ def export_minari(
     :param progress: show a progress bar (stderr) while replaying.
     :returns: the written dataset, as ``minari.load_dataset(dataset_id)`` reads it.
     :raises ValueError: for a bad argument, an id that exists already, or Minari not installed.
+    :raises OutputPathError: when Minari's datasets root cannot be written or lies inside the source dataset.
     :raises DatasetError: for a missing or corrupt source dataset, one without feasible records, or an
         order that does not complete in the env.
     """
@@ -180,6 +269,14 @@ def export_minari(
     except (ValueError, TypeError):
         raise ValueError(f"dataset_id={dataset_id!r}: not a Minari dataset id; use [namespace/]name-v<version>, "
                          "e.g. 'asp_gym/expert-v0'") from None
+    root = _minari_root()
+    src_dir = dataset.path if isinstance(dataset, Dataset) else dataset
+    try:
+        check_output_dir(root, "Minari datasets root",
+                         inputs=[src_dir] if isinstance(src_dir, (str, os.PathLike)) else ())
+    except OutputPathError as exc:
+        raise OutputPathError(f"{exc} (set MINARI_DATASETS_PATH to another directory)") from None
+    _remove_stale_staging(root)
     target = get_dataset_path(dataset_id)
     if target.exists():
         raise ValueError(f"dataset_id={dataset_id!r}: a Minari dataset exists already at {target}; choose another "
@@ -220,8 +317,7 @@ def export_minari(
         f"({min_parts}-{max_parts} parts, order seed {seed}). Options hold each episode's assembly as JSON.")
 
     # ------------------------------------------------------------------ write: staging dir, then rename
-    root = get_dataset_path()
-    staging = Path(tempfile.mkdtemp(prefix=".asp_gym-export-", dir=root))
+    staging = _make_staging(get_dataset_path())
     try:
         with _datasets_root(staging), warnings.catch_warnings():
             # None means "leave it out" here; Minari warns about each missing field

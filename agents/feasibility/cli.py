@@ -58,7 +58,7 @@ def cmd_fit(args) -> int:
     from agents.checkpoint import check_output_file
     from agents.feasibility.fit import fit_feasibility
 
-    out = check_output_file(args.out, "feasibility scorer")  # before any expensive work
+    out = check_output_file(args.out, "feasibility scorer", inputs=[args.dataset])  # before any work
     if args.max_assemblies is not None and args.max_assemblies < 1:
         raise ValueError(f"--max-assemblies {args.max_assemblies}: must be >= 1")
     flow = dataclass_from_arguments(FlowConfig, args, prefix="flow_")

@@ -95,7 +95,8 @@ def cmd_train(args) -> int:
     from agents.checkpoint import check_output_file
     from agents.rl.train import load_init_policy, train_rl
 
-    out = check_output_file(args.out, "RL policy file")  # before any expensive work
+    # before any work; never into the dataset, never over the BC checkpoint it starts from
+    out = check_output_file(args.out, "RL policy file", inputs=[args.dataset, args.init_from])
     cfg = dataclass_from_arguments(RLConfig, args, exclude=_EXCLUDE, progress=args.progress)
     bc = load_init_policy(args.init_from) if args.init_from else None
     train, test = _split(args)

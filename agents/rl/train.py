@@ -10,6 +10,7 @@ MuJoCo: :mod:`asp_gym.episodes`).
 from __future__ import annotations
 
 import contextlib
+import os
 import random
 import time
 from collections import Counter
@@ -247,7 +248,10 @@ def train_rl(
     if out is not None:
         from agents.checkpoint import check_output_file
 
-        out = check_output_file(out, "RL policy file")  # before any expensive work
+        sources = [getattr(assemblies, "path", None), getattr(eval_assemblies, "path", None)]
+        if isinstance(init_from, (str, os.PathLike)):
+            sources.append(init_from)  # the BC checkpoint it starts from is never overwritten
+        out = check_output_file(out, "RL policy file", inputs=sources)  # before any expensive work
     cfg = config or RLConfig()
     changes = {k: v for k, v in (("total_timesteps", total_timesteps), ("n_envs", n_envs), ("seed", seed),
                                  ("extractor", extractor)) if v is not None}

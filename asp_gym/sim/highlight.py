@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 import os
 import textwrap
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 
 import mujoco
@@ -58,15 +58,16 @@ _FOVY_DEG = 45.0  # MuJoCo's default free-camera field of view, kept by the scen
 _MAX_FRAME_PX = (960, 1280)  # (height, width) of the scene's offscreen buffer (scene_template)
 
 
-def check_png_path(path: str | os.PathLike) -> str:
+def check_png_path(path: str | os.PathLike, inputs: Iterable[str | os.PathLike | None] = ()) -> str:
     """``path`` as a string if a PNG can be written there (:func:`asp_gym.files.check_output_file`: ends in
-    ``.png``, not a directory, its directory exists or can be created, writable); nothing is created.
+    ``.png``, not a directory, not one of ``inputs`` nor inside an input directory, its directory exists or
+    can be created, writable); nothing is created.
 
     :raises asp_gym.errors.OutputPathError: naming the path and what to change (a ``ValueError``).
     """
     from asp_gym.files import check_output_file
 
-    return os.fspath(check_output_file(path, "picture", suffixes=(".png",)))
+    return os.fspath(check_output_file(path, "picture", suffixes=(".png",), inputs=inputs))
 
 
 def check_frame_size(height: int, width: int) -> None:

@@ -182,3 +182,21 @@ def test_a_failed_save_leaves_the_old_checkpoint(tmp_path, monkeypatch):
     with pytest.raises(OSError, match="No space left"):
         agents.save_checkpoint(path, m)
     assert path.read_bytes() == old and sorted(p.name for p in tmp_path.iterdir()) == ["m.pt"]
+
+
+def test_no_checkpoint_is_saved_inside_a_dataset(offset_policy, offset_dataset_dir, tmp_path):
+    """BCPolicy.save (and every writer through agents.checkpoint.check_output_file) refuses a path inside
+    an expert dataset directory even when no caller named the dataset as an input."""
+    import shutil
+
+    import experts
+    from asp_gym.errors import OutputPathError
+
+    data = shutil.copytree(offset_dataset_dir, tmp_path / "d")
+    names = sorted(p.name for p in data.iterdir())
+    for target in (data / "manifest.json", data / "model.pt", data / "sub" / "model.pt"):
+        with pytest.raises(OutputPathError, match=r"inside the input directory .*/d and could damage it"):
+            offset_policy.save(target)
+    assert sorted(p.name for p in data.iterdir()) == names
+    assert experts.load_dataset(data).robot.name == "iiwa7_offset"
+    assert offset_policy.save(tmp_path / "model.pt").is_file()  # next to the dataset is fine

@@ -2,6 +2,8 @@
 
 import io
 import json
+import shutil
+from pathlib import Path
 
 import pytest
 import torch
@@ -56,6 +58,29 @@ def test_train_refuses_a_bad_out_path_before_any_work(tiny_dataset_dir, tmp_path
     assert sorted(p.name for p in tmp_path.iterdir()) == [out.name]  # nothing written (no .tmp either)
     if out.is_dir():
         assert list(out.iterdir()) == []
+
+
+def _files(path: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(path)): p.read_bytes() for p in sorted(path.rglob("*")) if p.is_file()}
+
+
+@pytest.mark.parametrize("out", ["d/shard-00000.jsonl.gz", "d/manifest.json", "d/sub/model.pt", "alias/model.pt"])
+def test_train_refuses_an_out_inside_its_dataset(tiny_dataset_dir, tmp_path, monkeypatch, capsys, out):
+    data = shutil.copytree(tiny_dataset_dir, tmp_path / "d")
+    (tmp_path / "alias").symlink_to(data)
+    before = _files(data)
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["train", "d", "--out", out, *TINY_TRAIN]) == EXIT_OUTPUT
+    err = _one_line_error(capsys, "train")
+    assert "inside the input directory d" in err and "write it to a path outside d" in err
+    assert _files(data) == before and len(experts.load_dataset(data)) == 60  # the dataset still loads
+
+
+def test_train_refuses_an_out_ending_in_a_slash(tiny_dataset_dir, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["train", str(tiny_dataset_dir), "--out", "newdir/", *TINY_TRAIN]) == EXIT_OUTPUT
+    assert "newdir/: ends in '/', so it names a directory" in _one_line_error(capsys, "train")
+    assert list(tmp_path.iterdir()) == []  # no file named newdir
 
 
 def test_train_plan_evaluate(offset_dataset_dir, tiny_dataset_dir, tmp_path, capsys):

@@ -18,9 +18,10 @@ import time
 from pathlib import Path
 
 import pytest
+from read_only import cli_command, run_with_read_only
 
 from asp_gym.cli_args import field_help
-from asp_gym.errors import EXIT_BUSY, EXIT_DATASET
+from asp_gym.errors import EXIT_BUSY, EXIT_DATASET, EXIT_OUTPUT
 from asp_gym.sim.robot import RobotSpec, get_robot
 from experts import DatasetError, GenerationConfig, generate_dataset, load_dataset
 from experts.cli import generation_config_from_args, register
@@ -253,6 +254,28 @@ def test_cli_user_errors_are_one_line(tmp_path, capsys, flags, match):
     err = capsys.readouterr().err
     assert err.startswith("asp-gym generate: error: ") and err.count("\n") == 1 and match in err
     assert "Traceback" not in err and not out.exists()
+
+
+def test_cli_generate_into_a_read_only_folder_is_an_output_error(tmp_path):
+    folder = tmp_path / "ro"
+    folder.mkdir()
+    for target in (folder / "d", folder):
+        res = run_with_read_only(folder, cli_command("experts.cli", "generate", str(target), "--num", "4",
+                                                     "--workers", "1", "--no-progress"))
+        assert res.returncode == EXIT_OUTPUT, res.stderr
+        assert res.stderr.startswith("asp-gym generate: error: ") and res.stderr.count("\n") == 1
+        assert "not writable" in res.stderr and str(folder) in res.stderr
+    assert list(folder.iterdir()) == []
+
+
+def test_cli_generate_under_a_file_is_an_output_error(tmp_path, capsys):
+    blocker = tmp_path / "notes.txt"
+    blocker.write_text("x")
+    for target in (blocker, blocker / "d"):
+        assert cli_main(["generate", str(target), "--num", "4", "--workers", "1", "--no-progress"]) == EXIT_OUTPUT
+        err = capsys.readouterr().err
+        assert err.startswith("asp-gym generate: error: ") and err.count("\n") == 1 and "is a file" in err
+    assert blocker.read_text() == "x"
 
 
 def test_cli_generate_reports_and_refuses_an_existing_dataset(tmp_path, capsys):

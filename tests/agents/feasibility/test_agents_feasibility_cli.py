@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import shutil
 
+import experts
 from agents import FeasibilityScorer, cli
 from asp_gym.errors import EXIT_CHECKPOINT, EXIT_OUTPUT
 
@@ -34,6 +36,17 @@ def test_fit_refuses_a_directory_as_output_before_any_work(tiny_dataset_dir, tmp
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "is a directory" in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_fit_refuses_an_out_inside_its_dataset(tiny_dataset_dir, tmp_path, monkeypatch, capsys):
+    data = shutil.copytree(tiny_dataset_dir, tmp_path / "d")
+    manifest = (data / "manifest.json").read_bytes()
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["feasibility", "fit", "d", "--out", "d/manifest.json", *QUICK]) == EXIT_OUTPUT
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "d/manifest.json: the feasibility scorer would be written inside the input " \
+        "directory d" in err
+    assert (data / "manifest.json").read_bytes() == manifest and len(experts.load_dataset(data)) == 60
 
 
 def test_score_needs_something_to_score_and_a_scorer_file(tmp_path, capsys):
