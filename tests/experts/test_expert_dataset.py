@@ -280,6 +280,22 @@ def test_dataset_stats_card(tmp_path):
     assert (out / "card.md").exists()
 
 
+def test_dataset_stats_writes_no_card_into_the_dataset_but_its_own_folder(reference, tmp_path, capsys):
+    import shutil
+
+    from asp_gym.errors import EXIT_OUTPUT
+
+    data = shutil.copytree(reference, tmp_path / "d")
+    names = sorted(p.name for p in data.iterdir())
+    for out in (data, data / "figures", data / "card" / ".." / "x"):
+        assert cli_main(["dataset-stats", str(data), "--out", str(out)]) == EXIT_OUTPUT
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and f"inside the input directory {data}" in err
+    assert sorted(p.name for p in data.iterdir()) == names and len(load_dataset(data)) == 28
+    assert cli_main(["dataset-stats", str(data), "--out", str(data / "card")]) == 0  # its documented default
+    assert (data / "card" / "card.md").is_file() and len(load_dataset(data)) == 28
+
+
 def test_surface_distance_stats_known_values():
     from asp_gym.assembly import Assembly, Part
     from asp_gym.parts import PartType

@@ -5,14 +5,22 @@ to success through the recovered env, step by step equal to what was stored."""
 from __future__ import annotations
 
 import copy
+import json
 import math
+import os
+import shutil
+import socket
+import subprocess
+import time
 from pathlib import Path
 
 import minari
 import numpy as np
 import pytest
+from read_only import cli_command, run_with_read_only
 
 from agents.cli import main as cli_main
+from asp_gym.errors import EXIT_OUTPUT, OutputPathError
 from experts import DatasetError, episode_assembly, export_minari, load_dataset
 from experts.dataset import Dataset, Record
 
@@ -106,3 +114,64 @@ def test_cli_exports_and_refuses_an_existing_id(reference, minari_root, capsys):
     err = capsys.readouterr().err
     assert err.startswith("asp-gym export-minari: error: dataset_id='asp_gym/cli-v0': a Minari dataset exists")
     assert err.count("\n") == 1
+
+
+def _staging(root: Path, name: str, owner: dict | None, age_s: float = 0.0) -> Path:
+    """A staging directory as a killed export leaves it: a 1 MiB HDF5 file being written, maybe an owner."""
+    folder = root / f".asp_gym-export-{name}"
+    (folder / "asp_gym" / "expert-v0" / "data").mkdir(parents=True)
+    data = folder / "asp_gym" / "expert-v0" / "data" / "main_data.hdf5"
+    data.write_bytes(b"\0" * (1 << 20))
+    if owner is not None:
+        (folder / ".owner.json").write_text(json.dumps(owner))
+    if age_s:
+        old = time.time() - age_s
+        for p in [*folder.rglob("*"), folder]:
+            os.utime(p, (old, old), follow_symlinks=False)
+    return folder
+
+
+def test_the_next_export_removes_what_a_killed_one_left_and_nothing_live(reference, minari_root):
+    from experts.minari_export import _process_start
+
+    minari_root.mkdir()
+    dead = subprocess.Popen(["true"])
+    dead.wait()  # reaped: its pid names no process
+    host, me = socket.gethostname(), os.getpid()
+    stale = [
+        _staging(minari_root, "dead", {"host": host, "pid": dead.pid, "start": None}),
+        _staging(minari_root, "legacy", None, age_s=2 * 3600),  # no owner (older asp_gym), untouched for 2 h
+    ]
+    live = [
+        _staging(minari_root, "live", {"host": host, "pid": me, "start": _process_start(me)}),
+        _staging(minari_root, "fresh", None),  # no owner yet, but just written to
+        _staging(minari_root, "remote", {"host": host + "-elsewhere", "pid": dead.pid, "start": None}),
+    ]
+    if _process_start(me) is not None:  # a pid reused by another process is not the export that died
+        stale.append(_staging(minari_root, "reused", {"host": host, "pid": me, "start": "0"}))
+    (minari_root / ".unrelated").mkdir()
+    export_minari(reference, "clean-v0")
+    assert not any(p.exists() for p in stale)
+    assert all((p / "asp_gym" / "expert-v0" / "data" / "main_data.hdf5").stat().st_size == 1 << 20 for p in live)
+    assert (minari_root / ".unrelated").is_dir() and minari.load_dataset("clean-v0").total_episodes == 21
+
+
+def test_a_read_only_minari_root_is_refused_before_the_replay(reference, tmp_path):
+    root = tmp_path / "minari"
+    root.mkdir()
+    res = run_with_read_only(root, cli_command("experts.minari_cli", "export-minari", str(reference), "ro-v0"),
+                             env={"MINARI_DATASETS_PATH": str(root)})
+    assert res.returncode == EXIT_OUTPUT, res.stderr
+    assert res.stderr == (f"asp-gym export-minari: error: {root}: the Minari datasets root is not writable (set "
+                          "MINARI_DATASETS_PATH to another directory)\n")  # one line: no replay progress bar
+    assert list(root.iterdir()) == []
+
+
+def test_a_minari_root_inside_the_source_dataset_is_refused(reference, tmp_path, monkeypatch):
+    data = shutil.copytree(reference, tmp_path / "d")
+    names = sorted(p.name for p in data.iterdir())
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(data / "minari"))
+    with pytest.raises(OutputPathError, match=r"the Minari datasets root would be written inside the input "
+                                              r"directory .*d and could damage it"):
+        export_minari(data, "inside-v0")
+    assert sorted(p.name for p in data.iterdir()) == names and len(load_dataset(data)) == 28
