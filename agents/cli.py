@@ -245,9 +245,11 @@ def cmd_evaluate(args) -> int:
 def cmd_demo(args) -> int:
     from agents.demo import run_demo
     from asp_gym.files import check_output_dir
+    from experts.dataset import enclosing_dataset
 
     config = dataclass_from_arguments(DemoConfig, args)
-    check_output_dir(config.out, "demo output directory")  # before generating and training
+    # before generating and training; not inside an existing dataset (its checkpoint would be refused)
+    check_output_dir(config.out, "demo output directory", inputs=[enclosing_dataset(config.out)])
     run_demo(config)
     return 0
 

@@ -102,18 +102,11 @@ def _generate(args: argparse.Namespace) -> int:
 
 
 def _stats(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
-    from asp_gym.files import check_output_dir
     from experts.dataset import read_manifest
-    from experts.stats import write_card
+    from experts.stats import check_card_dir, write_card
 
     read_manifest(args.path)  # a dataset directory (DatasetError otherwise), before any work
-    default = Path(args.path) / "card"
-    out = Path(args.out if args.out is not None else default).expanduser()
-    # the card's own place is PATH/card (the loader ignores it); anywhere else inside the dataset is refused
-    same = out.resolve(strict=False) == default.resolve(strict=False)
-    out = check_output_dir(out, "card directory", inputs=() if same else [args.path])
+    out = check_card_dir(args.path, args.out)  # PATH/card, or a directory outside the dataset
     card = write_card(args.path, out)
     print(f"wrote {card}")
     return 0

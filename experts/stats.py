@@ -26,7 +26,7 @@ from asp_gym.graph import surface_relation_matrix
 from asp_gym.parts import PartType
 from experts.dataset import Dataset, load_dataset
 
-__all__ = ["surface_distance_stats", "compute_stats", "write_card"]
+__all__ = ["surface_distance_stats", "compute_stats", "write_card", "check_card_dir"]
 
 _TYPE_NAMES = {t: t.name.lower().replace("_", " ") for t in PartType}
 
@@ -298,18 +298,38 @@ def _markdown(st: dict[str, Any], ds: Dataset, files: list[str]) -> str:
     return "\n".join(lines)
 
 
+def check_card_dir(dataset_dir: str | os.PathLike | None, out_dir: str | os.PathLike | None) -> Path:
+    """The card directory for the dataset at ``dataset_dir``, checked before any work
+    (:func:`asp_gym.files.check_output_dir`): ``out_dir``, by default ``<dataset_dir>/card``. The card's
+    own folder ``<dataset_dir>/card`` is the one place inside the dataset it may go (the loader ignores it);
+    anywhere else inside the dataset is refused.
+
+    :param dataset_dir: the dataset directory (None: an in-memory dataset; then ``out_dir`` is required).
+    :param out_dir: the card directory (None: ``<dataset_dir>/card``).
+    :raises OutputPathError: for a directory that cannot be written, or inside the dataset.
+    :raises ValueError: when both are None.
+    """
+    from asp_gym.files import check_output_dir
+
+    if out_dir is None:
+        if dataset_dir is None:
+            raise ValueError("out_dir is required for a dataset without a path")
+        out_dir = Path(dataset_dir) / "card"
+    out = Path(out_dir).expanduser()
+    own = dataset_dir is not None and out.resolve(strict=False) == (Path(dataset_dir) / "card").resolve(strict=False)
+    return check_output_dir(out, "card directory", inputs=() if own else [dataset_dir])
+
+
 def write_card(dataset: Dataset | str | os.PathLike, out_dir: str | os.PathLike | None = None) -> Path:
     """Write ``card.md``, ``stats.json`` and the Fig. 5.2 PNGs for a dataset; returns the card's path.
 
     :param dataset: a loaded :class:`~experts.dataset.Dataset` or a dataset directory.
-    :param out_dir: output directory (default ``<dataset>/card``).
+    :param out_dir: output directory (default ``<dataset>/card``; checked first, see :func:`check_card_dir`).
     """
+    if not isinstance(dataset, Dataset):
+        check_card_dir(dataset, out_dir)  # before the dataset is loaded
     ds = dataset if isinstance(dataset, Dataset) else load_dataset(dataset)
-    if out_dir is None:
-        if ds.path is None:
-            raise ValueError("out_dir is required for a dataset without a path")
-        out_dir = ds.path / "card"
-    out = Path(out_dir)
+    out = check_card_dir(ds.path, out_dir)
     out.mkdir(parents=True, exist_ok=True)
     st = compute_stats(ds)
     files = _plot_panels(st, out)

@@ -407,10 +407,13 @@ def framing_camera(
 
 def save_png(path: str | os.PathLike, frame: np.ndarray) -> None:
     """Write an RGB frame (H, W, 3) uint8 to a PNG file, atomically (missing parent directories are
-    created; on failure nothing is left behind)."""
+    created; on failure nothing is left behind). The path is checked first
+    (:func:`asp_gym.files.check_output_file`: e.g. not a directory, not ending in ``/``)."""
     from PIL import Image
 
-    from asp_gym.files import atomic_path
+    from asp_gym.files import atomic_path, check_output_file
+
+    check_output_file(path, "image")
 
     image = Image.fromarray(np.ascontiguousarray(frame, dtype=np.uint8))
     with atomic_path(path) as tmp:

@@ -132,8 +132,6 @@ def _staging(root: Path, name: str, owner: dict | None, age_s: float = 0.0) -> P
 
 
 def test_the_next_export_removes_what_a_killed_one_left_and_nothing_live(reference, minari_root):
-    from experts.minari_export import _process_start
-
     minari_root.mkdir()
     dead = subprocess.Popen(["true"])
     dead.wait()  # reaped: its pid names no process
@@ -143,11 +141,11 @@ def test_the_next_export_removes_what_a_killed_one_left_and_nothing_live(referen
         _staging(minari_root, "legacy", None, age_s=2 * 3600),  # no owner (older asp_gym), untouched for 2 h
     ]
     live = [
-        _staging(minari_root, "live", {"host": host, "pid": me, "start": _process_start(me)}),
+        _staging(minari_root, "live", {"host": host, "pid": me, "start": None}),
         _staging(minari_root, "fresh", None),  # no owner yet, but just written to
         _staging(minari_root, "remote", {"host": host + "-elsewhere", "pid": dead.pid, "start": None}),
     ]
-    if _process_start(me) is not None:  # a pid reused by another process is not the export that died
+    if Path("/proc/self/stat").exists():  # a pid reused by another process is not the export that died
         stale.append(_staging(minari_root, "reused", {"host": host, "pid": me, "start": "0"}))
     (minari_root / ".unrelated").mkdir()
     export_minari(reference, "clean-v0")
