@@ -140,7 +140,7 @@ def cmd_train(args) -> int:
     from agents.model import network_config
     from agents.train import train_bc
 
-    out = check_output_file(args.out, "checkpoint")  # before any expensive work
+    out = check_output_file(args.out, "checkpoint", inputs=[args.dataset])  # before any work; not into the data
     tc = dataclass_from_arguments(TrainConfig, args, exclude=_TRAIN_EXCLUDE, progress=args.progress)
     base = network_config(args.variant)
     changes = dataclass_changes(NetworkConfig, args, exclude=("features",))
@@ -245,9 +245,11 @@ def cmd_evaluate(args) -> int:
 def cmd_demo(args) -> int:
     from agents.demo import run_demo
     from asp_gym.files import check_output_dir
+    from experts.dataset import enclosing_dataset
 
     config = dataclass_from_arguments(DemoConfig, args)
-    check_output_dir(config.out, "demo output directory")  # before generating and training
+    # before generating and training; not inside an existing dataset (its checkpoint would be refused)
+    check_output_dir(config.out, "demo output directory", inputs=[enclosing_dataset(config.out)])
     run_demo(config)
     return 0
 

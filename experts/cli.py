@@ -78,9 +78,11 @@ def resume_command(path: str, num: int, config, progress: bool = True) -> str:
 
 def _generate(args: argparse.Namespace) -> int:
     from asp_gym.errors import Interrupted
+    from asp_gym.files import check_output_dir
     from experts.generate import GenerationInterrupted, generate_dataset
 
     config = generation_config_from_args(args)
+    check_output_dir(args.path, "dataset directory")  # an OutputPathError (exit 6), before any work
     try:
         res = generate_dataset(args.path, args.num, config, resume=args.resume, progress=args.progress,
                                max_new_shards=args.max_new_shards)
@@ -100,14 +102,11 @@ def _generate(args: argparse.Namespace) -> int:
 
 
 def _stats(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
-    from asp_gym.files import check_output_dir
     from experts.dataset import read_manifest
-    from experts.stats import write_card
+    from experts.stats import check_card_dir, write_card
 
     read_manifest(args.path)  # a dataset directory (DatasetError otherwise), before any work
-    out = check_output_dir(args.out if args.out is not None else Path(args.path) / "card", "card directory")
+    out = check_card_dir(args.path, args.out)  # PATH/card, or a directory outside the dataset
     card = write_card(args.path, out)
     print(f"wrote {card}")
     return 0
