@@ -49,6 +49,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument("assemblies", nargs="*", help="assembly JSON files")
     s.add_argument("--dataset", default=None, help="score this dataset's records (and report ROC AUC)")
     s.add_argument("--max-assemblies", type=int, default=None, help="score at most this many records")
+    s.add_argument("--max-states", type=int, default=None,
+                   help="budget of the best sequence score's search, in states per assembly (default: the "
+                        "scorer's); above it the score is a lower bound")
     s.add_argument("--json", action="store_true", help="print JSON lines")
     s.set_defaults(func=cmd_score)
 
@@ -78,13 +81,19 @@ def cmd_fit(args) -> int:
 
 
 def cmd_score(args) -> int:
-    from agents.feasibility.scorer import FeasibilityScorer
+    from agents.feasibility.scorer import MAX_SEARCH_STATES, FeasibilityScorer
     from agents.metrics import roc_auc
     from asp_gym.assembly import Assembly
 
     if not args.assemblies and args.dataset is None:
         raise ValueError("give assembly JSON files or --dataset DIR to score")
+    if args.max_assemblies is not None and args.max_assemblies < 1:
+        raise ValueError(f"--max-assemblies {args.max_assemblies}: must be >= 1")
+    if args.max_states is not None and not 1 <= args.max_states <= MAX_SEARCH_STATES:
+        raise ValueError(f"--max-states {args.max_states}: must be in [1, {MAX_SEARCH_STATES}]")
     scorer = FeasibilityScorer.load(args.scorer)
+    if args.max_states is not None:
+        scorer.max_states = args.max_states
     items: list[tuple[str, Assembly, bool | None]] = []
     for name in args.assemblies:
         path = Path(name)
@@ -102,6 +111,8 @@ def cmd_score(args) -> int:
         import experts
 
         data = experts.load_dataset(args.dataset)
+        if data.robot is not None:  # scores of another robot's assemblies mean nothing
+            scorer.check_robot(data.robot, where=f"dataset {args.dataset}")
         if args.max_assemblies is not None:
             data = data[: args.max_assemblies]
         items += [(r.source, r.assembly, bool(r.feasible)) for r in data]

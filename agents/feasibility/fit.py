@@ -47,6 +47,7 @@ def fit_feasibility(records, method: str | None = None, *, policy=None, config: 
     :param progress: show training progress bars.
     :param changes: replace fields of ``config``, e.g. ``input="latent"``, ``keep_rate=0.98``,
         ``flow=FlowConfig(num_layers=8)``.
+    :raises TypeError: when ``records`` is not a sequence of expert records.
     :raises ValueError: for an unknown method or option, no feasible records, the binary baseline without
         infeasible records, the ``"mixed"`` rule without infeasible validation records, or a policy for
         another robot.
@@ -74,7 +75,7 @@ def fit_feasibility(records, method: str | None = None, *, policy=None, config: 
     if policy is not None:
         policy.check_robot(robot, where="records")
     t0 = time.perf_counter()
-    recs = list(records)
+    recs = _check_records(records)
     rng = np.random.default_rng(seed)
     if val_records is None:
         train, val = _split(recs, cfg.val_fraction, cfg.threshold_rule == "mixed", rng)
@@ -82,6 +83,10 @@ def fit_feasibility(records, method: str | None = None, *, policy=None, config: 
         train, val = recs, list(val_records)
     train_feas = [r for r in train if r.feasible]
     val_feas = [r for r in val if r.feasible]
+    if recs and not any(r.feasible for r in recs):
+        raise ValueError(f"fit_feasibility: need feasible records, but all {len(recs)} are infeasible; the scorers "
+                         "learn from feasible assemblies: use a dataset with feasible ones (asp-gym generate "
+                         "--infeasible-fraction below 1)")
     if not train_feas or not val_feas:
         raise ValueError(f"fit_feasibility: need feasible records to train on and to hold out (got "
                          f"{len(train_feas)} for training, {len(val_feas)} for validation of {len(recs)}); "
@@ -132,6 +137,23 @@ def fit_feasibility(records, method: str | None = None, *, policy=None, config: 
     info["wall_seconds"] = time.perf_counter() - t0
     scorer.train_info = info
     return scorer
+
+
+def _check_records(records) -> list:
+    """``records`` as a list, each item checked to be an expert record (one line naming the first that is not)."""
+    from asp_gym.assembly import Assembly
+
+    try:
+        recs = list(records)
+    except TypeError:
+        raise TypeError(f"fit_feasibility: records is a {type(records).__name__}; expected expert records (what "
+                        "experts.load_dataset returns) or a dataset path") from None
+    for i, r in enumerate(recs):
+        if not isinstance(getattr(r, "assembly", None), Assembly) or not hasattr(r, "feasible"):
+            raise TypeError(f"fit_feasibility: records[{i}] is a {type(r).__name__}; expected an expert record with "
+                            ".assembly, .feasible, .table and .solution (what experts.load_dataset returns), or "
+                            "pass a dataset path")
+    return recs
 
 
 def _split(recs: list, val_fraction: float, with_infeasible: bool, rng: np.random.Generator) -> tuple[list, list]:

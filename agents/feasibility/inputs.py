@@ -8,12 +8,20 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 
+from agents.feasibility.best_sequence import (
+    EXACT_MAX_PARTS,
+    SEARCH_MAX_STATES,
+    BestSequence,
+    best_sequence,
+    exact_best_sequence,
+)
 from agents.graph_data import AssemblyTensors, collate
 from agents.model import GraphAssemblyNetwork, pooled_latent
 from agents.validity_model import ValidityModel
 from asp_gym.assembly import Assembly
 
-__all__ = ["latent_vectors", "best_sequence_score", "validity_summary", "assembly_vectors", "VALIDITY_SUMMARY_NAMES"]
+__all__ = ["latent_vectors", "best_sequence_score", "best_validity_sequence", "validity_summary", "assembly_vectors",
+           "VALIDITY_SUMMARY_NAMES"]
 
 VALIDITY_SUMMARY_NAMES = ("best_sequence", "best_first_part", "least_reachable_part", "mean_part_reach")
 """The entries of :func:`validity_summary`, each ``log(-log p)`` of a probability ``p``."""
@@ -40,35 +48,38 @@ def latent_vectors(model: GraphAssemblyNetwork, assemblies: Sequence[Assembly], 
     return np.concatenate(out) if out else np.zeros((0, model.config.hidden_channels))
 
 
-def best_sequence_score(validity: ValidityModel, assembly: Assembly) -> float:
+def best_validity_sequence(validity: ValidityModel, assembly: Assembly, *,
+                           max_states: int = SEARCH_MAX_STATES) -> BestSequence:
+    """The best sequence of the learned validity model (thesis Eq. 4.12 with ``p_valid`` as the step
+    probability): exact by dynamic programming up to :data:`~agents.feasibility.best_sequence.EXACT_MAX_PARTS`
+    parts, else the planner's search under the ``max_states`` budget
+    (:func:`~agents.feasibility.best_sequence.best_sequence`; a lower bound when the budget cuts it).
+
+    :param validity: the learned validity model.
+    :param assembly: the assembly.
+    :param max_states: the search's budget of expanded states (assemblies above ``EXACT_MAX_PARTS`` parts).
+    """
+    n = assembly.num_parts
+    if n <= EXACT_MAX_PARTS:
+        return exact_best_sequence(validity.valid_probabilities(assembly, range(1 << n)))
+    return best_sequence(lambda states: validity.valid_probabilities(assembly, states), n, max_states=max_states)
+
+
+def best_sequence_score(validity: ValidityModel, assembly: Assembly, *, max_states: int = SEARCH_MAX_STATES) -> float:
     """The best sequence score (thesis Eq. 4.12: the minimum step probability) over every complete order,
     with the learned validity model's ``p_valid`` as the step probability. Near 1 when the model finds an
     order it is sure of, near 0 when every order has a step it thinks invalid.
 
     It is the score of the top plan of the planner's search (:func:`agents.search.search_sequences`) at
-    threshold 0, computed here by dynamic programming over all ``2^N`` states at once (one batched
-    evaluation of the validity model; a test checks the two agree):
-    ``best(full) = 1``, ``best(s) = max over unplaced a of min(p_valid(a | s), best(s + a))``.
+    threshold 0 (a test checks the two agree). Above
+    :data:`~agents.feasibility.best_sequence.EXACT_MAX_PARTS` parts, when ``max_states`` cuts the search,
+    it is a lower bound: the score of the best complete order found (:func:`best_validity_sequence`).
+
+    :param validity: the learned validity model.
+    :param assembly: the assembly.
+    :param max_states: the search's budget of expanded states.
     """
-    return _best_and_step_probabilities(validity, assembly)[0]
-
-
-def _best_and_step_probabilities(validity: ValidityModel, assembly: Assembly) -> tuple[float, np.ndarray]:
-    """:func:`best_sequence_score` and the step probabilities (2^N, N) of every state it evaluated."""
-    n = assembly.num_parts
-    states = np.arange(1 << n, dtype=np.int64)
-    p = validity.valid_probabilities(assembly, states)  # (2^N, N), 0 for placed parts
-    best = np.zeros(1 << n, dtype=np.float64)
-    best[-1] = 1.0
-    popcount = np.array([int(s).bit_count() for s in states]) if n else np.zeros(1, int)
-    bits = np.int64(1) << np.arange(n, dtype=np.int64)
-    for k in range(n - 1, -1, -1):
-        idx = states[popcount == k]
-        succ = idx[:, None] | bits[None, :]
-        placed = (idx[:, None] & bits[None, :]) != 0
-        cand = np.where(placed, 0.0, np.minimum(p[idx], best[succ]))
-        best[idx] = cand.max(axis=1)
-    return float(best[0]), p
+    return best_validity_sequence(validity, assembly, max_states=max_states).score
 
 
 def _loglog(p) -> np.ndarray:
@@ -76,25 +87,41 @@ def _loglog(p) -> np.ndarray:
     return np.log(-np.log(p))
 
 
-def validity_summary(validity: ValidityModel, assembly: Assembly) -> np.ndarray:
+def validity_summary(validity: ValidityModel, assembly: Assembly, *,
+                     max_states: int = SEARCH_MAX_STATES) -> np.ndarray:
     """What the learned validity model predicts about an assembly, as a vector a density model can fit
     (:data:`VALIDITY_SUMMARY_NAMES`): the best sequence score (:func:`best_sequence_score`), the best
     first placement ``max_a p_valid(a | {})``, the reachability ``max_k p_reach[a, k]`` of the least
     reachable part, and the mean reachability over parts. Each probability ``p`` enters as
-    ``log(-log p)``, which spreads out the values near 1 that feasible assemblies have."""
+    ``log(-log p)``, which spreads out the values near 1 that feasible assemblies have.
+
+    :param validity: the learned validity model.
+    :param assembly: the assembly.
+    :param max_states: the budget of the best sequence score's search (:func:`best_sequence_score`).
+    """
     pr, _, _, _ = validity.facts(assembly)
     reach = pr.max(axis=1)
-    best, p = _best_and_step_probabilities(validity, assembly)
-    ps = [best, float(p[0].max()), float(reach.min()), float(reach.mean())]
+    best = best_sequence_score(validity, assembly, max_states=max_states)
+    first = float(validity.valid_probabilities(assembly, [0])[0].max()) if assembly.num_parts else 1.0
+    ps = [best, first, float(reach.min()), float(reach.mean())]
     return _loglog(ps)
 
 
 def assembly_vectors(input: str, assemblies: Sequence[Assembly], *, network: GraphAssemblyNetwork | None = None,
-                     validity: ValidityModel | None = None, robot=None) -> np.ndarray:
+                     validity: ValidityModel | None = None, robot=None,
+                     max_states: int = SEARCH_MAX_STATES) -> np.ndarray:
     """The vectors (N, F) of one of :data:`~agents.feasibility.config.FLOW_INPUTS`: ``"latent"``
-    (:func:`latent_vectors` of ``network``) or ``"validity"`` (:func:`validity_summary` of ``validity``)."""
+    (:func:`latent_vectors` of ``network``) or ``"validity"`` (:func:`validity_summary` of ``validity``).
+
+    :param input: ``"latent"`` or ``"validity"``.
+    :param assemblies: the assemblies.
+    :param network: the Graph Assembly Network (``"latent"``).
+    :param validity: the learned validity model (``"validity"``).
+    :param robot: the robot whose base frame the latent's workspace features use.
+    :param max_states: the budget of the best sequence score's search (``"validity"``).
+    """
     if input == "latent":
         return latent_vectors(network, list(assemblies), robot)
     if not len(assemblies):
         return np.zeros((0, len(VALIDITY_SUMMARY_NAMES)))
-    return np.stack([validity_summary(validity, a) for a in assemblies])
+    return np.stack([validity_summary(validity, a, max_states=max_states) for a in assemblies])

@@ -8,7 +8,8 @@ pickled code)::
      "threshold": float, "threshold_info": {...}, "robot": {...},
      "network": {"config": ..., "state_dict": ...} | None,    # the Graph Assembly Network, if used
      "validity_model": {...} | None, "flow": {"features": F, "state_dict": ...} | None,
-     "ocsvm": {...} | None, "train_info": {...}, "versions": {...}}
+     "ocsvm": {...} | None, "train_info": {...}, "versions": {...},
+     "search": {"max_states": int}}                            # the best sequence score's budget
 """
 
 from __future__ import annotations
@@ -30,7 +31,9 @@ from agents.checkpoint import (
     read_payload,
     robot_from_plain,
     robot_to_plain,
+    same_robot,
 )
+from agents.feasibility.best_sequence import SEARCH_MAX_STATES, best_sequence
 from agents.feasibility.config import FeasibilityConfig
 from agents.feasibility.flow import DensityFlow
 from agents.feasibility.inputs import assembly_vectors, best_sequence_score
@@ -42,10 +45,13 @@ from asp_gym.assembly import Assembly
 from asp_gym.files import atomic_path
 from asp_gym.sim.robot import get_robot
 
-__all__ = ["FEASIBILITY_FORMAT", "FEASIBILITY_VERSION", "FeasibilityScorer"]
+__all__ = ["FEASIBILITY_FORMAT", "FEASIBILITY_VERSION", "FeasibilityScorer", "MAX_SEARCH_STATES"]
 
 FEASIBILITY_FORMAT = "asp_gym.feasibility"
 FEASIBILITY_VERSION = 1
+MAX_SEARCH_STATES = 1_000_000
+"""Largest ``max_states`` a scorer accepts (the search keeps a few kB per expanded state of a 24-part
+assembly, so this bounds its memory to a few GB)."""
 
 
 class FeasibilityScorer:
@@ -56,6 +62,11 @@ class FeasibilityScorer:
     [0, 1] for ``"set_size"`` and ``"validity"``). ``predict(assembly)`` is ``score >= threshold``. Any
     such callable plugs into :class:`asp_gym.wrappers.FeasibilityFilter`.
 
+    The best sequence score (``"validity"``, ``"set_size"`` and the ``"validity"`` input of flow and ocsvm)
+    is exact for small assemblies; for large ones it comes from the planner's search under a budget of
+    ``max_states`` expanded states, and is a lower bound when the budget cuts the search (see
+    :mod:`agents.feasibility.best_sequence`). Memory and time stay bounded for any assembly size.
+
     :param config: the :class:`~agents.feasibility.config.FeasibilityConfig` it was fitted with.
     :param threshold: decision threshold on the score.
     :param network: the Graph Assembly Network (latent inputs, set-size planner), if the method uses one.
@@ -65,12 +76,14 @@ class FeasibilityScorer:
     :param robot: the robot of the training data (scores are meaningful for that robot only).
     :param threshold_info: how the threshold was chosen (rule, validation rates).
     :param train_info: fitting history and timings.
+    :param max_states: the best sequence score's search budget (expanded states per assembly, 1 to
+        :data:`MAX_SEARCH_STATES`); saved with the scorer.
     """
 
     def __init__(self, config: FeasibilityConfig, threshold: float, *, network: GraphAssemblyNetwork | None = None,
                  validity: ValidityModel | None = None, flow: DensityFlow | None = None,
                  ocsvm: OneClassModel | None = None, robot=None, threshold_info: dict | None = None,
-                 train_info: dict | None = None) -> None:
+                 train_info: dict | None = None, max_states: int = SEARCH_MAX_STATES) -> None:
         self.config = config
         self.threshold = float(threshold)
         self.network = network.eval() if network is not None else None
@@ -80,6 +93,11 @@ class FeasibilityScorer:
         self.robot = get_robot(robot)
         self.threshold_info = threshold_info or {}
         self.train_info = train_info or {}
+        if (isinstance(max_states, bool) or not isinstance(max_states, (int, np.integer))
+                or not 1 <= max_states <= MAX_SEARCH_STATES):
+            raise ValueError(f"FeasibilityScorer: max_states={max_states!r} must be an integer in [1, "
+                             f"{MAX_SEARCH_STATES:_}]")
+        self.max_states = int(max_states)
         m = config.method
         if config.uses_network and network is None:
             raise ValueError(f"FeasibilityScorer: method {config.name} needs a network")
@@ -101,31 +119,70 @@ class FeasibilityScorer:
         return f"FeasibilityScorer({self.name}, threshold={self.threshold:.4g}, robot={self.robot.name!r})"
 
     # ------------------------------------------------------------------------------------------ scoring
+    def check_robot(self, robot, where: str = "assemblies") -> None:
+        """Raise :class:`~agents.RobotMismatchError` unless ``robot`` is the robot the scorer was fitted for
+        (scores of another robot's assemblies mean nothing).
+
+        :param robot: a :class:`~asp_gym.sim.RobotSpec` or a registered name.
+        :param where: what uses ``robot``, for the message.
+        """
+        from agents.bc_policy import RobotMismatchError
+
+        other = get_robot(robot)
+        if not same_robot(other, self.robot):
+            raise RobotMismatchError(
+                f"this feasibility scorer was fitted for robot {self.robot.name!r} (base at "
+                f"{tuple(self.robot.base_pos_m)} m, yaw {self.robot.base_yaw_deg} deg), but the {where} uses "
+                f"{other.name!r} (base at {tuple(other.base_pos_m)} m, yaw {other.base_yaw_deg} deg); fit a "
+                f"scorer on a dataset generated with --robot {other.name}")
+
     def vectors(self, assemblies: Sequence[Assembly]) -> np.ndarray:
         """The per-assembly vectors the flow / one-class SVM model (N, F)."""
         return assembly_vectors(self.config.input, assemblies, network=self.network, validity=self.validity,
-                                robot=self.robot)
+                                robot=self.robot, max_states=self.max_states)
 
-    def scores(self, assemblies: Sequence[Assembly]) -> np.ndarray:
-        """Scores (N,) float64 of many assemblies (batched where the method allows)."""
-        assemblies = [_check_assembly(a) for a in assemblies]
+    def scores(self, assemblies, *, robot=None) -> np.ndarray:
+        """Scores (N,) float64 of many assemblies (batched where the method allows).
+
+        :param assemblies: assemblies, or records with ``.assembly`` (a dataset of
+            :func:`experts.load_dataset`, or its directory).
+        :param robot: the robot the assemblies are for (default: the dataset's robot when ``assemblies``
+            is a dataset); checked against the scorer's.
+        :raises RobotMismatchError: (a ValueError) when that robot is not the scorer's.
+        :raises TypeError: for an item that is neither an Assembly nor a record.
+        """
+        if isinstance(assemblies, (str, os.PathLike)):
+            import experts
+
+            assemblies = experts.load_dataset(assemblies)
+        if isinstance(assemblies, Assembly):
+            raise TypeError("FeasibilityScorer.scores: expected a sequence of assemblies, got one Assembly; "
+                            "call scorer(assembly) for one")
+        if robot is None:
+            robot = getattr(assemblies, "robot", None)  # a dataset knows the robot its records are for
+            where = f"dataset {assemblies.path}" if getattr(assemblies, "path", None) is not None else "dataset"
+        else:
+            where = "assemblies"
+        if robot is not None:
+            self.check_robot(robot, where=where)
+        assemblies = [_as_assembly(a, i) for i, a in enumerate(assemblies)]
         m = self.method
         if m == "flow":
             return self.flow.log_likelihood(self.vectors(assemblies))
         if m == "ocsvm":
             return self.ocsvm.decision(self.vectors(assemblies))
         if m == "validity":
-            return np.array([best_sequence_score(self.validity, a) for a in assemblies], dtype=np.float64)
+            return np.array([best_sequence_score(self.validity, a, max_states=self.max_states) for a in assemblies],
+                            dtype=np.float64)
         return np.array([self._set_size_score(a) for a in assemblies], dtype=np.float64)
 
     def _set_size_score(self, assembly: Assembly) -> float:
+        """The best sequence score of the network's step probabilities (the set-size planner at threshold 0),
+        under the ``max_states`` budget."""
         from agents.bc_policy import BCPolicy
-        from agents.search import SearchConfig
 
-        policy = BCPolicy(self.network, search=SearchConfig(head="network", threshold=0.0, max_sequences=1),
-                          robot=self.robot)
-        best = policy.plan(assembly).best
-        return float(best.score) if best is not None else 0.0
+        step = BCPolicy(self.network, robot=self.robot).step_probabilities(assembly, head="network")
+        return best_sequence(step, assembly.num_parts, max_states=self.max_states).score
 
     def __call__(self, assembly: Assembly) -> float:
         """The score of one assembly (higher = more likely feasible)."""
@@ -169,7 +226,8 @@ class FeasibilityScorer:
                    "threshold_info": as_jsonable(self.threshold_info), "robot": robot_to_plain(self.robot),
                    "network": net, "validity_model": self.validity.to_plain() if self.validity else None,
                    "flow": flow, "ocsvm": self.ocsvm.to_plain() if self.ocsvm is not None else None,
-                   "train_info": as_jsonable(self.train_info), "versions": library_versions()}
+                   "train_info": as_jsonable(self.train_info), "versions": library_versions(),
+                   "search": {"max_states": self.max_states}}
         with atomic_path(path) as tmp:  # a temporary file next to it, replacing it only when complete
             torch.save(payload, tmp)
         return path
@@ -204,12 +262,18 @@ class FeasibilityScorer:
                 raise ValueError(f"threshold {threshold} is not finite")
             return cls(cfg, threshold, network=net, validity=vm, flow=flow, ocsvm=oc,
                        robot=robot_from_plain(d.get("robot")), threshold_info=d.get("threshold_info") or {},
-                       train_info=d.get("train_info") or {})
+                       train_info=d.get("train_info") or {},
+                       max_states=(d.get("search") or {}).get("max_states", SEARCH_MAX_STATES))
         except (KeyError, TypeError, ValueError, RuntimeError, AttributeError, IndexError, OverflowError) as exc:
             raise CheckpointError(f"{path}: incompatible {FEASIBILITY_FORMAT} file ({type(exc).__name__}: {exc})") from None
 
 
-def _check_assembly(a: Any) -> Assembly:
-    if not isinstance(a, Assembly):
-        raise TypeError(f"FeasibilityScorer: expected an asp_gym Assembly, got {type(a).__name__}")
-    return a
+def _as_assembly(a: Any, i: int) -> Assembly:
+    """The assembly of item ``i``: an Assembly, or a record's ``.assembly``."""
+    if isinstance(a, Assembly):
+        return a
+    inner = getattr(a, "assembly", None)
+    if isinstance(inner, Assembly):
+        return inner
+    raise TypeError(f"FeasibilityScorer: item {i} is a {type(a).__name__}; expected an asp_gym Assembly or a "
+                    "record with .assembly (what experts.load_dataset returns)")

@@ -79,6 +79,9 @@ def _split(args):
         raise ValueError(f"--held-out {args.held_out}: must be in (0, 1)")
     data = experts.load_dataset(args.dataset)
     if not args.include_infeasible:
+        if len(data) and not any(r.feasible for r in data):
+            raise ValueError(f"{args.dataset}: all {len(data)} records are infeasible, and only feasible ones are used; "
+                             "pass --include-infeasible to use them")
         data = data.feasible_only()
     if args.max_assemblies is not None:
         if args.max_assemblies < 2:

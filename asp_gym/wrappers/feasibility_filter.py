@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import math
+import numbers
 from collections.abc import Callable
 from typing import Any
 
@@ -54,6 +55,10 @@ class FeasibilityFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
     ``explain(assembly)`` method, ``feasibility_explanation`` (its result for the episode's assembly,
     computed once per reset).
 
+    If ``reset`` raises (the scorer or the inner env failed), the wrapper is left needing a new reset:
+    ``step`` and ``action_masks`` raise :class:`gymnasium.error.ResetNeeded` until a reset completes, so they
+    never mix the previous episode's state with the inner env's new one.
+
     ## Counters
     :attr:`episodes` (resets), :attr:`scored` (assemblies scored), :attr:`rejections` (scored
     assemblies below the threshold, each draw counted), :attr:`resamples` (inner resets that replaced a
@@ -64,9 +69,10 @@ class FeasibilityFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
     :param env: an ``AssemblySeq-v0`` env (possibly wrapped), or any env whose reset info has
         ``"assembly"``.
     :param scorer: ``scorer(assembly) -> float``, higher = more likely feasible; to pickle the filter,
-        the scorer must pickle.
-    :param threshold: assemblies scoring below it are rejected (None: ``scorer.threshold``; a scorer
-        without one raises ValueError).
+        the scorer must pickle. A score that is not a real number (a string, a bool, None) or is NaN
+        raises ValueError at reset, naming the scorer.
+    :param threshold: assemblies scoring below it are rejected, a real number (None: ``scorer.threshold``;
+        a scorer without one raises ValueError). Strings, bools and NaN are refused (ValueError).
     :param on_reject: ``"resample"`` or ``"terminate"``.
     :param max_resamples: most inner resets per reset to replace rejected draws (``"resample"`` mode).
     """
@@ -89,6 +95,9 @@ class FeasibilityFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 raise ValueError(f"FeasibilityFilter: threshold=None, and the scorer ({type(scorer).__name__}) has "
                                  "no `threshold` attribute; pass threshold=... (assemblies scoring below it are "
                                  "rejected)")
+        if not _is_real(threshold):
+            raise ValueError(f"FeasibilityFilter: threshold={threshold!r} ({type(threshold).__name__}) must be a real "
+                             "number, e.g. threshold=0.5")
         threshold = float(threshold)
         if math.isnan(threshold):
             raise ValueError("FeasibilityFilter: threshold is NaN; pass a number")
@@ -103,6 +112,7 @@ class FeasibilityFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._rejected_obs: Any = None
         self._extra: dict[str, Any] = {}
         self._rejected_info: dict[str, Any] = {}
+        self._needs_reset = False  # True while a reset that raised has not been followed by one that completed
 
     # ------------------------------------------------------------------ scoring
     def _score(self, info: dict[str, Any]) -> float:
@@ -110,10 +120,13 @@ class FeasibilityFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if assembly is None:
             raise ValueError("FeasibilityFilter: the inner env's reset info has no 'assembly' to score; wrap an "
                              "AssemblySeq-v0 env (or one that reports info['assembly'])")
-        score = float(self.scorer(assembly))
-        if math.isnan(score):
-            raise ValueError(f"FeasibilityFilter: the scorer returned NaN for the {assembly.num_parts}-part "
-                             f"assembly {assembly.to_json()}")
+        raw = self.scorer(assembly)
+        if not _is_real(raw) or math.isnan(raw):
+            got = "NaN" if _is_real(raw) else f"{raw!r} ({type(raw).__name__})"
+            raise ValueError(f"FeasibilityFilter: the scorer {_name(self.scorer)} returned {got} for a "
+                             f"{assembly.num_parts}-part assembly; it must return a real number (a float, not a "
+                             "string, bool or NaN; higher = more likely feasible)")
+        score = float(raw)
         self.scored += 1
         return score
 
@@ -123,6 +136,9 @@ class FeasibilityFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
             self._rng = np.random.default_rng([int(seed), _STREAM])
         elif self._rng is None:
             self._rng = np.random.default_rng()
+        self._needs_reset = True  # set back only when this reset completes
+        self._rejected = False
+        self._extra = {}
         explicit = options is not None and options.get("assembly") is not None
         obs, info = self.env.reset(seed=seed, options=options)
         self.episodes += 1
@@ -153,9 +169,16 @@ class FeasibilityFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
             info["action_mask"] = self._all_ones()
             self._rejected_obs = copy.deepcopy(obs)
             self._rejected_info = _fresh(info)
+        self._needs_reset = False
         return obs, info
 
+    def _check_reset(self) -> None:
+        if self._needs_reset:
+            raise gym.error.ResetNeeded("FeasibilityFilter: the last reset() raised before it completed, so the "
+                                        "episode is undefined; call reset() again")
+
     def step(self, action):
+        self._check_reset()
         if self._rejected:
             return copy.deepcopy(self._rejected_obs), 0.0, True, False, _fresh(self._rejected_info)
         obs, reward, terminated, truncated, info = self.env.step(action)
@@ -164,6 +187,7 @@ class FeasibilityFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def action_masks(self) -> np.ndarray:
         """The inner env's action mask (np.int8), all ones during a rejected episode (for sb3-contrib's
         MaskablePPO, which reads it through ``get_wrapper_attr``)."""
+        self._check_reset()
         if self._rejected:
             return self._all_ones()
         return np.asarray(self.env.get_wrapper_attr("action_masks")())
@@ -183,3 +207,14 @@ class FeasibilityFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
             "exhausted": self.exhausted,
             "rejection_rate": self.rejections / self.scored if self.scored else 0.0,
         }
+
+
+def _is_real(x: Any) -> bool:
+    """Whether ``x`` is a real number (Python or numpy), not a bool."""
+    return isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_))
+
+
+def _name(scorer: Any) -> str:
+    """A short name of a scorer for messages: its repr when short, else its type."""
+    text = repr(scorer)
+    return text if len(text) <= 80 and "\n" not in text else type(scorer).__name__
