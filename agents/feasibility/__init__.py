@@ -10,15 +10,23 @@ robot, learned from feasible assemblies only (the binary set-size baseline excep
     scorer.save("runs/feasibility.pt"); scorer = agents.FeasibilityScorer.load("runs/feasibility.pt")
 
 Modules: :mod:`~agents.feasibility.config` (the options), :mod:`~agents.feasibility.inputs` (what a scorer
-reads of an assembly), :mod:`~agents.feasibility.flow` (the RealNVP flow), :mod:`~agents.feasibility.ocsvm`
+reads of an assembly), :mod:`~agents.feasibility.best_sequence` (the best sequence score, exact or under a
+search budget), :mod:`~agents.feasibility.flow` (the RealNVP flow), :mod:`~agents.feasibility.ocsvm`
 (the one-class SVM), :mod:`~agents.feasibility.thresholds`, :mod:`~agents.feasibility.scorer` (the fitted
 scorer and its checkpoint), :mod:`~agents.feasibility.fit` (:func:`fit_feasibility`).
 """
 
+from agents.feasibility.best_sequence import BestSequence, best_sequence, exact_best_sequence
 from agents.feasibility.config import FLOW_INPUTS, METHODS, THRESHOLD_RULES, FeasibilityConfig, FlowConfig
 from agents.feasibility.fit import fit_feasibility
 from agents.feasibility.flow import DensityFlow, fit_flow
-from agents.feasibility.inputs import assembly_vectors, best_sequence_score, latent_vectors, validity_summary
+from agents.feasibility.inputs import (
+    assembly_vectors,
+    best_sequence_score,
+    best_validity_sequence,
+    latent_vectors,
+    validity_summary,
+)
 from agents.feasibility.ocsvm import OneClassModel, fit_ocsvm
 from agents.feasibility.scorer import FeasibilityScorer
 from agents.feasibility.thresholds import balanced_threshold, quantile_threshold, rates
@@ -39,6 +47,10 @@ __all__ = [
     "latent_vectors",
     "validity_summary",
     "best_sequence_score",
+    "best_validity_sequence",
+    "BestSequence",
+    "best_sequence",
+    "exact_best_sequence",
     "quantile_threshold",
     "balanced_threshold",
     "rates",

@@ -215,6 +215,10 @@ def _is_real(x: Any) -> bool:
 
 
 def _name(scorer: Any) -> str:
-    """A short name of a scorer for messages: its repr when short, else its type."""
+    """A short name of a scorer for messages: a function's qualified name, else its repr when short, else its
+    type."""
+    name = getattr(scorer, "__qualname__", None)
+    if isinstance(name, str):
+        return name
     text = repr(scorer)
     return text if len(text) <= 80 and "\n" not in text else type(scorer).__name__

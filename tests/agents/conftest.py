@@ -1,7 +1,8 @@
 """Fixtures for the agents tests (the toy assemblies themselves are in ``tests/_support/toys.py``).
 
 Real data: ``tiny_dataset_dir`` (60 assemblies for the default robot) and ``offset_dataset_dir`` (30 for
-``iiwa7_offset``) are generated once per session with MuJoCo (about a second each); ``heldout_validity``
+``iiwa7_offset``; ``infeasible_dataset_dir`` holds 4 infeasible ones only) are generated once per session with
+MuJoCo (about a second each); ``heldout_validity``
 is a validity model fitted on 47 of the 60 assemblies, tested on the other 13.
 """
 
@@ -61,6 +62,17 @@ def offset_dataset_dir(tmp_path_factory):
 
     path = tmp_path_factory.mktemp("data") / "offset"
     experts.generate_dataset(path, 30, workers=1, progress=False, robot="iiwa7_offset", shard_size=15)
+    return path
+
+
+@pytest.fixture(scope="session")
+def infeasible_dataset_dir(tmp_path_factory):
+    """A real dataset of 4 infeasible assemblies only (3-4 parts)."""
+    import experts
+
+    path = tmp_path_factory.mktemp("data") / "infeasible"
+    experts.generate_dataset(path, 4, experts.GenerationConfig(infeasible_fraction=1.0, max_parts=4), workers=1,
+                             progress=False, seed=1, shard_size=4)
     return path
 
 

@@ -5,30 +5,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from random_validity import generated_assembly as assembly
+from random_validity import random_validity
 
 from agents.feasibility.best_sequence import EXACT_MAX_PARTS, best_sequence, exact_best_sequence
 from agents.feasibility.inputs import best_sequence_score, best_validity_sequence
 from agents.search import SearchConfig, search_sequences
-from agents.validity_model import ValidityModel, ValidityModelConfig
-from asp_gym.generator import AssemblyGenerator
-
-
-def random_validity(seed: int, scale: float = 2.0) -> ValidityModel:
-    """A real learned-validity network with weights drawn from a seeded numpy Generator (probabilities spread
-    over (0, 1), unlike a trained model's near-0/1 ones, so ties are rare and the orders differ)."""
-    rng = np.random.default_rng(seed)
-    model = ValidityModel(ValidityModelConfig(hidden=8, layers=1))
-    with torch.no_grad():
-        for p in model.parameters():
-            p.copy_(torch.from_numpy(rng.normal(0.0, scale / max(1, p.shape[-1]) ** 0.5, p.shape)))
-    return model.eval()
-
-
-def assembly(num_parts: int, seed: int):
-    return AssemblyGenerator(min_parts=num_parts, max_parts=num_parts).generate(num_parts, np.random.default_rng(seed))
 
 
 def sequence_score(validity, a, sequence) -> float:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from agents import FeasibilityScorer, cli
 from asp_gym.errors import EXIT_CHECKPOINT, EXIT_OUTPUT
 
@@ -46,3 +48,53 @@ def test_score_needs_something_to_score_and_a_scorer_file(tmp_path, capsys):
     assert cli.main(["feasibility", "score", str(bad), str(f)]) == EXIT_CHECKPOINT
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "bad.pt" in err
+
+
+@pytest.fixture(scope="module")
+def random_scorer_file(tmp_path_factory):
+    """A validity scorer for iiwa7 around a real validity network with seeded random weights (no fitting)."""
+    from random_validity import random_validity
+
+    from agents.feasibility import FeasibilityConfig
+
+    path = tmp_path_factory.mktemp("scorer") / "scorer.pt"
+    FeasibilityScorer(FeasibilityConfig(), 0.5, validity=random_validity(0)).save(path)
+    return path
+
+
+def test_score_a_24_part_assembly_within_the_search_budget(random_scorer_file, tmp_path, capsys):
+    """The 2^24-state dynamic programme is never built (it asked for 24 GiB); the search's budget bounds it."""
+    from random_validity import generated_assembly
+
+    a = generated_assembly(24, 0)
+    f = tmp_path / "a24.json"
+    f.write_text(a.to_json())
+    assert cli.main(["feasibility", "score", str(random_scorer_file), str(f), "--json", "--max-states", "2000"]) == 0
+    row = json.loads(capsys.readouterr().out.strip())
+    scorer = FeasibilityScorer.load(random_scorer_file)
+    scorer.max_states = 2000
+    assert 0.0 <= row["score"] <= 1.0 and row["score"] == scorer(a)
+
+
+def test_score_refuses_a_dataset_of_another_robot(random_scorer_file, offset_dataset_dir, capsys):
+    code = cli.main(["feasibility", "score", str(random_scorer_file), "--dataset", str(offset_dataset_dir)])
+    out, err = capsys.readouterr()
+    assert code == 2 and out == ""
+    assert err.count("\n") == 1 and "fitted for robot 'iiwa7'" in err and "'iiwa7_offset'" in err
+
+
+@pytest.mark.parametrize("flags, match", [(["--max-assemblies", "0"], "--max-assemblies 0: must be >= 1"),
+                                          (["--max-states", "0"], "--max-states 0: must be in")])
+def test_score_refuses_empty_budgets(random_scorer_file, tiny_dataset_dir, capsys, flags, match):
+    assert cli.main(["feasibility", "score", str(random_scorer_file), "--dataset", str(tiny_dataset_dir),
+                     *flags]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.count("\n") == 1 and match in err
+
+
+def test_fit_on_an_all_infeasible_dataset_says_so(infeasible_dataset_dir, tmp_path, capsys):
+    assert cli.main(["feasibility", "fit", str(infeasible_dataset_dir), "--out", str(tmp_path / "s.pt"),
+                     *QUICK]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "all 4 are infeasible" in err and "--infeasible-fraction" in err
+    assert not (tmp_path / "s.pt").exists()

@@ -167,3 +167,50 @@ def test_end_to_end_tiny_dataset_to_filtered_env(fitted, tiny_dataset):
         _, info = env.reset()
     assert env.stats()["episodes"] == 11
     env.close()
+
+
+def test_scores_refuse_a_dataset_of_another_robot(offset_dataset):
+    from random_validity import random_validity
+
+    scorer = FeasibilityScorer(agents.FeasibilityConfig(), 0.5, validity=random_validity(0))  # for iiwa7
+    with pytest.raises(agents.RobotMismatchError, match="fitted for robot 'iiwa7'.*'iiwa7_offset'"):
+        scorer.scores(offset_dataset)
+    with pytest.raises(agents.RobotMismatchError, match="'iiwa7_offset'"):
+        scorer.scores([r.assembly for r in offset_dataset], robot="iiwa7_offset")
+    ok = scorer.scores(offset_dataset, robot="iiwa7")  # the caller vouches for the robot
+    np.testing.assert_array_equal(ok, scorer.scores([r.assembly for r in offset_dataset]))
+
+
+def test_scores_take_records_and_name_what_they_expected(tiny_dataset):
+    from random_validity import random_validity
+
+    scorer = FeasibilityScorer(agents.FeasibilityConfig(), 0.5, validity=random_validity(0))
+    np.testing.assert_array_equal(scorer.scores(tiny_dataset[:5]), scorer.scores([r.assembly for r in tiny_dataset[:5]]))
+    with pytest.raises(TypeError, match=r"item 1 is a int; expected an asp_gym Assembly or a record"):
+        scorer.scores([tiny_dataset[0].assembly, 7])
+    with pytest.raises(TypeError, match="got one Assembly; call scorer"):
+        scorer.scores(tiny_dataset[0].assembly)
+
+
+def test_scorer_budget_is_saved_and_checked(tmp_path):
+    from random_validity import random_validity
+
+    scorer = FeasibilityScorer(agents.FeasibilityConfig(), 0.5, validity=random_validity(0), max_states=123)
+    assert FeasibilityScorer.load(scorer.save(tmp_path / "s.pt")).max_states == 123
+    with pytest.raises(ValueError, match="max_states=0 must be an integer"):
+        FeasibilityScorer(agents.FeasibilityConfig(), 0.5, validity=random_validity(0), max_states=0)
+
+
+@pytest.mark.parametrize("records, match", [
+    ([1, 2], r"records\[0\] is a int; expected an expert record with \.assembly"),
+    (5, "records is a int; expected expert records"),
+])
+def test_fit_says_what_records_it_expected(records, match):
+    with pytest.raises(TypeError, match=match) as info:
+        fit_feasibility(records)
+    assert "\n" not in str(info.value)
+
+
+def test_fit_on_infeasible_records_only_says_so(tiny_dataset):
+    with pytest.raises(ValueError, match=r"all \d+ are infeasible.*--infeasible-fraction below 1"):
+        fit_feasibility(tiny_dataset.infeasible_only())

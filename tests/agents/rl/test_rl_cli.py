@@ -47,3 +47,11 @@ def test_rl_train_then_evaluate(tiny_dataset_dir, tmp_path, capsys, extractor):
         assert cli.main(["rl", "evaluate", str(path), "--dataset", str(tiny_dataset_dir), "--held-out", "0.2",
                          "--search", "--time-budget-ms", "20"]) == 0
         assert "success" in capsys.readouterr().out
+
+
+def test_rl_train_on_an_all_infeasible_dataset_points_at_include_infeasible(infeasible_dataset_dir, tmp_path,
+                                                                            capsys):
+    assert cli.main(["rl", "train", str(infeasible_dataset_dir), "--out", str(tmp_path / "m.pt"), *TINY]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "all 4 records are infeasible" in err and "--include-infeasible" in err
+    assert not (tmp_path / "m.pt").exists()

@@ -205,3 +205,58 @@ def test_errors_for_an_env_without_assemblies_and_a_nan_score():
 
 def test_reexported():
     assert asp_gym.FeasibilityFilter is FeasibilityFilter and "FeasibilityFilter" in asp_gym.__all__
+
+
+class _FailingScorer:
+    """Scores 1.0, then raises on every call after the first ``ok`` ones (a scorer that breaks mid-run)."""
+
+    threshold = 0.5
+
+    def __init__(self, ok: int) -> None:
+        self.ok = ok
+
+    def __call__(self, assembly) -> float:
+        if self.ok <= 0:
+            raise RuntimeError("scorer failed")
+        self.ok -= 1
+        return 1.0
+
+
+def test_a_reset_that_raised_leaves_the_wrapper_needing_a_reset():
+    f = make(_FailingScorer(ok=1), env={"min_parts": 3, "max_parts": 7})
+    f.reset(seed=0)
+    with pytest.raises(RuntimeError, match="scorer failed"):
+        f.reset()  # the inner env now holds a new assembly; the wrapper never reports the old one
+    with pytest.raises(gym.error.ResetNeeded, match="last reset\\(\\) raised"):
+        f.step(0)
+    with pytest.raises(gym.error.ResetNeeded):
+        f.action_masks()
+    f.scorer.ok = 1
+    obs, info = f.reset()
+    assert f.unwrapped.assembly is info["assembly"]
+    f.step(int(np.flatnonzero(info["action_mask"])[0]))  # playable again
+
+
+@pytest.mark.parametrize("score, shown", [("0.9", "'0.9' (str)"), (True, "True (bool)"), (None, "None (NoneType)"),
+                                          (np.bool_(True), "(bool"), (float("nan"), "NaN")])
+def test_a_score_that_is_not_a_real_number_is_refused_naming_the_scorer(score, shown):
+    f = make(lambda a: score, threshold=0.5)
+    with pytest.raises(ValueError, match=r"the scorer test_a_score.*<lambda> returned") as info:
+        f.reset(seed=0)
+    assert shown in str(info.value) and "must return a real number" in str(info.value)
+    assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("threshold", ["0.5", True, None])
+def test_a_threshold_that_is_not_a_real_number_is_refused(threshold):
+    scorer = ConstantScorer(1.0)
+    if threshold is None:
+        scorer.threshold = "0.5"  # a threshold attribute read from the scorer is checked the same way
+    with pytest.raises(ValueError, match="threshold='0.5' \\(str\\) must be a real number|threshold=True"):
+        make(scorer, threshold=threshold)
+
+
+def test_numpy_scores_and_thresholds_are_real_numbers():
+    f = make(lambda a: np.float32(0.75), threshold=np.float64(0.5))
+    _, info = f.reset(seed=0)
+    assert info["feasibility_score"] == 0.75 and info["rejected"] is False
