@@ -45,13 +45,17 @@ from asp_gym.assembly import Assembly
 from asp_gym.files import atomic_path
 from asp_gym.sim.robot import get_robot
 
-__all__ = ["FEASIBILITY_FORMAT", "FEASIBILITY_VERSION", "FeasibilityScorer", "MAX_SEARCH_STATES"]
+__all__ = ["FEASIBILITY_FORMAT", "FEASIBILITY_VERSION", "FeasibilityScorer", "MAX_SEARCH_STATES",
+           "NETWORK_SEARCH_MAX_STATES"]
 
 FEASIBILITY_FORMAT = "asp_gym.feasibility"
 FEASIBILITY_VERSION = 1
 MAX_SEARCH_STATES = 1_000_000
 """Largest ``max_states`` a scorer accepts (the search keeps a few kB per expanded state of a 24-part
 assembly, so this bounds its memory to a few GB)."""
+NETWORK_SEARCH_MAX_STATES = 2_000
+"""Default ``max_states`` of the ``"set_size"`` method, whose every state is a forward pass of the Graph
+Assembly Network (the others default to :data:`~agents.feasibility.best_sequence.SEARCH_MAX_STATES`)."""
 
 
 class FeasibilityScorer:
@@ -77,13 +81,14 @@ class FeasibilityScorer:
     :param threshold_info: how the threshold was chosen (rule, validation rates).
     :param train_info: fitting history and timings.
     :param max_states: the best sequence score's search budget (expanded states per assembly, 1 to
-        :data:`MAX_SEARCH_STATES`); saved with the scorer.
+        :data:`MAX_SEARCH_STATES`; None: :data:`NETWORK_SEARCH_MAX_STATES` for ``"set_size"``, else
+        :data:`~agents.feasibility.best_sequence.SEARCH_MAX_STATES`); saved with the scorer.
     """
 
     def __init__(self, config: FeasibilityConfig, threshold: float, *, network: GraphAssemblyNetwork | None = None,
                  validity: ValidityModel | None = None, flow: DensityFlow | None = None,
                  ocsvm: OneClassModel | None = None, robot=None, threshold_info: dict | None = None,
-                 train_info: dict | None = None, max_states: int = SEARCH_MAX_STATES) -> None:
+                 train_info: dict | None = None, max_states: int | None = None) -> None:
         self.config = config
         self.threshold = float(threshold)
         self.network = network.eval() if network is not None else None
@@ -93,6 +98,8 @@ class FeasibilityScorer:
         self.robot = get_robot(robot)
         self.threshold_info = threshold_info or {}
         self.train_info = train_info or {}
+        if max_states is None:
+            max_states = NETWORK_SEARCH_MAX_STATES if config.method == "set_size" else SEARCH_MAX_STATES
         if (isinstance(max_states, bool) or not isinstance(max_states, (int, np.integer))
                 or not 1 <= max_states <= MAX_SEARCH_STATES):
             raise ValueError(f"FeasibilityScorer: max_states={max_states!r} must be an integer in [1, "
@@ -263,7 +270,7 @@ class FeasibilityScorer:
             return cls(cfg, threshold, network=net, validity=vm, flow=flow, ocsvm=oc,
                        robot=robot_from_plain(d.get("robot")), threshold_info=d.get("threshold_info") or {},
                        train_info=d.get("train_info") or {},
-                       max_states=(d.get("search") or {}).get("max_states", SEARCH_MAX_STATES))
+                       max_states=(d.get("search") or {}).get("max_states"))
         except (KeyError, TypeError, ValueError, RuntimeError, AttributeError, IndexError, OverflowError) as exc:
             raise CheckpointError(f"{path}: incompatible {FEASIBILITY_FORMAT} file ({type(exc).__name__}: {exc})") from None
 

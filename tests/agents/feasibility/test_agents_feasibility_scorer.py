@@ -71,6 +71,14 @@ def test_validity_score_is_the_planners_best_sequence_score(fitted, tiny_policy,
         assert scorer(rec.assembly) == pytest.approx(plans[0].score if plans else 0.0)
 
 
+def test_set_size_score_is_the_network_planners_best_sequence_score(fitted, tiny_dataset):
+    scorer = fitted["set_size[single, relational]"]
+    policy = BCPolicy(scorer.network, robot=scorer.robot)
+    for rec in tiny_dataset[:8]:
+        plans = policy.plan(rec.assembly, head="network", threshold=0.0, max_sequences=1)
+        assert scorer(rec.assembly) == pytest.approx(plans[0].score)
+
+
 def test_validity_scorer_explains_with_its_predicted_table(fitted, tiny_dataset):
     scorer = fitted["validity"]
     rec = next(r for r in tiny_dataset if not r.feasible)
