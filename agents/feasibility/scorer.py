@@ -15,6 +15,7 @@ pickled code)::
 from __future__ import annotations
 
 import math
+import numbers
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -90,6 +91,9 @@ class FeasibilityScorer:
                  ocsvm: OneClassModel | None = None, robot=None, threshold_info: dict | None = None,
                  train_info: dict | None = None, max_states: int | None = None) -> None:
         self.config = config
+        if isinstance(threshold, (bool, np.bool_)) or not isinstance(threshold, numbers.Real) or threshold != threshold:
+            raise ValueError(f"FeasibilityScorer: threshold={threshold!r} ({type(threshold).__name__}) must be a real "
+                             "number, not NaN")
         self.threshold = float(threshold)
         self.network = network.eval() if network is not None else None
         self.validity = validity.eval() if validity is not None else None

@@ -200,6 +200,14 @@ def test_scores_take_records_and_name_what_they_expected(tiny_dataset):
         scorer.scores(tiny_dataset[0].assembly)
 
 
+@pytest.mark.parametrize("threshold", ["0.5", True, float("nan")])
+def test_scorer_threshold_must_be_a_real_number(threshold):
+    from random_validity import random_validity
+
+    with pytest.raises(ValueError, match="threshold=.* must be a real number"):
+        FeasibilityScorer(agents.FeasibilityConfig(), threshold, validity=random_validity(0))
+
+
 def test_scorer_budget_is_saved_and_checked(tmp_path):
     from random_validity import random_validity
 
