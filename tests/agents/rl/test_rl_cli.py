@@ -84,3 +84,11 @@ def test_rl_train_never_overwrites_the_bc_checkpoint_it_starts_from(tiny_dataset
     with pytest.raises(OutputPathError, match="inside the input directory"):
         RLPolicy.load("rl.pt").save(data / "rl.pt")
     assert not (data / "rl.pt").exists() and (tmp_path / "bc.pt").read_bytes() == saved
+
+
+def test_rl_train_on_an_all_infeasible_dataset_points_at_include_infeasible(infeasible_dataset_dir, tmp_path,
+                                                                            capsys):
+    assert cli.main(["rl", "train", str(infeasible_dataset_dir), "--out", str(tmp_path / "m.pt"), *TINY]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "all 4 records are infeasible" in err and "--include-infeasible" in err
+    assert not (tmp_path / "m.pt").exists()
