@@ -25,32 +25,15 @@ a dataset or checkpoint is loaded.
 
 from __future__ import annotations
 
-import argparse
-import json
+# Only modules the interpreter has already loaded: a Ctrl-C is handled from the first line of main() on.
+import os
+import signal
 import sys
-import time
-from collections.abc import Sequence
-from dataclasses import replace
+from typing import TYPE_CHECKING
 
-import agents.feasibility.cli
-import agents.rl.cli
-import asp_gym.cli
-import experts.cli
-import experts.explain_cli
-import experts.minari_cli
-from agents.demo import DemoConfig, report_table
-from agents.features import FeatureConfig
-from agents.model import VARIANTS, NetworkConfig
-from agents.search import SearchConfig
-from agents.train import TrainConfig
-from agents.validity_model import ValidityModelConfig
-from asp_gym.cli_args import (
-    add_dataclass_arguments,
-    dataclass_changes,
-    dataclass_from_arguments,
-    int_at_least,
-)
-from experts.dataset import read_manifest
+if TYPE_CHECKING:
+    import argparse
+    from collections.abc import Sequence
 
 __all__ = ["main", "build_parser"]
 
@@ -58,6 +41,16 @@ _TRAIN_EXCLUDE = ("progress",)
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``asp-gym`` parser with every layer's subcommands (this imports the heavy modules)."""
+    import argparse
+
+    import agents.feasibility.cli
+    import agents.rl.cli
+    import asp_gym.cli
+    import experts.cli
+    import experts.explain_cli
+    import experts.minari_cli
+
     parser = argparse.ArgumentParser(prog="asp-gym", description="Learned robotic assembly sequence planning.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     asp_gym.cli.register(sub)
@@ -71,6 +64,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _register_agents(sub) -> None:
+    import argparse
+
+    from agents.demo import DemoConfig
+    from agents.features import FeatureConfig
+    from agents.model import VARIANTS, NetworkConfig
+    from agents.search import SearchConfig
+    from agents.train import TrainConfig
+    from agents.validity_model import ValidityModelConfig
+    from asp_gym.cli_args import add_dataclass_arguments, int_at_least
+
     t = sub.add_parser("train", help="behaviour-clone the expert (network + learned validity model)",
                        description="Train a policy on an expert dataset and save a checkpoint. The defaults are "
                                    "the best measured configuration (the relational network and the learned "
@@ -128,17 +131,48 @@ def _register_agents(sub) -> None:
     d.set_defaults(func=cmd_demo)
 
 
+def _interrupted_while_starting(signum: int, frame) -> None:
+    """SIGINT handler while the modules load: one line, exit 130 at once (an exception raised inside an
+    import can come out as an ImportError or as a traceback printed by the interpreter)."""
+    os.write(2, b"asp-gym: interrupted (Ctrl-C) while starting\n")
+    os._exit(128 + int(signal.SIGINT))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """The ``asp-gym`` command; returns the exit status (see the module docstring)."""
-    return asp_gym.cli.run(build_parser(), argv)
+    """The ``asp-gym`` command; returns the exit status (see the module docstring).
+
+    Ctrl-C while the modules load (several seconds: PyTorch, PyG, MuJoCo) prints one line and exits 130;
+    afterwards :func:`asp_gym.cli.run` handles it.
+    """
+    previous = None
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:  # a caller's own handler stays
+        try:
+            previous = signal.signal(signal.SIGINT, _interrupted_while_starting)
+        except ValueError:  # not the main thread: signals are not ours to handle
+            previous = None
+    try:
+        parser = build_parser()
+        from asp_gym.cli import run
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+    return run(parser, argv)
 
 
 # --------------------------------------------------------------------------------------- commands
 def cmd_train(args) -> int:
+    import time
+    from dataclasses import replace
+
     import experts
     from agents.checkpoint import check_output_file
-    from agents.model import network_config
-    from agents.train import train_bc
+    from agents.features import FeatureConfig
+    from agents.model import NetworkConfig, network_config
+    from agents.search import SearchConfig
+    from agents.train import TrainConfig, train_bc
+    from agents.validity_model import ValidityModelConfig
+    from asp_gym.cli_args import dataclass_changes, dataclass_from_arguments
+    from experts.dataset import read_manifest
 
     out = check_output_file(args.out, "checkpoint")  # before any expensive work
     tc = dataclass_from_arguments(TrainConfig, args, exclude=_TRAIN_EXCLUDE, progress=args.progress)
@@ -169,6 +203,9 @@ def cmd_train(args) -> int:
 
 def _search_changes(args) -> dict:
     """The planner flags given, checked now (a SearchConfig with them), before a checkpoint is loaded."""
+    from agents.search import SearchConfig
+    from asp_gym.cli_args import dataclass_changes
+
     changes = dataclass_changes(SearchConfig, args)
     SearchConfig(**changes)
     return changes
@@ -182,6 +219,8 @@ def _load_policy(args, changes: dict, **policy_options):
 
 
 def cmd_plan(args) -> int:
+    import json
+
     from asp_gym.assembly import Assembly
 
     changes = _search_changes(args)
@@ -217,7 +256,9 @@ def cmd_evaluate(args) -> int:
     changes = _search_changes(args)
     if args.dataset:
         import experts
+        from agents.demo import report_table
         from agents.evaluation import evaluate_records
+        from experts.dataset import read_manifest
 
         read_manifest(args.dataset)  # a dataset directory, before the checkpoint is loaded
         pol = _load_policy(args, changes)
@@ -243,7 +284,8 @@ def cmd_evaluate(args) -> int:
 
 
 def cmd_demo(args) -> int:
-    from agents.demo import run_demo
+    from agents.demo import DemoConfig, run_demo
+    from asp_gym.cli_args import dataclass_from_arguments
     from asp_gym.files import check_output_dir
 
     config = dataclass_from_arguments(DemoConfig, args)

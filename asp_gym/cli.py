@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import types
 import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -22,7 +23,7 @@ import numpy as np
 from asp_gym.cli_args import int_at_least
 from asp_gym.errors import EXIT_INTERNAL, AspGymError, Interrupted, exit_code_for
 
-__all__ = ["register", "env_demo", "main", "run", "add_debug_flag", "error_line"]
+__all__ = ["register", "env_demo", "main", "run", "add_debug_flag", "one_line_usage_errors", "error_line"]
 
 
 def _load_assembly(path: str):
@@ -48,6 +49,35 @@ def add_debug_flag(parser: argparse.ArgumentParser) -> None:
     walk(parser, True)
 
 
+def _usage_error(parser: argparse.ArgumentParser, message: str):
+    """``ArgumentParser.error`` without the usage block: one line, and where to read the usage."""
+    parser.exit(2, f"{parser.prog}: error: {' '.join(message.split())} (see '{parser.prog} --help')\n")
+
+
+def one_line_usage_errors(parser: argparse.ArgumentParser) -> None:
+    """Make a usage error of ``parser`` and of every subcommand parser under it one line
+    ``PROG: error: MESSAGE (see 'PROG --help')`` (exit status 2) instead of argparse's usage block."""
+
+    def walk(p: argparse.ArgumentParser) -> None:
+        p.error = types.MethodType(_usage_error, p)  # type: ignore[method-assign]
+        for action in p._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for child in dict.fromkeys(action.choices.values()):
+                    walk(child)
+
+    walk(parser)
+
+
+def _chosen_parser(parser: argparse.ArgumentParser, args: argparse.Namespace) -> argparse.ArgumentParser:
+    """The innermost subcommand parser that ``args`` went through (``parser`` itself without one)."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            child = action.choices.get(getattr(args, action.dest, None) or "")
+            if child is not None:
+                return _chosen_parser(child, args)
+    return parser
+
+
 def error_line(exc: BaseException) -> str:
     """The one-line description of ``exc`` that :func:`run` prints after ``asp-gym COMMAND: ``."""
     if isinstance(exc, OSError) and not isinstance(exc, AspGymError) and exc.filename is not None:
@@ -71,19 +101,27 @@ def run(parser: argparse.ArgumentParser, argv: Sequence[str] | None = None,
 
     Any exception becomes one line on ``stderr`` and the exit status of its class (see the module
     docstring); warnings are shown as one ``asp-gym COMMAND: warning: ...`` line each. With ``--debug``
-    the exception propagates (a traceback). Usage errors are argparse's (exit status 2).
+    the exception propagates (a traceback). A usage error is one line with a hint at ``--help`` (exit
+    status 2, :func:`one_line_usage_errors`).
 
     :returns: the exit status (0 on success).
     """
     add_debug_flag(parser)
-    args = parser.parse_args(argv)
+    one_line_usage_errors(parser)
+    err = sys.stderr if stderr is None else stderr
+    try:
+        args, extra = parser.parse_known_args(argv)
+        if extra:  # named by the subcommand that was given them, not by the top-level parser
+            _chosen_parser(parser, args).error(f"unrecognized arguments: {' '.join(extra)}")
+    except KeyboardInterrupt as exc:
+        print(f"{parser.prog}: {error_line(exc)}", file=err)
+        return exit_code_for(exc)
     func: Callable | None = getattr(args, "func", None)
     command = getattr(args, "command", None)
     if func is None:
         parser.print_help()
         return 0 if command is None else 2
     prog = f"{parser.prog} {command}" if command else parser.prog
-    err = sys.stderr if stderr is None else stderr
 
     def show(message, category, filename, lineno, file=None, line=None) -> None:
         print(f"{prog}: warning: {' '.join(str(message).split())}", file=err)

@@ -2,6 +2,12 @@
 
 import io
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import pytest
 import torch
@@ -15,6 +21,8 @@ from agents import cli
 from agents.demo import DemoConfig, run_demo
 from asp_gym import InvalidAssemblyError
 from asp_gym.errors import EXIT_CHECKPOINT, EXIT_DATASET, EXIT_INPUT, EXIT_OUTPUT, EXIT_USAGE
+
+ROOT = Path(__file__).resolve().parents[2]
 
 TINY_TRAIN = ["--epochs", "1", "--validity-epochs", "1", "--validity-min-steps", "20", "--no-progress",
               "--hidden-channels", "16", "--validity-hidden", "16", "--validity-layers", "1"]
@@ -217,3 +225,53 @@ def test_demo_runs_end_to_end_on_a_tiny_budget(tmp_path):
     again = run_demo(DemoConfig(out=str(out), num_assemblies=40, epochs=1, test_fraction=0.25, gif=False),
                      train=agents.TrainConfig(progress=False), validity=tiny_validity, stream=io.StringIO())
     assert again["dataset"] == summary["dataset"] and again["gif"] is None
+
+
+# the `asp-gym` console script (pyproject: agents.cli:main) and the module form
+_ENTRY_POINTS = {"script": ["-c", "import sys; from agents.cli import main; sys.exit(main())"],
+                 "module": ["-m", "agents.cli"]}
+
+
+def _wait_until_mapped(pid: int, library: str, timeout: float = 120.0) -> None:
+    """Wait until process ``pid`` has loaded a shared library whose path contains ``library`` (Linux)."""
+    deadline = time.monotonic() + timeout
+    while library not in Path(f"/proc/{pid}/maps").read_text():
+        assert time.monotonic() < deadline, f"{library} never loaded"
+        time.sleep(0.01)
+
+
+@pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="reads /proc/PID/maps (Linux)")
+@pytest.mark.parametrize(("library", "delay"), [("_multiarray_umath", 0.0), ("libtorch_cpu", 0.3)])
+@pytest.mark.parametrize("entry", sorted(_ENTRY_POINTS))
+def test_ctrl_c_while_the_command_starts_is_one_line_and_130(entry, library, delay):
+    # issue 19 item 7: a SIGINT during the imports (NumPy, PyTorch, PyG, MuJoCo: seconds) printed a 50-line
+    # traceback. The signal is sent once the child is inside the import of NumPy, or of PyTorch.
+    argv = [sys.executable, *_ENTRY_POINTS[entry], "sample", "--num", "100000000"]  # runs long once started
+    proc = subprocess.Popen(argv, cwd=ROOT, env=dict(os.environ, MUJOCO_GL="egl"), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        _wait_until_mapped(proc.pid, library)
+        time.sleep(delay)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err[-2000:]
+    assert "Traceback" not in err and len(err.splitlines()) <= 2, err[-2000:]
+    assert "interrupted (Ctrl-C)" in err
+
+
+@pytest.mark.parametrize(("argv", "prog"), [
+    (["train"], "asp-gym train"),                                     # a missing positional
+    (["plan", "m.pt", "a.json", "--top", "x"], "asp-gym plan"),       # a bad value
+    (["rl", "train", "d", "--no-such-flag"], "asp-gym rl train"),     # an unknown flag, two levels down
+    (["feasibility"], "asp-gym feasibility"),                         # a missing action
+    (["no-such-command"], "asp-gym"),                                 # the top-level parser
+])
+def test_usage_errors_are_one_line_with_a_hint_at_help(argv, prog, capsys):
+    # issue 19 item 11: argparse printed 12-29 lines of usage before its error line
+    with pytest.raises(SystemExit) as exc:
+        cli.main(argv)
+    err = capsys.readouterr().err
+    assert exc.value.code == EXIT_USAGE and err.count("\n") == 1, err
+    assert err.startswith(f"{prog}: error: ") and err.endswith(f"(see '{prog} --help')\n")

@@ -184,3 +184,14 @@ def test_render_and_env_demo_write_pngs(tmp_path):
     summary = env_demo(tmp_path / "demo", episodes=3, seed=0)
     assert summary["episodes"] == 3
     assert (tmp_path / "demo" / "scene.png").stat().st_size > 1000
+
+
+@pytest.mark.parametrize("argv", [["sample", "--num", "x"], ["render"], ["check", "a.json", "--bogus"], []])
+def test_usage_errors_are_one_line_with_a_hint_at_help(argv, capsys):
+    # issue 19 item 11: argparse printed its usage block (up to 29 lines) before the error line
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    err = capsys.readouterr().err
+    prog = "asp-gym" + (f" {argv[0]}" if argv else "")
+    assert exc.value.code == EXIT_USAGE and err.count("\n") == 1, err
+    assert err.startswith(f"{prog}: error: ") and err.endswith(f"(see '{prog} --help')\n")

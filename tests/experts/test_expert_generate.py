@@ -255,6 +255,16 @@ def test_cli_user_errors_are_one_line(tmp_path, capsys, flags, match):
     assert "Traceback" not in err and not out.exists()
 
 
+@pytest.mark.parametrize("argv", [["generate"], ["generate", "d", "--num", "x"], ["dataset-stats", "d", "--nope"]])
+def test_cli_usage_errors_are_one_line_with_a_hint_at_help(argv, capsys):
+    # issue 19 item 11: argparse printed its usage block before the error line
+    with pytest.raises(SystemExit) as exc:
+        cli_main(argv)
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and err.count("\n") == 1, err
+    assert err.startswith(f"asp-gym {argv[0]}: error: ") and err.endswith(f"(see 'asp-gym {argv[0]} --help')\n")
+
+
 def test_cli_generate_reports_and_refuses_an_existing_dataset(tmp_path, capsys):
     path = tmp_path / "cli"
     rc = cli_main(["generate", str(path), "--num", "12", "--infeasible-fraction", "0.25", "--max-parts", "6",
