@@ -17,7 +17,10 @@ before the network variants were renamed (``"original"``/``"improved"``) load as
 from __future__ import annotations
 
 import os
+import pickle
 import platform
+import re
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +31,7 @@ from asp_gym.errors import EXIT_CHECKPOINT, AspGymError
 from asp_gym.files import atomic_path
 from asp_gym.files import check_output_file as _check_output_file
 
-__all__ = ["CHECKPOINT_FORMAT", "CHECKPOINT_VERSION", "CheckpointError", "CheckpointNotFoundError", "read_payload",
+__all__ = ["CHECKPOINT_FORMAT", "CHECKPOINT_VERSION", "CheckpointError", "CheckpointNotFoundError", "read_payload", "read_plain",
            "save_checkpoint",
            "load_checkpoint", "library_versions", "check_output_file", "robot_to_plain", "robot_from_plain",
            "same_robot"]
@@ -121,6 +124,39 @@ def save_checkpoint(path: str | os.PathLike, model: GraphAssemblyNetwork, meta: 
     return path
 
 
+def read_plain(path: str | os.PathLike, what: str) -> Any:
+    """``torch.load`` of a file of plain data (tensors, numbers, strings, lists, dicts), safely: with
+    ``weights_only=True`` nothing in the file runs, and a file that needs more is refused.
+
+    :param path: the file.
+    :param what: what the file is, for the message (``"asp_gym.bc checkpoint"``).
+    :raises CheckpointError: (a ValueError) one line naming the file and what is wrong with it: empty or
+        truncated, not a ``torch.save`` file, or holding pickled objects other than plain data (never
+        PyTorch's advice to load it unsafely).
+    """
+    try:
+        with warnings.catch_warnings():  # e.g. "Detected pickle protocol 4": the error below says it all
+            warnings.simplefilter("ignore")
+            return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # corrupt, truncated, or holding non-allowlisted objects
+        raise CheckpointError(f"{path}: not a readable {what}: {_load_problem(exc)}") from None
+
+
+def _load_problem(exc: Exception) -> str:
+    """What is wrong with a file ``torch.load(weights_only=True)`` refused, in the user's terms."""
+    text = str(exc)
+    if isinstance(exc, pickle.UnpicklingError) or "weights_only" in text or "Weights only" in text:
+        found = re.search(r"Unsupported global: GLOBAL ([\w.]+)", text)
+        obj = f" ({found.group(1)})" if found else ""
+        return (f"it holds pickled objects{obj} other than tensors and plain data, which a checkpoint never "
+                "does; refused without running them (write the file with this package's save())")
+    if isinstance(exc, EOFError) or not text.strip():
+        return "the file is empty or truncated (rewrite it, or copy it again)"
+    if "central directory" in text or "PytorchStreamReader" in text or "zip archive" in text:
+        return "the file is truncated or corrupt (not a complete torch.save archive; rewrite or copy it again)"
+    return f"not a torch.save file of plain data ({type(exc).__name__}: {_first_line(exc)})"
+
+
 def read_payload(path: str | os.PathLike, fmt: str, version: int, what: str,
                  hints: dict[str, str] | None = None) -> dict[str, Any]:
     """Read a ``torch.save`` dict of plain data safely (``weights_only=True``: nothing in the file runs) and
@@ -140,11 +176,7 @@ def read_payload(path: str | os.PathLike, fmt: str, version: int, what: str,
         raise CheckpointError(f"{path}: is a directory, not a {what} file")
     if not path.is_file():
         raise CheckpointNotFoundError(f"{path}: no such {what} file")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # corrupt, truncated, or holding non-allowlisted objects
-        raise CheckpointError(f"{path}: not a readable {fmt} {what} ({type(exc).__name__}: "
-                              f"{_first_line(exc)})") from None
+    payload = read_plain(path, f"{fmt} {what}")
     if not isinstance(payload, dict) or payload.get("format") != fmt:
         got = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
         hint = (hints or {}).get(got, "") if isinstance(got, str) else ""

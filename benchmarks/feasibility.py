@@ -165,9 +165,11 @@ class Components:
         if "validity" not in self._cache:
             import torch
 
+            from agents.checkpoint import read_plain
+
             path = self.dir / "validity.pt"
             if path.is_file():
-                vm = ValidityModel.from_plain(torch.load(path, weights_only=True))
+                vm = ValidityModel.from_plain(read_plain(path, "cached validity model (delete it to refit)"))
             else:
                 cfg = ValidityModelConfig() if self.args.validity_min_steps is None else \
                     ValidityModelConfig(min_steps=self.args.validity_min_steps)

@@ -1,5 +1,7 @@
 """Checkpoints: round trip, errors, and checkpoints written before the rename (issue 9)."""
 
+import collections
+import pickle
 from pathlib import Path
 
 import numpy as np
@@ -7,9 +9,10 @@ import pytest
 import torch
 
 import agents
-from agents import BCPolicy, GraphAssemblyNetwork, SearchConfig, TrainConfig, network_config
-from agents.checkpoint import check_output_file
+from agents import BCPolicy, GraphAssemblyNetwork, SearchConfig, TrainConfig, cli, network_config
+from agents.checkpoint import CheckpointError, check_output_file, load_checkpoint
 from agents.validity_model import ValidityModel, ValidityModelConfig
+from asp_gym.errors import EXIT_CHECKPOINT
 
 
 def test_checkpoint_round_trip(tmp_path, toy_records):
@@ -182,3 +185,38 @@ def test_a_failed_save_leaves_the_old_checkpoint(tmp_path, monkeypatch):
     with pytest.raises(OSError, match="No space left"):
         agents.save_checkpoint(path, m)
     assert path.read_bytes() == old and sorted(p.name for p in tmp_path.iterdir()) == ["m.pt"]
+
+
+class _NotPlainData:
+    """A class a pickled checkpoint could name: refused by the safe loader."""
+
+
+def _unreadable_files(tmp_path: Path) -> dict[str, Path]:
+    torch.save({"format": "asp_gym.bc", "version": 1, "x": torch.zeros(3)}, tmp_path / "whole.pt")
+    whole = (tmp_path / "whole.pt").read_bytes()
+    files = {"empty": b"", "truncated": whole[: len(whole) // 2],
+             "legacy pickle": pickle.dumps(collections.OrderedDict(a=1), protocol=4)}
+    paths = {}
+    for name, data in files.items():
+        paths[name] = tmp_path / f"{name.replace(' ', '_')}.pt"
+        paths[name].write_bytes(data)
+    paths["pickled object"] = tmp_path / "object.pt"
+    torch.save({"format": "asp_gym.bc", "version": 1, "meta": _NotPlainData()}, paths["pickled object"])
+    return paths
+
+
+@pytest.mark.parametrize("kind", ["empty", "truncated", "legacy pickle", "pickled object"])
+def test_an_unreadable_checkpoint_is_one_line_that_never_advises_unsafe_loading(tmp_path, capsys, kind):
+    # issue 19 item 11: the message quoted PyTorch's advice to retry with weights_only=False
+    path = _unreadable_files(tmp_path)[kind]
+    with pytest.raises(CheckpointError) as exc:
+        load_checkpoint(path)
+    text = str(exc.value)
+    assert text.startswith(f"{path}: not a readable asp_gym.bc checkpoint: ") and "\n" not in text
+    assert "weights_only" not in text and "trust" not in text.lower() and "\x1b" not in text
+    expected = {"empty": "empty or truncated", "truncated": "truncated or corrupt",
+                "legacy pickle": "pickled objects", "pickled object": "_NotPlainData"}[kind]
+    assert expected in text
+    assert cli.main(["evaluate", str(path), "--episodes", "1"]) == EXIT_CHECKPOINT  # no warning line either
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("asp-gym evaluate: error: ") and "weights_only" not in err
