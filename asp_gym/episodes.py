@@ -139,8 +139,9 @@ class EpisodePool:
 
     def _check_size(self, n: int, i: int) -> None:
         if n > self.max_parts:
-            raise ValueError(f"{self.where}[{i}]: assembly has {n} parts > max_parts={self.max_parts}; "
-                             f"make the env with max_parts>={n} or leave such assemblies out")
+            raise ValueError(f"{self.where}[{i}]: the assembly has {n} parts, more than this env's max_parts="
+                             f"{self.max_parts}; make the env with max_parts={n} (or more) or leave such "
+                             "assemblies out")
 
     def draw(self, rng: np.random.Generator) -> int:
         """A uniformly drawn item index."""
@@ -175,7 +176,9 @@ def resolve_item(item: Any, where: str) -> tuple[Assembly, ValidityTable | None]
     if not isinstance(table, ValidityTable):
         raise TypeError(f"{where}.table: expected an asp_gym.ValidityTable, got {type(table).__name__}")
     if table.num_parts != assembly.num_parts:
-        raise ValueError(f"{where}: the table has {table.num_parts} parts, the assembly {assembly.num_parts}")
+        raise ValueError(f"{where}: its validity table is for a {table.num_parts}-part assembly but the assembly "
+                         f"has {assembly.num_parts} parts; pass the table built for this assembly (a dataset "
+                         "record carries both) or the bare Assembly (the env builds its table)")
     return assembly, table
 
 

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import os
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -13,6 +15,7 @@ from gymnasium import spaces
 from asp_gym.assembly import MAX_ASSEMBLY_PARTS, Assembly
 from asp_gym.core import FailureReason, ValidityTable, parts_from_state
 from asp_gym.episodes import EpisodeItem, EpisodePool, build_pool, is_item_with_table, resolve_item
+from asp_gym.errors import InputFileError
 from asp_gym.features import part_workspace_cm, surface_contact_cm, surface_workspace_m
 from asp_gym.generator import AssemblyGenerator
 from asp_gym.graph import MAX_DISTANCE_CM, AssemblyGraph
@@ -21,7 +24,9 @@ from asp_gym.sim.robot import RobotSpec, get_robot
 
 __all__ = ["AssemblySeqEnv"]
 
-AssemblySource = Sequence[EpisodeItem] | Callable[[np.random.Generator], Assembly] | None
+AssemblySource = Sequence[EpisodeItem] | Callable[[np.random.Generator], Assembly] | str | os.PathLike | None
+
+_RESET_OPTION = "reset(options={'assembly': ...})"  # how the messages name an assembly passed to reset
 
 
 class AssemblySeqEnv(gym.Env):
@@ -77,7 +82,9 @@ class AssemblySeqEnv(gym.Env):
     of ``min_parts``..``max_parts`` parts (a natural mix of feasible and infeasible assemblies).
     Items of a sequence (and ``options["assembly"]``) may carry their validity table: any object with
     ``.assembly`` and ``.table`` (:class:`asp_gym.episodes.AssemblyWithTable`, e.g. the records of
-    ``experts.load_dataset(path)`` or a split of it); then no MuJoCo check runs at reset. With
+    ``experts.load_dataset(path)`` or a split of it); then no MuJoCo check runs at reset. A path (``str``
+    or ``os.PathLike``) names one assembly JSON file (every episode is that assembly); a dataset directory
+    is refused with the hint to pass ``experts.load_dataset(path)`` (asp_gym does not read datasets). With
     ``pool_size=N`` and no ``assemblies``, N generated assemblies and their tables are built up front
     (:func:`asp_gym.episodes.build_pool`, in worker processes) and episodes are drawn from them.
 
@@ -104,8 +111,8 @@ class AssemblySeqEnv(gym.Env):
     ## Arguments
     :param min_parts: smallest assembly of the default generator.
     :param max_parts: padding size of the observation/action spaces and largest generated assembly.
-    :param assemblies: the episode source (see Starting State); each assembly must have at most
-        ``max_parts`` parts.
+    :param assemblies: the episode source (see Starting State: a sequence, a sampler, or an assembly JSON
+        file's path); each assembly must have at most ``max_parts`` parts.
     :param robot: a :class:`asp_gym.sim.RobotSpec` or registered robot name (default: the robot of
         ``assemblies`` when it records one, like an expert dataset, else ``"iiwa7"``); a robot other
         than the one a dataset's tables were built for raises ValueError.
@@ -217,14 +224,20 @@ class AssemblySeqEnv(gym.Env):
             return None, gen.sample
         if callable(assemblies):
             return None, assemblies
-        if isinstance(assemblies, (Assembly, str)) or is_item_with_table(assemblies):
+        if isinstance(assemblies, (str, os.PathLike)):
+            assembly = _assembly_from_path(assemblies)
+            self._check_size(assembly, os.fspath(assemblies))
+            return EpisodePool([assembly], self.max_parts), None
+        if isinstance(assemblies, Assembly) or is_item_with_table(assemblies):
             raise TypeError(f"assemblies: expected a sequence of assemblies (or of records), got one "
                             f"{type(assemblies).__name__}; wrap it in a list")
         return EpisodePool(assemblies, self.max_parts), None
 
     def _check_size(self, assembly: Assembly, where: str) -> None:
-        if assembly.num_parts > self.max_parts:
-            raise ValueError(f"{where}: assembly has {assembly.num_parts} parts > max_parts={self.max_parts}")
+        n = assembly.num_parts
+        if n > self.max_parts:
+            raise ValueError(f"{where}: the assembly has {n} parts, more than this env's max_parts="
+                             f"{self.max_parts}; make the env with max_parts={n} (or more)")
 
     @property
     def checker(self):
@@ -263,7 +276,7 @@ class AssemblySeqEnv(gym.Env):
             if cached is None:
                 cached = self._pool_static[i] = self._build_static_obs(assembly)
         else:
-            where = "options['assembly']" if item is not None else "the sampler's assembly"
+            where = _RESET_OPTION if item is not None else "the assemblies= sampler's assembly"
             assembly, table = resolve_item(self._source(self.np_random) if item is None else item, where)
             self._check_size(assembly, where)
             if table is None:
@@ -444,6 +457,19 @@ def _assembled_flags(n: int) -> np.ndarray | None:
         table = _FLAG_TABLES[n] = ((states >> np.arange(n)[None, :]) & 1).astype(np.float32)
         table.setflags(write=False)
     return table
+
+
+def _assembly_from_path(path: str | os.PathLike) -> Assembly:
+    """The assembly of an ``assemblies=`` path: an assembly JSON file (a dataset directory is refused)."""
+    p, text = Path(path), os.fspath(path)
+    if p.is_dir() and (p / "manifest.json").is_file():
+        raise InputFileError(f"assemblies={text!r}: a dataset directory, which the env does not read (asp_gym "
+                             f"does not load datasets): pass assemblies=experts.load_dataset({text!r}), whose "
+                             "records carry their validity tables")
+    if p.is_dir():
+        raise InputFileError(f"assemblies={text!r}: a directory, not an assembly JSON file (nor an expert "
+                             "dataset: no manifest.json)")
+    return Assembly.from_file(p)  # missing, unreadable or invalid: one line naming the file
 
 
 def _episode_robot(assemblies: AssemblySource, robot: RobotSpec | str | None) -> RobotSpec:

@@ -12,6 +12,7 @@ from gymnasium.utils.env_checker import check_env
 from toys import synthetic_table, toy_assemblies
 
 import asp_gym  # noqa: F401
+from asp_gym import InputFileError, InvalidAssemblyError
 from asp_gym.envs.assembly_seq import AssemblySeqEnv
 from asp_gym.episodes import EpisodePool, PooledAssembly, build_pool, is_item_with_table
 from asp_gym.features import surface_contact_cm, surface_workspace_m
@@ -125,7 +126,8 @@ def test_same_observations_as_bare_assemblies_with_mujoco_tables():
 def test_item_errors(pooled):
     with pytest.raises(TypeError, match=r"assemblies\[1\]: expected an Assembly or an object with .assembly"):
         AssemblySeqEnv(assemblies=[pooled[0], "not an assembly"])
-    with pytest.raises(ValueError, match=r"assemblies\[0\]: assembly has 4 parts > max_parts=3"):
+    with pytest.raises(ValueError, match=r"assemblies\[0\]: the assembly has 4 parts, more than this env's max_parts=3; make the env "
+                                         r"with max_parts=4"):
         AssemblySeqEnv(assemblies=[pooled[2]], max_parts=3)
     with pytest.raises(ValueError, match="empty sequence"):
         AssemblySeqEnv(assemblies=[])
@@ -133,10 +135,46 @@ def test_item_errors(pooled):
         AssemblySeqEnv(assemblies=pooled[0])
     bad = LazyRecord(pooled[0].assembly, pooled[2].table)  # a 4-part table for a 3-part assembly
     env = AssemblySeqEnv(assemblies=[bad])
-    with pytest.raises(ValueError, match=r"assemblies\[0\]: the table has 4 parts, the assembly 3"):
+    with pytest.raises(ValueError, match=r"assemblies\[0\]: its validity table is for a 4-part assembly but the assembly has 3"):
         env.reset(seed=0)
-    with pytest.raises(TypeError, match=r"options\['assembly'\]: expected an Assembly"):
+    with pytest.raises(TypeError, match=r"reset\(options=\{'assembly': ...\}\): expected an Assembly"):
         env.reset(options={"assembly": 3})
+
+
+def test_a_too_large_assembly_given_to_reset_is_named_in_the_users_terms(pooled):
+    # issue 19 item 11: the message said "options['assembly']: assembly has 4 parts > max_parts=3"
+    env = AssemblySeqEnv(max_parts=3)
+    with pytest.raises(ValueError) as exc:
+        env.reset(options={"assembly": pooled[2].assembly})
+    assert str(exc.value) == ("reset(options={'assembly': ...}): the assembly has 4 parts, more than this env's "
+                              "max_parts=3; make the env with max_parts=4 (or more)")
+    with pytest.raises(ValueError, match=r"^reset\(options=\{'assembly': ...\}\): its validity table is for a "
+                                         r"4-part assembly but the assembly has 3 parts; pass the table built"):
+        AssemblySeqEnv().reset(options={"assembly": LazyRecord(pooled[0].assembly, pooled[2].table)})
+
+
+def test_assemblies_may_be_an_assembly_file_and_a_dataset_path_says_what_to_pass(pooled, tmp_path):
+    # issue 19 item 11: gym.make(..., assemblies=Path("d")) raised "'PosixPath' object is not iterable"
+    a = pooled[2].assembly
+    (tmp_path / "a.json").write_text(a.to_json())
+    for src in (tmp_path / "a.json", str(tmp_path / "a.json")):
+        env = gym.make("AssemblySeq-v0", assemblies=src)
+        env.reset(seed=0)
+        assert env.unwrapped.assembly == a
+    with pytest.raises(ValueError, match=r"a.json: the assembly has 4 parts, more than this env's max_parts=3"):
+        gym.make("AssemblySeq-v0", assemblies=tmp_path / "a.json", max_parts=3)
+    data = tmp_path / "d"
+    data.mkdir()
+    (data / "manifest.json").write_text("{}")
+    with pytest.raises(InputFileError) as exc:
+        gym.make("AssemblySeq-v0", assemblies=data)
+    assert str(exc.value) == (f"assemblies={str(data)!r}: a dataset directory, which the env does not read "
+                              f"(asp_gym does not load datasets): pass assemblies=experts.load_dataset("
+                              f"{str(data)!r}), whose records carry their validity tables")
+    with pytest.raises(InputFileError, match="a directory, not an assembly JSON file"):
+        gym.make("AssemblySeq-v0", assemblies=str(tmp_path))
+    with pytest.raises(InvalidAssemblyError, match="nothing.json: no such file"):
+        gym.make("AssemblySeq-v0", assemblies=tmp_path / "nothing.json")
 
 
 def test_robot_comes_from_the_source(pooled):
