@@ -30,6 +30,7 @@ import dataclasses
 import hashlib
 import os
 import socket
+import sys
 import tempfile
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
@@ -118,13 +119,18 @@ def check_backend(backend: Any, address: Any) -> None:
     if address != "auto":
         host, port = _host_port(address)
         try:
-            socket.create_connection((host, port), timeout=PROBE_TIMEOUT_S).close()
+            answers = _answers_grpc(host, port)
         except OSError as exc:
             raise ConnectionError(f"address={address!r}: no Ray cluster answers there ({exc}); start one with "
                                   "`ray start --head` on that machine and pass the address it prints, or omit "
                                   "the address for a local cluster") from None
+        if not answers:  # Ray would retry for minutes, logging three lines a round, before giving up
+            raise ConnectionError(f"address={address!r}: something listens there, but not a Ray cluster (no gRPC "
+                                  f"answer within {PROBE_TIMEOUT_S:g} s); check the port `ray start --head` "
+                                  "printed, or omit the address for a local cluster")
     try:
-        ray.init(address=address, logging_level="WARNING", log_to_driver=True)
+        with _stderr_shown_only_on_success():
+            ray.init(address=address, logging_level="WARNING", log_to_driver=True)
     except ConnectionError as exc:
         raise ConnectionError(f"address={address!r}: {_first_line(exc)}; start a cluster with `ray start "
                               "--head`, or omit the address for a local cluster") from None
@@ -141,6 +147,57 @@ def _disconnect() -> None:
         import ray
 
         ray.shutdown()
+
+
+# The client connection preface of HTTP/2 (RFC 9113, section 3.4) and an empty SETTINGS frame: a gRPC server
+# (Ray's GCS, or a Ray Client server) answers with its own SETTINGS frame.
+_HTTP2_PREFACE = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + bytes([0, 0, 0, 4, 0, 0, 0, 0, 0])
+_HTTP2_SETTINGS = 4
+
+
+def _answers_grpc(host: str, port: int) -> bool:
+    """Whether a gRPC (HTTP/2) server answers at ``host:port`` within :data:`PROBE_TIMEOUT_S`.
+
+    :raises OSError: when nothing accepts a TCP connection there.
+    """
+    with socket.create_connection((host, port), timeout=PROBE_TIMEOUT_S) as conn:
+        try:
+            conn.sendall(_HTTP2_PREFACE)
+            head = b""
+            while len(head) < 9:  # a frame header: length (3 bytes), type, flags, stream id (4)
+                chunk = conn.recv(9 - len(head))
+                if not chunk:
+                    return False
+                head += chunk
+        except OSError:  # a timeout, or the peer reset the connection
+            return False
+    return head[3] == _HTTP2_SETTINGS
+
+
+@contextlib.contextmanager
+def _stderr_shown_only_on_success() -> Iterator[None]:
+    """Hold back what is written to file descriptor 2 (Ray's C++ core logs there directly) while the block
+    runs: written out after it when it succeeds, dropped when it raises (the one-line error says it all)."""
+    try:
+        saved = os.dup(2)
+    except OSError:  # no stderr to redirect
+        yield
+        return
+    succeeded = False
+    with tempfile.TemporaryFile() as held:
+        try:
+            sys.stderr.flush()
+            os.dup2(held.fileno(), 2)
+            yield
+            succeeded = True
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+        held.seek(0)
+        data = held.read() if succeeded else b""
+    if data:
+        os.write(2, data)
 
 
 def _first_line(exc: BaseException) -> str:

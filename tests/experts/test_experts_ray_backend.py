@@ -12,6 +12,7 @@ import hashlib
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -125,6 +126,25 @@ def test_cli_unreachable_address_is_one_line_and_writes_nothing(tmp_path):
     assert proc.returncode == exit_code_for(ConnectionError()), proc.stderr[-2000:]  # an OS error (no cluster)
     assert proc.stderr.startswith("asp-gym generate: error: address='127.0.0.1:1': no Ray cluster answers")
     assert "ray start --head" in proc.stderr and proc.stderr.count("\n") == 1 and not out.exists()
+
+
+def test_cli_address_where_no_ray_listens_is_one_line_without_rays_log(tmp_path):
+    # issue 19 item 11: ray.init retried a port that accepts TCP but is no Ray cluster for minutes, printing
+    # three lines of Ray's C++ log per round before its error
+    listener = socket.create_server(("127.0.0.1", 0))  # accepts connections (the kernel's backlog), says nothing
+    out = tmp_path / "never"
+    try:
+        port = listener.getsockname()[1]
+        proc = subprocess.run(_cli("generate", str(out), "--num", "10", "--backend", "ray", "--address",
+                                   f"127.0.0.1:{port}", "--no-progress"), env=_env(), capture_output=True,
+                              text=True, timeout=90)
+    finally:
+        listener.close()
+    assert proc.returncode == exit_code_for(ConnectionError()), proc.stderr[-2000:]
+    assert proc.stderr == (f"asp-gym generate: error: address='127.0.0.1:{port}': something listens there, but "
+                           "not a Ray cluster (no gRPC answer within 5 s); check the port `ray start --head` "
+                           "printed, or omit the address for a local cluster\n")
+    assert not out.exists()
 
 
 @pytest.mark.parametrize(("kwargs", "match"), [
