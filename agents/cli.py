@@ -17,10 +17,12 @@ dataclasses (:class:`~agents.train.TrainConfig`, :class:`~agents.model.NetworkCo
 
 A user error prints one line ``asp-gym COMMAND: error: ...`` and exits with the status of its class (2 a
 bad argument, 3 a bad input file, 4 a dataset, 5 a checkpoint, 6 an output path, 7 a busy dataset, 8 no
-rendering; see :mod:`asp_gym.errors`); Ctrl-C prints one line and exits 130; ``--debug`` shows the
-traceback instead. This holds for every subcommand registered in :func:`build_parser`, since
-:func:`main` runs them all through :func:`asp_gym.cli.run`. Arguments and output paths are checked before
-a dataset or checkpoint is loaded.
+rendering; see :mod:`asp_gym.errors`); a usage error is one line with a hint at ``--help``; Ctrl-C
+prints one line and exits 130, also while the modules load (this module's top imports only what the
+interpreter has loaded: keep it so, the heavy imports belong in the functions); ``--debug`` shows the
+traceback instead. This holds for every subcommand registered in :func:`build_parser`, since :func:`main`
+runs them all through :func:`asp_gym.cli.run`. Arguments and output paths are checked before a dataset
+or checkpoint is loaded.
 """
 
 from __future__ import annotations

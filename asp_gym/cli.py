@@ -5,8 +5,9 @@ command (``agents.cli:main``) gathers these with the experts' and agents' subcom
 Errors: a subcommand raises; :func:`run` prints one line ``asp-gym COMMAND: error: MESSAGE`` on stderr
 and returns the exit status of the error's class (:func:`asp_gym.errors.exit_code_for`: 2 a bad argument,
 3 a bad input file, 4 a dataset, 5 a checkpoint, 6 an output path, 7 a busy dataset, 8 no rendering,
-10 another OS error, 1 a bug). Ctrl-C prints one line and exits 130. ``--debug`` (before or after the
-subcommand) shows the traceback instead.
+10 another OS error, 1 a bug). A usage error is one line ``PROG: error: MESSAGE (see 'PROG --help')`` (exit
+status 2). Ctrl-C prints one line and exits 130. ``--debug`` (before or after the subcommand) shows the
+traceback instead.
 """
 
 from __future__ import annotations
