@@ -31,7 +31,7 @@ lint: $(STAMP)
 	$(BIN)/ruff check asp_gym experts agents benchmarks tests
 
 bench: $(STAMP)
-	$(BIN)/python benchmarks/env_throughput.py
+	$(BIN)/python -m benchmarks.env_throughput
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -15,7 +15,8 @@ Sequence prediction
       ``|REL| < k``.
 
 Feasibility prediction
-    * ROC AUC (:func:`roc_auc`; feasible = positive).
+    * ROC AUC (:func:`roc_auc`; feasible = positive), overall or against each kind of infeasibility
+      separately (:func:`roc_auc_per_kind`).
 
 ``retrieved`` arguments accept items with ``.sequence`` and ``.score`` (a
 :class:`~agents.planner.PlannedSequence`) or ``(sequence, score)`` pairs.
@@ -37,6 +38,7 @@ __all__ = [
     "ir_pr_auc",
     "precision_at_k",
     "roc_auc",
+    "roc_auc_per_kind",
     "SequenceMetrics",
     "sequence_metrics",
     "SizeReport",
@@ -161,6 +163,21 @@ def roc_auc(labels: Sequence[int], scores: Sequence[float]) -> float:
     if y.size == 0 or y.min() == y.max():
         return float("nan")
     return float(roc_auc_score(y, np.asarray(scores, dtype=float)))
+
+
+def roc_auc_per_kind(scores: Sequence[float], labels: Sequence[int], kinds: Sequence[str]) -> dict[str, float]:
+    """ROC AUC of the feasible items against only the infeasible ones of each kind.
+
+    :param scores: feasibility scores (higher = more likely feasible).
+    :param labels: 1 = feasible, 0 = infeasible.
+    :param kinds: each item's kind, ``"feasible"`` for the feasible ones (e.g.
+        :func:`experts.infeasibility_kinds`).
+    :returns: ``{kind: ROC AUC}`` for every kind but ``"feasible"``, in sorted order (``nan`` for a kind
+        when there are no feasible items).
+    """
+    s, y, k = np.asarray(scores), np.asarray(labels), np.asarray(kinds)
+    return {kind: roc_auc(y[(k == kind) | (y == 1)], s[(k == kind) | (y == 1)])
+            for kind in sorted(set(k.tolist())) if kind != "feasible"}
 
 
 # --------------------------------------------------------------------------------------- aggregation

@@ -138,27 +138,6 @@ def _parse_sequence(text: str) -> tuple[int, ...]:
     return seq
 
 
-def _first_valid_order(table) -> tuple[int, ...] | None:
-    """A complete valid placement order of ``table``'s assembly, by depth-first search over the pure core
-    (lowest part index first; dead-end states are remembered), or None if there is none."""
-    dead: set[int] = set()
-
-    def search(state: int) -> list[int] | None:
-        if state == table.full_state:
-            return []
-        if state in dead:
-            return None
-        for a in table.valid_action_list(state):
-            rest = search(state | (1 << a))
-            if rest is not None:
-                return [a, *rest]
-        dead.add(state)
-        return None
-
-    order = search(0)
-    return None if order is None else tuple(order)
-
-
 def _or(value, default):
     return default if value is None else value
 
@@ -208,7 +187,7 @@ def _render_gif(args: argparse.Namespace, out: Path) -> int:
     checker = PlacementChecker(args.robot)
     table = checker.table(a)
     if seq is None:
-        seq = _first_valid_order(table)
+        seq = table.first_valid_order()
         if seq is None:
             raise ValueError(f"{args.assembly}: no complete valid placement order exists for robot "
                              f"{checker.robot.name!r} (every order reaches a dead end); pass --sequence to "

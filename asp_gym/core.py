@@ -213,6 +213,33 @@ class ValidityTable:
             s |= 1 << a
         return s == self.full_state
 
+    def first_valid_order(self, target: int | None = None) -> tuple[int, ...] | None:
+        """The lexicographically smallest valid order that places exactly the parts of ``target``, or None
+        when no valid order does.
+
+        Depth-first search over the subsets of ``target`` (lowest part index first; dead states are
+        remembered, so each state is expanded at most once).
+
+        :param target: bitmask of the parts to place (None: every part, i.e. a complete order).
+        """
+        goal = self.full_state if target is None else int(target)
+        dead: set[int] = set()
+
+        def search(state: int) -> list[int] | None:
+            if state == goal:
+                return []
+            if state in dead:
+                return None
+            for a in parts_from_state(self.valid_actions(state) & goal):
+                rest = search(state | (1 << a))
+                if rest is not None:
+                    return [a, *rest]
+            dead.add(state)
+            return None
+
+        order = search(0)
+        return None if order is None else tuple(order)
+
     # ------------------------------------------------------------------ serialisation
     def to_arrays(self) -> dict[str, np.ndarray]:
         return {

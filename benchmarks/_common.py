@@ -20,8 +20,6 @@ from typing import Any
 
 import numpy as np
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-
 THESIS_SEQ_AUC = {5: 0.96, 6: 0.93, 7: 0.97}
 """Thesis Fig. 5.3: complete-sequence mean AUC of the baseline (4-fold CV)."""
 THESIS_MANY_TO_ONE_DROP = 0.046
@@ -224,8 +222,9 @@ def _write_text_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def command_line(script: str, argv: Sequence[str] | None) -> str:
-    """The command that produced a result (``--results-dir`` left out: it says where, not what)."""
+def command_line(module: str, argv: Sequence[str] | None) -> str:
+    """The command that produced a result, ``.venv/bin/python -m <module> <args>`` (``module`` such as
+    ``"benchmarks.feasibility"``; ``--results-dir`` left out: it says where, not what)."""
     args = list(sys.argv[1:] if argv is None else argv)
     keep, skip = [], False
     for a in args:
@@ -238,7 +237,7 @@ def command_line(script: str, argv: Sequence[str] | None) -> str:
         if a.startswith("--results-dir="):
             continue
         keep.append(a)
-    return " ".join([".venv/bin/python", script, *keep])
+    return " ".join([".venv/bin/python", "-m", module, *keep])
 
 
 def plt():

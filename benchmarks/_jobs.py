@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import _common as C  # benchmarks/ is sys.path[0] when a script here runs
+from benchmarks import _common as C
 
 __all__ = ["JobArgs", "Job", "run_jobs", "cached_jobs"]
 

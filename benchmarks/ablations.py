@@ -19,7 +19,7 @@ aggregates; ``--backend ray`` runs each study's jobs concurrently as Ray tasks, 
 
 Run (the default budget: the presets on 4000 assemblies, at most 10 epochs each)::
 
-    .venv/bin/python benchmarks/ablations.py --dataset runs/data/default20k --threads 1
+    .venv/bin/python -m benchmarks.ablations --dataset runs/data/default20k --threads 1
 """
 
 from __future__ import annotations
@@ -27,11 +27,11 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass, field, replace
 
-import _common as C  # benchmarks/ is sys.path[0] when a script here runs
-import _jobs as J
 import numpy as np
 
 from agents import FeatureConfig, NetworkConfig, network_config
+from benchmarks import _common as C
+from benchmarks import _jobs as J
 
 NAME = "ablations"
 CACHE_VERSION = 2
@@ -341,7 +341,7 @@ def main(argv=None) -> int:
     preset_ids(args.variants)  # fail on an unknown preset before any work
     res = run(args)
     md, figs = report(args, res)
-    C.write_outputs(name, args, res, md, figs, C.command_line("benchmarks/ablations.py", argv))
+    C.write_outputs(name, args, res, md, figs, C.command_line("benchmarks.ablations", argv))
     return 0
 
 

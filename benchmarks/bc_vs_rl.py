@@ -22,16 +22,16 @@ Every evaluation episode runs in ``AssemblySeq-v0``. Writes ``benchmarks/results
 ``bc_vs_rl_*.png``; models and per-job results go to ``--out`` (reused by reruns with the same settings).
 The default budgets are meant for the shared 2-core machine, two processes (one per core) then a report::
 
-    .venv/bin/python benchmarks/bc_vs_rl.py --only expert,masked_random,bc_100,bc_400,bc_1600,maskable_ppo_graph_bc,ppo_graph,natural_nofilter,natural_filter &
-    .venv/bin/python benchmarks/bc_vs_rl.py --only maskable_ppo_graph,dqn_graph,maskable_ppo_mlp,ppo_mlp,dqn_mlp
-    .venv/bin/python benchmarks/bc_vs_rl.py --report-only
+    .venv/bin/python -m benchmarks.bc_vs_rl --only expert,masked_random,bc_100,bc_400,bc_1600,maskable_ppo_graph_bc,ppo_graph,natural_nofilter,natural_filter &
+    .venv/bin/python -m benchmarks.bc_vs_rl --only maskable_ppo_graph,dqn_graph,maskable_ppo_mlp,ppo_mlp,dqn_mlp
+    .venv/bin/python -m benchmarks.bc_vs_rl --report-only
 
 ``--long`` trains every RL baseline for 1M env steps (hours on this machine). The committed longer run of
 MaskablePPO + graph extractor (``bc_vs_rl_long``; ``bc_1600``, ``expert`` and ``masked_random`` copied from
 the default run's jobs) is::
 
-    .venv/bin/python benchmarks/bc_vs_rl.py --only maskable_ppo_graph --graph-steps 500000 --curve-points 20 --name long --out runs/bc_vs_rl_long
-    .venv/bin/python benchmarks/bc_vs_rl.py --report-only --graph-steps 500000 --curve-points 20 --name long --out runs/bc_vs_rl_long
+    .venv/bin/python -m benchmarks.bc_vs_rl --only maskable_ppo_graph --graph-steps 500000 --curve-points 20 --name long --out runs/bc_vs_rl_long
+    .venv/bin/python -m benchmarks.bc_vs_rl --report-only --graph-steps 500000 --curve-points 20 --name long --out runs/bc_vs_rl_long
 """
 
 from __future__ import annotations
@@ -41,8 +41,9 @@ import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-import _common as C  # benchmarks/ is sys.path[0] when a script here runs
 import numpy as np
+
+from benchmarks import _common as C
 
 RL_ARMS = ("maskable_ppo_graph", "maskable_ppo_graph_bc", "ppo_graph", "dqn_graph", "maskable_ppo_mlp", "ppo_mlp",
            "dqn_mlp")
@@ -507,7 +508,7 @@ def main(argv=None) -> int:
     res["seconds"] = time.perf_counter() - t0
     md = report(args, C.as_plain(res))
     name = C.result_name("bc_vs_rl", args.name or ("quick" if args.quick else ""))
-    C.write_outputs(name, args, C.as_plain(res), md, figures(C.as_plain(res)), C.command_line("benchmarks/bc_vs_rl.py", argv))
+    C.write_outputs(name, args, C.as_plain(res), md, figures(C.as_plain(res)), C.command_line("benchmarks.bc_vs_rl", argv))
     return 0
 
 

@@ -13,7 +13,7 @@ held-out feasible assemblies:
 
 Writes ``benchmarks/results/default_planner.{json,md}``. Run (about 20 min on one core)::
 
-    .venv/bin/python benchmarks/default_planner.py --threads 1
+    .venv/bin/python -m benchmarks.default_planner --threads 1
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import _common as C  # benchmarks/ is sys.path[0] when a script here runs
+from benchmarks import _common as C
 
 
 @dataclass
@@ -157,7 +157,7 @@ def main(argv=None) -> int:
     res = run(args)
     md = report(args, res)
     C.write_outputs("default_planner", args, C.as_plain(res), md, None,
-                    C.command_line("benchmarks/default_planner.py", argv))
+                    C.command_line("benchmarks.default_planner", argv))
     return 0
 
 

@@ -14,7 +14,7 @@ Prints and saves ``benchmarks/results/env_throughput.{json,md}`` and ``env_throu
 
 Run on one core::
 
-    taskset -c 0 .venv/bin/python benchmarks/env_throughput.py
+    taskset -c 0 .venv/bin/python -m benchmarks.env_throughput
 """
 
 from __future__ import annotations
@@ -23,7 +23,6 @@ import os
 import time
 from dataclasses import asdict, dataclass
 
-import _common as C  # benchmarks/ is sys.path[0] when a script here runs
 import gymnasium as gym
 import numpy as np
 
@@ -31,6 +30,7 @@ import asp_gym
 import experts
 from asp_gym import AssemblyGenerator
 from asp_gym.sim.checker import PlacementChecker
+from benchmarks import _common as C
 
 
 @dataclass
@@ -243,7 +243,7 @@ def main(argv=None) -> dict:
     args = C.parse_args(Args, argv, __doc__.split("\n")[0])
     r = run(args)
     C.write_outputs("env_throughput" + ("_quick" if args.quick else ""), args, r, to_markdown(r),
-                    {"results.png": plot(r)}, C.command_line("benchmarks/env_throughput.py", argv))
+                    {"results.png": plot(r)}, C.command_line("benchmarks.env_throughput", argv))
     return r
 
 

@@ -18,7 +18,7 @@ Prints and saves ``benchmarks/results/episode_throughput.{json,md}`` and ``episo
 
 Run on one core::
 
-    taskset -c 0 .venv/bin/python benchmarks/episode_throughput.py
+    taskset -c 0 .venv/bin/python -m benchmarks.episode_throughput
 """
 
 from __future__ import annotations
@@ -27,13 +27,13 @@ import os
 import time
 from dataclasses import asdict, dataclass
 
-import _common as C  # benchmarks/ is sys.path[0] when a script here runs
 import gymnasium as gym
 import numpy as np
 
 import asp_gym  # noqa: F401  (registers AssemblySeq-v0)
 import experts
 from asp_gym.episodes import build_pool
+from benchmarks import _common as C
 
 TARGET_STEPS_PER_S = 20_000
 TARGET_RESETS_PER_S = 5_000
@@ -223,7 +223,7 @@ def main(argv=None) -> dict:
     args = C.parse_args(Args, argv, __doc__.split("\n")[0])
     r = run(args)
     C.write_outputs("episode_throughput" + ("_quick" if args.quick else ""), args, r, to_markdown(r),
-                    {"rates.png": plot(r)}, C.command_line("benchmarks/episode_throughput.py", argv))
+                    {"rates.png": plot(r)}, C.command_line("benchmarks.episode_throughput", argv))
     return r
 
 

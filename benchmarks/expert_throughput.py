@@ -18,8 +18,8 @@ Writes ``benchmarks/results/expert_throughput.{json,md}`` and ``expert_throughpu
 
 Reproduce the published numbers::
 
-    MUJOCO_GL=egl .venv/bin/python benchmarks/expert_throughput.py            # full run
-    MUJOCO_GL=egl .venv/bin/python benchmarks/expert_throughput.py --quick    # smoke test
+    MUJOCO_GL=egl .venv/bin/python -m benchmarks.expert_throughput            # full run
+    MUJOCO_GL=egl .venv/bin/python -m benchmarks.expert_throughput --quick    # smoke test
 """
 
 from __future__ import annotations
@@ -31,8 +31,9 @@ import statistics
 import time
 from dataclasses import dataclass
 
-import _common as C  # benchmarks/ is sys.path[0] when a script here runs
 import numpy as np
+
+from benchmarks import _common as C
 
 
 @dataclass
@@ -287,7 +288,7 @@ def main(argv=None) -> dict:
     res = run(args)
     md, figs = report(res)
     C.write_outputs("expert_throughput" + ("_quick" if args.quick else ""), args, res, md, figs,
-                    C.command_line("benchmarks/expert_throughput.py", argv))
+                    C.command_line("benchmarks.expert_throughput", argv))
     return res
 
 

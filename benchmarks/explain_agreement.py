@@ -18,8 +18,8 @@ plus the mix of kinds per size and the time per explanation (table given). Write
 ``benchmarks/results/explain_agreement.{json,md}`` and ``explain_agreement_kinds.png`` (``--quick``:
 ``explain_agreement_quick.*``; ``--results-dir`` redirects them)::
 
-    MUJOCO_GL=egl .venv/bin/python benchmarks/explain_agreement.py
-    MUJOCO_GL=egl .venv/bin/python benchmarks/explain_agreement.py --quick    # smoke test
+    MUJOCO_GL=egl .venv/bin/python -m benchmarks.explain_agreement
+    MUJOCO_GL=egl .venv/bin/python -m benchmarks.explain_agreement --quick    # smoke test
 """
 
 from __future__ import annotations
@@ -31,8 +31,9 @@ import statistics
 import time
 from dataclasses import dataclass
 
-import _common as C  # benchmarks/ is sys.path[0] when a script here runs
 import numpy as np
+
+from benchmarks import _common as C
 
 
 @dataclass
@@ -216,7 +217,7 @@ def main(argv=None) -> dict:
     res = run(args)
     md, figs = report(res)
     C.write_outputs("explain_agreement" + ("_quick" if args.quick else ""), args, res, md, figs,
-                    C.command_line("benchmarks/explain_agreement.py", argv))
+                    C.command_line("benchmarks.explain_agreement", argv))
     return res
 
 

@@ -22,7 +22,7 @@ Data (the committed result)::
     for n in 3 5 6 7; do asp-gym generate runs/data/feas_test$n --num 1300 --min-parts $n --max-parts $n \
         --infeasible-fraction 0.5 --seed 1$n --workers 2; done
     asp-gym generate runs/data/natural2k --num 2000 --infeasible-fraction none --seed 2 --workers 2
-    .venv/bin/python benchmarks/feasibility.py
+    .venv/bin/python -m benchmarks.feasibility
 """
 
 from __future__ import annotations
@@ -31,8 +31,9 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import _common as C  # benchmarks/ is sys.path[0] when a script here runs
 import numpy as np
+
+from benchmarks import _common as C
 
 THESIS_TABLE_5_2 = {  # ROC AUC on balanced A_5 / A_6 test sets (thesis Table 5.2)
     "set_size[binary, thesis]": (0.96, 0.98),
@@ -282,7 +283,7 @@ def main(argv=None) -> int:
     args = C.parse_args(Args, argv, __doc__.splitlines()[0])
     C.setup(args.threads)
     name = C.result_name("feasibility", args.name)
-    command = C.command_line("benchmarks/feasibility.py", argv)
+    command = C.command_line("benchmarks.feasibility", argv)
     scorers = _split_names(args.scorers)
     for s in scorers + _split_names(args.wrapper_scorers):
         parse_scorer(s)

@@ -22,7 +22,7 @@ Data: as ``benchmarks/feasibility.py``, plus the balanced training sets::
 
     for n in 5 6; do asp-gym generate runs/data/feas_train$n --num 2500 --min-parts $n --max-parts $n \\
         --infeasible-fraction 0.5 --seed 2$n --workers 2; done
-    .venv/bin/python benchmarks/feasibility_binary.py
+    .venv/bin/python -m benchmarks.feasibility_binary
 """
 
 from __future__ import annotations
@@ -30,9 +30,10 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
-import _common as C  # benchmarks/ is sys.path[0] when a script here runs
 import numpy as np
 from feasibility import _balanced, infeasibility_kinds, roc_auc_per_kind
+
+from benchmarks import _common as C
 
 
 @dataclass
@@ -96,7 +97,7 @@ def main(argv=None) -> int:
     args = C.parse_args(Args, argv, __doc__.splitlines()[0])
     C.setup(args.threads)
     name = C.result_name("feasibility_binary", args.name)
-    command = C.command_line("benchmarks/feasibility_binary.py", argv)
+    command = C.command_line("benchmarks.feasibility_binary", argv)
     natural = experts.load_dataset(args.train_dataset)
     test_all = [r for path in args.test_datasets for r in experts.load_dataset(path)]
     results: dict = {"variants": list(VARIANTS), "by_size": {}}

@@ -17,7 +17,7 @@ Measures, back to back so that both backends see the same load (the runs alterna
 Writes ``benchmarks/results/generation_backends.{json,md}`` (``--quick``: ``generation_backends_quick.*``;
 ``--results-dir`` redirects them). The committed numbers::
 
-    MUJOCO_GL=egl .venv/bin/python benchmarks/generation_backends.py --own-cluster --repeats 5
+    MUJOCO_GL=egl .venv/bin/python -m benchmarks.generation_backends --own-cluster --repeats 5
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import _common as C  # benchmarks/ is sys.path[0] when a script here runs
+from benchmarks import _common as C
 
 
 @dataclass
@@ -285,7 +285,7 @@ def main(argv=None) -> dict:
     args = C.parse_args(Args, argv, __doc__.split("\n\n")[0])
     res = run(args)
     C.write_outputs("generation_backends" + ("_quick" if args.quick else ""), args, res, report(args, res),
-                    command=C.command_line("benchmarks/generation_backends.py", argv))
+                    command=C.command_line("benchmarks.generation_backends", argv))
     return res
 
 

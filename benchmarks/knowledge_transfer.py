@@ -22,7 +22,7 @@ job whose result is stored in ``<out>/jobs/<name>.json`` and reused by a later r
 
 Run (the default budget)::
 
-    .venv/bin/python benchmarks/knowledge_transfer.py --dataset runs/data/default20k --validity --threads 1
+    .venv/bin/python -m benchmarks.knowledge_transfer --dataset runs/data/default20k --validity --threads 1
 """
 
 from __future__ import annotations
@@ -30,9 +30,10 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass, field
 
-import _common as C  # benchmarks/ is sys.path[0] when a script here runs
-import _jobs as J
 import numpy as np
+
+from benchmarks import _common as C
+from benchmarks import _jobs as J
 
 NAME = "knowledge_transfer"
 CACHE_VERSION = 2
@@ -309,7 +310,7 @@ def main(argv=None) -> int:
         print("no job results to report")
         return 0
     md, figs = report(args, res)
-    C.write_outputs(name, args, res, md, figs, C.command_line("benchmarks/knowledge_transfer.py", argv))
+    C.write_outputs(name, args, res, md, figs, C.command_line("benchmarks.knowledge_transfer", argv))
     return 0
 
 

@@ -10,8 +10,8 @@ validity table pruning the search (not model-only). Writes ``benchmarks/results/
 
 Run (the committed result; trains the default policy first when no checkpoint is given)::
 
-    .venv/bin/python benchmarks/planning_time.py --checkpoint runs/sp_relational/models/fold0_validity.pt
-    .venv/bin/python benchmarks/planning_time.py --dataset runs/data/default20k --epochs 8   # or train one
+    .venv/bin/python -m benchmarks.planning_time --checkpoint runs/sp_relational/models/fold0_validity.pt
+    .venv/bin/python -m benchmarks.planning_time --dataset runs/data/default20k --epochs 8   # or train one
 """
 
 from __future__ import annotations
@@ -21,8 +21,9 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import _common as C  # benchmarks/ is sys.path[0] when a script here runs
 import numpy as np
+
+from benchmarks import _common as C
 
 
 @dataclass
@@ -185,7 +186,7 @@ def main(argv=None) -> int:
     res = run(args)
     md, figs = report(args, res)
     name = "planning_time" + (f"_{args.name}" if args.name else "")
-    C.write_outputs(name, args, res, md, figs, C.command_line("benchmarks/planning_time.py", argv))
+    C.write_outputs(name, args, res, md, figs, C.command_line("benchmarks.planning_time", argv))
     return 0
 
 

@@ -24,9 +24,9 @@ The committed results (fold 0 of the 20k dataset; the thesis network is trained 
 fold models ``--models-from`` evaluates)::
 
     .venv/bin/asp-gym generate runs/data/default20k --num 20000 --workers 2     # once
-    .venv/bin/python benchmarks/sequence_prediction.py --dataset runs/data/default20k --max-assemblies 0 \\
+    .venv/bin/python -m benchmarks.sequence_prediction --dataset runs/data/default20k --max-assemblies 0 \\
         --max-folds 1 --epochs 33 --patience 5 --validity --threads 1 --out runs/sp_relational
-    .venv/bin/python benchmarks/sequence_prediction.py --dataset runs/data/default20k --max-assemblies 0 \\
+    .venv/bin/python -m benchmarks.sequence_prediction --dataset runs/data/default20k --max-assemblies 0 \\
         --max-folds 1 --variant thesis --models-from runs/sp_thesis --threads 1 --out runs/sp_thesis_eval \\
         --name thesis
 
@@ -49,9 +49,10 @@ import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-import _common as C  # benchmarks/ is sys.path[0] when a script here runs
-import _jobs as J
 import numpy as np
+
+from benchmarks import _common as C
+from benchmarks import _jobs as J
 
 NAME = "sequence_prediction"
 CACHE_VERSION = 2
@@ -538,7 +539,7 @@ def main(argv=None) -> int:
         print("no fold results to report")
         return 0
     md, figs = report(args, res)
-    C.write_outputs(name, args, res, md, figs, C.command_line("benchmarks/sequence_prediction.py", argv))
+    C.write_outputs(name, args, res, md, figs, C.command_line("benchmarks.sequence_prediction", argv))
     return 0
 
 

@@ -5,8 +5,8 @@ wrote; this script copies them in, between ``<!-- results:begin ... -->`` / ``<!
 markers, so no figure is typed by hand. ``--check`` exits with status 1 when a README is out of date
 (a test runs it)::
 
-    .venv/bin/python benchmarks/summarize.py            # rewrite the sections
-    .venv/bin/python benchmarks/summarize.py --check    # fail if they differ from the result files
+    .venv/bin/python -m benchmarks.summarize            # rewrite the sections
+    .venv/bin/python -m benchmarks.summarize --check    # fail if they differ from the result files
 """
 
 from __future__ import annotations
@@ -323,7 +323,7 @@ def main(argv=None) -> int:
             if not args.check:
                 path.write_text(new)
     if args.check and stale:
-        print("out of date (run .venv/bin/python benchmarks/summarize.py): " + ", ".join(str(p) for p in stale))
+        print("out of date (run .venv/bin/python -m benchmarks.summarize): " + ", ".join(str(p) for p in stale))
         return 1
     print("up to date" if args.check else f"wrote {', '.join(str(p) for p in stale) or 'nothing (up to date)'}")
     return 0

@@ -33,11 +33,16 @@ from experts.dataset import (
     Record,
     load_dataset,
 )
-from experts.explain import InfeasibilityExplanation, InfeasibilityKind, explain_infeasible
+from experts.explain import (
+    InfeasibilityExplanation,
+    InfeasibilityKind,
+    explain_infeasible,
+    infeasibility_kinds,
+)
 from experts.generate import GenerationConfig, GenerationInterrupted, GenerationResult, generate_dataset
 from experts.minari_export import episode_assembly, export_minari
 from experts.policy import ExpertPolicy
-from experts.search import Solution, brute_force_sequences, solve, solve_table
+from experts.search import Solution, brute_force_replay, brute_force_sequences, solve, solve_table
 from experts.stats import compute_stats, write_card
 
 __all__ = [
@@ -45,7 +50,9 @@ __all__ = [
     "solve",
     "solve_table",
     "brute_force_sequences",
+    "brute_force_replay",
     "explain_infeasible",
+    "infeasibility_kinds",
     "InfeasibilityExplanation",
     "InfeasibilityKind",
     "ExpertPolicy",

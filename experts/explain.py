@@ -43,13 +43,16 @@ from asp_gym.core import FailureReason, ValidityTable, parts_from_state
 from experts.search import Solution, solve_table
 
 if TYPE_CHECKING:  # pragma: no cover
+    from collections.abc import Iterable
+
     import numpy as np
 
     from asp_gym.assembly import Assembly
     from asp_gym.sim.robot import RobotSpec
+    from experts.dataset import Record
 
 __all__ = ["InfeasibilityKind", "InfeasibilityExplanation", "LeftOverPart", "UnreachablePart",
-           "explain_infeasible", "HIGHLIGHT_ROLES"]
+           "explain_infeasible", "infeasibility_kinds", "HIGHLIGHT_ROLES"]
 
 
 class InfeasibilityKind(enum.StrEnum):
@@ -268,25 +271,11 @@ def _parts_phrase(parts: tuple[int, ...]) -> str:
 
 def _order_to(table: ValidityTable, target: int) -> tuple[int, ...]:
     """The lexicographically smallest valid order that places exactly the parts of ``target`` (which must
-    be reachable), by depth-first search over its subsets with dead states remembered."""
-    dead: set[int] = set()
-
-    def search(state: int) -> list[int] | None:
-        if state == target:
-            return []
-        if state in dead:
-            return None
-        for a in parts_from_state(table.valid_actions(state) & target):
-            rest = search(state | (1 << a))
-            if rest is not None:
-                return [a, *rest]
-        dead.add(state)
-        return None
-
-    order = search(0)
+    be reachable): :meth:`ValidityTable.first_valid_order`."""
+    order = table.first_valid_order(target)
     if order is None:  # pragma: no cover - the target comes from the reachable states
         raise RuntimeError(f"state {target:#x} is not reachable")
-    return tuple(order)
+    return order
 
 
 def _left_over(table: ValidityTable, state: int, a: int, radius_cm: float) -> LeftOverPart:
@@ -356,3 +345,16 @@ def explain_infeasible(assembly: Assembly, *, robot: RobotSpec | str | None = No
     left = tuple(_left_over(table, target, a, radius[a]) for a in range(n) if not (target >> a) & 1)
     return InfeasibilityExplanation(assembly, spec, False, kind, 0, unreachable, _order_to(table, target),
                                     len(largest), left)
+
+
+def infeasibility_kinds(records: Iterable[Record]) -> np.ndarray:
+    """The kind of each record: ``"feasible"``, or the :class:`InfeasibilityKind` value of an infeasible
+    one (:func:`explain_infeasible` on the record's stored validity table: exact, no MuJoCo).
+
+    :param records: dataset records (:class:`experts.Record`).
+    :returns: a string array with one entry per record, in their order.
+    """
+    import numpy as np
+
+    return np.array(["feasible" if r.feasible else explain_infeasible(r.assembly, table=r.table).kind.value
+                     for r in records])

@@ -104,6 +104,16 @@ def test_roc_auc_matches_sklearn():
     assert np.isnan(M.roc_auc([1, 1], [0.2, 0.3]))
 
 
+def test_roc_auc_per_kind_worked_example():
+    # feasible 0.9, 0.6; kind a: 0.1, 0.2 (all below); kind b: 0.7, 0.5 -> 3 of the 4 (feasible, b) pairs are ranked right
+    s = [0.9, 0.1, 0.7, 0.6, 0.2, 0.5]
+    y = [1, 0, 0, 1, 0, 0]
+    kinds = ["feasible", "a", "b", "feasible", "a", "b"]
+    assert M.roc_auc_per_kind(s, y, kinds) == {"a": 1.0, "b": 0.75}
+    assert list(M.roc_auc_per_kind(s, y, kinds)) == ["a", "b"]  # sorted, "feasible" left out
+    assert np.isnan(M.roc_auc_per_kind([0.1, 0.2], [0, 0], ["a", "a"])["a"])  # no feasible items
+
+
 def test_aggregate_by_size():
     a = M.sequence_metrics(3, [((0, 1, 2), 0.9), ((2, 1, 0), 0.4)], [(0, 1, 2)], ks=(1, 2))
     b = M.sequence_metrics(3, [((1, 0, 2), 0.9)], [(0, 1, 2), (1, 0, 2)], ks=(1, 2))

@@ -1,3 +1,5 @@
+import itertools
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -78,6 +80,21 @@ def test_vectorised_masks_equal_scalar_validity(t):
         assert t.valid_actions(int(s)) == state_from_parts(a for a, v in enumerate(expect) if v)
         for a in range(t.num_parts):
             assert (t.reason(int(s), a)[0] is None) == expect[a]
+
+
+def test_first_valid_order_of_a_known_table():
+    t = chain()
+    assert t.first_valid_order() == (0, 1, 2)
+    assert t.first_valid_order(0b110) == (1, 2)  # exactly parts 1 and 2
+    assert t.first_valid_order(0b101) is None  # part 2 touches only part 1
+    assert t.first_valid_order(0) == ()
+
+
+@settings(max_examples=60, deadline=None)
+@given(random_tables())
+def test_first_valid_order_is_the_smallest_complete_order(t):
+    complete = [o for o in itertools.permutations(range(t.num_parts)) if t.is_valid_sequence(o)]
+    assert t.first_valid_order() == min(complete, default=None)
 
 
 def test_pickle_round_trip():

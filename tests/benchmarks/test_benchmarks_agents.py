@@ -30,7 +30,7 @@ PRESET_IDS = ["thesis", "thesis_sb1", "thesis_sb3", "thesis_ln", "thesis_ws", "t
 
 
 def run_script(name: str, *args: str, ok: bool = True) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, str(ROOT / "benchmarks" / name), *args]
+    cmd = [sys.executable, "-m", f"benchmarks.{name}", *args]
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600,
                           env={"MUJOCO_GL": "egl", "PATH": "/usr/bin:/bin", "PYTHONWARNINGS": "ignore"})
     if ok:
@@ -73,10 +73,10 @@ def test_sequence_prediction_smoke(tiny_dataset_dir, tmp_path):
     common = ["--dataset", str(tiny_dataset_dir), "--out", str(out), "--results-dir", str(results), "--folds", "2",
               "--epochs", "1", "--max-assemblies", "0", "--replay", "table", "--threads", "1", "--validity",
               "--validity-epochs", "1", "--validity-min-steps", "20"]
-    first = run_script("sequence_prediction.py", *common, "--only-folds", "1")
+    first = run_script("sequence_prediction", *common, "--only-folds", "1")
     assert "1 of 2 folds not available yet" in first.stdout
     assert (out / "folds" / "fold1.json").exists() and not (out / "folds" / "fold0.json").exists()
-    second = run_script("sequence_prediction.py", *common)  # resumes: fold 1 is reused, fold 0 computed
+    second = run_script("sequence_prediction", *common)  # resumes: fold 1 is reused, fold 0 computed
     assert "fold 1: reusing" in second.stdout and "fold 0: reusing" not in second.stdout
     res, md = _results(results, "sequence_prediction", ["pr_curves.png", "p_at_k.png"])
     assert res["folds_evaluated"] == [0, 1] and [f["fold"] for f in res["per_fold"]] == [0, 1]
@@ -102,7 +102,7 @@ def test_sequence_prediction_smoke(tiny_dataset_dir, tmp_path):
     evals = ["--dataset", str(tiny_dataset_dir), "--out", str(tmp_path / "sp_eval"), "--results-dir", str(results),
              "--folds", "2", "--max-folds", "1", "--max-assemblies", "0", "--replay", "table", "--threads", "1",
              "--models-from", str(legacy), "--name", "legacy"]
-    run_script("sequence_prediction.py", *evals)
+    run_script("sequence_prediction", *evals)
     again, md2 = _results(results, "sequence_prediction_legacy", ["pr_curves.png"])
     assert again["per_fold"][0]["network_source"].endswith("fold0.pt") and "loaded from" in md2
     net = "relational network, head network"
@@ -111,10 +111,10 @@ def test_sequence_prediction_smoke(tiny_dataset_dir, tmp_path):
         assert [got[k] for k in ("seq_auc", "step_auc", "replay_success")] == [
             d[k][:1] for k in ("seq_auc", "step_auc", "replay_success")]
     # a checkpoint of another split is refused (the test fold would not be held out)
-    bad = run_script("sequence_prediction.py", *evals, "--seed", "1", ok=False)
+    bad = run_script("sequence_prediction", *evals, "--seed", "1", ok=False)
     assert bad.returncode != 0 and "not trained on fold 0" in bad.stderr
     # other settings do not reuse the stored folds
-    third = run_script("sequence_prediction.py", *common, "--threshold", "0.4", "--report-only")
+    third = run_script("sequence_prediction", *common, "--threshold", "0.4", "--report-only")
     assert "2 of 2 folds not available yet" in third.stdout
 
 
@@ -124,10 +124,10 @@ def test_knowledge_transfer_smoke(tiny_dataset_dir, tmp_path):
     common = ["--dataset", str(tiny_dataset_dir), "--out", str(out), "--results-dir", str(results), "--epochs", "1",
               "--sizes", "3", "4", "5", "--one-to-many-sizes", "4", "--max-test-per-size", "4", "--threads", "1",
               "--validity", "--validity-epochs", "1", "--validity-min-steps", "20"]
-    first = run_script("knowledge_transfer.py", *common, "--only", "baseline,only_4")
+    first = run_script("knowledge_transfer", *common, "--only", "baseline,only_4")
     assert "all_but_3: not run in this process" in first.stdout
     assert sorted(p.name for p in (out / "jobs").iterdir()) == ["baseline.json", "only_4.json"]
-    second = run_script("knowledge_transfer.py", *common)
+    second = run_script("knowledge_transfer", *common)
     assert "baseline: reusing" in second.stdout and "only_4: reusing" in second.stdout
     res, md = _results(results, "knowledge_transfer", ["many_to_one.png", "one_to_many.png"])
     jobs = {"baseline", "all_but_3", "all_but_4", "all_but_5", "only_4"}
@@ -144,7 +144,7 @@ def test_knowledge_transfer_smoke(tiny_dataset_dir, tmp_path):
 @pytest.mark.slow
 def test_ablations_smoke(tiny_dataset_dir, tmp_path):
     results = tmp_path / "results"
-    run_script("ablations.py", "--dataset", str(tiny_dataset_dir), "--out", str(tmp_path / "ab"), "--results-dir",
+    run_script("ablations", "--dataset", str(tiny_dataset_dir), "--out", str(tmp_path / "ab"), "--results-dir",
                str(results), "--name", "smoke", "--epochs", "1", "--pe-size", "3", "--max-test", "4", "--threads", "1")
     res, md = _results(results, "ablations_smoke", ["positional_encoding.png", "thesis_network.png"])
     assert len(res["pe"]["results"]) == 7 and all(f"| {k} |" in md for k in res["pe"]["results"])

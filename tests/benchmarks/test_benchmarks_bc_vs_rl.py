@@ -13,9 +13,9 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _run(script: str, *args: str) -> None:
+def _run(module: str, *args: str) -> None:
     env = dict(os.environ, PYTHONPATH=str(ROOT), MPLBACKEND="Agg", MUJOCO_GL="egl")
-    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / script), *args], cwd=ROOT, env=env,
+    proc = subprocess.run([sys.executable, "-m", f"benchmarks.{module}", *args], cwd=ROOT, env=env,
                           capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr[-4000:]
 
@@ -23,7 +23,7 @@ def _run(script: str, *args: str) -> None:
 @pytest.mark.slow
 def test_bc_vs_rl_quick(tiny_dataset_dir, tmp_path):
     jobs = "expert,masked_random,bc_8,maskable_ppo_mlp,natural_filter"
-    _run("bc_vs_rl.py", "--quick", "--dataset", str(tiny_dataset_dir), "--demos", "8", "--out", str(tmp_path / "out"),
+    _run("bc_vs_rl", "--quick", "--dataset", str(tiny_dataset_dir), "--demos", "8", "--out", str(tmp_path / "out"),
          "--only", jobs, "--results-dir", str(tmp_path))
     res = json.loads((tmp_path / "bc_vs_rl_quick.json").read_text())
     assert set(res["jobs"]) == set(jobs.split(","))
@@ -41,7 +41,7 @@ def test_bc_vs_rl_quick(tiny_dataset_dir, tmp_path):
 
 
 def test_episode_throughput_quick(tiny_dataset_dir, tmp_path):
-    _run("episode_throughput.py", "--quick", "--dataset", str(tiny_dataset_dir), "--results-dir", str(tmp_path))
+    _run("episode_throughput", "--quick", "--dataset", str(tiny_dataset_dir), "--results-dir", str(tmp_path))
     res = json.loads((tmp_path / "episode_throughput_quick.json").read_text())
     assert res["dataset"]["assemblies"] == 60
     assert res["pool"]["mujoco_checker_created"] is False  # no validity table built at reset

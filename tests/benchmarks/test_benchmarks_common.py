@@ -20,7 +20,7 @@ def test_a_file_as_an_output_directory_is_refused_before_any_work(tmp_path, flag
     env = dict(os.environ, MPLBACKEND="Agg", PYTHONWARNINGS="ignore")
     other = "--out" if flag == "--results-dir" else "--results-dir"
     args = [flag, str(blocker), other, str(tmp_path / "ok"), "--train-dataset", str(tmp_path / "no_such_dataset")]
-    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "feasibility_binary.py"), *args], cwd=ROOT,
+    proc = subprocess.run([sys.executable, "-m", "benchmarks.feasibility_binary", *args], cwd=ROOT,
                           env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode != 0
     assert proc.stderr.strip().splitlines() == [f"error: {blocker}: is a file; the {flag} directory must be a "

@@ -13,7 +13,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def test_explain_agreement_quick(tmp_path):
     env = dict(os.environ, PYTHONPATH=str(ROOT), MPLBACKEND="Agg", MUJOCO_GL="egl")
-    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "explain_agreement.py"), "--quick",
+    proc = subprocess.run([sys.executable, "-m", "benchmarks.explain_agreement", "--quick",
                            "--results-dir", str(tmp_path)], cwd=ROOT, env=env, capture_output=True, text=True,
                           timeout=300)
     assert proc.returncode == 0, proc.stderr[-4000:]
@@ -24,6 +24,6 @@ def test_explain_agreement_quick(tmp_path):
                           ("largest_set_matches", "largest_set_brute_forced"), ("replay_ok", "replayed"),
                           ("reasons_ok", "reasons")):
         assert c[passed] == c[total], (passed, c)
-    assert res["command"].endswith("explain_agreement.py --quick")
+    assert res["command"].endswith("-m benchmarks.explain_agreement --quick")
     assert "do not edit by hand" in (tmp_path / "explain_agreement_quick.md").read_text()
     assert (tmp_path / "explain_agreement_quick_kinds.png").stat().st_size > 1000

@@ -28,7 +28,7 @@ def test_feasibility_benchmark_end_to_end(tiny_dataset_dir, tmp_path):
             "--scorers", "validity,flow[validity],set_size[binary, thesis]", "--bc-epochs", "1",
             "--validity-min-steps", "100", "--flow-epochs", "3", "--wrapper-scorers", "validity",
             "--wrapper-max-train", "40", "--natural-max", "10"]
-    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "feasibility.py"), *args], cwd=ROOT, env=env,
+    proc = subprocess.run([sys.executable, "-m", "benchmarks.feasibility", *args], cwd=ROOT, env=env,
                           capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
     res = json.loads((tmp_path / "feasibility.json").read_text())
@@ -45,7 +45,7 @@ def test_feasibility_benchmark_end_to_end(tiny_dataset_dir, tmp_path):
     md = (tmp_path / "feasibility.md").read_text()
     assert "ROC AUC on balanced test sets" in md and "`FeasibilityFilter` on natural episodes" in md
     # a rerun reuses every cached job and writes the same figures
-    again = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "feasibility.py"), *args], cwd=ROOT, env=env,
+    again = subprocess.run([sys.executable, "-m", "benchmarks.feasibility", *args], cwd=ROOT, env=env,
                            capture_output=True, text=True, timeout=900)
     assert again.returncode == 0 and "reusing" in again.stdout
     assert json.loads((tmp_path / "feasibility.json").read_text())["by_train_size"] == res["by_train_size"]

@@ -25,8 +25,8 @@ def test_feasibility_binary_benchmark_end_to_end(tmp_path):
     args = ["--train-dataset", str(data), "--balanced-dataset", str(data), "--test-datasets", str(data),
             "--out", str(tmp_path / "run"), "--results-dir", str(tmp_path), "--sizes", "4", "--max-train", "30",
             "--per-class", "8", "--val-per-class", "4", "--epochs", "1", "--thesis-epochs", "2", "--repeat", "3"]
-    script = str(ROOT / "benchmarks" / "feasibility_binary.py")
-    proc = subprocess.run([sys.executable, script, *args], cwd=ROOT, env=env, capture_output=True, text=True,
+    script = ["-m", "benchmarks.feasibility_binary"]
+    proc = subprocess.run([sys.executable, *script, *args], cwd=ROOT, env=env, capture_output=True, text=True,
                           timeout=900)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
     res = json.loads((tmp_path / "feasibility_binary.json").read_text())
@@ -39,6 +39,6 @@ def test_feasibility_binary_benchmark_end_to_end(tmp_path):
         assert 0.0 <= r["roc_auc"] <= 1.0
         assert sum(r["test_infeasible_by_kind"].values()) == 8  # every infeasible test assembly has one kind
     assert "binary set-size baseline" in (tmp_path / "feasibility_binary.md").read_text()
-    again = subprocess.run([sys.executable, script, *args], cwd=ROOT, env=env, capture_output=True, text=True,
+    again = subprocess.run([sys.executable, *script, *args], cwd=ROOT, env=env, capture_output=True, text=True,
                            timeout=900)
     assert again.returncode == 0 and again.stdout.count("reusing") == 4

@@ -14,8 +14,8 @@ ROOT = Path(__file__).resolve().parents[2]
 
 @pytest.mark.slow
 def test_generation_backends_smoke(ray_cluster, tmp_path, monkeypatch):
-    monkeypatch.syspath_prepend(str(ROOT / "benchmarks"))
-    bench = importlib.import_module("generation_backends")
+    monkeypatch.syspath_prepend(str(ROOT))
+    bench = importlib.import_module("benchmarks.generation_backends")
     res = bench.main(["--quick", "--results-dir", str(tmp_path)])
     stored = json.loads((tmp_path / "generation_backends_quick.json").read_text())
     md = (tmp_path / "generation_backends_quick.md").read_text()

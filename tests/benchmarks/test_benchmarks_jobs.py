@@ -21,12 +21,12 @@ pytestmark = pytest.mark.slow  # a Ray cluster takes seconds to start
 
 @pytest.fixture(scope="module")
 def bench():
-    """The benchmark modules (``benchmarks/`` on sys.path for the module, as when a script there runs)."""
+    """The benchmark modules (the repository root on sys.path, as for ``python -m benchmarks.NAME``)."""
     import importlib
 
     with pytest.MonkeyPatch.context() as mp:
-        mp.syspath_prepend(str(ROOT / "benchmarks"))
-        yield {name: importlib.import_module(name) for name in ("_common", "_jobs", "sequence_prediction")}
+        mp.syspath_prepend(str(ROOT))
+        yield {name: importlib.import_module(f"benchmarks.{name}") for name in ("_common", "_jobs", "sequence_prediction")}
 
 
 def _without_timings(x):

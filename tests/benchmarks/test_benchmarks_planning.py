@@ -14,9 +14,9 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _run(script: str, *args: str) -> subprocess.CompletedProcess:
+def _run(module: str, *args: str) -> subprocess.CompletedProcess:
     env = dict(os.environ, MPLBACKEND="Agg", MUJOCO_GL="egl", PYTHONWARNINGS="ignore")
-    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / script), *args], cwd=ROOT, env=env,
+    proc = subprocess.run([sys.executable, "-m", f"benchmarks.{module}", *args], cwd=ROOT, env=env,
                           capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
     return proc
@@ -24,7 +24,7 @@ def _run(script: str, *args: str) -> subprocess.CompletedProcess:
 
 @pytest.mark.slow
 def test_planning_time_every_head(tiny_dataset_dir, tmp_path):
-    _run("planning_time.py", "--dataset", str(tiny_dataset_dir), "--out", str(tmp_path / "run"), "--epochs", "1",
+    _run("planning_time", "--dataset", str(tiny_dataset_dir), "--out", str(tmp_path / "run"), "--epochs", "1",
          "--sizes", "3", "9", "--per-size", "2", "--time-budget", "0.2", "--validity-min-steps", "100",
          "--results-dir", str(tmp_path))
     res = json.loads((tmp_path / "planning_time.json").read_text())
@@ -36,7 +36,7 @@ def test_planning_time_every_head(tiny_dataset_dir, tmp_path):
     md = (tmp_path / "planning_time.md").read_text()
     assert "head `validity`" in md and "head `network_min_validity`" in md
     ckpt = res["checkpoint"]
-    _run("planning_time.py", "--checkpoint", ckpt, "--heads", "validity", "--sizes", "3", "--per-size", "2",
+    _run("planning_time", "--checkpoint", ckpt, "--heads", "validity", "--sizes", "3", "--per-size", "2",
          "--results-dir", str(tmp_path), "--name", "again")
     again = json.loads((tmp_path / "planning_time_again.json").read_text())
     assert again["heads"] == ["validity"] and again["robot"] == "iiwa7"
@@ -44,7 +44,7 @@ def test_planning_time_every_head(tiny_dataset_dir, tmp_path):
 
 @pytest.mark.slow
 def test_default_planner_offset_robot(tmp_path):
-    _run("default_planner.py", "--robots", "iiwa7_offset", "--num-assemblies", "40", "--train-assemblies", "25",
+    _run("default_planner", "--robots", "iiwa7_offset", "--num-assemblies", "40", "--train-assemblies", "25",
          "--epochs", "1", "--max-test", "6", "--validity-min-steps", "100", "--out", str(tmp_path / "run"), "--results-dir", str(tmp_path))
     res = json.loads((tmp_path / "default_planner.json").read_text())
     (row,) = res["runs"]

@@ -13,7 +13,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_readmes_match_the_result_files():
-    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "summarize.py"), "--check"], cwd=ROOT,
+    proc = subprocess.run([sys.executable, "-m", "benchmarks.summarize", "--check"], cwd=ROOT,
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
@@ -23,8 +23,9 @@ def test_every_result_file_names_its_command_and_links_resolve():
     assert results, "no committed result files"
     for path in results:
         res = json.loads(path.read_text())
-        assert res["command"].startswith(".venv/bin/python benchmarks/"), path
-        assert (ROOT / res["command"].split()[1]).is_file(), path  # the script that wrote it exists
+        assert res["command"].startswith(".venv/bin/python -m benchmarks."), path
+        module = res["command"].split()[2]
+        assert (ROOT / (module.replace(".", "/") + ".py")).is_file(), path  # the module that wrote it exists
         assert path.with_suffix(".md").is_file(), path
     for readme in (ROOT / "README.md", ROOT / "benchmarks" / "README.md"):
         for link in re.findall(r"\]\(((?:benchmarks/)?results/[^)]+)\)", readme.read_text()):

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 import experts.search as search
 from asp_gym.core import ValidityTable, state_from_parts
-from experts import Solution, brute_force_sequences, solve_table
+from experts import Solution, brute_force_replay, brute_force_sequences, solve_table
 
 
 def make_table(n, neighbours, first, variants=None):
@@ -58,6 +58,7 @@ def test_three_part_chain_with_fixed_start():
     sol = solve_table(chain(3, first=[True, False, False]))
     assert sol.feasible and sol.num_sequences == 1
     assert list(sol.sequences()) == [(0, 1, 2)]
+    assert brute_force_replay(chain(3, first=[True, False, False])) == ({(0, 1, 2)}, 3)
     assert sol.expert_actions([]) == {0}
     assert sol.expert_actions([0]) == {1}
     assert sol.expert_actions([0, 1]) == {2}
@@ -92,6 +93,7 @@ def test_blocking_cycle_is_infeasible_with_known_failure_states():
     assert sorted(sol.failure_sequences()) == [(0, 1), (1, 2), (2, 0)]
     assert sol.num_failure_sequences == 3
     assert brute_force_sequences(tbl) == set()
+    assert brute_force_replay(tbl) == (set(), 2)  # every order stops after two parts
 
 
 def test_nothing_placeable_first():
@@ -235,6 +237,7 @@ def test_solution_agrees_with_brute_force(n, seed):
     seqs = list(sol.sequences())
     assert seqs == sorted(bf)  # same set, lexicographic, no duplicates
     assert sol.num_sequences == len(bf) and sol.feasible == bool(bf)
+    assert brute_force_replay(tbl) == (bf, max(s.bit_count() for s in sol.reachable_states()))
     # expert actions of every prefix = next parts of the complete orders with that prefix
     nxt: dict[tuple, set] = {}
     for s in bf:

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import argparse
 import functools
-import itertools
 import json
 import operator
 
@@ -71,23 +70,11 @@ def env():
 
 
 # ---------------------------------------------------------------------------- checks shared by every case
-def brute_force_longest(table: ValidityTable) -> int:
-    """The most parts any order places before its first invalid placement (all N! orders)."""
-    best = 0
-    for order in itertools.permutations(range(table.num_parts)):
-        s, k = 0, 0
-        for a in order:
-            if not table.is_valid(s, a):
-                break
-            s, k = s | (1 << a), k + 1
-        best = max(best, k)
-    return best
-
-
 def check_against_table(why, table: ValidityTable) -> None:
     """Every claim of an explanation, checked against the validity table and brute force."""
     n = table.num_parts
-    assert why.feasible == bool(experts.brute_force_sequences(table)) == experts.solve_table(table).feasible
+    complete, longest = experts.brute_force_replay(table)
+    assert why.feasible == bool(complete) == experts.solve_table(table).feasible
     target = why.placed_state
     if why.feasible:
         assert table.is_valid_sequence(why.placed_order)
@@ -95,7 +82,7 @@ def check_against_table(why, table: ValidityTable) -> None:
     for a in why.placed_order:  # the order is valid step by step and places exactly the largest set
         assert table.is_valid(s, a)
         s |= 1 << a
-    assert s == target and len(why.placed_order) == brute_force_longest(table)
+    assert s == target and len(why.placed_order) == longest
     assert [u.part for u in why.unreachable] == [a for a in range(n) if not table.reachable[a].any()]
     if why.feasible:
         assert why.kind is None and why.left_over == () and why.num_sequences > 0
@@ -154,6 +141,19 @@ def replay(env, why) -> None:
 
 
 # ---------------------------------------------------------------------------- known answers (MuJoCo)
+def test_infeasibility_kinds_of_dataset_records(checker):
+    from experts.dataset import Record, record_to_json
+
+    cases = [(t_joint_with_bracket(), "feasible"), (line_of_four(), "unreachable_part"),
+             (stack_of_three(), "ordering_conflict")]
+    records = []
+    for i, (a, _) in enumerate(cases):
+        table = checker.table(a)
+        records.append(Record(record_to_json(i, a, table, experts.solve_table(table)), f"case:{i}"))
+    kinds = experts.infeasibility_kinds(records)
+    assert isinstance(kinds, np.ndarray) and kinds.tolist() == [kind for _, kind in cases]
+
+
 def test_unreachable_parts_with_their_radii(checker, env):
     a = line_of_four()
     table = checker.table(a)

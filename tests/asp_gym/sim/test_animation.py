@@ -11,7 +11,7 @@ import pytest
 from helpers import t_joint_with_bracket
 from PIL import Image, ImageSequence
 
-from asp_gym.cli import _first_valid_order, main
+from asp_gym.cli import main
 from asp_gym.core import ValidityTable
 from asp_gym.errors import EXIT_OUTPUT, EXIT_USAGE
 from asp_gym.sim import render_sequence_gif
@@ -113,7 +113,7 @@ def test_bad_frame_settings(tmp_path, assembly, table):
 
 
 def test_first_valid_order_searches_the_core(table):
-    assert _first_valid_order(table) == VALID
+    assert table.first_valid_order() == VALID
     # Two profiles that block each other: no complete order.
     stuck = ValidityTable(
         reachable=np.array([[True], [True]]),
@@ -121,7 +121,7 @@ def test_first_valid_order_searches_the_core(table):
         neighbours=np.array([0b10, 0b01], dtype=np.int64),
         first_allowed=np.array([True, True]),
     )
-    assert _first_valid_order(stuck) is None
+    assert stuck.first_valid_order() is None
 
 
 def test_cli_render_gif(tmp_path, assembly, capsys):
