@@ -95,6 +95,15 @@ def load_feasible(path: str, max_assemblies: int | None, seed: int, sizes: Itera
     return data
 
 
+def balanced(records, size: int, per_class: int, skip: int = 0) -> list:
+    """A balanced set of ``size``-part records: the feasible ones, then the infeasible ones, ``per_class``
+    of each after skipping the first ``skip`` of each (the feasibility benchmarks' test and validation
+    sets; fewer when the records run out)."""
+    feas = [r for r in records if r.num_parts == size and r.feasible]
+    inf = [r for r in records if r.num_parts == size and not r.feasible]
+    return feas[skip:skip + per_class] + inf[skip:skip + per_class]
+
+
 def train(records, args, network=None, validity=False, **train_changes):
     """``agents.train_bc`` with the benchmark's budget (``args.epochs``, ``seed``, ``patience``, ``threads``,
     ``progress``) on the network ``network`` (a NetworkConfig, or None for ``args.variant``)."""
@@ -129,8 +138,17 @@ def pm(values: Sequence[float | None], nd: int = 3) -> str:
     return f"{np.mean(v):.{nd}f} ± {np.std(v):.{nd}f}"
 
 
-def md_table(headers: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:
-    out = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
+def md_table(headers: Sequence[str], rows: Iterable[Sequence[Any]], align: str = "") -> str:
+    """A Markdown table: one ``| a | b |`` line per row, each cell through :func:`fmt` (strings as they
+    are, floats with 3 decimals, None as ``-``).
+
+    :param headers: the column headings.
+    :param rows: the rows, each a sequence of cells.
+    :param align: one letter per column, ``l`` (the default for columns beyond it) or ``r`` for a
+        right-aligned column (``---:``).
+    """
+    marks = [("---:" if a == "r" else "---") for a in align.ljust(len(headers), "l")[: len(headers)]]
+    out = ["| " + " | ".join(headers) + " |", "|" + "".join(m + "|" for m in marks)]
     for r in rows:
         out.append("| " + " | ".join(fmt(x) for x in r) + " |")
     return "\n".join(out)
@@ -151,13 +169,10 @@ def as_plain(obj: Any) -> Any:
 
 
 def write_json_atomic(path: str | Path, obj: Any) -> Path:
-    """Write ``obj`` as JSON to ``path`` via a temporary file and an atomic rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(as_plain(obj), indent=1))
-    os.replace(tmp, path)
-    return path
+    """Write ``obj`` as JSON to ``path`` atomically (:func:`asp_gym.files.atomic_write`)."""
+    from asp_gym.files import atomic_write
+
+    return atomic_write(path, json.dumps(as_plain(obj), indent=1).encode("utf-8"))
 
 
 def read_json(path: str | Path) -> Any | None:
@@ -198,28 +213,22 @@ def write_outputs(name: str, args, results: dict[str, Any], markdown: str,
     """Write ``<name>.json`` / ``<name>.md`` / ``<name>_<figure>.png`` into ``args.results_dir`` (default
     :data:`RESULTS_DIR`), atomically; print the Markdown."""
     from agents.metrics import as_jsonable
+    from asp_gym.files import atomic_path, atomic_write
 
     out = Path(getattr(args, "results_dir", "") or RESULTS_DIR)
     out.mkdir(parents=True, exist_ok=True)
     payload = {"benchmark": name, "command": command, "args": asdict(args), "environment": environment(), **results}
-    _write_text_atomic(out / f"{name}.json", json.dumps(as_jsonable(payload), indent=1) + "\n")
+    atomic_write(out / f"{name}.json", (json.dumps(as_jsonable(payload), indent=1) + "\n").encode("utf-8"))
     head = f"<!-- written by {command or name}; do not edit by hand -->\n\nCommand: `{command}`\n\n"
-    _write_text_atomic(out / f"{name}.md", head + markdown.rstrip() + "\n")
+    atomic_write(out / f"{name}.md", (head + markdown.rstrip() + "\n").encode("utf-8"))
     for fig_name, fig in (figures or {}).items():
         path = out / f"{name}_{fig_name}"
-        tmp = path.with_name(path.stem + ".tmp" + path.suffix)
-        fig.savefig(tmp, dpi=100, bbox_inches="tight")
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format=path.suffix.lstrip(".") or "png", dpi=100, bbox_inches="tight")
     print(markdown)
     print(f"\nwrote {out / (name + '.json')}, {out / (name + '.md')}"
           + (f" and {len(figures)} PNG(s)" if figures else ""))
     return out
-
-
-def _write_text_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def command_line(module: str, argv: Sequence[str] | None) -> str:

@@ -197,29 +197,27 @@ def run(args: Args) -> dict:
 
 def to_markdown(r: dict) -> str:
     m = r["mix"]
-    lines = [
-        "| metric | value |",
-        "|---|---|",
-        f"| env step() / s (raw env) | {r['steps_per_s_raw']:,.0f} |",
-        f"| env step() / s (gym.make wrappers) | {r['steps_per_s_wrapped']:,.0f} |",
-        f"| CartPole-v1 step() / s (same process) | {r['cartpole_steps_per_s']:,.0f} |",
-        f"| ratio to CartPole (raw / wrapped) | {r['ratio_to_cartpole_raw']:.2f} / {r['ratio_to_cartpole_wrapped']:.2f} |",
-        f"| reset() / s, cached tables | {r['resets_per_s_cached']:,.0f} |",
-        f"| reset() / s, fresh assemblies (table built) | {r['resets_per_s_fresh']:,.1f} |",
-        f"| states with some unplaced part masked out | {m['masked_state_fraction']:.1%} |",
-        f"| infeasible assemblies (3-7 mix, {m['assemblies']} assemblies) | {m['infeasible_fraction']:.1%} |",
-        "",
-        "| parts | assemblies | infeasible | feasible orders min / median / max | masked-random success (feasible) |",
-        "|---|---|---|---|---|",
+    metrics = [
+        ("env step() / s (raw env)", f"{r['steps_per_s_raw']:,.0f}"),
+        ("env step() / s (gym.make wrappers)", f"{r['steps_per_s_wrapped']:,.0f}"),
+        ("CartPole-v1 step() / s (same process)", f"{r['cartpole_steps_per_s']:,.0f}"),
+        ("ratio to CartPole (raw / wrapped)",
+         f"{r['ratio_to_cartpole_raw']:.2f} / {r['ratio_to_cartpole_wrapped']:.2f}"),
+        ("reset() / s, cached tables", f"{r['resets_per_s_cached']:,.0f}"),
+        ("reset() / s, fresh assemblies (table built)", f"{r['resets_per_s_fresh']:,.1f}"),
+        ("states with some unplaced part masked out", f"{m['masked_state_fraction']:.1%}"),
+        (f"infeasible assemblies (3-7 mix, {m['assemblies']} assemblies)", f"{m['infeasible_fraction']:.1%}"),
     ]
-    for n, d in m["by_size"].items():
-        mr = "-" if d["masked_random_success"] is None else f"{d['masked_random_success']:.1%}"
-        lines.append(f"| {n} | {d['assemblies']} | {d['infeasible_fraction']:.1%} | "
-                     f"{d['orders_min']} / {d['orders_median']:.0f} / {d['orders_max']} | {mr} |")
-    lines += ["", "| parts | validity table median [ms] | p90 [ms] |", "|---|---|---|"]
-    for n, d in r["table_build_ms"].items():
-        lines.append(f"| {n} | {d['median']:.1f} | {d['p90']:.1f} |")
-    return "\n".join(lines) + "\n"
+    sizes = [[n, d["assemblies"], f"{d['infeasible_fraction']:.1%}",
+              f"{d['orders_min']} / {d['orders_median']:.0f} / {d['orders_max']}",
+              "-" if d["masked_random_success"] is None else f"{d['masked_random_success']:.1%}"]
+             for n, d in m["by_size"].items()]
+    tables = [[n, f"{d['median']:.1f}", f"{d['p90']:.1f}"] for n, d in r["table_build_ms"].items()]
+    return "\n".join([
+        C.md_table(["metric", "value"], metrics), "",
+        C.md_table(["parts", "assemblies", "infeasible", "feasible orders min / median / max",
+                    "masked-random success (feasible)"], sizes), "",
+        C.md_table(["parts", "validity table median [ms]", "p90 [ms]"], tables)]) + "\n"
 
 
 def plot(r: dict):

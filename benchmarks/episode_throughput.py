@@ -168,28 +168,29 @@ def to_markdown(r: dict) -> str:
         f"Masked-random policy, `gym.make`-wrapped env, one process (CPU affinity {r['cpu_affinity']}; load "
         f"average at the start {r['load_average'][0]:.1f}). Rates are given per second of wall time / per second "
         "of this process's CPU time (the machine is shared; the CPU-time rate is what one core gives).", "",
-        "| measurement | wall / CPU | target |",
-        "|---|---|---|",
-        f"| dataset `{d['path']}`: assemblies, load time | {d['assemblies']:,}, {d['load_seconds']:.1f} s | - |",
-        f"| steps/s end to end over the dataset pool, cold (fresh records; {p['cold']['steps']:,} steps, "
-        f"{p['cold']['episodes']:,} episodes) | {_rate(p['cold'], 'steps_per_s')} | >= {TARGET_STEPS_PER_S:,} |",
-        f"| steps/s end to end over the dataset pool, warm | {_rate(p['warm'], 'steps_per_s')} | >= {TARGET_STEPS_PER_S:,} |",
-        f"| assemblies prepared by those runs | {p['assemblies_seen']:,} | - |",
-        f"| no validity table built at reset (no MuJoCo checker created) | {ok} | yes |",
-        f"| resets/s, each a new assembly, records fresh from disk (JSON parsed at first use) | "
-        f"{_rate(r['resets_fresh_records'], 'per_s')} | >= {TARGET_RESETS_PER_S:,} |",
-        f"| resets/s, each a new assembly for the env, records already parsed | "
-        f"{_rate(r['resets_parsed_records'], 'per_s')} | >= {TARGET_RESETS_PER_S:,} |",
-        f"| resets/s, assemblies the env has prepared | {_rate(r['resets_seen'], 'per_s')} | - |",
-        f"| graph-learner observation (geometry): resets/s, new assemblies, fresh records | "
-        f"{_rate(r['geometry']['resets_fresh_records'], 'per_s')} | - |",
-        f"| graph-learner observation (geometry): steps/s end to end, cold | "
-        f"{_rate(r['geometry']['cold'], 'steps_per_s')} | - |",
-        f"| generated pool of {g['assemblies']}: tables/s with " + " / ".join(g["build"]) + " worker processes (wall) | "
-        + " / ".join(f"{b['tables_per_s']:,.0f}" for b in g["build"].values()) + " | - |",
-        f"| generated pool: steps/s end to end | {_rate(g['steps'], 'steps_per_s')} | - |",
-        f"| reference: default env, a fresh assembly and MuJoCo table at every reset: steps/s | "
-        f"{_rate(r['fresh_generator'], 'steps_per_s')} | - |",
+        C.md_table(["measurement", "wall / CPU", "target"], [
+            (f"dataset `{d['path']}`: assemblies, load time", f"{d['assemblies']:,}, {d['load_seconds']:.1f} s", "-"),
+            (f"steps/s end to end over the dataset pool, cold (fresh records; {p['cold']['steps']:,} steps, "
+             f"{p['cold']['episodes']:,} episodes)", _rate(p["cold"], "steps_per_s"), f">= {TARGET_STEPS_PER_S:,}"),
+            ("steps/s end to end over the dataset pool, warm", _rate(p["warm"], "steps_per_s"),
+             f">= {TARGET_STEPS_PER_S:,}"),
+            ("assemblies prepared by those runs", f"{p['assemblies_seen']:,}", "-"),
+            ("no validity table built at reset (no MuJoCo checker created)", ok, "yes"),
+            ("resets/s, each a new assembly, records fresh from disk (JSON parsed at first use)",
+             _rate(r["resets_fresh_records"], "per_s"), f">= {TARGET_RESETS_PER_S:,}"),
+            ("resets/s, each a new assembly for the env, records already parsed",
+             _rate(r["resets_parsed_records"], "per_s"), f">= {TARGET_RESETS_PER_S:,}"),
+            ("resets/s, assemblies the env has prepared", _rate(r["resets_seen"], "per_s"), "-"),
+            ("graph-learner observation (geometry): resets/s, new assemblies, fresh records",
+             _rate(r["geometry"]["resets_fresh_records"], "per_s"), "-"),
+            ("graph-learner observation (geometry): steps/s end to end, cold",
+             _rate(r["geometry"]["cold"], "steps_per_s"), "-"),
+            (f"generated pool of {g['assemblies']}: tables/s with " + " / ".join(g["build"]) + " worker processes (wall)",
+             " / ".join(f"{b['tables_per_s']:,.0f}" for b in g["build"].values()), "-"),
+            ("generated pool: steps/s end to end", _rate(g["steps"], "steps_per_s"), "-"),
+            ("reference: default env, a fresh assembly and MuJoCo table at every reset: steps/s",
+             _rate(r["fresh_generator"], "steps_per_s"), "-"),
+        ]),
     ]
     return "\n".join(lines) + "\n"
 

@@ -228,31 +228,30 @@ def run(args: Args) -> dict:
 
 def report(res: dict) -> tuple[str, dict]:
     """The Markdown tables and the figures of a result."""
+    per_size = [[n, f"{r['rate_per_s']:.1f}", f"{r['table_ms_mean']:.2f}", f"{r['search_ms_mean']:.3f}",
+                 f"{r['search_ms_max']:.3f}", f"{r['label_ms_median']:.1f}", f"{r['label_ms_max']:.1f}",
+                 f"{r['feasible_share']:.0%}", r["orders_max"]] for n, r in res["per_size"].items()]
     lines = ["# Expert labelling throughput (one process = one core)", "",
-             "| parts | asm/s | table [ms] | search [ms] | search max [ms] | label median [ms] | label max [ms] "
-             "| feasible | max orders |",
-             "|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
-    for n, r in res["per_size"].items():
-        lines.append(f"| {n} | {r['rate_per_s']:.1f} | {r['table_ms_mean']:.2f} | {r['search_ms_mean']:.3f} | "
-                     f"{r['search_ms_max']:.3f} | {r['label_ms_median']:.1f} | {r['label_ms_max']:.1f} | "
-                     f"{r['feasible_share']:.0%} | {r['orders_max']} |")
+             C.md_table(["parts", "asm/s", "table [ms]", "search [ms]", "search max [ms]", "label median [ms]",
+                         "label max [ms]", "feasible", "max orders"], per_size, align="r" * 9)]
     m = res["mix_3_7"]
+
+    def opt(r: dict, key: str, spec: str) -> str:
+        return format(r[key], spec) if key in r else "-"
+
+    brute = [[n, r["orders"], f"{r['search_ms']:.3f}", f"{r['bf_core_ms']:.2f}", f"{r['speedup_search']:.1f}",
+              f"{r['speedup_end_to_end']:.2f}", opt(r, "bf_env_ms", ".1f"), opt(r, "speedup_vs_env", ".0f"),
+              opt(r, "bf_direct_ms", ".0f"), opt(r, "speedup_vs_direct_end_to_end", ".0f")]
+             for n, r in res["brute_force"].items()]
     lines += ["", f"3-7 mix ({m['assemblies']} assemblies): **{m['rate_per_s']:.1f} assemblies/s per core** "
               f"(validity table alone {m['table_rate_per_s']:.1f}/s, {m['table_ms_mean']:.2f} ms; exact search "
               f"alone {m['search_rate_per_s']:.0f}/s, {m['search_ms_mean']:.3f} ms).", "",
               f"{res['largest_size']['size']}-part assemblies: median {res['largest_size']['label_ms_median']:.1f} ms, "
               f"max {res['largest_size']['label_ms_max']:.1f} ms to label (table + count).", "",
               "## Speed-up over brute-force replay of all N! orders", "",
-              "| parts | N! | search [ms] | brute force, core [ms] | speed-up (search) | speed-up (with table) "
-              "| brute force, env [ms] | speed-up vs env | brute force, direct MuJoCo [ms] | speed-up vs direct |",
-              "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
-    for n, r in res["brute_force"].items():
-        env_ms = f"{r['bf_env_ms']:.1f}" if "bf_env_ms" in r else "-"
-        env_x = f"{r['speedup_vs_env']:.0f}" if "speedup_vs_env" in r else "-"
-        d_ms = f"{r['bf_direct_ms']:.0f}" if "bf_direct_ms" in r else "-"
-        d_x = f"{r['speedup_vs_direct_end_to_end']:.0f}" if "speedup_vs_direct_end_to_end" in r else "-"
-        lines.append(f"| {n} | {r['orders']} | {r['search_ms']:.3f} | {r['bf_core_ms']:.2f} | "
-                     f"{r['speedup_search']:.1f} | {r['speedup_end_to_end']:.2f} | {env_ms} | {env_x} | {d_ms} | {d_x} |")
+              C.md_table(["parts", "N!", "search [ms]", "brute force, core [ms]", "speed-up (search)",
+                          "speed-up (with table)", "brute force, env [ms]", "speed-up vs env",
+                          "brute force, direct MuJoCo [ms]", "speed-up vs direct"], brute, align="r" * 10)]
     lines += ["", "Speed-ups: search alone vs brute force alone; 'with table' = (table + brute force) / (table + "
               "search); 'vs direct' = brute force with a direct MuJoCo check per placement / (table + search).", ""]
     plt = C.plt()

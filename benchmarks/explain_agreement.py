@@ -25,7 +25,6 @@ plus the mix of kinds per size and the time per explanation (table given). Write
 from __future__ import annotations
 
 import functools
-import itertools
 import operator
 import statistics
 import time
@@ -62,21 +61,6 @@ class Args:
     def __post_init__(self) -> None:
         if self.quick:
             self.num = 20
-
-
-def _brute_force(table) -> tuple[bool, int]:
-    """(some order completes, the longest valid prefix) over all N! orders, through the pure core."""
-    n, longest = table.num_parts, 0
-    for order in itertools.permutations(range(n)):
-        s, k = 0, 0
-        for a in order:
-            if not table.is_valid(s, a):
-                break
-            s, k = s | (1 << a), k + 1
-        longest = max(longest, k)
-        if longest == n:
-            return True, n
-    return False, longest
 
 
 def _replay_ok(env, why) -> bool:
@@ -147,9 +131,9 @@ def run(args: Args) -> dict:
         counts["feasible" if why.feasible else "infeasible"] += 1
         counts["agree_expert"] += why.feasible == expert
         if n <= args.brute_force_max_parts:
-            complete, longest = _brute_force(table)
+            complete, longest = experts.brute_force_replay(table)
             counts["brute_forced"] += 1
-            counts["agree_brute_force"] += why.feasible == complete
+            counts["agree_brute_force"] += why.feasible == bool(complete)
             counts["largest_set_brute_forced"] += 1
             counts["largest_set_matches"] += len(why.placed_order) == longest
         counts["replayed"] += 1
@@ -176,22 +160,23 @@ def run(args: Args) -> dict:
 
 def report(res: dict) -> tuple[str, dict]:
     c = res["counts"]
+    checks = [
+        ("infeasible exactly when the exact expert says so", c["agree_expert"], c["assemblies"]),
+        ("infeasible exactly when brute force over all N! orders finds no complete order", c["agree_brute_force"],
+         c["brute_forced"]),
+        ("largest placeable set = longest valid prefix over all N! orders", c["largest_set_matches"],
+         c["largest_set_brute_forced"]),
+        ("its order replayed through `AssemblySeq-v0` (valid steps; success or the dead end of exactly the "
+         "left-over parts)", c["replay_ok"], c["replayed"]),
+        ("reasons of left-over parts that hold in the validity table", c["reasons_ok"], c["reasons"]),
+    ]
+    kinds = [[n, *(k.get(kind, 0) for kind in ("feasible", "ordering_conflict", "unreachable_part",
+                                                "no_valid_first_part"))] for n, k in res["kinds_by_size"].items()]
     lines = ["# Explanations of infeasibility on natural assemblies", "",
              f"{c['assemblies']} natural-mix assemblies, {c['feasible']} feasible and {c['infeasible']} infeasible.", "",
-             "| check | passed | of |", "|---|---:|---:|",
-             f"| infeasible exactly when the exact expert says so | {c['agree_expert']} | {c['assemblies']} |",
-             f"| infeasible exactly when brute force over all N! orders finds no complete order | "
-             f"{c['agree_brute_force']} | {c['brute_forced']} |",
-             f"| largest placeable set = longest valid prefix over all N! orders | {c['largest_set_matches']} | "
-             f"{c['largest_set_brute_forced']} |",
-             f"| its order replayed through `AssemblySeq-v0` (valid steps; success or the dead end of exactly the "
-             f"left-over parts) | {c['replay_ok']} | {c['replayed']} |",
-             f"| reasons of left-over parts that hold in the validity table | {c['reasons_ok']} | {c['reasons']} |",
-             "", "| parts | feasible | ordering conflict | unreachable part | no valid first part |",
-             "|---:|---:|---:|---:|---:|"]
-    for n, k in res["kinds_by_size"].items():
-        lines.append(f"| {n} | {k.get('feasible', 0)} | {k.get('ordering_conflict', 0)} | "
-                     f"{k.get('unreachable_part', 0)} | {k.get('no_valid_first_part', 0)} |")
+             C.md_table(["check", "passed", "of"], checks, align="lrr"), "",
+             C.md_table(["parts", "feasible", "ordering conflict", "unreachable part", "no valid first part"], kinds,
+                        align="r" * 5)]
     reasons = ", ".join(f"{v} {k}" for k, v in sorted(res["reasons"].items()))
     lines += ["", f"Reasons of the left-over parts: {reasons or 'none'}. Explaining takes "
               f"{res['explain_ms_median']:.2f} ms per assembly (median; max {res['explain_ms_max']:.2f} ms) once the "

@@ -124,12 +124,6 @@ def _split_names(text: str) -> list[str]:
     return out
 
 
-def _balanced(records, size: int, per_class: int, skip: int = 0):
-    feas = [r for r in records if r.num_parts == size and r.feasible]
-    inf = [r for r in records if r.num_parts == size and not r.feasible]
-    return feas[skip:skip + per_class] + inf[skip:skip + per_class]
-
-
 class Components:
     """The networks and validity model of one training set, trained once and cached on disk."""
 
@@ -162,6 +156,7 @@ class Components:
     def validity(self):
         from agents import ValidityModelConfig, fit_validity_model
         from agents.validity_model import ValidityModel
+        from asp_gym.files import atomic_path
 
         if "validity" not in self._cache:
             import torch
@@ -175,10 +170,8 @@ class Components:
                 feas = [r for r in self.records if r.feasible]
                 t0 = time.perf_counter()
                 vm = fit_validity_model(feas, cfg, seed=self.args.seed, num_threads=self.args.threads)
-                path.parent.mkdir(parents=True, exist_ok=True)
-                tmp = path.with_name(path.name + ".tmp")
-                torch.save(vm.to_plain(), tmp)
-                tmp.replace(path)
+                with atomic_path(path) as tmp:
+                    torch.save(vm.to_plain(), tmp)
                 print(f"{self.tag}: fitted the validity model in {time.perf_counter() - t0:.0f} s", flush=True)
             self._cache["validity"] = vm
         return self._cache["validity"]
@@ -290,8 +283,8 @@ def main(argv=None) -> int:
     t_start = time.perf_counter()
     train_all = experts.load_dataset(args.train_dataset)
     test_all = [r for path in args.test_datasets for r in experts.load_dataset(path)]
-    tests = {n: _balanced(test_all, n, args.per_class, skip=args.val_per_class) for n in args.test_sizes}
-    vals = {n: _balanced(test_all, n, args.val_per_class) for n in args.train_sizes}
+    tests = {n: C.balanced(test_all, n, args.per_class, skip=args.val_per_class) for n in args.test_sizes}
+    vals = {n: C.balanced(test_all, n, args.val_per_class) for n in args.train_sizes}
     for n, recs in tests.items():
         if sum(r.feasible for r in recs) < args.per_class or len(recs) < 2 * args.per_class:
             raise SystemExit(f"--test-datasets: fewer than {args.per_class} assemblies per class of size {n} after "
@@ -346,27 +339,12 @@ def main(argv=None) -> int:
     return 0
 
 
-def infeasibility_kinds(records) -> np.ndarray:
-    """``"feasible"`` or the :class:`experts.InfeasibilityKind` value of each record (exact, from its stored
-    table)."""
-    from experts import explain_infeasible
-
-    return np.array(["feasible" if r.feasible else explain_infeasible(r.assembly, table=r.table).kind.value
-                     for r in records])
-
-
-def roc_auc_per_kind(scores, labels, kinds: np.ndarray) -> dict[str, float]:
-    """ROC AUC of the feasible records against only the infeasible ones of each kind."""
-    from agents.metrics import roc_auc
-
-    s, y = np.asarray(scores), np.asarray(labels)
-    return {k: roc_auc(y[(kinds == k) | (y == 1)], s[(kinds == k) | (y == 1)])
-            for k in sorted(set(kinds.tolist())) if k != "feasible"}
-
-
 def auc_by_kind(results: dict, tests: dict[int, list]) -> dict:
     """In-size ROC AUC of every scorer against each kind of infeasibility separately: the feasible test
     assemblies against only the infeasible ones of that kind."""
+    from agents.metrics import roc_auc_per_kind
+    from experts import infeasibility_kinds
+
     out: dict = {}
     for tr, per in results["by_train_size"].items():
         recs = tests.get(int(tr))

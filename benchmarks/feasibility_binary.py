@@ -31,7 +31,6 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from feasibility import _balanced, infeasibility_kinds, roc_auc_per_kind
 
 from benchmarks import _common as C
 
@@ -68,7 +67,8 @@ VARIANTS = ("natural", "natural, thesis epochs", "natural, infeasible x K", "bal
 
 def _job(variant: str, size: int, train: list, tests: list, args: Args) -> dict:
     from agents import BCPolicy, TrainConfig, fit_feasibility, network_config, train_bc
-    from agents.metrics import roc_auc
+    from agents.metrics import roc_auc, roc_auc_per_kind
+    from experts import infeasibility_kinds
 
     t0 = time.perf_counter()
     epochs = args.thesis_epochs if variant == "natural, thesis epochs" else args.epochs
@@ -102,7 +102,7 @@ def main(argv=None) -> int:
     test_all = [r for path in args.test_datasets for r in experts.load_dataset(path)]
     results: dict = {"variants": list(VARIANTS), "by_size": {}}
     for n in args.sizes:
-        tests = _balanced(test_all, n, args.per_class, skip=args.val_per_class)
+        tests = C.balanced(test_all, n, args.per_class, skip=args.val_per_class)
         if len(tests) < 2 * args.per_class:
             raise SystemExit(f"--test-datasets: fewer than {args.per_class} assemblies per class of size {n} after "
                              f"the {args.val_per_class} skipped ones")

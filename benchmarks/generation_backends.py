@@ -246,15 +246,16 @@ def report(args: Args, res: dict) -> str:
                  f"process; medians. 1-minute load average at the runs' starts: {min(loads):.1f}-{max(loads):.1f} "
                  "(other work on the machine). Steady state: the rate between the two sizes, where the start-up "
                  "(workers importing MuJoCo, joining or starting Ray) cancels.")
-    lines += ["", f"| backend | assemblies/s ({res['num']:,}) | time [s] (range) | vs processes | steady assemblies/s | "
-              "steady vs processes | start-up [s] | extra per task, steady [ms] | identical bytes |",
-              "|---|---:|---:|---:|---:|---:|---:|---:|---|"]
+    rows = []
     for name, s in res["summary"].items():
         lo, hi = s.get("elapsed_range_s") or _range(res["runs"][name][str(res["num"])])
-        lines.append(f"| {name} | {s['assemblies_per_s']:.0f} | {s['median_elapsed_s']:.1f} ({lo:.1f}-{hi:.1f}) | "
-                     f"{100 * s['relative_throughput']:.0f}% | {_num(s['steady_assemblies_per_s'], '.0f')} | "
-                     f"{_num(s['relative_steady_throughput'], '.0%')} | {_num(s['startup_s'], '.1f')} | "
-                     f"{_num(s['extra_s_per_task'], '+.0f', 1000)} | {'yes' if s['identical_bytes'] else 'NO'} |")
+        rows.append([name, f"{s['assemblies_per_s']:.0f}", f"{s['median_elapsed_s']:.1f} ({lo:.1f}-{hi:.1f})",
+                     f"{100 * s['relative_throughput']:.0f}%", _num(s["steady_assemblies_per_s"], ".0f"),
+                     _num(s["relative_steady_throughput"], ".0%"), _num(s["startup_s"], ".1f"),
+                     _num(s["extra_s_per_task"], "+.0f", 1000), "yes" if s["identical_bytes"] else "NO"])
+    lines += ["", C.md_table(["backend", f"assemblies/s ({res['num']:,})", "time [s] (range)", "vs processes",
+                              "steady assemblies/s", "steady vs processes", "start-up [s]",
+                              "extra per task, steady [ms]", "identical bytes"], rows, align="lrrrrrrrl")]
     lines += ["", f"Ray overhead per task: {res['overhead_ms_per_task']:.2f} ms (a no-op task's round trip through "
               f"`experts.ray_backend.map_unordered`, {res['workers']} in flight, {res['noop_tasks']} tasks). Starting "
               f"a local {res['workers']}-CPU Ray cluster: {_num(res['ray_start_s'], '.1f')} s (paid per run without "
@@ -271,11 +272,10 @@ def report(args: Args, res: dict) -> str:
               f"{drv['manifest_bytes'] / 1e6:.1f} MB), serial. Projected wall time on N free cores (CPU time per "
               "assembly x assemblies / N + Ray overhead per task x tasks / N, at least the driver's serial "
               "writes):", "",
-              "| cores | compute [h] | Ray overhead [h] | driver, serial [h] | projected [h] |",
-              "|---:|---:|---:|---:|---:|"]
-    for p in res["projection"]:
-        lines.append(f"| {p['cores']} | {p['compute_h']:.2f} | {p['ray_overhead_h']:.4f} | {p['driver_serial_h']:.3f} "
-                     f"| {p['hours']:.2f} |")
+              C.md_table(["cores", "compute [h]", "Ray overhead [h]", "driver, serial [h]", "projected [h]"],
+                         [[p["cores"], f"{p['compute_h']:.2f}", f"{p['ray_overhead_h']:.4f}",
+                           f"{p['driver_serial_h']:.3f}", f"{p['hours']:.2f}"] for p in res["projection"]],
+                         align="r" * 5)]
     lines += ["", "Natural-mix draws: with a quota of feasible assemblies (15 parts are rarely feasible by "
               "chance) the time scales with the draws needed per kept assembly."]
     return "\n".join(lines)

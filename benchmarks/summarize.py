@@ -18,6 +18,8 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+from asp_gym.files import atomic_write
+
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 BEGIN = "<!-- results:begin (written by benchmarks/summarize.py from benchmarks/results/*.json; do not edit) -->"
@@ -321,7 +323,7 @@ def main(argv=None) -> int:
         if new != text:
             stale.append(path)
             if not args.check:
-                path.write_text(new)
+                atomic_write(path, new.encode("utf-8"))
     if args.check and stale:
         print("out of date (run .venv/bin/python -m benchmarks.summarize): " + ", ".join(str(p) for p in stale))
         return 1
