@@ -19,6 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from asp_gym.files import atomic_write
+from benchmarks._common import md_table
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
@@ -95,9 +96,8 @@ def readme_section() -> str:
         out += ["**Planning held-out feasible assemblies** (complete-sequence PR AUC per assembly size, thesis "
                 f"Sec. 5.3.1; {split}; top-1 replay = the top-ranked plan replayed through `AssemblySeq-v0`; "
                 "every row but the pruned ones plans model-only):", "",
-                "| model (variant, head) | parameters | A3 | A4 | A5 | A6 | A7 | top-1 replay | plan time, 7 parts "
-                "| source |", "|---|---|---|---|---|---|---|---|---|---|"]
-        out += ["| " + " | ".join(r) + " |" for r in rows]
+                md_table(["model (variant, head)", "parameters", "A3", "A4", "A5", "A6", "A7", "top-1 replay",
+                          "plan time, 7 parts", "source"], rows)]
         out += ["", "The learned validity model is exact here, and that is why it is easy: validity in this "
                 "simulator is pairwise and state-independent by construction (a fixed descent per grasp variant), "
                 "and the model is given the grasp set; it learns per-grasp reachability and per-pair collisions "
@@ -108,26 +108,23 @@ def readme_section() -> str:
     if dp:
         out += ["**What a new user gets**: `agents.train_bc(records, epochs=15, seed=0)` and nothing else, on "
                 f"{dp['runs'][0]['train_assemblies']:,} freshly generated feasible assemblies, evaluated on the "
-                "held-out feasible ones of the same robot:", "",
-                "| robot | model | top-1 replay | episodes with an invalid action (`agents.evaluate`) | source |",
-                "|---|---|---|---|---|"]
-        for r in dp["runs"]:
-            for key, label in (("default", "defaults: relational network + learned validity model (head validity)"),
-                               ("thesis", "`network=\"thesis\", validity=False`")):
-                if key in r:
-                    d = r[key]
-                    out.append(f"| {r['robot']} | {label} | {_f(d['replay_success'], 3, pct=True)} | "
-                               f"{_f(d['episodes']['invalid_rate'], 3, pct=True)} | {_src('default_planner')} |")
-        out.append("")
+                "held-out feasible ones of the same robot:", ""]
+        labels = (("default", "defaults: relational network + learned validity model (head validity)"),
+                  ("thesis", "`network=\"thesis\", validity=False`"))
+        out += [md_table(["robot", "model", "top-1 replay", "episodes with an invalid action (`agents.evaluate`)",
+                          "source"],
+                         [[r["robot"], label, _f(r[key]["replay_success"], 3, pct=True),
+                           _f(r[key]["episodes"]["invalid_rate"], 3, pct=True), _src("default_planner")]
+                          for r in dp["runs"] for key, label in labels if key in r]), ""]
     ab = _load("ablations")
     if ab and ab.get("variants"):
         out += ["**The thesis network, understood** (same data and budget for every row; "
                 f"{ab['variants']['train']:,} training and {ab['variants']['test']:,} test assemblies):", "",
-                "| network | parameters | complete-sequence AUC (macro) | step AUC (macro) | top-1 replay | source |",
-                "|---|---|---|---|---|---|"]
-        for v in ab["variants"]["results"].values():
-            out.append(f"| {v['label']} | {v['parameters']:,} | {_f(v['seq_auc_macro'])} | {_f(v['step_auc_macro'])} | "
-                       f"{_f(v['replay_success'], 3, pct=True)} | {_src('ablations')} |")
+                md_table(["network", "parameters", "complete-sequence AUC (macro)", "step AUC (macro)", "top-1 replay",
+                          "source"],
+                         [[v["label"], f"{v['parameters']:,}", _f(v["seq_auc_macro"]), _f(v["step_auc_macro"]),
+                           _f(v["replay_success"], 3, pct=True), _src("ablations")]
+                          for v in ab["variants"]["results"].values()])]
         res = ab["variants"]["results"]
         single = {k: v for k, v in res.items() if v["label"].startswith("thesis + ") and v["label"].count(" + ") == 1}
         if "thesis" in res and single:
@@ -173,14 +170,15 @@ def _glance_feasibility(out: list[str]) -> None:
         return
     thesis = fe.get("thesis_table_5_2", {})
     out += ["**Predicting feasibility from feasible assemblies only** (ROC AUC on balanced test sets, fitted and "
-            "tested on the same size, thesis Table 5.2; `binary` rows also train on infeasible ones):", "",
-            "| scorer | " + " | ".join(f"A{n}" for n in sizes) + " | thesis " + " / ".join(f"A{n}" for n in sizes)
-            + " | source |", "|---|" + "---|" * (len(sizes) + 2)]
+            "tested on the same size, thesis Table 5.2; `binary` rows also train on infeasible ones):", ""]
+    rows = []
     for s in fe["scorers"]:
         aucs = [_f(per[n][s]["by_test_size"][n]["roc_auc"]) if per[n].get(s) else "not run" for n in sizes]
         th = thesis.get(s)
         tcol = " / ".join(f"{v:.2f}" for v in th[: len(sizes)]) if th else "-"
-        out.append(f"| `{s}` | " + " | ".join(aucs) + f" | {tcol} | {_src('feasibility')} |")
+        rows.append([f"`{s}`", *aucs, tcol, _src("feasibility")])
+    out.append(md_table(["scorer", *[f"A{n}" for n in sizes], "thesis " + " / ".join(f"A{n}" for n in sizes),
+                         "source"], rows))
     out += ["", "Why the validity rows are easy: the learned validity model predicts the simulator's own facts "
             "(per-grasp reachability, per-pair collisions; state-independent by construction) from feasible "
             "assemblies, and the score is the best order those predictions allow, so infeasibility follows from "
@@ -228,31 +226,18 @@ def _glance_bc_vs_rl(out: list[str]) -> None:
     rows = [(k, labels[k]) for k in ("expert", "masked_random") if k in jobs]
     rows += [(k, f"BC (graph network), {d:,} demonstrations") for d, k in bcs]
     rows += [(k, labels[k]) for k in labels if k in jobs and k not in ("expert", "masked_random")]
+    long_run = ((_load("bc_vs_rl_long") or {}).get("jobs") or {}).get("maskable_ppo_graph")
     budgets = res.get("args", {})
     short, long_ = budgets.get("search_budget_ms"), budgets.get("search_budget_long_ms")
     out += [f"**Imitation versus RL on one env** ({res['test_assemblies']} held-out feasible assemblies of 3-7 parts; "
             "greedy = the most probable action, MaskablePPO and BC among the valid ones; with search = the agent's "
             "probabilities ordering a depth-first search over the env's validity table, the same time per episode "
             "for every agent):", "",
-            f"| agent | env steps | training time | greedy success | dead end | with search, {short:g} ms | "
-            f"with search, {long_:g} ms | source |", "|---|---|---|---|---|---|---|---|"]
-    for k, label in rows:
-        v = jobs[k]
-        g = v["greedy"]
-        steps = f"{v['timesteps']:,}" if "timesteps" in v else "-"
-        wall = f"{v['train_seconds']:.0f} s" if "train_seconds" in v else "-"
-        search = _f(v["search"]["success_rate"], 3, pct=True) if "search" in v else "-"
-        search_long = _f(v["search_long"]["success_rate"], 3, pct=True) if "search_long" in v else "-"
-        out.append(f"| {label} | {steps} | {wall} | {_f(g['success_rate'], 3, pct=True)} | "
-                   f"{_f(g['dead_end_rate'], 3, pct=True)} | {search} | {search_long} | {_src('bc_vs_rl')} |")
-    long_run = ((_load("bc_vs_rl_long") or {}).get("jobs") or {}).get("maskable_ppo_graph")
-    if long_run:
-        v, g = long_run, long_run["greedy"]
-        out.append(f"| {labels['maskable_ppo_graph']}, longer run | {v['timesteps']:,} | {v['train_seconds']:.0f} s | "
-                   f"{_f(g['success_rate'], 3, pct=True)} | {_f(g['dead_end_rate'], 3, pct=True)} | "
-                   f"{_f(v['search']['success_rate'], 3, pct=True) if 'search' in v else '-'} | "
-                   f"{_f(v['search_long']['success_rate'], 3, pct=True) if 'search_long' in v else '-'} | "
-                   f"{_src('bc_vs_rl_long')} |")
+            md_table(["agent", "env steps", "training time", "greedy success", "dead end", f"with search, {short:g} ms",
+                      f"with search, {long_:g} ms", "source"],
+                     [_agent_row(label, jobs[k], "bc_vs_rl") for k, label in rows] + (
+                         [_agent_row(f"{labels['maskable_ppo_graph']}, longer run", long_run, "bc_vs_rl_long")]
+                         if long_run else []))]
     out.append("")
     et = _load("episode_throughput")
     if et:
@@ -263,6 +248,16 @@ def _glance_bc_vs_rl(out: list[str]) -> None:
                 f"{et['resets_parsed_records']['per_cpu_s']:,.0f} resets per CPU-second on new assemblies, "
                 f"{et['resets_fresh_records']['per_cpu_s']:,.0f} when each record's JSON is also decoded and "
                 f"validated at that reset ({_src('episode_throughput')}).", ""]
+
+
+def _agent_row(label: str, v: dict, source: str) -> list[str]:
+    """One agent's row of the imitation-versus-RL table."""
+    g = v["greedy"]
+    return [label, f"{v['timesteps']:,}" if "timesteps" in v else "-",
+            f"{v['train_seconds']:.0f} s" if "train_seconds" in v else "-", _f(g["success_rate"], 3, pct=True),
+            _f(g["dead_end_rate"], 3, pct=True),
+            _f(v["search"]["success_rate"], 3, pct=True) if "search" in v else "-",
+            _f(v["search_long"]["success_rate"], 3, pct=True) if "search_long" in v else "-", _src(source)]
 
 
 # ------------------------------------------------------------------------------------------ benchmarks/README
