@@ -13,7 +13,7 @@ import os
 import platform
 import sys
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -229,6 +229,32 @@ def write_outputs(name: str, args, results: dict[str, Any], markdown: str,
     print(f"\nwrote {out / (name + '.json')}, {out / (name + '.md')}"
           + (f" and {len(figures)} PNG(s)" if figures else ""))
     return out
+
+
+def run_benchmark(module: str, cls, argv: Sequence[str] | None, description: str,
+                  run: Callable[[Any], Any], report: Callable[[Any, Any], tuple[str, dict | None] | None]) -> Any:
+    """A benchmark's ``main``: parse its arguments, run it, and write its result files.
+
+    The result files are named after the module's last component, with the suffix ``--name`` gives (or
+    ``quick`` for a ``--quick`` run; :func:`result_name`); their command is :func:`command_line`.
+
+    :param module: the benchmark's module, e.g. ``"benchmarks.env_throughput"``.
+    :param cls: its argument dataclass (:func:`parse_args`).
+    :param argv: the command line (None: ``sys.argv[1:]``).
+    :param description: the ``--help`` description.
+    :param run: the arguments -> the result (a JSON-able dict).
+    :param report: (arguments, result) -> (Markdown, figures by file suffix or None), or None when there
+        is nothing to report (it says why; nothing is written).
+    :returns: the result.
+    """
+    args = parse_args(cls, argv, description)
+    res = run(args)
+    out = report(args, res)
+    if out is not None:
+        suffix = getattr(args, "name", "") or ("quick" if getattr(args, "quick", False) else "")
+        write_outputs(result_name(module.rsplit(".", 1)[-1], suffix), args, res, out[0], out[1],
+                      command_line(module, argv))
+    return res
 
 
 def command_line(module: str, argv: Sequence[str] | None) -> str:

@@ -221,11 +221,8 @@ def plot(r: dict):
 
 
 def main(argv=None) -> dict:
-    args = C.parse_args(Args, argv, __doc__.split("\n")[0])
-    r = run(args)
-    C.write_outputs("episode_throughput" + ("_quick" if args.quick else ""), args, r, to_markdown(r),
-                    {"rates.png": plot(r)}, C.command_line("benchmarks.episode_throughput", argv))
-    return r
+    return C.run_benchmark("benchmarks.episode_throughput", Args, argv, __doc__.split("\n")[0], run,
+                           lambda args, r: (to_markdown(r), {"rates.png": plot(r)}))
 
 
 if __name__ == "__main__":

@@ -198,12 +198,8 @@ def report(res: dict) -> tuple[str, dict]:
 
 
 def main(argv=None) -> dict:
-    args = C.parse_args(Args, argv, __doc__.split("\n\n")[0])
-    res = run(args)
-    md, figs = report(res)
-    C.write_outputs("explain_agreement" + ("_quick" if args.quick else ""), args, res, md, figs,
-                    C.command_line("benchmarks.explain_agreement", argv))
-    return res
+    return C.run_benchmark("benchmarks.explain_agreement", Args, argv, __doc__.split("\n\n")[0], run,
+                           lambda args, res: report(res))
 
 
 if __name__ == "__main__":

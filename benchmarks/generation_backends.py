@@ -282,11 +282,8 @@ def report(args: Args, res: dict) -> str:
 
 
 def main(argv=None) -> dict:
-    args = C.parse_args(Args, argv, __doc__.split("\n\n")[0])
-    res = run(args)
-    C.write_outputs("generation_backends" + ("_quick" if args.quick else ""), args, res, report(args, res),
-                    command=C.command_line("benchmarks.generation_backends", argv))
-    return res
+    return C.run_benchmark("benchmarks.generation_backends", Args, argv, __doc__.split("\n\n")[0], run,
+                           lambda args, res: (report(args, res), None))
 
 
 if __name__ == "__main__":

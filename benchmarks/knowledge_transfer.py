@@ -35,7 +35,6 @@ import numpy as np
 from benchmarks import _common as C
 from benchmarks import _jobs as J
 
-NAME = "knowledge_transfer"
 CACHE_VERSION = 2
 """Bumped when a job result's content changes, so older job caches are recomputed."""
 HEADS = ("network", "network_min_validity", "validity")
@@ -212,7 +211,11 @@ def _sizes(d: dict) -> str:
     return ", ".join(f"A{n}: {c}" for n, c in d.items())
 
 
-def report(args: Args, res: dict) -> tuple[str, dict]:
+def report(args: Args, res: dict) -> tuple[str, dict] | None:
+    """The Markdown and the figures of a result (None, said on stdout, when no job has a result yet)."""
+    if not res["jobs"]:
+        print("no job results to report")
+        return None
     md = [f"## Knowledge transfer between assembly sizes ({args.variant} network)\n", _describe(args, res) + "\n"]
     figs = {}
     plt = C.plt()
@@ -303,14 +306,7 @@ def report(args: Args, res: dict) -> tuple[str, dict]:
 
 
 def main(argv=None) -> int:
-    args = C.parse_args(Args, argv, __doc__.split("\n")[0])
-    name = C.result_name(NAME, args.name)
-    res = run(args)
-    if not res["jobs"]:
-        print("no job results to report")
-        return 0
-    md, figs = report(args, res)
-    C.write_outputs(name, args, res, md, figs, C.command_line("benchmarks.knowledge_transfer", argv))
+    C.run_benchmark("benchmarks.knowledge_transfer", Args, argv, __doc__.split("\n")[0], run, report)
     return 0
 
 

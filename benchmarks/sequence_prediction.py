@@ -418,7 +418,11 @@ def _cell(values, nd: int = 3) -> str:
     return C.pm(values, nd) + C.perfect_mark(values)
 
 
-def report(args: Args, res: dict) -> tuple[str, dict]:
+def report(args: Args, res: dict) -> tuple[str, dict] | None:
+    """The Markdown and the figures of a result (None, said on stdout, when no fold has a result yet)."""
+    if not res["per_fold"]:
+        print("no fold results to report")
+        return None
     planners = res["planners"]
     by_id = {p["id"]: (name, p) for name, p in planners.items()}
     md = ["## Sequence prediction (thesis Sec. 5.3.1)\n", _describe(args, res) + "\n"]
@@ -532,14 +536,7 @@ def _figures(res: dict) -> dict:
 
 
 def main(argv=None) -> int:
-    args = C.parse_args(Args, argv, __doc__.split("\n")[0])
-    name = C.result_name(NAME, args.name)
-    res = run(args)
-    if not res["per_fold"]:
-        print("no fold results to report")
-        return 0
-    md, figs = report(args, res)
-    C.write_outputs(name, args, res, md, figs, C.command_line("benchmarks.sequence_prediction", argv))
+    C.run_benchmark("benchmarks.sequence_prediction", Args, argv, __doc__.split("\n")[0], run, report)
     return 0
 
 
