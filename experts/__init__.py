@@ -3,6 +3,8 @@
 * :mod:`experts.search` -- :func:`solve` / :func:`solve_table` -> :class:`Solution`: exact search over the
   placement states of an assembly (feasibility, expert actions of every state, exact order counts, lazy
   enumeration, uniform sampling, failure states);
+* :mod:`experts.brute_force` -- :func:`brute_force_replay` / :func:`brute_force_sequences`: reference
+  answers from replaying all N! orders (for tests and benchmarks);
 * :mod:`experts.explain` -- :func:`explain_infeasible` -> :class:`InfeasibilityExplanation`: why an
   assembly is infeasible (its kind, the largest placeable set, a reason per part left over);
 * :mod:`experts.policy` -- :class:`ExpertPolicy`: the expert acting in ``AssemblySeq-v0``;
@@ -24,6 +26,7 @@ Only the pure core of ``asp_gym`` is imported here; MuJoCo loads when a validity
 
 from __future__ import annotations
 
+from experts.brute_force import brute_force_replay, brute_force_sequences
 from experts.dataset import (
     FORMAT_NAME,
     FORMAT_VERSION,
@@ -42,7 +45,7 @@ from experts.explain import (
 from experts.generate import GenerationConfig, GenerationInterrupted, GenerationResult, generate_dataset
 from experts.minari_export import episode_assembly, export_minari
 from experts.policy import ExpertPolicy
-from experts.search import Solution, brute_force_replay, brute_force_sequences, solve, solve_table
+from experts.search import Solution, solve, solve_table
 from experts.stats import compute_stats, write_card
 
 __all__ = [

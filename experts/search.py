@@ -41,7 +41,7 @@ from asp_gym.core import ValidityTable, parts_from_state
 if TYPE_CHECKING:  # pragma: no cover
     from asp_gym.assembly import Assembly
 
-__all__ = ["Solution", "solve", "solve_table", "brute_force_sequences", "brute_force_replay"]
+__all__ = ["Solution", "solve", "solve_table"]
 
 _INT64_MAX_PARTS = 20
 """Largest part count whose order counts fit int64 (20! < 2**63 - 1 < 21!)."""
@@ -428,30 +428,3 @@ def solve(assembly: Assembly, robot=None, *, checker=None) -> Solution:
 
         checker = PlacementChecker(robot)
     return solve_table(checker.table(assembly))
-
-
-def brute_force_replay(table: ValidityTable) -> tuple[set[tuple[int, ...]], int]:
-    """Reference: replay all N! permutations one placement at a time through
-    :meth:`ValidityTable.is_valid`, each replay stopping at its first invalid placement. For tests and
-    benchmarks; exponential in N.
-
-    :returns: the complete orders, and the most parts any order places before its first invalid
-        placement (N when some order is complete).
-    """
-    out, longest = set(), 0
-    for order in itertools.permutations(range(table.num_parts)):
-        state = 0
-        for a in order:
-            if not table.is_valid(state, a):
-                break
-            state |= 1 << a
-        else:
-            out.add(order)
-        longest = max(longest, state.bit_count())
-    return out, longest
-
-
-def brute_force_sequences(table: ValidityTable) -> set[tuple[int, ...]]:
-    """Reference: the complete orders found by replaying all N! permutations (:func:`brute_force_replay`).
-    For tests and for the speed-up benchmark; exponential in N."""
-    return brute_force_replay(table)[0]

@@ -26,3 +26,22 @@ def test_a_file_as_an_output_directory_is_refused_before_any_work(tmp_path, flag
     assert proc.stderr.strip().splitlines() == [f"error: {blocker}: is a file; the {flag} directory must be a "
                                                 "directory (choose another path)"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]  # nothing created, the dataset never read
+
+
+def test_every_benchmark_module_imports_as_a_package_without_setting_mujoco_gl():
+    modules = sorted(f"benchmarks.{p.stem}" for p in (ROOT / "benchmarks").glob("*.py") if p.stem != "__init__")
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYTHONPATH")}
+    code = ("import importlib, os, sys; [importlib.import_module(m) for m in sys.argv[1:]]; "
+            "print(os.environ.get('MUJOCO_GL'))")
+    proc = subprocess.run([sys.executable, "-c", code, *modules], cwd=ROOT, env=env, capture_output=True, text=True,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stdout.strip() == "None"  # the Makefile and the CLI set it, not an import
+
+
+def test_md_table_formats_cells_and_aligns_columns(monkeypatch):
+    monkeypatch.syspath_prepend(str(ROOT))
+    from benchmarks._common import md_table
+
+    assert md_table(["a", "b", "c"], [["x", 0.5, None], [3, float("nan"), "y"]], align="lr") == (
+        "| a | b | c |\n|---|---:|---|\n| x | 0.500 | - |\n| 3 | - | y |")
