@@ -24,9 +24,9 @@ The committed results (fold 0 of the 20k dataset; the thesis network is trained 
 fold models ``--models-from`` evaluates)::
 
     .venv/bin/asp-gym generate runs/data/default20k --num 20000 --workers 2     # once
-    .venv/bin/python benchmarks/sequence_prediction.py --dataset runs/data/default20k --max-assemblies 0 \\
+    .venv/bin/python -m benchmarks.sequence_prediction --dataset runs/data/default20k --max-assemblies 0 \\
         --max-folds 1 --epochs 33 --patience 5 --validity --threads 1 --out runs/sp_relational
-    .venv/bin/python benchmarks/sequence_prediction.py --dataset runs/data/default20k --max-assemblies 0 \\
+    .venv/bin/python -m benchmarks.sequence_prediction --dataset runs/data/default20k --max-assemblies 0 \\
         --max-folds 1 --variant thesis --models-from runs/sp_thesis --threads 1 --out runs/sp_thesis_eval \\
         --name thesis
 
@@ -49,9 +49,10 @@ import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-import _common as C  # benchmarks/ is sys.path[0] when a script here runs
-import _jobs as J
 import numpy as np
+
+from benchmarks import _common as C
+from benchmarks import _jobs as J
 
 NAME = "sequence_prediction"
 CACHE_VERSION = 2
@@ -417,7 +418,11 @@ def _cell(values, nd: int = 3) -> str:
     return C.pm(values, nd) + C.perfect_mark(values)
 
 
-def report(args: Args, res: dict) -> tuple[str, dict]:
+def report(args: Args, res: dict) -> tuple[str, dict] | None:
+    """The Markdown and the figures of a result (None, said on stdout, when no fold has a result yet)."""
+    if not res["per_fold"]:
+        print("no fold results to report")
+        return None
     planners = res["planners"]
     by_id = {p["id"]: (name, p) for name, p in planners.items()}
     md = ["## Sequence prediction (thesis Sec. 5.3.1)\n", _describe(args, res) + "\n"]
@@ -531,14 +536,7 @@ def _figures(res: dict) -> dict:
 
 
 def main(argv=None) -> int:
-    args = C.parse_args(Args, argv, __doc__.split("\n")[0])
-    name = C.result_name(NAME, args.name)
-    res = run(args)
-    if not res["per_fold"]:
-        print("no fold results to report")
-        return 0
-    md, figs = report(args, res)
-    C.write_outputs(name, args, res, md, figs, C.command_line("benchmarks/sequence_prediction.py", argv))
+    C.run_benchmark("benchmarks.sequence_prediction", Args, argv, __doc__.split("\n")[0], run, report)
     return 0
 
 

@@ -41,7 +41,7 @@ from asp_gym.core import ValidityTable, parts_from_state
 if TYPE_CHECKING:  # pragma: no cover
     from asp_gym.assembly import Assembly
 
-__all__ = ["Solution", "solve", "solve_table", "brute_force_sequences"]
+__all__ = ["Solution", "solve", "solve_table"]
 
 _INT64_MAX_PARTS = 20
 """Largest part count whose order counts fit int64 (20! < 2**63 - 1 < 21!)."""
@@ -428,19 +428,3 @@ def solve(assembly: Assembly, robot=None, *, checker=None) -> Solution:
 
         checker = PlacementChecker(robot)
     return solve_table(checker.table(assembly))
-
-
-def brute_force_sequences(table: ValidityTable) -> set[tuple[int, ...]]:
-    """Reference: the complete orders found by replaying all N! permutations one placement at a time
-    through :meth:`ValidityTable.is_valid` (each replay stops at its first invalid placement). For tests
-    and for the speed-up benchmark; exponential in N."""
-    out = set()
-    for order in itertools.permutations(range(table.num_parts)):
-        state = 0
-        for a in order:
-            if not table.is_valid(state, a):
-                break
-            state |= 1 << a
-        else:
-            out.add(order)
-    return out
