@@ -9,7 +9,10 @@
 * :mod:`experts.dataset` -- the on-disk dataset format, :func:`load_dataset` -> :class:`Dataset` of
   :class:`Record` s (filters, seeded splits, k-fold, :attr:`Dataset.robot`), :class:`DatasetError`;
 * :mod:`experts.generate` -- :func:`generate_dataset` with a :class:`GenerationConfig` ->
-  :class:`GenerationResult`: expert-labelled datasets in atomic, resumable shards;
+  :class:`GenerationResult`: expert-labelled datasets in atomic, resumable shards (the config in
+  :mod:`experts.generation_config`, argument checks in :mod:`experts.generation_plan`, the directory lock
+  in :mod:`experts.generation_lock`, SIGINT/SIGTERM in :mod:`experts.generation_signals`, one shard in
+  :mod:`experts.shards`);
 * :mod:`experts.ray_backend` -- the Ray backend of :func:`generate_dataset` (``backend="ray"``);
 * :mod:`experts.minari_export` -- :func:`export_minari`: expert episodes as a Minari dataset
   (``asp-gym export-minari``, :mod:`experts.minari_cli`);

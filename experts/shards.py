@@ -8,13 +8,13 @@ import gzip
 import hashlib
 import io
 import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from asp_gym.files import atomic_write
 from experts.dataset import DatasetError, record_to_json
 from experts.search import solve_table
 
@@ -44,18 +44,10 @@ def shard_name(i: int) -> str:
 
 
 def write_shard_file(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through ``.<name>.tmp-<pid>`` (fsynced, then renamed); an interrupted
-    write leaves no partial file (and a killed run's temporary files are removed when generation resumes)."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        with open(tmp, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:  # an interrupt or a full disk: leave no partial file behind
-        tmp.unlink(missing_ok=True)
-        raise
+    """Write ``data`` to ``path`` atomically and fsynced (:func:`asp_gym.files.atomic_write`): an
+    interrupted write leaves no partial file (and a killed run's temporary ``.<name>.*.tmp`` files are
+    removed when generation resumes)."""
+    atomic_write(path, data, fsync=True)
 
 
 def make_shard(task: ShardTask) -> dict[str, Any]:

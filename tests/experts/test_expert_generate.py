@@ -62,6 +62,25 @@ def test_resume_after_losing_trailing_shards(reference, small_config, tmp_path):
     assert files_of(path) == files_of(reference)
 
 
+def test_resume_removes_the_temporary_files_of_the_shared_atomic_write(reference, small_config, tmp_path):
+    # issue 18: shards are written by asp_gym.files.atomic_write, whose temporary files are .<name>.<random>.tmp
+    from asp_gym.files import atomic_path
+
+    path = tmp_path / "killed-atomic"
+    shutil.copytree(reference, path)
+    m = json.loads((path / "manifest.json").read_text())
+    m["shards"], m["complete"] = m["shards"][:3], False
+    (path / "manifest.json").write_text(json.dumps(m))
+    (path / "shard-00003.jsonl.gz").unlink()
+    with pytest.raises(KeyboardInterrupt), atomic_path(path / "unused") as tmp:  # how atomic_write names it
+        leftover = tmp.with_name(tmp.name.replace(".unused.", ".shard-00003.jsonl.gz."))
+        leftover.write_bytes(b"partial")
+        raise KeyboardInterrupt  # atomic_path removes its own file; the copy stays, as after a kill
+    assert leftover.name.startswith(".shard-00003.jsonl.gz.") and leftover.exists()
+    assert generate_dataset(path, 28, small_config, resume=True, progress=False).shards_generated == 1
+    assert files_of(path) == files_of(reference) and not leftover.exists()
+
+
 def test_worker_count_does_not_change_the_data(reference, small_config, tmp_path):
     path = tmp_path / "two"
     generate_dataset(path, 28, dataclasses.replace(small_config, workers=2), progress=False)
@@ -411,7 +430,7 @@ def test_ctrl_c_stops_the_workers_in_one_line_and_the_printed_command_resumes(re
 
 
 def test_cli_reports_a_busy_directory_in_one_line(tmp_path, capsys):
-    from experts.generate import _DirectoryLock
+    from experts.generation_lock import DirectoryLock as _DirectoryLock
 
     path = tmp_path / "busy"
     path.mkdir()

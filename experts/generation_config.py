@@ -1,0 +1,141 @@
+"""What a generated dataset holds: :class:`GenerationConfig` (checked on construction) and the checks it
+shares with :func:`experts.generate.generate_dataset`."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import operator
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from asp_gym.assembly import MAX_ASSEMBLY_PARTS
+
+__all__ = ["GenerationConfig", "DEFAULT_SHARD_SIZE"]
+
+DEFAULT_SHARD_SIZE = 250
+"""Records per shard file unless :attr:`GenerationConfig.shard_size` says otherwise."""
+
+_GENERATOR_OWN = ("robot", "min_parts", "max_parts")  # AssemblyGenerator fields set from the config itself
+
+
+@dataclass(frozen=True)
+class GenerationConfig:
+    """What a generated dataset holds (besides its number of assemblies) and how many processes make it.
+
+    Every field is checked on construction (:class:`ValueError` naming the field; an unknown robot raises
+    :class:`~asp_gym.errors.InvalidRobotError`, also a ValueError). ``workers`` does not change the data.
+
+    :param infeasible_fraction: target share of infeasible assemblies in [0, 1]; the natural mix is
+        rebalanced by drawing assemblies and keeping each while its class's quota is open. Default 0.1:
+        the thesis's 18,000 feasible + 2,000 infeasible. None keeps the natural mix.
+    :param min_parts: smallest assembly (parts, >= 1).
+    :param max_parts: largest assembly (parts, at most asp_gym.MAX_ASSEMBLY_PARTS).
+    :param size_weights: relative frequency of each size min_parts..max_parts among the draws, one
+        non-negative weight per size (None: uniform). The kept mix differs where feasibility depends on size.
+    :param robot: registered robot name (asp_gym.sim.robot.ROBOTS, e.g. iiwa7, iiwa7_offset, iiwa14).
+    :param seed: dataset seed (>= 0); with the other fields it fixes every byte of every shard.
+    :param workers: worker processes, or Ray tasks at a time (>= 1; None: all cores, or all the Ray
+        cluster's CPUs); shards are the tasks.
+    :param shard_size: records per shard file (>= 1).
+    :param max_draws_per_record: give up (DatasetError) when a shard needs more than this many draws per
+        record to fill its quotas (a class too rare in the natural mix); >= 1.
+    :param generator_params: extra AssemblyGenerator arguments (e.g. type_weights); min_parts, max_parts
+        and robot come from the fields above. Not a command-line flag.
+    :param backend: where the shards are computed: "processes" (this machine's worker processes) or
+        "ray" (Ray tasks, pip install 'asp-gym[ray]'; see experts.ray_backend); does not change the data.
+    :param address: Ray cluster address for backend "ray" (HOST:PORT as printed by `ray start --head`,
+        ray://HOST:PORT or auto); None starts a local Ray cluster of `workers` CPUs for the run.
+    """
+
+    infeasible_fraction: float | None = 0.1
+    min_parts: int = 3
+    max_parts: int = 7
+    size_weights: tuple[float, ...] | None = None
+    robot: str = "iiwa7"
+    seed: int = 0
+    workers: int | None = None
+    shard_size: int = DEFAULT_SHARD_SIZE
+    max_draws_per_record: int = 100
+    generator_params: Mapping[str, Any] | None = field(default=None, hash=False)
+    backend: str = field(default="processes", metadata={"choices": ("processes", "ray")})
+    address: str | None = None
+
+    def __post_init__(self) -> None:
+        f = self.infeasible_fraction
+        if f is not None and (isinstance(f, bool) or not isinstance(f, (int, float)) or not 0.0 <= f <= 1.0):
+            raise ValueError(f"infeasible_fraction={f!r}: must be a number in [0, 1], or None for the "
+                             "natural mix")
+        _check_int("min_parts", self.min_parts, 1, "use at least 1 part")
+        _check_int("max_parts", self.max_parts, 1, "use at least 1 part")
+        if self.max_parts > MAX_ASSEMBLY_PARTS:
+            raise ValueError(f"max_parts={self.max_parts}: above asp_gym.MAX_ASSEMBLY_PARTS="
+                             f"{MAX_ASSEMBLY_PARTS}; choose max_parts <= {MAX_ASSEMBLY_PARTS}")
+        if self.min_parts > self.max_parts:
+            raise ValueError(f"min_parts={self.min_parts} > max_parts={self.max_parts}: min_parts must be <= "
+                             "max_parts (raise max_parts or lower min_parts)")
+        if self.size_weights is not None:
+            sizes = list(range(self.min_parts, self.max_parts + 1))
+            try:
+                w = tuple(float(x) for x in self.size_weights)
+            except (TypeError, ValueError):
+                w = ()
+            if len(w) != len(sizes) or not all(math.isfinite(x) and x >= 0 for x in w) or sum(w) <= 0:
+                raise ValueError(f"size_weights={_show(self.size_weights)}: needs {len(sizes)} non-negative "
+                                 f"weights, one per size {sizes[0]}..{sizes[-1]}, not all zero (or None for "
+                                 "uniform)")
+            object.__setattr__(self, "size_weights", w)
+        if not isinstance(self.robot, str):
+            raise ValueError(f"robot={self.robot!r}: must be a registered robot name (a string)")
+        from asp_gym.sim.robot import get_robot
+
+        get_robot(self.robot)  # InvalidRobotError (a ValueError) listing the known robots
+        _check_int("seed", self.seed, 0, "use a seed >= 0")
+        if self.workers is not None:
+            _check_int("workers", self.workers, 1, "use workers >= 1, or None for all cores")
+        _check_int("shard_size", self.shard_size, 1, "use shard_size >= 1")
+        _check_int("max_draws_per_record", self.max_draws_per_record, 1, "use max_draws_per_record >= 1")
+        if self.generator_params is not None:
+            gp = dict(self.generator_params)
+            own = sorted(set(gp) & set(_GENERATOR_OWN))
+            if own:
+                raise ValueError(f"generator_params: {', '.join(own)} cannot be set here; set the "
+                                 "GenerationConfig field(s) of the same name instead")
+            _generator_params(gp, self.min_parts, self.max_parts)  # validate now, not in a worker
+            object.__setattr__(self, "generator_params", gp)
+        from experts.ray_backend import check_backend_args
+
+        check_backend_args(self.backend, self.address)  # no connection yet: generate_dataset probes the address
+
+
+def _show(v: Any) -> str:
+    return repr(tuple(v)) if isinstance(v, (list, tuple)) else repr(v)
+
+
+def _check_int(name: str, value: Any, lo: int, fix: str) -> None:
+    try:
+        v = operator.index(value)
+    except TypeError:
+        raise ValueError(f"{name}={value!r}: must be an integer; {fix}") from None
+    if isinstance(value, bool) or v < lo:
+        raise ValueError(f"{name}={value!r}: must be an integer >= {lo}; {fix}")
+
+
+def _generator_params(extra: Mapping[str, Any] | None, min_parts: int, max_parts: int) -> dict[str, Any]:
+    """The full AssemblyGenerator arguments (without the robot), in manifest order; checked."""
+    from asp_gym.generator import AssemblyGenerator
+
+    gparams = {f.name: getattr(AssemblyGenerator(), f.name) for f in dataclasses.fields(AssemblyGenerator)
+               if f.name not in _GENERATOR_OWN}
+    gparams.update(extra or {})
+    gparams.update(min_parts=min_parts, max_parts=max_parts)
+    try:
+        AssemblyGenerator(**gparams)
+    except TypeError as exc:
+        raise ValueError(f"generator_params: {exc}; see asp_gym.generator.AssemblyGenerator for its "
+                         "arguments") from None
+    except ValueError as exc:
+        raise ValueError(f"generator_params: {exc}") from None
+    return gparams
+
