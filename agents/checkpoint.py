@@ -23,8 +23,8 @@ from typing import Any
 
 import torch
 
+from agents.errors import CheckpointError, CheckpointNotFoundError
 from agents.model import GraphAssemblyNetwork, NetworkConfig
-from asp_gym.errors import EXIT_CHECKPOINT, AspGymError
 from asp_gym.files import atomic_path
 from asp_gym.files import check_output_file as _check_output_file
 
@@ -35,17 +35,6 @@ __all__ = ["CHECKPOINT_FORMAT", "CHECKPOINT_VERSION", "CheckpointError", "Checkp
 
 CHECKPOINT_FORMAT = "asp_gym.bc"
 CHECKPOINT_VERSION = 1
-
-
-class CheckpointError(AspGymError, ValueError):
-    """A checkpoint file is corrupt, not an ``asp_gym.bc`` checkpoint, of an unsupported version, or its
-    weights do not fit its config (the message names the file)."""
-
-    exit_code = EXIT_CHECKPOINT
-
-
-class CheckpointNotFoundError(CheckpointError, FileNotFoundError):
-    """No checkpoint file at the given path (also a ``FileNotFoundError``)."""
 
 
 def library_versions() -> dict[str, str]:

@@ -14,15 +14,19 @@ code  class                         meaning
       :class:`InvalidRobotError`    an unknown or inconsistent robot
 3     :class:`InvalidAssemblyError` an input file (assembly JSON) that is missing, too large, not
       :class:`InputFileError`       UTF-8, malformed or physically impossible
-4     ``experts.DatasetError``      a dataset directory, manifest or shard that is missing or corrupt
-5     ``agents`` checkpoint errors  a checkpoint that is missing, corrupt or incompatible
+4     (taken by the packages        their own errors: ``experts.errors`` (4 a dataset, 7 a busy
+5     built on asp_gym)             dataset directory), ``agents.errors`` (5 a checkpoint)
+7
 6     :class:`OutputPathError`      an output path that cannot be written (checked before any work)
-7     ``experts`` lock error        another process is generating into the same dataset directory
 8     :class:`RenderingUnavailable  no offscreen OpenGL (set ``MUJOCO_GL=egl``)
       Error`
 10    ``OSError``                   any other operating-system error (disk full, permission denied)
 130   ``KeyboardInterrupt``         interrupted by Ctrl-C (SIGINT); 143 for SIGTERM (:class:`Interrupted`)
 ====  ============================  ==================================================================
+
+A package built on asp_gym subclasses :class:`AspGymError` with its own :attr:`~AspGymError.exit_code`
+(this toolkit's: ``experts.errors``, ``agents.errors``); :func:`exit_code_for` reads that attribute, so
+this module needs no list of them.
 """
 
 from __future__ import annotations
@@ -34,10 +38,7 @@ __all__ = [
     "EXIT_INTERNAL",
     "EXIT_USAGE",
     "EXIT_INPUT",
-    "EXIT_DATASET",
-    "EXIT_CHECKPOINT",
     "EXIT_OUTPUT",
-    "EXIT_BUSY",
     "EXIT_RENDER",
     "EXIT_OS",
     "EXIT_INTERRUPTED",
@@ -55,10 +56,7 @@ EXIT_OK = 0
 EXIT_INTERNAL = 1
 EXIT_USAGE = 2
 EXIT_INPUT = 3
-EXIT_DATASET = 4
-EXIT_CHECKPOINT = 5
 EXIT_OUTPUT = 6
-EXIT_BUSY = 7
 EXIT_RENDER = 8
 EXIT_OS = 10
 EXIT_INTERRUPTED = 128 + int(signal.SIGINT)  # 130, the shell's status for a process ended by Ctrl-C

@@ -74,7 +74,7 @@ import numpy as np
 
 from asp_gym.assembly import MAX_ASSEMBLY_PARTS, Assembly
 from asp_gym.core import ValidityTable
-from asp_gym.errors import EXIT_BUSY, EXIT_DATASET, AspGymError
+from experts.errors import DatasetError, DatasetLockedError
 from experts.search import Solution, solve_table
 
 if TYPE_CHECKING:
@@ -113,20 +113,6 @@ MAX_VARIANTS = 64
 
 _SHARD_FILE = re.compile(r"shard-\d{5,}\.jsonl\.gz")
 _SHA256 = re.compile(r"[0-9a-f]{64}")
-
-
-class DatasetError(AspGymError, ValueError):
-    """A dataset directory, manifest or shard is missing, corrupt, of an unknown version, or does not
-    match the arguments of a resumed generation. The message names the file (and line)."""
-
-    exit_code = EXIT_DATASET
-
-
-class DatasetLockedError(DatasetError):
-    """Another process holds the generation lock of a dataset directory (the message names its pid and
-    host), or the lock file cannot be taken."""
-
-    exit_code = EXIT_BUSY
 
 
 # ---------------------------------------------------------------------------------------- table codec

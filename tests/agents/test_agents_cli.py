@@ -13,8 +13,10 @@ import asp_gym.cli as asp_gym_cli
 import experts
 from agents import cli
 from agents.demo import DemoConfig, run_demo
+from agents.errors import EXIT_CHECKPOINT
 from asp_gym import InvalidAssemblyError
-from asp_gym.errors import EXIT_CHECKPOINT, EXIT_DATASET, EXIT_INPUT, EXIT_OUTPUT, EXIT_USAGE
+from asp_gym.errors import EXIT_INPUT, EXIT_OUTPUT, EXIT_USAGE
+from experts.errors import EXIT_DATASET
 
 TINY_TRAIN = ["--epochs", "1", "--validity-epochs", "1", "--validity-min-steps", "20", "--no-progress",
               "--hidden-channels", "16", "--validity-hidden", "16", "--validity-layers", "1"]

@@ -352,7 +352,8 @@ def test_hostile_shard_contents_are_dataset_errors(reference, tmp_path):
 
 
 def test_dataset_stats_checks_its_paths_first(reference, tmp_path, capsys):
-    from asp_gym.errors import EXIT_DATASET, EXIT_OUTPUT
+    from asp_gym.errors import EXIT_OUTPUT
+    from experts.errors import EXIT_DATASET
 
     (tmp_path / "blocker").write_text("x")
     assert cli_main(["dataset-stats", str(reference), "--out", str(tmp_path / "blocker")]) == EXIT_OUTPUT

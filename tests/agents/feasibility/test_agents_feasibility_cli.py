@@ -5,7 +5,8 @@ from __future__ import annotations
 import json
 
 from agents import FeasibilityScorer, cli
-from asp_gym.errors import EXIT_CHECKPOINT, EXIT_OUTPUT
+from agents.errors import EXIT_CHECKPOINT
+from asp_gym.errors import EXIT_OUTPUT
 
 QUICK = ["--method", "flow", "--input", "validity", "--flow-epochs", "3", "--flow-num-layers", "2",
          "--flow-hidden", "8", "--validity-min-steps", "100", "--validity-hidden", "16", "--validity-layers",
