@@ -17,8 +17,8 @@ dataclasses (:class:`~agents.train.TrainConfig`, :class:`~agents.model.NetworkCo
 
 A user error prints one line ``asp-gym COMMAND: error: ...`` and exits with the status of its class (2 a
 bad argument, 3 a bad input file, 4 a dataset, 5 a checkpoint, 6 an output path, 7 a busy dataset, 8 no
-rendering; see :mod:`asp_gym.errors`, :mod:`experts.errors`, :mod:`agents.errors`); Ctrl-C prints one line and exits 130; ``--debug`` shows the
-traceback instead. This holds for every subcommand registered in :func:`build_parser`, since
+rendering; see :mod:`asp_gym.errors`, :mod:`experts.errors`, :mod:`agents.errors`); Ctrl-C prints one
+line and exits 130; ``--debug`` shows the traceback instead. This holds for every subcommand registered in :func:`build_parser`, since
 :func:`main` runs them all through :func:`asp_gym.cli.run`. Arguments and output paths are checked before
 a dataset or checkpoint is loaded.
 """
