@@ -9,9 +9,8 @@ runs pickled code)::
      "versions": {"torch": ..., "torch_geometric": ..., "asp_gym": ..., "python": ...},
      "meta": {...}}                      # plain data: the robot, search config, training info, ...
 
-``meta["robot"]`` is :func:`robot_to_plain` of the robot the policy was trained for. Checkpoints written
-before the network variants were renamed (``"original"``/``"improved"``) load as ``"thesis"`` /
-``"relational"`` networks; those without a robot are taken to be for the default robot.
+``meta["robot"]`` is :func:`robot_to_plain` of the robot the policy was trained for; checkpoints without
+a robot are taken to be for the default robot.
 """
 
 from __future__ import annotations

@@ -136,18 +136,9 @@ class NetworkConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> NetworkConfig:
-        """Inverse of :meth:`to_dict`; also reads the configs of checkpoints from before the variants were
-        renamed (``variant="original"`` is the thesis network, ``"improved"`` the relational one)."""
+        """Inverse of :meth:`to_dict`."""
         d = dict(d)
         feats = dict(d.pop("features", {}) or {})
-        legacy = d.pop("variant", None)
-        if legacy is not None:
-            if legacy not in ("original", "improved"):
-                raise ValueError(f"unknown network variant {legacy!r} in a stored config")
-            if d.get("relation_layers") is None:
-                d["relation_layers"] = 3 if legacy == "improved" else 0
-            if d.get("state_blocks") is None:
-                d["state_blocks"] = 0
         for key, neutral in (("type_encoding", "scalar"), ("relation_scale", 1.0)):
             if key in feats:
                 if feats.pop(key) != neutral:

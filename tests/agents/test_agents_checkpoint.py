@@ -71,10 +71,9 @@ def test_saving_checks_the_path_first(tmp_path):
 
 
 # --------------------------------------------------------------------------- checkpoints before the rename
-def _old_network_config(new_cfg, variant: str) -> dict:
-    """``new_cfg`` as the pre-rename GANConfig.to_dict() wrote it."""
+def _old_network_config(new_cfg) -> dict:
+    """``new_cfg`` with the feature options of the pre-refactor GANConfig.to_dict()."""
     d = new_cfg.to_dict()
-    d.update(variant=variant, relation_layers=None, state_blocks=None)
     feats = d["features"]
     d["features"] = {"pe_dim": feats["pe_dim"], "pe_mode": feats["pe_mode"], "type_encoding": "scalar",
                      "permute_parts": feats["permute_parts"], "permute_surfaces": feats["permute_surfaces"],
@@ -82,31 +81,30 @@ def _old_network_config(new_cfg, variant: str) -> dict:
     return d
 
 
-def _old_payload(model, variant: str, policy: dict, validity: ValidityModel | None = None) -> dict:
+def _old_payload(model, policy: dict, validity: ValidityModel | None = None) -> dict:
     meta = {"policy": policy, "train_info": {"history": [{"epoch": 1, "train_loss": 0.5}]}}
     if validity is not None:  # the old ValidityModelConfig had three fields and no robot
         cfg = validity.config
         meta["validity_model"] = {"config": {"hidden": cfg.hidden, "layers": cfg.layers,
                                              "max_opening_mm": cfg.max_opening_mm},
                                   "state_dict": {k: v.clone() for k, v in validity.state_dict().items()}}
-    return {"format": "asp_gym.bc", "version": 1, "config": _old_network_config(model.config, variant),
+    return {"format": "asp_gym.bc", "version": 1, "config": _old_network_config(model.config),
             "state_dict": {k: v.clone() for k, v in model.state_dict().items()},
             "versions": {"torch": "2.5.0", "asp_gym": "0.1.0"}, "meta": meta}
 
 
-@pytest.mark.parametrize("old_variant,new_variant,old_head,new_head,threshold", [
-    ("original", "thesis", "expert", "network", 0.4),
-    ("improved", "relational", "valid", "validity", 0.5),
-    ("improved", "relational", "min", "network_min_validity", 0.05),
+@pytest.mark.parametrize("new_variant,old_head,new_head,threshold", [
+    ("thesis", "expert", "network", 0.4),
+    ("relational", "valid", "validity", 0.5),
+    ("relational", "min", "network_min_validity", 0.05),
 ])
-def test_pre_rename_checkpoints_load(tmp_path, toy_records, old_variant, new_variant, old_head, new_head,
-                                     threshold):
+def test_pre_rename_checkpoints_load(tmp_path, toy_records, new_variant, old_head, new_head, threshold):
     torch.manual_seed(0)
     model = GraphAssemblyNetwork(network_config(new_variant))  # the named size, so the variant is recognised
     vm = None if old_head == "expert" else ValidityModel(ValidityModelConfig(hidden=16, layers=1))
     policy = {"threshold": threshold, "mode": "greedy", "use_action_mask": True, "head": old_head}
-    path = tmp_path / f"old_{old_variant}_{old_head}.pt"
-    torch.save(_old_payload(model, old_variant, policy, vm), path)
+    path = tmp_path / f"old_{new_variant}_{old_head}.pt"
+    torch.save(_old_payload(model, policy, vm), path)
     back = BCPolicy.load(path)
     assert back.config == model.config and back.config.variant == new_variant
     assert (back.head, back.threshold, back.mode, back.use_action_mask) == (new_head, threshold, "greedy", True)
@@ -121,11 +119,25 @@ def test_pre_rename_checkpoints_load(tmp_path, toy_records, old_variant, new_var
 
 def test_pre_rename_checkpoint_with_a_removed_feature_option_is_refused(tmp_path):
     model = GraphAssemblyNetwork(network_config("thesis", hidden_channels=8))
-    payload = _old_payload(model, "original", {"threshold": 0.5, "head": "expert"})
+    payload = _old_payload(model, {"threshold": 0.5, "head": "expert"})
     payload["config"]["features"]["type_encoding"] = "onehot"
     torch.save(payload, tmp_path / "onehot.pt")
     with pytest.raises(ValueError, match="type_encoding"):
         BCPolicy.load(tmp_path / "onehot.pt")
+
+
+@pytest.mark.parametrize("name", ["original", "improved"])
+def test_a_stored_config_with_a_variant_name_is_refused(tmp_path, name):
+    # issue 18: the variant names "original" / "improved" were never released; their compatibility code is gone
+    from agents.checkpoint import CheckpointError
+
+    model = GraphAssemblyNetwork(network_config("thesis", hidden_channels=8))
+    payload = _old_payload(model, {"threshold": 0.5, "head": "network"})
+    payload["config"]["variant"] = name
+    torch.save(payload, tmp_path / f"{name}.pt")
+    with pytest.raises(CheckpointError, match=rf"{name}\.pt: incompatible asp_gym\.bc checkpoint .*unknown "
+                                              r"NetworkConfig field\(s\) \['variant'\]"):
+        BCPolicy.load(tmp_path / f"{name}.pt")
 
 
 # --------------------------------------------------------------------------- issue 10: hostile checkpoints

@@ -133,7 +133,7 @@ def test_config_validation_and_roundtrip():
         assert NetworkConfig.from_dict(network_config(name).to_dict()).variant == name
     assert network_config("thesis", state_blocks=1).state_blocks == 1  # any variant can change any field
     with pytest.raises(ValueError, match="variant"):
-        network_config("original")  # the old names are only read from stored checkpoints
+        network_config("original")  # a name no release had
     with pytest.raises(ValueError, match="state_blocks"):
         NetworkConfig(surface_blocks=2, state_blocks=3)
     with pytest.raises(ValueError, match="norm"):

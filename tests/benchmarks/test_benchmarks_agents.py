@@ -51,14 +51,13 @@ def _results(results_dir: Path, name: str, pngs) -> tuple[dict, str]:
 
 
 def _as_pre_refactor_checkpoint(src: Path, dst: Path) -> None:
-    """Rewrite a checkpoint in the format of the code before the agents refactor: an ``"improved"`` GANConfig,
-    the head named ``"expert"`` in ``meta["policy"]``, no search config, robot or split."""
+    """Rewrite a checkpoint in the format of the code before the agents refactor: the GANConfig's feature
+    options, the head named ``"expert"`` in ``meta["policy"]``, no search config, robot or split."""
     import torch
 
     payload = torch.load(src, map_location="cpu", weights_only=True)
     cfg = dict(payload["config"])
     cfg["features"] = {**cfg["features"], "type_encoding": "scalar", "relation_scale": 1.0}
-    cfg.update(variant="improved", state_blocks=None, relation_layers=None)
     meta = payload["meta"]
     payload["config"] = cfg
     payload["meta"] = {"policy": {"threshold": 0.5, "mode": "plan", "use_action_mask": False, "head": "expert"},
