@@ -9,7 +9,6 @@ and write an animated GIF of one planned sequence (the arm descending for each p
 from __future__ import annotations
 
 import json
-import os
 import sys
 import time
 from dataclasses import asdict, dataclass
@@ -30,6 +29,7 @@ class DemoConfig:
     :param seed: seed of generation, split and training.
     :param workers: dataset worker processes.
     :param gif: write an animated GIF of the top plan of the largest held-out assembly.
+    :param progress: show a progress bar on stderr through every long phase.
     """
 
     out: str = "runs/demo"
@@ -39,6 +39,7 @@ class DemoConfig:
     seed: int = 0
     workers: int = 1
     gif: bool = True
+    progress: bool = True
 
     def __post_init__(self) -> None:
         if self.num_assemblies < 10:
@@ -69,41 +70,66 @@ def report_table(rep) -> str:
 def run_demo(config: DemoConfig | None = None, *, train=None, validity=True, stream: TextIO = sys.stdout) -> dict:
     """Run the demo and return its summary (also written to ``<out>/demo.json``).
 
+    The output directory and, when a GIF is asked for, offscreen rendering (``MUJOCO_GL=egl``, which the
+    ``asp-gym`` command and ``make demo`` do not set for you before Python starts) are checked before any
+    work. With ``config.progress`` every long phase (generation, training, planning, the episodes, the
+    GIF) shows a tqdm progress bar on stderr.
+
     :param config: the budget (:class:`DemoConfig`).
-    :param train: optional :class:`~agents.train.TrainConfig` (tests pass a tiny budget; its ``epochs``
-        and ``seed`` are replaced by the config's).
+    :param train: optional :class:`~agents.train.TrainConfig` (tests pass a tiny budget; its ``epochs``,
+        ``seed`` and ``progress`` are replaced by the config's).
     :param validity: passed to :func:`agents.train_bc` (tests pass a small ``ValidityModelConfig``).
-    :param stream: where the progress lines go.
+    :param stream: where the report lines go.
+    :raises RenderingUnavailableError: when ``config.gif`` and MuJoCo has no offscreen OpenGL backend.
     """
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    import gymnasium as gym
-
-    import asp_gym  # noqa: F401
-    import experts
-    from agents.evaluation import evaluate, evaluate_records
-    from agents.train import TrainConfig, train_bc
-
     cfg = config or DemoConfig()
     out = Path(cfg.out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"{out}: exists and is not a directory; pass another --out")
+    if cfg.gif:
+        from asp_gym.sim.render import require_offscreen_gl
+
+        require_offscreen_gl()  # before generating and training, not after
     out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    data_dir, data, t_gen = _dataset(cfg, out, stream)
+    train_set, test = data.split((1 - cfg.test_fraction, cfg.test_fraction), seed=cfg.seed)
+    test_feasible = test.feasible_only()
+    pol, ckpt, t_train = _train(cfg, train_set.feasible_only(), train, validity, out, stream)
+    summary = {"config": asdict(cfg), "dataset": str(data_dir), "checkpoint": str(ckpt),
+               "generate_seconds": t_gen, "train_seconds": t_train, "variant": pol.config.variant,
+               "head": pol.head, **_evaluate(cfg, pol, test_feasible, out, stream),
+               "total_seconds": time.perf_counter() - t0}
+    (out / "demo.json").write_text(json.dumps(summary, indent=2, default=str))
+    print(f"[demo] done in {summary['total_seconds']:.0f} s; summary in {out / 'demo.json'}", file=stream)
+    return summary
+
+
+def _dataset(cfg: DemoConfig, out: Path, stream: TextIO):
+    """Generate the dataset (or reuse it); returns (its directory, the loaded dataset, seconds)."""
+    import experts
+
     data_dir = out / f"data_{cfg.num_assemblies}_s{cfg.seed}"
     t0 = time.perf_counter()
     resume = (data_dir / "manifest.json").exists()
     res = experts.generate_dataset(data_dir, cfg.num_assemblies, seed=cfg.seed, workers=cfg.workers,
-                                   resume=resume, progress=False)
+                                   resume=resume, progress=cfg.progress)
     data = experts.load_dataset(data_dir)
     t_gen = time.perf_counter() - t0
     print(f"[demo] dataset: {len(data)} assemblies of 3-7 parts ({res.num_feasible} feasible) in {data_dir} "
           f"({'reused' if resume else 'generated'}, {t_gen:.0f} s)", file=stream)
-    train_set, test = data.split((1 - cfg.test_fraction, cfg.test_fraction), seed=cfg.seed)
-    test_feasible = test.feasible_only()
-    tc = TrainConfig(epochs=cfg.epochs, seed=cfg.seed, patience=None, progress=False)
+    return data_dir, data, t_gen
+
+
+def _train(cfg: DemoConfig, records, train, validity, out: Path, stream: TextIO):
+    """Train the default planner and save it; returns (the policy, the checkpoint, seconds)."""
+    from agents.train import TrainConfig, train_bc
+
+    tc = TrainConfig(epochs=cfg.epochs, seed=cfg.seed, patience=None, progress=cfg.progress)
     if train is not None:
-        tc = type(train)(**{**asdict(train), "epochs": cfg.epochs, "seed": cfg.seed})
+        tc = type(train)(**{**asdict(train), "epochs": cfg.epochs, "seed": cfg.seed, "progress": cfg.progress})
     t1 = time.perf_counter()
-    pol = train_bc(train_set.feasible_only(), train=tc, validity=validity)
+    pol = train_bc(records, train=tc, validity=validity)
     t_train = time.perf_counter() - t1
     ckpt = pol.save(out / "model.pt")
     info = pol.train_info
@@ -111,41 +137,57 @@ def run_demo(config: DemoConfig | None = None, *, train=None, validity=True, str
     print(f"[demo] train_bc defaults: {pol.config.variant} network ({pol.model.num_parameters():,} parameters, "
           f"{len(info['history'])} epochs on {info['num_train_samples']} states) + learned validity model "
           f"({vi.get('num_pair_samples', 0):,} part pairs) in {t_train:.0f} s -> {ckpt}", file=stream)
+    return pol, ckpt, t_train
+
+
+def _evaluate(cfg: DemoConfig, pol, test_feasible, out: Path, stream: TextIO) -> dict:
+    """Plan the held-out assemblies (the policy, then the network alone), run the policy in the env and
+    write the GIF; returns the summary's reports."""
+    import gymnasium as gym
+
+    import asp_gym  # noqa: F401  (registers AssemblySeq-v0)
+    from agents.evaluation import evaluate, evaluate_records
+
     env = gym.make("AssemblySeq-v0", max_parts=7)
-    rep = evaluate_records(pol, test_feasible, replay="env", env=env)
+    rep = evaluate_records(pol, test_feasible, replay="env", env=env, progress=cfg.progress)
     print(f"[demo] planning {len(test_feasible)} held-out feasible assemblies with the default head "
           f"{pol.head!r} (threshold {pol.threshold}, all sequences, top plan replayed in the env):", file=stream)
     print(report_table(rep), file=stream)
     net = pol.with_search(head="network")
-    nrep = evaluate_records(net, test_feasible, replay="env", env=env, step_metrics=False)
+    nrep = evaluate_records(net, test_feasible, replay="env", env=env, step_metrics=False, progress=cfg.progress)
     print(f"[demo] the network alone (head 'network', threshold {net.threshold}): macro sequence AUC "
           f"{nrep.seq_auc_macro:.3f}, top-1 replay success {nrep.replay_success:.3f}", file=stream)
-    episodes = evaluate(pol, env, assemblies=[r.assembly for r in test_feasible], seed=cfg.seed)
+    episodes = evaluate(pol, env, assemblies=[r.assembly for r in test_feasible], seed=cfg.seed,
+                        progress=cfg.progress)
     print(f"[demo] agents.evaluate (the policy acting step by step in AssemblySeq-v0): {episodes.summary()}",
           file=stream)
+    env.close()
     gif = None
     if cfg.gif:
-        gif = _write_gif(pol, test_feasible, out / "planned_sequence.gif")
+        gif = _write_gif(pol, test_feasible, out / "planned_sequence.gif", cfg.progress)
         if gif:
             print(f"[demo] animated the top plan of a held-out assembly -> {gif}", file=stream)
-    env.close()
-    summary = {"config": asdict(cfg), "dataset": str(data_dir), "checkpoint": str(ckpt),
-               "generate_seconds": t_gen, "train_seconds": t_train, "variant": pol.config.variant,
-               "head": pol.head, "report": rep.to_dict(), "network_report": nrep.to_dict(),
-               "episodes": asdict(episodes), "gif": str(gif) if gif else None,
-               "total_seconds": time.perf_counter() - t0}
-    (out / "demo.json").write_text(json.dumps(summary, indent=2, default=str))
-    print(f"[demo] done in {summary['total_seconds']:.0f} s; summary in {out / 'demo.json'}", file=stream)
-    return summary
+    return {"report": rep.to_dict(), "network_report": nrep.to_dict(), "episodes": asdict(episodes),
+            "gif": str(gif) if gif else None}
 
 
-def _write_gif(pol, records, path: Path) -> Path | None:
-    """The top plan of the largest record whose plan replays, as an animated GIF."""
+def _write_gif(pol, records, path: Path, progress: bool = False) -> Path | None:
+    """The top plan of the largest record whose plan replays, as an animated GIF (the bar counts the
+    candidates tried, then the rendering)."""
+    from tqdm.auto import tqdm
+
     from asp_gym.sim.animation import render_sequence_gif
 
-    for rec in sorted(records, key=lambda r: -r.num_parts)[:10]:
-        plans = pol.plan(rec.assembly, max_sequences=1)
-        if plans and rec.solution.table.is_valid_sequence(plans[0].sequence):
-            return render_sequence_gif(rec.assembly, plans[0].sequence, path, robot=pol.robot,
-                                       table=rec.solution.table)
+    candidates = sorted(records, key=lambda r: -r.num_parts)[:10]
+    with tqdm(total=len(candidates) + 1, desc="gif", unit="step", leave=False, disable=not progress) as bar:
+        for rec in candidates:
+            plans = pol.plan(rec.assembly, max_sequences=1)
+            bar.update(1)
+            if plans and rec.solution.table.is_valid_sequence(plans[0].sequence):
+                bar.total = bar.n + 1
+                bar.set_postfix_str(f"rendering {rec.num_parts} parts")
+                gif = render_sequence_gif(rec.assembly, plans[0].sequence, path, robot=pol.robot,
+                                          table=rec.solution.table)
+                bar.update(1)
+                return gif
     return None

@@ -104,7 +104,7 @@ class EpisodeStats:
 
 
 def evaluate(policy, env, episodes: int | None = 100, *, assemblies: Iterable | None = None,
-             seed: int | None = 0) -> EpisodeStats:
+             seed: int | None = 0, progress: bool = False) -> EpisodeStats:
     """Run ``policy`` in ``env`` and measure success, dead ends and steps.
 
     :param policy: any object with ``act(obs, info) -> int`` (``reset(seed=...)`` is called when present).
@@ -112,6 +112,7 @@ def evaluate(policy, env, episodes: int | None = 100, *, assemblies: Iterable | 
     :param episodes: number of episodes from the env's own assembly source (ignored with ``assemblies``).
     :param assemblies: optional explicit assemblies, one episode each (``options={"assembly": a}``).
     :param seed: episode ``i`` resets with ``seed + i`` (None: unseeded).
+    :param progress: show a tqdm progress bar of the episodes (on stderr).
     :raises agents.RobotMismatchError: when the policy was trained for another robot than the env's.
     """
     if not callable(getattr(policy, "act", None)):
@@ -126,7 +127,9 @@ def evaluate(policy, env, episodes: int | None = 100, *, assemblies: Iterable | 
     per: dict[int, Counter] = {}
     act_time, act_calls = 0.0, 0
     t0 = time.perf_counter()
-    for i, asm in enumerate(items):
+    from tqdm.auto import tqdm
+
+    for i, asm in enumerate(tqdm(items, desc="evaluate episodes", unit="episode", leave=False, disable=not progress)):
         opts = {"assembly": asm} if asm is not None else None
         obs, info = env.reset(seed=None if seed is None else seed + i, options=opts)
         reset = getattr(policy, "reset", None)

@@ -49,7 +49,8 @@ class TrainConfig:
     :param binary: include infeasible assemblies (initial state, all-zero target; thesis Sec. 5.4.4 (a)).
     :param max_states_per_assembly: optional cap of samples per assembly (subsampled, seeded).
     :param num_threads: torch intra-op threads during training (None: leave torch's setting).
-    :param progress: show a tqdm progress bar (on stderr).
+    :param progress: show a tqdm progress bar on stderr (of the training states, epoch after epoch; and of
+        the learned validity model's fit); False keeps training silent.
     """
 
     epochs: int = 33
@@ -172,7 +173,8 @@ def _train(samples: StateDataset, model_config: NetworkConfig, tc: TrainConfig,
     if tc.progress:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=tc.epochs, desc="train_bc", unit="epoch", leave=False)
+        bar = tqdm(total=tc.epochs * len(train_s), desc="train_bc", unit="state", unit_scale=True, leave=False,
+                   dynamic_ncols=True)
     stopped = "epochs"
     try:
         for epoch in range(tc.epochs):
@@ -190,6 +192,8 @@ def _train(samples: StateDataset, model_config: NetworkConfig, tc: TrainConfig,
                 bce_s += parts["bce"] * k
                 reg_s += parts["reg"] * k
                 cnt += k
+                if bar is not None:
+                    bar.update(b.num_states)
             row = {"epoch": epoch + 1, "train_loss": tot / max(cnt, 1), "train_bce": bce_s / max(cnt, 1),
                    "train_reg": reg_s / max(cnt, 1), "epoch_seconds": time.perf_counter() - te}
             if val_s is not None and len(val_s):
@@ -202,8 +206,8 @@ def _train(samples: StateDataset, model_config: NetworkConfig, tc: TrainConfig,
                     bad += 1
             history.append(row)
             if bar is not None:
-                bar.update(1)
-                bar.set_postfix({k: f"{row[k]:.4f}" for k in ("train_loss", "val_loss") if k in row})
+                bar.set_postfix({"epoch": f"{epoch + 1}/{tc.epochs}",
+                                 **{k: f"{row[k]:.4f}" for k in ("train_loss", "val_loss") if k in row}})
             if tc.patience is not None and val_s is not None and bad >= tc.patience:
                 stopped = "early_stopping"
                 break

@@ -250,7 +250,7 @@ def _targets(table: ValidityTable, f: GraspFeatures) -> tuple[Tensor, Tensor, Te
 
 def fit_validity_model(records: Iterable, config: ValidityModelConfig | None = None, *, seed: int = 0,
                        robot: RobotSpec | str | None = None, num_threads: int | None = None,
-                       progress: bool = False) -> ValidityModel:
+                       progress: bool = True) -> ValidityModel:
     """Fit a :class:`ValidityModel` to the validity tables of dataset records (``.assembly``, ``.table``
     or ``.solution.table``); infeasible records count too (their tables are as exact).
 
@@ -263,7 +263,8 @@ def fit_validity_model(records: Iterable, config: ValidityModelConfig | None = N
     :param robot: the robot of the records (default: ``records.robot`` when the dataset records one, else
         the default robot).
     :param num_threads: torch intra-op threads while fitting (None: torch's setting).
-    :param progress: show a progress bar (stderr).
+    :param progress: show progress bars on stderr (of the records' features, then of the optimiser steps);
+        False keeps the fit silent.
     :return: the model in eval mode; ``model.train_info`` holds the sample counts, the final training
         losses and the time.
     """
@@ -280,8 +281,11 @@ def fit_validity_model(records: Iterable, config: ValidityModelConfig | None = N
 def _fit(model: ValidityModel, records: Iterable, cfg: ValidityModelConfig, seed: int, progress: bool) -> ValidityModel:
     lr, batch_size, epochs, min_steps = cfg.lr, cfg.batch_size, cfg.epochs, cfg.min_steps
     t0 = time.perf_counter()
+    from tqdm.auto import tqdm
+
     rx, ry, px, py = [], [], [], []
-    for rec in records:
+    for rec in tqdm(records, desc="validity features", unit="asm", leave=False, disable=not progress,
+                    dynamic_ncols=True):
         table = getattr(rec, "table", None) or rec.solution.table
         f = model.features(rec.assembly)
         reach, block, pmask = _targets(table, f)
@@ -300,11 +304,8 @@ def _fit(model: ValidityModel, records: Iterable, cfg: ValidityModelConfig, seed
     steps = max(1, math.ceil(len(px_t) / batch_size))
     epochs = max(int(epochs), math.ceil(min_steps / steps))
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=epochs * steps)
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=epochs, desc="fit_validity_model", unit="epoch", leave=False)
+    bar = tqdm(total=epochs * steps, desc="fit_validity_model", unit="step", leave=False, disable=not progress,
+               dynamic_ncols=True)
     model.train()
     for epoch in range(epochs):
         perm_p = torch.randperm(len(px_t), generator=gen)
@@ -323,12 +324,10 @@ def _fit(model: ValidityModel, records: Iterable, cfg: ValidityModelConfig, seed
             sched.step()
             tot_b += float(lb.detach())
             tot_r += float(lr_.detach())
-        history.append({"epoch": epoch + 1, "block_bce": tot_b / steps, "reach_bce": tot_r / steps})
-        if bar is not None:
             bar.update(1)
-            bar.set_postfix(block=f"{tot_b / steps:.4f}", reach=f"{tot_r / steps:.4f}")
-    if bar is not None:
-        bar.close()
+        history.append({"epoch": epoch + 1, "block_bce": tot_b / steps, "reach_bce": tot_r / steps})
+        bar.set_postfix(epoch=f"{epoch + 1}/{epochs}", block=f"{tot_b / steps:.4f}", reach=f"{tot_r / steps:.4f}")
+    bar.close()
     model.eval()
     model.train_info = {"history": history, "num_pair_samples": int(len(px_t)),
                         "num_variant_samples": int(len(rx_t)), "prepare_seconds": prep,

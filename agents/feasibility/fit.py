@@ -24,7 +24,7 @@ __all__ = ["fit_feasibility"]
 
 
 def fit_feasibility(records, method: str | None = None, *, policy=None, config: FeasibilityConfig | None = None,
-                    seed: int = 0, val_records=None, robot=None, progress: bool = False,
+                    seed: int = 0, val_records=None, robot=None, progress: bool = True,
                     **changes: Any) -> FeasibilityScorer:
     """Fit a feasibility scorer on expert records (trained on the feasible ones only, unless it is the
     binary set-size baseline).
@@ -44,7 +44,8 @@ def fit_feasibility(records, method: str | None = None, *, policy=None, config: 
     :param val_records: explicit validation records (else ``config.val_fraction`` of ``records``) for the
         threshold (and the flow's epoch).
     :param robot: the robot of the data (default: ``records.robot``, else the policy's, else the default).
-    :param progress: show training progress bars.
+    :param progress: show progress bars on stderr while the network and the validity model train;
+        False keeps fitting silent.
     :param changes: replace fields of ``config``, e.g. ``input="latent"``, ``keep_rate=0.98``,
         ``flow=FlowConfig(num_layers=8)``.
     :raises ValueError: for an unknown method or option, no feasible records, the binary baseline without

@@ -197,13 +197,18 @@ def test_every_subcommand_gets_debug_and_one_line_errors(monkeypatch, capsys):
         cli.main(["--debug", "plan", "m.pt", "a.json"])
 
 
-def test_demo_runs_end_to_end_on_a_tiny_budget(tmp_path):
+def test_demo_runs_end_to_end_on_a_tiny_budget(tmp_path, capsys):
     stream = io.StringIO()
     out = tmp_path / "demo"
     tiny_validity = agents.ValidityModelConfig(hidden=16, layers=1, epochs=1, min_steps=20)
     config = DemoConfig(out=str(out), num_assemblies=40, epochs=1, test_fraction=0.25)
     summary = run_demo(config, train=agents.TrainConfig(progress=False), validity=tiny_validity, stream=stream)
     text = stream.getvalue()
+    # issue 18: the demo printed one line and then stayed silent; now every phase has a bar on stderr
+    bars = capsys.readouterr().err
+    for phase in ("generate data_40_s0", "train_bc", "validity features", "fit_validity_model", "evaluate:",
+                  "evaluate episodes", "gif"):
+        assert phase in bars, phase
     assert "[demo] dataset: 40 assemblies" in text and "learned validity model" in text
     assert summary["variant"] == "relational" and summary["head"] == "validity"
     assert (out / "model.pt").exists() and (out / "demo.json").exists()
@@ -216,6 +221,8 @@ def test_demo_runs_end_to_end_on_a_tiny_budget(tmp_path):
     assert summary["gif"] == str(out / "planned_sequence.gif")
     assert (out / "planned_sequence.gif").read_bytes()[:4] == b"GIF8"
     # a second run reuses the generated dataset
-    again = run_demo(DemoConfig(out=str(out), num_assemblies=40, epochs=1, test_fraction=0.25, gif=False),
-                     train=agents.TrainConfig(progress=False), validity=tiny_validity, stream=io.StringIO())
+    again = run_demo(DemoConfig(out=str(out), num_assemblies=40, epochs=1, test_fraction=0.25, gif=False,
+                                progress=False), train=agents.TrainConfig(), validity=tiny_validity,
+                     stream=io.StringIO())
     assert again["dataset"] == summary["dataset"] and again["gif"] is None
+    assert capsys.readouterr().err == ""  # progress=False: silent

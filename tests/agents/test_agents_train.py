@@ -176,3 +176,16 @@ def test_split_is_by_assembly(toy_records):
     assert [id(a) for a in again.assemblies] == [id(a) for a in tr.assemblies]
     same, none = split_assemblies(ds, 0.0, seed=0)
     assert same is ds and none is None
+
+
+def test_train_bc_shows_progress_on_stderr_unless_told_not_to(toy_records, capsys):
+    # issue 18: long work shows a progress bar by default (stderr), and progress=False keeps it silent
+    net = network_config("thesis", hidden_channels=8)
+    agents.train_bc(toy_records, network=net, train=TrainConfig(epochs=2), validity=TINY_VALIDITY)
+    out, err = capsys.readouterr()
+    assert out == ""
+    for bar in ("train_bc", "validity features", "fit_validity_model"):
+        assert f"{bar}: " in err, bar
+    assert "state" in err and "epoch=2/2" in err  # the bar counts training states, epoch after epoch
+    agents.train_bc(toy_records, network=net, train=TrainConfig(epochs=2, progress=False), validity=TINY_VALIDITY)
+    assert capsys.readouterr() == ("", "")
