@@ -172,22 +172,12 @@ def _evaluate(cfg: DemoConfig, pol, test_feasible, out: Path, stream: TextIO) ->
 
 
 def _write_gif(pol, records, path: Path, progress: bool = False) -> Path | None:
-    """The top plan of the largest record whose plan replays, as an animated GIF (the bar counts the
-    candidates tried, then the rendering)."""
-    from tqdm.auto import tqdm
-
+    """The top plan of the largest record whose plan replays, as an animated GIF."""
     from asp_gym.sim.animation import render_sequence_gif
 
-    candidates = sorted(records, key=lambda r: -r.num_parts)[:10]
-    with tqdm(total=len(candidates) + 1, desc="gif", unit="step", leave=False, disable=not progress) as bar:
-        for rec in candidates:
-            plans = pol.plan(rec.assembly, max_sequences=1)
-            bar.update(1)
-            if plans and rec.solution.table.is_valid_sequence(plans[0].sequence):
-                bar.total = bar.n + 1
-                bar.set_postfix_str(f"rendering {rec.num_parts} parts")
-                gif = render_sequence_gif(rec.assembly, plans[0].sequence, path, robot=pol.robot,
-                                          table=rec.solution.table)
-                bar.update(1)
-                return gif
+    for rec in sorted(records, key=lambda r: -r.num_parts)[:10]:
+        plans = pol.plan(rec.assembly, max_sequences=1)
+        if plans and rec.solution.table.is_valid_sequence(plans[0].sequence):
+            return render_sequence_gif(rec.assembly, plans[0].sequence, path, robot=pol.robot,
+                                       table=rec.solution.table, progress=progress)
     return None

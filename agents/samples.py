@@ -123,7 +123,7 @@ def _group(index: np.ndarray, n: int) -> list[np.ndarray]:
 
 
 def build_samples(dataset, binary: bool = False, max_states_per_assembly: int | None = None,
-                  seed: int = 0, robot=None) -> StateDataset:
+                  seed: int = 0, robot=None, progress: bool = False) -> StateDataset:
     """Imitation samples from an :mod:`experts` dataset (any sequence of records with ``.assembly``,
     ``.feasible`` and ``.solution``).
 
@@ -139,7 +139,10 @@ def build_samples(dataset, binary: bool = False, max_states_per_assembly: int | 
     :param seed: seed of that subsampling.
     :param robot: the robot whose base frame the geometric inputs use (default: ``dataset.robot`` when the
         dataset records one, else the default robot).
+    :param progress: show a tqdm progress bar of the records (on stderr).
     """
+    from tqdm.auto import tqdm
+
     if robot is None:
         robot = getattr(dataset, "robot", None)
     rng = np.random.default_rng(seed)
@@ -150,7 +153,8 @@ def build_samples(dataset, binary: bool = False, max_states_per_assembly: int | 
     nparts: list[int] = []
     feas: list[bool] = []
     recs: list[int] = []
-    for r, rec in enumerate(dataset):
+    for r, rec in enumerate(tqdm(dataset, desc="build_samples", unit="asm", leave=False, disable=not progress,
+                                 dynamic_ncols=True)):
         feasible = bool(rec.feasible)
         if feasible:
             sol = rec.solution

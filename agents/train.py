@@ -137,7 +137,7 @@ def _as_samples(dataset, tc: TrainConfig, robot) -> StateDataset:
     if isinstance(dataset, StateDataset):
         return dataset
     return build_samples(dataset, binary=tc.binary, max_states_per_assembly=tc.max_states_per_assembly,
-                         seed=tc.seed, robot=robot)
+                         seed=tc.seed, robot=robot, progress=tc.progress)
 
 
 def train_network(

@@ -237,6 +237,7 @@ def render_sequence_gif(
     frames_per_part: int = 12,
     fps: float = 8.0,
     table: ValidityTable | None = None,
+    progress: bool = False,
 ) -> Path:
     """Write an animated GIF of the arm placing the parts of ``assembly`` in the order ``sequence``.
 
@@ -259,6 +260,7 @@ def render_sequence_gif(
     :param table: the assembly's validity table for ``robot`` (default: computed with
         :class:`~asp_gym.sim.checker.PlacementChecker`); it must come from a checker with default
         settings, whose trajectories are the ones animated.
+    :param progress: show a tqdm progress bar of the rendered frames (on stderr).
     :returns: the path written.
     :raises ValueError: for a bad output path, size or frame count (before any work), or a step of
         ``sequence`` that is not valid in its state (naming the step, the part and why: unreachable,
@@ -284,6 +286,10 @@ def render_sequence_gif(
         ref = r.render(assembly, sum(1 << st.part for st in steps), None, camera=cam)
         palette = Image.fromarray(np.concatenate([first, ref], axis=0)).quantize(
             colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+        from tqdm.auto import tqdm
+
+        frames = tqdm(frames, desc="render gif", unit="frame", total=len(steps) * int(frames_per_part) - 1,
+                      leave=False, disable=not progress)
         images = [Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE)
                   for f in (first, *frames)]
     finally:

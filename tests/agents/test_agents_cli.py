@@ -206,8 +206,8 @@ def test_demo_runs_end_to_end_on_a_tiny_budget(tmp_path, capsys):
     text = stream.getvalue()
     # issue 18: the demo printed one line and then stayed silent; now every phase has a bar on stderr
     bars = capsys.readouterr().err
-    for phase in ("generate data_40_s0", "train_bc", "validity features", "fit_validity_model", "evaluate:",
-                  "evaluate episodes", "gif"):
+    for phase in ("generate data_40_s0", "build_samples", "train_bc", "validity features", "fit_validity_model",
+                  "evaluate:", "evaluate episodes", "render gif"):
         assert phase in bars, phase
     assert "[demo] dataset: 40 assemblies" in text and "learned validity model" in text
     assert summary["variant"] == "relational" and summary["head"] == "validity"

@@ -184,7 +184,7 @@ def test_train_bc_shows_progress_on_stderr_unless_told_not_to(toy_records, capsy
     agents.train_bc(toy_records, network=net, train=TrainConfig(epochs=2), validity=TINY_VALIDITY)
     out, err = capsys.readouterr()
     assert out == ""
-    for bar in ("train_bc", "validity features", "fit_validity_model"):
+    for bar in ("build_samples", "train_bc", "validity features", "fit_validity_model"):
         assert f"{bar}: " in err, bar
     assert "state" in err and "epoch=2/2" in err  # the bar counts training states, epoch after epoch
     agents.train_bc(toy_records, network=net, train=TrainConfig(epochs=2, progress=False), validity=TINY_VALIDITY)
