@@ -105,7 +105,6 @@ class GenerationResult:
         return self.num_records - self.num_feasible
 
 
-
 class GenerationInterrupted(Interrupted):
     """:func:`generate_dataset` stopped on SIGINT or SIGTERM; the finished shards are kept.
 
@@ -118,6 +117,7 @@ class GenerationInterrupted(Interrupted):
 
 
 def _write_manifest(path: Path, m: dict[str, Any]) -> None:
+    """Write the manifest ``m`` (shards in index order, ``complete`` updated) atomically into ``path``."""
     m["shards"].sort(key=lambda s: s["index"])
     m["complete"] = len(m["shards"]) == m["num_shards"]
     _atomic_write(path / MANIFEST, (json.dumps(m, indent=2) + "\n").encode("utf-8"))
