@@ -181,11 +181,14 @@ def test_split_is_by_assembly(toy_records):
 def test_train_bc_shows_progress_on_stderr_unless_told_not_to(toy_records, capsys):
     # issue 18: long work shows a progress bar by default (stderr), and progress=False keeps it silent
     net = network_config("thesis", hidden_channels=8)
-    agents.train_bc(toy_records, network=net, train=TrainConfig(epochs=2), validity=TINY_VALIDITY)
+    shown = agents.train_bc(toy_records, network=net, train=TrainConfig(epochs=2), validity=TINY_VALIDITY)
     out, err = capsys.readouterr()
     assert out == ""
     for bar in ("build_samples", "train_bc", "validity features", "fit_validity_model"):
         assert f"{bar}: " in err, bar
     assert "state" in err and "epoch=2/2" in err  # the bar counts training states, epoch after epoch
-    agents.train_bc(toy_records, network=net, train=TrainConfig(epochs=2, progress=False), validity=TINY_VALIDITY)
+    quiet = agents.train_bc(toy_records, network=net, train=TrainConfig(epochs=2, progress=False),
+                            validity=TINY_VALIDITY)
     assert capsys.readouterr() == ("", "")
+    for a, b in ((shown.model, quiet.model), (shown.validity, quiet.validity)):  # the bars change no result
+        assert all(torch.equal(x, y) for x, y in zip(a.state_dict().values(), b.state_dict().values(), strict=True))
