@@ -113,19 +113,10 @@ def _resolve_robot(robot: str | RobotSpec | None, default: str) -> RobotSpec:
 
 
 def _check_path(path: Path) -> None:
-    if path.exists() and not path.is_dir():
-        raise ValueError(f"path={str(path)!r}: is an existing file, not a directory; choose a new directory "
-                         "for the dataset")
-    target = path if path.exists() else None
-    for parent in path.parents:
-        if parent.exists():
-            if not parent.is_dir():
-                raise ValueError(f"path={str(path)!r}: {str(parent)!r} is a file, not a directory; choose a "
-                                 "path inside a directory")
-            target = target or parent
-            break
-    if target is not None and not os.access(target, os.W_OK | os.X_OK):
-        raise ValueError(f"path={str(path)!r}: directory {str(target)!r} is not writable; choose another path")
+    """The dataset directory must be, or be creatable as, a writable directory (OutputPathError, exit 6)."""
+    from asp_gym.files import check_output_dir
+
+    check_output_dir(path, "dataset directory")
 
 
 def _manifest_params(num: int, cfg: GenerationConfig, spec: RobotSpec, gparams: dict[str, Any]) -> dict[str, Any]:

@@ -21,7 +21,7 @@ import pytest
 from read_only import cli_command, run_with_read_only
 
 from asp_gym.cli_args import field_help
-from asp_gym.errors import EXIT_OUTPUT
+from asp_gym.errors import EXIT_OUTPUT, OutputPathError
 from asp_gym.sim.robot import RobotSpec, get_robot
 from experts import DatasetError, GenerationConfig, generate_dataset, load_dataset
 from experts.cli import generation_config_from_args, register
@@ -203,9 +203,9 @@ def test_bad_count_path_and_robot_spec_raise_before_anything_is_written(tmp_path
     assert list(tmp_path.iterdir()) == []
     afile = tmp_path / "a_file"
     afile.write_text("not a dataset")
-    with pytest.raises(ValueError, match=r"path=.*a_file': is an existing file"):
+    with pytest.raises(OutputPathError, match=r"a_file: is a file; the dataset directory must be a directory"):
         generate_dataset(afile, 4, progress=False)
-    with pytest.raises(ValueError, match=r"a_file' is a file, not a directory"):
+    with pytest.raises(OutputPathError, match=r"a_file is a file, not a directory"):
         generate_dataset(afile / "inside", 4, progress=False)
     assert list(tmp_path.iterdir()) == [afile] and afile.read_text() == "not a dataset"
 
