@@ -53,7 +53,18 @@ def parse_args(cls, argv: Sequence[str] | None, description: str):
     add_dataclass_arguments(p, cls)
     args = dataclass_from_arguments(cls, p.parse_args(argv))
     check_output_dirs(args)
+    if not getattr(args, "address", None):
+        loopback_ray()
     return args
+
+
+def loopback_ray() -> None:
+    """Keep a local Ray cluster that a benchmark starts on the loopback (127.0.0.1): by default Ray binds
+    and connects to the machine's own network address. Ray reads this variable when it starts; a
+    benchmark's ``main`` calls this (never an import), and not when it joins a cluster with ``--address``."""
+    import os
+
+    os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
 
 
 def check_output_dirs(args) -> None:

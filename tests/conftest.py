@@ -4,6 +4,9 @@ import pytest
 
 # Offscreen rendering backend; must be set before MuJoCo is imported anywhere.
 os.environ.setdefault("MUJOCO_GL", "egl")
+# Local Ray clusters on the loopback only: Ray otherwise binds and connects to the machine's own address
+# (this variable makes ray.init's node address 127.0.0.1; subprocesses inherit it).
+os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
 
 
 def pytest_configure(config):
