@@ -14,6 +14,8 @@ from dataclasses import asdict, dataclass
 import torch
 from torch import Tensor
 
+from asp_gym.checks import check_bool, check_int
+
 __all__ = ["FeatureConfig", "sinusoidal_encoding", "NUM_PART_TYPES", "NUM_SURFACE_TYPES", "PE_MODES"]
 
 NUM_PART_TYPES = 3
@@ -55,8 +57,11 @@ class FeatureConfig:
     def __post_init__(self) -> None:
         if self.pe_mode not in PE_MODES:
             raise ValueError(f"FeatureConfig: pe_mode={self.pe_mode!r} is not one of {PE_MODES}")
-        if self.pe_dim < 0 or self.pe_dim % 2:
-            raise ValueError(f"FeatureConfig: pe_dim={self.pe_dim} must be a non-negative even number")
+        check_int("FeatureConfig.pe_dim", self.pe_dim, lo=0, hint="a non-negative even number")
+        if self.pe_dim % 2:
+            raise ValueError(f"FeatureConfig.pe_dim={self.pe_dim}: must be a non-negative even number")
+        for name in ("permute_parts", "permute_surfaces", "workspace", "contact"):
+            check_bool(f"FeatureConfig.{name}", getattr(self, name))
 
     @property
     def id_dim(self) -> int:

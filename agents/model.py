@@ -57,6 +57,8 @@ from torch_geometric.utils import scatter, to_dense_adj, to_dense_batch
 
 from agents.features import FeatureConfig
 from agents.graph_data import SP_EDGE, SS_EDGE, DenseBatch
+from agents.size_guard import check_model_size, network_size
+from asp_gym.checks import check_bool, check_float, check_int
 
 __all__ = ["NetworkConfig", "network_config", "VARIANTS", "NORMS", "GraphAssemblyNetwork", "PairEncoder",
            "PartRelationLayer", "pooled_latent"]
@@ -107,19 +109,23 @@ class NetworkConfig:
         where = "NetworkConfig"
         if self.norm not in NORMS:
             raise ValueError(f"{where}: norm={self.norm!r} is not one of {NORMS}")
-        if self.surface_blocks < 1 or self.part_blocks < 1:
-            raise ValueError(f"{where}: surface_blocks and part_blocks must be >= 1")
-        if self.hidden_channels < 1 or self.heads < 1:
-            raise ValueError(f"{where}: hidden_channels and heads must be >= 1")
+        for name in ("surface_blocks", "part_blocks", "hidden_channels", "heads", "pair_channels"):
+            check_int(f"{where}.{name}", getattr(self, name), lo=1)
+        check_float(f"{where}.negative_slope", self.negative_slope)
+        check_float(f"{where}.dropout", self.dropout, lo=0.0, hi=1.0)
+        check_bool(f"{where}.norm_affine", self.norm_affine)
         if isinstance(self.features, dict):
             object.__setattr__(self, "features", FeatureConfig(**self.features))
-        if not 0 <= self.state_blocks <= self.surface_blocks:
-            raise ValueError(f"{where}: state_blocks={self.state_blocks} must be in [0, surface_blocks="
-                             f"{self.surface_blocks}]")
-        if self.relation_layers < 0:
-            raise ValueError(f"{where}: relation_layers={self.relation_layers} must be >= 0")
-        if self.relation_layers and not 1 <= self.relation_heads <= self.hidden_channels:
-            raise ValueError(f"{where}: relation_heads={self.relation_heads} must be in [1, hidden_channels]")
+        if not isinstance(self.features, FeatureConfig):
+            raise ValueError(f"{where}.features={self.features!r}: must be a FeatureConfig (or a dict of its fields)")
+        check_int(f"{where}.state_blocks", self.state_blocks, lo=0, hi=self.surface_blocks,
+                  hint="at most surface_blocks")
+        check_int(f"{where}.relation_layers", self.relation_layers, lo=0)
+        check_int(f"{where}.relation_heads", self.relation_heads, lo=1,
+                  hi=self.hidden_channels if self.relation_layers else None, hint="at most hidden_channels")
+        check_model_size(f"{where}(hidden_channels={self.hidden_channels}, surface_blocks={self.surface_blocks}, "
+                         f"relation_layers={self.relation_layers})", network_size(self),
+                         "hidden_channels, heads, pair_channels or the number of blocks and layers")
 
     @property
     def variant(self) -> str:

@@ -33,6 +33,8 @@ import heapq
 import time
 from dataclasses import asdict, dataclass, field
 
+from asp_gym.checks import check_float, check_int
+
 __all__ = ["SearchConfig", "PlannedSequence", "PlanResult", "search_sequences", "HEADS", "DEFAULT_THRESHOLDS",
            "SCORE_FUNCTIONS"]
 
@@ -85,16 +87,17 @@ class SearchConfig:
             raise ValueError(f"{where}: head={self.head!r} is not one of {HEADS}")
         if self.score not in SCORE_FUNCTIONS:
             raise ValueError(f"{where}: score={self.score!r} is not one of {SCORE_FUNCTIONS}")
-        if self.threshold is not None and not 0.0 <= self.threshold <= 1.0:
-            raise ValueError(f"{where}: threshold={self.threshold} must be in [0, 1]")
-        if any(not 0.0 <= t <= 1.0 for t in self.fallback_thresholds):
-            raise ValueError(f"{where}: fallback_thresholds={self.fallback_thresholds} must be in [0, 1]")
-        if self.max_sequences is not None and self.max_sequences < 1:
-            raise ValueError(f"{where}: max_sequences={self.max_sequences} must be >= 1 (or None for all)")
-        if self.batch_states < 1 or self.dive_states < 1:
-            raise ValueError(f"{where}: batch_states and dive_states must be >= 1")
-        if self.time_budget_s is not None and self.time_budget_s <= 0:
-            raise ValueError(f"{where}: time_budget_s={self.time_budget_s} must be > 0 (or None)")
+        check_float(f"{where}.threshold", self.threshold, lo=0.0, hi=1.0, optional=True)
+        if isinstance(self.fallback_thresholds, (str, bytes)) or not hasattr(self.fallback_thresholds, "__iter__"):
+            raise ValueError(f"{where}.fallback_thresholds={self.fallback_thresholds!r}: must be a sequence of "
+                             "numbers in [0, 1]")
+        for t in self.fallback_thresholds:
+            check_float(f"{where}.fallback_thresholds", t, lo=0.0, hi=1.0)
+        check_int(f"{where}.max_sequences", self.max_sequences, lo=1, optional=True, hint="None for all")
+        check_int(f"{where}.batch_states", self.batch_states, lo=1)
+        check_int(f"{where}.dive_states", self.dive_states, lo=1)
+        check_int(f"{where}.max_states", self.max_states, lo=1, optional=True)
+        check_float(f"{where}.time_budget_s", self.time_budget_s, lo=0.0, lo_open=True, optional=True)
         object.__setattr__(self, "fallback_thresholds", tuple(float(t) for t in self.fallback_thresholds))
 
     def to_dict(self) -> dict:

@@ -29,6 +29,7 @@ from agents.runtime import torch_threads
 from agents.samples import StateDataset, build_samples
 from agents.search import SearchConfig
 from agents.validity_model import ValidityModelConfig, fit_validity_model
+from asp_gym.checks import check_bool, check_float, check_int
 
 __all__ = ["TrainConfig", "train_bc", "train_network", "bc_loss", "split_assemblies", "evaluate_loss"]
 
@@ -66,16 +67,17 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         where = "TrainConfig"
-        if self.epochs < 1 or self.batch_size < 1:
-            raise ValueError(f"{where}: epochs={self.epochs} and batch_size={self.batch_size} must be >= 1")
-        if self.lr <= 0:
-            raise ValueError(f"{where}: lr={self.lr} must be > 0")
-        if not 0.0 <= self.val_fraction < 1.0:
-            raise ValueError(f"{where}: val_fraction={self.val_fraction} must be in [0, 1)")
-        if self.patience is not None and self.patience < 1:
-            raise ValueError(f"{where}: patience={self.patience} must be >= 1 (or None)")
-        if self.num_threads is not None and self.num_threads < 1:
-            raise ValueError(f"{where}: num_threads={self.num_threads} must be >= 1 (or None)")
+        check_int(f"{where}.epochs", self.epochs, lo=1)
+        check_int(f"{where}.batch_size", self.batch_size, lo=1)
+        check_float(f"{where}.lr", self.lr, lo=0.0, lo_open=True)
+        check_float(f"{where}.reg_weight", self.reg_weight)
+        check_float(f"{where}.val_fraction", self.val_fraction, lo=0.0, hi=1.0, hi_open=True)
+        check_int(f"{where}.patience", self.patience, lo=1, optional=True)
+        check_int(f"{where}.seed", self.seed, lo=0)
+        check_bool(f"{where}.binary", self.binary)
+        check_int(f"{where}.max_states_per_assembly", self.max_states_per_assembly, lo=1, optional=True)
+        check_int(f"{where}.num_threads", self.num_threads, lo=1, optional=True)
+        check_bool(f"{where}.progress", self.progress)
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -41,7 +41,9 @@ from torch import Tensor, nn
 
 from agents.checkpoint import robot_from_plain, robot_to_plain
 from agents.runtime import torch_threads
+from agents.size_guard import check_model_size, validity_model_size
 from asp_gym.assembly import Assembly
+from asp_gym.checks import check_float, check_int
 from asp_gym.core import ValidityTable, support_facts
 from asp_gym.features import base_pose
 from asp_gym.parts import PartType
@@ -82,11 +84,14 @@ class ValidityModelConfig:
     batch_size: int = 1024
 
     def __post_init__(self) -> None:
+        where = "ValidityModelConfig"
         for name in ("hidden", "layers", "epochs", "batch_size"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"ValidityModelConfig: {name}={getattr(self, name)} must be >= 1")
-        if self.min_steps < 0 or self.lr <= 0 or self.max_opening_mm <= 0:
-            raise ValueError("ValidityModelConfig: min_steps must be >= 0, lr and max_opening_mm > 0")
+            check_int(f"{where}.{name}", getattr(self, name), lo=1)
+        check_int(f"{where}.min_steps", self.min_steps, lo=0)
+        check_float(f"{where}.lr", self.lr, lo=0.0, lo_open=True)
+        check_float(f"{where}.max_opening_mm", self.max_opening_mm, lo=0.0, lo_open=True)
+        check_model_size(f"{where}(hidden={self.hidden}, layers={self.layers})", validity_model_size(self),
+                         "hidden or layers")  # before anything is built
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -230,6 +235,7 @@ class ValidityModel(nn.Module):
     @classmethod
     def from_plain(cls, d: dict[str, Any]) -> ValidityModel:
         known = {k: v for k, v in d["config"].items() if k in ValidityModelConfig.__dataclass_fields__}
+        # the config's own checks bound the model's size before anything is built (agents.size_guard)
         m = cls(ValidityModelConfig(**known), robot=robot_from_plain(d.get("robot")))
         m.load_state_dict(d["state_dict"], strict=True)
         return m.eval()

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, field
 
+from agents.size_guard import check_model_size, flow_size
 from agents.validity_model import ValidityModelConfig
+from asp_gym.checks import check_bool, check_float, check_int
 
 __all__ = ["METHODS", "FLOW_INPUTS", "THRESHOLD_RULES", "FlowConfig", "FeasibilityConfig"]
 
@@ -64,14 +65,16 @@ class FlowConfig:
     patience: int = 30
 
     def __post_init__(self) -> None:
+        where = "FlowConfig"
         for name in ("num_layers", "hidden", "blocks", "epochs", "batch_size", "patience"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ValueError(f"FlowConfig: {name}={v!r} must be an integer >= 1")
-        if not (self.lr > 0 and math.isfinite(self.lr)):
-            raise ValueError(f"FlowConfig: lr={self.lr!r} must be a finite number > 0")
-        if not (self.weight_decay >= 0 and self.noise_std >= 0):
-            raise ValueError("FlowConfig: weight_decay and noise_std must be >= 0")
+            check_int(f"{where}.{name}", getattr(self, name), lo=1)
+        check_float(f"{where}.lr", self.lr, lo=0.0, lo_open=True)
+        check_float(f"{where}.weight_decay", self.weight_decay, lo=0.0)
+        check_float(f"{where}.noise_std", self.noise_std, lo=0.0)
+        # a lower bound (the smallest input, 1 feature) that needs no data: refused before any fitting;
+        # DensityFlow checks the exact size on its real input dimension
+        check_model_size(f"{where}(num_layers={self.num_layers}, hidden={self.hidden}, blocks={self.blocks})",
+                         flow_size(1, self), "num_layers, hidden or blocks")
 
 
 @dataclass(frozen=True)
@@ -122,22 +125,22 @@ class FeasibilityConfig:
             raise ValueError(f"{where}: network={self.network!r} is not 'relational' or 'thesis'")
         if self.threshold_rule not in THRESHOLD_RULES:
             raise ValueError(f"{where}: threshold_rule={self.threshold_rule!r} is not one of {THRESHOLD_RULES}")
-        if not 0.0 < self.keep_rate < 1.0:
-            raise ValueError(f"{where}: keep_rate={self.keep_rate!r} must be in (0, 1), e.g. 0.99")
-        if not 0.0 < self.val_fraction < 1.0:
-            raise ValueError(f"{where}: val_fraction={self.val_fraction!r} must be in (0, 1)")
-        if not 0.0 < self.ocsvm_nu <= 1.0:
-            raise ValueError(f"{where}: ocsvm_nu={self.ocsvm_nu!r} must be in (0, 1]")
-        if isinstance(self.bc_epochs, bool) or not isinstance(self.bc_epochs, int) or self.bc_epochs < 1:
-            raise ValueError(f"{where}: bc_epochs={self.bc_epochs!r} must be an integer >= 1")
+        check_float(f"{where}.keep_rate", self.keep_rate, lo=0.0, hi=1.0, lo_open=True, hi_open=True, hint="e.g. 0.99")
+        check_float(f"{where}.val_fraction", self.val_fraction, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
+        check_float(f"{where}.ocsvm_nu", self.ocsvm_nu, lo=0.0, hi=1.0, lo_open=True)
+        check_int(f"{where}.bc_epochs", self.bc_epochs, lo=1)
+        check_bool(f"{where}.binary", self.binary)
         if self.binary and self.method != "set_size":
             raise ValueError(f"{where}: binary=True applies to method='set_size' only (got {self.method!r})")
-        if self.num_threads is not None and self.num_threads < 1:
-            raise ValueError(f"{where}: num_threads={self.num_threads!r} must be >= 1 (or None)")
+        check_int(f"{where}.num_threads", self.num_threads, lo=1, optional=True)
         if isinstance(self.flow, dict):
             object.__setattr__(self, "flow", FlowConfig(**self.flow))
         if isinstance(self.validity_model, dict):
             object.__setattr__(self, "validity_model", ValidityModelConfig(**self.validity_model))
+        for name, sub in (("flow", FlowConfig), ("validity_model", ValidityModelConfig)):
+            if not isinstance(getattr(self, name), sub):
+                raise ValueError(f"{where}.{name}={getattr(self, name)!r}: must be a {sub.__name__} (or a dict of "
+                                 "its fields)")
 
     @property
     def uses_network(self) -> bool:

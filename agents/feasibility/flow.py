@@ -22,6 +22,8 @@ from nflows.transforms.permutations import Permutation
 from torch import Tensor, nn
 
 from agents.feasibility.config import FlowConfig
+from agents.size_guard import check_model_size, flow_size
+from asp_gym.checks import check_int
 
 __all__ = ["DensityFlow", "fit_flow"]
 
@@ -36,9 +38,10 @@ class DensityFlow(nn.Module):
 
     def __init__(self, features: int, config: FlowConfig | None = None, seed: int = 0) -> None:
         super().__init__()
-        if features < 1:
-            raise ValueError(f"DensityFlow: features={features} must be >= 1")
+        check_int("DensityFlow.features", features, lo=1)
         self.config = config or FlowConfig()
+        check_model_size(f"DensityFlow(features={features})", flow_size(int(features), self.config),
+                         "the flow's num_layers, hidden or blocks, or its input size")  # before building
         self.features = int(features)
         gen = torch.Generator().manual_seed(int(seed))
         with torch.random.fork_rng(devices=[]):

@@ -18,7 +18,7 @@ import json
 from dataclasses import replace
 
 from agents.rl.config import ALGOS, RLConfig
-from asp_gym.cli_args import add_dataclass_arguments, dataclass_from_arguments
+from asp_gym.cli_args import add_dataclass_arguments, dataclass_from_arguments, float_in
 
 __all__ = ["register"]
 
@@ -61,7 +61,8 @@ def register(sub) -> None:
     e.add_argument("--all", action="store_true", help="evaluate every record, not only the held-out part")
     e.add_argument("--search", action="store_true",
                    help="act with search: the policy orders a depth-first search pruned by the env's validity table")
-    e.add_argument("--time-budget-ms", type=float, default=50.0, help="search time per episode [ms] (default: %(default)s)")
+    e.add_argument("--time-budget-ms", type=float_in(1e-3, 3.6e6), default=50.0,
+                   help="search time per episode [ms], a finite number > 0 (default: %(default)s)")
     e.add_argument("--json", action="store_true", help="print JSON")
     e.set_defaults(func=cmd_evaluate)
     rl.set_defaults(func=lambda args: _need_subcommand(rl))
@@ -94,9 +95,11 @@ def _split(args):
 def cmd_train(args) -> int:
     from agents.checkpoint import check_output_file
     from agents.rl.train import load_init_policy, train_rl
+    from agents.size_guard import check_rl_config_buffers
 
     out = check_output_file(args.out, "RL policy file")  # before any expensive work
     cfg = dataclass_from_arguments(RLConfig, args, exclude=_EXCLUDE, progress=args.progress)
+    check_rl_config_buffers(args.algo, cfg)  # a buffer that cannot fit is refused before anything is loaded
     bc = load_init_policy(args.init_from) if args.init_from else None
     train, test = _split(args)
     pol = train_rl(args.algo, train, eval_assemblies=test, init_from=bc, config=cfg, out=out)
@@ -118,8 +121,6 @@ def cmd_evaluate(args) -> int:
     from agents.rl.search_agent import DEFAULT_AGENT_SEARCH, SearchAgent
     from agents.rl.train import evaluate_rl
 
-    if args.time_budget_ms <= 0:
-        raise ValueError(f"--time-budget-ms {args.time_budget_ms}: must be > 0")
     pol = RLPolicy.load(args.policy)
     train, test = _split(args)
     items = list(train) + list(test) if args.all else list(test)

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, fields
 
-__all__ = ["RLConfig", "ALGOS", "EXTRACTORS", "VEC_ENVS", "RL_NETWORKS"]
+from asp_gym.checks import check_bool, check_choice, check_float, check_int
+
+__all__ = ["RLConfig", "ALGOS", "EXTRACTORS", "VEC_ENVS", "RL_NETWORKS", "MAX_STEPS", "MAX_ENVS"]
 
 ALGOS = ("maskable_ppo", "ppo", "dqn")
 """RL algorithms: sb3-contrib ``MaskablePPO`` (uses the env's action mask), SB3 ``PPO`` and ``DQN`` (no
@@ -20,6 +22,13 @@ RL_NETWORKS = ("compact", "relational", "thesis")
 """Graph networks of :class:`RLConfig` ``network``: ``"compact"`` is the relational network at a width and
 depth RL can afford on a CPU (:func:`agents.rl.rl_network_config`); the others are
 :func:`agents.network_config`'s variants."""
+
+MAX_STEPS = 10_000_000
+"""Upper bound of the step counts of :class:`RLConfig` (``n_steps``, ``batch_size``, ``n_epochs``,
+``buffer_size``): beyond what a run of this code trains (200k steps by default); the memory of the
+buffers these allocate is checked exactly before training (:func:`agents.size_guard.check_rl_buffers`)."""
+MAX_ENVS = 4096
+"""Upper bound of :attr:`RLConfig.n_envs` (each env holds its own simulator)."""
 
 
 @dataclass(frozen=True)
@@ -40,7 +49,7 @@ class RLConfig:
     :param learning_rate: Adam learning rate.
     :param gamma: discount (episodes last at most ``max_parts`` steps and reward only the end).
     :param n_steps: PPO: steps per env per rollout.
-    :param batch_size: PPO minibatch / DQN batch size.
+    :param batch_size: PPO minibatch / DQN batch size (>= 2: SB3's PPO needs 2).
     :param n_epochs: PPO epochs per rollout.
     :param gae_lambda: PPO GAE lambda.
     :param clip_range: PPO clip range.
@@ -93,27 +102,28 @@ class RLConfig:
 
     def __post_init__(self) -> None:
         where = "RLConfig"
-        if self.total_timesteps < 1:
-            raise ValueError(f"{where}: total_timesteps={self.total_timesteps} must be >= 1")
-        if self.n_envs is not None and self.n_envs < 1:
-            raise ValueError(f"{where}: n_envs={self.n_envs} must be >= 1 (or None)")
+        check_int(f"{where}.total_timesteps", self.total_timesteps, lo=1)
+        check_int(f"{where}.n_envs", self.n_envs, lo=1, hi=MAX_ENVS, optional=True)
         for name, choices in (("vec_env", VEC_ENVS), ("extractor", EXTRACTORS), ("network", RL_NETWORKS)):
-            if getattr(self, name) not in choices:
-                raise ValueError(f"{where}: {name}={getattr(self, name)!r} is not one of {choices}")
-        for name in ("n_steps", "batch_size", "n_epochs", "buffer_size", "train_freq", "target_update_interval"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{where}: {name}={getattr(self, name)} must be >= 1")
-        if self.learning_rate <= 0:
-            raise ValueError(f"{where}: learning_rate={self.learning_rate} must be > 0")
+            check_choice(f"{where}.{name}", getattr(self, name), choices)
+        check_int(f"{where}.seed", self.seed, lo=0)
+        for name, hi in (("n_steps", MAX_STEPS), ("batch_size", MAX_STEPS), ("n_epochs", MAX_STEPS),
+                         ("buffer_size", MAX_STEPS), ("train_freq", None), ("target_update_interval", None)):
+            check_int(f"{where}.{name}", getattr(self, name), lo=2 if name == "batch_size" else 1, hi=hi)
+        check_float(f"{where}.learning_rate", self.learning_rate, lo=0.0, lo_open=True)
         for name in ("gamma", "gae_lambda", "exploration_fraction", "exploration_final_eps"):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f"{where}: {name}={getattr(self, name)} must be in [0, 1]")
-        if self.eval_every < 0 or self.learning_starts < 0:
-            raise ValueError(f"{where}: eval_every and learning_starts must be >= 0")
-        if self.eval_episodes is not None and self.eval_episodes < 1:
-            raise ValueError(f"{where}: eval_episodes={self.eval_episodes} must be >= 1 (or None for all)")
-        if self.num_threads is not None and self.num_threads < 1:
-            raise ValueError(f"{where}: num_threads={self.num_threads} must be >= 1 (or None)")
+            check_float(f"{where}.{name}", getattr(self, name), lo=0.0, hi=1.0)
+        check_float(f"{where}.clip_range", self.clip_range, lo=0.0, lo_open=True)
+        check_float(f"{where}.ent_coef", self.ent_coef)
+        check_int(f"{where}.eval_every", self.eval_every, lo=0)
+        check_int(f"{where}.learning_starts", self.learning_starts, lo=0)
+        check_int(f"{where}.eval_episodes", self.eval_episodes, lo=1, optional=True, hint="None for all")
+        check_int(f"{where}.num_threads", self.num_threads, lo=1, optional=True)
+        for name in ("minibatch_episodes", "workspace_features", "progress"):
+            check_bool(f"{where}.{name}", getattr(self, name))
+        if self.tensorboard_log is not None and not isinstance(self.tensorboard_log, str):
+            raise ValueError(f"{where}.tensorboard_log={self.tensorboard_log!r}: must be a directory path (a "
+                             "string) or None")
 
     def to_dict(self) -> dict:
         return asdict(self)

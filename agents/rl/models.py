@@ -64,7 +64,8 @@ def build_model(algo: str, vec_env, config: RLConfig, network: NetworkConfig | N
 
     :param network: the graph network (None with the MLP extractor).
     :param padding_value: DQN's Q-value of padding slots (the env's failure reward).
-    :param for_loading: build for acting (a one-transition DQN replay buffer, no TensorBoard).
+    :param for_loading: build for acting (a one-transition DQN replay buffer, a two-step PPO rollout buffer,
+        no TensorBoard).
     """
     cls = algorithm_class(algo)
     policy, policy_kwargs = policy_spec(algo, config.extractor, network, padding_value)
@@ -78,8 +79,10 @@ def build_model(algo: str, vec_env, config: RLConfig, network: NetworkConfig | N
                    target_update_interval=cfg.target_update_interval,
                    exploration_fraction=cfg.exploration_fraction,
                    exploration_final_eps=cfg.exploration_final_eps, **common)
-    n_steps = config.batch_size if for_loading else config.n_steps  # a loaded model acts: no rollout-size warning
-    kw: dict[str, Any] = dict(n_steps=n_steps, batch_size=config.batch_size, n_epochs=config.n_epochs,
+    # a loaded model acts: a 2-step rollout buffer, whatever the stored n_steps and batch_size (allocating
+    # those would cost memory for nothing, and a hostile file could ask for any amount)
+    n_steps, batch_size = (2, 2) if for_loading else (config.n_steps, config.batch_size)
+    kw: dict[str, Any] = dict(n_steps=n_steps, batch_size=batch_size, n_epochs=config.n_epochs,
                               gae_lambda=config.gae_lambda, clip_range=config.clip_range, ent_coef=config.ent_coef)
     if config.extractor == "graph" and config.minibatch_episodes:
         from agents.rl.buffers import EpisodeRunsDictRolloutBuffer, EpisodeRunsMaskableDictRolloutBuffer

@@ -27,6 +27,7 @@ from agents.model import NetworkConfig
 from agents.rl.config import ALGOS, RLConfig
 from agents.rl.policy import ENV_OPTIONS, RLPolicy
 from agents.runtime import torch_threads
+from agents.size_guard import check_rl_buffers
 
 __all__ = ["train_rl", "evaluate_rl", "make_vec_env", "load_init_policy"]
 
@@ -268,6 +269,7 @@ def train_rl(
     eval_items = _eval_subset(eval_assemblies, cfg.eval_episodes) if eval_assemblies is not None else None
     n = cfg.n_envs or (16 if cfg.vec_env == "dummy" else max(1, len(_cpus())))
     cfg = replace(cfg, n_envs=n)
+    check_rl_buffers(algo, cfg, n, probe.observation_space)  # before any env or buffer is made
     env_options = {k: getattr(probe, k) for k in ENV_OPTIONS}
     with torch_threads(cfg.num_threads), _global_rng_kept():
         from agents.rl.models import build_model

@@ -11,6 +11,7 @@ import numpy as np
 from gymnasium import spaces
 
 from asp_gym.assembly import MAX_ASSEMBLY_PARTS, Assembly
+from asp_gym.checks import check_float, check_int
 from asp_gym.core import FailureReason, ValidityTable, parts_from_state
 from asp_gym.episodes import EpisodeItem, EpisodePool, build_pool, is_item_with_table, resolve_item
 from asp_gym.features import part_workspace_cm, surface_contact_cm, surface_workspace_m
@@ -147,10 +148,14 @@ class AssemblySeqEnv(gym.Env):
         pool_seed: int = 0,
         pool_workers: int | None = None,
     ) -> None:
-        if not 1 <= max_parts <= MAX_ASSEMBLY_PARTS:
-            raise ValueError(f"max_parts={max_parts} must be in [1, {MAX_ASSEMBLY_PARTS}]")
-        if not 1 <= min_parts <= max_parts:
-            raise ValueError(f"min_parts={min_parts} must be in [1, max_parts={max_parts}]")
+        check_int("AssemblySeqEnv.max_parts", max_parts, lo=1, hi=MAX_ASSEMBLY_PARTS, hint="asp_gym.MAX_ASSEMBLY_PARTS is the largest")
+        check_int("AssemblySeqEnv.min_parts", min_parts, lo=1, hi=max_parts, hint="at most max_parts")
+        for name, value in (("reward_step", reward_step), ("reward_success", reward_success),
+                            ("reward_failure", reward_failure)):
+            check_float(f"AssemblySeqEnv.{name}", value)
+        check_int("AssemblySeqEnv.table_cache_size", table_cache_size, lo=0)
+        check_int("AssemblySeqEnv.pool_size", pool_size, lo=0)
+        check_int("AssemblySeqEnv.pool_seed", pool_seed, lo=0)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode={render_mode!r} is not one of {self.metadata['render_modes']}")
         self.min_parts, self.max_parts = int(min_parts), int(max_parts)
