@@ -234,10 +234,19 @@ class ValidityModel(nn.Module):
 
     @classmethod
     def from_plain(cls, d: dict[str, Any]) -> ValidityModel:
-        known = {k: v for k, v in d["config"].items() if k in ValidityModelConfig.__dataclass_fields__}
-        # the config's own checks bound the model's size before anything is built (agents.size_guard)
-        m = cls(ValidityModelConfig(**known), robot=robot_from_plain(d.get("robot")))
-        m.load_state_dict(d["state_dict"], strict=True)
+        """The model of :meth:`to_plain` data (as stored in checkpoints).
+
+        :raises ValueError: when a config field is wrong, the config asks for a model above the size guard
+            (:mod:`agents.size_guard`; checked before anything is built), or the weights do not fit it.
+        """
+        try:
+            known = {k: v for k, v in d["config"].items() if k in ValidityModelConfig.__dataclass_fields__}
+            config = ValidityModelConfig(**known)  # its checks bound the model's size before it is built
+            m = cls(config, robot=robot_from_plain(d.get("robot")))
+            m.load_state_dict(d["state_dict"], strict=True)
+        except (KeyError, TypeError, AttributeError, RuntimeError) as exc:
+            raise ValueError(f"ValidityModel.from_plain: not a stored validity model ({type(exc).__name__}: "
+                             f"{str(exc).strip().splitlines()[0][:200] if str(exc).strip() else ''})") from None
         return m.eval()
 
 

@@ -11,6 +11,7 @@ apply only to the tests decorated with :func:`fuzz_settings`, never to the rest 
 from __future__ import annotations
 
 import json
+import math
 import os
 import string
 from typing import Any
@@ -22,7 +23,7 @@ from hypothesis import strategies as st
 from asp_gym import Assembly, AssemblyGenerator
 
 __all__ = ["fuzz_settings", "valid_assembly_json", "corrupted_assembly_json", "json_values", "any_action",
-           "mutated_bytes", "PROFILE"]
+           "mutated_bytes", "PROFILE", "HOSTILE_FLAG_TEXTS", "hostile_flag_text", "hostile_field_value"]
 
 _COMMON = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture,
                                                      HealthCheck.data_too_large])
@@ -36,6 +37,17 @@ def fuzz_settings(scale: float = 1.0) -> settings:
     base = settings.get_profile(PROFILE)
     count = int(os.environ.get("ASP_GYM_FUZZ_EXAMPLES", base.max_examples))
     return settings(base, max_examples=max(1, int(count * scale)))
+
+
+# --------------------------------------------------------------------------------------- numbers
+HOSTILE_FLAG_TEXTS = ("nan", "inf", "-inf", "1e9", "1e10", "1000000000", "10000000000", "-1", "0", "1.5", "True",
+                      "x", "", "none")
+"""Values a user may type for a numeric command-line flag: not numbers, not finite, huge, negative, fractional."""
+hostile_flag_text = st.sampled_from(HOSTILE_FLAG_TEXTS) | st.integers(-2, 2 ** 40).map(str) | st.floats().map(repr)
+"""A hostile value for a numeric flag, as typed (the fixed list, any integer up to 2**40, any float)."""
+hostile_field_value = st.sampled_from([math.nan, math.inf, -math.inf, 1e9, 1e10, 10 ** 9, 10 ** 10, 2 ** 40, -1, 0,
+                                       1.5, True, False, "x", "1", None, [], {}, 16384]) | st.integers() | st.floats()
+"""A hostile value for a numeric config field stored in a checkpoint (any JSON-ish scalar, huge counts)."""
 
 
 # --------------------------------------------------------------------------------------- JSON

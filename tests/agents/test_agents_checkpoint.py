@@ -141,8 +141,9 @@ def test_hostile_checkpoints_are_checkpoint_errors(tmp_path):
     with pytest.raises(CheckpointError, match="is a directory"):
         load_checkpoint(tmp_path)
     cases = {
-        # a config that would build a network of ~10^12 parameters: refused from the shapes alone
-        "huge": (dict(payload, config=dict(payload["config"], hidden_channels=10 ** 6)), "do not fit the config"),
+        # a config that would build a network of ~10^12 parameters: refused by the size guard, unbuilt
+        "huge": (dict(payload, config=dict(payload["config"], hidden_channels=10 ** 6)),
+                 r"NetworkConfig\(hidden_channels=1000000, .*above the size guard"),
         "deep": (dict(payload, config=dict(payload["config"], surface_blocks=10 ** 4)),
                  "asks for 10000 surface_blocks but the file holds only"),
         "meta": (dict(payload, meta=[1, 2]), "field 'meta': a list"),

@@ -143,3 +143,13 @@ def test_guard_error_is_a_value_error_with_one_line():
     with pytest.raises(ValueError) as info:
         dataclasses.replace(ValidityModelConfig(), hidden=10 ** 6)
     assert "\n" not in str(info.value)
+
+
+def test_validity_model_from_plain_refuses_a_huge_config_unbuilt():
+    plain = ValidityModel(ValidityModelConfig(hidden=8, layers=1)).to_plain()
+    plain["config"].update(HUGE_VALIDITY)
+    with pytest.raises(ModelSizeError, match="hidden=16384, layers=64"):
+        ValidityModel.from_plain(plain)
+    plain["config"].update(hidden=9, layers=1)  # allowed, but the weights are of hidden=8
+    with pytest.raises(ValueError, match=r"ValidityModel.from_plain: not a stored validity model \(RuntimeError"):
+        ValidityModel.from_plain(plain)

@@ -5,6 +5,7 @@ allocated; a loaded policy allocates no rollout of its stored size."""
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
 import torch
@@ -67,7 +68,7 @@ def test_rl_train_refuses_huge_or_nan_flags_before_loading_anything(tmp_path, ca
     assert cli.main(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("asp-gym rl: error: "), err
-    assert pytest.importorskip("re").search(match, err), err
+    assert re.search(match, err), err
 
 
 def test_rl_evaluate_refuses_a_nan_time_budget(tmp_path, capsys):
