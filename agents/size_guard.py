@@ -117,34 +117,31 @@ def flow_size(features: int, config: Any) -> tuple[int, int]:
     return params, config.num_layers * (2 + 2 * blocks)
 
 
-def _gatv2(cin_src: int, cin_dst: int, out: int, heads: int, edge_dim: int | None) -> int:
-    hc = heads * out
-    return (_linear(cin_src, hc) + _linear(cin_dst, hc) + hc + (edge_dim * hc if edge_dim else 0)
-            + out)  # lin_l, lin_r, att, lin_edge, bias (concat=False)
-
-
 def network_size(config: Any) -> tuple[int, int]:
     """``(parameters, layers)`` of a :class:`~agents.model.GraphAssemblyNetwork` of
-    :class:`~agents.model.NetworkConfig` ``config``."""
-    c, h = config.hidden_channels, config.heads
+    :class:`~agents.model.NetworkConfig` ``config`` (in closed form: no loop over the blocks, so a
+    hostile block count costs nothing to measure)."""
+    c, hc = config.hidden_channels, config.heads * config.hidden_channels
     feats = config.features
     fs, fp, ed = feats.surface_dim, feats.part_dim, feats.edge_dim
     norm = 2 * c if config.norm in ("instance", "layer") and config.norm_affine else 0
-    first_state = config.surface_blocks - config.state_blocks
-    params = layers = 0
-    for i in range(config.surface_blocks):
-        cin = (fs if i == 0 else c) + (1 if i >= first_state else 0)
-        params += _gatv2(cin, cin, c, h, ed) + norm
-    for k in range(config.part_blocks):
-        params += _gatv2(c, fp if k == 0 else c, c, h, None) + norm
-    layers += 4 * (config.surface_blocks + config.part_blocks)
+    sb, pb = config.surface_blocks, config.part_blocks
+    # a GATv2 block (concat=False) on inputs of width cin_src / cin_dst: lin_l and lin_r (with bias),
+    # att, lin_edge (no bias) and the output bias; the first block reads the node inputs, the last
+    # state_blocks surface blocks one more channel (the assembled-flag)
+    surface_inputs = fs + (sb - 1) * c + config.state_blocks
+    params = 2 * hc * surface_inputs + sb * (2 * hc + hc + ed * hc + c + norm)
+    part_inputs = fp + (pb - 1) * c
+    params += pb * (c * hc + hc) + hc * part_inputs + pb * (hc + hc + c + norm)
+    layers = 4 * (sb + pb)
     if config.relation_layers:
+        first_state = sb - config.state_blocks
         cs = c if first_state > 0 else fs
         p = config.pair_channels
         params += _linear(cs, p) + _linear(cs, p, False) + _linear(ed, p, False) + _linear(p, p)
-        hc = config.relation_heads * (c // config.relation_heads)
+        rhc = config.relation_heads * (c // config.relation_heads)
         cin = c + 1
-        params += config.relation_layers * (3 * _linear(cin, hc) + _linear(p, hc, False) + _linear(hc, c)
+        params += config.relation_layers * (3 * _linear(cin, rhc) + _linear(p, rhc, False) + _linear(rhc, c)
                                             + _linear(cin, c) + 2 * c)
         layers += 4 + 6 * config.relation_layers
     return params + _linear(c, 1), layers + 1
