@@ -21,7 +21,6 @@ polynomially with the number of parts, never by whole-assembly rejection. Two mo
 from __future__ import annotations
 
 import math
-import operator
 from dataclasses import dataclass
 from typing import Any
 
@@ -35,6 +34,7 @@ from asp_gym.assembly import (
     Part,
     keepout_violation,
 )
+from asp_gym.checks import check_int
 from asp_gym.errors import InvalidAssemblyError
 from asp_gym.parts import PartType
 
@@ -255,13 +255,8 @@ def _keepout_bases(robot: Any) -> tuple[tuple[float, float], ...]:
 
 
 def _int_in(name: str, value: Any, lo: int, hi: int) -> None:
-    try:
-        v = operator.index(value)
-    except TypeError:
-        raise ValueError(f"{name}={value!r} must be an integer in [{lo}, {hi}]") from None
-    if isinstance(value, bool) or not lo <= v <= hi:
-        raise ValueError(f"{name}={value!r} must be an integer in [{lo}, {hi}]"
-                         + (" (asp_gym.MAX_ASSEMBLY_PARTS)" if hi == MAX_ASSEMBLY_PARTS else ""))
+    check_int(f"AssemblyGenerator.{name}" if name != "num_parts" else name, value, lo=lo, hi=hi,
+              hint="asp_gym.MAX_ASSEMBLY_PARTS is the largest" if hi == MAX_ASSEMBLY_PARTS else "")
 
 
 def _floats(value: Any, n: int) -> np.ndarray | None:

@@ -43,7 +43,6 @@ import dataclasses
 import json
 import math
 import multiprocessing
-import operator
 import os
 import signal
 import socket
@@ -60,6 +59,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from asp_gym.assembly import MAX_ASSEMBLY_PARTS
+from asp_gym.checks import check_int
 from asp_gym.errors import Interrupted
 from experts.dataset import (
     FORMAT_NAME,
@@ -185,12 +185,7 @@ def _show(v: Any) -> str:
 
 
 def _check_int(name: str, value: Any, lo: int, fix: str) -> None:
-    try:
-        v = operator.index(value)
-    except TypeError:
-        raise ValueError(f"{name}={value!r}: must be an integer; {fix}") from None
-    if isinstance(value, bool) or v < lo:
-        raise ValueError(f"{name}={value!r}: must be an integer >= {lo}; {fix}")
+    check_int(f"GenerationConfig.{name}", value, lo=lo, hint=fix)
 
 
 def _generator_params(extra: Mapping[str, Any] | None, min_parts: int, max_parts: int) -> dict[str, Any]:

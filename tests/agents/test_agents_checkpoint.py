@@ -145,7 +145,7 @@ def test_hostile_checkpoints_are_checkpoint_errors(tmp_path):
         "huge": (dict(payload, config=dict(payload["config"], hidden_channels=10 ** 6)),
                  r"NetworkConfig\(hidden_channels=1000000, .*above the size guard"),
         "deep": (dict(payload, config=dict(payload["config"], surface_blocks=10 ** 4)),
-                 "asks for 10000 surface_blocks but the file holds only"),
+                 r"40,005 layers is above the size guard"),
         "meta": (dict(payload, meta=[1, 2]), "field 'meta': a list"),
         "policy": (dict(payload, meta={"policy": "greedy"}), "field 'meta.policy': a str"),
         "version": (dict(payload, version=True), "unsupported checkpoint version True"),

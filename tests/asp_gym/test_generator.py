@@ -79,10 +79,10 @@ def test_natural_mode_mixes_feasible_and_infeasible():
 
 
 @pytest.mark.parametrize(("kwargs", "match"), [
-    (dict(max_parts=30), r"max_parts=30 must be an integer in \[1, 24\]"),  # issue 10: a RuntimeError before
-    (dict(min_parts=0), r"min_parts=0 must be an integer"),
-    (dict(min_parts=2.5), r"min_parts=2.5 must be an integer"),
-    (dict(max_parts=True), r"max_parts=True must be an integer"),
+    (dict(max_parts=30), r"max_parts=30: must be an integer in \[1, 24\]"),  # issue 10: a RuntimeError before
+    (dict(min_parts=0), r"min_parts=0: must be an integer"),
+    (dict(min_parts=2.5), r"min_parts=2.5: must be an integer"),
+    (dict(max_parts=True), r"max_parts=True: must be an integer"),
     (dict(type_weights=(1, float("nan"), 1)), "type_weights"),
     (dict(type_weights=(0, 0, 0)), "type_weights"),
     (dict(candidates=0), "candidates=0"),
@@ -96,5 +96,5 @@ def test_arguments_are_checked_on_construction(kwargs, match):
 
 
 def test_generate_checks_the_size():
-    with pytest.raises(ValueError, match=r"num_parts=25 must be an integer in \[1, 24\]"):
+    with pytest.raises(ValueError, match=r"num_parts=25: must be an integer in \[1, 24\]"):
         AssemblyGenerator().generate(25, np.random.default_rng(0))
