@@ -128,8 +128,8 @@ def _forbid(monkeypatch, *targets):
 
 
 @pytest.mark.parametrize(("flags", "match"), [
-    (["--threshold", "5"], "threshold=5.0 must be in [0, 1]"),
-    (["--threshold", "nan"], "threshold=nan must be in [0, 1]"),
+    (["--threshold", "5"], "threshold=5.0: must be a finite number in [0, 1]"),
+    (["--threshold", "nan"], "threshold=nan: must be a finite number in [0, 1]"),
     (["--max-sequences", "0"], "max_sequences=0"),
 ])
 def test_plan_checks_planner_flags_before_loading(tmp_path, monkeypatch, capsys, flags, match):
@@ -148,8 +148,8 @@ def test_plan_top_must_not_be_negative(tmp_path, capsys):
 
 
 @pytest.mark.parametrize(("flags", "match"), [
-    (["--batch-size", "0"], "batch_size=0 must be >= 1"),
-    (["--val-fraction", "1"], "val_fraction=1.0 must be in [0, 1)"),
+    (["--batch-size", "0"], "batch_size=0: must be an integer >= 1"),
+    (["--val-fraction", "1"], "val_fraction=1.0: must be a finite number in [0, 1)"),
 ])
 def test_train_checks_its_config_before_loading(tiny_dataset_dir, tmp_path, monkeypatch, capsys, flags, match):
     # issue 10: `train --batch-size 0` and `--val-fraction 1` were accepted
