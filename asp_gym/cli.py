@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from asp_gym.cli_args import int_at_least
+from asp_gym.cli_args import float_in, int_at_least
 from asp_gym.errors import EXIT_INTERNAL, AspGymError, Interrupted, exit_code_for
 
 __all__ = ["register", "env_demo", "main", "run", "add_debug_flag", "error_line"]
@@ -304,7 +304,7 @@ def register(subparsers) -> None:
     p.add_argument("--height", type=int, default=None, help="frame height [px] (default 480 PNG, 360 GIF)")
     p.add_argument("--width", type=int, default=None, help="frame width [px] (default 640 PNG, 480 GIF)")
     p.add_argument("--frames-per-part", type=int, default=12, help="GIF: frames per placed part (default 12)")
-    p.add_argument("--fps", type=float, default=8.0, help="GIF: frames per second (default 8)")
+    p.add_argument("--fps", type=float_in(0.01, 50.0), default=8.0, help="GIF: frames per second (default 8)")
     p.set_defaults(func=cmd_render)
 
     p = subparsers.add_parser("env-demo", help="masked-random episodes in AssemblySeq-v0 + a rendered PNG")

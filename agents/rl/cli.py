@@ -26,7 +26,7 @@ _EXCLUDE = ("progress",)
 
 
 def _add_split(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--held-out", type=float, default=0.1,
+    p.add_argument("--held-out", type=float_in(0.0, 1.0), default=0.1,
                    help="fraction of the dataset's assemblies held out for evaluation (default: %(default)s)")
     p.add_argument("--split-seed", type=int, default=0, help="seed of the train/held-out split (default: %(default)s)")
     p.add_argument("--max-assemblies", type=int, default=None, help="use at most this many records of the dataset")

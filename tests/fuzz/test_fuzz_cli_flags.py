@@ -106,3 +106,13 @@ def test_every_hostile_text_on_a_float_and_an_int_flag(tmp_path, text):
         assert code != 1 and "Traceback" not in err, (argv, err)
         if _refused_for_sure(text, "float" if "--time" in argv[-1] else "int"):
             assert code == 2, (argv, code, err)
+
+
+@pytest.mark.parametrize(("words", "npos", "flag", "kind"), FLAGS, ids=[f"{' '.join(w)} {f}" for w, _, f, _ in FLAGS])
+def test_every_numeric_flag_refuses_nan_or_a_fraction_up_front(tmp_path, words, npos, flag, kind):
+    """Each flag once, whatever the profile draws: NaN (a float flag) or 1.5 (an int flag) is exit 2, before
+    the (missing) input is read."""
+    text = "nan" if kind == "float" else "1.5"
+    argv = [*words, *[str(tmp_path / f"missing-{i}") for i in range(npos)], *_REQUIRED.get(words, []), f"{flag}={text}"]
+    code, err = _run(argv)
+    assert code == 2 and "Traceback" not in err, (argv, code, err)
