@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import operator
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 from asp_gym.assembly import MAX_ASSEMBLY_PARTS
+from asp_gym.checks import check_int
 
 __all__ = ["GenerationConfig", "DEFAULT_SHARD_SIZE"]
 
@@ -114,12 +114,7 @@ def _show(v: Any) -> str:
 
 
 def _check_int(name: str, value: Any, lo: int, fix: str) -> None:
-    try:
-        v = operator.index(value)
-    except TypeError:
-        raise ValueError(f"{name}={value!r}: must be an integer; {fix}") from None
-    if isinstance(value, bool) or v < lo:
-        raise ValueError(f"{name}={value!r}: must be an integer >= {lo}; {fix}")
+    check_int(f"GenerationConfig.{name}", value, lo=lo, hint=fix)
 
 
 def _generator_params(extra: Mapping[str, Any] | None, min_parts: int, max_parts: int) -> dict[str, Any]:
