@@ -139,12 +139,27 @@ def read_plain(path: str | os.PathLike, what: str) -> Any:
             warnings.simplefilter("ignore")
             return torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # corrupt, truncated, or holding non-allowlisted objects
-        raise CheckpointError(f"{path}: not a readable {what}: {_load_problem(exc)}") from None
+        raise CheckpointError(f"{path}: not a readable {what}: {_load_problem(exc, _head(path))}") from None
 
 
-def _load_problem(exc: Exception) -> str:
+def _head(path) -> bytes:
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(2)
+    except OSError:
+        return b""
+
+
+def _article(word: str) -> str:
+    """'an' before a vowel sound ("an RL policy", "an asp_gym.bc checkpoint"), else 'a'."""
+    return "an" if word[:1].lower() in "aeio" or word.startswith(("RL", "MLP")) else "a"
+
+
+def _load_problem(exc: Exception, head: bytes = b"") -> str:
     """What is wrong with a file ``torch.load(weights_only=True)`` refused, in the user's terms."""
     text = str(exc)
+    if "Unsupported operand" in text and not head.startswith(b"\x80"):  # no zip archive, no pickle header
+        return "not a torch.save file (its bytes are no archive or pickle; is this the right file?)"
     if isinstance(exc, pickle.UnpicklingError) or "weights_only" in text or "Weights only" in text:
         found = re.search(r"Unsupported global: GLOBAL ([\w.]+)", text)
         obj = f" ({found.group(1)})" if found else ""
@@ -173,14 +188,14 @@ def read_payload(path: str | os.PathLike, fmt: str, version: int, what: str,
     """
     path = Path(path)
     if path.is_dir():
-        raise CheckpointError(f"{path}: is a directory, not a {what} file")
+        raise CheckpointError(f"{path}: is a directory, not {_article(what)} {what} file")
     if not path.is_file():
         raise CheckpointNotFoundError(f"{path}: no such {what} file")
     payload = read_plain(path, f"{fmt} {what}")
     if not isinstance(payload, dict) or payload.get("format") != fmt:
         got = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
         hint = (hints or {}).get(got, "") if isinstance(got, str) else ""
-        raise CheckpointError(f"{path}: not a {fmt} {what} (format {_short(got)}){hint}")
+        raise CheckpointError(f"{path}: not {_article(fmt)} {fmt} {what} (format {_short(got)}){hint}")
     got_version = payload.get("version")
     if type(got_version) is not int or got_version != version:
         raise CheckpointError(f"{path}: unsupported {what} version {_short(got_version)} (this code reads "

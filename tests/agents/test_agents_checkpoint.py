@@ -45,7 +45,7 @@ def test_checkpoint_errors(tmp_path):
         BCPolicy.load(bad)
     other = tmp_path / "other.pt"
     torch.save({"format": "something.else"}, other)
-    with pytest.raises(ValueError, match="not a asp_gym.bc checkpoint"):
+    with pytest.raises(ValueError, match="not an asp_gym.bc checkpoint"):
         BCPolicy.load(other)
     m = GraphAssemblyNetwork(network_config("thesis", hidden_channels=8))
     path = agents.save_checkpoint(tmp_path / "ok.pt", m)

@@ -74,7 +74,7 @@ def test_input_files_are_named_and_bounded(tmp_path, capsys):
 
 
 @pytest.mark.parametrize(("argv", "message"), [
-    (["sample", "--max-parts", "30"], "max_parts=30 must be an integer in [1, 24]"),
+    (["sample", "--max-parts", "30"], "max_parts=30: must be an integer in [1, 24]"),
     (["sample", "--min-parts", "5", "--max-parts", "4"], "min_parts (5) <= max_parts (4)"),
     (["sample", "--robot", "nope"], "unknown robot 'nope'"),
     (["render", "a.json", "--out", "x.png", "--width", "0"], "frame size 0x480 px"),

@@ -231,8 +231,8 @@ def test_load_messages_name_the_file_once(tmp_path):
     assert str(exc.value) == f"{tmp_path / 'missing.pt'}: no such RL policy file"
     with pytest.raises(ValueError) as exc:
         RLPolicy.load(tmp_path)
-    assert str(exc.value) == f"{tmp_path}: is a directory, not a RL policy file"
+    assert str(exc.value) == f"{tmp_path}: is a directory, not an RL policy file"
     (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
     with pytest.raises(ValueError) as exc:
         RLPolicy.load(tmp_path / "junk.pt")
-    assert "file file" not in str(exc.value) and "not a readable asp_gym.rl RL policy (" in str(exc.value)
+    assert "file file" not in str(exc.value) and "not a readable asp_gym.rl RL policy: not a torch.save file" in str(exc.value)

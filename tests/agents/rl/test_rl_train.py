@@ -110,9 +110,9 @@ def test_argument_errors(records, tmp_path):
     with pytest.raises(FileNotFoundError, match="no such RL policy file"):
         RLPolicy.load(tmp_path / "missing.pt")
     (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
-    with pytest.raises(ValueError, match=r"not a readable asp_gym.rl RL policy \("):
+    with pytest.raises(ValueError, match=r"not a readable asp_gym.rl RL policy: not a torch.save file"):
         RLPolicy.load(tmp_path / "junk.pt")
-    with pytest.raises(ValueError, match="is a directory, not a RL policy file"):
+    with pytest.raises(ValueError, match="is a directory, not an RL policy file"):
         RLPolicy.load(tmp_path)
     torch.save({"format": "asp_gym.bc", "version": 1}, tmp_path / "bc.pt")
     with pytest.raises(ValueError, match="load it with agents.BCPolicy.load"):
