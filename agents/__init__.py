@@ -1,8 +1,8 @@
 """agents: learned assembly sequence planning on top of ``asp_gym`` and ``experts``.
 
 Behaviour cloning of the exact expert with the thesis's Graph Assembly Network (a heterogeneous GNN over
-the assembly graph), a learned validity model (not in the thesis), the Algorithm-1 sequence search, a
-policy protocol with ``evaluate``, and the thesis's metrics::
+the assembly graph), a learned validity model (not in the thesis), the Algorithm-1 sequence search over
+any step scorer, feasibility scorers, RL baselines and the thesis's metrics::
 
     import experts, agents
 
@@ -12,88 +12,87 @@ policy protocol with ``evaluate``, and the thesis's metrics::
     plans = policy.plan(test[0].assembly)                # ranked: plans[0].sequence, plans[0].score
     policy.save("runs/bc.pt"); policy = agents.BCPolicy.load("runs/bc.pt")
     thesis = agents.train_bc(train, network="thesis", validity=False)   # the thesis's reproduction
+    agents.plan(agents.NetworkScorer(thesis.model), test[0].assembly, agents.SearchConfig(threshold=0.3))
 
-Data flow: records -> :mod:`agents.samples` (imitation samples) -> :mod:`agents.graph_data` (graphs,
-dense batches; node inputs from :mod:`agents.features`) -> :mod:`agents.model` (the network) ->
-:mod:`agents.train` -> :mod:`agents.bc_policy` (planning with :mod:`agents.search`, optionally with
-:mod:`agents.validity_model`) -> :mod:`agents.evaluation` (env episodes and the thesis's metrics of
-:mod:`agents.metrics`). Configuration is dataclasses: :class:`NetworkConfig`, :class:`FeatureConfig`,
-:class:`TrainConfig`, :class:`ValidityModelConfig`, :class:`SearchConfig`, :class:`DemoConfig`.
+The user API (``agents.__all__``; everything else is importable from its module):
+
+* imitation learning -- :func:`train_bc` (with :class:`TrainConfig`, :class:`NetworkConfig` /
+  :func:`network_config`, :class:`ValidityModelConfig`) returns a :class:`BCPolicy` (acting, planning,
+  saving, loading);
+* planning -- :func:`plan` runs Algorithm 1 (:class:`SearchConfig`) over any :class:`StepScorer`, the step
+  probabilities of one assembly: :class:`NetworkScorer`, :class:`ValidityScorer`, :class:`MinScorer`,
+  :class:`Pruned`, :class:`PolicyScorer` and the PRIVILEGED :class:`TableMask` (the simulator's own
+  validity table); a :class:`BCPolicy`'s named heads (``SearchConfig.head``) are the registry
+  :data:`agents.step_scores.HEAD_REGISTRY`. :class:`SearchAgent` acts with a search ordered by any
+  policy's probabilities;
+* evaluation -- :func:`evaluate` (any :class:`Policy`, e.g. the baselines :class:`RandomPolicy`,
+  :class:`MaskedRandomPolicy`, in ``AssemblySeq-v0``) and :func:`evaluate_records` (planners against the
+  expert, the thesis's metrics);
+* feasibility -- :func:`fit_feasibility` (:class:`FeasibilityConfig`) returns a :class:`FeasibilityScorer`;
+* reinforcement learning -- :func:`train_rl` (:class:`RLConfig`) returns an :class:`RLPolicy`;
+* errors -- :class:`RobotMismatchError` (a policy used with another robot than its own).
+
+Internals by module: :mod:`agents.samples` (imitation samples) -> :mod:`agents.graph_data` (graphs,
+dense batches, ``collate``; node inputs from :mod:`agents.features`) -> :mod:`agents.model` (the network)
+-> :mod:`agents.train` (``bc_loss``) -> :mod:`agents.step_scores` / :mod:`agents.search` (the engine
+``search_sequences``) -> :mod:`agents.bc_policy` -> :mod:`agents.evaluation` and :mod:`agents.metrics`;
+:mod:`agents.validity_model`, :mod:`agents.checkpoint`, :mod:`agents.feasibility`, :mod:`agents.rl`
+(``evaluate_rl``, ``dense_batch_from_obs``), :mod:`agents.demo`.
 """
 
-from agents import metrics
 from agents.bc_policy import BCPolicy, RobotMismatchError
-from agents.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from agents.demo import DemoConfig, run_demo
-from agents.evaluation import EpisodeStats, PlanningReport, evaluate, evaluate_records, replay_sequence
-from agents.feasibility import FeasibilityConfig, FeasibilityScorer, FlowConfig, fit_feasibility
-from agents.features import FeatureConfig, sinusoidal_encoding
-from agents.graph_data import AssemblyTensors, DenseBatch, assembly_to_heterodata, collate, obs_to_heterodata
-from agents.model import VARIANTS, GraphAssemblyNetwork, NetworkConfig, network_config, pooled_latent
+from agents.evaluation import evaluate, evaluate_records
+from agents.feasibility import FeasibilityConfig, FeasibilityScorer, fit_feasibility
+from agents.model import NetworkConfig, network_config
 from agents.policies import MaskedRandomPolicy, Policy, RandomPolicy
-from agents.rl import RLConfig, RLPolicy, SearchAgent, evaluate_rl, train_rl
-from agents.samples import StateDataset, build_samples
-from agents.search import (
-    DEFAULT_THRESHOLDS,
-    HEADS,
-    PlannedSequence,
-    PlanResult,
-    SearchConfig,
-    search_sequences,
+from agents.rl import RLConfig, RLPolicy, train_rl
+from agents.search import SearchConfig, plan
+from agents.search_agent import SearchAgent
+from agents.step_scores import (
+    MinScorer,
+    NetworkScorer,
+    PolicyScorer,
+    Pruned,
+    StepScorer,
+    TableMask,
+    ValidityScorer,
 )
-from agents.train import TrainConfig, bc_loss, train_bc
-from agents.validity_model import ValidityModel, ValidityModelConfig, fit_validity_model
+from agents.train import TrainConfig, train_bc
+from agents.validity_model import ValidityModelConfig
 
 __all__ = [
-    "GraphAssemblyNetwork",
+    # imitation learning
+    "train_bc",
+    "TrainConfig",
     "NetworkConfig",
     "network_config",
-    "VARIANTS",
-    "pooled_latent",
-    "FeatureConfig",
-    "sinusoidal_encoding",
-    "AssemblyTensors",
-    "assembly_to_heterodata",
-    "obs_to_heterodata",
-    "DenseBatch",
-    "collate",
-    "StateDataset",
-    "build_samples",
-    "TrainConfig",
-    "train_bc",
-    "bc_loss",
+    "ValidityModelConfig",
     "BCPolicy",
-    "RobotMismatchError",
+    # planning
+    "plan",
     "SearchConfig",
-    "HEADS",
-    "DEFAULT_THRESHOLDS",
-    "PlannedSequence",
-    "PlanResult",
-    "search_sequences",
+    "StepScorer",
+    "NetworkScorer",
+    "ValidityScorer",
+    "MinScorer",
+    "TableMask",
+    "Pruned",
+    "PolicyScorer",
+    "SearchAgent",
+    # evaluation
     "Policy",
     "RandomPolicy",
     "MaskedRandomPolicy",
-    "EpisodeStats",
     "evaluate",
-    "PlanningReport",
     "evaluate_records",
-    "replay_sequence",
-    "save_checkpoint",
-    "load_checkpoint",
-    "CheckpointError",
-    "metrics",
-    "ValidityModel",
-    "ValidityModelConfig",
-    "fit_validity_model",
-    "FeasibilityConfig",
-    "FlowConfig",
-    "FeasibilityScorer",
+    # feasibility
     "fit_feasibility",
-    "DemoConfig",
-    "run_demo",
-    "RLConfig",
-    "RLPolicy",
+    "FeasibilityConfig",
+    "FeasibilityScorer",
+    # reinforcement learning
     "train_rl",
-    "evaluate_rl",
-    "SearchAgent",
+    "RLPolicy",
+    "RLConfig",
+    # errors
+    "RobotMismatchError",
 ]

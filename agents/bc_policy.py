@@ -1,7 +1,9 @@
 """The behaviour-cloned policy: a trained Graph Assembly Network (and, by default, a learned validity
 model) as a sequence planner (:meth:`BCPolicy.plan`) and as a step-by-step policy (:meth:`BCPolicy.act`).
 
-Step probabilities (:attr:`SearchConfig.head <agents.search.SearchConfig.head>`):
+Step probabilities (:attr:`SearchConfig.head <agents.search.SearchConfig.head>`, the named heads of
+:data:`agents.step_scores.HEAD_REGISTRY`; :meth:`BCPolicy.scorer` builds the head's
+:class:`~agents.step_scores.StepScorer`, which :func:`agents.plan` follows):
 
 * ``"network"``: the network's output, the probability that placing a part now is an expert action (the
   thesis);
@@ -22,12 +24,10 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
-import torch
 
 from agents.checkpoint import (
     CheckpointError,
@@ -38,10 +38,11 @@ from agents.checkpoint import (
     same_robot,
     save_checkpoint,
 )
-from agents.graph_data import AssemblyTensors, DenseBatch, collate, state_flags, state_of_obs
+from agents.graph_data import AssemblyTensors, state_of_obs
 from agents.metrics import as_jsonable
 from agents.model import GraphAssemblyNetwork
-from agents.search import DEFAULT_THRESHOLDS, HEADS, PlanResult, SearchConfig, search_sequences
+from agents.search import PlanResult, SearchConfig, plan
+from agents.step_scores import Pruned, StepFunction, StepScorer, TableMask, head_spec
 from agents.validity_model import ValidityModel
 from asp_gym.assembly import Assembly
 from asp_gym.sim.robot import RobotSpec, get_robot
@@ -54,35 +55,6 @@ POLICY_MODES = ("plan", "greedy")
 
 class RobotMismatchError(ValueError):
     """A policy was used with an env or assembly source whose robot differs from the one it was trained for."""
-
-
-class _NetworkEvaluator:
-    """Batched network evaluation of states of one assembly (static tensors and shared layers cached)."""
-
-    def __init__(self, model: GraphAssemblyNetwork, tensors: AssemblyTensors, generator=None) -> None:
-        self.model = model
-        self.n = tensors.num_parts
-        tmpl = collate([tensors], [0], [0], features=model.config.features, generator=generator)
-        self.tmpl = tmpl
-        self.pstatic = tmpl.x_part[:, :, 1:]
-        with torch.inference_mode():
-            self.shared = model.shared_surfaces(tmpl)
-        self.calls = 0
-
-    def __call__(self, states: Sequence[int]) -> np.ndarray:
-        b = len(states)
-        t = self.tmpl
-        flags = state_flags(torch.as_tensor(list(states), dtype=torch.long), self.n)
-        batch = DenseBatch(
-            x_surface=t.x_surface, relation=t.relation, surface_mask=t.surface_mask, surface_part=t.surface_part,
-            graph_index=torch.zeros(b, dtype=torch.long),
-            x_part=torch.cat([flags.unsqueeze(-1), self.pstatic.expand(b, -1, -1)], dim=-1),
-            part_mask=torch.ones(b, self.n, dtype=torch.bool),
-        )
-        with torch.inference_mode():
-            p = torch.sigmoid(self.model.forward_dense(batch, self.shared))
-        self.calls += 1
-        return p.numpy().astype(np.float64)
 
 
 class BCPolicy:
@@ -118,8 +90,9 @@ class BCPolicy:
         self.validity = validity.eval() if validity is not None else None
         search = search or SearchConfig()
         head = search.head or ("validity" if validity is not None else "network")
-        self._check_head(head)
-        threshold = DEFAULT_THRESHOLDS[head] if search.threshold is None else search.threshold
+        spec = head_spec(head)
+        spec.check(self.validity)
+        threshold = spec.default_threshold if search.threshold is None else search.threshold
         self.search = dataclasses.replace(search, head=head, threshold=float(threshold))
         self.model = model.eval()
         self.mode = mode
@@ -174,7 +147,6 @@ class BCPolicy:
         model, info = load_checkpoint(path)
         meta = info.get("meta", {}) or {}
         kw: dict[str, Any] = {k: v for k, v in (meta.get("policy", {}) or {}).items() if k in ("mode", "use_action_mask")}
-        legacy = meta.get("policy", {}) or {}
         try:
             robot = robot_from_plain(meta.get("robot"))
             validity = None
@@ -184,10 +156,6 @@ class BCPolicy:
                     validity.robot = robot
             if search is None:
                 stored = dict(meta.get("search") or {})
-                if not stored and legacy:  # checkpoints from before SearchConfig
-                    names = {"expert": "network", "valid": "validity", "min": "network_min_validity"}
-                    stored = {"head": names.get(legacy.get("head"), legacy.get("head")),
-                              "threshold": legacy.get("threshold")}
                 if "fallback_thresholds" in stored:
                     stored["fallback_thresholds"] = tuple(stored["fallback_thresholds"])
                 search = SearchConfig(**stored)
@@ -207,92 +175,53 @@ class BCPolicy:
                 f"{tuple(other.base_pos_m)} m, yaw {other.base_yaw_deg} deg); train on a dataset generated "
                 f"with --robot {other.name}")
 
+    def scorer(self, head: str | None = None, *, seed: int | None = 0) -> StepScorer:
+        """The :class:`~agents.step_scores.StepScorer` of ``head`` over this policy's models, built by the
+        head registry (:data:`~agents.step_scores.HEAD_REGISTRY`), with the head's default threshold.
+
+        :param head: a registered head name (default: the policy's).
+        :param seed: seed of stochastic features (random encodings / permutation ablations only; None:
+            torch's global RNG).
+        """
+        return head_spec(head or self.head).build(self.model, self.validity, robot=self.robot, seed=seed)
+
     def probabilities(self, source, states: Sequence[int] = (0,), head: str | None = None) -> np.ndarray:
         """Step probabilities (len(states), N) for states of one assembly.
 
         :param source: an Assembly (any head), or its ``AssemblyGraph``/``AssemblyTensors``/env observation
             (``"network"`` only: the validity model needs the part poses).
-        :param head: one of :data:`~agents.search.HEADS` (default: the policy's).
+        :param head: a registered head name (default: the policy's).
         """
-        return self._step_function(source, head or self.head)[1]([int(s) for s in states])
+        return self.step_probabilities(source, head)([int(s) for s in states])
 
-    def step_probabilities(self, source, head: str | None = None):
+    def step_probabilities(self, source, head: str | None = None) -> StepFunction:
         """A function ``f(states) -> (len(states), N)`` of step probabilities for many states of one
         assembly; the network's state-independent layers run once per call of this method, so a search
         over one assembly's states should reuse ``f``.
 
         :param source: as for :meth:`probabilities`.
-        :param head: one of :data:`~agents.search.HEADS` (default: the policy's).
+        :param head: a registered head name (default: the policy's).
         """
-        return self._step_function(source, head or self.head)[1]
-
-    def _check_head(self, head: str) -> None:
-        if head not in HEADS:
-            raise ValueError(f"head={head!r} is not one of {HEADS}")
-        if head != "network" and self.validity is None:
-            raise ValueError(f"head={head!r} needs a learned validity model: train with "
-                             "agents.train_bc(data) (the default) or pass BCPolicy(..., validity=...)")
-
-    def _step_function(self, source, head: str, generator=None):
-        """``(num_parts, f, ev)``: ``f(states) -> (len(states), N)`` step probabilities of ``head`` and the
-        network evaluator (for its call count; None when the network is not used)."""
-        self._check_head(head)
-        if head != "network" and not isinstance(source, Assembly):
-            raise ValueError(f"head={head!r} needs the Assembly (the validity model reads the part poses), "
-                             f"got a {type(source).__name__}; pass the Assembly or use head='network'")
-        if head == "validity":
-            def f(states):
-                return self.validity.valid_probabilities(source, states)
-            return source.num_parts, f, None
-        tensors = AssemblyTensors.coerce(source, self.robot)
-        ev = _NetworkEvaluator(self.model, tensors, generator)
-        if head == "network":
-            return tensors.num_parts, ev, ev
-
-        def g(states):
-            return np.minimum(ev(states), self.validity.valid_probabilities(source, states))
-        return tensors.num_parts, g, ev
+        return self.scorer(head, seed=None).for_assembly(source)
 
     def plan(self, assembly, search: SearchConfig | None = None, *, validate=None, seed: int = 0,
              **changes) -> PlanResult:
-        """Complete sequences of Algorithm 1, ranked by sequence score (best first).
+        """Complete sequences of Algorithm 1, ranked by sequence score (best first): :func:`agents.plan` over
+        :meth:`scorer`.
 
         :param assembly: an :class:`~asp_gym.assembly.Assembly` (or, for ``head="network"``, its
             ``AssemblyGraph``, an ``AssemblyTensors`` or an env observation).
         :param search: the search configuration (default: the policy's); ``changes`` replace its fields,
             e.g. ``plan(a, threshold=0.3, max_sequences=1)``.
         :param validate: optional :class:`~asp_gym.core.ValidityTable`: prune the actions the simulator's
-            table rejects (not model-only any more).
+            table rejects (privileged, :class:`~agents.step_scores.TableMask`; not model-only any more).
         :param seed: seed of stochastic features (random encodings / permutation ablations only).
         """
         cfg = _changed(self.search if search is None else search, changes)
-        head = cfg.head or self.head
-        lam0 = cfg.threshold if cfg.threshold is not None else DEFAULT_THRESHOLDS[head]
-        t0 = time.perf_counter()
-        gen = torch.Generator().manual_seed(seed) if self.config.features.stochastic else None
-        num_parts, step, ev = self._step_function(assembly, head, gen)
-        cache: dict[int, np.ndarray] = {}
-
-        def evaluate(states: list[int]) -> np.ndarray:
-            todo = [s for s in states if s not in cache]
-            if todo:
-                for s, p in zip(todo, step(todo), strict=True):
-                    cache[s] = p
-            return np.stack([cache[s] for s in states])
-
-        res = PlanResult()
-        for lam in (float(lam0), *cfg.fallback_thresholds):
-            budget = None
-            if cfg.time_budget_s is not None:
-                budget = max(1e-9, float(cfg.time_budget_s) - (time.perf_counter() - t0))
-            res = search_sequences(evaluate, num_parts, threshold=lam, config=cfg, validate=validate,
-                                   time_budget_s=budget)
-            if len(res) or res.stopped_by == "time_budget":
-                break
-        res.forward_passes = ev.calls if ev is not None else 0
-        res.states_evaluated = len(cache)
-        res.elapsed_s = time.perf_counter() - t0
-        return res
+        scorer = self.scorer(cfg.head, seed=seed)
+        if validate is not None:
+            scorer = Pruned(scorer, TableMask(validate))
+        return plan(scorer, assembly, cfg)
 
     # ------------------------------------------------------------------------------- policy protocol
     def reset(self, seed: int | None = None) -> None:
@@ -314,7 +243,7 @@ class BCPolicy:
             self.check_robot(info["robot"])
         source = info.get("assembly")
         if not isinstance(source, Assembly):
-            if self.head != "network":
+            if head_spec(self.head).needs_validity:
                 raise ValueError(f"BCPolicy.act with head={self.head!r} needs info['assembly'] (the part poses); "
                                  "AssemblySeq-v0 puts it there")
             source = AssemblyTensors.from_obs(obs, self.robot)

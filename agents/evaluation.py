@@ -2,7 +2,8 @@
 
 * :func:`evaluate` runs any policy (``act(obs, info) -> int``) for episodes of ``AssemblySeq-v0`` and
   counts successes, dead ends and invalid actions (:class:`EpisodeStats`);
-* :func:`evaluate_records` plans every feasible record with a :class:`~agents.bc_policy.BCPolicy` and
+* :func:`evaluate_records` plans every feasible record (:func:`agents.plan` with a
+  :class:`~agents.bc_policy.BCPolicy`'s scorer, or any :class:`~agents.step_scores.StepScorer`) and
   computes, per assembly size, the thesis's sequence-prediction metrics (Sec. 5.2.1,
   :class:`PlanningReport`):
 
@@ -27,9 +28,10 @@ from typing import Any
 import numpy as np
 
 from agents import metrics as M
-from agents.search import DEFAULT_THRESHOLDS
+from agents.search import SearchConfig, plan
+from agents.step_scores import NetworkScorer, Pruned, StepScorer, TableMask
 
-__all__ = ["EpisodeStats", "evaluate", "PlanningReport", "evaluate_records", "replay_sequence"]
+__all__ = ["EpisodeStats", "evaluate", "PlanningReport", "evaluate_records", "replay_sequence", "StepErrors"]
 
 
 @dataclass
@@ -172,11 +174,71 @@ def evaluate(policy, env, episodes: int | None = 100, *, assemblies: Iterable | 
     )
 
 
+@dataclass
+class StepErrors:
+    """Step-level error counts at the planner threshold over the expert states of one size: expert actions
+    (and those missed: below the threshold), valid actions leading to a dead end (and those passing the
+    threshold), invalid actions (and those passing it)."""
+
+    expert: int = 0
+    missed: int = 0
+    dead_end: int = 0
+    dead_end_passed: int = 0
+    invalid: int = 0
+    invalid_passed: int = 0
+
+    def add(self, expert: np.ndarray, dead_end: np.ndarray, invalid: np.ndarray, passed: np.ndarray) -> None:
+        """Count one assembly's (states, N) boolean masks of the three kinds of action and of ``passed``."""
+        self.expert += int(expert.sum())
+        self.missed += int((expert & ~passed).sum())
+        self.dead_end += int(dead_end.sum())
+        self.dead_end_passed += int((dead_end & passed).sum())
+        self.invalid += int(invalid.sum())
+        self.invalid_passed += int((invalid & passed).sum())
+
+    def rates(self) -> dict[str, float]:
+        """``missed_expert_rate``, ``dead_end_pass_rate``, ``invalid_pass_rate`` (NaN without any)."""
+        def rate(k: int, total: int) -> float:
+            return float(k / total) if total else float("nan")
+        return {"missed_expert_rate": rate(self.missed, self.expert),
+                "dead_end_pass_rate": rate(self.dead_end_passed, self.dead_end),
+                "invalid_pass_rate": rate(self.invalid_passed, self.invalid)}
+
+
+@dataclass
+class _Planners:
+    """What :func:`evaluate_records` plans with (``plan``) and scores per step: the thesis's step metric of
+    the network (``network``) and the error breakdown of what is followed (``followed``)."""
+
+    config: SearchConfig
+    plan: StepScorer
+    followed: StepScorer
+    network: StepScorer
+
+    @property
+    def threshold(self) -> float:
+        return self.config.threshold if self.config.threshold is not None else self.plan.default_threshold
+
+
+@dataclass
+class _Tally:
+    """The per-record results :func:`evaluate_records` collects, by assembly size where keyed."""
+
+    seq_items: list[M.SequenceMetrics] = field(default_factory=list)
+    step_sizes: list[np.ndarray] = field(default_factory=list)
+    step_true: list[np.ndarray] = field(default_factory=list)
+    step_prob: list[np.ndarray] = field(default_factory=list)
+    plan_ms: dict[int, list[float]] = field(default_factory=dict)
+    replays: dict[int, list[bool]] = field(default_factory=dict)
+    empty: dict[int, list[bool]] = field(default_factory=dict)
+    errors: dict[int, StepErrors] = field(default_factory=dict)
+
+
 def evaluate_records(
     policy,
     records: Iterable,
     *,
-    search=None,
+    search: SearchConfig | None = None,
     ks: Iterable[int] = range(1, 11),
     replay: str | None = "table",
     env=None,
@@ -185,9 +247,10 @@ def evaluate_records(
     progress: bool = False,
     validate: bool = False,
 ) -> PlanningReport:
-    """Plan every feasible record and compare with the expert.
+    """Plan every feasible record with :func:`agents.plan` and compare with the expert.
 
-    :param policy: a :class:`~agents.bc_policy.BCPolicy`.
+    :param policy: a :class:`~agents.bc_policy.BCPolicy` (it plans with its head's scorer; the step AUC is of
+        its network), or any :class:`~agents.step_scores.StepScorer` (planned with and scored).
     :param records: labelled records (``.assembly``, ``.solution``, ``.feasible``, optionally ``.table``);
         infeasible ones are skipped.
     :param search: the planner's :class:`~agents.search.SearchConfig` (default: the policy's, with every
@@ -199,85 +262,108 @@ def evaluate_records(
     :param step_metrics: compute the step-by-step AUC.
     :param max_relevant: assemblies with more expert sequences than this are skipped (REL is enumerated).
     :param progress: tqdm progress bar.
-    :param validate: prune the planner with each record's validity table (not the thesis's setting).
+    :param validate: prune the planner with each record's validity table (privileged
+        :class:`~agents.step_scores.TableMask`; not the thesis's setting).
     """
     t0 = time.perf_counter()
-    cfg = search if search is not None else dataclasses.replace(policy.search, max_sequences=None)
-    head = cfg.head or policy.head
-    threshold = cfg.threshold if cfg.threshold is not None else DEFAULT_THRESHOLDS[head]
-    cfg = dataclasses.replace(cfg, head=head, threshold=threshold)
+    planners = _planners(policy, search)
     recs = [r for r in records if r.feasible]
     ks = list(ks)
-    if replay == "env" and env is None:
-        import gymnasium as gym
-
-        import asp_gym  # noqa: F401
-
-        env = gym.make("AssemblySeq-v0", max_parts=max(24, max((r.num_parts for r in recs), default=7)),
-                       robot=getattr(policy, "robot", None))
-    elif replay == "env" and callable(getattr(policy, "check_robot", None)):
-        policy.check_robot(env.unwrapped.robot)
+    env = _replay_env(policy, env, recs) if replay == "env" else env
     it = recs
     if progress:
         from tqdm.auto import tqdm
 
         it = tqdm(recs, desc="evaluate", leave=False)
-    seq_items: list[M.SequenceMetrics] = []
-    step_sizes: list[np.ndarray] = []
-    step_true: list[np.ndarray] = []
-    step_prob: list[np.ndarray] = []
-    plan_ms: dict[int, list[float]] = {}
-    replays: dict[int, list[bool]] = {}
-    empty: dict[int, list[bool]] = {}
-    errors: dict[int, np.ndarray] = {}  # per size: [expert, missed, dead-end, passed, invalid, passed]
+    tally = _Tally()
     for rec in it:
-        sol = rec.solution
-        n = int(rec.num_parts)
-        if int(sol.num_sequences) > max_relevant:
-            continue
-        a = rec.assembly
-        tp = time.perf_counter()
-        table = getattr(rec, "table", None) or sol.table
-        plans = policy.plan(a, cfg, validate=table if validate else None)
-        plan_ms.setdefault(n, []).append(1000.0 * (time.perf_counter() - tp))
-        rel = list(sol.sequences())
-        seq_items.append(M.sequence_metrics(n, plans, rel, ks))
-        empty.setdefault(n, []).append(len(plans) == 0)
-        if replay is not None:
-            ok = False
-            if plans:
-                if replay == "env":
-                    ok, _ = replay_sequence(env, a, plans[0].sequence)
-                else:
-                    ok = table.is_valid_sequence(plans[0].sequence)
-            replays.setdefault(n, []).append(ok)
-        if step_metrics:
-            states = [int(s) for s in sol.expert_states()]
-            if head == "network":
-                probs = plan_probs = policy.probabilities(a, states, head=head)
-            else:  # the thesis's step metric is of the network; the error breakdown of what is followed
-                probs = policy.probabilities(a, states, head="network")
-                plan_probs = policy.probabilities(a, states, head=head)
-            bits = np.array([[(int(sol.expert_action_mask(s)) >> i) & 1 for i in range(n)] for s in states])
-            step_sizes.append(np.full(probs.size, n))
-            step_true.append(bits.ravel())
-            step_prob.append(probs.ravel())
-            valid = table.valid_action_masks(np.asarray(states, dtype=np.int64)).astype(np.int64)
-            placed = np.array([[(s >> i) & 1 for i in range(n)] for s in states])
-            passed = plan_probs >= threshold  # what the planner follows
-            c = errors.setdefault(n, np.zeros(6, dtype=np.int64))
-            for k, cls in enumerate((bits == 1, (bits == 0) & (valid == 1) & (placed == 0),
-                                     (bits == 0) & (valid == 0) & (placed == 0))):
-                c[2 * k] += int(cls.sum())
-                c[2 * k + 1] += int((cls & (passed if k else ~passed)).sum())
-    agg = M.aggregate_by_size(seq_items)
+        if int(rec.solution.num_sequences) <= max_relevant:
+            _evaluate_record(rec, planners, tally, ks, replay, env, step_metrics, validate)
+    rep = _report(tally, step_metrics)
+    rep.seconds = time.perf_counter() - t0
+    return rep
+
+
+def _planners(policy, search: SearchConfig | None) -> _Planners:
+    """The scorers and the search configuration of :func:`evaluate_records`."""
+    if not callable(getattr(policy, "scorer", None)):  # a StepScorer itself
+        cfg = search if search is not None else SearchConfig(max_sequences=None)
+        return _Planners(cfg, policy, policy, policy)
+    cfg = search if search is not None else dataclasses.replace(policy.search, max_sequences=None)
+    head = cfg.head or policy.head
+    followed = policy.scorer(head, seed=None)
+    network = followed if isinstance(followed, NetworkScorer) else policy.scorer("network", seed=None)
+    cfg = dataclasses.replace(cfg, head=head, threshold=followed.default_threshold
+                              if cfg.threshold is None else cfg.threshold)
+    return _Planners(cfg, policy.scorer(head), followed, network)
+
+
+def _replay_env(policy, env, recs: Sequence):
+    """The env of ``replay="env"``: ``env`` checked against the policy's robot, or a fresh one."""
+    if env is None:
+        import gymnasium as gym
+
+        import asp_gym  # noqa: F401
+
+        return gym.make("AssemblySeq-v0", max_parts=max(24, max((r.num_parts for r in recs), default=7)),
+                        robot=getattr(policy, "robot", None))
+    if callable(getattr(policy, "check_robot", None)):
+        policy.check_robot(env.unwrapped.robot)
+    return env
+
+
+def _evaluate_record(rec, planners: _Planners, tally: _Tally, ks: list[int], replay: str | None, env,
+                     step_metrics: bool, validate: bool) -> None:
+    """Plan one record, compare with the expert's sequences and add the results to ``tally``."""
+    sol, a, n = rec.solution, rec.assembly, int(rec.num_parts)
+    tp = time.perf_counter()
+    table = getattr(rec, "table", None) or sol.table
+    scorer = Pruned(planners.plan, TableMask(table)) if validate else planners.plan
+    plans = plan(scorer, a, planners.config)
+    tally.plan_ms.setdefault(n, []).append(1000.0 * (time.perf_counter() - tp))
+    tally.seq_items.append(M.sequence_metrics(n, plans, list(sol.sequences()), ks))
+    tally.empty.setdefault(n, []).append(len(plans) == 0)
+    if replay is not None:
+        ok = False
+        if plans:
+            if replay == "env":
+                ok, _ = replay_sequence(env, a, plans[0].sequence)
+            else:
+                ok = table.is_valid_sequence(plans[0].sequence)
+        tally.replays.setdefault(n, []).append(ok)
+    if step_metrics:
+        _step_metrics(rec, table, planners, tally)
+
+
+def _step_metrics(rec, table, planners: _Planners, tally: _Tally) -> None:
+    """The step-by-step probabilities over the expert states (the thesis's step metric is of the network)
+    and the error breakdown of what the planner follows."""
+    sol, a, n = rec.solution, rec.assembly, int(rec.num_parts)
+    states = [int(s) for s in sol.expert_states()]
+    probs = planners.network.for_assembly(a)(states)
+    followed = probs if planners.followed is planners.network else planners.followed.for_assembly(a)(states)
+    bits = np.array([[(int(sol.expert_action_mask(s)) >> i) & 1 for i in range(n)] for s in states])
+    tally.step_sizes.append(np.full(probs.size, n))
+    tally.step_true.append(bits.ravel())
+    tally.step_prob.append(probs.ravel())
+    valid = table.valid_action_masks(np.asarray(states, dtype=np.int64)).astype(np.int64)
+    placed = np.array([[(s >> i) & 1 for i in range(n)] for s in states])
+    expert, wrong = bits == 1, (bits == 0) & (placed == 0)
+    tally.errors.setdefault(n, StepErrors()).add(expert, wrong & (valid == 1), wrong & (valid == 0),
+                                                 followed >= planners.threshold)
+
+
+def _report(tally: _Tally, step_metrics: bool) -> PlanningReport:
+    """The :class:`PlanningReport` of the collected results (its ``seconds`` is the caller's)."""
+    agg = M.aggregate_by_size(tally.seq_items)
     rep = PlanningReport()
     step_per: dict[int, float] = {}
-    if step_metrics and step_sizes:
+    if step_metrics and tally.step_sizes:
         step_per, rep.step_auc_macro = M.step_pr_auc_by_size(
-            np.concatenate(step_sizes), np.concatenate(step_true), np.concatenate(step_prob))
+            np.concatenate(tally.step_sizes), np.concatenate(tally.step_true), np.concatenate(tally.step_prob))
     for n, sr in agg.items():
-        times = np.array(plan_ms.get(n, [np.nan]))
+        times = np.array(tally.plan_ms.get(n, [np.nan]))
+        replays = tally.replays
         rep.by_size[n] = {
             "num_assemblies": sr.num_assemblies,
             "seq_auc": sr.seq_auc,
@@ -291,20 +377,13 @@ def evaluate_records(
             "plan_ms_p90": float(np.percentile(times, 90)),
             "mean_retrieved": sr.mean_retrieved,
             "mean_relevant": sr.mean_relevant,
-            "no_sequence_rate": float(np.mean(empty.get(n, [0]))),
+            "no_sequence_rate": float(np.mean(tally.empty.get(n, [0]))),
         }
-        if n in errors:
-            c = errors[n]
-            rep.by_size[n].update({
-                "missed_expert_rate": float(c[1] / c[0]) if c[0] else float("nan"),
-                "dead_end_pass_rate": float(c[3] / c[2]) if c[2] else float("nan"),
-                "invalid_pass_rate": float(c[5] / c[4]) if c[4] else float("nan"),
-            })
+        if n in tally.errors:
+            rep.by_size[n].update(tally.errors[n].rates())
         rep.curves[n] = sr.curve
     if agg:
         rep.seq_auc_macro = float(np.mean([v["seq_auc"] for v in rep.by_size.values()]))
-    if replays:
-        allr = [x for v in replays.values() for x in v]
-        rep.replay_success = float(np.mean(allr))
-    rep.seconds = time.perf_counter() - t0
+    if tally.replays:
+        rep.replay_success = float(np.mean([x for v in tally.replays.values() for x in v]))
     return rep

@@ -18,7 +18,7 @@ Feasibility prediction
     * ROC AUC (:func:`roc_auc`; feasible = positive).
 
 ``retrieved`` arguments accept items with ``.sequence`` and ``.score`` (a
-:class:`~agents.planner.PlannedSequence`) or ``(sequence, score)`` pairs.
+:class:`~agents.search.PlannedSequence`) or ``(sequence, score)`` pairs.
 """
 
 from __future__ import annotations

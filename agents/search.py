@@ -22,9 +22,11 @@ step-probability function, but computes them faster:
 
 Deviations from the pseudo code: parts already placed are never followed (Algorithm 1 iterates over all
 part nodes; following a placed part would not change the state and would not terminate).
-Planning is model-only, as in the thesis; ``validate=table`` optionally prunes actions that the
-:class:`~asp_gym.core.ValidityTable` rejects. :class:`SearchConfig` holds the search options;
-:class:`agents.bc_policy.BCPolicy` plans with it.
+
+:func:`plan` is the planner: Algorithm 1 over any :class:`~agents.step_scores.StepScorer` (the step
+probabilities of one assembly, memoised over the fallback thresholds). Planning is model-only, as in the
+thesis, unless the scorer is privileged (e.g. ``Pruned(scorer, TableMask(table))`` prunes the actions the
+simulator's :class:`~asp_gym.core.ValidityTable` rejects). :class:`SearchConfig` holds the search options.
 """
 
 from __future__ import annotations
@@ -33,30 +35,28 @@ import heapq
 import time
 from dataclasses import asdict, dataclass, field
 
-__all__ = ["SearchConfig", "PlannedSequence", "PlanResult", "search_sequences", "HEADS", "DEFAULT_THRESHOLDS",
-           "SCORE_FUNCTIONS"]
+import numpy as np
+
+from agents.step_scores import HEADS, StepScorer
+
+__all__ = ["SearchConfig", "PlannedSequence", "PlanResult", "plan", "search_sequences", "SCORE_FUNCTIONS"]
 
 SCORE_FUNCTIONS = ("min", "product")
 """Choices of :attr:`SearchConfig.score`."""
-HEADS = ("network", "validity", "network_min_validity")
-"""Choices of :attr:`SearchConfig.head`: which step probability a policy follows."""
-DEFAULT_THRESHOLDS = {"network": 0.5, "validity": 0.5, "network_min_validity": 0.05}
-"""Default threshold per head: the thesis's 0.5 for the network alone and for the validity model; with
-both, the network only ranks and steers, so ``"network_min_validity"`` follows every part it does not rule
-out (0.05)."""
 
 
 @dataclass(frozen=True)
 class SearchConfig:
     """How a policy plans: which step probability, which threshold, how far to search.
 
-    :param head: which step probability to follow (one of :data:`HEADS`): ``"network"`` (the thesis: the
-        network's probability that placing the part agrees with the expert), ``"validity"`` (the learned
-        validity model's probability that the placement is valid for the robot; the network is not
-        used) or ``"network_min_validity"`` (the smaller of the two). None: ``"validity"`` when the
-        policy has a validity model (measured best), else ``"network"``.
-    :param threshold: follow parts whose probability is ``>= threshold`` (lambda; None: the head's
-        :data:`DEFAULT_THRESHOLDS`).
+    :param head: which step probability a :class:`~agents.bc_policy.BCPolicy` follows, a name of the
+        registry :data:`~agents.step_scores.HEAD_REGISTRY`: ``"network"`` (the thesis: the network's
+        probability that placing the part agrees with the expert), ``"validity"`` (the learned validity
+        model's probability that the placement is valid for the robot; the network is not used) or
+        ``"network_min_validity"`` (the smaller of the two). None: ``"validity"`` when the policy has a
+        validity model (measured best), else ``"network"``. :func:`plan` does not read it.
+    :param threshold: follow parts whose probability is ``>= threshold`` (lambda; None: the scorer's
+        ``default_threshold``, for a head its registry default).
     :param max_sequences: return at most this many complete sequences (the top ones); None for all.
     :param time_budget_s: wall-time limit of a plan [s]; the search stops expanding when it is spent and
         returns the best sequences among the explored states (at least the first one found, if any).
@@ -109,7 +109,7 @@ class PlannedSequence:
 
     :param sequence: part indices in placement order.
     :param score: sequence score (min or product of ``step_probs``).
-    :param step_probs: the network's probability of each step in its state.
+    :param step_probs: the step probability of each step in its state (from the scorer).
     """
 
     sequence: tuple[int, ...]
@@ -142,49 +142,117 @@ class PlanResult(list):
         return self[0] if self else None
 
 
+def plan(scorer: StepScorer, assembly, config: SearchConfig | None = None, *, obs=None, start: int = 0) -> PlanResult:
+    """Complete sequences of Algorithm 1 over a scorer's step probabilities, ranked by sequence score (best
+    first): THE planner (``BCPolicy.plan``, :class:`~agents.search_agent.SearchAgent` and the evaluation
+    call it).
+
+    :param scorer: any :class:`~agents.step_scores.StepScorer`.
+    :param assembly: the assembly (what the scorer accepts: an :class:`~asp_gym.assembly.Assembly`; the
+        network alone also takes its ``AssemblyGraph``, ``AssemblyTensors`` or an env observation).
+    :param config: the search options (default :class:`SearchConfig`); its ``threshold`` (None: the
+        scorer's ``default_threshold``), then its ``fallback_thresholds`` while no sequence is found (each
+        state is evaluated once over all of them); its ``head`` is a policy's business and not read here.
+    :param obs: the env observation, when planning inside an episode (see ``StepScorer.for_assembly``).
+    :param start: plan the rest of an episode from this state (bitmask of the placed parts): the sequences
+        hold the unplaced parts (their own indices).
+    """
+    cfg = config or SearchConfig()
+    lam0 = cfg.threshold if cfg.threshold is not None else scorer.default_threshold
+    t0 = time.perf_counter()
+    step = scorer.for_assembly(assembly, obs)
+    cache: dict[int, np.ndarray] = {}
+    rest = [a for a in range(step.num_parts) if not (start >> a) & 1]
+
+    def evaluate(states: list[int]) -> np.ndarray:
+        todo = [s for s in states if s not in cache]
+        if todo:
+            full = todo if not start else [start | _lift(s, rest) for s in todo]
+            probs = step(full) if not start else step(full)[:, rest]
+            for s, p in zip(todo, probs, strict=True):
+                cache[s] = p
+        return np.stack([cache[s] for s in states])
+
+    res = PlanResult()
+    for lam in (float(lam0), *cfg.fallback_thresholds):
+        budget = None
+        if cfg.time_budget_s is not None:
+            budget = max(1e-9, float(cfg.time_budget_s) - (time.perf_counter() - t0))
+        res = search_sequences(evaluate, len(rest), threshold=lam, config=cfg, time_budget_s=budget)
+        if len(res) or res.stopped_by == "time_budget":
+            break
+    if start:
+        res[:] = [PlannedSequence(tuple(rest[j] for j in p.sequence), p.score, p.step_probs) for p in res]
+    res.forward_passes = step.forward_passes
+    res.states_evaluated = len(cache)
+    res.elapsed_s = time.perf_counter() - t0
+    return res
+
+
+def _lift(sub_state: int, rest: list[int]) -> int:
+    """The state over all parts of a state over the parts ``rest`` (bit j = part ``rest[j]``)."""
+    return sum(1 << rest[j] for j in range(len(rest)) if (sub_state >> j) & 1)
+
+
 def search_sequences(
     evaluate,
     num_parts: int,
     *,
     threshold: float = 0.5,
     config: SearchConfig | None = None,
-    validate=None,
     time_budget_s: float | None = None,
 ) -> PlanResult:
-    """Algorithm 1 over any step-probability function, at one threshold (the core of ``BCPolicy.plan``).
+    """Algorithm 1 over any step-probability function, at one threshold: the engine under :func:`plan`.
+
+    Three phases: :func:`_explore` (evaluate the reachable states, deepest first, batched),
+    :func:`_best_to_go` (the best score any completion of each explored state reaches) and
+    :func:`_best_first` (the complete sequences in non-increasing score order).
 
     :param evaluate: ``evaluate(states: list[int]) -> array (len(states), num_parts)`` of probabilities.
     :param num_parts: N.
     :param threshold: follow parts whose probability is ``>= threshold`` (lambda).
     :param config: the other search options (:class:`SearchConfig`; its ``head``, ``threshold`` and
         ``fallback_thresholds`` are the caller's business).
-    :param validate: optional :class:`~asp_gym.core.ValidityTable`: prune the actions it rejects.
     :param time_budget_s: wall-time limit [s] of this call (default: ``config.time_budget_s``).
     """
     cfg = config or SearchConfig()
-    max_sequences, score = cfg.max_sequences, cfg.score
-    batch_states, max_states, dive_states = cfg.batch_states, cfg.max_states, cfg.dive_states
     time_budget = cfg.time_budget_s if time_budget_s is None else time_budget_s
     t0 = time.perf_counter()
     deadline = None if time_budget is None else t0 + float(time_budget)
-    lam = float(threshold)
-    agg = min if score == "min" else _product
+    agg = min if cfg.score == "min" else _product
     n = int(num_parts)
     full = (1 << n) - 1
-    if validate is not None and validate.num_parts != n:
-        raise ValueError(f"validate: the table has {validate.num_parts} parts, the assembly {n}")
-    calls = 0
+    explored = _explore(evaluate, n, float(threshold), agg, cfg, deadline)
+    out_edges, stopped = explored.out_edges, explored.stopped
+    results: list[PlannedSequence] = []
+    togo: dict[int, float | None] = {full: 1.0}
+    if 0 in out_edges and _best_to_go(0, out_edges, togo, agg) is not None:
+        results, cut = _best_first(out_edges, togo, full, agg, cfg.max_sequences, deadline)
+        stopped = stopped or cut
+    return PlanResult(results, states_evaluated=len(out_edges), forward_passes=explored.calls,
+                      elapsed_s=time.perf_counter() - t0, exhaustive=stopped is None, stopped_by=stopped)
 
-    def edges(s: int, p) -> list[tuple[int, float]]:
-        ok = validate.valid_actions(s) if validate is not None else full
-        return [(a, float(p[a])) for a in range(n)
-                if not (s >> a) & 1 and (ok >> a) & 1 and p[a] >= lam]
 
-    # ---- search: evaluate reachable states, deepest first, batched
+@dataclass
+class _Explored:
+    """What :func:`_explore` found: the followed edges ``(part, probability)`` of every evaluated state,
+    the number of ``evaluate`` calls and why it stopped early (None: it did not)."""
+
+    out_edges: dict[int, list[tuple[int, float]]]
+    calls: int
+    stopped: str | None
+
+
+def _explore(evaluate, n: int, lam: float, agg, cfg: SearchConfig, deadline: float | None) -> _Explored:
+    """Phase 1: evaluate the reachable states of the threshold-filtered tree, deepest first (then by score
+    so far), in batches (small ones until a complete sequence is reached)."""
+    batch_states, max_states, dive_states = cfg.batch_states, cfg.max_states, cfg.dive_states
+    full = (1 << n) - 1
     out_edges: dict[int, list[tuple[int, float]]] = {}
     score_to: dict[int, float] = {0: 1.0}
     heap: list[tuple[int, float, int]] = [(0, -1.0, 0)]
     stopped = None
+    calls = 0
     complete_seen = n == 0
     while heap:
         if deadline is not None and time.perf_counter() > deadline:
@@ -209,7 +277,7 @@ def search_sequences(
         probs = evaluate(batch)
         calls += 1
         for s, p in zip(batch, probs, strict=True):
-            es = edges(s, p)
+            es = [(a, float(p[a])) for a in range(n) if not (s >> a) & 1 and p[a] >= lam]
             out_edges[s] = es
             base = score_to[s]
             depth = s.bit_count() + 1
@@ -224,48 +292,49 @@ def search_sequences(
                 if sc > score_to.get(c, -1.0):
                     score_to[c] = sc
                     heapq.heappush(heap, (-depth, -sc, c))
+    return _Explored(out_edges, calls, stopped)
 
-    # ---- best score-to-go of every explored state (None: no complete continuation explored)
-    togo: dict[int, float | None] = {full: 1.0}
 
-    def best_to_go(s: int) -> float | None:
-        if s in togo:
-            return togo[s]
-        best = None
-        for a, pa in out_edges.get(s, ()):
-            t = best_to_go(s | (1 << a))
-            if t is not None:
-                v = agg(pa, t)
-                if best is None or v > best:
-                    best = v
-        togo[s] = best
-        return best
+def _best_to_go(s: int, out_edges: dict[int, list[tuple[int, float]]], togo: dict[int, float | None],
+                agg) -> float | None:
+    """Phase 2: the best score any explored completion of state ``s`` reaches (None: none explored),
+    memoised in ``togo`` (which holds the complete state's 1.0)."""
+    if s in togo:
+        return togo[s]
+    best = None
+    for a, pa in out_edges.get(s, ()):
+        t = _best_to_go(s | (1 << a), out_edges, togo, agg)
+        if t is not None:
+            v = agg(pa, t)
+            if best is None or v > best:
+                best = v
+    togo[s] = best
+    return best
 
-    # ---- complete sequences, best first (the bound agg(score so far, best to go) is exact)
+
+def _best_first(out_edges: dict[int, list[tuple[int, float]]], togo: dict[int, float | None], full: int, agg,
+                max_sequences: int | None, deadline: float | None) -> tuple[list[PlannedSequence], str | None]:
+    """Phase 3: the complete sequences, best first (the bound ``agg(score so far, best to go)`` is exact),
+    and why the enumeration stopped early (None: it did not)."""
     results: list[PlannedSequence] = []
-    root = best_to_go(0) if 0 in out_edges else None
-    if root is not None:
-        pq: list = [(-root, (), 0, 1.0, ())]
-        while pq:
-            if max_sequences is not None and len(results) >= max_sequences:
-                stopped = stopped or "max_sequences"
-                break
-            if results and deadline is not None and time.perf_counter() > deadline:
-                stopped = stopped or "time_budget"
-                break
-            _, seq, s, sc, probs = heapq.heappop(pq)
-            if s == full:
-                results.append(PlannedSequence(seq, sc, probs))
+    pq: list = [(-togo[0], (), 0, 1.0, ())]
+    while pq:
+        if max_sequences is not None and len(results) >= max_sequences:
+            return results, "max_sequences"
+        if results and deadline is not None and time.perf_counter() > deadline:
+            return results, "time_budget"
+        _, seq, s, sc, probs = heapq.heappop(pq)
+        if s == full:
+            results.append(PlannedSequence(seq, sc, probs))
+            continue
+        for a, pa in out_edges[s]:
+            c = s | (1 << a)
+            t = 1.0 if c == full else togo.get(c)
+            if t is None:
                 continue
-            for a, pa in out_edges[s]:
-                c = s | (1 << a)
-                t = 1.0 if c == full else togo.get(c)
-                if t is None:
-                    continue
-                nsc = agg(sc, pa)
-                heapq.heappush(pq, (-agg(nsc, t), seq + (a,), c, nsc, probs + (pa,)))
-    return PlanResult(results, states_evaluated=len(out_edges), forward_passes=calls,
-                      elapsed_s=time.perf_counter() - t0, exhaustive=stopped is None, stopped_by=stopped)
+            nsc = agg(sc, pa)
+            heapq.heappush(pq, (-agg(nsc, t), seq + (a,), c, nsc, probs + (pa,)))
+    return results, None
 
 
 def _product(a: float, b: float) -> float:

@@ -31,7 +31,8 @@ import _common as C  # benchmarks/ is sys.path[0] when a script here runs
 import _jobs as J
 import numpy as np
 
-from agents import FeatureConfig, NetworkConfig, network_config
+from agents import NetworkConfig, network_config
+from agents.features import FeatureConfig
 
 NAME = "ablations"
 CACHE_VERSION = 2
@@ -131,7 +132,8 @@ def preset_ids(spec: str) -> list[str]:
 
 def _with_features(pol, **changes):
     """The same trained weights with other feature construction (test-time-only ablations)."""
-    from agents import BCPolicy, GraphAssemblyNetwork
+    from agents import BCPolicy
+    from agents.model import GraphAssemblyNetwork
 
     model = GraphAssemblyNetwork(replace(pol.config, features=replace(pol.config.features, **changes)))
     model.load_state_dict(pol.model.state_dict())

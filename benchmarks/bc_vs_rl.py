@@ -131,12 +131,13 @@ def _env(items, robot, **kw):
 
 
 def _search_eval(policy, items, robot, args: Args, budget_ms: float | None = None, **env_kw) -> dict:
-    from agents import SearchAgent, evaluate
-    from agents.rl.search_agent import DEFAULT_AGENT_SEARCH
+    from agents import SearchAgent, TableMask, evaluate
+    from agents.search_agent import DEFAULT_AGENT_SEARCH
 
     budget_ms = args.search_budget_ms if budget_ms is None else budget_ms
     env = _env(items, robot, **env_kw)
-    agent = SearchAgent(policy, env=env, search=replace(DEFAULT_AGENT_SEARCH, time_budget_s=budget_ms / 1e3))
+    agent = SearchAgent(policy, TableMask.from_env(env),
+                        search=replace(DEFAULT_AGENT_SEARCH, time_budget_s=budget_ms / 1e3))
     out = _stats(evaluate(agent, env, assemblies=list(items)))
     out["plan_ms_mean"] = 1000.0 * agent.plan_seconds / max(agent.planned_episodes, 1)
     out["budget_ms"] = budget_ms
@@ -207,7 +208,8 @@ def _rl_spec(name: str) -> tuple[str, str, bool]:
 
 
 def job_rl(args, train, test, robot, name: str) -> dict:
-    from agents import BCPolicy, RLConfig, evaluate_rl, train_rl
+    from agents import BCPolicy, RLConfig, train_rl
+    from agents.rl import evaluate_rl
 
     algo, extractor, from_bc = _rl_spec(name)
     steps = args.graph_steps if extractor == "graph" else args.mlp_steps
@@ -261,7 +263,8 @@ def _natural_scorer(args, train):
 
 
 def job_natural(args, train, test, robot, with_filter: bool) -> dict:
-    from agents import RLConfig, evaluate_rl, train_rl
+    from agents import RLConfig, train_rl
+    from agents.rl import evaluate_rl
 
     pool, held = _natural(args, robot)
     scorer, fit_s = _natural_scorer(args, train)

@@ -159,8 +159,8 @@ class Components:
         return self._cache[key]
 
     def validity(self):
-        from agents import ValidityModelConfig, fit_validity_model
-        from agents.validity_model import ValidityModel
+        from agents import ValidityModelConfig
+        from agents.validity_model import ValidityModel, fit_validity_model
 
         if "validity" not in self._cache:
             import torch

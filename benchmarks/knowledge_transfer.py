@@ -67,7 +67,7 @@ class Args(J.JobArgs):  # --backend ray runs the jobs concurrently as Ray tasks
     validity_epochs: int = field(default=10, metadata={"help": "epochs of the validity model"})
     validity_min_steps: int = field(default=4000, metadata={"help": "minimum optimiser steps of the validity model"})
     validity_threshold: float | None = field(default=None, metadata={
-        "help": "planner threshold of the two validity heads (none: each head's default, agents.DEFAULT_THRESHOLDS)"})
+        "help": "planner threshold of the two validity heads (none: each head's default, agents.step_scores.HEAD_REGISTRY)"})
     seed: int = field(default=0, metadata={"help": "seed of the subset, the splits and the training"})
     threads: int | None = field(default=None, metadata={"help": "torch threads"})
     progress: bool = field(default=False, metadata={"help": "progress bars"})
@@ -82,7 +82,8 @@ def label(args: Args, head: str) -> str:
 
 def run(args: Args) -> dict:
     import experts
-    from agents import BCPolicy, ValidityModelConfig, evaluate_records, fit_validity_model
+    from agents import BCPolicy, ValidityModelConfig, evaluate_records
+    from agents.validity_model import fit_validity_model
 
     C.setup(args.threads)
     data = C.load_feasible(args.dataset, args.max_assemblies or None, args.seed, sizes=args.sizes)

@@ -94,7 +94,8 @@ def run(args: Args) -> dict:
     import torch
 
     import asp_gym  # noqa: F401
-    from agents import HEADS, BCPolicy
+    from agents import BCPolicy
+    from agents.step_scores import HEAD_REGISTRY, HEADS
     from asp_gym.generator import AssemblyGenerator
 
     res: dict = {}
@@ -113,7 +114,7 @@ def run(args: Args) -> dict:
         res["checkpoint"] = str(ckpt)
         res["train_seconds"] = pol.train_info["wall_seconds"]
     heads = [h.strip() for h in args.heads.split(",") if h.strip()] or [
-        h for h in HEADS if h == "network" or pol.validity is not None]
+        h for h, spec in HEAD_REGISTRY.items() if not spec.needs_validity or pol.validity is not None]
     for h in heads:
         if h not in HEADS:
             raise SystemExit(f"--heads: unknown head {h!r}; choose from {HEADS}")

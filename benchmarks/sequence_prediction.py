@@ -91,7 +91,7 @@ class Args(J.JobArgs):  # --backend ray runs the folds concurrently as Ray tasks
     validity_epochs: int = field(default=10, metadata={"help": "epochs of the validity model"})
     validity_min_steps: int = field(default=4000, metadata={"help": "minimum optimiser steps of the validity model"})
     validity_threshold: float | None = field(default=None, metadata={
-        "help": "planner threshold of the two validity heads (none: each head's default, agents.DEFAULT_THRESHOLDS)"})
+        "help": "planner threshold of the two validity heads (none: each head's default, agents.step_scores.HEAD_REGISTRY)"})
     replay: str = field(default="env", metadata={"help": "how the top sequence is replayed", "choices": ("env", "table")})
     seed: int = field(default=0, metadata={"help": "seed of the subset, the folds (kfold) and fold i's training (seed + i)"})
     threads: int | None = field(default=None, metadata={"help": "torch threads"})
@@ -165,8 +165,8 @@ def _expected_train_assemblies(train, val_fraction: float) -> int:
 def _load_fold_model(args: Args, i: int, path: Path, train, robot):
     """Fold ``i``'s stored policy, after checking that it is this run's network and was trained on this
     fold's training split (so that the test fold is held out)."""
-    from agents import BCPolicy, load_checkpoint
-    from agents.checkpoint import same_robot
+    from agents import BCPolicy
+    from agents.checkpoint import load_checkpoint, same_robot
 
     pol = BCPolicy.load(path)
     meta = load_checkpoint(path)[1].get("meta", {}) or {}
@@ -247,7 +247,8 @@ def run_fold(args: Args, i: int, train, test, robot) -> dict:
 
 def _validity_results(args: Args, i: int, pol, train, test, robot, score) -> dict:
     """Fit the learned validity model on the fold's training records; plan with it (both validity heads)."""
-    from agents import BCPolicy, ValidityModelConfig, fit_validity_model
+    from agents import BCPolicy, ValidityModelConfig
+    from agents.validity_model import fit_validity_model
 
     t0 = time.perf_counter()
     vm = fit_validity_model(train, ValidityModelConfig(epochs=args.validity_epochs, min_steps=args.validity_min_steps),

@@ -14,8 +14,8 @@ or the Graph Assembly Network as the observation encoder::
   observation) and the policies with per-part logits / Q-values;
 * :mod:`agents.rl.train` -- :func:`train_rl`, :func:`evaluate_rl` (batched held-out episodes);
 * :mod:`agents.rl.policy` -- :class:`RLPolicy` (acting, per-part probabilities, safe checkpoints);
-* :mod:`agents.rl.search_agent` -- :class:`SearchAgent`: any policy with per-part probabilities (BC or
-  RL) ordering the planner's depth-first search;
+* :class:`SearchAgent` (re-exported from :mod:`agents.search_agent`): any policy with per-part
+  probabilities (BC or RL) ordering the planner's depth-first search;
 * :mod:`agents.rl.cli` -- ``asp-gym rl train|evaluate``.
 """
 
@@ -29,8 +29,8 @@ from agents.rl.extractor import (
 )
 from agents.rl.models import rl_network_config
 from agents.rl.policy import RLPolicy
-from agents.rl.search_agent import DEFAULT_AGENT_SEARCH, SearchAgent
 from agents.rl.train import evaluate_rl, make_vec_env, train_rl
+from agents.search_agent import DEFAULT_AGENT_SEARCH, SearchAgent
 
 __all__ = [
     "RLConfig",

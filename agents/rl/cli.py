@@ -115,8 +115,9 @@ def cmd_evaluate(args) -> int:
     import asp_gym  # noqa: F401
     from agents.evaluation import evaluate
     from agents.rl.policy import RLPolicy
-    from agents.rl.search_agent import DEFAULT_AGENT_SEARCH, SearchAgent
     from agents.rl.train import evaluate_rl
+    from agents.search_agent import DEFAULT_AGENT_SEARCH, SearchAgent
+    from agents.step_scores import TableMask
 
     if args.time_budget_ms <= 0:
         raise ValueError(f"--time-budget-ms {args.time_budget_ms}: must be > 0")
@@ -129,7 +130,8 @@ def cmd_evaluate(args) -> int:
     kw = dict(pol.env_options, robot=pol.robot)
     if args.search:
         env = gym.make("AssemblySeq-v0", assemblies=items, **kw)
-        agent = SearchAgent(pol, env=env, search=replace(DEFAULT_AGENT_SEARCH, time_budget_s=args.time_budget_ms / 1e3))
+        agent = SearchAgent(pol, TableMask.from_env(env),
+                            search=replace(DEFAULT_AGENT_SEARCH, time_budget_s=args.time_budget_ms / 1e3))
         stats = evaluate(agent, env, assemblies=items)
     else:
         stats = evaluate_rl(pol, items, env_kwargs=kw)

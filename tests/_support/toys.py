@@ -76,6 +76,27 @@ def toy_probs(n: int, seed: int):
     return probs
 
 
+class FunctionScorer:
+    """A StepScorer over a fixed probability function ``f(states) -> (B, n)`` (the assembly is not read)."""
+
+    privileged = False
+
+    def __init__(self, f, n: int, default_threshold: float = 0.5) -> None:
+        self.f, self.n, self.default_threshold = f, n, default_threshold
+
+    def for_assembly(self, assembly, obs=None) -> _Bound:
+        return _Bound(self.f, self.n)
+
+
+class _Bound:
+    def __init__(self, f, n: int) -> None:
+        self.f, self.num_parts, self.forward_passes = f, n, 0
+
+    def __call__(self, states):
+        self.forward_passes += 1
+        return self.f(list(states))
+
+
 def algorithm1(probs, n: int, lam: float, score: str = "min"):
     """The thesis's TRAVERSE-TREE (recursive DFS over the state tree), placed parts skipped: the reference
     the planner is checked against.

@@ -77,7 +77,8 @@ def offset_dataset(offset_dataset_dir):
 def heldout_validity(tiny_dataset):
     """``(model, train records, held-out records)``: a validity model fitted on 47 of the 60 real assemblies
     (split stratified by size and feasibility, seed 0)."""
-    from agents import ValidityModelConfig, fit_validity_model
+    from agents import ValidityModelConfig
+    from agents.validity_model import fit_validity_model
 
     train, test = tiny_dataset.split((0.75, 0.25), seed=0)
     model = fit_validity_model(train, ValidityModelConfig(**HELDOUT_VALIDITY_CONFIG), seed=0)

@@ -12,8 +12,10 @@ from toys import algorithm1, toy_assemblies
 
 import agents
 import asp_gym  # noqa: F401  (registers AssemblySeq-v0)
-from agents import BCPolicy, GraphAssemblyNetwork, RobotMismatchError, SearchConfig, network_config
+from agents import BCPolicy, RobotMismatchError, SearchConfig, network_config
 from agents.graph_data import AssemblyTensors, collate
+from agents.model import GraphAssemblyNetwork
+from agents.step_scores import HEADS
 from agents.validity_model import ValidityModel, ValidityModelConfig, grasp_features
 from asp_gym import AssemblyGraph
 
@@ -72,14 +74,14 @@ def test_plan_accepts_graph_sources(toy_records, env):
 
 
 def test_fallback_thresholds_reuse_evaluations(toy_records, monkeypatch):
-    import agents.bc_policy as bcp
+    import agents.step_scores as ss
 
     pol = BCPolicy(small())
     a = toy_records[2].assembly
     assert len(pol.plan(a, threshold=1.0)) == 0
     evaluated: list[int] = []
-    call = bcp._NetworkEvaluator.__call__
-    monkeypatch.setattr(bcp._NetworkEvaluator, "__call__", lambda self, st: (evaluated.extend(st), call(self, st))[1])
+    call = ss._NetworkFunction.__call__
+    monkeypatch.setattr(ss._NetworkFunction, "__call__", lambda self, st: (evaluated.extend(st), call(self, st))[1])
     res = pol.plan(a, threshold=1.0, fallback_thresholds=(0.0,))
     assert len(res) == 24  # threshold 0: all 4! orders
     assert res.states_evaluated == 15 and sorted(evaluated) == list(range(15))  # the initial state only once
@@ -119,12 +121,12 @@ def test_heads_choose_the_step_probability(tmp_path, toy_records):
     np.testing.assert_allclose(pv, vm.valid_probabilities(a, states))
     np.testing.assert_allclose(pm, np.minimum(pe, pv), atol=1e-7)
     np.testing.assert_allclose(BCPolicy(net, validity=vm).probabilities(a, states, head="network"), pe)
-    for head in agents.HEADS:  # the reusable per-assembly function gives the same probabilities
+    for head in HEADS:  # the reusable per-assembly function gives the same probabilities
         pol = BCPolicy(net, validity=vm)
         f = pol.step_probabilities(a, head)
         np.testing.assert_allclose(f(states), pol.probabilities(a, states, head=head), atol=1e-7)
         np.testing.assert_allclose(f(states[:2]), pol.probabilities(a, states[:2], head=head), atol=1e-7)
-    for head in agents.HEADS:
+    for head in HEADS:
         pol = BCPolicy(net, validity=vm, search=SearchConfig(head=head))
 
         def probs(st, pol=pol):

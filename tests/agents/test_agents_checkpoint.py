@@ -7,8 +7,9 @@ import pytest
 import torch
 
 import agents
-from agents import BCPolicy, GraphAssemblyNetwork, SearchConfig, TrainConfig, network_config
-from agents.checkpoint import check_output_file
+from agents import BCPolicy, SearchConfig, TrainConfig, network_config
+from agents.checkpoint import check_output_file, save_checkpoint
+from agents.model import GraphAssemblyNetwork
 from agents.validity_model import ValidityModel, ValidityModelConfig
 
 
@@ -45,7 +46,7 @@ def test_checkpoint_errors(tmp_path):
     with pytest.raises(ValueError, match="not a asp_gym.bc checkpoint"):
         BCPolicy.load(other)
     m = GraphAssemblyNetwork(network_config("thesis", hidden_channels=8))
-    path = agents.save_checkpoint(tmp_path / "ok.pt", m)
+    path = save_checkpoint(tmp_path / "ok.pt", m)
     payload = torch.load(path, weights_only=True)
     payload["config"]["hidden_channels"] = 9  # weights no longer fit
     torch.save(payload, tmp_path / "incompatible.pt")
@@ -133,7 +134,7 @@ def test_hostile_checkpoints_are_checkpoint_errors(tmp_path):
     from agents.checkpoint import CheckpointError, CheckpointNotFoundError, load_checkpoint
 
     m = GraphAssemblyNetwork(network_config("thesis", hidden_channels=8))
-    path = agents.save_checkpoint(tmp_path / "ok.pt", m)
+    path = save_checkpoint(tmp_path / "ok.pt", m)
     payload = torch.load(path, weights_only=True)
     with pytest.raises(CheckpointNotFoundError) as exc:
         load_checkpoint(tmp_path / "missing.pt")
@@ -171,7 +172,7 @@ def test_a_checkpoint_whose_validity_model_is_mangled_is_a_checkpoint_error(tmp_
 
 def test_a_failed_save_leaves_the_old_checkpoint(tmp_path, monkeypatch):
     m = GraphAssemblyNetwork(network_config("thesis", hidden_channels=8))
-    path = agents.save_checkpoint(tmp_path / "m.pt", m)
+    path = save_checkpoint(tmp_path / "m.pt", m)
     old = path.read_bytes()
 
     def disk_full(obj, f, *args, **kwargs):
@@ -180,5 +181,5 @@ def test_a_failed_save_leaves_the_old_checkpoint(tmp_path, monkeypatch):
 
     monkeypatch.setattr(torch, "save", disk_full)
     with pytest.raises(OSError, match="No space left"):
-        agents.save_checkpoint(path, m)
+        save_checkpoint(path, m)
     assert path.read_bytes() == old and sorted(p.name for p in tmp_path.iterdir()) == ["m.pt"]

@@ -7,14 +7,14 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
-from toys import toy_assemblies
+from toys import FunctionScorer, toy_assemblies
 
 import agents
 import asp_gym  # noqa: F401  (registers AssemblySeq-v0)
 import experts
-from agents import GraphAssemblyNetwork, SearchConfig, network_config
+from agents import SearchConfig, network_config, plan
 from agents.evaluation import evaluate_records, replay_sequence
-from agents.search import search_sequences
+from agents.model import GraphAssemblyNetwork
 
 
 class StepCounter(gym.Wrapper):
@@ -96,20 +96,18 @@ def test_replay_sequence(env, toy_records):
 
 
 # -------------------------------------------------------------------------- planners against the expert
-class TablePolicy:
-    """Probabilities from the record itself: 1 for expert actions (``kind="oracle"``) or for every unplaced
-    part (``kind="eager"``), 0 otherwise. Implements what evaluate_records needs of a BCPolicy."""
+class TableScorer:
+    """A StepScorer whose probabilities come from the record itself: 1 for expert actions
+    (``kind="oracle"``) or for every unplaced part (``kind="eager"``), 0 otherwise."""
+
+    privileged = True  # it reads the records' labels
+    default_threshold = 0.5
 
     def __init__(self, records, kind: str):
         self.by_assembly = {r.assembly: r for r in records if r.feasible}
         self.kind = kind
-        self.search = SearchConfig(head="network", threshold=0.5)
-        self.head = "network"
 
-    def with_search(self, **changes):
-        return self
-
-    def probabilities(self, assembly, states, head=None):
+    def probabilities(self, assembly, states):
         rec = self.by_assembly[assembly]
         n = rec.num_parts
         out = np.zeros((len(states), n))
@@ -118,14 +116,13 @@ class TablePolicy:
             out[row] = [(mask >> i) & 1 for i in range(n)]
         return out
 
-    def plan(self, assembly, search=None, *, validate=None):
+    def for_assembly(self, assembly, obs=None):
         n = self.by_assembly[assembly].num_parts
-        return search_sequences(lambda st: self.probabilities(assembly, st), n, threshold=search.threshold,
-                                config=search, validate=validate)
+        return FunctionScorer(lambda st: self.probabilities(assembly, st), n).for_assembly(assembly)
 
 
 def test_oracle_policy_scores_perfectly(toy_records):
-    rep = evaluate_records(TablePolicy(toy_records, "oracle"), toy_records)
+    rep = evaluate_records(TableScorer(toy_records, "oracle"), toy_records)
     assert rep.replay_success == 1.0
     assert set(rep.by_size) == {r.num_parts for r in toy_records if r.feasible}
     assert sum(d["num_assemblies"] for d in rep.by_size.values()) == sum(r.feasible for r in toy_records)
@@ -141,7 +138,7 @@ def test_oracle_policy_scores_perfectly(toy_records):
 
 
 def test_eager_policy_passes_every_wrong_action(toy_records):
-    rep = evaluate_records(TablePolicy(toy_records, "eager"), toy_records)
+    rep = evaluate_records(TableScorer(toy_records, "eager"), toy_records)
     rates = [d["invalid_pass_rate"] for d in rep.by_size.values()]
     assert all(d["missed_expert_rate"] == 0.0 for d in rep.by_size.values())
     assert any(r == 1.0 for r in rates) and all(np.isnan(r) or r == 1.0 for r in rates)
@@ -149,7 +146,7 @@ def test_eager_policy_passes_every_wrong_action(toy_records):
     for n, d in rep.by_size.items():
         assert d["mean_retrieved"] == math.factorial(n)
     # pruning with the table leaves exactly the feasible orders, each replaying to success
-    val = evaluate_records(TablePolicy(toy_records, "eager"), toy_records, validate=True)
+    val = evaluate_records(TableScorer(toy_records, "eager"), toy_records, validate=True)
     assert val.replay_success == 1.0
     assert all(d["seq_auc"] == pytest.approx(1.0) for d in val.by_size.values())
     assert all(d["mean_retrieved"] == d["mean_relevant"] for d in val.by_size.values())
@@ -158,12 +155,12 @@ def test_eager_policy_passes_every_wrong_action(toy_records):
 def test_evaluate_records_replays_the_top_plan_through_the_env(toy_records):
     """``replay="env"`` steps each record's top-ranked plan through AssemblySeq-v0 (MuJoCo's validity, not
     the record's table: the toy tables are synthetic, so the two disagree on some plans)."""
-    pol = TablePolicy(toy_records, "eager")
-    cfg = SearchConfig(head="network", threshold=0.5, max_sequences=None)
+    pol = TableScorer(toy_records, "eager")
+    cfg = SearchConfig(threshold=0.5, max_sequences=None)
     env = gym.make("AssemblySeq-v0", max_parts=7)
     feasible = [r for r in toy_records if r.feasible]
-    by_env = [replay_sequence(env, r.assembly, pol.plan(r.assembly, cfg)[0].sequence)[0] for r in feasible]
-    by_table = [r.table.is_valid_sequence(pol.plan(r.assembly, cfg)[0].sequence) for r in feasible]
+    by_env = [replay_sequence(env, r.assembly, plan(pol, r.assembly, cfg)[0].sequence)[0] for r in feasible]
+    by_table = [r.table.is_valid_sequence(plan(pol, r.assembly, cfg)[0].sequence) for r in feasible]
     assert by_env != by_table  # so the two replays are told apart
     rep = evaluate_records(pol, toy_records, replay="env", env=env, search=cfg, step_metrics=False)
     assert rep.replay_success == pytest.approx(np.mean(by_env))

@@ -1,18 +1,21 @@
-"""Sequence search (Algorithm 1): semantics, ranking, threshold, caps, time budget, validation pruning."""
+"""Sequence search (Algorithm 1): semantics, ranking, threshold, caps, time budget, validation pruning, and
+the planner :func:`agents.plan` over a scorer."""
 
 import types
 
 import numpy as np
 import pytest
-from toys import algorithm1, toy_probs
+from toys import FunctionScorer, algorithm1, toy_probs
 
 import agents.search
-from agents.search import DEFAULT_THRESHOLDS, HEADS, SearchConfig, search_sequences
+from agents import Pruned, TableMask, plan
+from agents.search import SearchConfig, search_sequences
+from agents.step_scores import HEAD_REGISTRY, HEADS
 
 
 def search(f, n, **kw):
-    threshold, validate = kw.pop("threshold", 0.5), kw.pop("validate", None)
-    return search_sequences(f, n, threshold=threshold, config=SearchConfig(**kw), validate=validate)
+    threshold = kw.pop("threshold", 0.5)
+    return search_sequences(f, n, threshold=threshold, config=SearchConfig(**kw))
 
 
 @pytest.mark.parametrize("n,lam,seed,score", [(4, 0.3, 0, "min"), (5, 0.5, 1, "min"), (5, 0.2, 2, "product"),
@@ -88,11 +91,43 @@ def test_first_plan_dives_before_widening():
 def test_validate_prunes_invalid_actions(toy_records):
     for rec in toy_records:
         n = rec.num_parts
-        res = search(toy_probs(n, 5), n, threshold=0.0, max_sequences=None, validate=rec.table)
+        scorer = Pruned(FunctionScorer(toy_probs(n, 5), n), TableMask(rec.table))
+        res = plan(scorer, rec.assembly, SearchConfig(threshold=0.0, max_sequences=None))
         assert {p.sequence for p in res} == set(rec.solution.sequences())
         assert all(rec.table.is_valid_sequence(p.sequence) for p in res)
     with pytest.raises(ValueError, match="parts"):
-        search(toy_probs(5, 0), 5, validate=toy_records[0].table)
+        plan(Pruned(FunctionScorer(toy_probs(5, 0), 5), TableMask(toy_records[0].table)), None)
+
+
+def test_plan_takes_the_scorers_default_threshold_and_falls_back():
+    f = toy_probs(5, 1)
+    for lam in (0.3, 0.6):
+        expected, visited = algorithm1(f, 5, lam)
+        res = plan(FunctionScorer(f, 5, default_threshold=lam), None, SearchConfig(max_sequences=None))
+        assert {p.sequence: pytest.approx(p.score) for p in res} == expected
+        assert res.states_evaluated == len(visited) and res.forward_passes >= 1
+    cfg = SearchConfig(threshold=0.999, fallback_thresholds=(0.3,), max_sequences=None)
+    res = plan(FunctionScorer(f, 5), None, cfg)  # nothing at 0.999, then Algorithm 1 at 0.3
+    assert {p.sequence for p in res} == set(algorithm1(f, 5, 0.3)[0])
+
+
+def test_plan_from_a_start_state_plans_the_unplaced_parts():
+    """From a state with parts 1 and 3 placed, the plans are Algorithm 1 over the other parts (their own
+    indices), with the probabilities of the full states."""
+    n, start = 6, 0b001010
+    f = toy_probs(n, 4)
+    rest = [0, 2, 4, 5]
+
+    def sub(states):
+        full = [start | sum(1 << rest[j] for j in range(len(rest)) if (s >> j) & 1) for s in states]
+        return f(full)[:, rest]
+
+    expected, _ = algorithm1(sub, len(rest), 0.2)
+    res = plan(FunctionScorer(f, n), None, SearchConfig(threshold=0.2, max_sequences=None), start=start)
+    got = {p.sequence: p.score for p in res}
+    assert got.keys() == {tuple(rest[j] for j in s) for s in expected}
+    for s, v in expected.items():
+        assert got[tuple(rest[j] for j in s)] == pytest.approx(v)
 
 
 def test_no_sequence_when_threshold_blocks():
@@ -105,7 +140,8 @@ def test_search_config_defaults_and_validation():
     cfg = SearchConfig()
     assert (cfg.head, cfg.threshold, cfg.max_sequences, cfg.score) == (None, None, 1000, "min")
     assert HEADS == ("network", "validity", "network_min_validity")
-    assert DEFAULT_THRESHOLDS == {"network": 0.5, "validity": 0.5, "network_min_validity": 0.05}
+    assert {h: HEAD_REGISTRY[h].default_threshold for h in HEADS} == \
+        {"network": 0.5, "validity": 0.5, "network_min_validity": 0.05}
     assert SearchConfig(fallback_thresholds=[0.3, 0.1]).fallback_thresholds == (0.3, 0.1)
     assert SearchConfig(**SearchConfig(head="validity", threshold=0.2).to_dict()) == \
         SearchConfig(head="validity", threshold=0.2)

@@ -11,6 +11,7 @@ import agents.train
 from agents import TrainConfig, ValidityModelConfig, network_config
 from agents.model import GraphAssemblyNetwork
 from agents.samples import build_samples
+from agents.step_scores import head_spec
 from agents.train import bc_loss, evaluate_loss, split_assemblies, train_network
 from agents.validity_model import ValidityModel, fit_validity_model
 
@@ -123,7 +124,7 @@ def test_train_bc_defaults_are_the_measured_best(toy_records, monkeypatch):
     assert asked["validity"] == ValidityModelConfig() and asked["fit_kw"]["seed"] == TrainConfig().seed
     assert pol.config.variant == "relational" and pol.model.num_parameters() == 203_309
     assert isinstance(pol.validity, ValidityModel)
-    assert (pol.head, pol.threshold) == ("validity", 0.5) == ("validity", agents.DEFAULT_THRESHOLDS["validity"])
+    assert (pol.head, pol.threshold) == ("validity", 0.5) == ("validity", head_spec("validity").default_threshold)
     assert pol.train_info["variant"] == "relational" and pol.robot.name == "iiwa7"
 
 

@@ -14,8 +14,9 @@ from fuzz_strategies import fuzz_settings, json_values, mutated_bytes
 from hypothesis import given
 from hypothesis import strategies as st
 
-from agents import BCPolicy, GraphAssemblyNetwork, network_config
+from agents import BCPolicy, network_config
 from agents.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from agents.model import GraphAssemblyNetwork
 from asp_gym.errors import OutputPathError
 
 

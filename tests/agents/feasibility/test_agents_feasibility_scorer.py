@@ -10,7 +10,8 @@ import pytest
 from conftest import HELDOUT_VALIDITY_CONFIG
 
 import agents
-from agents import BCPolicy, FeasibilityScorer, FlowConfig, ValidityModelConfig, fit_feasibility
+from agents import BCPolicy, FeasibilityScorer, ValidityModelConfig, fit_feasibility
+from agents.feasibility import FlowConfig
 
 TINY_FLOW = FlowConfig(num_layers=2, hidden=16, epochs=4, patience=4)
 

@@ -8,7 +8,8 @@ import torch
 from stable_baselines3.common.preprocessing import preprocess_obs
 from toys import toy_assemblies
 
-from agents import AssemblyTensors, collate, network_config
+from agents import network_config
+from agents.graph_data import AssemblyTensors, collate
 from agents.rl import GraphFeaturesExtractor, dense_batch_from_obs, rl_network_config
 from agents.rl.extractor import PADDING_LOGIT, PartActorCritic
 from asp_gym.envs.assembly_seq import AssemblySeqEnv
@@ -99,6 +100,6 @@ def test_missing_inputs_are_named():
         GraphFeaturesExtractor(env.observation_space, "relational")
     GraphFeaturesExtractor(env.observation_space, "thesis")  # the thesis inputs are in the default observation
     with pytest.raises(ValueError, match="random encodings"):
-        from agents import FeatureConfig
+        from agents.features import FeatureConfig
 
         GraphFeaturesExtractor(env.observation_space, network_config("thesis", features=FeatureConfig(pe_mode="random")))
