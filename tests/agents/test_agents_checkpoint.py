@@ -95,22 +95,21 @@ def _old_payload(model, variant: str, policy: dict, validity: ValidityModel | No
             "versions": {"torch": "2.5.0", "asp_gym": "0.1.0"}, "meta": meta}
 
 
-@pytest.mark.parametrize("old_variant,new_variant,old_head,new_head,threshold", [
-    ("original", "thesis", "expert", "network", 0.4),
-    ("improved", "relational", "valid", "validity", 0.5),
-    ("improved", "relational", "min", "network_min_validity", 0.05),
+@pytest.mark.parametrize("old_variant,new_variant,old_head,new_head", [
+    ("original", "thesis", "expert", "network"),
+    ("improved", "relational", "valid", "validity"),
 ])
-def test_pre_rename_checkpoints_load(tmp_path, toy_records, old_variant, new_variant, old_head, new_head,
-                                     threshold):
+def test_pre_rename_checkpoints_load(tmp_path, toy_records, old_variant, new_variant, old_head, new_head):
+    """The old head names (never released) are not read: such a checkpoint plans with its default head."""
     torch.manual_seed(0)
     model = GraphAssemblyNetwork(network_config(new_variant))  # the named size, so the variant is recognised
     vm = None if old_head == "expert" else ValidityModel(ValidityModelConfig(hidden=16, layers=1))
-    policy = {"threshold": threshold, "mode": "greedy", "use_action_mask": True, "head": old_head}
+    policy = {"threshold": 0.4, "mode": "greedy", "use_action_mask": True, "head": old_head}
     path = tmp_path / f"old_{old_variant}_{old_head}.pt"
     torch.save(_old_payload(model, old_variant, policy, vm), path)
     back = BCPolicy.load(path)
     assert back.config == model.config and back.config.variant == new_variant
-    assert (back.head, back.threshold, back.mode, back.use_action_mask) == (new_head, threshold, "greedy", True)
+    assert (back.head, back.threshold, back.mode, back.use_action_mask) == (new_head, 0.5, "greedy", True)
     assert back.robot.name == "iiwa7"  # checkpoints without a robot are for the default robot
     assert back.train_info["history"][0]["train_loss"] == 0.5
     a = toy_records[3].assembly

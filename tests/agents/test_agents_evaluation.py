@@ -2,6 +2,7 @@
 against the expert (``evaluate_records``) with oracle policies whose answers are known."""
 
 import itertools
+import json
 import math
 
 import gymnasium as gym
@@ -181,3 +182,29 @@ def test_evaluate_records_replays_with_the_policys_robot(offset_policy, offset_d
     assert table.replay_success == 1.0
     in_env = evaluate_records(offset_policy, feasible, search=s, replay="env", validate=True, step_metrics=False)
     assert in_env.replay_success == 1.0  # measured 25/27 on the default robot's env
+
+
+def test_step_errors_count_each_kind_of_action():
+    from agents.evaluation import StepErrors
+
+    e = StepErrors()
+    t, f = True, False
+    e.add(np.array([[t, f], [f, f]]), np.array([[f, t], [f, f]]), np.array([[f, f], [t, t]]),
+          passed=np.array([[f, t], [t, f]]))
+    assert (e.expert, e.missed, e.dead_end, e.dead_end_passed, e.invalid, e.invalid_passed) == (1, 1, 1, 1, 2, 1)
+    assert e.rates() == {"missed_expert_rate": 1.0, "dead_end_pass_rate": 1.0, "invalid_pass_rate": 0.5}
+    assert all(np.isnan(v) for v in StepErrors().rates().values())
+
+
+def test_a_policy_and_its_scorer_give_the_same_report(toy_records):
+    """evaluate_records plans a BCPolicy through its head's scorer: with the network head, the report of the
+    policy and of its scorer are the same (the step AUC is the network's in both)."""
+    pol = agents.BCPolicy(GraphAssemblyNetwork(network_config("thesis", hidden_channels=8)))
+    cfg = SearchConfig(threshold=0.3, max_sequences=None)
+    by_policy = evaluate_records(pol, toy_records, search=cfg).to_dict()
+    by_scorer = evaluate_records(pol.scorer(), toy_records, search=cfg).to_dict()
+    for d in (by_policy, by_scorer):
+        for v in d["by_size"].values():
+            del v["plan_ms_median"], v["plan_ms_p90"]
+        del d["seconds"]
+    assert json.dumps(by_policy, sort_keys=True) == json.dumps(by_scorer, sort_keys=True)  # NaN-safe

@@ -100,7 +100,7 @@ def test_a_plan_from_mid_episode_holds_the_unplaced_parts(feasible):
     for k, rec in enumerate(feasible):
         env = AssemblySeqEnv(assemblies=[rec])
         first = next(iter(rec.solution.sequences()))[0]
-        obs, info = env.reset(options={"assembly": rec.assembly})
+        obs, info = env.reset(options={"assembly": rec})  # the record: its (synthetic) table
         obs, _, _, _, info = env.step(first)
         agent = SearchAgent(Preference(np.random.default_rng(k).random(rec.num_parts) + 0.05),
                             TableMask.from_env(env), search=UNTIMED)
