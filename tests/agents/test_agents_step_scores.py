@@ -6,7 +6,6 @@ import pytest
 import torch
 from toys import FunctionScorer, toy_probs
 
-import agents
 from agents import (
     BCPolicy,
     MinScorer,
@@ -27,6 +26,13 @@ from agents.validity_model import ValidityModel, ValidityModelConfig
 from asp_gym.envs.assembly_seq import AssemblySeqEnv
 
 
+class _Uniform:
+    """A policy with uniform probabilities over the allowed parts."""
+
+    def probabilities(self, obs, states, masks):
+        return masks / np.maximum(masks.sum(1, keepdims=True), 1)
+
+
 @pytest.fixture(scope="module")
 def models():
     torch.manual_seed(0)
@@ -40,7 +46,7 @@ def test_every_implementation_is_a_step_scorer(models, toy_records):
     table = toy_records[0].table
     scorers = [NetworkScorer(net), ValidityScorer(vm), MinScorer(NetworkScorer(net), ValidityScorer(vm)),
                TableMask(table), Pruned(NetworkScorer(net), TableMask(table)),
-               PolicyScorer(agents.MaskedRandomPolicy(0), TableMask(table))]
+               PolicyScorer(_Uniform(), TableMask(table))]
     assert all(isinstance(s, StepScorer) for s in scorers)
     assert [s.privileged for s in scorers] == [False, False, False, True, True, True]
     assert [s.default_threshold for s in scorers] == [0.5, 0.5, 0.5, 0.5, 0.5, 0.0]
@@ -80,7 +86,7 @@ def test_the_table_mask_of_an_env_follows_its_episodes(toy_records):
     env = AssemblySeqEnv(assemblies=feasible)
     mask = TableMask.from_env(env)
     for rec in feasible[:3]:
-        env.reset(options={"assembly": rec.assembly})
+        env.reset(options={"assembly": rec})  # the record: its (synthetic) table
         res = plan(mask, rec.assembly, SearchConfig(max_sequences=None))
         assert {p.sequence for p in res} == set(rec.solution.sequences())
 
@@ -88,15 +94,15 @@ def test_the_table_mask_of_an_env_follows_its_episodes(toy_records):
 def test_policy_scorer_passes_the_allowed_parts_as_masks(toy_records, models):
     rec = toy_records[2]
     env = AssemblySeqEnv(assemblies=[rec])
-    obs, _ = env.reset(options={"assembly": rec.assembly})
+    obs, _ = env.reset(options={"assembly": rec})
     got = []
 
-    class Uniform:
+    class Spy(_Uniform):
         def probabilities(self, obs, states, masks):
             got.append(masks.copy())
-            return masks / np.maximum(masks.sum(1, keepdims=True), 1)
+            return super().probabilities(obs, states, masks)
 
-    f = PolicyScorer(Uniform(), TableMask(rec.table)).for_assembly(rec.assembly, obs)
+    f = PolicyScorer(Spy(), TableMask(rec.table)).for_assembly(rec.assembly, obs)
     p = f([0, 1])
     n = rec.num_parts
     valid = rec.table.valid_action_masks(np.array([0, 1]))
@@ -104,7 +110,7 @@ def test_policy_scorer_passes_the_allowed_parts_as_masks(toy_records, models):
     np.testing.assert_array_equal(got[0][:, :n], valid)
     assert not got[0][:, n:].any() and p.shape == (2, n) and f.forward_passes == 1
     with pytest.raises(ValueError, match="observation"):
-        PolicyScorer(Uniform(), TableMask(rec.table)).for_assembly(rec.assembly)
+        PolicyScorer(Spy(), TableMask(rec.table)).for_assembly(rec.assembly)
     with pytest.raises(TypeError, match="probabilities"):
         PolicyScorer(object(), TableMask(rec.table))
 
