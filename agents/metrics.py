@@ -19,7 +19,7 @@ Feasibility prediction
       separately (:func:`roc_auc_per_kind`).
 
 ``retrieved`` arguments accept items with ``.sequence`` and ``.score`` (a
-:class:`~agents.planner.PlannedSequence`) or ``(sequence, score)`` pairs.
+:class:`~agents.search.PlannedSequence`) or ``(sequence, score)`` pairs.
 """
 
 from __future__ import annotations

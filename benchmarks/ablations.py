@@ -29,7 +29,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from agents import FeatureConfig, NetworkConfig, network_config
+from agents import NetworkConfig, network_config
+from agents.features import FeatureConfig
 from benchmarks import _common as C
 from benchmarks import _jobs as J
 
@@ -131,7 +132,8 @@ def preset_ids(spec: str) -> list[str]:
 
 def _with_features(pol, **changes):
     """The same trained weights with other feature construction (test-time-only ablations)."""
-    from agents import BCPolicy, GraphAssemblyNetwork
+    from agents import BCPolicy
+    from agents.model import GraphAssemblyNetwork
 
     model = GraphAssemblyNetwork(replace(pol.config, features=replace(pol.config.features, **changes)))
     model.load_state_dict(pol.model.state_dict())

@@ -154,8 +154,8 @@ class Components:
         return self._cache[key]
 
     def validity(self):
-        from agents import ValidityModelConfig, fit_validity_model
-        from agents.validity_model import ValidityModel
+        from agents import ValidityModelConfig
+        from agents.validity_model import ValidityModel, fit_validity_model
         from asp_gym.files import atomic_path
 
         if "validity" not in self._cache:

@@ -109,6 +109,7 @@ class FeasibilityScorer:
             raise ValueError(f"FeasibilityScorer: max_states={max_states!r} must be an integer in [1, "
                              f"{MAX_SEARCH_STATES:_}]")
         self.max_states = int(max_states)
+        self._network_scorer = None  # built at the first set-size score
         m = config.method
         if config.uses_network and network is None:
             raise ValueError(f"FeasibilityScorer: method {config.name} needs a network")
@@ -190,9 +191,11 @@ class FeasibilityScorer:
     def _set_size_score(self, assembly: Assembly) -> float:
         """The best sequence score of the network's step probabilities (the set-size planner at threshold 0),
         under the ``max_states`` budget."""
-        from agents.bc_policy import BCPolicy
+        if self._network_scorer is None:  # one scorer for the scorer's lifetime, not one policy per assembly
+            from agents.step_scores import NetworkScorer
 
-        step = BCPolicy(self.network, robot=self.robot).step_probabilities(assembly, head="network")
+            self._network_scorer = NetworkScorer(self.network, self.robot, seed=None)
+        step = self._network_scorer.for_assembly(assembly)
         return best_sequence(step, assembly.num_parts, max_states=self.max_states).score
 
     def __call__(self, assembly: Assembly) -> float:

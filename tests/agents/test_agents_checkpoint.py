@@ -9,9 +9,10 @@ import pytest
 import torch
 
 import agents
-from agents import BCPolicy, GraphAssemblyNetwork, SearchConfig, TrainConfig, cli, network_config
-from agents.checkpoint import CheckpointError, check_output_file, load_checkpoint
+from agents import BCPolicy, SearchConfig, TrainConfig, cli, network_config
+from agents.checkpoint import CheckpointError, check_output_file, load_checkpoint, save_checkpoint
 from agents.errors import EXIT_CHECKPOINT
+from agents.model import GraphAssemblyNetwork
 from agents.validity_model import ValidityModel, ValidityModelConfig
 
 
@@ -48,7 +49,7 @@ def test_checkpoint_errors(tmp_path):
     with pytest.raises(ValueError, match="not an asp_gym.bc checkpoint"):
         BCPolicy.load(other)
     m = GraphAssemblyNetwork(network_config("thesis", hidden_channels=8))
-    path = agents.save_checkpoint(tmp_path / "ok.pt", m)
+    path = save_checkpoint(tmp_path / "ok.pt", m)
     payload = torch.load(path, weights_only=True)
     payload["config"]["hidden_channels"] = 9  # weights no longer fit
     torch.save(payload, tmp_path / "incompatible.pt")
@@ -96,21 +97,22 @@ def _old_payload(model, policy: dict, validity: ValidityModel | None = None) -> 
             "versions": {"torch": "2.5.0", "asp_gym": "0.1.0"}, "meta": meta}
 
 
-@pytest.mark.parametrize("new_variant,old_head,new_head,threshold", [
-    ("thesis", "expert", "network", 0.4),
-    ("relational", "valid", "validity", 0.5),
-    ("relational", "min", "network_min_validity", 0.05),
+@pytest.mark.parametrize("new_variant,old_head,new_head", [
+    ("thesis", "expert", "network"),
+    ("relational", "valid", "validity"),
+    ("relational", "min", "validity"),
 ])
-def test_pre_rename_checkpoints_load(tmp_path, toy_records, new_variant, old_head, new_head, threshold):
+def test_pre_rename_checkpoints_load(tmp_path, toy_records, new_variant, old_head, new_head):
+    """The old head names (never released) are not read: such a checkpoint plans with its default head."""
     torch.manual_seed(0)
     model = GraphAssemblyNetwork(network_config(new_variant))  # the named size, so the variant is recognised
     vm = None if old_head == "expert" else ValidityModel(ValidityModelConfig(hidden=16, layers=1))
-    policy = {"threshold": threshold, "mode": "greedy", "use_action_mask": True, "head": old_head}
+    policy = {"threshold": 0.4, "mode": "greedy", "use_action_mask": True, "head": old_head}
     path = tmp_path / f"old_{new_variant}_{old_head}.pt"
     torch.save(_old_payload(model, policy, vm), path)
     back = BCPolicy.load(path)
     assert back.config == model.config and back.config.variant == new_variant
-    assert (back.head, back.threshold, back.mode, back.use_action_mask) == (new_head, threshold, "greedy", True)
+    assert (back.head, back.threshold, back.mode, back.use_action_mask) == (new_head, 0.5, "greedy", True)
     assert back.robot.name == "iiwa7"  # checkpoints without a robot are for the default robot
     assert back.train_info["history"][0]["train_loss"] == 0.5
     a = toy_records[3].assembly
@@ -148,7 +150,7 @@ def test_hostile_checkpoints_are_checkpoint_errors(tmp_path):
     from agents.checkpoint import CheckpointError, CheckpointNotFoundError, load_checkpoint
 
     m = GraphAssemblyNetwork(network_config("thesis", hidden_channels=8))
-    path = agents.save_checkpoint(tmp_path / "ok.pt", m)
+    path = save_checkpoint(tmp_path / "ok.pt", m)
     payload = torch.load(path, weights_only=True)
     with pytest.raises(CheckpointNotFoundError) as exc:
         load_checkpoint(tmp_path / "missing.pt")
@@ -187,7 +189,7 @@ def test_a_checkpoint_whose_validity_model_is_mangled_is_a_checkpoint_error(tmp_
 
 def test_a_failed_save_leaves_the_old_checkpoint(tmp_path, monkeypatch):
     m = GraphAssemblyNetwork(network_config("thesis", hidden_channels=8))
-    path = agents.save_checkpoint(tmp_path / "m.pt", m)
+    path = save_checkpoint(tmp_path / "m.pt", m)
     old = path.read_bytes()
 
     def disk_full(obj, f, *args, **kwargs):
@@ -196,7 +198,7 @@ def test_a_failed_save_leaves_the_old_checkpoint(tmp_path, monkeypatch):
 
     monkeypatch.setattr(torch, "save", disk_full)
     with pytest.raises(OSError, match="No space left"):
-        agents.save_checkpoint(path, m)
+        save_checkpoint(path, m)
     assert path.read_bytes() == old and sorted(p.name for p in tmp_path.iterdir()) == ["m.pt"]
 
 

@@ -130,15 +130,12 @@ def test_acts_on_a_dataset_env_of_its_robot(policies, tiny_dataset):
         _same_walk(pol, trained.unwrapped, plain.unwrapped, rec)
 
 
-@pytest.mark.xfail(strict=True, raises=ValueError,
-                   reason="SearchAgent passes no info to probabilities(); it must complete the observation with "
-                          "RLPolicy.observation(obs, info) (see the H4 report)")
 def test_search_agent_on_plain_envs(policies, records, tiny_dataset):
     pol = policies("maskable_ppo", "graph")
     for env, kw in ((gym.make("AssemblySeq-v0", assemblies=records), {"assemblies": records}),
                     (gym.make("AssemblySeq-v0", assemblies=tiny_dataset), {"assemblies": tiny_dataset.records[:6]}),
                     (gym.make("AssemblySeq-v0"), {"episodes": 2})):
-        stats = agents.evaluate(agents.SearchAgent(pol, env=env), env, **kw)
+        stats = agents.evaluate(agents.SearchAgent(pol, agents.TableMask.from_env(env)), env, **kw)
         assert stats.invalid_rate == 0.0
 
 
