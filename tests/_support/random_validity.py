@@ -7,7 +7,7 @@ import numpy as np
 
 
 def random_validity(seed: int, scale: float = 2.0):
-    """A :class:`agents.ValidityModel` whose weights are drawn from a seeded numpy Generator (probabilities
+    """A :class:`agents.validity_model.ValidityModel` whose weights are drawn from a seeded numpy Generator (probabilities
     spread over (0, 1), unlike a trained model's near-0/1 ones, so ties are rare and the orders differ)."""
     import torch
 

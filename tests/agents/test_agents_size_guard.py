@@ -11,13 +11,13 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from agents import BCPolicy, GraphAssemblyNetwork, network_config
+from agents import BCPolicy, network_config
 from agents.checkpoint import CheckpointError
 from agents.feasibility.config import FeasibilityConfig, FlowConfig
 from agents.feasibility.flow import DensityFlow
 from agents.feasibility.scorer import FeasibilityScorer
 from agents.features import FeatureConfig
-from agents.model import NetworkConfig
+from agents.model import GraphAssemblyNetwork, NetworkConfig
 from agents.size_guard import (
     MAX_PARAMETERS,
     ModelSizeError,

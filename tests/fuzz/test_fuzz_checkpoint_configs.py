@@ -16,11 +16,12 @@ from hypothesis import given
 from hypothesis import strategies as st
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from agents import BCPolicy, GraphAssemblyNetwork, network_config
+from agents import BCPolicy, network_config
 from agents.checkpoint import CheckpointError
 from agents.feasibility.config import FeasibilityConfig, FlowConfig
 from agents.feasibility.flow import DensityFlow
 from agents.feasibility.scorer import FeasibilityScorer
+from agents.model import GraphAssemblyNetwork
 from agents.rl import RLConfig, RLPolicy
 from agents.rl.models import build_model, rl_network_config
 from agents.validity_model import ValidityModel, ValidityModelConfig
