@@ -413,11 +413,12 @@ def test_sigterm_keeps_finished_shards_and_says_how_to_resume(reference, small_c
 
     monkeypatch.setattr(gen, "_make_shard", make_shard)
     path = tmp_path / "term"
+    before = signal.getsignal(signal.SIGTERM)  # SIG_DFL, or Ray's own when this worker started a Ray session
     with pytest.raises(GenerationInterrupted, match=rf"generation of {path} stopped by SIGTERM: 2 of 4 shards \(16 "
                                                     r"assemblies\) are finished and kept; continue with") as exc:
         generate_dataset(path, 28, small_config, progress=False)
     assert exc.value.exit_code == 128 + signal.SIGTERM and exc.value.result.shards_done == 2
-    assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL  # the handler is restored
+    assert signal.getsignal(signal.SIGTERM) == before  # the previous handler is restored
     assert sorted(files_of(path)) == ["manifest.json", "shard-00000.jsonl.gz", "shard-00001.jsonl.gz"]
     assert len(load_dataset(path, allow_incomplete=True)) == 16
     monkeypatch.setattr(gen, "_make_shard", real)
