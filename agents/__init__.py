@@ -52,7 +52,7 @@ if TYPE_CHECKING:  # the static view of the lazy names below
     from agents.bc_policy import BCPolicy, RobotMismatchError
     from agents.evaluation import evaluate, evaluate_records
     from agents.feasibility import FeasibilityConfig, FeasibilityScorer, fit_feasibility
-    from agents.model import NetworkConfig, network_config
+    from agents.model_config import NetworkConfig, network_config
     from agents.policies import MaskedRandomPolicy, Policy, RandomPolicy
     from agents.rl import RLConfig, RLPolicy, train_rl
     from agents.search import SearchConfig, plan
@@ -66,7 +66,8 @@ if TYPE_CHECKING:  # the static view of the lazy names below
         TableMask,
         ValidityScorer,
     )
-    from agents.train import TrainConfig, train_bc
+    from agents.train import train_bc
+    from agents.train_config import TrainConfig
     from agents.validity_model import ValidityModelConfig
 
 __all__ = [
@@ -109,9 +110,9 @@ __all__ = [
 # name -> module that defines it; :func:`__getattr__` imports the module on first use
 _EXPORTS = {
     "train_bc": "agents.train",
-    "TrainConfig": "agents.train",
-    "NetworkConfig": "agents.model",
-    "network_config": "agents.model",
+    "TrainConfig": "agents.train_config",
+    "NetworkConfig": "agents.model_config",
+    "network_config": "agents.model_config",
     "ValidityModelConfig": "agents.validity_model",
     "BCPolicy": "agents.bc_policy",
     "plan": "agents.search",

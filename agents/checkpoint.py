@@ -22,12 +22,14 @@ import re
 import warnings
 from collections.abc import Iterable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import torch
 
 from agents.errors import CheckpointError, CheckpointNotFoundError
-from agents.model import GraphAssemblyNetwork, NetworkConfig
+
+if TYPE_CHECKING:
+    from agents.model import GraphAssemblyNetwork, NetworkConfig
 from asp_gym.files import atomic_path
 from asp_gym.files import check_output_file as _check_output_file
 
@@ -227,6 +229,8 @@ def load_checkpoint(path: str | os.PathLike) -> tuple[GraphAssemblyNetwork, dict
         if key in policy and not isinstance(policy[key], typ):
             raise CheckpointError(f"{path}: field 'meta.policy.{key}': {_short(policy[key])} is not a {typ.__name__}")
     try:
+        from agents.model import GraphAssemblyNetwork, NetworkConfig  # on use: PyG takes seconds to import
+
         config = NetworkConfig.from_dict(payload["config"])
         state = payload["state_dict"]
         if not isinstance(state, dict):
@@ -259,6 +263,8 @@ def _check_shapes(config: NetworkConfig, state: dict) -> None:
         if (key.endswith("_blocks") or key.endswith("_layers")) and isinstance(value, int) and value > len(state):
             raise ValueError(f"the config asks for {value} {key} but the file holds only {len(state)} tensors")
     with torch.device("meta"):
+        from agents.model import GraphAssemblyNetwork
+
         skeleton = GraphAssemblyNetwork(config)
     want = {k: tuple(v.shape) for k, v in skeleton.state_dict().items()}
     have = {k: tuple(v.shape) if isinstance(v, torch.Tensor) else type(v).__name__ for k, v in state.items()}

@@ -70,9 +70,9 @@ def _register_agents(sub) -> None:
 
     from agents.demo import DemoConfig
     from agents.features import FeatureConfig
-    from agents.model import VARIANTS, NetworkConfig
+    from agents.model_config import VARIANTS, NetworkConfig
     from agents.search import SearchConfig
-    from agents.train import TrainConfig
+    from agents.train_config import TrainConfig
     from agents.validity_model import ValidityModelConfig
     from asp_gym.cli_args import add_dataclass_arguments, int_at_least
 

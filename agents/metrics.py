@@ -28,7 +28,6 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from sklearn.metrics import average_precision_score, roc_auc_score
 
 __all__ = [
     "precision_recall_at",
@@ -69,6 +68,8 @@ def step_pr_auc(y_true: Sequence[float], y_prob: Sequence[float]) -> float:
     p = np.asarray(y_prob, dtype=float).ravel()
     if t.size == 0 or not np.any(t > 0.5):
         return float("nan")
+    from sklearn.metrics import average_precision_score  # on use: importing sklearn takes seconds
+
     return float(average_precision_score(t > 0.5, p))
 
 
@@ -162,6 +163,8 @@ def roc_auc(labels: Sequence[int], scores: Sequence[float]) -> float:
     y = np.asarray(labels).astype(int)
     if y.size == 0 or y.min() == y.max():
         return float("nan")
+    from sklearn.metrics import roc_auc_score  # on use: importing sklearn takes seconds
+
     return float(roc_auc_score(y, np.asarray(scores, dtype=float)))
 
 

@@ -31,17 +31,19 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 import torch
 
-from agents.graph_data import AssemblyTensors, DenseBatch, collate, state_flags
-from agents.model import GraphAssemblyNetwork
 from agents.validity_model import ValidityModel
 from asp_gym.assembly import Assembly
 from asp_gym.core import ValidityTable
 from asp_gym.sim.robot import RobotSpec, get_robot
+
+if TYPE_CHECKING:  # the network's modules import PyG (seconds): on use only
+    from agents.graph_data import AssemblyTensors
+    from agents.model import GraphAssemblyNetwork
 
 __all__ = [
     "StepFunction",
@@ -103,6 +105,8 @@ class _NetworkFunction:
     """Batched network evaluation of states of one assembly (static tensors and shared layers cached)."""
 
     def __init__(self, model: GraphAssemblyNetwork, tensors: AssemblyTensors, generator=None) -> None:
+        from agents.graph_data import collate
+
         self.model = model
         self.num_parts = tensors.num_parts
         tmpl = collate([tensors], [0], [0], features=model.config.features, generator=generator)
@@ -113,6 +117,8 @@ class _NetworkFunction:
         self.forward_passes = 0
 
     def __call__(self, states: Sequence[int]) -> np.ndarray:
+        from agents.graph_data import DenseBatch, state_flags
+
         b = len(states)
         t = self.tmpl
         flags = state_flags(torch.as_tensor(list(states), dtype=torch.long), self.num_parts)
@@ -151,6 +157,8 @@ class NetworkScorer:
 
     def for_assembly(self, assembly: Any, obs: Mapping[str, np.ndarray] | None = None) -> StepFunction:
         """:param assembly: an Assembly, AssemblyGraph, AssemblyTensors or env observation (None: ``obs``)."""
+        from agents.graph_data import AssemblyTensors
+
         tensors = AssemblyTensors.coerce(assembly if assembly is not None else obs, self.robot)
         stochastic = self.model.config.features.stochastic and self.seed is not None
         generator = torch.Generator().manual_seed(self.seed) if stochastic else None

@@ -14,11 +14,6 @@ from collections.abc import Callable
 
 import numpy as np
 import torch
-from nflows.distributions.normal import DiagonalNormal
-from nflows.nn.nets import ResidualNet
-from nflows.transforms import CompositeTransform
-from nflows.transforms.coupling import AffineCouplingTransform
-from nflows.transforms.permutations import Permutation
 from torch import Tensor, nn
 
 from agents.feasibility.config import FlowConfig
@@ -43,6 +38,12 @@ class DensityFlow(nn.Module):
         check_model_size(f"DensityFlow(features={features})", flow_size(int(features), self.config),
                          "the flow's num_layers, hidden or blocks, or its input size")  # before building
         self.features = int(features)
+        # nflows on use: importing it takes about a second, which scoring with another method never needs
+        from nflows.distributions.normal import DiagonalNormal
+        from nflows.transforms import CompositeTransform
+        from nflows.transforms.coupling import AffineCouplingTransform
+        from nflows.transforms.permutations import Permutation
+
         gen = torch.Generator().manual_seed(int(seed))
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(int(seed))
@@ -62,6 +63,8 @@ class DensityFlow(nn.Module):
 
     def _net_factory(self) -> Callable[[int, int], nn.Module]:
         cfg = self.config
+
+        from nflows.nn.nets import ResidualNet
 
         def make(cin: int, cout: int) -> nn.Module:
             return ResidualNet(max(cin, 1), cout, cfg.hidden, num_blocks=cfg.blocks)

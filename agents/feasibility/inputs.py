@@ -4,6 +4,7 @@ model's predictions summarised per assembly."""
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -15,10 +16,11 @@ from agents.feasibility.best_sequence import (
     best_sequence,
     exact_best_sequence,
 )
-from agents.graph_data import AssemblyTensors, collate
-from agents.model import GraphAssemblyNetwork, pooled_latent
 from agents.validity_model import ValidityModel
 from asp_gym.assembly import Assembly
+
+if TYPE_CHECKING:
+    from agents.model import GraphAssemblyNetwork
 
 __all__ = ["latent_vectors", "best_sequence_score", "best_validity_sequence", "validity_summary", "assembly_vectors",
            "VALIDITY_SUMMARY_NAMES"]
@@ -38,6 +40,9 @@ def latent_vectors(model: GraphAssemblyNetwork, assemblies: Sequence[Assembly], 
     :param robot: the robot whose base frame the workspace features use (the policy's robot).
     :param batch_size: graphs per forward pass.
     """
+    from agents.graph_data import AssemblyTensors, collate  # on use: PyG takes seconds to import
+    from agents.model import pooled_latent
+
     model.eval()
     out = []
     feats = model.config.features

@@ -19,7 +19,7 @@ import numbers
 import os
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -40,11 +40,13 @@ from agents.feasibility.flow import DensityFlow
 from agents.feasibility.inputs import assembly_vectors, best_sequence_score
 from agents.feasibility.ocsvm import OneClassModel
 from agents.metrics import as_jsonable
-from agents.model import GraphAssemblyNetwork, NetworkConfig
 from agents.validity_model import ValidityModel
 from asp_gym.assembly import Assembly
 from asp_gym.files import atomic_path
 from asp_gym.sim.robot import get_robot
+
+if TYPE_CHECKING:
+    from agents.model import GraphAssemblyNetwork
 
 __all__ = ["FEASIBILITY_FORMAT", "FEASIBILITY_VERSION", "FeasibilityScorer", "MAX_SEARCH_STATES",
            "NETWORK_SEARCH_MAX_STATES"]
@@ -261,6 +263,8 @@ class FeasibilityScorer:
             cfg = FeasibilityConfig.from_dict(d["config"])
             net = None
             if d.get("network"):
+                from agents.model import GraphAssemblyNetwork, NetworkConfig  # on use: PyG takes seconds
+
                 ncfg = NetworkConfig.from_dict(d["network"]["config"])
                 _check_shapes(ncfg, d["network"]["state_dict"])  # before building: no huge hostile network
                 net = GraphAssemblyNetwork(ncfg)

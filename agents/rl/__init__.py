@@ -17,20 +17,29 @@ or the Graph Assembly Network as the observation encoder::
 * :class:`SearchAgent` (re-exported from :mod:`agents.search_agent`): any policy with per-part
   probabilities (BC or RL) ordering the planner's depth-first search;
 * :mod:`agents.rl.cli` -- ``asp-gym rl train|evaluate``.
+
+The names load on first use: the ``asp-gym`` command registers ``rl`` without importing PyTorch
+Geometric or stable-baselines3.
 """
 
-from agents.rl.config import ALGOS, EXTRACTORS, RL_NETWORKS, VEC_ENVS, RLConfig
-from agents.rl.extractor import (
-    GraphActorCriticPolicy,
-    GraphDQNPolicy,
-    GraphFeaturesExtractor,
-    MaskableGraphActorCriticPolicy,
-    dense_batch_from_obs,
-)
-from agents.rl.models import rl_network_config
-from agents.rl.policy import RLPolicy
-from agents.rl.train import evaluate_rl, make_vec_env, train_rl
-from agents.search_agent import DEFAULT_AGENT_SEARCH, SearchAgent
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # the static view of the lazy names below
+    from agents.rl.config import ALGOS, EXTRACTORS, RL_NETWORKS, VEC_ENVS, RLConfig
+    from agents.rl.extractor import (
+        GraphActorCriticPolicy,
+        GraphDQNPolicy,
+        GraphFeaturesExtractor,
+        MaskableGraphActorCriticPolicy,
+        dense_batch_from_obs,
+    )
+    from agents.rl.models import rl_network_config
+    from agents.rl.policy import RLPolicy
+    from agents.rl.train import evaluate_rl, make_vec_env, train_rl
+    from agents.search_agent import DEFAULT_AGENT_SEARCH, SearchAgent
 
 __all__ = [
     "RLConfig",
@@ -51,3 +60,37 @@ __all__ = [
     "evaluate_rl",
     "make_vec_env",
 ]
+
+# name -> module that defines it; :func:`__getattr__` imports the module on first use
+_EXPORTS = {
+    "RLConfig": "agents.rl.config",
+    "ALGOS": "agents.rl.config",
+    "EXTRACTORS": "agents.rl.config",
+    "VEC_ENVS": "agents.rl.config",
+    "RL_NETWORKS": "agents.rl.config",
+    "GraphFeaturesExtractor": "agents.rl.extractor",
+    "GraphActorCriticPolicy": "agents.rl.extractor",
+    "MaskableGraphActorCriticPolicy": "agents.rl.extractor",
+    "GraphDQNPolicy": "agents.rl.extractor",
+    "dense_batch_from_obs": "agents.rl.extractor",
+    "rl_network_config": "agents.rl.models",
+    "RLPolicy": "agents.rl.policy",
+    "SearchAgent": "agents.search_agent",
+    "DEFAULT_AGENT_SEARCH": "agents.search_agent",
+    "train_rl": "agents.rl.train",
+    "evaluate_rl": "agents.rl.train",
+    "make_vec_env": "agents.rl.train",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'agents.rl' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

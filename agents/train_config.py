@@ -1,0 +1,60 @@
+"""The options of behaviour-cloning training (:class:`TrainConfig`), apart from the training itself
+(:mod:`agents.train`) so that turning them into command-line flags imports no PyTorch Geometric."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+from asp_gym.checks import check_bool, check_float, check_int
+
+__all__ = ["TrainConfig"]
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Behaviour-cloning options (defaults: thesis Table 4.1 where it gives one).
+
+    :param epochs: maximum number of epochs (thesis: 33).
+    :param batch_size: states per batch (thesis: 256); batches are made of whole assemblies.
+    :param lr: Adam learning rate (thesis: 0.002182).
+    :param reg_weight: weight delta of the already-placed regulariser (thesis: 0.3).
+    :param val_fraction: fraction of assemblies held out for validation (0 disables validation and early
+        stopping).
+    :param patience: epochs without validation improvement before stopping (None: never stop early); the
+        best weights are kept.
+    :param seed: seeds weight init, the split, shuffling, dropout and stochastic features.
+    :param binary: include infeasible assemblies (initial state, all-zero target; thesis Sec. 5.4.4 (a)).
+    :param max_states_per_assembly: optional cap of samples per assembly (subsampled, seeded).
+    :param num_threads: torch intra-op threads during training (None: leave torch's setting).
+    :param progress: show a tqdm progress bar on stderr (of the training states, epoch after epoch; and of
+        the learned validity model's fit); False keeps training silent.
+    """
+
+    epochs: int = 33
+    batch_size: int = 256
+    lr: float = 0.002182
+    reg_weight: float = 0.3
+    val_fraction: float = 0.1
+    patience: int | None = 5
+    seed: int = 0
+    binary: bool = False
+    max_states_per_assembly: int | None = None
+    num_threads: int | None = None
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        where = "TrainConfig"
+        check_int(f"{where}.epochs", self.epochs, lo=1)
+        check_int(f"{where}.batch_size", self.batch_size, lo=1)
+        check_float(f"{where}.lr", self.lr, lo=0.0, lo_open=True)
+        check_float(f"{where}.reg_weight", self.reg_weight)
+        check_float(f"{where}.val_fraction", self.val_fraction, lo=0.0, hi=1.0, hi_open=True)
+        check_int(f"{where}.patience", self.patience, lo=1, optional=True)
+        check_int(f"{where}.seed", self.seed, lo=0)
+        check_bool(f"{where}.binary", self.binary)
+        check_int(f"{where}.max_states_per_assembly", self.max_states_per_assembly, lo=1, optional=True)
+        check_int(f"{where}.num_threads", self.num_threads, lo=1, optional=True)
+        check_bool(f"{where}.progress", self.progress)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
