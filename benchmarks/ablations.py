@@ -24,6 +24,7 @@ Run (the default budget: the presets on 4000 assemblies, at most 10 epochs each)
 
 from __future__ import annotations
 
+import functools
 import sys
 from dataclasses import dataclass, field, replace
 
@@ -154,91 +155,103 @@ def _evaluate(args: Args, pol, test):
 
 
 def run(args: Args) -> dict:
+    """Both studies (each skipped with ``--skip-pe`` / ``--skip-variants``); the jobs computed or reused."""
     C.setup(args.threads)
     res: dict = {"dataset": args.dataset}
     if not args.skip_pe:
-        data = C.load_feasible(args.dataset, None, args.seed, sizes=[args.pe_size])
-        if args.pe_max_assemblies and args.pe_max_assemblies < len(data):
-            data = data[: args.pe_max_assemblies]
-        pool, test = data.split((1 - args.test_fraction, args.test_fraction), seed=args.seed)
-        test = test[: args.max_test] if args.max_test else test
-        res["pe"] = {"size": args.pe_size, "variant": args.pe_variant, "train": len(pool), "test": len(test),
-                     "results": {}}
-        base_key = {"cache_version": CACHE_VERSION,
-                    **{k: getattr(args, k) for k in ("dataset", "epochs", "pe_size", "pe_max_assemblies", "pe_variant",
-                                                     "test_fraction", "max_test", "patience", "threshold", "seed",
-                                                     "replay")}}
-        by_train: dict[tuple, list[str]] = {}
-        pe_jobs = []
-        for name, (train_opts, _) in PE_SETTINGS.items():
-            by_train.setdefault(tuple(sorted(train_opts.items())), []).append(name)
-        for tkey, names in by_train.items():
-            train_opts = dict(tkey)
-            job = "pe_" + ("_".join(f"{k}-{v}" for k, v in tkey) or "sinusoidal")
-
-            def fn(train_opts=train_opts, names=names):
-                nc = network_config(args.pe_variant)
-                pol = C.train(pool, args, network=replace(nc, features=replace(nc.features, **train_opts)))
-                out = {}
-                for name in names:
-                    test_opts = PE_SETTINGS[name][1]
-                    rep = _evaluate(args, _with_features(pol, **test_opts) if test_opts else pol, test)
-                    d = rep.by_size[args.pe_size]
-                    out[name] = {"seq_auc": d["seq_auc"], "step_auc": d["step_auc"], "p1": d["p_at_k"].get(1),
-                                 "replay_success": d["replay_success"], "epochs_run": len(pol.train_info["history"]),
-                                 "train_seconds": pol.train_info["wall_seconds"]}
-                return out
-
-            pe_jobs.append(J.Job(job, {**base_key, "train_opts": train_opts}, fn))
-        for got in J.cached_jobs(args, pe_jobs).values():
-            for name, d in (got or {}).items():
-                res["pe"]["results"][name] = d
-                print(f"PE {name}: seq AUC {d['seq_auc']:.3f} step AUC {d['step_auc']:.3f}", flush=True)
-        res["pe"]["results"] = {k: res["pe"]["results"][k] for k in PE_SETTINGS if k in res["pe"]["results"]}
+        res["pe"] = _pe_study(args)
     if not args.skip_variants:
-        ids = preset_ids(args.variants)
-        data = C.load_feasible(args.dataset, args.variant_max_assemblies or None, args.seed)
-        train, test = data.split((1 - args.test_fraction, args.test_fraction), seed=args.seed + 1)
-        if args.max_test and len(test) > args.max_test:
-            frac = args.max_test / len(test)
-            test, _ = test.split((frac, 1 - frac), seed=args.seed)
-        res["variants"] = {"num_feasible_used": len(data), "train": len(train), "test": len(test),
-                                 "test_by_size": {n: len(d) for n, d in test.by_size().items()}, "results": {}}
-        vkey = {"cache_version": CACHE_VERSION,
-                **{k: getattr(args, k) for k in ("dataset", "epochs", "variant_max_assemblies", "test_fraction",
-                                                 "max_test", "patience", "threshold", "seed", "replay")}}
-        variant_jobs = []
-        for pid in ids:
-            nc = PRESETS[PRESET_IDS[pid]]
-
-            def fn(nc=nc):
-                pol = C.train(train, args, network=nc)
-                rep = _evaluate(args, pol, test)
-                info = pol.train_info
-                return {
-                    "parameters": pol.model.num_parameters(),
-                    "train_seconds": info["wall_seconds"],
-                    "epochs_run": len(info["history"]),
-                    "best_val_loss": info["best_val_loss"],
-                    "seq_auc_macro": rep.seq_auc_macro,
-                    "step_auc_macro": rep.step_auc_macro,
-                    "replay_success": rep.replay_success,
-                    "by_size": {n: {k: d[k] for k in ("seq_auc", "step_auc", "replay_success", "plan_ms_median")}
-                                | {"p1": d["p_at_k"].get(1)} for n, d in rep.by_size.items()},
-                }
-
-            variant_jobs.append(J.Job(f"preset_{pid}", {**vkey, "network": nc.to_dict()}, fn))
-        got = J.cached_jobs(args, variant_jobs)
-        for pid in ids:
-            nc = PRESETS[PRESET_IDS[pid]]
-            r = got[f"preset_{pid}"]
-            if r is None:
-                continue
-            res["variants"]["results"][pid] = {"label": PRESET_IDS[pid], "network": nc.to_dict(), **r}
-            print(f"preset {pid} ({PRESET_IDS[pid]}): seq AUC macro {r['seq_auc_macro']:.3f}, step "
-                  f"{r['step_auc_macro']:.3f}, replay {r['replay_success']:.3f}, train {r['train_seconds']:.0f} s",
-                  flush=True)
+        res["variants"] = _variant_study(args)
     return res
+
+
+def _pe_study(args: Args) -> dict:
+    """The positional-encoding ablation: one network per training setting (a job), evaluated under each test-time
+    setting of :data:`PE_SETTINGS` that shares that training."""
+    data = C.load_feasible(args.dataset, None, args.seed, sizes=[args.pe_size])
+    if args.pe_max_assemblies and args.pe_max_assemblies < len(data):
+        data = data[: args.pe_max_assemblies]
+    pool, test = data.split((1 - args.test_fraction, args.test_fraction), seed=args.seed)
+    test = test[: args.max_test] if args.max_test else test
+    pe = {"size": args.pe_size, "variant": args.pe_variant, "train": len(pool), "test": len(test), "results": {}}
+    base_key = {"cache_version": CACHE_VERSION,
+                **{k: getattr(args, k) for k in ("dataset", "epochs", "pe_size", "pe_max_assemblies", "pe_variant",
+                                                 "test_fraction", "max_test", "patience", "threshold", "seed",
+                                                 "replay")}}
+    by_train: dict[tuple, list[str]] = {}
+    for name, (train_opts, _) in PE_SETTINGS.items():
+        by_train.setdefault(tuple(sorted(train_opts.items())), []).append(name)
+    pe_jobs = [J.Job("pe_" + ("_".join(f"{k}-{v}" for k, v in tkey) or "sinusoidal"),
+                     {**base_key, "train_opts": dict(tkey)},
+                     functools.partial(_pe_job, args, pool, test, dict(tkey), names))
+               for tkey, names in by_train.items()]
+    for got in J.cached_jobs(args, pe_jobs).values():
+        for name, d in (got or {}).items():
+            pe["results"][name] = d
+            print(f"PE {name}: seq AUC {d['seq_auc']:.3f} step AUC {d['step_auc']:.3f}", flush=True)
+    pe["results"] = {k: pe["results"][k] for k in PE_SETTINGS if k in pe["results"]}
+    return pe
+
+
+def _pe_job(args: Args, pool, test, train_opts: dict, names: list[str]) -> dict:
+    """One PE job: a network trained with ``train_opts``, evaluated under the test-time settings ``names``."""
+    nc = network_config(args.pe_variant)
+    pol = C.train(pool, args, network=replace(nc, features=replace(nc.features, **train_opts)))
+    out = {}
+    for name in names:
+        test_opts = PE_SETTINGS[name][1]
+        rep = _evaluate(args, _with_features(pol, **test_opts) if test_opts else pol, test)
+        d = rep.by_size[args.pe_size]
+        out[name] = {"seq_auc": d["seq_auc"], "step_auc": d["step_auc"], "p1": d["p_at_k"].get(1),
+                     "replay_success": d["replay_success"], "epochs_run": len(pol.train_info["history"]),
+                     "train_seconds": pol.train_info["wall_seconds"]}
+    return out
+
+
+def _variant_study(args: Args) -> dict:
+    """The thesis-network study: one job per preset of ``--variants``, all on one seeded split."""
+    ids = preset_ids(args.variants)
+    data = C.load_feasible(args.dataset, args.variant_max_assemblies or None, args.seed)
+    train, test = data.split((1 - args.test_fraction, args.test_fraction), seed=args.seed + 1)
+    if args.max_test and len(test) > args.max_test:
+        frac = args.max_test / len(test)
+        test, _ = test.split((frac, 1 - frac), seed=args.seed)
+    variants = {"num_feasible_used": len(data), "train": len(train), "test": len(test),
+                "test_by_size": {n: len(d) for n, d in test.by_size().items()}, "results": {}}
+    vkey = {"cache_version": CACHE_VERSION,
+            **{k: getattr(args, k) for k in ("dataset", "epochs", "variant_max_assemblies", "test_fraction",
+                                             "max_test", "patience", "threshold", "seed", "replay")}}
+    variant_jobs = [J.Job(f"preset_{pid}", {**vkey, "network": PRESETS[PRESET_IDS[pid]].to_dict()},
+                          functools.partial(_preset_job, args, train, test, PRESETS[PRESET_IDS[pid]])) for pid in ids]
+    got = J.cached_jobs(args, variant_jobs)
+    for pid in ids:
+        nc = PRESETS[PRESET_IDS[pid]]
+        r = got[f"preset_{pid}"]
+        if r is None:
+            continue
+        variants["results"][pid] = {"label": PRESET_IDS[pid], "network": nc.to_dict(), **r}
+        print(f"preset {pid} ({PRESET_IDS[pid]}): seq AUC macro {r['seq_auc_macro']:.3f}, step "
+              f"{r['step_auc_macro']:.3f}, replay {r['replay_success']:.3f}, train {r['train_seconds']:.0f} s",
+              flush=True)
+    return variants
+
+
+def _preset_job(args: Args, train, test, nc: NetworkConfig) -> dict:
+    """One preset's job: the network ``nc`` trained and evaluated."""
+    pol = C.train(train, args, network=nc)
+    rep = _evaluate(args, pol, test)
+    info = pol.train_info
+    return {
+        "parameters": pol.model.num_parameters(),
+        "train_seconds": info["wall_seconds"],
+        "epochs_run": len(info["history"]),
+        "best_val_loss": info["best_val_loss"],
+        "seq_auc_macro": rep.seq_auc_macro,
+        "step_auc_macro": rep.step_auc_macro,
+        "replay_success": rep.replay_success,
+        "by_size": {n: {k: d[k] for k in ("seq_auc", "step_auc", "replay_success", "plan_ms_median")}
+                    | {"p1": d["p_at_k"].get(1)} for n, d in rep.by_size.items()},
+    }
 
 
 def _size(d: dict, n: int) -> dict:
@@ -254,8 +267,7 @@ def _auc(x) -> str:
 
 
 def report(args: Args, res: dict) -> tuple[str, dict]:
-    md, figs = [], {}
-    plt = C.plt()
+    """The Markdown and the figures (by file suffix) of a result."""
     replay = "AssemblySeq-v0 (MuJoCo)" if args.replay == "env" else "the record's validity table (the env's pure core)"
     parts = []
     if "pe" in res:
@@ -264,77 +276,98 @@ def report(args: Args, res: dict) -> tuple[str, dict]:
     if "variants" in res:
         parts.append(f"the thesis-network study ({len(res['variants']['results'])} presets, from the thesis "
                      "network one change at a time up to the relational network)")
-    md.append("## Ablations\n")
-    md.append(f"Dataset `{args.dataset}`; every model is trained once for at most {_n(args.epochs, 'epoch')} "
-              f"(early-stopping patience {args.patience}, seed {args.seed}) and plans with head network at threshold "
-              f"{args.threshold}. Run: {' and '.join(parts) or 'nothing'}.\n")
+    md = ["## Ablations\n",
+          f"Dataset `{args.dataset}`; every model is trained once for at most {_n(args.epochs, 'epoch')} "
+          f"(early-stopping patience {args.patience}, seed {args.seed}) and plans with head network at threshold "
+          f"{args.threshold}. Run: {' and '.join(parts) or 'nothing'}.\n"]
+    figs = {}
     if "pe" in res:
-        pe = res["pe"]
-        md.append(f"### Positional-encoding ablation on A{pe['size']} (thesis Sec. 5.3.3)\n")
-        md.append(f"The first {args.pe_max_assemblies} feasible {pe['size']}-part assemblies of `{args.dataset}`, "
-                  f"split (seed {args.seed}) into {pe['train']} training / {pe['test']} test assemblies. One "
-                  f"{pe['variant']} network per training setting, at most {_n(args.epochs, 'epoch')} (early-stopping "
-                  f"patience {args.patience}); the test-only settings change the trained network's inputs at test "
-                  f"time. Planner: Algorithm 1 with head network at threshold {args.threshold}, every sequence; the "
-                  f"top-ranked sequence is replayed through {replay}.\n")
-        rows = [[k, _auc(v["seq_auc"]), v["step_auc"], v["p1"], _auc(v["replay_success"]), v["epochs_run"],
-                 f"{v['train_seconds']:.0f}"] for k, v in pe["results"].items()]
-        md.append(C.md_table(["encoding", "seq AUC", "step AUC", "P@1", "top-1 replay", "epochs run", "train s"], rows))
-        if any("†" in str(c) for r in rows for c in r):
-            md.append("\n" + C.perfect_footnote("network"))
-        if pe["results"]:
-            fig, ax = plt.subplots(figsize=(7, 3))
-            names = list(pe["results"])
-            ax.bar(range(len(names)), [pe["results"][k]["seq_auc"] for k in names])
-            ax.set_xticks(range(len(names)), names, rotation=30, ha="right", fontsize=8)
-            ax.set_ylabel("complete-sequence AUC")
-            ax.set_title(f"{pe['variant']} network, A{pe['size']}", fontsize=9)
-            ax.set_ylim(0, 1.05)
-            fig.tight_layout()
-            figs["positional_encoding.png"] = fig
+        md += _pe_section(args, res["pe"], replay)
+        if res["pe"]["results"]:
+            figs["positional_encoding.png"] = _pe_figure(res["pe"])
     if "variants" in res:
-        v = res["variants"]
-        pres = v["results"]
-        md.append("\n### The thesis network: which smallest change makes it learn this environment's expert\n")
-        md.append(f"One seeded split (seed {args.seed + 1}) of the {v['num_feasible_used']} feasible assemblies "
-                  f"used of `{args.dataset}`"
-                  + (f" (a seeded subset of at most {args.variant_max_assemblies})" if args.variant_max_assemblies
-                     else "")
-                  + f": {v['train']} training / {v['test']} test assemblies "
-                  f"({', '.join(f'A{n}: {c}' for n, c in v['test_by_size'].items())} in the test set). Each preset "
-                  f"is trained once (seed {args.seed}) for at most {_n(args.epochs, 'epoch')} (early-stopping patience "
-                  f"{args.patience}) and plans with head network at threshold {args.threshold} (Algorithm 1, every "
-                  f"sequence); the top-ranked sequence is replayed through {replay}.\n")
-        md.append(C.md_table(["preset", "change to the thesis network"],
-                             [[p["label"], PRESET_CHANGES.get(pid, "")] for pid, p in pres.items()]))
-        md.append("")
-        sizes = sorted({int(n) for p in pres.values() for n in p["by_size"]})
-        rows = []
-        for p in pres.values():
-            rows.append([p["label"], f"{p['parameters']:,}", _auc(p["seq_auc_macro"]),
-                         *(_auc(_size(p["by_size"], n).get("seq_auc")) for n in sizes), p["step_auc_macro"],
-                         _auc(p["replay_success"]), p["epochs_run"], f"{p['train_seconds']:.0f}"])
-        md.append(C.md_table(["preset", "params", "seq AUC (macro)"] + [f"seq AUC A{n}" for n in sizes]
-                             + ["step AUC (macro)", "top-1 replay", "epochs run", "train s"], rows))
-        if any("†" in str(c) for r in rows for c in r):
-            md.append("\n" + C.perfect_footnote("network"))
-        if pres:
-            best = max(pres.values(), key=lambda p: -1.0 if np.isnan(p["seq_auc_macro"]) else p["seq_auc_macro"])
-            md.append(f"\nHighest complete-sequence AUC (macro): {best['label']}, {best['seq_auc_macro']:.3f}"
-                      + (f"; the thesis network: {pres['thesis']['seq_auc_macro']:.3f}" if "thesis" in pres else "")
-                      + ".\n")
-            fig, ax = plt.subplots(figsize=(7, 0.45 * len(pres) + 1.2))
-            names = [p["label"] for p in pres.values()]
-            y = np.arange(len(names))
-            ax.barh(y - 0.2, [p["seq_auc_macro"] for p in pres.values()], 0.4, label="seq AUC (macro)")
-            ax.barh(y + 0.2, [p["replay_success"] for p in pres.values()], 0.4, label="top-1 replay")
-            ax.set_yticks(y, names, fontsize=8)
-            ax.invert_yaxis()
-            ax.set_xlim(0, 1.05)
-            ax.legend(fontsize=8, loc="lower right")
-            fig.tight_layout()
-            figs["thesis_network.png"] = fig
+        md += _variants_section(args, res["variants"], replay)
+        if res["variants"]["results"]:
+            figs["thesis_network.png"] = _variants_figure(res["variants"]["results"])
     return "\n".join(md), figs
+
+
+def _pe_section(args: Args, pe: dict, replay: str) -> list[str]:
+    """The Markdown of the positional-encoding ablation."""
+    md = [f"### Positional-encoding ablation on A{pe['size']} (thesis Sec. 5.3.3)\n",
+          f"The first {args.pe_max_assemblies} feasible {pe['size']}-part assemblies of `{args.dataset}`, "
+          f"split (seed {args.seed}) into {pe['train']} training / {pe['test']} test assemblies. One "
+          f"{pe['variant']} network per training setting, at most {_n(args.epochs, 'epoch')} (early-stopping "
+          f"patience {args.patience}); the test-only settings change the trained network's inputs at test "
+          f"time. Planner: Algorithm 1 with head network at threshold {args.threshold}, every sequence; the "
+          f"top-ranked sequence is replayed through {replay}.\n"]
+    rows = [[k, _auc(v["seq_auc"]), v["step_auc"], v["p1"], _auc(v["replay_success"]), v["epochs_run"],
+             f"{v['train_seconds']:.0f}"] for k, v in pe["results"].items()]
+    md.append(C.md_table(["encoding", "seq AUC", "step AUC", "P@1", "top-1 replay", "epochs run", "train s"], rows))
+    if any("†" in str(c) for r in rows for c in r):
+        md.append("\n" + C.perfect_footnote("network"))
+    return md
+
+
+def _pe_figure(pe: dict):
+    """Bars of the complete-sequence AUC per positional-encoding setting."""
+    plt = C.plt()
+    fig, ax = plt.subplots(figsize=(7, 3))
+    names = list(pe["results"])
+    ax.bar(range(len(names)), [pe["results"][k]["seq_auc"] for k in names])
+    ax.set_xticks(range(len(names)), names, rotation=30, ha="right", fontsize=8)
+    ax.set_ylabel("complete-sequence AUC")
+    ax.set_title(f"{pe['variant']} network, A{pe['size']}", fontsize=9)
+    ax.set_ylim(0, 1.05)
+    fig.tight_layout()
+    return fig
+
+
+def _variants_section(args: Args, v: dict, replay: str) -> list[str]:
+    """The Markdown of the thesis-network study: what each preset changes, then its results."""
+    pres = v["results"]
+    md = ["\n### The thesis network: which smallest change makes it learn this environment's expert\n",
+          f"One seeded split (seed {args.seed + 1}) of the {v['num_feasible_used']} feasible assemblies "
+          f"used of `{args.dataset}`"
+          + (f" (a seeded subset of at most {args.variant_max_assemblies})" if args.variant_max_assemblies else "")
+          + f": {v['train']} training / {v['test']} test assemblies "
+          f"({', '.join(f'A{n}: {c}' for n, c in v['test_by_size'].items())} in the test set). Each preset "
+          f"is trained once (seed {args.seed}) for at most {_n(args.epochs, 'epoch')} (early-stopping patience "
+          f"{args.patience}) and plans with head network at threshold {args.threshold} (Algorithm 1, every "
+          f"sequence); the top-ranked sequence is replayed through {replay}.\n",
+          C.md_table(["preset", "change to the thesis network"],
+                     [[p["label"], PRESET_CHANGES.get(pid, "")] for pid, p in pres.items()]),
+          ""]
+    sizes = sorted({int(n) for p in pres.values() for n in p["by_size"]})
+    rows = [[p["label"], f"{p['parameters']:,}", _auc(p["seq_auc_macro"]),
+             *(_auc(_size(p["by_size"], n).get("seq_auc")) for n in sizes), p["step_auc_macro"],
+             _auc(p["replay_success"]), p["epochs_run"], f"{p['train_seconds']:.0f}"] for p in pres.values()]
+    md.append(C.md_table(["preset", "params", "seq AUC (macro)"] + [f"seq AUC A{n}" for n in sizes]
+                         + ["step AUC (macro)", "top-1 replay", "epochs run", "train s"], rows))
+    if any("†" in str(c) for r in rows for c in r):
+        md.append("\n" + C.perfect_footnote("network"))
+    if pres:
+        best = max(pres.values(), key=lambda p: -1.0 if np.isnan(p["seq_auc_macro"]) else p["seq_auc_macro"])
+        md.append(f"\nHighest complete-sequence AUC (macro): {best['label']}, {best['seq_auc_macro']:.3f}"
+                  + (f"; the thesis network: {pres['thesis']['seq_auc_macro']:.3f}" if "thesis" in pres else "")
+                  + ".\n")
+    return md
+
+
+def _variants_figure(pres: dict):
+    """Horizontal bars of each preset's complete-sequence AUC and top-1 replay."""
+    plt = C.plt()
+    fig, ax = plt.subplots(figsize=(7, 0.45 * len(pres) + 1.2))
+    names = [p["label"] for p in pres.values()]
+    y = np.arange(len(names))
+    ax.barh(y - 0.2, [p["seq_auc_macro"] for p in pres.values()], 0.4, label="seq AUC (macro)")
+    ax.barh(y + 0.2, [p["replay_success"] for p in pres.values()], 0.4, label="top-1 replay")
+    ax.set_yticks(y, names, fontsize=8)
+    ax.invert_yaxis()
+    ax.set_xlim(0, 1.05)
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    return fig
 
 
 def main(argv=None) -> int:
