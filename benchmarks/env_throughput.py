@@ -110,13 +110,22 @@ def cartpole_steps_per_second(n_steps: int) -> float:
 
 
 def run(args: Args) -> dict:
+    """Every measurement, in this order (one seeded generator feeds them all in turn)."""
     rng = np.random.default_rng(args.seed)
-    checker = PlacementChecker()
-    gen = AssemblyGenerator()
     results: dict = {"args": asdict(args), "cpu_affinity": sorted(os.sched_getaffinity(0))}
-
-    # --- constraint statistics on the default mix
+    gen = AssemblyGenerator()
     mix = [gen.sample(rng) for _ in range(args.mix_assemblies)]
+    results["mix"] = mix_statistics(mix, rng, args.random_episodes)
+    results["table_build_ms"] = table_build_ms(args.table_sizes, args.tables_per_size, rng)
+    results.update(step_and_reset_rates(mix[:200], args.steps, args.resets, rng))
+    return results
+
+
+def mix_statistics(mix: list, rng, random_episodes: int) -> dict:
+    """Constraint statistics of the assemblies ``mix``: masked states, infeasible share, the spread of the
+    number of feasible orders and the masked-random success (``random_episodes`` per feasible assembly), per
+    size; every count of orders up to 7 parts checked against brute force."""
+    checker = PlacementChecker()
     by_size: dict[int, dict[str, list]] = {}
     masked_states = total_states = 0
     brute_checked = 0
@@ -136,9 +145,9 @@ def run(args: Args) -> dict:
             total_states += 1
             masked_states += t.valid_actions(s) != unplaced
         if n_orders:
-            d["mrand"].append(masked_random_success(t, rng, args.random_episodes))
+            d["mrand"].append(masked_random_success(t, rng, random_episodes))
     all_orders = [o for d in by_size.values() for o in d["orders"]]
-    results["mix"] = {
+    return {
         "assemblies": len(mix),
         "brute_force_checked": brute_checked,
         "masked_state_fraction": masked_states / total_states,
@@ -156,43 +165,48 @@ def run(args: Args) -> dict:
         },
     }
 
-    # --- validity-table build time by size
+
+def table_build_ms(sizes, per_size: int, rng) -> dict:
+    """Median and p90 time [ms] to build the validity table of ``per_size`` fresh assemblies of each size."""
     table_ms = {}
-    for n in args.table_sizes:
+    for n in sizes:
         g = AssemblyGenerator(min_parts=n, max_parts=n)
         times = []
-        for _ in range(args.tables_per_size):
+        for _ in range(per_size):
             a = g.sample(rng)
             fresh = PlacementChecker()  # no IK cache carried over from earlier assemblies
             t0 = time.perf_counter()
             fresh.table(a)
             times.append((time.perf_counter() - t0) * 1e3)
         table_ms[n] = {"median": float(np.median(times)), "p90": float(np.percentile(times, 90))}
-    results["table_build_ms"] = table_ms
+    return table_ms
 
-    # --- step and reset rates
-    pool = mix[:200]
+
+def step_and_reset_rates(pool: list, steps: int, resets: int, rng) -> dict:
+    """``step()`` per second on the assemblies ``pool`` (tables cached; raw env, ``gym.make`` wrapped, and
+    CartPole-v1 for scale), ``reset()`` per second with cached tables and with fresh assemblies."""
+    out: dict = {}
     raw = asp_gym.AssemblySeqEnv(assemblies=pool)
     wrapped = gym.make("AssemblySeq-v0", assemblies=pool)
     for e in (raw, wrapped.unwrapped):
         for a in pool:
             e.validity_table(a)  # warm the table cache: steps measure the MDP, not MuJoCo
-    results["steps_per_s_raw"] = steps_per_second(raw, args.steps, rng)
-    results["steps_per_s_wrapped"] = steps_per_second(wrapped, args.steps, rng)
-    results["cartpole_steps_per_s"] = cartpole_steps_per_second(args.steps)
-    results["ratio_to_cartpole_raw"] = results["steps_per_s_raw"] / results["cartpole_steps_per_s"]
-    results["ratio_to_cartpole_wrapped"] = results["steps_per_s_wrapped"] / results["cartpole_steps_per_s"]
+    out["steps_per_s_raw"] = steps_per_second(raw, steps, rng)
+    out["steps_per_s_wrapped"] = steps_per_second(wrapped, steps, rng)
+    out["cartpole_steps_per_s"] = cartpole_steps_per_second(steps)
+    out["ratio_to_cartpole_raw"] = out["steps_per_s_raw"] / out["cartpole_steps_per_s"]
+    out["ratio_to_cartpole_wrapped"] = out["steps_per_s_wrapped"] / out["cartpole_steps_per_s"]
     t0 = time.perf_counter()
-    for i in range(args.resets):
+    for i in range(resets):
         wrapped.reset(seed=i)
-    results["resets_per_s_cached"] = args.resets / (time.perf_counter() - t0)
+    out["resets_per_s_cached"] = resets / (time.perf_counter() - t0)
     fresh_env = gym.make("AssemblySeq-v0")
-    n_fresh = max(20, args.resets // 20)
+    n_fresh = max(20, resets // 20)
     t0 = time.perf_counter()
     for i in range(n_fresh):
         fresh_env.reset(seed=10_000 + i)
-    results["resets_per_s_fresh"] = n_fresh / (time.perf_counter() - t0)
-    return results
+    out["resets_per_s_fresh"] = n_fresh / (time.perf_counter() - t0)
+    return out
 
 
 def to_markdown(r: dict) -> str:
