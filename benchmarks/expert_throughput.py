@@ -104,35 +104,50 @@ def _bf_direct(checker, assembly) -> int:
     return ok
 
 
-def run(args: Args) -> dict:
-    import gymnasium as gym
+def _label(checker, assembly) -> tuple:
+    """``(table, solution, table seconds, search seconds)``: one assembly labelled, both parts timed."""
+    from experts import solve_table
 
-    import asp_gym  # noqa: F401  (registers the env)
+    t0 = time.perf_counter()
+    table = checker.table(assembly)
+    t1 = time.perf_counter()
+    sol = solve_table(table)
+    t2 = time.perf_counter()
+    return table, sol, t1 - t0, t2 - t1
+
+
+def run(args: Args) -> dict:
+    """The three measurements in turn, every assembly drawn from one seeded generator in a fixed order."""
     from asp_gym.generator import AssemblyGenerator
     from asp_gym.sim.checker import PlacementChecker
-    from experts import solve_table
 
     # --- seeding: every assembly comes from this one Generator, in a fixed order
     rng = np.random.default_rng(args.seed)
     checker = PlacementChecker(args.robot)
     gen = AssemblyGenerator(min_parts=1, max_parts=max(args.sizes))
+    _label(checker, gen.generate(3, np.random.default_rng(12345)))  # warm-up (imports, first MuJoCo compile)
+    per_size = _per_size(args, checker, gen, rng)
+    mix = _mix(args, checker, rng)
+    brute = _brute_force(args, checker, gen, rng)
+    big = max(args.sizes)
+    return {
+        "args": dataclasses.asdict(args),
+        "machine": {"python": platform.python_version(), "processor": platform.processor() or platform.machine()},
+        "per_size": per_size,
+        "mix_3_7": mix,
+        "largest_size": {"size": big, "label_ms_max": per_size[big]["label_ms_max"],
+                         "label_ms_median": per_size[big]["label_ms_median"]},
+        "brute_force": brute,
+    }
 
-    def label(assembly):
-        t0 = time.perf_counter()
-        table = checker.table(assembly)
-        t1 = time.perf_counter()
-        sol = solve_table(table)
-        t2 = time.perf_counter()
-        return table, sol, t1 - t0, t2 - t1
 
-    # warm-up (imports, first MuJoCo compile)
-    label(gen.generate(3, np.random.default_rng(12345)))
-
+def _per_size(args: Args, checker, gen, rng) -> dict:
+    """Per size of ``args.sizes``: the labelling rate, its two parts and its spread."""
     per_size = {}
     for n in args.sizes:
         tt, ts, tot, feas, orders = [], [], [], 0, []
         for _ in range(args.per_size):
-            _, sol, a, b = label(gen.generate(n, rng))
+            _, sol, a, b = _label(checker, gen.generate(n, rng))
             tt.append(a)
             ts.append(b)
             tot.append(a + b)
@@ -152,11 +167,17 @@ def run(args: Args) -> dict:
         print(f"size {n:2d}: {per_size[n]['rate_per_s']:7.1f} asm/s  table {per_size[n]['table_ms_mean']:7.2f} ms"
               f"  search {per_size[n]['search_ms_mean']:6.3f} ms  max {per_size[n]['label_ms_max']:7.1f} ms"
               f"  feasible {per_size[n]['feasible_share']:.0%}  max orders {per_size[n]['orders_max']}")
+    return per_size
+
+
+def _mix(args: Args, checker, rng) -> dict:
+    """The labelling rate on the default 3-7 mix."""
+    from asp_gym.generator import AssemblyGenerator
 
     mix_gen = AssemblyGenerator(min_parts=3, max_parts=7)
     tt, ts = [], []
     for _ in range(args.mix):
-        _, _, a, b = label(mix_gen.sample(rng))
+        _, _, a, b = _label(checker, mix_gen.sample(rng))
         tt.append(a)
         ts.append(b)
     mix = {
@@ -169,61 +190,67 @@ def run(args: Args) -> dict:
     }
     print(f"3-7 mix: {mix['rate_per_s']:.1f} asm/s per core (table alone {mix['table_rate_per_s']:.1f}/s, "
           f"search alone {mix['search_rate_per_s']:.0f}/s)")
+    return mix
+
+
+def _brute_force(args: Args, checker, gen, rng) -> dict:
+    """Per size of ``args.bf_sizes``: the exact search against brute-force replay of all N! orders (through
+    the pure core; for the smaller sizes also through the env and with a direct MuJoCo check)."""
+    import gymnasium as gym
+
+    import asp_gym  # noqa: F401  (registers the env)
 
     env = gym.make("AssemblySeq-v0", max_parts=max(args.bf_sizes + args.env_sizes))
     brute = {}
     for n in args.bf_sizes:
-        t_tab, t_search, t_core, t_env, t_direct = [], [], [], [], []
+        times: dict[str, list[float]] = {"table": [], "search": [], "core": [], "env": [], "direct": []}
         for i in range(args.bf_per_size):
             assembly = gen.generate(n, rng)
-            table, sol, a, b = label(assembly)
-            t_tab.append(a)
-            t_search.append(b)
+            table, sol, a, b = _label(checker, assembly)
+            times["table"].append(a)
+            times["search"].append(b)
             t0 = time.perf_counter()
             ok = _bf_core(table)
-            t_core.append(time.perf_counter() - t0)
+            times["core"].append(time.perf_counter() - t0)
             assert ok == sol.num_sequences, "brute force disagrees with the exact search"
             if n in args.env_sizes:
                 env.unwrapped.validity_table(assembly)  # table cached: time the replay only
                 t0 = time.perf_counter()
                 assert _bf_env(env, assembly) == sol.num_sequences
-                t_env.append(time.perf_counter() - t0)
+                times["env"].append(time.perf_counter() - t0)
             if n in args.direct_sizes and i < args.direct_per_size:
                 t0 = time.perf_counter()
                 assert _bf_direct(checker, assembly) == sol.num_sequences
-                t_direct.append(time.perf_counter() - t0)
-        mt, ms, mc = statistics.fmean(t_tab), statistics.fmean(t_search), statistics.fmean(t_core)
-        row = {
-            "assemblies": args.bf_per_size,
-            "orders": int(np.prod(range(1, n + 1))),
-            "search_ms": 1e3 * ms,
-            "bf_core_ms": 1e3 * mc,
-            "speedup_search": mc / ms,
-            "speedup_end_to_end": (mt + mc) / (mt + ms),
-        }
-        if t_env:
-            row["bf_env_ms"] = 1e3 * statistics.fmean(t_env)
-            row["speedup_vs_env"] = statistics.fmean(t_env) / ms
-            row["speedup_vs_env_end_to_end"] = (mt + statistics.fmean(t_env)) / (mt + ms)
-        if t_direct:
-            row["bf_direct_ms"] = 1e3 * statistics.fmean(t_direct)
-            row["speedup_vs_direct_end_to_end"] = statistics.fmean(t_direct) / (mt + ms)
-        brute[n] = row
-        extra = f"  env x{row['speedup_vs_env']:.0f}" if t_env else ""
-        extra += f"  direct MuJoCo x{row['speedup_vs_direct_end_to_end']:.0f}" if t_direct else ""
+                times["direct"].append(time.perf_counter() - t0)
+        brute[n] = row = _bf_row(n, args.bf_per_size, times)
+        extra = f"  env x{row['speedup_vs_env']:.0f}" if times["env"] else ""
+        extra += f"  direct MuJoCo x{row['speedup_vs_direct_end_to_end']:.0f}" if times["direct"] else ""
         print(f"brute force {n}: search {row['search_ms']:.3f} ms vs {row['bf_core_ms']:.2f} ms  "
               f"x{row['speedup_search']:.1f} (end to end x{row['speedup_end_to_end']:.2f}){extra}")
     env.close()
-    big = max(args.sizes)
-    return {
-        "args": dataclasses.asdict(args),
-        "machine": {"python": platform.python_version(), "processor": platform.processor() or platform.machine()},
-        "per_size": per_size,
-        "mix_3_7": mix,
-        "largest_size": {"size": big, "label_ms_max": per_size[big]["label_ms_max"],
-                         "label_ms_median": per_size[big]["label_ms_median"]},
-        "brute_force": brute,
+    return brute
+
+
+def _bf_row(n: int, assemblies: int, times: dict[str, list[float]]) -> dict:
+    """The brute-force comparison of one size from its timings [s] (``table``, ``search``, ``core``, and
+    ``env`` / ``direct`` when measured)."""
+    mt, ms, mc = (statistics.fmean(times[k]) for k in ("table", "search", "core"))
+    row = {
+        "assemblies": assemblies,
+        "orders": int(np.prod(range(1, n + 1))),
+        "search_ms": 1e3 * ms,
+        "bf_core_ms": 1e3 * mc,
+        "speedup_search": mc / ms,
+        "speedup_end_to_end": (mt + mc) / (mt + ms),
     }
+    if times["env"]:
+        row["bf_env_ms"] = 1e3 * statistics.fmean(times["env"])
+        row["speedup_vs_env"] = statistics.fmean(times["env"]) / ms
+        row["speedup_vs_env_end_to_end"] = (mt + statistics.fmean(times["env"])) / (mt + ms)
+    if times["direct"]:
+        row["bf_direct_ms"] = 1e3 * statistics.fmean(times["direct"])
+        row["speedup_vs_direct_end_to_end"] = statistics.fmean(times["direct"]) / (mt + ms)
+    return row
 
 
 def report(res: dict) -> tuple[str, dict]:
