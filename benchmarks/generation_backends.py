@@ -139,9 +139,8 @@ def _driver_cost(args: Args, label: dict, tmp: Path) -> dict:
 
 
 def run(args: Args) -> dict:
+    """Start (or join) a local Ray cluster, time the backends, the Ray overhead and the projection's inputs."""
     import ray
-
-    from experts.ray_backend import map_unordered
 
     tmp = Path(tempfile.mkdtemp(prefix="generation_backends-"))
     try:
@@ -150,48 +149,72 @@ def run(args: Args) -> dict:
         if started:
             ray.init(address="local", num_cpus=args.workers, include_dashboard=False, logging_level="WARNING")
         start_s = time.perf_counter() - t0 if started else None
-        address = ray.get_runtime_context().gcs_address
-
-        def _noop(x: int) -> int:  # (local: sent by value, so the workers need not import this script)
-            return x
-
-        list(map_unordered(_noop, range(2 * args.workers), max_in_flight=args.workers))  # warm the workers
-        t0 = time.perf_counter()
-        list(map_unordered(_noop, range(args.noop_tasks), max_in_flight=args.workers))
-        noop_s = time.perf_counter() - t0
-
-        modes = [("processes", "processes", None), ("ray, running cluster", "ray", address)]
-        if args.own_cluster and started:
-            modes.append(("ray, own cluster per run", "ray", None))
-        sizes = (args.num_small, args.num) if args.num_small else (args.num,)
-        runs: dict[str, dict[int, list[dict]]] = {m[0]: {n: [] for n in sizes} for m in modes}
-        reference: dict[int, dict] = {}
-        for r in range(args.repeats):
-            for n in sizes:
-                for i, (name, backend, addr) in enumerate(modes):
-                    own = backend == "ray" and addr is None
-                    if own:
-                        ray.shutdown()  # one local cluster at a time: ours stops while the run starts its own
-                    path = tmp / f"run-{r}-{n}-{i}"
-                    got = _generate(args, path, n, backend, addr)
-                    if own:
-                        ray.init(address="local", num_cpus=args.workers, include_dashboard=False,
-                                 logging_level="WARNING")
-                        modes[1] = ("ray, running cluster", "ray", ray.get_runtime_context().gcs_address)
-                    shutil.rmtree(path)
-                    digests = got.pop("digests")
-                    got["identical_bytes"] = digests == reference.setdefault(n, digests)
-                    runs[name][n].append(got)
-                    print(f"{name}, {n} assemblies: {n / got['elapsed_s']:.0f} assemblies/s ({got['elapsed_s']:.2f} s, "
-                          f"load {got['load_1min']:.1f})", flush=True)
+        noop_s = _noop_seconds(args)
+        runs = _backend_runs(args, tmp, own_cluster=args.own_cluster and started)
         if started:
             ray.shutdown()
         label = _label_15(args, tmp)
         driver = _driver_cost(args, label, tmp)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+    return {"num": args.num, "shard_size": args.shard_size, "tasks": -(-args.num // args.shard_size),
+            "workers": args.workers, "ray_start_s": start_s, "noop_tasks": args.noop_tasks, "noop_s": noop_s,
+            "overhead_ms_per_task": 1000 * noop_s * args.workers / args.noop_tasks,
+            "runs": runs, "summary": _summary(args, runs), "label_15": label, "driver": driver,
+            "projection": _projection(args, label, driver, noop_s), "load_1min_end": os.getloadavg()[0]}
 
-    n_tasks = -(-args.num // args.shard_size)
+
+def _noop_seconds(args: Args) -> float:
+    """Wall time of ``args.noop_tasks`` no-op tasks through ``map_unordered``, ``args.workers`` in flight (the
+    workers warmed first), on the running Ray cluster."""
+    from experts.ray_backend import map_unordered
+
+    def _noop(x: int) -> int:  # (local: sent by value, so the workers need not import this script)
+        return x
+
+    list(map_unordered(_noop, range(2 * args.workers), max_in_flight=args.workers))  # warm the workers
+    t0 = time.perf_counter()
+    list(map_unordered(_noop, range(args.noop_tasks), max_in_flight=args.workers))
+    return time.perf_counter() - t0
+
+
+def _backend_runs(args: Args, tmp: Path, own_cluster: bool) -> dict[str, dict[int, list[dict]]]:
+    """``{backend: {assemblies: [run, ...]}}``: the generation runs, alternating between the backends
+    (``own_cluster``: also Ray starting a cluster of its own, while the running one is stopped), each
+    run's bytes compared with the first run of its size."""
+    import ray
+
+    address = ray.get_runtime_context().gcs_address
+    modes = [("processes", "processes", None), ("ray, running cluster", "ray", address)]
+    if own_cluster:
+        modes.append(("ray, own cluster per run", "ray", None))
+    sizes = (args.num_small, args.num) if args.num_small else (args.num,)
+    runs: dict[str, dict[int, list[dict]]] = {m[0]: {n: [] for n in sizes} for m in modes}
+    reference: dict[int, dict] = {}
+    for r in range(args.repeats):
+        for n in sizes:
+            for i, (name, backend, addr) in enumerate(modes):
+                own = backend == "ray" and addr is None
+                if own:
+                    ray.shutdown()  # one local cluster at a time: ours stops while the run starts its own
+                path = tmp / f"run-{r}-{n}-{i}"
+                got = _generate(args, path, n, backend, addr)
+                if own:
+                    ray.init(address="local", num_cpus=args.workers, include_dashboard=False,
+                             logging_level="WARNING")
+                    modes[1] = ("ray, running cluster", "ray", ray.get_runtime_context().gcs_address)
+                shutil.rmtree(path)
+                digests = got.pop("digests")
+                got["identical_bytes"] = digests == reference.setdefault(n, digests)
+                runs[name][n].append(got)
+                print(f"{name}, {n} assemblies: {n / got['elapsed_s']:.0f} assemblies/s ({got['elapsed_s']:.2f} s, "
+                      f"load {got['load_1min']:.1f})", flush=True)
+    return runs
+
+
+def _summary(args: Args, runs: dict[str, dict[int, list[dict]]]) -> dict[str, dict]:
+    """Per backend: the median time, the steady-state rate (between the two sizes) and the start-up, and all
+    of these relative to the process backend."""
     summary = {}
     for name, by_n in runs.items():
         big = statistics.median(r["elapsed_s"] for r in by_n[args.num])
@@ -213,6 +236,11 @@ def run(args: Args) -> dict:
         # extra wall time per task and worker slot, in the steady state
         s["extra_s_per_task"] = ((1 / s["steady_assemblies_per_s"] - 1 / base["steady_assemblies_per_s"])
                                  * args.shard_size * args.workers if steady else None)
+    return summary
+
+
+def _projection(args: Args, label: dict, driver: dict, noop_s: float) -> list[dict]:
+    """The projected hours of the ``args.projection_assemblies``-assembly dataset on 1 to 512 free cores."""
     t15 = label["cpu_ms_per_assembly"] / 1000  # per core of its own (wall time here depends on the load)
     proj = []
     for cores in (1, 2, 8, 32, 128, 512):
@@ -222,11 +250,7 @@ def run(args: Args) -> dict:
         driver_h = driver["shards"] * driver["ms_per_shard_mean"] / 1000 / 3600
         proj.append({"cores": cores, "compute_h": compute_h, "ray_overhead_h": overhead_h,
                      "driver_serial_h": driver_h, "hours": max(compute_h + overhead_h, driver_h)})
-    return {"num": args.num, "shard_size": args.shard_size, "tasks": n_tasks, "workers": args.workers,
-            "ray_start_s": start_s, "noop_tasks": args.noop_tasks, "noop_s": noop_s,
-            "overhead_ms_per_task": 1000 * noop_s * args.workers / args.noop_tasks,
-            "runs": runs, "summary": summary, "label_15": label, "driver": driver, "projection": proj,
-            "load_1min_end": os.getloadavg()[0]}
+    return proj
 
 
 def _range(runs: list[dict]) -> list[float]:
