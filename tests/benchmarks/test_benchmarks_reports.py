@@ -25,18 +25,20 @@ def _markdown(script: str, stored: dict) -> str:
     module = importlib.import_module(f"benchmarks.{script}")
     if script in ("env_throughput", "episode_throughput"):
         return module.to_markdown(stored)
-    if script in ("expert_throughput", "explain_agreement"):
+    out = module.report(stored) if script in ("expert_throughput", "explain_agreement") else \
+        module.report(_args(module, stored), stored)
+    if isinstance(out, tuple):  # (Markdown, figures)
         import matplotlib.pyplot as plt
 
-        md, figures = module.report(stored)
+        md, figures = out
         for fig in figures.values():
             plt.close(fig)
         return md
-    return module.report(_args(module, stored), stored)
+    return out
 
 
 @pytest.mark.parametrize("name", ["env_throughput", "episode_throughput", "expert_throughput", "explain_agreement",
-                                  "generation_backends", "bc_vs_rl", "bc_vs_rl_long"])
+                                  "generation_backends", "bc_vs_rl", "bc_vs_rl_long", "ablations"])
 def test_report_of_the_committed_result_is_the_committed_markdown(name, monkeypatch):
     monkeypatch.syspath_prepend(str(ROOT))
     stored = json.loads((RESULTS / f"{name}.json").read_text())
