@@ -19,6 +19,7 @@ LABELS = {
     "ppo_graph": "PPO + graph", "dqn_graph": "DQN + graph", "maskable_ppo_mlp": "MaskablePPO + MLP",
     "ppo_mlp": "PPO + MLP", "dqn_mlp": "DQN + MLP",
 }
+"""Job name -> the agent's name in the tables and plots (BC rows are named by their demonstrations)."""
 
 
 def _pct(x) -> str:
@@ -39,6 +40,8 @@ def _bc_reference(jobs: dict) -> tuple[str, dict] | None:
 
 
 def report(args: Args, res: dict) -> str:
+    """The Markdown of a result: the held-out set, success of every agent overall and per size, BC against the
+    number of demonstrations, and the natural-mix section when its jobs ran."""
     jobs = res["jobs"]
     sizes = sorted(int(n) for n in res["test_by_size"])
     ref = _bc_reference(jobs)
@@ -160,6 +163,8 @@ def _natural_section(args: Args, jobs: dict) -> list[str]:
 
 
 def figures(res: dict) -> dict:
+    """The figures of a result by file suffix: the RL learning curves, BC against the number of
+    demonstrations (with two or more BC sizes), the natural-mix curves."""
     plt = C.plt()
     jobs = res["jobs"]
     out = {}
