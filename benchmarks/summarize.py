@@ -273,7 +273,7 @@ def benchmarks_section() -> str:
         body = re.sub(r"^Command: `.*?`\s*", "", body)
         body = re.sub(r"^## [^\n]*\n", "", body.lstrip(), count=1)  # the section heading replaces the file's own
         body = re.sub(r"^(#+) ", lambda m: "#" * (len(m.group(1)) + 1) + " ", body, flags=re.M)  # nest headings
-        out += [f"### {heading}", "", f"Script `benchmarks/{res.get('benchmark_script', _script(name))}`; "
+        out += [f"### {heading}", "", f"Script `benchmarks/{_script(res, name)}`; "
                 f"result files `benchmarks/results/{name}.json` / `.md`.", "", "```bash",
                 res.get("command") or "", "```", "", body.strip(), ""]
         for png in sorted(RESULTS.glob(f"{name}_*.png")):
@@ -282,11 +282,14 @@ def benchmarks_section() -> str:
     return "\n".join(out)
 
 
-def _script(name: str) -> str:
-    for script in sorted((ROOT / "benchmarks").glob("*.py")):
-        if name == script.stem or name.startswith(script.stem + "_"):
-            return script.name
-    return f"{name}.py"
+def _script(res: dict, name: str) -> str:
+    """The file of the script that wrote result ``name``: the module its command runs
+    (``.venv/bin/python -m benchmarks.feasibility_binary ...`` -> ``feasibility_binary.py``)."""
+    words = (res.get("command") or "").split()
+    if len(words) > 2 and words[1] == "-m" and words[2].startswith("benchmarks."):
+        return words[2].split(".", 1)[1].replace(".", "/") + ".py"
+    raise SystemExit(f"benchmarks/results/{name}.json: its command {res.get('command')!r} names no benchmarks "
+                     "module; rerun the script that wrote it")
 
 
 def _figure_owner(png: str) -> str:

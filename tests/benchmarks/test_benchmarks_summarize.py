@@ -31,3 +31,12 @@ def test_every_result_file_names_its_command_and_links_resolve():
         for link in re.findall(r"\]\(((?:benchmarks/)?results/[^)]+)\)", readme.read_text()):
             target = (readme.parent / link).resolve()
             assert target.is_file(), f"{readme}: broken link {link}"
+
+
+def test_each_section_names_the_script_that_wrote_its_result():
+    text = (ROOT / "benchmarks" / "README.md").read_text()
+    pairs = re.findall(r"Script `benchmarks/([\w/]+\.py)`; result files `benchmarks/results/(\w+)\.json`", text)
+    assert len(pairs) >= 10 and ("feasibility_binary.py", "feasibility_binary") in pairs
+    for script, name in pairs:
+        module = json.loads((ROOT / "benchmarks" / "results" / f"{name}.json").read_text())["command"].split()[2]
+        assert script == module.removeprefix("benchmarks.").replace(".", "/") + ".py", name
