@@ -197,16 +197,25 @@ def read_json(path: str | Path) -> Any | None:
         raise SystemExit(f"{path}: not valid JSON ({e}); delete it to recompute") from None
 
 
+def job_key(key: dict) -> dict:
+    """A job's cache key as stored: ``key`` with the library's code version
+    (:func:`benchmarks.code_version.code_version`), JSON-plain, so a result of older code is not reused."""
+    from benchmarks.code_version import code_version
+
+    return as_plain({**key, "code": code_version()})
+
+
 def cached_job(args, name: str, key: dict, fn) -> Any | None:
     """Result of job ``name`` of a benchmark: reused from ``<args.out>/jobs/<name>.json`` when it was stored
-    with the same ``key``, else computed by ``fn()`` and stored atomically.
+    with the same ``key`` (and the same library code, :func:`job_key`), else computed by ``fn()`` and stored
+    atomically.
 
     ``args.only`` (comma list of job names; empty = all) and ``args.report_only`` select what this process
     computes, so two single-threaded processes can share a benchmark's jobs on 2 cores; a job that is
     neither stored nor selected gives None.
     """
     path = Path(args.out) / "jobs" / f"{name}.json"
-    plain_key = as_plain(key)
+    plain_key = job_key(key)
     stored = read_json(path)
     if stored is not None and stored.get("key") == plain_key:
         print(f"{name}: reusing {path}", flush=True)

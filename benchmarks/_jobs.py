@@ -161,7 +161,7 @@ def cached_jobs(args, jobs: Sequence[Job]) -> dict[str, Any | None]:
     selected = [x.strip() for x in getattr(args, "only", "").split(",") if x.strip()]
     for j in jobs:  # the reuse and selection rules of _common.cached_job
         path = Path(args.out) / "jobs" / f"{j.name}.json"
-        keys[j.name] = C.as_plain(j.key)
+        keys[j.name] = C.job_key(j.key)
         stored = C.read_json(path)
         if stored is not None and stored.get("key") == keys[j.name]:
             print(f"{j.name}: reusing {path}", flush=True)

@@ -135,7 +135,7 @@ def _fold_key(args: Args, i: int) -> dict:
     if stored is not None:
         st = stored.stat()
         key["checkpoint"] = {"path": str(stored), "size": st.st_size, "mtime_ns": st.st_mtime_ns}
-    return C.as_plain(key)
+    return C.job_key(key)
 
 
 def _split_key(args: Args, i: int) -> dict:
