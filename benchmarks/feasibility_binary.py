@@ -66,7 +66,7 @@ VARIANTS = ("natural", "natural, thesis epochs", "natural, infeasible x K", "bal
 
 
 def _job(variant: str, size: int, train: list, tests: list, args: Args) -> dict:
-    from agents import BCPolicy, TrainConfig, fit_feasibility, network_config, train_bc
+    from agents import TrainConfig, fit_feasibility, network_config, train_bc
     from agents.metrics import roc_auc, roc_auc_per_kind
     from experts import infeasibility_kinds
 
@@ -78,7 +78,7 @@ def _job(variant: str, size: int, train: list, tests: list, args: Args) -> dict:
     tc = TrainConfig(epochs=epochs, seed=args.seed, binary=True, num_threads=args.threads, progress=False)
     pol = train_bc(recs, network=network_config("relational"), train=tc, validity=False)
     train_seconds = time.perf_counter() - t0
-    scorer = fit_feasibility(train, method="set_size", binary=True, policy=BCPolicy(pol.model, robot=pol.robot),
+    scorer = fit_feasibility(train, method="set_size", binary=True, policy=pol,
                              seed=args.seed, num_threads=args.threads)
     s = scorer.scores([r.assembly for r in tests])
     y = np.array([int(r.feasible) for r in tests])
@@ -120,6 +120,12 @@ def main(argv=None) -> int:
             if per[v] is not None:
                 print(f"A{n} {v:26s} ROC AUC {per[v]['roc_auc']:.3f}", flush=True)
         results["by_size"][str(n)] = per
+    C.write_outputs(name, args, results, markdown(results, args), None, command)
+    return 0
+
+
+def markdown(results: dict, args: Args) -> str:
+    """The Markdown of a result (rebuilt from the result file alone)."""
     kinds = sorted({k for per in results["by_size"].values() for r in per.values() if r
                     for k in r["roc_auc_by_kind"]})
     rows = []
@@ -130,7 +136,7 @@ def main(argv=None) -> int:
                 continue
             rows.append([n, v.replace("K", str(args.repeat)), f"{r['train_infeasible']} of {r['train_assemblies']}",
                          r["epochs"], C.fmt(r["roc_auc"]), *[C.fmt(r["roc_auc_by_kind"].get(k)) for k in kinds]])
-    md = "\n".join([
+    return "\n".join([
         "## The binary set-size baseline under other training choices", "",
         f"`set_size[binary, relational]` (thesis Table 5.2: 0.96 on A5, 0.98 on A6 with the thesis's network on its "
         f"simulator); in-size balanced test sets of {args.per_class} feasible + {args.per_class} infeasible "
@@ -138,8 +144,6 @@ def main(argv=None) -> int:
         "assemblies of one kind (`experts.explain_infeasible`).", "",
         C.md_table(["parts", "training data", "infeasible in training", "epochs", "ROC AUC",
                     *[f"ROC AUC, {k.replace('_', ' ')}" for k in kinds]], rows), ""])
-    C.write_outputs(name, args, results, md, None, command)
-    return 0
 
 
 if __name__ == "__main__":
