@@ -18,6 +18,10 @@ Feasibility prediction
     * ROC AUC (:func:`roc_auc`; feasible = positive), overall or against each kind of infeasibility
       separately (:func:`roc_auc_per_kind`).
 
+Validity prediction
+    * the error of predicted validity tables against the simulator's, per fact and per state
+      (:func:`validity_table_errors`).
+
 ``retrieved`` arguments accept items with ``.sequence`` and ``.score`` (a
 :class:`~agents.search.PlannedSequence`) or ``(sequence, score)`` pairs.
 """
@@ -38,6 +42,7 @@ __all__ = [
     "precision_at_k",
     "roc_auc",
     "roc_auc_per_kind",
+    "validity_table_errors",
     "SequenceMetrics",
     "sequence_metrics",
     "SizeReport",
@@ -298,6 +303,42 @@ def _pooled_curve(scores: np.ndarray, hits: np.ndarray, total_rel: int):
     prec = cum[last] / (last + 1.0)
     rec = cum[last] / total_rel
     return prec, rec, float(np.sum(np.diff(np.r_[0.0, rec]) * prec))
+
+
+def validity_table_errors(pairs: Iterable[tuple], max_state_parts: int = 12) -> dict[str, float]:
+    """Errors of predicted validity tables (e.g. a learned validity model's
+    :meth:`~agents.validity_model.ValidityModel.predict_table`) against the simulator's.
+
+    * per fact: the reachability of each grasp-variant slot of the prediction (a slot the true table lacks
+      counts as wrong when predicted reachable), and, for each truly reachable variant, whether each other
+      part blocks it;
+    * per state: the valid-action sets of every state of every assembly of at most ``max_state_parts``
+      parts (every part in every state).
+
+    :param pairs: ``(predicted, true)`` :class:`~asp_gym.core.ValidityTable` pairs, one per assembly; the
+        prediction has at least the true table's variant slots.
+    :param max_state_parts: largest assembly whose ``2**N`` states are compared.
+    :returns: ``{"fact_error": ..., "state_error": ...}``, each a share in [0, 1] (0 when nothing was compared).
+    """
+    fact_wrong = fact_total = state_wrong = state_total = 0
+    for pred, truth in pairs:
+        n, kt = truth.reachable.shape
+        reach_t = np.asarray(truth.reachable, bool)
+        reach_p = np.asarray(pred.reachable, bool)
+        fact_wrong += int((reach_p[:, :kt] != reach_t).sum() + reach_p[:, kt:].sum())
+        fact_total += int(reach_p.size)
+        bits = np.arange(n, dtype=np.int64)
+        bt = (np.asarray(truth.blocked_by, np.int64)[:, :, None] >> bits) & 1
+        bp = (np.asarray(pred.blocked_by, np.int64)[:, :kt, None] >> bits) & 1
+        mask = reach_t[:, :, None] & ~np.eye(n, dtype=bool)[:, None, :]  # blocking matters for reachable variants
+        fact_wrong += int((bt != bp)[mask].sum())
+        fact_total += int(mask.sum())
+        if n <= max_state_parts:
+            states = np.arange(1 << n)
+            t = truth.valid_action_masks(states)
+            state_wrong += int((pred.valid_action_masks(states) != t).sum())
+            state_total += t.size
+    return {"fact_error": fact_wrong / max(fact_total, 1), "state_error": state_wrong / max(state_total, 1)}
 
 
 def mean_std(values: Iterable[float | None]) -> tuple[float, float]:

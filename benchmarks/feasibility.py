@@ -178,9 +178,9 @@ def main(argv=None) -> int:
         results["by_train_size"][str(size)] = {s: _scorer_result(args, data, s, size, tests, vals[size])
                                                for s in scorers}
         if args.tsne and size == args.train_sizes[0]:
-            results["tsne"] = C.cached_job(args, f"tsne_train{size}", {"size": size, "seed": args.seed,
-                                                                      "per_class": args.per_class},
-                                           lambda data=data: _tsne(data, tests, args.seed))
+            key = {"size": size, "seed": args.seed, "per_class": args.per_class, "max_train": args.max_train,
+                   "bc_epochs": args.bc_epochs, **_datasets(args)}
+            results["tsne"] = C.cached_job(args, f"tsne_train{size}", key, lambda data=data: _tsne(data, tests, args.seed))
     if _split_names(args.wrapper_scorers):
         results["wrapper"] = _wrapper_part(args, train_all)
     results["wall_seconds"] = time.perf_counter() - t_start
@@ -212,6 +212,11 @@ def _load_sets(args: Args) -> tuple[list, dict[int, list], dict[int, list]]:
     return train_all, tests, vals
 
 
+def _datasets(args: Args) -> dict:
+    """The datasets a scorer's evaluation reads (part of its job key)."""
+    return {"train_dataset": args.train_dataset, "test_datasets": list(args.test_datasets)}
+
+
 def _training_set(args: Args, train_all, lo: int, hi: int, cap: int) -> TrainingSet:
     """The first ``cap`` records of ``lo``-``hi`` parts of the training dataset, with their model cache."""
     recs = [r for r in train_all if lo <= r.num_parts <= hi][:cap]
@@ -224,7 +229,7 @@ def _scorer_result(args: Args, data: TrainingSet, s: str, size: int, tests: dict
     ``--only`` leaves it to another process)."""
     key = {"scorer": s, "train_size": size, "max_train": args.max_train, "per_class": args.per_class,
            "val_per_class": args.val_per_class, "bc_epochs": args.bc_epochs, "seed": args.seed,
-           "validity_min_steps": args.validity_min_steps, "flow_epochs": args.flow_epochs}
+           "validity_min_steps": args.validity_min_steps, "flow_epochs": args.flow_epochs, **_datasets(args)}
 
     def job():
         t0 = time.perf_counter()
@@ -277,7 +282,8 @@ def _wrapper_part(args: Args, train_all) -> dict:
     for s in _split_names(args.wrapper_scorers):
         key = {"scorer": s, "max_train": args.wrapper_max_train, "natural_max": args.natural_max,
                "bc_epochs": args.bc_epochs, "seed": args.seed, "validity_min_steps": args.validity_min_steps,
-               "flow_epochs": args.flow_epochs}
+               "flow_epochs": args.flow_epochs, "train_dataset": args.train_dataset,
+               "natural_dataset": args.natural_dataset}
         out["by_scorer"][s] = C.cached_job(args, f"wrapper_{_slug(s)}", key,
                                            lambda s=s: wrapper_run(data.scorer(s), natural, args.seed))
         w = out["by_scorer"][s]

@@ -123,3 +123,20 @@ def test_aggregate_by_size():
     assert rep.p_at_k[1] == pytest.approx(1.0)
     assert rep.p_at_k[2] == pytest.approx(1.0) and rep.p_at_k_count[2] == 1
     assert rep.top1_hit_rate == 1.0
+
+
+def test_validity_table_errors_of_a_hand_built_pair():
+    from asp_gym.core import ValidityTable
+
+    def table(reachable, blocked_by):
+        return ValidityTable(np.array(reachable, bool), np.array(blocked_by, np.int64), np.array([0b10, 0b01]),
+                             np.array([True, True]))
+
+    truth = table([[True], [True]], [[0b10], [0]])  # part 0's one grasp is blocked once part 1 is placed
+    pred = table([[True, True], [True, False]], [[0, 0], [0, 0]])  # an extra reachable slot, no blocking
+    # facts: 4 reachability slots (the extra reachable one wrong) + 2 blocking facts (part 1 blocking part 0 missed)
+    # states: 4 states x 2 parts, wrong only for part 0 once part 1 is placed (predicted valid)
+    assert M.validity_table_errors([(pred, truth)]) == {"fact_error": 2 / 6, "state_error": 1 / 8}
+    assert M.validity_table_errors([(truth, truth)] * 3) == {"fact_error": 0.0, "state_error": 0.0}
+    assert M.validity_table_errors([(pred, truth)], max_state_parts=1) == {"fact_error": 2 / 6, "state_error": 0.0}
+    assert M.validity_table_errors([]) == {"fact_error": 0.0, "state_error": 0.0}
