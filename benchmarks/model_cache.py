@@ -30,7 +30,7 @@ def cached_file(out: str | Path, name: str, key: dict, make: Callable[[Path], T]
     written after the file, so a killed run leaves no record of a file it did not finish.
 
     :param out: the benchmark's ``--out`` directory.
-    :param name: the file's name without suffix (letters, digits, ``_``, ``-``, ``.``, ``[``, ``]``, ``+``).
+    :param name: the file's path under ``<out>/models/``, without suffix (e.g. ``train5/relational``).
     :param key: the settings the file depends on (JSON-able).
     :param make: builds the object, writes it to the given path and returns it.
     :param load: reads the file.
