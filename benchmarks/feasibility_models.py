@@ -131,10 +131,12 @@ class TrainingSet:
 
     def models_for(self, changes: dict) -> GivenModels:
         """What the scorer of ``changes`` (:func:`parse_scorer`) needs: the network and/or the validity model."""
-        m, inp = changes["method"], changes.get("input")
-        vm = self.validity() if m == "validity" or inp == "validity" else None
-        if m == "set_size" or inp == "latent":
-            pol = self.network(changes.get("network", "relational"), bool(changes.get("binary", False)))
+        from agents.feasibility import FeasibilityConfig
+
+        cfg = FeasibilityConfig(**changes)
+        vm = self.validity() if cfg.uses_validity_model else None
+        if cfg.uses_network:
+            pol = self.network(cfg.network, cfg.binary)
             return GivenModels(pol.model, vm, pol.robot)
         return GivenModels(None, vm, vm.robot)
 

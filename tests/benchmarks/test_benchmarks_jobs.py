@@ -26,7 +26,8 @@ def bench():
 
     with pytest.MonkeyPatch.context() as mp:
         mp.syspath_prepend(str(ROOT))
-        yield {name: importlib.import_module(f"benchmarks.{name}") for name in ("_common", "_jobs", "sequence_prediction")}
+        names = ("_common", "_jobs", "sequence_prediction", "code_version")
+        yield {name: importlib.import_module(f"benchmarks.{name}") for name in names}
 
 
 def _without_timings(x):
@@ -81,7 +82,8 @@ def test_jobs_run_concurrently_and_results_are_stored_by_the_driver(bench, ray_c
     assert got["meet_1"]["value"] == 0.25 and got["meet_1"]["arr"] == [0, 1, 2]  # plain JSON, as cached_job
     for i in (0, 1):
         stored = json.loads((tmp_path / "out" / "jobs" / f"meet_{i}.json").read_text())
-        assert stored == {"key": {"i": i}, "result": got[f"meet_{i}"]}
+        assert stored == {"key": C.job_key({"i": i}), "result": got[f"meet_{i}"]}  # with the code version
+        assert stored["key"]["code"] == bench["code_version"].code_version()
 
     def must_not_run():
         raise AssertionError("a stored job was recomputed")
