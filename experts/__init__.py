@@ -2,7 +2,8 @@
 
 * :mod:`experts.search` -- :func:`solve` / :func:`solve_table` -> :class:`Solution`: exact search over the
   placement states of an assembly (feasibility, expert actions of every state, exact order counts, lazy
-  enumeration, uniform sampling, failure states);
+  enumeration, uniform sampling, failure states); :func:`solve` reuses one MuJoCo checker per robot
+  and process (:mod:`experts.checker_cache`);
 * :mod:`experts.brute_force` -- :func:`brute_force_replay` / :func:`brute_force_sequences`: reference
   answers from replaying all N! orders (for tests and benchmarks);
 * :mod:`experts.explain` -- :func:`explain_infeasible` -> :class:`InfeasibilityExplanation`: why an

@@ -420,11 +420,11 @@ def solve(assembly: Assembly, robot=None, *, checker=None) -> Solution:
     :param assembly: the assembly.
     :param robot: robot name or :class:`~asp_gym.sim.robot.RobotSpec` (None: ``"iiwa7"``); ignored when
         ``checker`` is given.
-    :param checker: a :class:`~asp_gym.sim.checker.PlacementChecker` to reuse (keeps its IK cache warm
-        when labelling many assemblies).
+    :param checker: a :class:`~asp_gym.sim.checker.PlacementChecker` to use (None: this process's checker
+        of ``robot``, built on first use and reused, :data:`experts.checker_cache.CHECKERS`).
     """
     if checker is None:
-        from asp_gym.sim.checker import PlacementChecker
+        from experts.checker_cache import CHECKERS
 
-        checker = PlacementChecker(robot)
+        checker = CHECKERS.get(robot)
     return solve_table(checker.table(assembly))

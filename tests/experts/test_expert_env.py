@@ -38,7 +38,7 @@ def find_assembly(n, feasible, seed=0):
 @given(st.integers(3, 6), st.integers(0, 2**32 - 1))
 def test_expert_equals_brute_force_env_replay(n, seed):
     assembly = AssemblyGenerator(min_parts=3, max_parts=6).generate(n, np.random.default_rng(seed))
-    sol = solve(assembly)  # its own checker: independent of the env's table cache
+    sol = solve(assembly)  # the process's cached checker (experts.checker_cache), not the env's
     env = make_env(assembly)
     ok = successful_orders(env, assembly)
     env.close()

@@ -1,0 +1,57 @@
+"""One MuJoCo placement checker per robot and process, reused by :func:`experts.solve`.
+
+Building a :class:`~asp_gym.sim.checker.PlacementChecker` compiles the robot and the scene template and
+starts with an empty IK cache; :func:`experts.solve` used to build one per call, which made it about three
+times slower than labelling with one reused checker (78 against 235 assemblies/s on the 3-7 mix). A checker
+is a deterministic function of its robot (every trajectory is fixed per part pose and grasp variant; the
+caches inside it only save work), so reusing one changes no label.
+
+The cache is keyed by the :class:`~asp_gym.sim.robot.RobotSpec` (a frozen dataclass: two equal specs share
+a checker) and holds at most one checker per distinct spec for the life of the process, each with its
+default IK cache bound (``ik_cache_size`` trajectories). It is not thread-safe: threads that label in
+parallel pass their own ``checker=`` to :func:`experts.solve`. Forked workers inherit a copy. An MJCF file
+that changes on disk after its checker was built is not re-read; :meth:`CheckerCache.clear` (tests do)
+drops every checker.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from asp_gym.sim.robot import RobotSpec, get_robot
+
+if TYPE_CHECKING:  # pragma: no cover
+    from asp_gym.sim.checker import PlacementChecker
+
+__all__ = ["CheckerCache", "CHECKERS"]
+
+
+class CheckerCache:
+    """Default-configured :class:`~asp_gym.sim.checker.PlacementChecker` s, one per robot spec."""
+
+    def __init__(self) -> None:
+        self._checkers: dict[RobotSpec, PlacementChecker] = {}
+
+    def get(self, robot: RobotSpec | str | None = None) -> PlacementChecker:
+        """The checker of ``robot`` (a spec or registered name; None: ``"iiwa7"``), built on first use.
+
+        :raises InvalidRobotError: for an unknown robot name.
+        """
+        spec = get_robot(robot)
+        checker = self._checkers.get(spec)
+        if checker is None:
+            from asp_gym.sim.checker import PlacementChecker
+
+            checker = self._checkers[spec] = PlacementChecker(spec)
+        return checker
+
+    def clear(self) -> None:
+        """Drop every cached checker (the next :meth:`get` builds a new one)."""
+        self._checkers.clear()
+
+    def __len__(self) -> int:
+        return len(self._checkers)
+
+
+CHECKERS = CheckerCache()
+"""The process's cache, used by :func:`experts.solve` when no ``checker`` is passed."""
