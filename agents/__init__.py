@@ -45,8 +45,9 @@ Ctrl-C handling before the heavy modules load (:mod:`agents.cli`).
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from agents._lazy import lazy_exports
 
 if TYPE_CHECKING:  # the static view of the lazy names below
     from agents.bc_policy import BCPolicy, RobotMismatchError
@@ -107,7 +108,7 @@ __all__ = [
     "RobotMismatchError",
 ]
 
-# name -> module that defines it; :func:`__getattr__` imports the module on first use
+# name -> module that defines it; the module is imported on first use (agents/_lazy.py)
 _EXPORTS = {
     "train_bc": "agents.train",
     "TrainConfig": "agents.train_config",
@@ -140,19 +141,4 @@ _EXPORTS = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    module = _EXPORTS.get(name)
-    if module is None:
-        try:  # a subpackage or module of agents (agents.metrics, agents.rl, ...)
-            return importlib.import_module(f"agents.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name != f"agents.{name}":
-                raise
-        raise AttributeError(f"module 'agents' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals(), submodules=True)

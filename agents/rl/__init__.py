@@ -24,8 +24,9 @@ Geometric or stable-baselines3.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from agents._lazy import lazy_exports
 
 if TYPE_CHECKING:  # the static view of the lazy names below
     from agents.rl.config import ALGOS, EXTRACTORS, RL_NETWORKS, VEC_ENVS, RLConfig
@@ -61,7 +62,7 @@ __all__ = [
     "make_vec_env",
 ]
 
-# name -> module that defines it; :func:`__getattr__` imports the module on first use
+# name -> module that defines it; the module is imported on first use (agents/_lazy.py)
 _EXPORTS = {
     "RLConfig": "agents.rl.config",
     "ALGOS": "agents.rl.config",
@@ -83,14 +84,4 @@ _EXPORTS = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'agents.rl' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())
