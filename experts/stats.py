@@ -127,101 +127,113 @@ def compute_stats(ds: Dataset, *, labels: bool = True) -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------------------------------- plots
+_COLORS = {"feasible": "tab:blue", "infeasible": "tab:red"}
+
+
+def _panel_sizes(ax, pr: dict[str, Any], all_sizes: list[int]) -> None:
+    sizes, feas = pr["sizes"], pr["feasible"]
+    x = np.arange(len(all_sizes))
+    nf = [int(((sizes == n) & feas).sum()) for n in all_sizes]
+    ni = [int(((sizes == n) & ~feas).sum()) for n in all_sizes]
+    ax.bar(x - 0.2, nf, 0.4, label="feasible", color=_COLORS["feasible"])
+    ax.bar(x + 0.2, ni, 0.4, label="infeasible", color=_COLORS["infeasible"])
+    ax.set_xticks(x, [str(n) for n in all_sizes])
+    ax.set_xlabel("parts per assembly")
+    ax.set_ylabel("assemblies")
+    ax.set_title("(a) parts per assembly")
+    ax.legend()
+
+
+def _panel_type_mix(ax, pr: dict[str, Any], all_sizes: list[int]) -> None:
+    tc = pr["type_counts"][pr["feasible"]]
+    kmax = int(tc.max()) if tc.size else 0
+    x = np.arange(kmax + 1)
+    w = 0.8 / len(PartType)
+    for j, t in enumerate(PartType):
+        counts = np.bincount(tc[:, j], minlength=kmax + 1) if tc.size else np.zeros(kmax + 1)
+        ax.bar(x + (j - 1) * w, counts, w, label=_TYPE_NAMES[t])
+    ax.set_xticks(x)
+    ax.set_xlabel("parts of the type in the assembly")
+    ax.set_ylabel("feasible assemblies")
+    ax.set_title("(b) part-type mix (feasible)")
+    ax.legend()
+
+
+def _box(ax, groups, labels) -> None:
+    nonempty = [(g, lab) for g, lab in zip(groups, labels, strict=True) if len(g)]
+    if nonempty:
+        ax.boxplot([g for g, _ in nonempty], tick_labels=[lab for _, lab in nonempty])
+
+
+def _panel_orders(ax, pr: dict[str, Any], all_sizes: list[int]) -> None:
+    sizes, feas, orders = pr["sizes"], pr["feasible"], pr["orders"]
+    groups = [np.array([float(o) for o, s, f in zip(orders, sizes, feas, strict=True) if s == n and f])
+              for n in all_sizes]
+    _box(ax, groups, [str(n) for n in all_sizes])
+    ax.set_yscale("log")
+    ax.set_xlabel("parts per assembly")
+    ax.set_ylabel("feasible orders per assembly")
+    ax.set_title("(c) ground-truth sequences by size")
+
+
+def _panel_max_distance(ax, pr: dict[str, Any], all_sizes: list[int]) -> None:
+    d = pr["max_distance_cm"]
+    groups = [d[(pr["sizes"] == n) & ~np.isnan(d)] for n in all_sizes]
+    _box(ax, groups, [str(n) for n in all_sizes])
+    ax.set_xlabel("parts per assembly")
+    ax.set_ylabel("max surface distance [cm]")
+    ax.set_title("(d) maximal surface distance")
+
+
+def _panel_min_distance(ax, pr: dict[str, Any], all_sizes: list[int]) -> None:
+    # share of each class's assemblies per value (the distances sit on a 1 mm grid, few distinct values)
+    d, feas = pr["min_nonzero_distance_cm"], pr["feasible"]
+    groups = {"feasible": d[feas & ~np.isnan(d)], "infeasible": d[~feas & ~np.isnan(d)]}
+    vals = np.unique(np.round(np.concatenate(list(groups.values())), 1))
+    if vals.size and vals.size <= 20:
+        x = np.arange(vals.size)
+        for off, (cls, g) in zip((-0.2, 0.2), groups.items(), strict=True):
+            share = [(np.round(g, 1) == v).mean() if g.size else 0.0 for v in vals]
+            ax.bar(x + off, share, 0.4, label=cls, color=_COLORS[cls])
+        ax.set_xticks(x, [_fmt(float(v)) for v in vals])
+    elif vals.size:
+        bins = np.histogram_bin_edges(np.concatenate(list(groups.values())), bins=20)
+        for cls, g in groups.items():
+            if g.size:
+                ax.hist(g, bins=bins, weights=np.full(g.size, 1.0 / g.size), histtype="step", label=cls,
+                        color=_COLORS[cls])
+    ax.set_xlabel("min non-zero surface distance [cm]")
+    ax.set_ylabel("share of the class's assemblies")
+    ax.legend()
+    ax.set_title("(e) minimal distance vs feasibility")
+
+
+_PANELS = (("parts_per_assembly.png", _panel_sizes), ("part_type_mix.png", _panel_type_mix),
+           ("orders_by_size.png", _panel_orders), ("max_distance_by_size.png", _panel_max_distance),
+           ("min_distance_vs_feasibility.png", _panel_min_distance))
+"""The thesis's Fig. 5.2 panels (a)-(e): file name, function drawing it on one axis."""
+
+
 def _plot_panels(st: dict[str, Any], out: Path) -> list[str]:
+    """Each panel of :data:`_PANELS` as its own PNG in ``out``, then all five side by side (``fig5_2.png``);
+    returns the file names."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     pr = st["_per_record"]
-    sizes, feas = pr["sizes"], pr["feasible"]
-    all_sizes = sorted(set(sizes.tolist()))
-    colors = {"feasible": "tab:blue", "infeasible": "tab:red"}
-
-    def panel_a(ax):
-        x = np.arange(len(all_sizes))
-        nf = [int(((sizes == n) & feas).sum()) for n in all_sizes]
-        ni = [int(((sizes == n) & ~feas).sum()) for n in all_sizes]
-        ax.bar(x - 0.2, nf, 0.4, label="feasible", color=colors["feasible"])
-        ax.bar(x + 0.2, ni, 0.4, label="infeasible", color=colors["infeasible"])
-        ax.set_xticks(x, [str(n) for n in all_sizes])
-        ax.set_xlabel("parts per assembly")
-        ax.set_ylabel("assemblies")
-        ax.set_title("(a) parts per assembly")
-        ax.legend()
-
-    def panel_b(ax):
-        tc = pr["type_counts"][feas]
-        kmax = int(tc.max()) if tc.size else 0
-        x = np.arange(kmax + 1)
-        w = 0.8 / len(PartType)
-        for j, t in enumerate(PartType):
-            counts = np.bincount(tc[:, j], minlength=kmax + 1) if tc.size else np.zeros(kmax + 1)
-            ax.bar(x + (j - 1) * w, counts, w, label=_TYPE_NAMES[t])
-        ax.set_xticks(x)
-        ax.set_xlabel("parts of the type in the assembly")
-        ax.set_ylabel("feasible assemblies")
-        ax.set_title("(b) part-type mix (feasible)")
-        ax.legend()
-
-    def _box(ax, groups, labels):
-        nonempty = [(g, lab) for g, lab in zip(groups, labels, strict=True) if len(g)]
-        if nonempty:
-            ax.boxplot([g for g, _ in nonempty], tick_labels=[lab for _, lab in nonempty])
-
-    def panel_c(ax):
-        orders = pr["orders"]
-        groups = [np.array([float(o) for o, s, f in zip(orders, sizes, feas, strict=True) if s == n and f])
-                  for n in all_sizes]
-        _box(ax, groups, [str(n) for n in all_sizes])
-        ax.set_yscale("log")
-        ax.set_xlabel("parts per assembly")
-        ax.set_ylabel("feasible orders per assembly")
-        ax.set_title("(c) ground-truth sequences by size")
-
-    def panel_d(ax):
-        d = pr["max_distance_cm"]
-        groups = [d[(sizes == n) & ~np.isnan(d)] for n in all_sizes]
-        _box(ax, groups, [str(n) for n in all_sizes])
-        ax.set_xlabel("parts per assembly")
-        ax.set_ylabel("max surface distance [cm]")
-        ax.set_title("(d) maximal surface distance")
-
-    def panel_e(ax):
-        # share of each class's assemblies per value (the distances sit on a 1 mm grid, few distinct values)
-        d = pr["min_nonzero_distance_cm"]
-        groups = {"feasible": d[feas & ~np.isnan(d)], "infeasible": d[~feas & ~np.isnan(d)]}
-        vals = np.unique(np.round(np.concatenate(list(groups.values())), 1))
-        if vals.size and vals.size <= 20:
-            x = np.arange(vals.size)
-            for off, (cls, g) in zip((-0.2, 0.2), groups.items(), strict=True):
-                share = [(np.round(g, 1) == v).mean() if g.size else 0.0 for v in vals]
-                ax.bar(x + off, share, 0.4, label=cls, color=colors[cls])
-            ax.set_xticks(x, [_fmt(float(v)) for v in vals])
-        elif vals.size:
-            bins = np.histogram_bin_edges(np.concatenate(list(groups.values())), bins=20)
-            for cls, g in groups.items():
-                if g.size:
-                    ax.hist(g, bins=bins, weights=np.full(g.size, 1.0 / g.size), histtype="step", label=cls,
-                            color=colors[cls])
-        ax.set_xlabel("min non-zero surface distance [cm]")
-        ax.set_ylabel("share of the class's assemblies")
-        ax.legend()
-        ax.set_title("(e) minimal distance vs feasibility")
-
-    panels = [("parts_per_assembly.png", panel_a), ("part_type_mix.png", panel_b),
-              ("orders_by_size.png", panel_c), ("max_distance_by_size.png", panel_d),
-              ("min_distance_vs_feasibility.png", panel_e)]
+    all_sizes = sorted(set(pr["sizes"].tolist()))
     files = []
-    for name, fn in panels:
+    for name, draw in _PANELS:
         fig, ax = plt.subplots(figsize=(5, 3.6), layout="constrained")
-        fn(ax)
+        draw(ax, pr, all_sizes)
         fig.savefig(out / name, dpi=110)
         plt.close(fig)
         files.append(name)
     fig, axes = plt.subplots(1, 5, figsize=(25, 4.2), layout="constrained")
-    for ax, (_, fn) in zip(axes, panels, strict=True):
-        fn(ax)
+    for ax, (_, draw) in zip(axes, _PANELS, strict=True):
+        draw(ax, pr, all_sizes)
     fig.savefig(out / "fig5_2.png", dpi=90)
     plt.close(fig)
     files.append("fig5_2.png")
