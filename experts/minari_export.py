@@ -40,6 +40,7 @@ import tempfile
 import time
 import warnings
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -47,7 +48,8 @@ import numpy as np
 
 from asp_gym.errors import OutputPathError
 from asp_gym.files import check_output_dir
-from experts.dataset import Dataset, DatasetError, load_dataset
+from experts.dataset import Dataset, Record, load_dataset
+from experts.errors import DatasetError
 
 if TYPE_CHECKING:
     from asp_gym.assembly import Assembly
@@ -250,18 +252,24 @@ def export_minari(
     :raises DatasetError: for a missing or corrupt source dataset, one without feasible records, or an
         order that does not complete in the env.
     """
-    import gymnasium as gym
-
-    import asp_gym
-    from asp_gym.assembly import MAX_ASSEMBLY_PARTS
-
     minari = _import_minari()
+    k = _check_int("sequences_per_assembly", sequences_per_assembly, 1)
+    seed = _check_int("seed", seed, 0)
+    metadata = {"author": author, "author_email": author_email, "code_permalink": code_permalink}
+    target = _check_target(dataset, dataset_id, {**metadata, "description": description})
+    src = _Source.of(dataset)
+    buffers, env = _replay_all(src, k, seed, bool(workspace_features), f"export {dataset_id}", progress)
+    text = description if description is not None else _description(src, len(buffers), k, seed)
+    _write(minari, dataset_id, target, buffers, env, text, metadata, k)
+    return minari.load_dataset(dataset_id)
+
+
+def _check_target(dataset, dataset_id: Any, strings: dict[str, Any]) -> Path:
+    """Check the id, the datasets root (writable, not inside the source) and the metadata strings, and remove
+    stale staging directories; returns the path the dataset will have. Nothing is written yet."""
     from minari.dataset.minari_dataset import parse_dataset_id
     from minari.storage.datasets_root_dir import get_dataset_path
 
-    # ------------------------------------------------------------------ checks (nothing written yet)
-    k = _check_int("sequences_per_assembly", sequences_per_assembly, 1)
-    seed = _check_int("seed", seed, 0)
     if not isinstance(dataset_id, str):
         raise ValueError(f"dataset_id={dataset_id!r}: must be a string such as 'asp_gym/expert-v0'")
     try:
@@ -281,42 +289,84 @@ def export_minari(
     if target.exists():
         raise ValueError(f"dataset_id={dataset_id!r}: a Minari dataset exists already at {target}; choose another "
                          f"id (or version), or delete it first (minari delete {dataset_id})")
-    for name, value in (("author", author), ("author_email", author_email), ("code_permalink", code_permalink),
-                        ("description", description)):
+    for name, value in strings.items():
         if value is not None and not isinstance(value, str):
             raise ValueError(f"{name}={value!r}: must be a string, or None")
-    data = dataset if isinstance(dataset, Dataset) else load_dataset(dataset)
-    records = [r for r in data if r.feasible]
-    if not records:
-        raise DatasetError(f"{data.path or 'dataset'}: no feasible record to export (infeasible assemblies have "
-                           "no expert episode)")
-    robot = _robot_name(data)
-    params = (data.manifest or {}).get("params") or {}
-    max_parts = int(params.get("max_parts") or max(r.num_parts for r in records))
-    min_parts = min(int(params.get("min_parts") or 1), max_parts)
-    if max(r.num_parts for r in records) > max_parts or max_parts > MAX_ASSEMBLY_PARTS:
-        raise DatasetError(f"{data.path}: records have more parts than the manifest's max_parts={max_parts}")
+    return target
 
-    # ------------------------------------------------------------------ replay every episode
+
+@dataclass(frozen=True)
+class _Source:
+    """The source dataset's feasible records and the env spec that replays them."""
+
+    data: Dataset
+    records: list[Record]
+    robot: str
+    min_parts: int
+    max_parts: int
+
+    @classmethod
+    def of(cls, dataset) -> _Source:
+        """Load (if a directory) and check the source dataset.
+
+        :raises DatasetError: for a missing or corrupt dataset, one without feasible records, or records
+            with more parts than the manifest allows.
+        """
+        from asp_gym.assembly import MAX_ASSEMBLY_PARTS
+
+        data = dataset if isinstance(dataset, Dataset) else load_dataset(dataset)
+        records = [r for r in data if r.feasible]
+        if not records:
+            raise DatasetError(f"{data.path or 'dataset'}: no feasible record to export (infeasible assemblies "
+                               "have no expert episode)")
+        robot = _robot_name(data)
+        params = (data.manifest or {}).get("params") or {}
+        max_parts = int(params.get("max_parts") or max(r.num_parts for r in records))
+        min_parts = min(int(params.get("min_parts") or 1), max_parts)
+        if max(r.num_parts for r in records) > max_parts or max_parts > MAX_ASSEMBLY_PARTS:
+            raise DatasetError(f"{data.path}: records have more parts than the manifest's max_parts={max_parts}")
+        return cls(data, records, robot, min_parts, max_parts)
+
+
+def _replay_all(src: _Source, k: int, seed: int, workspace_features: bool, desc: str, progress: bool):
+    """``k`` seeded uniform complete orders of every record, replayed: (EpisodeBuffers, the closed env)."""
+    import gymnasium as gym
     from tqdm.auto import tqdm
 
-    env = gym.make(ENV_ID, min_parts=min_parts, max_parts=max_parts, robot=robot,
-                   workspace_features=bool(workspace_features))
+    import asp_gym  # noqa: F401  (registers the env)
+
+    env = gym.make(ENV_ID, min_parts=src.min_parts, max_parts=src.max_parts, robot=src.robot,
+                   workspace_features=workspace_features)
     rng = np.random.default_rng(seed)
     buffers = []
     try:
-        for r in tqdm(records, desc=f"export {dataset_id}", unit="asm", disable=not progress):
+        for r in tqdm(src.records, desc=desc, unit="asm", disable=not progress):
             for order in r.solution.sample_sequences(rng, k):
                 buffers.append(_replay(env, r, order, len(buffers)))
     finally:
         env.close()
-    source = f"`{data.path}`" if data.path is not None else "an in-memory expert dataset"
-    text = description if description is not None else (
-        f"Expert episodes of {ENV_ID} (asp_gym {asp_gym.__version__}, robot {robot}): {len(buffers)} episodes, "
-        f"{k} uniformly sampled complete order(s) of each of the {len(records)} feasible assemblies of {source} "
-        f"({min_parts}-{max_parts} parts, order seed {seed}). Options hold each episode's assembly as JSON.")
+    return buffers, env
 
-    # ------------------------------------------------------------------ write: staging dir, then rename
+
+def _description(src: _Source, num_episodes: int, k: int, seed: int) -> str:
+    """The generated description of the Minari dataset."""
+    import asp_gym
+
+    source = f"`{src.data.path}`" if src.data.path is not None else "an in-memory expert dataset"
+    return (f"Expert episodes of {ENV_ID} (asp_gym {asp_gym.__version__}, robot {src.robot}): {num_episodes} "
+            f"episodes, {k} uniformly sampled complete order(s) of each of the {len(src.records)} feasible "
+            f"assemblies of {source} ({src.min_parts}-{src.max_parts} parts, order seed {seed}). Options hold "
+            "each episode's assembly as JSON.")
+
+
+def _write(minari, dataset_id: str, target: Path, buffers: list, env, description: str,
+           metadata: dict[str, str | None], k: int) -> None:
+    """Write the dataset into a staging directory of the datasets root, then rename it to ``target``."""
+    from minari.dataset.minari_dataset import parse_dataset_id
+    from minari.storage.datasets_root_dir import get_dataset_path
+
+    import asp_gym
+
     staging = _make_staging(get_dataset_path())
     try:
         with _datasets_root(staging), warnings.catch_warnings():
@@ -325,9 +375,8 @@ def export_minari(
                                     category=UserWarning)
             minari.create_dataset_from_buffers(
                 dataset_id, buffers, env=env, eval_env=env.spec, algorithm_name="asp_gym exact expert "
-                f"(experts.solve_table), {k} uniform complete order(s) per assembly", author=author,
-                author_email=author_email, code_permalink=code_permalink, description=text,
-                requirements=[f"asp-gym=={asp_gym.__version__}"], jpeg_encoding=False)
+                f"(experts.solve_table), {k} uniform complete order(s) per assembly", description=description,
+                requirements=[f"asp-gym=={asp_gym.__version__}"], jpeg_encoding=False, **metadata)
         namespace = parse_dataset_id(dataset_id)[0]
         if namespace is not None:
             from minari.namespace import create_namespace, list_local_namespaces
@@ -338,7 +387,6 @@ def export_minari(
         os.replace(staging / dataset_id, target)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
-    return minari.load_dataset(dataset_id)
 
 
 def episode_assembly(dataset, episode_id: int) -> Assembly:
