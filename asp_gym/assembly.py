@@ -1,4 +1,4 @@
-"""Assemblies as immutable, validated values, with JSON I/O.
+"""Assemblies as immutable, validated values (their JSON schema: :mod:`asp_gym.assembly_json`).
 
 An :class:`Assembly` is a set of :class:`Part` s lying flat on the table, axis-aligned (yaw in 90-degree
 steps), not overlapping, inside the table, and connected (every part touches another, and the touch
@@ -12,15 +12,12 @@ left. The constructor always puts parts in this canonical order, so ``Assembly.p
 
 Error messages name parts by their position in the input (the order of the user's file or of the
 sequence given to the constructor), not by the canonical number, so that "part 3" is the fourth part the
-user wrote. Input is bounded before it is parsed: a JSON text longer than ``MAX_ASSEMBLY_JSON_BYTES`` or
-holding more than ``MAX_ASSEMBLY_PARTS`` parts is refused first, and nesting too deep for the parser or a
-number too long to convert gives an :class:`~asp_gym.errors.InvalidAssemblyError` like any other flaw.
+user wrote.
 """
 
 from __future__ import annotations
 
 import functools
-import json
 import math
 import os
 from collections.abc import Iterable, Sequence
@@ -30,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from asp_gym.errors import InputFileError, InvalidAssemblyError
+from asp_gym.errors import InvalidAssemblyError
 from asp_gym.parts import PART_DIMS, PartType, SurfaceType, surface_faces
 
 __all__ = [
@@ -41,14 +38,9 @@ __all__ = [
     "ROBOT_KEEPOUT_RADIUS_MM",
     "ROBOT_BASES_MM",
     "MAX_ASSEMBLY_PARTS",
-    "MAX_ASSEMBLY_JSON_BYTES",
     "keepout_violation",
-    "SCHEMA_NAME",
-    "SCHEMA_VERSION",
 ]
 
-SCHEMA_NAME = "asp_gym.assembly"
-SCHEMA_VERSION = 1
 MAX_ASSEMBLY_PARTS = 24
 """Hard upper bound on the number of parts (states are bitmasks; the expert is exponential in N)."""
 
@@ -66,9 +58,6 @@ ROBOT_BASES_MM: dict[str, tuple[float, float]] = {
 """Table positions (x, y) [mm] of the bases of the registered robots (``asp_gym.sim.robot.ROBOTS``; a test
 checks that the two agree). The keep-out zone is around every one of them, so one assembly is valid on
 the table whichever registered robot stands at it."""
-
-MAX_ASSEMBLY_JSON_BYTES = 1 << 20
-"""Longest assembly JSON text accepted [bytes] (1 MiB; a pretty-printed 24-part assembly is ~3 KB)."""
 
 _MAX_YAW_DEG = 360
 
@@ -283,118 +272,50 @@ class Assembly:
             about_mm = (round(cx / 10) * 10, round(cy / 10) * 10)
         return Assembly(tuple(p.transformed(quarter_turns, mirror, about_mm) for p in self.parts))
 
-    # ----------------------------------------------------------------- JSON
+    # ----------------------------------------------------------------- JSON (asp_gym/assembly_json.py)
     def to_dict(self) -> dict[str, Any]:
-        return {
-            "schema": SCHEMA_NAME,
-            "version": SCHEMA_VERSION,
-            "parts": [
-                {"type": p.type.name.lower(), "x_mm": p.x_mm, "y_mm": p.y_mm, "yaw_deg": p.yaw_deg}
-                for p in self.parts
-            ],
-        }
+        """The JSON object (schema ``asp_gym.assembly``, :func:`asp_gym.assembly_json.assembly_to_dict`)."""
+        from asp_gym.assembly_json import assembly_to_dict
+
+        return assembly_to_dict(self)
 
     def to_json(self, indent: int | None = None) -> str:
-        """Serialise as JSON text (schema ``asp_gym.assembly``, version 1)."""
-        return json.dumps(self.to_dict(), indent=indent)
+        """Serialise as JSON text (schema ``asp_gym.assembly``, :func:`asp_gym.assembly_json.assembly_to_json`)."""
+        from asp_gym.assembly_json import assembly_to_json
+
+        return assembly_to_json(self, indent)
 
     @classmethod
     def from_dict(cls, data: Any) -> Assembly:
-        """Build an assembly from :meth:`to_dict` data (e.g. parsed JSON).
+        """Build an assembly from :meth:`to_dict` data (:func:`asp_gym.assembly_json.assembly_from_dict`).
 
         :raises InvalidAssemblyError: on a missing, unknown or wrongly typed field, an unsupported schema
-            version, more than ``MAX_ASSEMBLY_PARTS`` parts (checked before any part is read), or an
-            impossible layout; parts are named by their position in ``data["parts"]``.
+            version, more than ``MAX_ASSEMBLY_PARTS`` parts, or an impossible layout.
         """
-        if not isinstance(data, dict):
-            raise InvalidAssemblyError(f"assembly: expected a JSON object, got {type(data).__name__}")
-        unknown = set(data) - {"schema", "version", "parts"}
-        if unknown:
-            raise InvalidAssemblyError(f"assembly: unknown field(s) {sorted(map(str, unknown))} (expected "
-                                       "'schema', 'version' and 'parts')")
-        schema = data.get("schema", SCHEMA_NAME)
-        if not isinstance(schema, str) or schema != SCHEMA_NAME:
-            raise InvalidAssemblyError(f"assembly: field 'schema': {_short(schema)} is not {SCHEMA_NAME!r}")
-        version = data.get("version")
-        if type(version) is not int or version != SCHEMA_VERSION:
-            raise InvalidAssemblyError(
-                f"assembly: field 'version': unsupported schema version {_short(version)} (this is the integer "
-                f"{SCHEMA_VERSION})"
-            )
-        raw = data.get("parts")
-        if not isinstance(raw, list):
-            raise InvalidAssemblyError("assembly: field 'parts': missing or not a list")
-        if len(raw) > MAX_ASSEMBLY_PARTS:
-            raise InvalidAssemblyError(
-                f"assembly: field 'parts': {len(raw)} parts is more than the maximum {MAX_ASSEMBLY_PARTS}"
-            )
-        parts = []
-        for i, item in enumerate(raw):
-            if not isinstance(item, dict):
-                raise InvalidAssemblyError(f"part {i}: expected an object, got {type(item).__name__}")
-            for key in ("type", "x_mm", "y_mm"):
-                if key not in item:
-                    raise InvalidAssemblyError(f"part {i}: field {key!r}: missing")
-            unknown = set(item) - {"type", "x_mm", "y_mm", "yaw_deg"}
-            if unknown:
-                raise InvalidAssemblyError(f"part {i}: unknown field(s) {sorted(map(str, unknown))}")
-            ptype = item["type"]
-            if isinstance(ptype, str):
-                if ptype.lower() not in _PART_TYPE_NAMES:
-                    raise InvalidAssemblyError(
-                        f"part {i}: field 'type': unknown part type {_short(ptype)} (expected one of "
-                        f"{sorted(_PART_TYPE_NAMES)})"
-                    )
-                ptype = _PART_TYPE_NAMES[ptype.lower()]
-            try:  # Part checks its fields; its message names "part", made "part i" here
-                parts.append(Part(ptype, item["x_mm"], item["y_mm"], item.get("yaw_deg", 0)))
-            except InvalidAssemblyError as exc:
-                raise InvalidAssemblyError(f"part {i}{str(exc).removeprefix('part')}") from None
-        return cls(tuple(parts))
+        from asp_gym.assembly_json import assembly_from_dict
+
+        return assembly_from_dict(data)
 
     @classmethod
     def from_json(cls, text: str | bytes) -> Assembly:
-        """Parse JSON text written by :meth:`to_json`.
+        """Parse JSON text written by :meth:`to_json` (:func:`asp_gym.assembly_json.assembly_from_json`).
 
-        :raises InvalidAssemblyError: on text longer than ``MAX_ASSEMBLY_JSON_BYTES`` (before parsing),
-            malformed JSON (including nesting too deep to parse and numbers too long to convert), or any
-            invalid field (the message says where).
+        :raises InvalidAssemblyError: on text that is too long, malformed JSON, or any invalid field.
         """
-        if not isinstance(text, (str, bytes, bytearray)):
-            raise InvalidAssemblyError(f"assembly: expected JSON text (str or bytes), got {type(text).__name__}")
-        if len(text) > MAX_ASSEMBLY_JSON_BYTES:
-            raise InvalidAssemblyError(f"assembly: {len(text):,} characters of JSON is more than the limit of "
-                                       f"{MAX_ASSEMBLY_JSON_BYTES:,} (an assembly has at most {MAX_ASSEMBLY_PARTS} "
-                                       "parts)")
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise InvalidAssemblyError(f"assembly: malformed JSON: {exc}") from None
-        except UnicodeDecodeError as exc:
-            raise InvalidAssemblyError(f"assembly: not UTF-8 text (byte offset {exc.start})") from None
-        except RecursionError:
-            raise InvalidAssemblyError("assembly: malformed JSON: nested too deeply to parse (an assembly is "
-                                       "an object holding a list of flat part objects)") from None
-        except ValueError as exc:  # e.g. an integer with more digits than int() converts
-            raise InvalidAssemblyError(f"assembly: malformed JSON: {str(exc).split(';')[0]}") from None
-        return cls.from_dict(data)
+        from asp_gym.assembly_json import assembly_from_json
+
+        return assembly_from_json(text)
 
     @classmethod
     def from_file(cls, path: str | os.PathLike) -> Assembly:
-        """Read an assembly JSON file (:meth:`to_json`).
+        """Read an assembly JSON file (:func:`asp_gym.assembly_json.assembly_from_file`).
 
-        :raises InvalidAssemblyError: when the file is missing, a directory, larger than
-            ``MAX_ASSEMBLY_JSON_BYTES`` (refused before reading), not UTF-8, or not a valid assembly; the
-            message starts with the file name.
+        :raises InvalidAssemblyError: when the file cannot be read or is not a valid assembly; the message
+            starts with the file name.
         """
-        from asp_gym.files import read_text_file
+        from asp_gym.assembly_json import assembly_from_file
 
-        try:
-            text = read_text_file(path, "an assembly JSON file", MAX_ASSEMBLY_JSON_BYTES)
-            return cls.from_json(text)
-        except (InputFileError, InvalidAssemblyError) as exc:
-            msg = str(exc)
-            raise InvalidAssemblyError(msg if msg.startswith(os.fspath(path)) else f"{os.fspath(path)}: {msg}") from None
+        return assembly_from_file(path)
 
 
 def keepout_violation(footprint_mm: tuple[float, float, float, float],
