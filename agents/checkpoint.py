@@ -71,7 +71,7 @@ def check_output_file(path: str | os.PathLike, what: str = "output file", *,
         input file, lies inside an input directory or an expert dataset directory, an existing ancestor is
         a file, or the directory is not writable (the message says what to pass instead).
     """
-    from experts.dataset import enclosing_dataset
+    from experts.manifest import enclosing_dataset
 
     found = enclosing_dataset(os.path.dirname(os.path.abspath(os.path.expanduser(os.fspath(path)))))
     return _check_output_file(path, what, inputs=(*inputs, found))

@@ -174,7 +174,7 @@ def cmd_train(args) -> int:
     from agents.train import TrainConfig, train_bc
     from agents.validity_model import ValidityModelConfig
     from asp_gym.cli_args import dataclass_changes, dataclass_from_arguments
-    from experts.dataset import read_manifest
+    from experts.manifest import read_manifest
 
     out = check_output_file(args.out, "checkpoint", inputs=[args.dataset])  # before any work; not into the data
     tc = dataclass_from_arguments(TrainConfig, args, exclude=_TRAIN_EXCLUDE, progress=args.progress)
@@ -260,7 +260,7 @@ def cmd_evaluate(args) -> int:
         import experts
         from agents.demo import report_table
         from agents.evaluation import evaluate_records
-        from experts.dataset import read_manifest
+        from experts.manifest import read_manifest
 
         read_manifest(args.dataset)  # a dataset directory, before the checkpoint is loaded
         pol = _load_policy(args, changes)
@@ -289,7 +289,7 @@ def cmd_demo(args) -> int:
     from agents.demo import DemoConfig, run_demo
     from asp_gym.cli_args import dataclass_from_arguments
     from asp_gym.files import check_output_dir
-    from experts.dataset import enclosing_dataset
+    from experts.manifest import enclosing_dataset
 
     config = dataclass_from_arguments(DemoConfig, args)
     # before generating and training; not inside an existing dataset (its checkpoint would be refused)

@@ -9,8 +9,10 @@
 * :mod:`experts.explain` -- :func:`explain_infeasible` -> :class:`InfeasibilityExplanation`: why an
   assembly is infeasible (its kind, the largest placeable set, a reason per part left over);
 * :mod:`experts.policy` -- :class:`ExpertPolicy`: the expert acting in ``AssemblySeq-v0``;
-* :mod:`experts.dataset` -- the on-disk dataset format, :func:`load_dataset` -> :class:`Dataset` of
-  :class:`Record` s (filters, seeded splits, k-fold, :attr:`Dataset.robot`), :class:`DatasetError`;
+* :mod:`experts.dataset` -- :func:`load_dataset` -> :class:`Dataset` of :class:`Record` s (filters,
+  seeded splits, k-fold, :attr:`Dataset.robot`); the on-disk format in :mod:`experts.dataset_format`, read by
+  :mod:`experts.manifest`, :mod:`experts.shard_reader`, :mod:`experts.records` and
+  :mod:`experts.table_codec`; :class:`DatasetError` in :mod:`experts.errors`;
 * :mod:`experts.generate` -- :func:`generate_dataset` with a :class:`GenerationConfig` ->
   :class:`GenerationResult`: expert-labelled datasets in atomic, resumable shards (the config in
   :mod:`experts.generation_config`, argument checks in :mod:`experts.generation_plan`, the directory lock
@@ -31,15 +33,9 @@ Only the pure core of ``asp_gym`` is imported here; MuJoCo loads when a validity
 from __future__ import annotations
 
 from experts.brute_force import brute_force_replay, brute_force_sequences
-from experts.dataset import (
-    FORMAT_NAME,
-    FORMAT_VERSION,
-    Dataset,
-    DatasetError,
-    DatasetLockedError,
-    Record,
-    load_dataset,
-)
+from experts.dataset import Dataset, load_dataset
+from experts.dataset_format import FORMAT_NAME, FORMAT_VERSION
+from experts.errors import DatasetError, DatasetLockedError
 from experts.explain import (
     InfeasibilityExplanation,
     InfeasibilityKind,
@@ -49,6 +45,7 @@ from experts.explain import (
 from experts.generate import GenerationConfig, GenerationInterrupted, GenerationResult, generate_dataset
 from experts.minari_export import episode_assembly, export_minari
 from experts.policy import ExpertPolicy
+from experts.records import Record
 from experts.search import Solution, solve, solve_table
 from experts.stats import compute_stats, write_card
 

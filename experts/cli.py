@@ -102,7 +102,7 @@ def _generate(args: argparse.Namespace) -> int:
 
 
 def _stats(args: argparse.Namespace) -> int:
-    from experts.dataset import read_manifest
+    from experts.manifest import read_manifest
     from experts.stats import check_card_dir, write_card
 
     read_manifest(args.path)  # a dataset directory (DatasetError otherwise), before any work
@@ -119,7 +119,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     g = subparsers.add_parser(
         "generate", help="generate an expert-labelled assembly dataset",
         description="Generate random assemblies, label them with the exact expert, and write them in atomic, "
-                    "resumable shards (see experts/generate.py; the format is in experts/dataset.py). "
+                    "resumable shards (see experts/generate.py; the format is in experts/dataset_format.py). "
                     "--infeasible-fraction none (or a negative value) keeps the generator's natural mix.")
     g.add_argument("path", help="output dataset directory")
     g.add_argument("--num", type=int, default=20_000, help="number of assemblies (default: %(default)s)")

@@ -49,7 +49,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
     from asp_gym.assembly import Assembly
     from asp_gym.sim.robot import RobotSpec
-    from experts.dataset import Record
+    from experts.records import Record
 
 __all__ = ["InfeasibilityKind", "InfeasibilityExplanation", "LeftOverPart", "UnreachablePart",
            "explain_infeasible", "infeasibility_kinds", "HIGHLIGHT_ROLES"]

@@ -1,7 +1,7 @@
 """Generating expert-labelled datasets: the driver that plans shard tasks, dispatches them to workers and
 writes the manifest, atomically and resumably.
 
-:func:`generate_dataset` writes the directory format described in :mod:`experts.dataset` (which reads it
+:func:`generate_dataset` writes the directory format described in :mod:`experts.dataset_format` (which reads it
 back): ``manifest.json`` plus gzip JSON Lines shards. What a dataset holds is fixed by a
 :class:`~experts.generation_config.GenerationConfig` and the number of assemblies; the output path,
 resuming, the progress bar and ``max_new_shards`` only decide how the work is done.
@@ -20,14 +20,14 @@ workers or on interruptions. Shards and the manifest are written to a temporary 
 exactly those.
 
 Every argument is checked before anything is written: a bad one raises :class:`ValueError` (or
-:class:`~experts.dataset.DatasetError`) naming it, and leaves the disk untouched.
+:class:`~experts.errors.DatasetError`) naming it, and leaves the disk untouched.
 
 Concurrency and interrupts
 ==========================
 
 A run holds the exclusive lock of its directory (:mod:`experts.generation_lock`) from before it reads
 the manifest until it returns, so a second run into the same directory fails at once with
-:class:`~experts.dataset.DatasetLockedError` naming the owner; a stale lock of a killed run is taken over
+:class:`~experts.errors.DatasetLockedError` naming the owner; a stale lock of a killed run is taken over
 with a ``RuntimeWarning``. On SIGINT (Ctrl-C) or SIGTERM (:mod:`experts.generation_signals`) the run
 stops its workers (which ignore SIGINT themselves and die with their parent), keeps every finished shard
 (a manifest write in progress completes first), and raises :class:`GenerationInterrupted` saying how
@@ -49,18 +49,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from asp_gym.errors import Interrupted
-from experts.dataset import (
-    FORMAT_NAME,
-    FORMAT_VERSION,
-    MANIFEST,
-    DatasetError,
-    read_manifest,
-    shard_is_intact,
-)
+from experts.dataset_format import FORMAT_NAME, FORMAT_VERSION, MANIFEST
+from experts.errors import DatasetError
 from experts.generation_config import DEFAULT_SHARD_SIZE, GenerationConfig
 from experts.generation_lock import LOCK_FILE, DirectoryLock
 from experts.generation_plan import Plan, plan_generation
 from experts.generation_signals import Stop, StopOnSignals, init_worker
+from experts.manifest import read_manifest
+from experts.shard_reader import shard_is_intact
 from experts.shards import ShardTask as _ShardTask
 from experts.shards import make_shard as _make_shard
 from experts.shards import write_shard_file as _atomic_write
@@ -325,7 +321,7 @@ def generate_dataset(
     backend: str | None = None,
     address: str | None = None,
 ) -> GenerationResult:
-    """Generate an expert-labelled dataset of random assemblies (format: :mod:`experts.dataset`).
+    """Generate an expert-labelled dataset of random assemblies (format: :mod:`experts.dataset_format`).
 
     Every argument is checked before anything is written to disk.
 

@@ -3,7 +3,7 @@
 A run of :func:`experts.generate.generate_dataset` holds an ``flock`` on a file that records the owner's
 pid, host, start time and command, from before it reads the manifest until it returns, so a second run
 into the same directory -- with other parameters, or the same ones with ``resume`` -- fails at once with
-:class:`~experts.dataset.DatasetLockedError` naming the owner, instead of interleaving shards. The kernel
+:class:`~experts.errors.DatasetLockedError` naming the owner, instead of interleaving shards. The kernel
 releases the lock when its owner dies, so a lock file left by a killed run is stale: the next run detects
 that, says so (a ``RuntimeWarning`` naming the dead owner) and takes it over; a lock file written on
 another host is never taken over (the message names it, to be removed by hand). POSIX only.
@@ -20,7 +20,7 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from experts.dataset import DatasetLockedError
+from experts.errors import DatasetLockedError
 
 __all__ = ["DirectoryLock", "LOCK_FILE"]
 

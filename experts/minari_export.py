@@ -48,8 +48,9 @@ import numpy as np
 
 from asp_gym.errors import OutputPathError
 from asp_gym.files import check_output_dir
-from experts.dataset import Dataset, Record, load_dataset
+from experts.dataset import Dataset, load_dataset
 from experts.errors import DatasetError
+from experts.records import Record
 
 if TYPE_CHECKING:
     from asp_gym.assembly import Assembly

@@ -13,7 +13,7 @@ worker processes, and ``"ray"``, a Ray cluster:
 Every task asks for ``num_cpus`` of the cluster (Ray's own scheduling: no task runs without its CPUs),
 and Ray re-runs a task whose worker process or node died up to :data:`MAX_RETRIES` times, and a task
 that raised one of :data:`RETRY_EXCEPTIONS` (transient: disk, memory) as often. An error raised by the
-task's own code otherwise (a :class:`~experts.dataset.DatasetError`, a ValueError) is deterministic: it is
+task's own code otherwise (a :class:`~experts.errors.DatasetError`, a ValueError) is deterministic: it is
 raised again in the caller as itself, not retried.
 
 For dataset generation (:func:`run_shards`) a task computes a shard with exactly the code the process

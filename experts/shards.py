@@ -15,7 +15,8 @@ from typing import Any
 import numpy as np
 
 from asp_gym.files import atomic_write
-from experts.dataset import DatasetError, record_to_json
+from experts.errors import DatasetError
+from experts.records import record_to_json
 from experts.search import solve_table
 
 __all__ = ["ShardTask", "make_shard", "shard_name", "write_shard_file"]

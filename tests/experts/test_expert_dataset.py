@@ -16,7 +16,7 @@ from asp_gym.sim.checker import PlacementChecker
 from asp_gym.sim.robot import get_robot
 from experts import Dataset, DatasetError, GenerationConfig, generate_dataset, load_dataset
 from experts.cli import main as cli_main
-from experts.dataset import table_from_json, table_to_json
+from experts.table_codec import table_from_json, table_to_json
 
 
 def test_round_trip_and_quotas(reference):

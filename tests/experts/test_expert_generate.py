@@ -26,8 +26,7 @@ from asp_gym.sim.robot import RobotSpec, get_robot
 from experts import DatasetError, GenerationConfig, generate_dataset, load_dataset
 from experts.cli import generation_config_from_args, register
 from experts.cli import main as cli_main
-from experts.dataset import DatasetLockedError
-from experts.errors import EXIT_BUSY, EXIT_DATASET
+from experts.errors import EXIT_BUSY, EXIT_DATASET, DatasetLockedError
 from experts.generate import LOCK_FILE, GenerationInterrupted
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -142,7 +142,7 @@ def replay(env, why) -> None:
 
 # ---------------------------------------------------------------------------- known answers (MuJoCo)
 def test_infeasibility_kinds_of_dataset_records(checker):
-    from experts.dataset import Record, record_to_json
+    from experts.records import Record, record_to_json
 
     cases = [(t_joint_with_bracket(), "feasible"), (line_of_four(), "unreachable_part"),
              (stack_of_three(), "ordering_conflict")]

@@ -22,7 +22,8 @@ from read_only import cli_command, run_with_read_only
 from agents.cli import main as cli_main
 from asp_gym.errors import EXIT_OUTPUT, OutputPathError
 from experts import DatasetError, episode_assembly, export_minari, load_dataset
-from experts.dataset import Dataset, Record
+from experts.dataset import Dataset
+from experts.records import Record
 
 
 @pytest.fixture

@@ -22,8 +22,8 @@ import pytest
 
 from asp_gym.errors import exit_code_for
 from experts import DatasetError, GenerationConfig, generate_dataset, load_dataset
-from experts.dataset import shard_is_intact
 from experts.ray_backend import MAX_RETRIES, map_unordered
+from experts.shard_reader import shard_is_intact
 
 pytestmark = pytest.mark.slow  # a Ray cluster takes seconds to start
 
