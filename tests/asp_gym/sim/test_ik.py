@@ -11,7 +11,8 @@ import pytest
 
 from asp_gym.errors import InvalidRobotError
 from asp_gym.sim import ROBOTS, IKResult, RobotSpec, TopDownIK, get_robot
-from asp_gym.sim.ik import BRANCHES, topdown_rotation
+from asp_gym.sim.lbr_closed_form import BRANCHES
+from asp_gym.sim.rotations import topdown_rotation
 
 TABLE_Z = 0.012  # tcp height of a grasp near the table [m]
 
