@@ -1,7 +1,6 @@
 """The assembly model (asp_gym/assembly.py): canonical numbering, surfaces, layout checks, keep-out; its JSON
 schema: test_assembly_json.py."""
 
-
 import numpy as np
 import pytest
 from helpers import B, L, S, t_joint_with_bracket
