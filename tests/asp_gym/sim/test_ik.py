@@ -1,4 +1,5 @@
-"""Top-down IK: accuracy checked by MuJoCo FK, limits, reach, Jacobian, descents, robot registry."""
+"""Top-down IK (asp_gym/sim/ik.py): accuracy checked by MuJoCo FK, limits, reach, refinement, descents, robot
+registry. Its parts: test_arm_kinematics.py, test_lbr_closed_form.py, test_dls.py, test_rotations.py."""
 
 from __future__ import annotations
 
@@ -11,7 +12,6 @@ import pytest
 
 from asp_gym.errors import InvalidRobotError
 from asp_gym.sim import ROBOTS, IKResult, RobotSpec, TopDownIK, get_robot
-from asp_gym.sim.lbr_closed_form import BRANCHES
 from asp_gym.sim.rotations import topdown_rotation
 
 TABLE_Z = 0.012  # tcp height of a grasp near the table [m]
@@ -87,19 +87,6 @@ def test_tcp_convention(ik7) -> None:
     np.testing.assert_allclose(mat[:, 1], [math.sin(yaw), -math.cos(yaw), 0], atol=1e-6)  # closing
 
 
-def test_all_closed_form_branches_are_exact(ik7) -> None:
-    """Every branch (valid or not) is an exact solution of the unconstrained FK."""
-    rng = np.random.default_rng(3)
-    targets = _ring(rng.uniform(0.45, 0.75, 20), rng.uniform(-np.pi, np.pi, 20), 0.05)
-    yaws = rng.uniform(-np.pi, np.pi, 20)
-    R = topdown_rotation(yaws)
-    q_all, reach = ik7._closed_form(targets, R)
-    assert q_all.shape == (20, len(BRANCHES), 7) and reach.all()
-    pos, mat = ik7.fk(q_all)
-    assert np.max(np.linalg.norm(pos - targets[:, None], axis=-1)) < 1e-9
-    assert np.max(_angle(mat, R[:, None])) < 1e-6
-
-
 def test_reach_band_iiwa7(ik7) -> None:
     radii = np.array([0.40, 0.45, 0.55, 0.65, 0.75, 0.79])
     az = np.radians(np.arange(-180, 180, 15.0))
@@ -154,25 +141,6 @@ def test_base_yaw() -> None:
     p = np.array([[0.2, 0.5, 0.03]])  # 0.6 m along the turned base's x axis
     res = ik.solve(p, [0.4])
     assert res.ok[0] and res.branch[0] == 0
-
-
-def test_site_jacobian_matches_finite_differences(ik7) -> None:
-    rng = np.random.default_rng(5)
-    lo, hi = ik7.joint_limits.T
-    for q in [ik7.home_q, rng.uniform(0.5 * lo, 0.5 * hi)]:
-        J = ik7.site_jacobian(q)
-        assert J.shape == (6, 7)
-        p0, R0 = ik7.fk(q)
-        h = 1e-6
-        J_fd = np.zeros((6, 7))
-        for k in range(7):
-            dq = np.zeros(7)
-            dq[k] = h
-            p1, R1 = ik7.fk(q + dq)
-            J_fd[:3, k] = (p1 - p0) / h
-            W = (R1 @ R0.T - np.eye(3)) / h  # ~ skew(omega), world frame
-            J_fd[3:, k] = [W[2, 1], W[0, 2], W[1, 0]]
-        np.testing.assert_allclose(J, J_fd, atol=1e-5)
 
 
 def test_dls_fallback_generic_robot() -> None:
@@ -243,13 +211,11 @@ def test_solve_descent_reports_per_pose(ik7) -> None:
     assert np.all(np.diff(res.ok.astype(int)) <= 0)  # ok, then not ok
 
 
-def test_exposed_model_data(ik7) -> None:
-    assert ik7.joint_limits.shape == (7, 2)
-    np.testing.assert_allclose(np.degrees(ik7.joint_limits[:, 1]), [170, 120, 170, 120, 170, 120, 175])
-    assert ik7.arm_qpos_adr.shape == (7,) and ik7.finger_qpos_adr.shape == (2,)
-    names = [ik7.model.joint(i).name for i in range(ik7.model.njnt)]
-    assert [names[i] for i in ik7.arm_qpos_adr] == [f"robot/joint{i}" for i in range(1, 8)]
-    assert [names[i] for i in ik7.finger_qpos_adr] == ["robot/finger_left", "robot/finger_right"]
+def test_exposed_model_data_is_the_kinematics(ik7) -> None:
+    kin = ik7.kinematics
+    assert (ik7.model, ik7.data, ik7.site_id) == (kin.model, kin.data, kin.site_id)
+    for name in ("joint_limits", "arm_qpos_adr", "arm_dof_adr", "finger_qpos_adr", "home_q"):
+        assert getattr(ik7, name) is getattr(kin, name), name
 
 
 # ---------------------------------------------------------------- registry and validation
