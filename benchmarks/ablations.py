@@ -32,7 +32,14 @@ import numpy as np
 
 from agents import NetworkConfig, network_config
 from agents.features import FeatureConfig
-from benchmarks import _common as C
+
+try:
+    from benchmarks import _common as C
+except ModuleNotFoundError as missing:  # run as a file: the benchmarks package is not on the path
+    if missing.name != "benchmarks":
+        raise
+    raise SystemExit("benchmarks/ablations.py: run it from the repository root as "
+                     "`python -m benchmarks.ablations`") from None
 from benchmarks import _jobs as J
 
 NAME = "ablations"

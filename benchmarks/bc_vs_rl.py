@@ -43,7 +43,13 @@ import sys
 import time
 from dataclasses import dataclass, field
 
-from benchmarks import _common as C
+try:
+    from benchmarks import _common as C
+except ModuleNotFoundError as missing:  # run as a file: the benchmarks package is not on the path
+    if missing.name != "benchmarks":
+        raise
+    raise SystemExit("benchmarks/bc_vs_rl.py: run it from the repository root as "
+                     "`python -m benchmarks.bc_vs_rl`") from None
 from benchmarks._bc_vs_rl_jobs import (
     NATURAL_ARMS,
     RL_ARMS,

@@ -30,7 +30,14 @@ import asp_gym
 import experts
 from asp_gym import AssemblyGenerator
 from asp_gym.sim.checker import PlacementChecker
-from benchmarks import _common as C
+
+try:
+    from benchmarks import _common as C
+except ModuleNotFoundError as missing:  # run as a file: the benchmarks package is not on the path
+    if missing.name != "benchmarks":
+        raise
+    raise SystemExit("benchmarks/env_throughput.py: run it from the repository root as "
+                     "`python -m benchmarks.env_throughput`") from None
 
 
 @dataclass

@@ -33,7 +33,14 @@ import numpy as np
 import asp_gym  # noqa: F401  (registers AssemblySeq-v0)
 import experts
 from asp_gym.episodes import build_pool
-from benchmarks import _common as C
+
+try:
+    from benchmarks import _common as C
+except ModuleNotFoundError as missing:  # run as a file: the benchmarks package is not on the path
+    if missing.name != "benchmarks":
+        raise
+    raise SystemExit("benchmarks/episode_throughput.py: run it from the repository root as "
+                     "`python -m benchmarks.episode_throughput`") from None
 
 TARGET_STEPS_PER_S = 20_000
 TARGET_RESETS_PER_S = 5_000

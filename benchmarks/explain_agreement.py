@@ -32,7 +32,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from benchmarks import _common as C
+try:
+    from benchmarks import _common as C
+except ModuleNotFoundError as missing:  # run as a file: the benchmarks package is not on the path
+    if missing.name != "benchmarks":
+        raise
+    raise SystemExit("benchmarks/explain_agreement.py: run it from the repository root as "
+                     "`python -m benchmarks.explain_agreement`") from None
 
 
 @dataclass

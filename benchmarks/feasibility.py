@@ -32,7 +32,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from benchmarks import _common as C
+try:
+    from benchmarks import _common as C
+except ModuleNotFoundError as missing:  # run as a file: the benchmarks package is not on the path
+    if missing.name != "benchmarks":
+        raise
+    raise SystemExit("benchmarks/feasibility.py: run it from the repository root as "
+                     "`python -m benchmarks.feasibility`") from None
 from benchmarks.feasibility_models import TrainingSet, parse_scorer
 from benchmarks.feasibility_report import THESIS_TABLE_5_2, figures, markdown
 

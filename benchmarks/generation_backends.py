@@ -35,7 +35,13 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from benchmarks import _common as C
+try:
+    from benchmarks import _common as C
+except ModuleNotFoundError as missing:  # run as a file: the benchmarks package is not on the path
+    if missing.name != "benchmarks":
+        raise
+    raise SystemExit("benchmarks/generation_backends.py: run it from the repository root as "
+                     "`python -m benchmarks.generation_backends`") from None
 
 
 @dataclass

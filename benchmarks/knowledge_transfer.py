@@ -33,7 +33,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from benchmarks import _common as C
+try:
+    from benchmarks import _common as C
+except ModuleNotFoundError as missing:  # run as a file: the benchmarks package is not on the path
+    if missing.name != "benchmarks":
+        raise
+    raise SystemExit("benchmarks/knowledge_transfer.py: run it from the repository root as "
+                     "`python -m benchmarks.knowledge_transfer`") from None
 from benchmarks import _jobs as J
 
 CACHE_VERSION = 2

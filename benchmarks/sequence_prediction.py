@@ -51,7 +51,13 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks import _common as C
+try:
+    from benchmarks import _common as C
+except ModuleNotFoundError as missing:  # run as a file: the benchmarks package is not on the path
+    if missing.name != "benchmarks":
+        raise
+    raise SystemExit("benchmarks/sequence_prediction.py: run it from the repository root as "
+                     "`python -m benchmarks.sequence_prediction`") from None
 from benchmarks import _jobs as J
 from benchmarks.sequence_prediction_report import at_size, report
 

@@ -19,7 +19,14 @@ from collections.abc import Callable
 from pathlib import Path
 
 from asp_gym.files import atomic_write
-from benchmarks._common import md_table
+
+try:
+    from benchmarks._common import md_table
+except ModuleNotFoundError as missing:  # run as a file: the benchmarks package is not on the path
+    if missing.name != "benchmarks":
+        raise
+    raise SystemExit("benchmarks/summarize.py: run it from the repository root as "
+                     "`python -m benchmarks.summarize`") from None
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"

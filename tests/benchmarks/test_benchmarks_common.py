@@ -45,3 +45,26 @@ def test_md_table_formats_cells_and_aligns_columns(monkeypatch):
 
     assert md_table(["a", "b", "c"], [["x", 0.5, None], [3, float("nan"), "y"]], align="lr") == (
         "| a | b | c |\n|---|---:|---|\n| x | 0.500 | - |\n| 3 | - | y |")
+
+
+def _scripts():
+    root = Path(__file__).resolve().parents[2] / "benchmarks"
+    return sorted(p for p in root.glob("*.py") if '__name__ == "__main__"' in p.read_text(encoding="utf-8"))
+
+
+@pytest.mark.parametrize("script", _scripts(), ids=lambda p: p.name)
+def test_every_script_says_how_to_run_it_when_run_as_a_file(script):
+    """`python benchmarks/NAME.py` cannot import the benchmarks package; each script guards its first import
+    of it and names the `python -m benchmarks.NAME` command instead of a traceback."""
+    source = script.read_text(encoding="utf-8")
+    assert f"`python -m benchmarks.{script.stem}`" in source
+    assert "except ModuleNotFoundError as missing" in source
+
+
+def test_a_script_run_as_a_file_exits_with_one_line():
+    script = Path(__file__).resolve().parents[2] / "benchmarks" / "summarize.py"
+    proc = subprocess.run([sys.executable, str(script), "--help"], capture_output=True, text=True,
+                          cwd=script.parents[1], timeout=300)
+    assert proc.returncode == 1
+    assert proc.stderr.strip().splitlines() == [
+        "benchmarks/summarize.py: run it from the repository root as `python -m benchmarks.summarize`"]
