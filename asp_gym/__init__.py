@@ -26,6 +26,7 @@ from asp_gym.errors import (
 from asp_gym.features import part_workspace_cm, surface_contact_cm, surface_workspace_m
 from asp_gym.generator import AssemblyGenerator
 from asp_gym.graph import AssemblyGraph, surface_relation_matrix
+from asp_gym.overrides import with_changes
 from asp_gym.parts import PART_DIMS, PartType, SurfaceType
 from asp_gym.wrappers import FeasibilityFilter
 
@@ -60,6 +61,7 @@ __all__ = [
     "get_robot",
     "build_validity_table",
     "FeasibilityFilter",
+    "with_changes",
     "__version__",
 ]
 
