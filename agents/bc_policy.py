@@ -45,6 +45,7 @@ from agents.search import PlanResult, SearchConfig, plan
 from agents.step_scores import Pruned, StepFunction, StepScorer, TableMask, head_spec
 from agents.validity_model import ValidityModel
 from asp_gym.assembly import Assembly
+from asp_gym.overrides import with_changes
 from asp_gym.sim.robot import RobotSpec, get_robot
 
 __all__ = ["BCPolicy", "RobotMismatchError", "POLICY_MODES"]
@@ -115,10 +116,15 @@ class BCPolicy:
         """The network's :class:`~agents.model.NetworkConfig`."""
         return self.model.config
 
-    def with_search(self, **changes) -> BCPolicy:
-        """The same trained models with other :class:`~agents.search.SearchConfig` fields (a new ``head``
-        without a ``threshold`` takes that head's default threshold)."""
-        return BCPolicy(self.model, validity=self.validity, search=_changed(self.search, changes),
+    def with_search(self, search: SearchConfig | None = None, **changes) -> BCPolicy:
+        """The same trained models with another search configuration.
+
+        :param search: the new :class:`~agents.search.SearchConfig` (default: the policy's).
+        :param changes: its fields to replace (:func:`asp_gym.with_changes`); a new ``head`` without a
+            ``threshold`` takes that head's default threshold.
+        """
+        return BCPolicy(self.model, validity=self.validity,
+                        search=_changed(self.search if search is None else search, changes, "BCPolicy.with_search"),
                         mode=self.mode, use_action_mask=self.use_action_mask, robot=self.robot,
                         train_info=self.train_info)
 
@@ -137,13 +143,20 @@ class BCPolicy:
         return save_checkpoint(path, self.model, m)
 
     @classmethod
-    def load(cls, path: str | os.PathLike, search: SearchConfig | None = None, **policy_options) -> BCPolicy:
+    def load(cls, path: str | os.PathLike, search: SearchConfig | None = None, *, mode: str | None = None,
+             use_action_mask: bool | None = None, **changes) -> BCPolicy:
         """Load a checkpoint written by :meth:`save` (safely, ``weights_only=True``).
 
         :param search: replaces the stored search configuration.
-        :param policy_options: replace stored ``mode`` / ``use_action_mask``.
-        :raises FileNotFoundError, ValueError: see :func:`agents.checkpoint.load_checkpoint`.
+        :param mode: replaces the stored ``mode`` (None: keep it).
+        :param use_action_mask: replaces the stored ``use_action_mask`` (None: keep it).
+        :param changes: fields of the search configuration (stored or ``search``) to replace
+            (:func:`asp_gym.with_changes`), as for :meth:`with_search`.
+        :raises FileNotFoundError, ValueError: see :func:`agents.checkpoint.load_checkpoint`; a ValueError
+            for an unknown change.
         """
+        if search is not None or changes:  # a bad change is refused before the file is read
+            _changed(search or SearchConfig(), changes, "BCPolicy.load")
         model, info = load_checkpoint(path)
         meta = info.get("meta", {}) or {}
         kw: dict[str, Any] = {k: v for k, v in (meta.get("policy", {}) or {}).items() if k in ("mode", "use_action_mask")}
@@ -161,7 +174,8 @@ class BCPolicy:
                 search = SearchConfig(**stored)
         except (KeyError, TypeError, ValueError, RuntimeError, AttributeError) as exc:
             raise CheckpointError(f"{path}: incompatible policy checkpoint ({type(exc).__name__}: {exc})") from None
-        kw.update(policy_options)
+        kw.update({k: v for k, v in (("mode", mode), ("use_action_mask", use_action_mask)) if v is not None})
+        search = _changed(search, changes, "BCPolicy.load")
         return cls(model, validity=validity, search=search, robot=robot, train_info=meta.get("train_info", {}), **kw)
 
     # ------------------------------------------------------------------------------- inference
@@ -211,13 +225,15 @@ class BCPolicy:
 
         :param assembly: an :class:`~asp_gym.assembly.Assembly` (or, for ``head="network"``, its
             ``AssemblyGraph``, an ``AssemblyTensors`` or an env observation).
-        :param search: the search configuration (default: the policy's); ``changes`` replace its fields,
-            e.g. ``plan(a, threshold=0.3, max_sequences=1)``.
+        :param search: the search configuration (default: the policy's).
+        :param changes: its fields to replace (:func:`asp_gym.with_changes`), e.g.
+            ``plan(a, threshold=0.3, max_sequences=1)``; a new ``head`` without a ``threshold`` takes that
+            head's default threshold.
         :param validate: optional :class:`~asp_gym.core.ValidityTable`: prune the actions the simulator's
             table rejects (privileged, :class:`~agents.step_scores.TableMask`; not model-only any more).
         :param seed: seed of stochastic features (random encodings / permutation ablations only).
         """
-        cfg = _changed(self.search if search is None else search, changes)
+        cfg = _changed(self.search if search is None else search, changes, "BCPolicy.plan")
         scorer = self.scorer(cfg.head, seed=seed)
         if validate is not None:
             scorer = Pruned(scorer, TableMask(validate))
@@ -271,14 +287,9 @@ class BCPolicy:
         return int(np.argmax(p))
 
 
-def _changed(search: SearchConfig, changes: dict[str, Any]) -> SearchConfig:
-    if not changes:
-        return search
+def _changed(search: SearchConfig, changes: dict[str, Any], where: str) -> SearchConfig:
+    """``search`` with ``changes`` (:func:`asp_gym.with_changes`); a new head without a threshold gets
+    None, the head's default."""
     if "head" in changes and "threshold" not in changes:
         changes = {**changes, "threshold": None}
-    try:
-        return dataclasses.replace(search, **changes)
-    except TypeError:
-        names = [f.name for f in dataclasses.fields(SearchConfig)]
-        raise TypeError(f"unknown search option(s) {sorted(set(changes) - set(names))}; SearchConfig has "
-                        f"{names}") from None
+    return with_changes(search, changes, where=where)

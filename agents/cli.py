@@ -164,7 +164,6 @@ def main(argv: Sequence[str] | None = None) -> int:
 # --------------------------------------------------------------------------------------- commands
 def cmd_train(args) -> int:
     import time
-    from dataclasses import replace
 
     import experts
     from agents.checkpoint import check_output_file
@@ -173,17 +172,21 @@ def cmd_train(args) -> int:
     from agents.search import SearchConfig
     from agents.train import TrainConfig, train_bc
     from agents.validity_model import ValidityModelConfig
-    from asp_gym.cli_args import dataclass_changes, dataclass_from_arguments
+    from asp_gym.cli_args import dataclass_changes
+    from asp_gym.overrides import with_changes
     from experts.dataset import read_manifest
 
     out = check_output_file(args.out, "checkpoint", inputs=[args.dataset])  # before any work; not into the data
-    tc = dataclass_from_arguments(TrainConfig, args, exclude=_TRAIN_EXCLUDE, progress=args.progress)
-    base = network_config(args.variant)
-    changes = dataclass_changes(NetworkConfig, args, exclude=("features",))
-    feats = dataclass_changes(FeatureConfig, args)
-    nc = replace(base, **changes, features=replace(base.features, **feats))
-    vc = dataclass_from_arguments(ValidityModelConfig, args, prefix="validity_") if args.validity else False
-    search = SearchConfig(**dataclass_changes(SearchConfig, args))
+    where = "asp-gym train"
+    tc = with_changes(TrainConfig(), {**dataclass_changes(TrainConfig, args, exclude=_TRAIN_EXCLUDE),
+                                      "progress": args.progress}, where=where)
+    nc = network_config(args.variant, **dataclass_changes(NetworkConfig, args, exclude=("features",)),
+                        features=dataclass_changes(FeatureConfig, args))
+    vc = False
+    if args.validity:
+        vc = with_changes(ValidityModelConfig(), dataclass_changes(ValidityModelConfig, args, prefix="validity_"),
+                          where=where)
+    search = with_changes(SearchConfig(), _search_changes(args, where), where=where)
     read_manifest(args.dataset)  # a dataset directory (DatasetError otherwise), before any work
     data = experts.load_dataset(args.dataset)
     if args.max_assemblies is not None:
@@ -203,21 +206,23 @@ def cmd_train(args) -> int:
     return 0
 
 
-def _search_changes(args) -> dict:
-    """The planner flags given, checked now (a SearchConfig with them), before a checkpoint is loaded."""
+def _search_changes(args, where: str) -> dict:
+    """The planner flags given, checked now (as changes of a default SearchConfig), before a checkpoint
+    is loaded."""
     from agents.search import SearchConfig
     from asp_gym.cli_args import dataclass_changes
+    from asp_gym.overrides import with_changes
 
     changes = dataclass_changes(SearchConfig, args)
-    SearchConfig(**changes)
+    with_changes(SearchConfig(), changes, where=where)
     return changes
 
 
-def _load_policy(args, changes: dict, **policy_options):
+def _load_policy(args, changes: dict, mode: str | None = None):
+    """The checkpoint's policy with the planner flags given as changes of its stored search."""
     from agents.bc_policy import BCPolicy
 
-    pol = BCPolicy.load(args.checkpoint, **policy_options)
-    return pol.with_search(**changes) if changes else pol
+    return BCPolicy.load(args.checkpoint, mode=mode, **changes)
 
 
 def cmd_plan(args) -> int:
@@ -225,7 +230,7 @@ def cmd_plan(args) -> int:
 
     from asp_gym.assembly import Assembly
 
-    changes = _search_changes(args)
+    changes = _search_changes(args, "asp-gym plan")
     a = Assembly.from_file(args.assembly)  # before the checkpoint: a bad file is found first
     pol = _load_policy(args, changes)
     res = pol.plan(a)
@@ -255,7 +260,7 @@ def cmd_plan(args) -> int:
 
 
 def cmd_evaluate(args) -> int:
-    changes = _search_changes(args)
+    changes = _search_changes(args, "asp-gym evaluate")
     if args.dataset:
         import experts
         from agents.demo import report_table

@@ -4,11 +4,12 @@ turning it into command-line flags imports no PyTorch Geometric."""
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, fields
 
 from agents.features import FeatureConfig
 from agents.size_guard import check_model_size, network_size
 from asp_gym.checks import check_bool, check_float, check_int
+from asp_gym.overrides import with_changes
 
 __all__ = ["NetworkConfig", "network_config", "VARIANTS", "NORMS"]
 
@@ -117,8 +118,9 @@ def network_config(variant: str = "relational", **changes) -> NetworkConfig:
       geometric inputs (``FeatureConfig(contact=True, workspace=True)``; 203,309 parameters).
 
     :param variant: one of :data:`VARIANTS`.
-    :param changes: :class:`NetworkConfig` fields to change (``features=FeatureConfig(...)`` included).
-    :raises ValueError: for an unknown variant.
+    :param changes: :class:`NetworkConfig` fields to replace (:func:`asp_gym.with_changes`); ``features``
+        takes a :class:`~agents.features.FeatureConfig` or a dict of changes of the variant's.
+    :raises ValueError: for an unknown variant or an unknown change.
     """
     if variant == "thesis":
         base = NetworkConfig()
@@ -126,4 +128,4 @@ def network_config(variant: str = "relational", **changes) -> NetworkConfig:
         base = NetworkConfig(relation_layers=3, features=FeatureConfig(contact=True, workspace=True))
     else:
         raise ValueError(f"unknown network variant {variant!r}; choose one of {VARIANTS}")
-    return replace(base, **changes) if changes else base
+    return with_changes(base, changes, where="network_config")

@@ -33,6 +33,7 @@ import numpy as np
 from agents.graph_data import state_of_obs
 from agents.search import PlanResult, SearchConfig, plan
 from agents.step_scores import PolicyScorer, Pruned, StepFunction, StepScorer
+from asp_gym.overrides import with_changes
 
 __all__ = ["SearchAgent", "DEFAULT_AGENT_SEARCH"]
 
@@ -129,7 +130,11 @@ class SearchAgent:
         p = self._step([state])[0]
         return int(np.argmax(p)) if (p >= 0).any() else int(self.policy.act(obs, info))
 
-    def with_search(self, **changes) -> SearchAgent:
-        """The same agent with other search options (e.g. ``time_budget_s``)."""
-        return SearchAgent(self.policy, self.validity, search=dataclasses.replace(self.search, **changes),
-                           order=self.order)
+    def with_search(self, search: SearchConfig | None = None, **changes) -> SearchAgent:
+        """The same agent with other search options.
+
+        :param search: the new :class:`~agents.search.SearchConfig` (default: the agent's).
+        :param changes: its fields to replace (:func:`asp_gym.with_changes`), e.g. ``time_budget_s=0.1``.
+        """
+        search = with_changes(self.search if search is None else search, changes, where="SearchAgent.with_search")
+        return SearchAgent(self.policy, self.validity, search=search, order=self.order)

@@ -16,7 +16,6 @@ import copy
 import math
 import os
 import time
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -30,6 +29,7 @@ from agents.samples import StateDataset, build_samples
 from agents.search import SearchConfig
 from agents.train_config import TrainConfig
 from agents.validity_model import ValidityModelConfig, fit_validity_model
+from asp_gym.overrides import with_changes
 
 __all__ = ["TrainConfig", "train_bc", "train_network", "bc_loss", "split_assemblies", "evaluate_loss"]
 
@@ -190,10 +190,9 @@ def train_bc(
     train: TrainConfig | None = None,
     validity: ValidityModelConfig | bool = True,
     search: SearchConfig | None = None,
-    epochs: int | None = None,
-    seed: int | None = None,
     robot=None,
     val_dataset=None,
+    **changes: Any,
 ):
     """Train a :class:`~agents.bc_policy.BCPolicy` by behaviour cloning of the expert.
 
@@ -212,21 +211,18 @@ def train_bc(
         False). Not in the thesis.
     :param search: the policy's planner settings (:class:`~agents.search.SearchConfig`; default: the best
         head available with its default threshold).
-    :param epochs: shortcut for ``train.epochs``.
-    :param seed: shortcut for ``train.seed`` (seeds the validity model too).
     :param robot: the robot of the data (default: ``dataset.robot``, which
         :func:`experts.load_dataset` datasets record; else the default robot).
     :param val_dataset: optional explicit validation records (else ``train.val_fraction`` of ``dataset``).
+    :param changes: fields of ``train`` to replace (:func:`asp_gym.with_changes`), e.g. ``epochs=5``,
+        ``seed=1`` (``seed`` seeds the validity model too).
     :return: the trained policy; ``policy.train_info`` holds the history and timings.
-    :raises ValueError: for an unknown variant, an empty dataset, or ``validity`` with a ``StateDataset``.
+    :raises ValueError: for an unknown variant or change, an empty dataset, or ``validity`` with a
+        ``StateDataset``.
     """
     from agents.bc_policy import BCPolicy
 
-    tc = train or TrainConfig()
-    if epochs is not None:
-        tc = replace(tc, epochs=int(epochs))
-    if seed is not None:
-        tc = replace(tc, seed=int(seed))
+    tc = with_changes(train or TrainConfig(), changes, where="train_bc")
     nc = network_config(network) if isinstance(network, str) else network
     if not isinstance(nc, NetworkConfig):
         raise TypeError(f"train_bc: network must be a NetworkConfig or a variant name, got {type(network).__name__}")

@@ -316,14 +316,8 @@ def generate_dataset(
     resume: bool = False,
     progress: bool = True,
     max_new_shards: int | None = None,
-    seed: int | None = None,
-    workers: int | None = None,
-    shard_size: int | None = None,
-    min_parts: int | None = None,
-    max_parts: int | None = None,
     robot: str | RobotSpec | None = None,
-    backend: str | None = None,
-    address: str | None = None,
+    **changes: Any,
 ) -> GenerationResult:
     """Generate an expert-labelled dataset of random assemblies (format: :mod:`experts.dataset`).
 
@@ -336,26 +330,20 @@ def generate_dataset(
     :param progress: show a tqdm progress bar (on stderr).
     :param max_new_shards: stop after generating this many shards (>= 0; for chunked runs and tests;
         resume later).
-    :param seed: overrides ``config.seed`` when given.
-    :param workers: overrides ``config.workers`` when given.
-    :param shard_size: overrides ``config.shard_size`` when given.
-    :param min_parts: overrides ``config.min_parts`` when given.
-    :param max_parts: overrides ``config.max_parts`` when given.
     :param robot: overrides ``config.robot`` when given: a registered name, or a RobotSpec of a registered
         robot whose base pose may differ (e.g. ``get_robot("iiwa7").with_base((0.1, 0.0, 0.0))``; the
         manifest records the pose and :attr:`Dataset.robot <experts.dataset.Dataset.robot>` restores it).
-    :param backend: overrides ``config.backend`` when given: ``"processes"`` or ``"ray"`` (the same bytes).
-    :param address: overrides ``config.address`` when given: the Ray cluster (see :mod:`experts.ray_backend`).
-    :raises ValueError: for a bad argument (named in the message), before anything is written.
+    :param changes: fields of ``config`` to replace (:func:`asp_gym.with_changes`), e.g. ``seed=3``,
+        ``infeasible_fraction=0.2``, ``min_parts=4``, ``workers=2``, ``backend="ray"``.
+    :raises ValueError: for a bad argument or an unknown change (named in the message), before anything
+        is written.
     :raises DatasetError: when ``path`` already holds a dataset and ``resume`` is false, when resuming with
         different parameters, or when a quota cannot be filled.
     :raises DatasetLockedError: when another run is generating into ``path`` (see the module docstring).
     :raises GenerationInterrupted: on SIGINT/SIGTERM, after stopping the workers; finished shards are kept.
     """
     t0 = time.perf_counter()
-    overrides = {"seed": seed, "workers": workers, "shard_size": shard_size, "min_parts": min_parts,
-                 "max_parts": max_parts, "backend": backend, "address": address}
-    plan = plan_generation(path, num_assemblies, config, max_new_shards, robot, overrides)  # nothing written yet
+    plan = plan_generation(path, num_assemblies, config, max_new_shards, robot, changes)  # nothing written yet
     _check_before_writing(plan, resume)
     plan.path.mkdir(parents=True, exist_ok=True)
     with DirectoryLock(plan.path), StopOnSignals() as stop:

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from asp_gym.overrides import with_changes
 from experts.generation_config import GenerationConfig, _check_int, _generator_params
 
 if TYPE_CHECKING:
@@ -51,20 +52,21 @@ class Plan:
 
 def _checked_config(config: GenerationConfig | None, overrides: dict[str, Any],
                     robot: str | RobotSpec | None) -> tuple[GenerationConfig, RobotSpec]:
-    """``config`` with the keyword ``overrides`` (the non-None ones) and ``robot`` applied, re-checked;
+    """``config`` with the keyword ``overrides`` (changes of its fields) and ``robot`` applied, re-checked;
     and the RobotSpec to label with."""
     spec = _resolve_robot(robot, config.robot)
-    overrides = {k: v for k, v in overrides.items() if v is not None}
+    overrides = dict(overrides)
     if spec.name != config.robot:
         overrides["robot"] = spec.name
     if overrides:
         if "min_parts" in overrides or "max_parts" in overrides:
             n_old = config.max_parts - config.min_parts + 1
-            n_new = overrides.get("max_parts", config.max_parts) - overrides.get("min_parts", config.min_parts) + 1
-            if config.size_weights is not None and n_new != n_old:
+            lo, hi = overrides.get("min_parts", config.min_parts), overrides.get("max_parts", config.max_parts)
+            n_new = hi - lo + 1 if isinstance(lo, int) and isinstance(hi, int) else n_old  # else: the field check
+            if config.size_weights is not None and "size_weights" not in overrides and n_new != n_old:
                 raise ValueError(f"min_parts/max_parts override the config's size range, but its size_weights "
-                                 f"has {n_old} weights; set size_weights for the new range in the config")
-        config = dataclasses.replace(config, **overrides)  # re-checks every field
+                                 f"has {n_old} weights; pass size_weights for the new range too")
+        config = with_changes(config, overrides, where="generate_dataset")  # re-checks every field
     return config, spec
 
 

@@ -6,7 +6,7 @@ robot, learned from feasible assemblies only (the binary set-size baseline excep
     data = experts.load_dataset("runs/data/default20k")
     scorer = agents.fit_feasibility(data)                 # the best measured: the learned validity model
     scorer(assembly), scorer.threshold, scorer.predict(assembly)
-    flow = agents.fit_feasibility(data, "flow", input="latent", network="thesis")   # the thesis's flow
+    flow = agents.fit_feasibility(data, "flow", vectors="latent", network="thesis")   # the thesis's flow
     scorer.save("runs/feasibility.pt"); scorer = agents.FeasibilityScorer.load("runs/feasibility.pt")
 
 Modules: :mod:`~agents.feasibility.config` (the options), :mod:`~agents.feasibility.inputs` (what a scorer
@@ -17,7 +17,15 @@ scorer and its checkpoint), :mod:`~agents.feasibility.fit` (:func:`fit_feasibili
 """
 
 from agents.feasibility.best_sequence import BestSequence, best_sequence, exact_best_sequence
-from agents.feasibility.config import FLOW_INPUTS, METHODS, THRESHOLD_RULES, FeasibilityConfig, FlowConfig
+from agents.feasibility.config import (
+    METHODS,
+    THRESHOLD_RULES,
+    VECTOR_KINDS,
+    FeasibilityConfig,
+    FlowConfig,
+    OCSVMConfig,
+    SetSizeConfig,
+)
 from agents.feasibility.fit import fit_feasibility
 from agents.feasibility.flow import DensityFlow, fit_flow
 from agents.feasibility.inputs import (
@@ -33,10 +41,12 @@ from agents.feasibility.thresholds import balanced_threshold, quantile_threshold
 
 __all__ = [
     "METHODS",
-    "FLOW_INPUTS",
+    "VECTOR_KINDS",
     "THRESHOLD_RULES",
     "FeasibilityConfig",
     "FlowConfig",
+    "OCSVMConfig",
+    "SetSizeConfig",
     "fit_feasibility",
     "FeasibilityScorer",
     "DensityFlow",

@@ -1,7 +1,8 @@
 """``asp-gym feasibility fit|score``: fit a feasibility scorer on a dataset, score assemblies with it.
 
     asp-gym feasibility fit runs/data/default20k --out runs/feasibility.pt            # best measured
-    asp-gym feasibility fit runs/data/default20k --out runs/flow.pt --method flow --input latent --network thesis
+    asp-gym feasibility fit runs/data/default20k --out runs/flow.pt --method flow --vectors latent --network thesis
+    asp-gym feasibility fit runs/data/default20k --out runs/binary.pt --method set_size --set-size-binary
     asp-gym feasibility score runs/feasibility.pt assembly.json [more.json ...]
     asp-gym feasibility score runs/feasibility.pt --dataset runs/data/natural2k --max-assemblies 500
 """
@@ -12,13 +13,18 @@ import argparse
 import json
 from pathlib import Path
 
-from agents.feasibility.config import FeasibilityConfig, FlowConfig
+from agents.feasibility.config import VECTOR_KINDS, FeasibilityConfig, FlowConfig, OCSVMConfig, SetSizeConfig
 from agents.validity_model import ValidityModelConfig
-from asp_gym.cli_args import add_dataclass_arguments, dataclass_from_arguments
+from asp_gym.cli_args import add_dataclass_arguments, dataclass_changes
+from asp_gym.overrides import with_changes
 
 __all__ = ["register"]
 
-_NESTED = ("flow", "validity_model")
+_NESTED = {"flow": (FlowConfig, "flow_", "flow only: the flow"),
+           "ocsvm": (OCSVMConfig, "ocsvm_", "ocsvm only: the one-class SVM"),
+           "set_size": (SetSizeConfig, "set_size_", "set_size only"),
+           "validity_model": (ValidityModelConfig, "validity_", "the learned validity model")}
+"""The nested configurations of FeasibilityConfig: their flags' prefix and the title of their group."""
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -36,10 +42,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     f.add_argument("--seed", type=int, default=0, help="seed of the split, networks and flow (default: 0)")
     g = f.add_argument_group("scorer (FeasibilityConfig)")
     add_dataclass_arguments(g, FeasibilityConfig, exclude=_NESTED)
-    g = f.add_argument_group("flow (FlowConfig)")
-    add_dataclass_arguments(g, FlowConfig, prefix="flow_")
-    g = f.add_argument_group("learned validity model (ValidityModelConfig)")
-    add_dataclass_arguments(g, ValidityModelConfig, prefix="validity_")
+    g.add_argument("--input", dest="vectors", choices=VECTOR_KINDS, default=argparse.SUPPRESS,
+                   help="the former name of --vectors")
+    for name, (cls, prefix, title) in _NESTED.items():
+        g = f.add_argument_group(f"{title} (FeasibilityConfig.{name}, {cls.__name__})")
+        add_dataclass_arguments(g, cls, prefix=prefix)
+        if name == "set_size":
+            g.add_argument("--binary", dest="set_size_binary", action=argparse.BooleanOptionalAction,
+                           default=argparse.SUPPRESS, help="the former name of --set-size-binary")
     f.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
                    help="progress bars on stderr (default: %(default)s)")
     f.set_defaults(func=cmd_fit)
@@ -64,9 +74,7 @@ def cmd_fit(args) -> int:
     out = check_output_file(args.out, "feasibility scorer", inputs=[args.dataset])  # before any work
     if args.max_assemblies is not None and args.max_assemblies < 1:
         raise ValueError(f"--max-assemblies {args.max_assemblies}: must be >= 1")
-    flow = dataclass_from_arguments(FlowConfig, args, prefix="flow_")
-    vm = dataclass_from_arguments(ValidityModelConfig, args, prefix="validity_")
-    cfg = dataclass_from_arguments(FeasibilityConfig, args, exclude=_NESTED, flow=flow, validity_model=vm)
+    cfg = config_from_arguments(args)
     data = experts.load_dataset(args.dataset)
     if args.max_assemblies is not None:
         data = data[: args.max_assemblies]
@@ -78,6 +86,15 @@ def cmd_fit(args) -> int:
           f"assemblies in {ti['wall_seconds']:.1f} s; threshold {scorer.threshold:.4g} ({cfg.threshold_rule} "
           f"rule) keeps {v['feasible_kept']:.1%} of {ti['val_feasible']} held-out feasible assemblies; wrote {out}")
     return 0
+
+
+def config_from_arguments(args: argparse.Namespace) -> FeasibilityConfig:
+    """The FeasibilityConfig of the parsed ``fit`` flags: their values as changes of the defaults, nested
+    ones by group, applied by the one override rule (:func:`asp_gym.with_changes`)."""
+    changes = dataclass_changes(FeasibilityConfig, args, exclude=_NESTED)
+    for name, (cls, prefix, _) in _NESTED.items():
+        changes[name] = dataclass_changes(cls, args, prefix=prefix)
+    return with_changes(FeasibilityConfig(), changes, where="asp-gym feasibility fit")
 
 
 def cmd_score(args) -> int:

@@ -1,4 +1,6 @@
-"""Configuration of the feasibility scorers: one dataclass, shared by the API, the CLI and the benchmark."""
+"""Configuration of the feasibility scorers, shared by the API, the CLI and the benchmark:
+:class:`FeasibilityConfig`, with the method-specific options nested (:class:`FlowConfig`,
+:class:`OCSVMConfig`, :class:`SetSizeConfig`)."""
 
 from __future__ import annotations
 
@@ -6,9 +8,10 @@ from dataclasses import asdict, dataclass, field
 
 from agents.size_guard import check_model_size, flow_size
 from agents.validity_model import ValidityModelConfig
-from asp_gym.checks import check_bool, check_float, check_int
+from asp_gym.checks import check_bool, check_choice, check_float, check_int
 
-__all__ = ["METHODS", "FLOW_INPUTS", "THRESHOLD_RULES", "FlowConfig", "FeasibilityConfig"]
+__all__ = ["METHODS", "VECTOR_KINDS", "THRESHOLD_RULES", "FlowConfig", "OCSVMConfig", "SetSizeConfig",
+           "FeasibilityConfig"]
 
 METHODS = ("validity", "flow", "ocsvm", "set_size")
 """Scoring methods (:func:`agents.fit_feasibility`):
@@ -19,10 +22,10 @@ METHODS = ("validity", "flow", "ocsvm", "set_size")
   (thesis Sec. 4.5.1);
 * ``"ocsvm"``: a one-class SVM (RBF kernel) on the same vector (thesis Sec. 5.4.1);
 * ``"set_size"``: the Graph Assembly Network's planner: the assembly is feasible when some planned sequence
-  passes the threshold, so the score is the best sequence score (thesis Sec. 4.5.2); ``binary=True``
-  trains the network on infeasible initial states too (all-zero target)."""
+  passes the threshold, so the score is the best sequence score (thesis Sec. 4.5.2);
+  ``set_size={"binary": True}`` trains the network on infeasible initial states too (all-zero target)."""
 
-FLOW_INPUTS = ("latent", "validity")
+VECTOR_KINDS = ("latent", "validity")
 """What the flow and the one-class SVM model: ``"latent"``, the channel-wise mean of the Graph Assembly
 Network's part embeddings on the initial-state graph (thesis Sec. 4.5.1); ``"validity"``, what the learned
 validity model predicts about the assembly's parts (see :func:`agents.feasibility.inputs.validity_summary`)."""
@@ -78,87 +81,118 @@ class FlowConfig:
 
 
 @dataclass(frozen=True)
+class OCSVMConfig:
+    """The one-class SVM (scikit-learn's RBF ``OneClassSVM``, ``gamma="scale"``, on standardized vectors).
+
+    :param nu: upper bound on the share of training vectors left outside the learned region (and lower
+        bound on the share of support vectors), in (0, 1].
+    """
+
+    nu: float = 0.1
+
+    def __post_init__(self) -> None:
+        check_float("OCSVMConfig.nu", self.nu, lo=0.0, hi=1.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class SetSizeConfig:
+    """The set-size planner's own options (the network it plans with is ``FeasibilityConfig.network``).
+
+    :param binary: train the network on infeasible initial states too (all-zero target; the thesis's
+        binary-class baseline, Sec. 5.4.4 (a)); needs infeasible records.
+    """
+
+    binary: bool = False
+
+    def __post_init__(self) -> None:
+        check_bool("SetSizeConfig.binary", self.binary)
+
+
+_NESTED = {"flow": FlowConfig, "ocsvm": OCSVMConfig, "set_size": SetSizeConfig,
+           "validity_model": ValidityModelConfig}
+"""The nested configurations of :class:`FeasibilityConfig`, by field."""
+
+
+@dataclass(frozen=True)
 class FeasibilityConfig:
-    """Which scorer, what it models, how its threshold is set, and the networks it trains when no policy is
+    """Which scorer, what it models, how its threshold is set, and the models it trains when no policy is
     given. Defaults: the best measured (benchmarks/results/feasibility.json).
+
+    Every method reads ``method``, the threshold options (``threshold_rule``, ``keep_rate``,
+    ``val_fraction``) and ``num_threads``. The components are trained only for the methods that need them
+    (:attr:`uses_network`, :attr:`uses_validity_model`) and only when no policy provides them: the
+    network (``network``, ``bc_epochs``) and the learned validity model (``validity_model``). The
+    method-specific options are nested: ``flow`` (FlowConfig), ``ocsvm`` (OCSVMConfig) and ``set_size``
+    (SetSizeConfig); each method reads only its own.
 
     :param method: the scorer: validity (learned validity model + search), flow (RealNVP log-likelihood),
         ocsvm (one-class SVM) or set_size (the network's best sequence score).
-    :param input: what flow and ocsvm model: latent (the network's pooled part embeddings) or validity (the
-        validity model's predictions per assembly).
-    :param network: network variant trained for the latent and for set_size when no policy is given.
-    :param binary: set_size only: train the network on infeasible initial states too (the thesis's
-        binary-class baseline); needs infeasible records.
+    :param vectors: the per-assembly vectors flow and ocsvm model: latent (the network's pooled part
+        embeddings) or validity (the validity model's predictions per assembly).
+    :param network: network variant trained for the latent vectors and for set_size when no policy is given.
     :param bc_epochs: epochs of that network's behaviour cloning.
     :param threshold_rule: quantile (from feasible records only: keep about keep_rate of them) or mixed
         (the thesis: best balanced accuracy on validation records of both classes).
     :param keep_rate: quantile rule: the target share of feasible assemblies kept.
     :param val_fraction: share of the feasible records (and, for the mixed rule, of the infeasible ones)
         held out to choose the threshold and the flow's epoch.
-    :param ocsvm_nu: the one-class SVM's nu (upper bound on the share of training outliers).
-    :param flow: the flow's architecture and training (FlowConfig).
+    :param flow: flow only: the flow's architecture and training (FlowConfig).
+    :param ocsvm: ocsvm only: the one-class SVM (OCSVMConfig).
+    :param set_size: set_size only: its options (SetSizeConfig).
     :param validity_model: the learned validity model fitted when no policy provides one
         (ValidityModelConfig).
     :param num_threads: torch threads while fitting (None: leave torch's setting).
     """
 
     method: str = field(default="validity", metadata={"choices": METHODS})
-    input: str = field(default="validity", metadata={"choices": FLOW_INPUTS})
+    vectors: str = field(default="validity", metadata={"choices": VECTOR_KINDS})
     network: str = field(default="relational", metadata={"choices": ("relational", "thesis")})
-    binary: bool = False
     bc_epochs: int = 15
     threshold_rule: str = field(default="quantile", metadata={"choices": THRESHOLD_RULES})
     keep_rate: float = 0.99
     val_fraction: float = 0.2
-    ocsvm_nu: float = 0.1
     flow: FlowConfig = field(default_factory=FlowConfig)
+    ocsvm: OCSVMConfig = field(default_factory=OCSVMConfig)
+    set_size: SetSizeConfig = field(default_factory=SetSizeConfig)
     validity_model: ValidityModelConfig = field(default_factory=ValidityModelConfig)
     num_threads: int | None = None
 
     def __post_init__(self) -> None:
         where = "FeasibilityConfig"
-        if self.method not in METHODS:
-            raise ValueError(f"{where}: method={self.method!r} is not one of {METHODS}")
-        if self.input not in FLOW_INPUTS:
-            raise ValueError(f"{where}: input={self.input!r} is not one of {FLOW_INPUTS}")
-        if self.network not in ("relational", "thesis"):
-            raise ValueError(f"{where}: network={self.network!r} is not 'relational' or 'thesis'")
-        if self.threshold_rule not in THRESHOLD_RULES:
-            raise ValueError(f"{where}: threshold_rule={self.threshold_rule!r} is not one of {THRESHOLD_RULES}")
+        for name, choices in (("method", METHODS), ("vectors", VECTOR_KINDS), ("network", ("relational", "thesis")),
+                              ("threshold_rule", THRESHOLD_RULES)):
+            check_choice(f"{where}.{name}", getattr(self, name), choices)
         check_float(f"{where}.keep_rate", self.keep_rate, lo=0.0, hi=1.0, lo_open=True, hi_open=True, hint="e.g. 0.99")
         check_float(f"{where}.val_fraction", self.val_fraction, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
-        check_float(f"{where}.ocsvm_nu", self.ocsvm_nu, lo=0.0, hi=1.0, lo_open=True)
         check_int(f"{where}.bc_epochs", self.bc_epochs, lo=1)
-        check_bool(f"{where}.binary", self.binary)
-        if self.binary and self.method != "set_size":
-            raise ValueError(f"{where}: binary=True applies to method='set_size' only (got {self.method!r})")
         check_int(f"{where}.num_threads", self.num_threads, lo=1, optional=True)
-        if isinstance(self.flow, dict):
-            object.__setattr__(self, "flow", FlowConfig(**self.flow))
-        if isinstance(self.validity_model, dict):
-            object.__setattr__(self, "validity_model", ValidityModelConfig(**self.validity_model))
-        for name, sub in (("flow", FlowConfig), ("validity_model", ValidityModelConfig)):
-            if not isinstance(getattr(self, name), sub):
-                raise ValueError(f"{where}.{name}={getattr(self, name)!r}: must be a {sub.__name__} (or a dict of "
-                                 "its fields)")
+        for name, sub in _NESTED.items():
+            value = getattr(self, name)
+            if isinstance(value, dict):
+                object.__setattr__(self, name, sub(**value))
+            elif not isinstance(value, sub):
+                raise ValueError(f"{where}.{name}={value!r}: must be a {sub.__name__} (or a dict of its fields)")
+        if self.set_size.binary and self.method != "set_size":
+            raise ValueError(f"{where}: set_size.binary=True applies to method='set_size' only (got "
+                             f"{self.method!r})")
 
     @property
     def uses_network(self) -> bool:
         """Whether this scorer needs a Graph Assembly Network (the latent or the set-size planner)."""
-        return self.method == "set_size" or (self.method in ("flow", "ocsvm") and self.input == "latent")
+        return self.method == "set_size" or (self.method in ("flow", "ocsvm") and self.vectors == "latent")
 
     @property
     def uses_validity_model(self) -> bool:
         """Whether this scorer needs a learned validity model."""
-        return self.method == "validity" or (self.method in ("flow", "ocsvm") and self.input == "validity")
+        return self.method == "validity" or (self.method in ("flow", "ocsvm") and self.vectors == "validity")
 
     @property
     def name(self) -> str:
         """A short variant name, e.g. ``"flow[latent, thesis]"`` or ``"set_size[binary, thesis]"``."""
         if self.method in ("flow", "ocsvm"):
-            return f"{self.method}[{self.input}" + (f", {self.network}]" if self.input == "latent" else "]")
+            return f"{self.method}[{self.vectors}" + (f", {self.network}]" if self.vectors == "latent" else "]")
         if self.method == "set_size":
-            return f"set_size[{'binary' if self.binary else 'single'}, {self.network}]"
+            return f"set_size[{'binary' if self.set_size.binary else 'single'}, {self.network}]"
         return "validity"
 
     def to_dict(self) -> dict:
@@ -166,8 +200,9 @@ class FeasibilityConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> FeasibilityConfig:
+        """Inverse of :meth:`to_dict` (fields it does not know are left out)."""
         known = {k: v for k, v in d.items() if k in cls.__dataclass_fields__}
-        for name, sub in (("flow", FlowConfig), ("validity_model", ValidityModelConfig)):
+        for name, sub in _NESTED.items():
             if isinstance(known.get(name), dict):
                 known[name] = sub(**{k: v for k, v in known[name].items() if k in sub.__dataclass_fields__})
         return cls(**known)

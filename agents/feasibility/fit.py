@@ -4,20 +4,19 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
-from agents.feasibility.config import FeasibilityConfig, FlowConfig
-from agents.feasibility.flow import fit_flow
+from agents.feasibility.config import FeasibilityConfig
+from agents.feasibility.flow import DensityFlow, fit_flow
 from agents.feasibility.inputs import assembly_vectors
-from agents.feasibility.ocsvm import fit_ocsvm
+from agents.feasibility.ocsvm import OneClassModel, fit_ocsvm
 from agents.feasibility.scorer import FeasibilityScorer
 from agents.feasibility.thresholds import balanced_threshold, quantile_threshold, rates
 from agents.metrics import roc_auc
 from agents.runtime import torch_threads
-from agents.validity_model import ValidityModelConfig
+from asp_gym.overrides import with_changes
 from asp_gym.sim.robot import get_robot
 
 __all__ = ["fit_feasibility"]
@@ -32,11 +31,11 @@ def fit_feasibility(records, method: str | None = None, *, policy=None, config: 
     With no options this returns the best scorer measured (benchmarks/README.md, feasibility): the learned
     validity model fitted on feasible assemblies, scoring the best sequence its predictions allow, with the
     threshold that keeps 99% of held-out feasible assemblies. The thesis's flow is
-    ``fit_feasibility(records, "flow", input="latent", network="thesis")``.
+    ``fit_feasibility(records, "flow", vectors="latent", network="thesis")``.
 
     :param records: what :func:`experts.load_dataset` returns (or a split of it, or any sequence of records
         with ``.assembly``, ``.feasible``, ``.table`` and ``.solution``), or a dataset path.
-    :param method: one of :data:`~agents.feasibility.config.METHODS` (shortcut for ``config.method``).
+    :param method: one of :data:`~agents.feasibility.config.METHODS` (the same as the change ``method=``).
     :param policy: a trained :class:`~agents.BCPolicy` whose network (latent, set-size planner) and validity
         model are reused; when None, what the method needs is trained on ``records``.
     :param config: a :class:`~agents.feasibility.config.FeasibilityConfig` (default: its defaults).
@@ -46,26 +45,15 @@ def fit_feasibility(records, method: str | None = None, *, policy=None, config: 
     :param robot: the robot of the data (default: ``records.robot``, else the policy's, else the default).
     :param progress: show progress bars on stderr while the network and the validity model train;
         False keeps fitting silent.
-    :param changes: replace fields of ``config``, e.g. ``input="latent"``, ``keep_rate=0.98``,
-        ``flow=FlowConfig(num_layers=8)``.
+    :param changes: fields of ``config`` to replace (:func:`asp_gym.with_changes`), e.g.
+        ``vectors="latent"``, ``keep_rate=0.98``, ``flow={"num_layers": 8}`` (a nested config takes an
+        instance or a dict of its own fields), ``set_size={"binary": True}``.
     :raises TypeError: when ``records`` is not a sequence of expert records.
     :raises ValueError: for an unknown method or option, no feasible records, the binary baseline without
         infeasible records, the ``"mixed"`` rule without infeasible validation records, or a policy for
         another robot.
     """
-    cfg = config or FeasibilityConfig()
-    if method is not None:
-        changes["method"] = method
-    if changes:
-        unknown = sorted(set(changes) - set(FeasibilityConfig.__dataclass_fields__))
-        if unknown:
-            raise ValueError(f"fit_feasibility: unknown option(s) {unknown}; the options are the fields of "
-                             f"FeasibilityConfig: {sorted(FeasibilityConfig.__dataclass_fields__)}")
-        if isinstance(changes.get("flow"), dict):
-            changes["flow"] = FlowConfig(**changes["flow"])
-        if isinstance(changes.get("validity_model"), dict):
-            changes["validity_model"] = ValidityModelConfig(**changes["validity_model"])
-        cfg = replace(cfg, **changes)
+    cfg = _config(config, method, changes)
     if isinstance(records, (str, os.PathLike)):
         import experts
 
@@ -76,56 +64,91 @@ def fit_feasibility(records, method: str | None = None, *, policy=None, config: 
     if policy is not None:
         policy.check_robot(robot, where="records")
     t0 = time.perf_counter()
-    recs = _check_records(records)
-    rng = np.random.default_rng(seed)
+    train, val = _train_and_validation(cfg, _check_records(records), val_records, seed)
+    val_labels = np.array([r.feasible for r in val], dtype=bool)
+    info: dict[str, Any] = {"train_feasible": sum(bool(r.feasible) for r in train),
+                            "train_infeasible": sum(not r.feasible for r in train),
+                            "val_feasible": int(val_labels.sum()), "val_infeasible": int((~val_labels).sum()),
+                            "seed": int(seed)}
+    with torch_threads(cfg.num_threads):
+        network, validity = _components(cfg, policy, train, robot, seed, progress, info)
+        flow, oc = _fit_vector_model(cfg, train, val, network, validity, robot, seed, info)
+        scorer = FeasibilityScorer(cfg, 0.0, network=network, validity=validity, flow=flow, ocsvm=oc, robot=robot)
+        val_scores = scorer.scores([r.assembly for r in val])
+    _set_threshold(scorer, val_scores, val_labels)
+    info["wall_seconds"] = time.perf_counter() - t0
+    scorer.train_info = info
+    return scorer
+
+
+def _config(config: FeasibilityConfig | None, method: str | None, changes: dict[str, Any]) -> FeasibilityConfig:
+    """``config`` (default: the defaults) with ``method`` and the keyword ``changes`` applied."""
+    if config is None:
+        config = FeasibilityConfig()
+    elif not isinstance(config, FeasibilityConfig):
+        raise TypeError(f"fit_feasibility: config is a {type(config).__name__}; expected a FeasibilityConfig "
+                        "(or None for the defaults)")
+    if method is not None:
+        changes = {"method": method, **changes}
+    return with_changes(config, changes, where="fit_feasibility")
+
+
+def _train_and_validation(cfg: FeasibilityConfig, recs: list, val_records, seed: int) -> tuple[list, list]:
+    """The training and validation records (a seeded split unless ``val_records`` is given), checked to
+    hold what the method and the threshold rule need."""
     if val_records is None:
-        train, val = _split(recs, cfg.val_fraction, cfg.threshold_rule == "mixed", rng)
+        train, val = _split(recs, cfg.val_fraction, cfg.threshold_rule == "mixed", np.random.default_rng(seed))
     else:
         train, val = recs, list(val_records)
-    train_feas = [r for r in train if r.feasible]
-    val_feas = [r for r in val if r.feasible]
+    n_train = sum(bool(r.feasible) for r in train)
+    n_val = sum(bool(r.feasible) for r in val)
     if recs and not any(r.feasible for r in recs):
         raise ValueError(f"fit_feasibility: need feasible records, but all {len(recs)} are infeasible; the scorers "
                          "learn from feasible assemblies: use a dataset with feasible ones (asp-gym generate "
                          "--infeasible-fraction below 1)")
-    if not train_feas or not val_feas:
+    if not n_train or not n_val:
         raise ValueError(f"fit_feasibility: need feasible records to train on and to hold out (got "
-                         f"{len(train_feas)} for training, {len(val_feas)} for validation of {len(recs)}); "
+                         f"{n_train} for training, {n_val} for validation of {len(recs)}); "
                          "pass more records or val_records")
-    if cfg.binary and not any(not r.feasible for r in train):
-        raise ValueError("fit_feasibility: binary=True needs infeasible records in the training data "
+    if cfg.set_size.binary and all(r.feasible for r in train):
+        raise ValueError("fit_feasibility: set_size.binary=True needs infeasible records in the training data "
                          "(generate with --infeasible-fraction > 0)")
     if cfg.threshold_rule == "mixed" and all(r.feasible for r in val):
         raise ValueError("fit_feasibility: threshold_rule='mixed' needs infeasible validation records; use "
                          "threshold_rule='quantile' to choose the threshold from feasible records only")
-    info: dict[str, Any] = {"train_feasible": len(train_feas), "train_infeasible": len(train) - len(train_feas),
-                            "val_feasible": len(val_feas), "val_infeasible": len(val) - len(val_feas),
-                            "seed": int(seed)}
-    with torch_threads(cfg.num_threads):
-        network, validity = _components(cfg, policy, train, robot, seed, progress, info)
-        flow = oc = None
-        val_assemblies = [r.assembly for r in val]
-        val_labels = np.array([r.feasible for r in val], dtype=bool)
-        if cfg.method in ("flow", "ocsvm"):
-            t1 = time.perf_counter()
-            xt = assembly_vectors(cfg.input, [r.assembly for r in train_feas], network=network, validity=validity,
-                                  robot=robot)
-            xv_all = assembly_vectors(cfg.input, val_assemblies, network=network, validity=validity, robot=robot)
-            info["vector_seconds"] = time.perf_counter() - t1
-            t1 = time.perf_counter()
-            if cfg.method == "flow":
-                select = None
-                if cfg.threshold_rule == "mixed":
-                    def select(f):
-                        return roc_auc(val_labels.astype(int), f.log_likelihood(xv_all))
-                flow, finfo = fit_flow(xt, xv_all[val_labels], cfg.flow, seed=seed, select=select)
-                info["flow"] = finfo
-            else:
-                oc = fit_ocsvm(xt, cfg.ocsvm_nu)
-                info["ocsvm"] = {"support_vectors": int(oc.support.shape[0])}
-            info["fit_seconds"] = time.perf_counter() - t1
-        scorer = FeasibilityScorer(cfg, 0.0, network=network, validity=validity, flow=flow, ocsvm=oc, robot=robot)
-        val_scores = scorer.scores(val_assemblies)
+    return train, val
+
+
+def _fit_vector_model(cfg: FeasibilityConfig, train: list, val: list, network, validity, robot, seed: int,
+                      info: dict) -> tuple[DensityFlow | None, OneClassModel | None]:
+    """The flow or the one-class SVM on the vectors of the feasible training assemblies (None, None for
+    the methods that model no vectors)."""
+    if cfg.method not in ("flow", "ocsvm"):
+        return None, None
+    t = time.perf_counter()
+    xt = assembly_vectors(cfg.vectors, [r.assembly for r in train if r.feasible], network=network,
+                          validity=validity, robot=robot)
+    xv = assembly_vectors(cfg.vectors, [r.assembly for r in val], network=network, validity=validity, robot=robot)
+    val_labels = np.array([r.feasible for r in val], dtype=bool)
+    info["vector_seconds"] = time.perf_counter() - t
+    t = time.perf_counter()
+    flow = oc = None
+    if cfg.method == "flow":
+        select = None
+        if cfg.threshold_rule == "mixed":
+            def select(f):
+                return roc_auc(val_labels.astype(int), f.log_likelihood(xv))
+        flow, info["flow"] = fit_flow(xt, xv[val_labels], cfg.flow, seed=seed, select=select)
+    else:
+        oc = fit_ocsvm(xt, cfg.ocsvm.nu)
+        info["ocsvm"] = {"support_vectors": int(oc.support.shape[0])}
+    info["fit_seconds"] = time.perf_counter() - t
+    return flow, oc
+
+
+def _set_threshold(scorer: FeasibilityScorer, val_scores: np.ndarray, val_labels: np.ndarray) -> None:
+    """Set ``scorer.threshold`` by the config's rule from the validation scores, and record how."""
+    cfg = scorer.config
     if cfg.threshold_rule == "quantile":
         threshold = quantile_threshold(val_scores[val_labels], cfg.keep_rate)
     else:
@@ -135,9 +158,6 @@ def fit_feasibility(records, method: str | None = None, *, policy=None, config: 
                              "validation": rates(val_scores, val_labels, threshold)}
     if (~val_labels).any():
         scorer.threshold_info["validation_roc_auc"] = roc_auc(val_labels.astype(int), val_scores)
-    info["wall_seconds"] = time.perf_counter() - t0
-    scorer.train_info = info
-    return scorer
 
 
 def _check_records(records) -> list:
@@ -184,11 +204,11 @@ def _components(cfg: FeasibilityConfig, policy, train: list, robot, seed: int, p
             info["network"] = "given"
         else:
             t = time.perf_counter()
-            tc = TrainConfig(epochs=cfg.bc_epochs, seed=seed, binary=cfg.binary, progress=progress,
+            tc = TrainConfig(epochs=cfg.bc_epochs, seed=seed, binary=cfg.set_size.binary, progress=progress,
                              num_threads=cfg.num_threads)
             bc = train_bc(train, network=cfg.network, train=tc, validity=False, robot=robot)
             network = bc.model
-            info["network"] = {"variant": cfg.network, "binary": cfg.binary, "epochs": cfg.bc_epochs,
+            info["network"] = {"variant": cfg.network, "binary": cfg.set_size.binary, "epochs": cfg.bc_epochs,
                                "seconds": time.perf_counter() - t}
     if cfg.uses_validity_model:
         if policy is not None and policy.validity is not None:

@@ -112,20 +112,20 @@ def validity_summary(validity: ValidityModel, assembly: Assembly, *,
     return _loglog(ps)
 
 
-def assembly_vectors(input: str, assemblies: Sequence[Assembly], *, network: GraphAssemblyNetwork | None = None,
+def assembly_vectors(kind: str, assemblies: Sequence[Assembly], *, network: GraphAssemblyNetwork | None = None,
                      validity: ValidityModel | None = None, robot=None,
                      max_states: int = SEARCH_MAX_STATES) -> np.ndarray:
-    """The vectors (N, F) of one of :data:`~agents.feasibility.config.FLOW_INPUTS`: ``"latent"``
+    """The vectors (N, F) of one of :data:`~agents.feasibility.config.VECTOR_KINDS`: ``"latent"``
     (:func:`latent_vectors` of ``network``) or ``"validity"`` (:func:`validity_summary` of ``validity``).
 
-    :param input: ``"latent"`` or ``"validity"``.
+    :param kind: ``"latent"`` or ``"validity"`` (``FeasibilityConfig.vectors``).
     :param assemblies: the assemblies.
     :param network: the Graph Assembly Network (``"latent"``).
     :param validity: the learned validity model (``"validity"``).
     :param robot: the robot whose base frame the latent's workspace features use.
     :param max_states: the budget of the best sequence score's search (``"validity"``).
     """
-    if input == "latent":
+    if kind == "latent":
         return latent_vectors(network, list(assemblies), robot)
     if not len(assemblies):
         return np.zeros((0, len(VALIDITY_SUMMARY_NAMES)))

@@ -4,7 +4,8 @@ and safe persistence.
 Checkpoint layout (``torch.save`` of plain data, read back with ``weights_only=True``, so loading never runs
 pickled code)::
 
-    {"format": "asp_gym.feasibility", "version": 1, "config": FeasibilityConfig.to_dict(),
+    {"format": "asp_gym.feasibility", "version": 1, "config": FeasibilityConfig.to_dict(),  # older files:
+                                                             # flat input/ocsvm_nu/binary, mapped on load
      "threshold": float, "threshold_info": {...}, "robot": {...},
      "network": {"config": ..., "state_dict": ...} | None,    # the Graph Assembly Network, if used
      "validity_model": {...} | None, "flow": {"features": F, "state_dict": ...} | None,
@@ -152,7 +153,7 @@ class FeasibilityScorer:
 
     def vectors(self, assemblies: Sequence[Assembly]) -> np.ndarray:
         """The per-assembly vectors the flow / one-class SVM model (N, F)."""
-        return assembly_vectors(self.config.input, assemblies, network=self.network, validity=self.validity,
+        return assembly_vectors(self.config.vectors, assemblies, network=self.network, validity=self.validity,
                                 robot=self.robot, max_states=self.max_states)
 
     def scores(self, assemblies, *, robot=None) -> np.ndarray:
@@ -260,7 +261,7 @@ class FeasibilityScorer:
         d = read_payload(path, FEASIBILITY_FORMAT, FEASIBILITY_VERSION, "feasibility scorer",
                          hints={"asp_gym.bc": " (that is a policy checkpoint: load it with agents.BCPolicy.load)"})
         try:
-            cfg = FeasibilityConfig.from_dict(d["config"])
+            cfg = FeasibilityConfig.from_dict(_current_layout(d["config"]))
             net = None
             if d.get("network"):
                 from agents.model import GraphAssemblyNetwork, NetworkConfig  # on use: PyG takes seconds
@@ -284,6 +285,25 @@ class FeasibilityScorer:
                        max_states=(d.get("search") or {}).get("max_states"))
         except (KeyError, TypeError, ValueError, RuntimeError, AttributeError, IndexError, OverflowError) as exc:
             raise CheckpointError(f"{path}: incompatible {FEASIBILITY_FORMAT} file ({type(exc).__name__}: {exc})") from None
+
+
+_OLD_LAYOUT = {"input": ("vectors",), "ocsvm_nu": ("ocsvm", "nu"), "binary": ("set_size", "binary")}
+"""Fields of the first, flat FeasibilityConfig layout and where they live now."""
+
+
+def _current_layout(config: dict) -> dict:
+    """A stored ``FeasibilityConfig.to_dict()`` in the current layout: a checkpoint written with the flat
+    layout (``input``, ``ocsvm_nu`` and ``binary`` at the top) has them moved to ``vectors``,
+    ``ocsvm.nu`` and ``set_size.binary``."""
+    out = dict(config)
+    for old, new in _OLD_LAYOUT.items():
+        if old in out:
+            value = out.pop(old)
+            if len(new) == 1:
+                out.setdefault(new[0], value)
+            else:
+                out[new[0]] = {new[1]: value, **dict(out.get(new[0]) or {})}
+    return out
 
 
 def _as_assembly(a: Any, i: int) -> Assembly:

@@ -103,8 +103,12 @@ def test_search_settings_and_overrides(toy_records):
     nmv = both.with_search(head="network_min_validity")
     assert nmv.threshold == 0.05 and nmv.model is net and nmv.validity is vm
     assert both.with_search(head="network_min_validity", threshold=0.4).threshold == 0.4
-    with pytest.raises(TypeError, match="unknown search option"):
+    with pytest.raises(ValueError, match=r"^BCPolicy.plan: unknown option 'thresh' \(did you mean 'threshold'\?\); "
+                                         r"the options are the fields of SearchConfig: head, threshold, "):
         pol.plan(a, thresh=0.3)
+    with pytest.raises(ValueError, match=r"^BCPolicy.with_search: unknown option 'heads'"):
+        both.with_search(heads="network")
+    assert both.with_search(agents.SearchConfig(max_sequences=3)).search.max_sequences == 3
     with pytest.raises(ValueError, match="mode"):
         BCPolicy(net, mode="sample")
 

@@ -119,7 +119,7 @@ def test_bc_checkpoint_with_a_huge_network_is_refused(bc_with_validity, tmp_path
 
 @pytest.fixture(scope="module")
 def flow_scorer(tmp_path_factory):
-    cfg = FeasibilityConfig(method="flow", input="validity", flow=FlowConfig(num_layers=2, hidden=4, blocks=1),
+    cfg = FeasibilityConfig(method="flow", vectors="validity", flow=FlowConfig(num_layers=2, hidden=4, blocks=1),
                             validity_model=ValidityModelConfig(hidden=8, layers=1))
     scorer = FeasibilityScorer(cfg, 0.0, validity=ValidityModel(cfg.validity_model),
                                flow=DensityFlow(3, cfg.flow))

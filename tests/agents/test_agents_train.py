@@ -147,8 +147,9 @@ def test_train_bc_options(toy_records):
         agents.train_bc(build_samples(toy_records), network=net, train=QUIET)  # validity needs the records
     samples_only = agents.train_bc(build_samples(toy_records), network=net, train=QUIET, validity=False)
     assert samples_only.head == "network"
-    with pytest.raises(TypeError):
-        agents.train_bc(toy_records, hidden_channels=8)  # no **options any more: configs only
+    with pytest.raises(ValueError, match=r"^train_bc: unknown option 'hidden_channels'; the options are the fields "
+                                         r"of TrainConfig: epochs, "):
+        agents.train_bc(toy_records, hidden_channels=8)  # changes are TrainConfig fields; networks by config
     with pytest.raises(TypeError, match="NetworkConfig"):
         agents.train_bc(toy_records, network={"hidden_channels": 8})
     with pytest.raises(ValueError, match="variant"):

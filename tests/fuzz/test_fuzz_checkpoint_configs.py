@@ -61,7 +61,7 @@ def files(tmp_path_factory) -> dict[str, _File]:
     bc_fields = (_fields(p["config"], ("config",)) + _fields(p["meta"]["validity_model"]["config"],
                                                                ("meta", "validity_model", "config"))
                  + _fields(p["meta"]["search"], ("meta", "search")))
-    cfg = FeasibilityConfig(method="flow", input="validity", flow=FlowConfig(num_layers=2, hidden=4, blocks=1),
+    cfg = FeasibilityConfig(method="flow", vectors="validity", flow=FlowConfig(num_layers=2, hidden=4, blocks=1),
                             validity_model=vm.config)
     sc = FeasibilityScorer(cfg, 0.0, validity=vm, flow=DensityFlow(3, cfg.flow)).save(root / "scorer.pt")
     p = torch.load(sc, weights_only=True)

@@ -14,6 +14,8 @@ from agents.feasibility import (
     DensityFlow,
     FeasibilityConfig,
     FlowConfig,
+    OCSVMConfig,
+    SetSizeConfig,
     balanced_threshold,
     fit_flow,
     fit_ocsvm,
@@ -101,11 +103,14 @@ def test_threshold_errors_say_what_is_missing():
 
 
 @pytest.mark.parametrize("bad, match", [
-    ({"method": "magic"}, "method='magic'"),
+    ({"method": "magic"}, r"FeasibilityConfig.method='magic': is not one of"),
     ({"keep_rate": 1.0}, "keep_rate=1.0"),
-    ({"binary": True}, "binary=True applies to method='set_size'"),
+    ({"set_size": SetSizeConfig(binary=True)}, r"set_size.binary=True applies to method='set_size' only"),
+    ({"set_size": {"binary": 1}}, r"SetSizeConfig.binary=1: must be True or False"),
+    ({"ocsvm": OCSVMConfig(nu=0.5), "flow": 3}, r"FeasibilityConfig.flow=3: must be a FlowConfig"),
     ({"bc_epochs": 0}, "bc_epochs=0"),
-    ({"input": "pixels"}, "input='pixels'"),
+    ({"vectors": "pixels"}, r"FeasibilityConfig.vectors='pixels': is not one of \('latent', 'validity'\)"),
+    ({"ocsvm": {"nu": 0.0}}, r"OCSVMConfig.nu=0.0: must be a finite number in \(0, 1\]"),
 ])
 def test_config_rejects_bad_values(bad, match):
     with pytest.raises(ValueError, match=match):
@@ -113,6 +118,7 @@ def test_config_rejects_bad_values(bad, match):
 
 
 def test_config_round_trips_through_a_dict():
-    cfg = FeasibilityConfig(method="flow", input="latent", network="thesis", flow=FlowConfig(num_layers=3))
+    cfg = FeasibilityConfig(method="flow", vectors="latent", network="thesis", flow=FlowConfig(num_layers=3),
+                            ocsvm=OCSVMConfig(nu=0.3))
     assert FeasibilityConfig.from_dict(cfg.to_dict()) == cfg
     assert cfg.name == "flow[latent, thesis]" and cfg.uses_network and not cfg.uses_validity_model

@@ -10,8 +10,8 @@ import pytest
 from conftest import HELDOUT_VALIDITY_CONFIG
 
 import agents
-from agents import BCPolicy, FeasibilityScorer, ValidityModelConfig, fit_feasibility
-from agents.feasibility import FlowConfig
+from agents import BCPolicy, FeasibilityConfig, FeasibilityScorer, ValidityModelConfig, fit_feasibility
+from agents.feasibility import FlowConfig, SetSizeConfig
 
 TINY_FLOW = FlowConfig(num_layers=2, hidden=16, epochs=4, patience=4)
 
@@ -28,10 +28,10 @@ def tiny_policy(tiny_dataset, heldout_validity):
 def fitted(tiny_dataset, tiny_policy):
     out = {}
     for name, ch in {"validity": {"method": "validity"},
-                     "flow[validity]": {"method": "flow", "input": "validity"},
-                     "ocsvm[validity]": {"method": "ocsvm", "input": "validity"},
-                     "flow[latent, relational]": {"method": "flow", "input": "latent"},
-                     "ocsvm[latent, relational]": {"method": "ocsvm", "input": "latent"},
+                     "flow[validity]": {"method": "flow", "vectors": "validity"},
+                     "ocsvm[validity]": {"method": "ocsvm", "vectors": "validity"},
+                     "flow[latent, relational]": {"method": "flow", "vectors": "latent"},
+                     "ocsvm[latent, relational]": {"method": "ocsvm", "vectors": "latent"},
                      "set_size[single, relational]": {"method": "set_size"}}.items():
         out[name] = fit_feasibility(tiny_dataset, policy=tiny_policy, flow=TINY_FLOW, seed=0, **ch)
     return out
@@ -63,6 +63,35 @@ def test_scorers_save_load_and_score_identically(fitted, tiny_dataset, tmp_path,
     assert again.threshold == scorer.threshold and again.config == scorer.config
     assert again.robot.name == scorer.robot.name
     assert not list(tmp_path.rglob("*.tmp"))
+
+
+def _flat_layout(config: dict, **old: object) -> dict:
+    """A FeasibilityConfig dict as the first (flat) layout wrote it: no vectors / ocsvm / set_size, but
+    input, ocsvm_nu and binary at the top."""
+    flat = {k: v for k, v in config.items() if k not in ("vectors", "ocsvm", "set_size")}
+    return {**flat, "input": config["vectors"], "ocsvm_nu": config["ocsvm"]["nu"],
+            "binary": config["set_size"]["binary"], **old}
+
+
+@pytest.mark.parametrize(("name", "old", "expect"), [
+    ("ocsvm[latent, relational]", {"ocsvm_nu": 0.3}, {"vectors": "latent", "ocsvm": {"nu": 0.3}}),
+    ("flow[validity]", {}, {"vectors": "validity"}),
+    ("set_size[single, relational]", {"binary": True}, {"set_size": {"binary": True}}),
+])
+def test_a_checkpoint_of_the_flat_config_layout_still_loads(fitted, tiny_dataset, tmp_path, name, old, expect):
+    import torch
+
+    scorer = fitted[name]
+    path = scorer.save(tmp_path / "flat.pt")
+    payload = torch.load(path, weights_only=True)
+    payload["config"] = _flat_layout(scorer.config.to_dict(), **old)
+    assert "vectors" not in payload["config"] and "input" in payload["config"]
+    torch.save(payload, path)  # what a scorer saved before the nested layout looks like
+    back = FeasibilityScorer.load(path)
+    assert back.config == FeasibilityConfig.from_dict({**scorer.config.to_dict(), **expect})
+    assert back.name == (scorer.name if name != "set_size[single, relational]" else "set_size[binary, relational]")
+    a = [r.assembly for r in tiny_dataset[:6]]
+    np.testing.assert_array_equal(back.scores(a), scorer.scores(a))
 
 
 def test_validity_score_is_the_planners_best_sequence_score(fitted, tiny_policy, tiny_dataset):
@@ -97,7 +126,8 @@ def test_flow_log_likelihood_parts_add_up(fitted, tiny_dataset):
 
 def test_fit_trains_what_it_needs_without_a_policy(tiny_dataset):
     """The binary set-size baseline trains its network on infeasible initial states too."""
-    scorer = fit_feasibility(tiny_dataset, "set_size", binary=True, network="thesis", bc_epochs=1, seed=0)
+    scorer = fit_feasibility(tiny_dataset, "set_size", set_size={"binary": True}, network="thesis", bc_epochs=1,
+                             seed=0)
     assert scorer.train_info["network"]["binary"] is True and scorer.train_info["train_infeasible"] > 0
     quick = {**HELDOUT_VALIDITY_CONFIG, "min_steps": 200}
     vm = fit_feasibility(tiny_dataset, validity_model=ValidityModelConfig(**quick), seed=0)
@@ -112,14 +142,19 @@ def test_mixed_rule_picks_the_best_balanced_threshold(tiny_dataset, tiny_policy)
 
 def test_fit_errors_say_what_is_wrong(tiny_dataset, tiny_policy, offset_policy):
     feasible = tiny_dataset.feasible_only()
-    with pytest.raises(ValueError, match="binary=True needs infeasible records"):
-        fit_feasibility(feasible, "set_size", binary=True, policy=tiny_policy)
+    with pytest.raises(ValueError, match=r"set_size.binary=True needs infeasible records"):
+        fit_feasibility(feasible, "set_size", set_size=SetSizeConfig(binary=True), policy=tiny_policy)
     with pytest.raises(ValueError, match="needs infeasible validation records"):
         fit_feasibility(feasible, policy=tiny_policy, threshold_rule="mixed")
     with pytest.raises(ValueError, match="need feasible records"):
         fit_feasibility(tiny_dataset.infeasible_only(), policy=tiny_policy)
-    with pytest.raises(ValueError, match="unknown option"):
+    with pytest.raises(ValueError, match=r"^fit_feasibility: unknown option 'keep' \(did you mean 'keep_rate'\?\); "
+                                         r"the options are the fields of FeasibilityConfig: method, vectors, "):
         fit_feasibility(tiny_dataset, policy=tiny_policy, keep=0.9)
+    with pytest.raises(ValueError, match=r"^fit_feasibility, ocsvm: unknown option 'n' \(did you mean 'nu'\?\)"):
+        fit_feasibility(tiny_dataset, "ocsvm", policy=tiny_policy, ocsvm={"n": 0.2})
+    with pytest.raises(ValueError, match=r"fit_feasibility: unknown option 'input'"):  # renamed: vectors
+        fit_feasibility(tiny_dataset, "flow", policy=tiny_policy, input="latent")
     with pytest.raises(agents.RobotMismatchError):
         fit_feasibility(tiny_dataset, policy=offset_policy)
 
