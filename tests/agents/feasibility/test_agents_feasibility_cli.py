@@ -112,3 +112,29 @@ def test_fit_on_an_all_infeasible_dataset_says_so(infeasible_dataset_dir, tmp_pa
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "all 4 are infeasible" in err and "--infeasible-fraction" in err
     assert not (tmp_path / "s.pt").exists()
+
+
+@pytest.mark.parametrize(("flags", "expect"), [
+    ([], {}),
+    (["--method", "ocsvm", "--vectors", "latent", "--ocsvm-nu", "0.3"],
+     {"method": "ocsvm", "vectors": "latent", "ocsvm": {"nu": 0.3}}),
+    (["--method", "ocsvm", "--input", "latent"], {"method": "ocsvm", "vectors": "latent"}),  # the former flag
+    (["--method", "set_size", "--set-size-binary", "--network", "thesis"],
+     {"method": "set_size", "set_size": {"binary": True}, "network": "thesis"}),
+    (["--method", "set_size", "--binary"], {"method": "set_size", "set_size": {"binary": True}}),  # the former flag
+    (["--flow-num-layers", "3", "--validity-hidden", "16"], {"flow": {"num_layers": 3}, "validity_model": {"hidden": 16}}),
+])
+def test_fit_flags_map_onto_the_nested_config(flags, expect):
+    from agents.feasibility.cli import config_from_arguments
+    from agents.feasibility.config import FeasibilityConfig
+    from asp_gym import with_changes
+
+    args = cli.build_parser().parse_args(["feasibility", "fit", "data", *flags])
+    assert config_from_arguments(args) == with_changes(FeasibilityConfig(), expect, where="test")
+
+
+def test_fit_flags_that_contradict_each_other_fail_in_one_line(tmp_path, capsys):
+    code = cli.main(["feasibility", "fit", str(tmp_path / "data"), "--out", str(tmp_path / "s.pt"), "--binary"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1
+    assert "set_size.binary=True applies to method='set_size' only" in err
