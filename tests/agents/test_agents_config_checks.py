@@ -9,7 +9,7 @@ import math
 import pytest
 
 from agents import cli
-from agents.feasibility.config import FeasibilityConfig, FlowConfig
+from agents.feasibility.config import FeasibilityConfig, FlowConfig, OCSVMConfig, SetSizeConfig
 from agents.features import FeatureConfig
 from agents.model import NetworkConfig
 from agents.search import SearchConfig
@@ -43,6 +43,9 @@ CASES = [
     (FeasibilityConfig, "keep_rate", "0.9", r"FeasibilityConfig.keep_rate='0.9': must be a finite number in \(0, 1\)"),
     (FeasibilityConfig, "num_threads", 1.5, r"FeasibilityConfig.num_threads=1.5: must be an integer >= 1 \(or None\)"),
     (FeasibilityConfig, "flow", "small", r"FeasibilityConfig.flow='small': must be a FlowConfig"),
+    (FeasibilityConfig, "ocsvm", 0.1, r"FeasibilityConfig.ocsvm=0.1: must be a OCSVMConfig"),
+    (OCSVMConfig, "nu", NAN, r"OCSVMConfig.nu=nan: must be a finite number in \(0, 1\]"),
+    (SetSizeConfig, "binary", 1, r"SetSizeConfig.binary=1: must be True or False"),
 ]
 
 
@@ -56,7 +59,7 @@ def test_config_field_refused_in_one_line(cls, field, value, match):
 
 def test_defaults_and_the_thesis_values_pass():
     for cls in (SearchConfig, TrainConfig, NetworkConfig, FeatureConfig, ValidityModelConfig, FlowConfig,
-                FeasibilityConfig):
+                OCSVMConfig, SetSizeConfig, FeasibilityConfig):
         cls()
     FlowConfig(num_layers=749, hidden=94)  # the thesis's flow
     SearchConfig(threshold=1, time_budget_s=2)  # ints are numbers

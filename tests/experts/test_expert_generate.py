@@ -89,12 +89,26 @@ def test_worker_count_does_not_change_the_data(reference, small_config, tmp_path
     assert files_of(path) == files_of(reference)
 
 
-def test_keyword_overrides_equal_the_config(reference, tmp_path):
-    # the explicit keywords (seed, workers, shard_size, min_parts, max_parts) override the config's fields
+def test_keyword_changes_equal_the_config(reference, tmp_path):
+    # any GenerationConfig field is a keyword change of the config (asp_gym.with_changes), infeasible_fraction too
     path = tmp_path / "kw"
-    generate_dataset(path, 28, GenerationConfig(infeasible_fraction=0.25), seed=7, workers=1, shard_size=8,
-                     min_parts=3, max_parts=6, progress=False)
+    generate_dataset(path, 28, GenerationConfig(infeasible_fraction=0.5), seed=7, workers=1, shard_size=8,
+                     min_parts=3, max_parts=6, infeasible_fraction=0.25, progress=False)
     assert files_of(path) == files_of(reference)
+    no_config = tmp_path / "no_config"
+    generate_dataset(no_config, 28, seed=7, workers=1, shard_size=8, max_parts=6, infeasible_fraction=0.25,
+                     progress=False)
+    assert files_of(no_config) == files_of(reference)
+
+
+def test_an_unknown_change_is_refused_in_one_line_before_writing(tmp_path):
+    with pytest.raises(ValueError, match=r"^generate_dataset: unknown option 'infeasible_fractoin' \(did you mean "
+                                         r"'infeasible_fraction'\?\); the options are the fields of "
+                                         r"GenerationConfig: infeasible_fraction, min_parts, "):
+        generate_dataset(tmp_path / "out", 4, infeasible_fractoin=0.2, progress=False)
+    with pytest.raises(ValueError, match=r"GenerationConfig.seed=None: must be an integer >= 0"):
+        generate_dataset(tmp_path / "out", 4, seed=None, progress=False)  # a change is a value, not "not given"
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_killed_cli_run_resumes_to_the_same_bytes(reference, tmp_path):
