@@ -123,10 +123,9 @@ class BCPolicy:
         :param changes: its fields to replace (:func:`asp_gym.with_changes`); a new ``head`` without a
             ``threshold`` takes that head's default threshold.
         """
-        return BCPolicy(self.model, validity=self.validity,
-                        search=_changed(self.search if search is None else search, changes, "BCPolicy.with_search"),
-                        mode=self.mode, use_action_mask=self.use_action_mask, robot=self.robot,
-                        train_info=self.train_info)
+        search = _changed(self.search if search is None else search, changes, "BCPolicy.with_search")
+        return BCPolicy(self.model, validity=self.validity, search=search, mode=self.mode,
+                        use_action_mask=self.use_action_mask, robot=self.robot, train_info=self.train_info)
 
     # ------------------------------------------------------------------------------- persistence
     def save(self, path: str | os.PathLike, meta: dict[str, Any] | None = None):

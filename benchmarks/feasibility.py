@@ -86,17 +86,17 @@ class Args:
 
 
 def parse_scorer(name: str):
-    """``"flow[latent, thesis]"`` -> the FeasibilityConfig changes (``method``, ``input``, ``network``, ...)."""
+    """``"flow[latent, thesis]"`` -> the FeasibilityConfig changes (``method``, ``vectors``, ``network``, ...)."""
     name = name.strip()
     method, _, rest = name.partition("[")
     opts = [x.strip() for x in rest.rstrip("]").split(",") if x.strip()]
     ch: dict = {"method": method}
     if method in ("flow", "ocsvm"):
-        ch["input"] = opts[0] if opts else "validity"
-        if ch["input"] == "latent":
+        ch["vectors"] = opts[0] if opts else "validity"
+        if ch["vectors"] == "latent":
             ch["network"] = opts[1] if len(opts) > 1 else "relational"
     elif method == "set_size":
-        ch["binary"] = bool(opts) and opts[0] == "binary"
+        ch["set_size"] = {"binary": bool(opts) and opts[0] == "binary"}
         ch["network"] = opts[1] if len(opts) > 1 else "thesis"
     elif method != "validity":
         raise SystemExit(f"--scorers: unknown scorer {name!r}")
@@ -183,12 +183,13 @@ class Components:
         from agents import BCPolicy, network_config
         from agents.model import GraphAssemblyNetwork
 
-        m, inp = changes["method"], changes.get("input")
+        m, inp = changes["method"], changes.get("vectors")
         needs_net = m == "set_size" or inp == "latent"
         needs_vm = m == "validity" or inp == "validity"
         vm = self.validity() if needs_vm else None
         if needs_net:
-            pol = self.network(changes.get("network", "relational"), bool(changes.get("binary", False)))
+            binary = changes.get("set_size", {}).get("binary", False)
+            pol = self.network(changes.get("network", "relational"), binary)
             return BCPolicy(pol.model, validity=vm, robot=pol.robot)
         return BCPolicy(GraphAssemblyNetwork(network_config("thesis")), validity=vm, robot=vm.robot)
 

@@ -4,7 +4,7 @@ thesis's 0.96 / 0.98 ROC AUC in ``benchmarks/feasibility.py``.
 
 Variants, each a relational network behaviour-cloned with the thesis's binary setting (an infeasible
 assembly enters as its initial state with an all-zero target) and scored by the best sequence score of its
-planner (:func:`agents.fit_feasibility` with ``method="set_size", binary=True``):
+planner (:func:`agents.fit_feasibility` with ``method="set_size", set_size={"binary": True}``):
 
 * ``natural``: the first ``--max-train`` records of that size of ``--train-dataset`` (the natural mix,
   about 10% infeasible as in the thesis's dataset), ``--epochs`` epochs -- the setting of
@@ -78,8 +78,8 @@ def _job(variant: str, size: int, train: list, tests: list, args: Args) -> dict:
     tc = TrainConfig(epochs=epochs, seed=args.seed, binary=True, num_threads=args.threads, progress=False)
     pol = train_bc(recs, network=network_config("relational"), train=tc, validity=False)
     train_seconds = time.perf_counter() - t0
-    scorer = fit_feasibility(train, method="set_size", binary=True, policy=BCPolicy(pol.model, robot=pol.robot),
-                             seed=args.seed, num_threads=args.threads)
+    scorer = fit_feasibility(train, method="set_size", set_size={"binary": True},
+                             policy=BCPolicy(pol.model, robot=pol.robot), seed=args.seed, num_threads=args.threads)
     s = scorer.scores([r.assembly for r in tests])
     y = np.array([int(r.feasible) for r in tests])
     kinds = infeasibility_kinds(tests)
