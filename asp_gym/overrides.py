@@ -54,8 +54,10 @@ def with_changes(config: T, changes: Mapping[str, Any], *, where: str) -> T:
 
 
 def _unknown_message(where: str, cls: str, unknown: list[str], names: list[str]) -> str:
-    """One line: the unknown names, the closest field of the first, and every field."""
-    close = difflib.get_close_matches(str(unknown[0]), names, n=1)
+    """One line: the unknown names, the field the first is likely meant to be (the first field that holds
+    it, else the closest by :mod:`difflib`), and every field."""
+    first = str(unknown[0])
+    close = [n for n in names if len(first) >= 3 and first in n][:1] or difflib.get_close_matches(first, names, n=1)
     hint = f" (did you mean {close[0]!r}?)" if close else ""
     what = "option" if len(unknown) == 1 else "options"
     return (f"{where}: unknown {what} {', '.join(repr(k) for k in unknown)}{hint}; the options are the fields "

@@ -1,6 +1,7 @@
 """Checkpoints: round trip, errors, and checkpoints written before the rename (issue 9)."""
 
 import collections
+import dataclasses
 import pickle
 from pathlib import Path
 
@@ -35,6 +36,12 @@ def test_checkpoint_round_trip(tmp_path, toy_records):
     assert payload["meta"]["search"]["head"] == "network" and payload["meta"]["search"]["threshold"] == 0.3
     override = BCPolicy.load(path, search=SearchConfig(threshold=0.9), mode="greedy")
     assert (override.threshold, override.mode) == (0.9, "greedy")
+    changed = BCPolicy.load(path, max_sequences=2, use_action_mask=True)  # changes of the stored search
+    assert changed.search == dataclasses.replace(pol.search, max_sequences=2) and changed.use_action_mask
+    assert changed.mode == "plan"
+    with pytest.raises(ValueError, match=r"^BCPolicy.load: unknown option 'max_seq' \(did you mean "
+                                         r"'max_sequences'\?\)"):
+        BCPolicy.load(tmp_path / "missing.pt", max_seq=2)  # refused before the file is read
 
 
 def test_checkpoint_errors(tmp_path):

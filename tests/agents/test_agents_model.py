@@ -132,6 +132,13 @@ def test_config_validation_and_roundtrip():
     for name in VARIANTS:
         assert NetworkConfig.from_dict(network_config(name).to_dict()).variant == name
     assert network_config("thesis", state_blocks=1).state_blocks == 1  # any variant can change any field
+    nested = network_config("relational", features={"pe_mode": "random"})  # a dict changes the variant's features
+    assert nested.features == dataclasses.replace(network_config("relational").features, pe_mode="random")
+    with pytest.raises(ValueError, match=r"^network_config: unknown option 'hidden' \(did you mean "
+                                         r"'hidden_channels'\?\); the options are the fields of NetworkConfig"):
+        network_config("thesis", hidden=8)
+    with pytest.raises(ValueError, match=r"^network_config, features: unknown option 'contacts'"):
+        network_config("thesis", features={"contacts": True})
     with pytest.raises(ValueError, match="variant"):
         network_config("original")  # a name no release had
     with pytest.raises(ValueError, match="state_blocks"):

@@ -144,3 +144,13 @@ def test_errors():
         SearchAgent(object(), TableMask.from_env(AssemblySeqEnv()))
     with pytest.raises(ValueError, match="reset it first"):
         TableMask.from_env(AssemblySeqEnv()).for_assembly(None)
+
+
+def test_with_search_takes_a_config_and_changes_by_the_one_rule():
+    agent = SearchAgent(Preference([1, 1]), TableMask.from_env(AssemblySeqEnv()))
+    quick = agent.with_search(time_budget_s=0.01)
+    assert quick.search == dataclasses.replace(agent.search, time_budget_s=0.01) and quick.order is agent.order
+    assert agent.with_search(agents.SearchConfig(max_sequences=2)).search.threshold == 0.0  # None -> 0 for agents
+    with pytest.raises(ValueError, match=r"^SearchAgent.with_search: unknown option 'budget' \(did you mean "
+                                         r"'time_budget_s'\?\); the options are the fields of SearchConfig: head, "):
+        agent.with_search(budget=0.01)
