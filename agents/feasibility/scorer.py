@@ -4,13 +4,16 @@ and safe persistence.
 Checkpoint layout (``torch.save`` of plain data, read back with ``weights_only=True``, so loading never runs
 pickled code)::
 
-    {"format": "asp_gym.feasibility", "version": 1, "config": FeasibilityConfig.to_dict(),  # older files:
-                                                             # flat input/ocsvm_nu/binary, mapped on load
+    {"format": "asp_gym.feasibility", "version": 1, "config": FeasibilityConfig.to_dict(),
      "threshold": float, "threshold_info": {...}, "robot": {...},
      "network": {"config": ..., "state_dict": ...} | None,    # the Graph Assembly Network, if used
      "validity_model": {...} | None, "flow": {"features": F, "state_dict": ...} | None,
      "ocsvm": {...} | None, "train_info": {...}, "versions": {...},
      "search": {"max_states": int}}                            # the best sequence score's budget
+
+Files written before the method-specific options were nested hold a flat ``config`` (``input``,
+``ocsvm_nu``, ``binary``); :meth:`FeasibilityScorer.load` maps those keys to ``vectors``, ``ocsvm.nu`` and
+``set_size.binary``, so they still load.
 """
 
 from __future__ import annotations
@@ -70,7 +73,7 @@ class FeasibilityScorer:
     [0, 1] for ``"set_size"`` and ``"validity"``). ``predict(assembly)`` is ``score >= threshold``. Any
     such callable plugs into :class:`asp_gym.wrappers.FeasibilityFilter`.
 
-    The best sequence score (``"validity"``, ``"set_size"`` and the ``"validity"`` input of flow and ocsvm)
+    The best sequence score (``"validity"``, ``"set_size"`` and the ``"validity"`` vectors of flow and ocsvm)
     is exact for small assemblies; for large ones it comes from the planner's search under a budget of
     ``max_states`` expanded states, and is a lower bound when the budget cuts the search (see
     :mod:`agents.feasibility.best_sequence`). Memory and time stay bounded for any assembly size.
