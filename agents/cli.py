@@ -186,7 +186,7 @@ def cmd_train(args) -> int:
     if args.validity:
         vc = with_changes(ValidityModelConfig(), dataclass_changes(ValidityModelConfig, args, prefix="validity_"),
                           where=where)
-    search = with_changes(SearchConfig(), _search_changes(args, where), where=where)
+    search = with_changes(SearchConfig(), dataclass_changes(SearchConfig, args), where=where)
     read_manifest(args.dataset)  # a dataset directory (DatasetError otherwise), before any work
     data = experts.load_dataset(args.dataset)
     if args.max_assemblies is not None:
