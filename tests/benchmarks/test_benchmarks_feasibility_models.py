@@ -20,18 +20,19 @@ def fm(monkeypatch):
 
 @pytest.mark.parametrize("name, changes, config_name", [
     ("validity", {"method": "validity"}, "validity"),
-    ("flow[validity]", {"method": "flow", "input": "validity"}, "flow[validity]"),
-    ("ocsvm[latent, thesis]", {"method": "ocsvm", "input": "latent", "network": "thesis"}, "ocsvm[latent, thesis]"),
-    ("flow[latent]", {"method": "flow", "input": "latent", "network": "relational"}, "flow[latent, relational]"),
-    ("set_size[binary, relational]", {"method": "set_size", "binary": True, "network": "relational"},
+    ("flow[validity]", {"method": "flow", "vectors": "validity"}, "flow[validity]"),
+    ("ocsvm[latent, thesis]", {"method": "ocsvm", "vectors": "latent", "network": "thesis"}, "ocsvm[latent, thesis]"),
+    ("flow[latent]", {"method": "flow", "vectors": "latent", "network": "relational"}, "flow[latent, relational]"),
+    ("set_size[binary, relational]", {"method": "set_size", "set_size": {"binary": True}, "network": "relational"},
      "set_size[binary, relational]"),
-    (" set_size[single] ", {"method": "set_size", "binary": False, "network": "thesis"}, "set_size[single, thesis]"),
+    (" set_size[single] ", {"method": "set_size", "set_size": {"binary": False}, "network": "thesis"}, "set_size[single, thesis]"),
 ])
 def test_scorer_names_are_config_changes(fm, name, changes, config_name):
     from agents.feasibility import FeasibilityConfig
+    from asp_gym.overrides import with_changes
 
     assert fm.parse_scorer(name) == changes
-    assert FeasibilityConfig(**changes).name == config_name  # the config names the scorer back
+    assert with_changes(FeasibilityConfig(), changes, where="test").name == config_name  # the config names the scorer back
 
 
 def test_an_unknown_scorer_is_a_one_line_error(fm):
