@@ -52,6 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     import experts.cli
     import experts.explain_cli
     import experts.minari_cli
+    import experts.suites_cli
 
     parser = argparse.ArgumentParser(prog="asp-gym", description="Learned robotic assembly sequence planning.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -59,6 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     experts.cli.register(sub)
     experts.explain_cli.register(sub)
     experts.minari_cli.register(sub)
+    experts.suites_cli.register(sub)
     agents.feasibility.cli.register(sub)
     agents.rl.cli.register(sub)
     _register_agents(sub)

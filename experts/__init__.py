@@ -20,6 +20,10 @@
   (``asp-gym export-minari``, :mod:`experts.minari_cli`);
 * :mod:`experts.stats` -- :func:`compute_stats` / :func:`write_card`: the dataset card (Markdown + the
   thesis's Fig. 5.2 plots);
+* :mod:`experts.suites` -- :func:`load_suite`: named, versioned benchmark suites (``flat-v0``), generated
+  on first use into a cache and checked against committed content hashes (specs in
+  :mod:`experts.suite_specs`, hashes in :mod:`experts.suite_hash`, cards in :mod:`experts.suite_card`,
+  ``asp-gym suite`` in :mod:`experts.suites_cli`);
 * :mod:`experts.cli` -- the ``asp-gym generate`` and ``asp-gym dataset-stats`` commands;
   :mod:`experts.explain_cli` -- ``asp-gym explain``.
 
@@ -50,6 +54,8 @@ from experts.minari_export import episode_assembly, export_minari
 from experts.policy import ExpertPolicy
 from experts.search import Solution, solve, solve_table
 from experts.stats import compute_stats, write_card
+from experts.suite_specs import Suite, SuiteSplit, get_suite, suite_names
+from experts.suites import export_suite_minari, load_suite
 
 __all__ = [
     "Solution",
@@ -77,4 +83,10 @@ __all__ = [
     "episode_assembly",
     "compute_stats",
     "write_card",
+    "load_suite",
+    "export_suite_minari",
+    "get_suite",
+    "suite_names",
+    "Suite",
+    "SuiteSplit",
 ]
