@@ -57,6 +57,8 @@ def suite_card(suite: str | os.PathLike | Suite) -> str:
                      f"| {_robot(sp)} | {sp.config.seed} | {sp.config.shard_size} |")
     lines += ["", "| split | what it is for |", "|---|---|"]
     lines += [f"| `{sp.name}` | {sp.description} |" for sp in s.splits.values()]
+    if s.notes:
+        lines += ["", s.notes]
     lines += ["", "## Content hashes", "",
               "sha256 over the canonical JSON of every record (assembly and labels) in index order "
               "(experts/suite_hash.py); `experts.load_suite` checks the whole-split hash on every load.", "",
@@ -64,7 +66,7 @@ def suite_card(suite: str | os.PathLike | Suite) -> str:
     lines += [f"| `{sp.name}` | `{sp.sha256 or 'not fixed'}` | `{sp.first_shard_sha256 or 'not fixed'}` |"
               for sp in s.splits.values()]
     lines += ["", "## Use", "", "```python", "import experts",
-              f"train = experts.load_suite({s.name!r}, \"train\")  # generated on first use, then cached",
+              f'train = experts.load_suite("{s.name}", "train")  # generated on first use, then cached',
               "```", "",
               f"`asp-gym suite {s.name} SPLIT` loads (and on first use generates) a split and prints what it "
               "holds; `--split-cards DIR` writes its dataset card (size mix, part types, Fig. 5.2 plots), "

@@ -4,7 +4,7 @@ A suite is a JSON file ``experts/suites/<name>.json`` (shipped as package data),
 ``asp_gym.suite`` version 1::
 
     {"format": "asp_gym.suite", "format_version": 1, "name": "flat-v0",
-     "description": "...", "asp_gym_version": "0.1.0",
+     "description": "...", "asp_gym_version": "0.1.0", "notes": "...",
      "splits": {"train": {"num_assemblies": 8000, "description": "...",
                           "config": {"seed": 7000000, "min_parts": 3, "max_parts": 7, ...},
                           "sha256": "<content hash>", "first_shard_sha256": "<content hash>"}, ...}}
@@ -14,7 +14,8 @@ A suite is a JSON file ``experts/suites/<name>.json`` (shipped as package data),
 ``seed``, ``min_parts``, ``max_parts``, ``infeasible_fraction``, ``robot`` and ``shard_size`` must be
 given, so a change of a default cannot change a suite. ``sha256`` is the content hash of the whole split
 and ``first_shard_sha256`` that of its first shard (:mod:`experts.suite_hash`); null in a spec that is
-not fixed yet (see ``asp-gym suite --print-hash``). ``asp_gym_version`` is the version that fixed them.
+not fixed yet (see ``asp-gym suite --print-hash``). ``asp_gym_version`` is the version that fixed them;
+``notes`` (optional) goes into the card verbatim (e.g. measured generation times).
 
 Reserved seeds
 ==============
@@ -92,6 +93,7 @@ class Suite:
     :param splits: the splits by name, in spec order.
     :param description: what the suite is.
     :param asp_gym_version: the asp_gym version that fixed the hashes.
+    :param notes: free text for the card (e.g. measured generation times).
     :param path: the specification file.
     """
 
@@ -99,6 +101,7 @@ class Suite:
     splits: Mapping[str, SuiteSplit]
     description: str = ""
     asp_gym_version: str = ""
+    notes: str = ""
     path: Path | None = None
 
     def split(self, name: str) -> SuiteSplit:
@@ -155,7 +158,8 @@ def _parse(raw: Any, path: Path) -> Suite:
     seeds = [s.config.seed for s in parsed.values()]
     if len(set(seeds)) != len(seeds):
         raise ValueError(f"{path}: two splits share a seed ({seeds}); give every split its own reserved seed")
-    return Suite(name, parsed, str(raw.get("description", "")), str(raw.get("asp_gym_version", "")), path)
+    return Suite(name, parsed, str(raw.get("description", "")), str(raw.get("asp_gym_version", "")),
+                 str(raw.get("notes", "")), path)
 
 
 def _parse_split(name: str, raw: Any, where: str) -> SuiteSplit:

@@ -18,14 +18,13 @@ import json
 __all__ = ["register"]
 
 
-def _summary(name: str, split: str, ds) -> str:
+def _summary(suite, split: str, ds) -> str:
+    """One line on a loaded split (load_suite has checked its content hash against the spec's)."""
     feas = sum(r.feasible for r in ds)
     sizes = sorted({r.num_parts for r in ds})
     robot = ds.manifest["params"]["robot"]
-    from experts.suite_hash import content_hash
-
-    return (f"{name}/{split}: {len(ds)} assemblies ({feas} feasible, {len(ds) - feas} infeasible), "
-            f"{sizes[0]}-{sizes[-1]} parts, robot {robot}, sha256 {content_hash(ds)} (matches the spec), "
+    return (f"{suite.name}/{split}: {len(ds)} assemblies ({feas} feasible, {len(ds) - feas} infeasible), "
+            f"{sizes[0]}-{sizes[-1]} parts, robot {robot}, sha256 {suite.split(split).sha256} (matches the spec), "
             f"cached in {ds.path}")
 
 
@@ -50,7 +49,7 @@ def _suite(args: argparse.Namespace) -> int:
                          "--print-hash or --card")
     for split in args.splits:
         ds = load_suite(suite, split, root=args.root, workers=args.workers, progress=args.progress)
-        print(_summary(suite.name, split, ds))
+        print(_summary(suite, split, ds))
         if args.split_cards is not None:
             from pathlib import Path
 
