@@ -122,7 +122,7 @@ def _generate(suite: Suite, split: SuiteSplit, final: Path, workers: int | None,
     """Generate ``split`` into its partial directory (resuming one left by an earlier call), check it and
     rename it to ``final``."""
     from asp_gym.files import check_output_dir
-    from experts.generate import generate_dataset
+    from experts.generate import GenerationInterrupted, generate_dataset
 
     partial = final.parent / f".{final.name}.partial"
     check_output_dir(partial, "suite cache directory")
@@ -131,6 +131,11 @@ def _generate(suite: Suite, split: SuiteSplit, final: Path, workers: int | None,
         generate_dataset(partial, split.num_assemblies, config=config, resume=(partial / MANIFEST).exists(),
                          progress=progress)
         ds = load_dataset(partial)
+    except GenerationInterrupted as exc:
+        r = exc.result
+        raise GenerationInterrupted(f"{_where(suite, split)}: generation stopped by a signal; {r.shards_done} of "
+                                    f"{r.num_shards} shards are kept in {partial}; load the split again to "
+                                    "continue", exc.signum, r) from None
     except DatasetLockedError:
         raise  # another process is generating this split: its message says who
     except DatasetError as exc:

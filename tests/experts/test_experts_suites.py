@@ -157,16 +157,19 @@ def test_no_development_seed_is_a_reserved_suite_seed():
 # ---------------------------------------------------------------------------------------- first shards
 @pytest.fixture(scope="module")
 def first_shards(tmp_path_factory) -> dict[str, object]:
-    """The first shard of every flat-v0 split (as load_suite would generate it), and of development seed 0."""
+    """The first shard of every flat-v0 split (as load_suite would generate it), and 100 records of two
+    development datasets."""
     root = tmp_path_factory.mktemp("first")
     out = {}
     for sp in get_suite("flat-v0").splits.values():
         generate_dataset(root / sp.name, sp.num_assemblies, config=dataclasses.replace(sp.config, workers=1),
                          progress=False, max_new_shards=1)
         out[sp.name] = load_dataset(root / sp.name, allow_incomplete=True)
-    dev = dataclasses.replace(experts.GenerationConfig(), seed=0, shard_size=100, workers=1)
-    generate_dataset(root / "dev0", 100, config=dev, progress=False)
-    out["development seed 0"] = load_dataset(root / "dev0")
+    # the README's runs/data/default20k (seed 0, the default mix) and benchmarks' natural2k (seed 2, natural mix)
+    for seed, frac in ((0, 0.1), (2, None)):
+        dev = experts.GenerationConfig(infeasible_fraction=frac, seed=seed, shard_size=100, workers=1)
+        generate_dataset(root / f"dev{seed}", 100, config=dev, progress=False)
+        out[f"development seed {seed}"] = load_dataset(root / f"dev{seed}")
     return out
 
 
@@ -228,6 +231,29 @@ def test_an_interrupted_generation_is_resumed_and_only_then_renamed(tmp_path):
     assert not res.complete
     ds = experts.load_suite(spec, "a", root=root, progress=False)
     assert content_hash(ds) == TINY_HASHES["a"] and not partial.exists() and ds.path == root / "tiny-v0" / "a"
+
+
+def test_a_signal_during_generation_says_how_to_continue_the_split(tmp_path, monkeypatch):
+    import signal
+
+    import experts.generate as gen
+
+    spec, root = _tiny_spec(tmp_path), tmp_path / "cache"
+    real = gen.generate_dataset
+
+    def one_shard_then_sigterm(path, num, config, **kw):
+        res = real(path, num, config, **{**kw, "max_new_shards": 1})
+        raise gen.GenerationInterrupted("generation stopped", int(signal.SIGTERM), res)
+
+    monkeypatch.setattr(gen, "generate_dataset", one_shard_then_sigterm)
+    with pytest.raises(gen.GenerationInterrupted) as exc:
+        experts.load_suite(spec, "a", root=root, workers=1, progress=False)
+    partial = root / "tiny-v0" / ".a.partial"
+    assert str(exc.value) == (f"suite tiny-v0 split 'a': generation stopped by a signal; 1 of 2 shards are kept "
+                              f"in {partial}; load the split again to continue")
+    assert exc.value.exit_code == 128 + int(signal.SIGTERM)
+    monkeypatch.setattr(gen, "generate_dataset", real)
+    assert content_hash(experts.load_suite(spec, "a", root=root, progress=False)) == TINY_HASHES["a"]
 
 
 def test_a_fresh_split_that_differs_from_its_hash_is_refused_and_not_renamed(tmp_path):
