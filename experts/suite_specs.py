@@ -37,6 +37,7 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 from experts.generation_config import GenerationConfig
@@ -90,7 +91,7 @@ class Suite:
     """A named, versioned benchmark suite (see the module docstring).
 
     :param name: e.g. ``flat-v0``.
-    :param splits: the splits by name, in spec order.
+    :param splits: the splits by name, in spec order (read-only).
     :param description: what the suite is.
     :param asp_gym_version: the asp_gym version that fixed the hashes.
     :param notes: free text for the card (e.g. measured generation times).
@@ -158,7 +159,7 @@ def _parse(raw: Any, path: Path) -> Suite:
     seeds = [s.config.seed for s in parsed.values()]
     if len(set(seeds)) != len(seeds):
         raise ValueError(f"{path}: two splits share a seed ({seeds}); give every split its own reserved seed")
-    return Suite(name, parsed, str(raw.get("description", "")), str(raw.get("asp_gym_version", "")),
+    return Suite(name, MappingProxyType(parsed), str(raw.get("description", "")), str(raw.get("asp_gym_version", "")),
                  str(raw.get("notes", "")), path)
 
 
