@@ -89,6 +89,9 @@ def _where(suite: Suite, split: SuiteSplit) -> str:
 
 def _load(suite: Suite, split: SuiteSplit, final: Path, workers: int | None, progress: bool,
           check: bool) -> Dataset:
+    if check and split.sha256 is None:  # before any generation
+        raise DatasetError(f"{_where(suite, split)}: the spec {suite.path} has no committed sha256; fix it "
+                           "with `asp-gym suite SPEC --print-hash` (or use split_hashes)")
     if not (final / MANIFEST).exists():
         _generate(suite, split, final, workers, progress, check)
     try:
@@ -102,9 +105,6 @@ def _load(suite: Suite, split: SuiteSplit, final: Path, workers: int | None, pro
 
 
 def _check_hash(suite: Suite, split: SuiteSplit, ds: Dataset, where: Path, fresh: bool) -> None:
-    if split.sha256 is None:
-        raise DatasetError(f"{_where(suite, split)}: the spec {suite.path} has no committed sha256; fix it "
-                           "with `asp-gym suite SPEC --print-hash` (or use split_hashes)")
     actual = content_hash(ds)
     if actual == split.sha256:
         return

@@ -266,6 +266,7 @@ def test_a_fresh_split_that_differs_from_its_hash_is_refused_and_not_renamed(tmp
     assert not (tmp_path / "c" / "tiny-v0" / "a").exists() and (tmp_path / "c" / "tiny-v0" / ".a.partial").exists()
     with pytest.raises(DatasetError, match="split 'b': the spec .* has no committed sha256; fix it with"):
         experts.load_suite(spec, "b", root=tmp_path / "c", workers=1, progress=False)
+    assert not (tmp_path / "c" / "tiny-v0" / ".b.partial").exists()  # refused before generating
 
 
 def _rewrite_shard(split_dir: Path, change) -> None:
