@@ -333,13 +333,28 @@ def test_cli_prints_the_loaded_split_and_the_hashes(tmp_path, capsys):
     assert "name a split to load (a, b)" in capsys.readouterr().err
 
 
-def test_a_split_exports_to_minari_with_the_suite_in_its_id_and_description(tmp_path, monkeypatch):
+def test_a_split_exports_to_minari_with_the_suite_in_its_id_and_description(tmp_path, monkeypatch, capsys):
     pytest.importorskip("minari")
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "minari"))
     spec = _tiny_spec(tmp_path)
     m = experts.export_suite_minari(spec, "a", root=tmp_path / "cache")
     assert m.id == "asp_gym/tiny-a-v0" and m.total_episodes == 3
     assert "split 'a' of the asp_gym benchmark suite tiny-v0" in m.storage.metadata["description"]
+    from agents.cli import main
+
+    assert main(["suite", str(spec), "b", "--root", str(tmp_path / "cache"), "--minari", "--no-progress"]) == 0
+    assert capsys.readouterr().out.splitlines()[-1].startswith("asp_gym/tiny-b-v0: 2 episodes, ")
+
+
+def test_cli_writes_the_dataset_card_of_a_loaded_split(tmp_path, capsys):
+    from agents.cli import main
+
+    spec, cards = _tiny_spec(tmp_path), tmp_path / "cards"
+    assert main(["suite", str(spec), "a", "--root", str(tmp_path / "cache"), "--split-cards", str(cards),
+                 "--no-progress"]) == 0
+    assert capsys.readouterr().out.splitlines()[-1] == f"wrote {cards / 'a' / 'card.md'}"
+    card = (cards / "a" / "card.md").read_text()
+    assert "| assemblies | 6 | 6 |" in card and "| feasible | 3 | 3 |" in card
 
 
 # ---------------------------------------------------------------------------------------- the full splits
