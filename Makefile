@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 
-.PHONY: demo test fuzz lint bench clean
+.PHONY: demo test fuzz suite-check lint bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -26,6 +26,10 @@ test: $(STAMP)
 FUZZ_PROFILE ?= fuzz-deep
 fuzz: $(STAMP)
 	ASP_GYM_FUZZ_PROFILE=$(FUZZ_PROFILE) $(BIN)/python -m pytest -q -n 2 tests/fuzz --hypothesis-show-statistics
+
+# Regenerate every split of the shipped benchmark suites and check them against their committed hashes.
+suite-check: $(STAMP)
+	ASP_GYM_SUITE_FULL=1 $(BIN)/python -m pytest -q tests/experts/test_experts_suites.py -k full_splits
 
 lint: $(STAMP)
 	$(BIN)/ruff check asp_gym experts agents benchmarks tests

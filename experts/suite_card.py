@@ -4,7 +4,7 @@ It lists every split's size, seed, robot and base pose, size mix, infeasible sha
 and says how to load the splits. The statistics of a split's actual content (size histogram, part-type
 mix, order counts, the thesis's Fig. 5.2 plots) are the dataset card of :mod:`experts.stats`, written for
 a cached split with ``asp-gym suite NAME SPLIT --split-cards DIR`` or ``asp-gym dataset-stats DIR``. The
-shipped cards are ``experts/suites/<name>.md``; a test checks they match their specs.
+shipped cards are ``experts/suite_data/<name>.md``; a test checks they match their specs.
 """
 
 from __future__ import annotations

@@ -20,7 +20,7 @@ import json
 from collections.abc import Iterable
 from typing import Any
 
-from experts.dataset import Record
+from experts.records import Record
 
 __all__ = ["canonical_json", "content_hash", "assembly_hash"]
 

@@ -1,6 +1,6 @@
 """Benchmark suite specifications: what each split of a named, versioned suite holds.
 
-A suite is a JSON file ``experts/suites/<name>.json`` (shipped as package data), format
+A suite is a JSON file ``experts/suite_data/<name>.json`` (shipped as package data), format
 ``asp_gym.suite`` version 1::
 
     {"format": "asp_gym.suite", "format_version": 1, "name": "flat-v0",
@@ -45,7 +45,7 @@ from experts.generation_config import GenerationConfig
 __all__ = ["SPEC_DIR", "SUITE_FORMAT", "SUITE_FORMAT_VERSION", "RESERVED_SEEDS", "SuiteSplit", "Suite",
            "suite_names", "get_suite"]
 
-SPEC_DIR = Path(__file__).resolve().parent / "suites"
+SPEC_DIR = Path(__file__).resolve().parent / "suite_data"
 """Directory of the shipped suite specifications (``<name>.json``) and cards (``<name>.md``)."""
 
 SUITE_FORMAT = "asp_gym.suite"

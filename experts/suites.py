@@ -7,7 +7,7 @@ checks it against its committed content hash on every load.
     test = experts.load_suite("flat-v0", "test")       # a Dataset, as experts.load_dataset gives
     [s for s in experts.suite_names()]                  # ['flat-v0']
 
-What each split holds is in its spec (:mod:`experts.suite_specs`, the shipped ``experts/suites/*.json``,
+What each split holds is in its spec (:mod:`experts.suite_specs`, the shipped ``experts/suite_data/*.json``,
 and the card next to it); the hashes are defined in :mod:`experts.suite_hash`.
 
 The cache
@@ -27,7 +27,9 @@ import os
 import shutil
 from pathlib import Path
 
-from experts.dataset import MANIFEST, Dataset, DatasetError, DatasetLockedError, load_dataset
+from experts.dataset import Dataset, load_dataset
+from experts.dataset_format import MANIFEST
+from experts.errors import DatasetError, DatasetLockedError
 from experts.suite_hash import content_hash
 from experts.suite_specs import Suite, SuiteSplit, get_suite
 

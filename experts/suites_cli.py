@@ -5,7 +5,7 @@ The top-level ``asp-gym`` command adds it with :func:`register`::
     asp-gym suite flat-v0 test                     # generate/cache, check the hash, print a summary
     asp-gym suite flat-v0 test --split-cards runs/cards --minari
     asp-gym suite flat-v0 --print-hash             # maintainers: the hashes of every split, as JSON
-    asp-gym suite flat-v0 --card experts/suites/flat-v0.md
+    asp-gym suite flat-v0 --card experts/suite_data/flat-v0.md
 
 See :mod:`experts.suites` (loading, the cache) and :mod:`experts.suite_specs` (what a suite is).
 """
@@ -74,7 +74,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Load splits of a benchmark suite (e.g. flat-v0: train, val, test, test-large, test-robot, "
                     "test-infeasible). A split is generated from its reserved seed on first use into the cache "
                     "(--root, else $XDG_CACHE_HOME/asp_gym/suites or ~/.cache/asp_gym/suites), resumably, and "
-                    "checked against the content hash committed in experts/suites/NAME.json on every load.")
+                    "checked against the content hash committed in experts/suite_data/NAME.json on every load.")
     p.add_argument("suite", help="suite name (e.g. flat-v0) or the path of a suite spec *.json")
     p.add_argument("splits", nargs="*", metavar="SPLIT", help="splits to load (with --print-hash: default all)")
     p.add_argument("--root", default=None, help="cache root (default: $XDG_CACHE_HOME/asp_gym/suites or "

@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import gzip
 import json
+import os
 import re
 from pathlib import Path
 
@@ -104,7 +105,7 @@ def test_unknown_suites_and_splits_list_the_known_ones():
 def test_the_shipped_cards_are_the_ones_their_specs_give():
     for name in suite_names():
         assert (SPEC_DIR / f"{name}.md").read_text(encoding="utf-8") == suite_card(name), (
-            f"regenerate with: asp-gym suite {name} --card experts/suites/{name}.md")
+            f"regenerate with: asp-gym suite {name} --card experts/suite_data/{name}.md")
     card = suite_card("flat-v0")
     for sp in get_suite("flat-v0").splits.values():
         assert sp.sha256 in card and str(sp.config.seed) in card
@@ -113,7 +114,7 @@ def test_the_shipped_cards_are_the_ones_their_specs_give():
 
 def test_pyproject_ships_the_suite_specs_and_cards_as_package_data():
     text = (REPO / "pyproject.toml").read_text(encoding="utf-8")
-    assert re.search(r'^experts = \[.*"suites/\*\.json".*"suites/\*\.md"', text, re.M)
+    assert re.search(r'^experts = \[.*"suite_data/\*\.json".*"suite_data/\*\.md"', text, re.M)
 
 
 # ---------------------------------------------------------------------------------------- reserved seeds
@@ -145,7 +146,7 @@ def test_no_development_seed_is_a_reserved_suite_seed():
         for f in REPO.rglob(pattern):
             rel = f.relative_to(REPO).as_posix()
             if rel.split("/")[0] in {".venv", "runs", ".git"} or rel in _SUITE_FILES or rel.startswith(
-                    "experts/suites/"):
+                    "experts/suite_data/"):
                 continue
             for s in _literal_seeds(f.read_text(encoding="utf-8", errors="replace")):
                 dev.setdefault(s, rel)
@@ -359,6 +360,9 @@ def test_cli_writes_the_dataset_card_of_a_loaded_split(tmp_path, capsys):
 
 # ---------------------------------------------------------------------------------------- the full splits
 @pytest.mark.slow
+@pytest.mark.skipif(os.environ.get("ASP_GYM_SUITE_FULL") != "1",
+                    reason="regenerates every split (12,000 assemblies, minutes on 2 cores): `make suite-check`; "
+                           "the first shard of every split is checked in every run")
 def test_the_full_splits_have_their_committed_hashes_and_share_no_assembly(tmp_path):
     s = get_suite("flat-v0")
     seen: dict[str, str] = {}
