@@ -2,8 +2,12 @@
 
 The part node input is ``[assembled-flag, part-type, PE(part-id)]`` and the surface node input
 ``[surface-type, PE(surface-id)]`` (thesis Sec. 4.2), where ``PE`` is the 16-d sinusoidal positional
-encoding of Eq. 4.5-4.6 (:func:`sinusoidal_encoding`). :class:`FeatureConfig` says how they are built and
-which geometric inputs (not in the thesis; from :mod:`asp_gym.features`) are added.
+encoding of Eq. 4.5-4.6 (:func:`sinusoidal_encoding`). :class:`FeatureConfig` says how they are built,
+which geometric inputs (not in the thesis; from :mod:`asp_gym.geometry`) are added, and the unit in which
+the network reads each length: the graph and the geometry are in metres, and the network's inputs are
+``length_m / unit_m`` (defaults: centimetres for the relation and contact values, as the thesis and every
+trained model read them, metres for the workspace poses). The ``*_input`` methods apply those units, for
+a single graph (:mod:`agents.graph_data`) and for padded batches (:mod:`agents.rl.extractor`) alike.
 """
 
 from __future__ import annotations
@@ -14,7 +18,7 @@ from dataclasses import asdict, dataclass
 import torch
 from torch import Tensor
 
-from asp_gym.checks import check_bool, check_int
+from asp_gym.checks import check_bool, check_float, check_int
 
 __all__ = ["FeatureConfig", "sinusoidal_encoding", "NUM_PART_TYPES", "NUM_SURFACE_TYPES", "PE_MODES"]
 
@@ -41,10 +45,17 @@ class FeatureConfig:
         graph is invariant to moving the assembly, but reachability and arm collisions are not): each
         part's ``[radius, x, y]`` [m] in the robot base frame to the part input, each surface's outward
         normal ``[nx, ny]`` and face centre ``[x, y]`` [m] in the base frame to the surface input
-        (:func:`asp_gym.features.part_workspace_cm`, :func:`asp_gym.features.surface_workspace_m`).
+        (:func:`asp_gym.geometry.part_workspace_m`, :func:`asp_gym.geometry.surface_workspace_m`).
     :param contact: add four surface-surface edge attributes (not in the thesis; invariant to rotating
-        the assembly, like the relation value): ``facing``, ``overlap`` [cm] and where that overlap lies on
-        the first face (:func:`asp_gym.features.surface_contact_cm`).
+        the assembly, like the relation value): ``facing``, ``overlap`` and where that overlap lies on
+        the first face (:func:`asp_gym.geometry.surface_contact_m`).
+    :param relation_unit_m: the unit [m] of the relation value's distances as the network reads them
+        (input = distance [m] / unit; the codes 1 and -1 stay). 0.01: centimetres, the thesis's unit and
+        that of every checkpoint stored without this field.
+    :param workspace_unit_m: the unit [m] of the workspace positions and radii (normals stay unit vectors).
+        1.0: metres, as stored checkpoints read them.
+    :param contact_unit_m: the unit [m] of the contact lengths (overlap, lo, hi; ``facing`` stays 0/1).
+        0.01: centimetres, as stored checkpoints read them.
     """
 
     pe_dim: int = 16
@@ -53,6 +64,9 @@ class FeatureConfig:
     permute_surfaces: bool = False
     workspace: bool = False
     contact: bool = False
+    relation_unit_m: float = 0.01
+    workspace_unit_m: float = 1.0
+    contact_unit_m: float = 0.01
 
     def __post_init__(self) -> None:
         if self.pe_mode not in PE_MODES:
@@ -62,6 +76,9 @@ class FeatureConfig:
             raise ValueError(f"FeatureConfig.pe_dim={self.pe_dim}: must be a non-negative even number")
         for name in ("permute_parts", "permute_surfaces", "workspace", "contact"):
             check_bool(f"FeatureConfig.{name}", getattr(self, name))
+        for name in ("relation_unit_m", "workspace_unit_m", "contact_unit_m"):
+            check_float(f"FeatureConfig.{name}", getattr(self, name), lo=0.0, lo_open=True,
+                        hint="a length in metres (0.01: centimetres)")
 
     @property
     def id_dim(self) -> int:
@@ -89,6 +106,46 @@ class FeatureConfig:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+    def relation_input(self, relation_m: Tensor, surface_part: Tensor) -> Tensor:
+        """(..., M, M) relation values as the network reads them: distances [m] / ``relation_unit_m``.
+
+        :param relation_m: (..., M, M) relation matrices (:mod:`asp_gym.graph`; distances [m]; zeros on
+            padding, which stay zeros).
+        :param surface_part: (..., M) owning part of each surface (tells the same-part code 1 from a 1 m
+            distance; the diagonal's 0 and the orthogonal code -1 stay too).
+        """
+        if self.relation_unit_m == 1.0:
+            return relation_m.float()
+        same = surface_part.unsqueeze(-1) == surface_part.unsqueeze(-2)
+        scaled = _in_unit(relation_m, self.relation_unit_m)
+        return torch.where(same | (relation_m < 0), relation_m.float(), scaled)
+
+    def part_workspace_input(self, workspace_m: Tensor) -> Tensor:
+        """(..., 3) ``[radius, x, y]`` [m] / ``workspace_unit_m``."""
+        return _in_unit(workspace_m, self.workspace_unit_m)
+
+    def surface_workspace_input(self, surface_workspace_m: Tensor) -> Tensor:
+        """(..., 4) ``[nx, ny, x, y]``: the normal as is, the centre [m] / ``workspace_unit_m``."""
+        t = surface_workspace_m.float()
+        if self.workspace_unit_m == 1.0:
+            return t
+        return torch.cat([t[..., :2], _in_unit(surface_workspace_m[..., 2:], self.workspace_unit_m)], dim=-1)
+
+    def contact_input(self, contact_m: Tensor) -> Tensor:
+        """(..., 4) ``[facing, overlap, lo, hi]``: ``facing`` as is, the lengths [m] / ``contact_unit_m``."""
+        t = contact_m.float()
+        if self.contact_unit_m == 1.0:
+            return t
+        return torch.cat([t[..., :1], _in_unit(contact_m[..., 1:], self.contact_unit_m)], dim=-1)
+
+
+def _in_unit(values_m: Tensor, unit_m: float) -> Tensor:
+    """float32 ``values_m / unit_m``, divided in float64 (float32 metres / 0.01 then give the float32
+    centimetres that the models were trained on, to the last bit in all but rare cases)."""
+    if unit_m == 1.0:
+        return values_m.float()
+    return (values_m.double() / unit_m).float()
 
 
 def sinusoidal_encoding(ids: Tensor | Sequence[int], dim: int = 16) -> Tensor:

@@ -5,13 +5,15 @@ The thesis's assembly graph (Sec. 4.2) at state ``S`` has
 * part nodes with input ``[assembled-flag, part-type, PE(part-id)]``;
 * surface nodes with input ``[surface-type, PE(surface-id)]``;
 * surface-surface edges: the complete graph over surfaces, self loops included, each with a 1-d edge
-  attribute, the relation value ``R[i, j]`` (1 same part, -1 orthogonal, parallel distance [cm], 0 self;
+  attribute, the relation value ``R[i, j]`` (1 same part, -1 orthogonal, parallel distance, 0 self;
   optionally four more, see :attr:`agents.features.FeatureConfig.contact`);
 * surface-to-part edges: each surface to the part that owns it (no attribute).
 
 How node inputs are encoded is :class:`agents.features.FeatureConfig`; the geometric inputs (positions in
-the robot base frame, face contacts) come from :mod:`asp_gym.features`, for the robot given (the robot of
-the dataset; its base pose matters).
+the robot base frame, face contacts) come from :mod:`asp_gym.geometry`, for the robot given (the robot of
+the dataset; its base pose matters). :class:`AssemblyTensors` holds every length in metres; the node and
+edge inputs are in the units the config names (``FeatureConfig.relation_unit_m`` and siblings: the
+relation and contact lengths in centimetres by default, as the thesis and the trained models read them).
 
 Two representations of the same graphs:
 
@@ -36,10 +38,10 @@ from torch_geometric.data import HeteroData
 
 from agents.features import FeatureConfig, id_features, type_features
 from asp_gym.assembly import Assembly
-from asp_gym.features import (
+from asp_gym.geometry import (
     geometry_from_part_workspace,
-    part_workspace_cm,
-    surface_contact_cm,
+    part_workspace_m,
+    surface_contact_m,
     surface_workspace_m,
 )
 from asp_gym.graph import AssemblyGraph
@@ -69,13 +71,13 @@ class AssemblyTensors:
     :param part_type: (N,) int64 part-type codes.
     :param surface_type: (M,) int64 surface-type codes.
     :param surface_part: (M,) int64 owning part of each surface.
-    :param relation: (M, M) float32 relation matrix (symmetric; see :mod:`asp_gym.graph`).
+    :param relation: (M, M) float32 relation matrix (symmetric; distances [m]; see :mod:`asp_gym.graph`).
     :param workspace_m: optional (N, 3) float32 ``[radius, x, y]`` [m] of each part centre in the robot
         base frame (only used with ``FeatureConfig(workspace=True)``).
     :param surface_workspace_m: optional (M, 4) float32 ``[nx, ny, x, y]``: outward normal and face centre
         [m] of each surface in the robot base frame (idem).
-    :param contact_cm: optional (M, M, 4) float32 :func:`asp_gym.features.surface_contact_cm` (only with
-        ``contact=True``).
+    :param contact_m: optional (M, M, 4) float32 ``[facing, overlap, lo, hi]`` (lengths [m];
+        :func:`asp_gym.geometry.surface_contact_m`; only used with ``contact=True``).
     """
 
     part_type: Tensor
@@ -84,7 +86,7 @@ class AssemblyTensors:
     relation: Tensor
     workspace_m: Tensor | None = None
     surface_workspace_m: Tensor | None = None
-    contact_cm: Tensor | None = None
+    contact_m: Tensor | None = None
 
     @property
     def num_parts(self) -> int:
@@ -107,10 +109,10 @@ class AssemblyTensors:
     def from_assembly(cls, assembly: Assembly, robot=None) -> AssemblyTensors:
         """From an assembly; positions are taken in ``robot``'s base frame (None: the default robot)."""
         t = cls.from_graph(AssemblyGraph.from_assembly(assembly))
-        ws = part_workspace_cm(assembly, robot) / 100.0
+        ws = part_workspace_m(assembly, robot)
         sws = surface_workspace_m(assembly, robot)
         return cls(t.part_type, t.surface_type, t.surface_part, t.relation, torch.as_tensor(ws),
-                   torch.as_tensor(sws), torch.as_tensor(surface_contact_cm(assembly)))
+                   torch.as_tensor(sws), torch.as_tensor(surface_contact_m(assembly)))
 
     @classmethod
     def from_obs(cls, obs: Mapping[str, np.ndarray], robot=None) -> AssemblyTensors:
@@ -130,11 +132,11 @@ class AssemblyTensors:
         ws = sws = contact = None
         raw_ws = obs.get("part_workspace") if hasattr(obs, "get") else None
         if raw_ws is not None:
-            ws_cm = np.asarray(raw_ws, dtype=np.float32)[:n]
-            geom = geometry_from_part_workspace(ws_cm, ptype, stype, spart, rel, robot)
-            ws = torch.as_tensor(ws_cm / 100.0)
+            ws_m = np.asarray(raw_ws, dtype=np.float32)[:n]
+            geom = geometry_from_part_workspace(ws_m, ptype, stype, spart, rel, robot)
+            ws = torch.as_tensor(ws_m)
             sws = torch.as_tensor(surface_workspace_m(geom, robot))
-            contact = torch.as_tensor(surface_contact_cm(geom))
+            contact = torch.as_tensor(surface_contact_m(geom))
         return cls(
             part_type=torch.as_tensor(ptype),
             surface_type=torch.as_tensor(stype),
@@ -142,7 +144,7 @@ class AssemblyTensors:
             relation=torch.as_tensor(np.ascontiguousarray(rel)),
             workspace_m=ws,
             surface_workspace_m=sws,
-            contact_cm=contact,
+            contact_m=contact,
         )
 
     @classmethod
@@ -162,13 +164,13 @@ class AssemblyTensors:
 
     def edge_attr(self, cfg: FeatureConfig) -> Tensor:
         """(M, M, E) surface-surface edge attributes, ``[i, j]`` for the edge j -> i."""
-        rel = self.relation
+        rel = cfg.relation_input(self.relation, self.surface_part)
         if not cfg.contact:
             return rel.unsqueeze(-1)
-        if self.contact_cm is None:
+        if self.contact_m is None:
             raise ValueError("FeatureConfig(contact=True) needs the footprint geometry: build the graph from an "
                              "Assembly, or an observation of an env made with workspace_features=True")
-        return torch.cat([rel.unsqueeze(-1), self.contact_cm.float()], dim=-1)
+        return torch.cat([rel.unsqueeze(-1), cfg.contact_input(self.contact_m)], dim=-1)
 
     def surface_x(self, cfg: FeatureConfig, perm: Tensor | None = None, gen=None) -> Tensor:
         """(M, F_s) surface node inputs ``[surface-type, PE(surface-id)(, workspace pose)]``."""
@@ -177,7 +179,7 @@ class AssemblyTensors:
             if self.surface_workspace_m is None:
                 raise ValueError("FeatureConfig(workspace=True) needs surface poses: build the graph from an Assembly, "
                                  "or an observation of an env made with workspace_features=True")
-            cols.append(self.surface_workspace_m.float())
+            cols.append(cfg.surface_workspace_input(self.surface_workspace_m))
         return torch.cat(cols, dim=1)
 
     def part_x_static(self, cfg: FeatureConfig, perm: Tensor | None = None, gen=None) -> Tensor:
@@ -187,7 +189,7 @@ class AssemblyTensors:
             if self.workspace_m is None:
                 raise ValueError("FeatureConfig(workspace=True) needs part positions: build the graph from an "
                                  "Assembly, or an observation of an env made with workspace_features=True")
-            cols.append(self.workspace_m.float())
+            cols.append(cfg.part_workspace_input(self.workspace_m))
         return torch.cat(cols, dim=1)
 
 

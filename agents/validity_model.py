@@ -25,6 +25,11 @@ Thresholded at 0.5 the probabilities give a :class:`~asp_gym.core.ValidityTable`
 A fitted model is specific to the robot and gripper of the dataset it was fitted on: the grasp poses
 enter in that robot's base frame, and the model keeps the robot (:attr:`ValidityModel.robot`, saved with
 it). ``asp-gym generate --robot`` chooses the robot of a dataset.
+
+Units: the geometry comes in metres (:mod:`asp_gym.geometry`, including the one base-frame transform);
+the MLPs read lengths in the units of the config, :attr:`ValidityModelConfig.reach_unit_m` (metres) for
+the grasp pose and :attr:`ValidityModelConfig.pair_unit_m` (decimetres) for the part-pair geometry, the
+scales every stored model was trained with.
 """
 
 from __future__ import annotations
@@ -45,7 +50,7 @@ from agents.size_guard import check_model_size, validity_model_size
 from asp_gym.assembly import Assembly
 from asp_gym.checks import check_float, check_int
 from asp_gym.core import ValidityTable, support_facts
-from asp_gym.features import base_pose
+from asp_gym.geometry import base_pose, part_centres_m
 from asp_gym.parts import PartType
 from asp_gym.sim.grasps import MAX_VARIANTS, grasp_point, grasp_variants
 from asp_gym.sim.robot import RobotSpec, get_robot
@@ -54,12 +59,14 @@ __all__ = ["ValidityModelConfig", "ValidityModel", "GraspFeatures", "grasp_featu
 
 _NUM_TYPES = len(PartType)
 REACH_DIM = 2 + 3 + 2 + _NUM_TYPES + MAX_VARIANTS
-"""Per-variant inputs: tcp x, y [m] in the robot base frame; distance and azimuth (sin, cos) from the base;
-tool yaw relative to the base (sin, cos); part type one-hot; variant slot one-hot."""
+"""Per-variant inputs: tcp x, y in the robot base frame and its distance from the base (lengths in
+``reach_unit_m``), azimuth (sin, cos) from the base; tool yaw relative to the base (sin, cos); part type
+one-hot; variant slot one-hot."""
 PAIR_DIM = 3 + 4 + 2 + 2 * _NUM_TYPES + MAX_VARIANTS + 3
-"""Per (variant, other part) inputs: other part's centre in the tool frame (x, y [dm], distance); its yaw
-relative to the tool (sin, cos of 1x and 2x); its centre in the placed part's frame (x, y [dm]); both part
-types one-hot; variant slot one-hot; tcp distance from the base and azimuth (sin, cos)."""
+"""Per (variant, other part) inputs: other part's centre in the tool frame (x, y, distance; lengths in
+``pair_unit_m``); its yaw relative to the tool (sin, cos of 1x and 2x); its centre in the placed part's
+frame (x, y in ``pair_unit_m``); both part types one-hot; variant slot one-hot; tcp distance from the base
+(in ``reach_unit_m``) and azimuth (sin, cos)."""
 
 
 @dataclass(frozen=True)
@@ -73,6 +80,10 @@ class ValidityModelConfig:
     :param min_steps: at least this many optimiser steps (more epochs for small datasets).
     :param lr: peak learning rate.
     :param batch_size: pair samples per step.
+    :param reach_unit_m: the unit [m] of the grasp-pose lengths the reach MLP reads (input = length [m] /
+        unit; 1.0: metres, as every model stored without this field was trained).
+    :param pair_unit_m: the unit [m] of the part-pair lengths the block MLP reads (0.1: decimetres, as
+        every model stored without this field was trained).
     """
 
     hidden: int = 128
@@ -82,6 +93,8 @@ class ValidityModelConfig:
     min_steps: int = 4000
     lr: float = 2e-3
     batch_size: int = 1024
+    reach_unit_m: float = 1.0
+    pair_unit_m: float = 0.1
 
     def __post_init__(self) -> None:
         where = "ValidityModelConfig"
@@ -90,6 +103,9 @@ class ValidityModelConfig:
         check_int(f"{where}.min_steps", self.min_steps, lo=0)
         check_float(f"{where}.lr", self.lr, lo=0.0, lo_open=True)
         check_float(f"{where}.max_opening_mm", self.max_opening_mm, lo=0.0, lo_open=True)
+        for name in ("reach_unit_m", "pair_unit_m"):
+            check_float(f"{where}.{name}", getattr(self, name), lo=0.0, lo_open=True,
+                        hint="a length in metres (0.1: decimetres)")
         check_model_size(f"{where}(hidden={self.hidden}, layers={self.layers})", validity_model_size(self),
                          "hidden or layers")  # before anything is built
 
@@ -109,19 +125,23 @@ class GraspFeatures:
     first_allowed: np.ndarray
 
 
-def grasp_features(assembly: Assembly, max_opening_mm: float = 85.0, robot=None) -> GraspFeatures:
+def grasp_features(assembly: Assembly, max_opening_mm: float = 85.0, robot=None, *, reach_unit_m: float = 1.0,
+                   pair_unit_m: float = 1.0) -> GraspFeatures:
     """The model's inputs for ``assembly``: grasp poses in ``robot``'s base frame (None: the default robot),
-    the other parts relative to each grasp."""
-    (bx0, by0), byaw = base_pose(robot)
-    byaw = math.radians(byaw)
-    cb, sb = math.cos(byaw), math.sin(byaw)
+    the other parts relative to each grasp (:data:`REACH_DIM`, :data:`PAIR_DIM`).
+
+    :param reach_unit_m: unit [m] of the grasp-pose lengths (default: metres).
+    :param pair_unit_m: unit [m] of the part-pair lengths (default: metres; a :class:`ValidityModel`
+        passes its config's units).
+    """
+    pose = base_pose(robot)
     parts = assembly.parts
     n, k = len(parts), MAX_VARIANTS
     reach = np.zeros((n, k, REACH_DIM), np.float32)
     pair = np.zeros((n, k, n, PAIR_DIM), np.float32)
     vmask = np.zeros((n, k), bool)
-    cx = np.array([p.x_mm for p in parts]) / 100.0
-    cy = np.array([p.y_mm for p in parts]) / 100.0
+    cx_m, cy_m = part_centres_m(assembly)
+    cx, cy = cx_m / pair_unit_m, cy_m / pair_unit_m
     pyaw = np.radians([p.yaw_deg for p in parts])
     types = np.eye(_NUM_TYPES)[[int(p.type) for p in parts]]  # (N, T)
     eye_v = np.eye(k)
@@ -132,14 +152,16 @@ def grasp_features(assembly: Assembly, max_opening_mm: float = 85.0, robot=None)
         px, py = ca * ex + sa * ey, -sa * ex + ca * ey
         for v_i, v in enumerate(grasp_variants(part.type, max_opening_mm)):
             (gx, gy, _), yaw = grasp_point(part, v)  # world frame [m], [rad]
-            lx, ly = cb * (gx - bx0) + sb * (gy - by0), -sb * (gx - bx0) + cb * (gy - by0)  # base frame
+            lx, ly = (float(t) for t in pose.to_base(gx, gy))
             r, az = math.hypot(lx, ly), math.atan2(ly, lx)
-            reach[a, v_i, :7] = (lx, ly, r, math.sin(az), math.cos(az), math.sin(yaw - byaw), math.cos(yaw - byaw))
+            rel_yaw = yaw - pose.yaw_rad
+            reach[a, v_i, :7] = (lx / reach_unit_m, ly / reach_unit_m, r / reach_unit_m, math.sin(az), math.cos(az),
+                                 math.sin(rel_yaw), math.cos(rel_yaw))
             reach[a, v_i, 7:7 + _NUM_TYPES] = types[a]
             reach[a, v_i, 7 + _NUM_TYPES:] = eye_v[v_i]
             vmask[a, v_i] = True
             c, s = math.cos(yaw), math.sin(yaw)
-            dx, dy = cx - gx * 10.0, cy - gy * 10.0  # dm
+            dx, dy = cx - gx / pair_unit_m, cy - gy / pair_unit_m
             tx, ty = c * dx + s * dy, -s * dx + c * dy
             rel = pyaw - yaw
             row = pair[a, v_i]
@@ -149,7 +171,7 @@ def grasp_features(assembly: Assembly, max_opening_mm: float = 85.0, robot=None)
             row[:, 9:9 + _NUM_TYPES] = types[a]
             row[:, 9 + _NUM_TYPES:9 + t0] = types
             row[:, 9 + t0:9 + t0 + k] = eye_v[v_i]
-            row[:, 9 + t0 + k:] = (r, math.sin(az), math.cos(az))
+            row[:, 9 + t0 + k:] = (r / reach_unit_m, math.sin(az), math.cos(az))
             row[a] = 0.0
     nb, first = support_facts(assembly)
     return GraspFeatures(torch.from_numpy(reach), torch.from_numpy(pair), torch.from_numpy(vmask), nb, first)
@@ -185,7 +207,11 @@ class ValidityModel(nn.Module):
         return super().train(mode)
 
     def features(self, assembly: Assembly) -> GraspFeatures:
-        return grasp_features(assembly, self.config.max_opening_mm, self.robot)
+        """The inputs of ``assembly`` in this model's units (:attr:`ValidityModelConfig.pair_unit_m` and
+        ``reach_unit_m``)."""
+        cfg = self.config
+        return grasp_features(assembly, cfg.max_opening_mm, self.robot, reach_unit_m=cfg.reach_unit_m,
+                              pair_unit_m=cfg.pair_unit_m)
 
     @torch.no_grad()
     def facts(self, assembly: Assembly) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -23,7 +23,7 @@ from asp_gym.errors import (
     InvalidRobotError,
     OutputPathError,
 )
-from asp_gym.features import part_workspace_cm, surface_contact_cm, surface_workspace_m
+from asp_gym.geometry import part_workspace_m, surface_contact_m, surface_workspace_m
 from asp_gym.generator import AssemblyGenerator
 from asp_gym.graph import AssemblyGraph, surface_relation_matrix
 from asp_gym.parts import PART_DIMS, PartType, SurfaceType
@@ -51,9 +51,9 @@ __all__ = [
     "AssemblyGenerator",
     "AssemblyGraph",
     "surface_relation_matrix",
-    "part_workspace_cm",
+    "part_workspace_m",
     "surface_workspace_m",
-    "surface_contact_cm",
+    "surface_contact_m",
     "AssemblySeqEnv",
     "PlacementChecker",
     "RobotSpec",

@@ -7,12 +7,13 @@ For an assembly with N parts and M surfaces at state ``S`` (bitmask of placed pa
 * surface-to-part membership: ``surface_part[j]`` is the part owning surface j;
 * the complete surface-surface relation matrix R (M, M): ``1`` for two different surfaces of the same
   part, ``-1`` for orthogonal surfaces, otherwise the distance between the two parallel face planes in
-  **centimetres**; ``0`` on the diagonal (self loops).
+  **metres** (the thesis gives centimetres; networks that read centimetres say so in their config,
+  :attr:`agents.features.FeatureConfig.relation_unit_m`); ``0`` on the diagonal (self loops).
 
 Only relative distances enter, so the graph is invariant to rotating or mirroring the whole assembly
 (up to the renumbering those transformations induce). It does NOT see where the assembly sits relative to
-the robot base, although reachability depends on it; :mod:`asp_gym.features` gives that
-information (positions in the robot base frame, in named units) for learners that want it.
+the robot base, although reachability depends on it; :mod:`asp_gym.geometry` gives that
+information (positions in the robot base frame, in metres) for learners that want it.
 """
 
 from __future__ import annotations
@@ -22,11 +23,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from asp_gym.assembly import Assembly
+from asp_gym.geometry import surface_offsets_m
 
-__all__ = ["AssemblyGraph", "surface_relation_matrix", "MAX_DISTANCE_CM"]
-
-MAX_DISTANCE_CM = 400.0
-"""Upper bound of any surface distance on the table [cm] (the table diagonal), used for space bounds."""
+__all__ = ["AssemblyGraph", "surface_relation_matrix"]
 
 _AXIS = {"+x": 0, "-x": 0, "+y": 1, "-y": 1}
 
@@ -36,12 +35,12 @@ def surface_relation_matrix(assembly: Assembly) -> np.ndarray:
     surfs = assembly.surfaces
     part = np.array([s.part for s in surfs])
     axis = np.array([_AXIS[s.normal] for s in surfs])
-    offset_cm = np.array([s.offset_mm for s in surfs], dtype=np.float64) / 10.0
-    dist = np.abs(offset_cm[:, None] - offset_cm[None, :])
+    offset_m = surface_offsets_m(assembly)
+    dist = np.abs(offset_m[:, None] - offset_m[None, :])
     rel = np.where(axis[:, None] == axis[None, :], dist, -1.0)
     rel = np.where(part[:, None] == part[None, :], 1.0, rel)
     np.fill_diagonal(rel, 0.0)
-    return np.round(rel, 6).astype(np.float32)
+    return np.round(rel, 8).astype(np.float32)  # 0.01 um: rounds off the float noise of the mm offsets
 
 
 @dataclass(frozen=True, eq=False)
@@ -51,7 +50,7 @@ class AssemblyGraph:
     :param part_type: (N,) int64 part-type codes.
     :param surface_type: (M,) int64 surface-type codes.
     :param surface_part: (M,) int64 owning part of each surface.
-    :param relation: (M, M) float32 surface-surface relation matrix.
+    :param relation: (M, M) float32 surface-surface relation matrix (distances [m]).
     """
 
     part_type: np.ndarray

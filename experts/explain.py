@@ -73,12 +73,12 @@ class UnreachablePart:
     """A part that no grasp variant reaches.
 
     :param part: part index.
-    :param radius_cm: distance of the part's centre from the robot base axis, in the base frame [cm]
-        (:func:`asp_gym.features.part_workspace_cm`).
+    :param radius_m: distance of the part's centre from the robot base axis, in the base frame [m]
+        (:func:`asp_gym.geometry.part_workspace_m`).
     """
 
     part: int
-    radius_cm: float
+    radius_m: float
 
 
 @dataclass(frozen=True)
@@ -94,7 +94,7 @@ class LeftOverPart:
     :param variant_blockers: per reachable grasp variant, ``(variant name, placed parts it collides
         with)``; an empty tuple of parts is a free grasp.
     :param supported: the part touches a placed part (in the empty state: it may be placed first).
-    :param radius_cm: distance of the part's centre from the robot base axis [cm].
+    :param radius_m: distance of the part's centre from the robot base axis [m].
     :param first: the reasons are those of the empty state (nothing can be placed first).
     """
 
@@ -103,14 +103,14 @@ class LeftOverPart:
     blocking_parts: tuple[int, ...]
     variant_blockers: tuple[tuple[str, tuple[int, ...]], ...]
     supported: bool
-    radius_cm: float
+    radius_m: float
     first: bool = False
 
     @property
     def text(self) -> str:
         """One clause, e.g. ``"part 5: every reachable grasp collides with part 3 or 4"``."""
         if self.reason == FailureReason.UNREACHABLE:
-            return f"part {self.part}: no grasp reaches it ({self.radius_cm:.1f} cm from the robot base)"
+            return f"part {self.part}: no grasp reaches it ({self.radius_m:.3f} m from the robot base)"
         if self.reason == FailureReason.UNSUPPORTED:
             return (f"part {self.part}: cannot be placed first (only a profile can)" if self.first
                     else f"part {self.part}: touches no placed part")
@@ -123,7 +123,7 @@ class LeftOverPart:
             "blocking_parts": list(self.blocking_parts),
             "variants": [{"variant": name, "collides_with": list(b)} for name, b in self.variant_blockers],
             "supported": self.supported,
-            "radius_cm": round(self.radius_cm, 2),
+            "radius_m": round(self.radius_m, 4),
             "text": self.text,
         }
 
@@ -216,7 +216,7 @@ class InfeasibilityExplanation:
             "num_parts": self.num_parts,
             "robot": self.robot.name,
             "num_sequences": self.num_sequences,
-            "unreachable_parts": [{"part": u.part, "radius_cm": round(u.radius_cm, 2)} for u in self.unreachable],
+            "unreachable_parts": [{"part": u.part, "radius_m": round(u.radius_m, 4)} for u in self.unreachable],
             "largest_placeable": {"parts": list(self.placed), "order": list(self.placed_order),
                                   "num_largest_sets": self.num_largest_sets},
             "left_over": [lo.to_dict() for lo in self.left_over],
@@ -278,7 +278,7 @@ def _order_to(table: ValidityTable, target: int) -> tuple[int, ...]:
     return order
 
 
-def _left_over(table: ValidityTable, state: int, a: int, radius_cm: float) -> LeftOverPart:
+def _left_over(table: ValidityTable, state: int, a: int, radius_m: float) -> LeftOverPart:
     reason, _ = table.reason(state, a)
     names = table.variant_names[a] if table.variant_names is not None else None
     variants = []
@@ -291,7 +291,7 @@ def _left_over(table: ValidityTable, state: int, a: int, radius_cm: float) -> Le
     if reason is None:  # pragma: no cover - a largest placeable set is maximal
         raise RuntimeError(f"part {a} can follow state {state:#x}: not a largest placeable set")
     return LeftOverPart(part=a, reason=reason, blocking_parts=blocking, variant_blockers=tuple(variants),
-                        supported=supported, radius_cm=radius_cm, first=state == 0)
+                        supported=supported, radius_m=radius_m, first=state == 0)
 
 
 def explain_infeasible(assembly: Assembly, *, robot: RobotSpec | str | None = None,
@@ -308,7 +308,7 @@ def explain_infeasible(assembly: Assembly, *, robot: RobotSpec | str | None = No
     :returns: an :class:`InfeasibilityExplanation`.
     :raises ValueError: when ``table`` or ``solution`` does not have the assembly's number of parts.
     """
-    from asp_gym.features import part_workspace_cm
+    from asp_gym.geometry import part_workspace_m
     from asp_gym.sim.robot import get_robot
 
     spec = get_robot(robot)
@@ -326,7 +326,7 @@ def explain_infeasible(assembly: Assembly, *, robot: RobotSpec | str | None = No
         solution = solve_table(table)
     elif solution.num_parts != n:
         raise ValueError(f"explain_infeasible: the solution has {solution.num_parts} parts, the assembly {n}")
-    radius = [float(r) for r in part_workspace_cm(assembly, spec)[:, 0]]
+    radius = [float(r) for r in part_workspace_m(assembly, spec)[:, 0]]
     unreachable = tuple(UnreachablePart(a, radius[a]) for a in range(n) if not table.reachable[a].any())
 
     if solution.feasible:

@@ -8,8 +8,9 @@ Panels (one PNG each, plus all five in ``fig5_2.png``):
 * (d) ``max_distance_by_size.png``: maximal distance between parallel surfaces of different parts [cm], by size;
 * (e) ``min_distance_vs_feasibility.png``: minimal non-zero such distance [cm], feasible vs infeasible.
 
-Distances come from :func:`asp_gym.graph.surface_relation_matrix` (parallel face-plane distances in cm;
-orthogonal pairs and pairs of surfaces of the same part are excluded).
+Distances come from :func:`asp_gym.graph.surface_relation_matrix` (parallel face-plane distances in m,
+shown in cm as in the thesis's figure; orthogonal pairs and pairs of surfaces of the same part are
+excluded).
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from experts.dataset import Dataset, load_dataset
 
 __all__ = ["surface_distance_stats", "compute_stats", "write_card", "check_card_dir"]
 
+_CM_PER_M = 100.0  # the card's display unit (the thesis's Fig. 5.2 is in cm)
 _TYPE_NAMES = {t: t.name.lower().replace("_", " ") for t in PartType}
 
 
@@ -36,7 +38,7 @@ def surface_distance_stats(assembly) -> tuple[float, float]:
     rel = surface_relation_matrix(assembly).astype(np.float64)
     part = np.array([s.part for s in assembly.surfaces])
     mask = (part[:, None] != part[None, :]) & (rel >= 0.0)
-    d = rel[mask]
+    d = np.round(rel[mask] * _CM_PER_M, 6)
     if d.size == 0:
         return float("nan"), float("nan")
     nz = d[d > 1e-9]

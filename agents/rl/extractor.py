@@ -67,10 +67,12 @@ def dense_batch_from_obs(obs: dict[str, Tensor], features: FeatureConfig, pe: Te
     """A :class:`DenseBatch` of a batch of padded observations, one graph per distinct assembly.
 
     The node inputs are those of :func:`agents.graph_data.collate` for the same assemblies and states:
-    ``[flag, part-type, PE(part-id)(, workspace [m])]`` per part, ``[surface-type, PE(surface-id)(, normal,
-    face centre [m])]`` per surface and ``[relation(, contact)]`` per surface pair. Observations whose
-    state-independent inputs are equal (states of one assembly) share one graph, so the network's
-    state-independent layers run once for them (as in BC training); the grouping is checked exactly.
+    ``[flag, part-type, PE(part-id)(, workspace)]`` per part, ``[surface-type, PE(surface-id)(, normal,
+    face centre)]`` per surface and ``[relation(, contact)]`` per surface pair, lengths in the units of
+    ``features`` (the observation's metres divided by ``FeatureConfig.relation_unit_m`` and siblings).
+    Observations whose state-independent inputs are equal (states of one assembly) share one graph, so the
+    network's state-independent layers run once for them (as in BC training); the grouping is checked
+    exactly.
 
     :param obs: float tensors of the observation keys (SB3's casts are undone here).
     :param features: the network's :class:`FeatureConfig` (deterministic encodings only).
@@ -88,14 +90,14 @@ def dense_batch_from_obs(obs: dict[str, Tensor], features: FeatureConfig, pe: Te
     pcols = [torch.round(pf[..., 0:2]), pe[:n].expand(b, n, pe.shape[1])]
     scols = [torch.round(sf[..., 0:1]), pe[:m].expand(b, m, pe.shape[1])]
     if features.workspace:
-        pcols.append(obs["part_workspace"][:, :n] / 100.0)  # [cm] -> [m]
-        scols.append(obs["surface_workspace"][:, :m])
+        pcols.append(features.part_workspace_input(obs["part_workspace"][:, :n]))
+        scols.append(features.surface_workspace_input(obs["surface_workspace"][:, :m]))
     x_part = torch.cat(pcols, dim=-1) * pmask.unsqueeze(-1)
     x_surface = torch.cat(scols, dim=-1) * smask.unsqueeze(-1)
-    rel = obs["surface_relation"][:, :m, :m].unsqueeze(-1)
-    if features.contact:
-        rel = torch.cat([rel, obs["surface_contact"][:, :m, :m]], dim=-1)
     surface_part = torch.round(obs["surface_part"][:, :m]).long().clamp(0, n - 1) * smask
+    rel = features.relation_input(obs["surface_relation"][:, :m, :m], surface_part).unsqueeze(-1)
+    if features.contact:
+        rel = torch.cat([rel, features.contact_input(obs["surface_contact"][:, :m, :m])], dim=-1)
     gi = torch.arange(b)
     if share_assemblies and b > 1:
         first, inv = _group_equal_rows(torch.cat([x_surface.flatten(1), rel.flatten(1), surface_part.float(),

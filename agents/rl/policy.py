@@ -333,11 +333,11 @@ class _ModelInputs:
             self.cache.move_to_end(assembly)
         new = [k for k in keys if k not in cached]
         if new:
-            from asp_gym.features import part_workspace_cm, surface_contact_cm, surface_workspace_m
+            from asp_gym.geometry import part_workspace_m, surface_contact_m, surface_workspace_m
 
-            compute = {"part_workspace": lambda: part_workspace_cm(assembly, self.robot),
+            compute = {"part_workspace": lambda: part_workspace_m(assembly, self.robot),
                        "surface_workspace": lambda: surface_workspace_m(assembly, self.robot),
-                       "surface_contact": lambda: surface_contact_cm(assembly)}
+                       "surface_contact": lambda: surface_contact_m(assembly)}
             for k in new:
                 cached[k] = _fit(compute[k](), self.shapes[k], self.dtypes[k])
                 cached[k].setflags(write=False)
@@ -354,7 +354,7 @@ class _ModelInputs:
             raise ValueError(f"RLPolicy: the observation lacks {keys} and info has no 'assembly' to compute them "
                              f"from; pass the info the env returned with it (AssemblySeq-v0 puts the assembly "
                              f"there), or make the env with {options} (as the training env was)")
-        from asp_gym.features import geometry_from_part_workspace, surface_contact_cm, surface_workspace_m
+        from asp_gym.geometry import geometry_from_part_workspace, surface_contact_m, surface_workspace_m
 
         pf = np.asarray(obs["part_features"], dtype=np.float32)[:n]
         stype = np.rint(np.asarray(obs["surface_features"], dtype=np.float32)[:m, 0]).astype(np.int64)
@@ -363,7 +363,7 @@ class _ModelInputs:
         geom = geometry_from_part_workspace(np.asarray(obs["part_workspace"], dtype=np.float32)[:n],
                                             np.rint(pf[:, 1]).astype(np.int64), stype, spart, rel, self.robot)
         compute = {"surface_workspace": lambda: surface_workspace_m(geom, self.robot),
-                   "surface_contact": lambda: surface_contact_cm(geom)}
+                   "surface_contact": lambda: surface_contact_m(geom)}
         return {k: _fit(compute[k](), self.shapes[k], self.dtypes[k]) for k in keys}
 
 

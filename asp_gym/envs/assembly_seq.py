@@ -17,10 +17,9 @@ from asp_gym.checks import check_float, check_int
 from asp_gym.core import FailureReason, ValidityTable, parts_from_state
 from asp_gym.episodes import EpisodeItem, EpisodePool, build_pool, is_item_with_table, resolve_item
 from asp_gym.errors import InputFileError
-from asp_gym.features import part_workspace_cm, surface_contact_cm, surface_workspace_m
+from asp_gym.envs.observation import ObservationLayout
 from asp_gym.generator import AssemblyGenerator
-from asp_gym.graph import MAX_DISTANCE_CM, AssemblyGraph
-from asp_gym.parts import MAX_SURFACES_PER_PART
+from asp_gym.graph import AssemblyGraph
 from asp_gym.sim.robot import RobotSpec, get_robot
 
 __all__ = ["AssemblySeqEnv"]
@@ -54,6 +53,8 @@ class AssemblySeqEnv(gym.Env):
     A ``Dict`` of padded arrays holding the thesis's assembly graph at the current state
     (``P = max_parts``, ``M = 4 * max_parts`` surface slots):
 
+    All lengths are in metres [m] (SI; :mod:`asp_gym.geometry`).
+
     | key                 | shape    | dtype   | content                                                        |
     |---------------------|----------|---------|----------------------------------------------------------------|
     | ``part_features``   | (P, 3)   | float32 | ``[assembled-flag, part-type, part-id]`` (0 on padding rows)    |
@@ -61,20 +62,21 @@ class AssemblySeqEnv(gym.Env):
     | ``surface_features``| (M, 2)   | float32 | ``[surface-type, surface-id]``                                 |
     | ``surface_mask``    | (M,)     | int8    | 1 for real surfaces                                            |
     | ``surface_part``    | (M,)     | int64   | index of the part owning each surface (0 on padding)            |
-    | ``surface_relation``| (M, M)   | float32 | 1 same part, -1 orthogonal, parallel distance [cm], 0 self      |
-    | ``part_workspace``  | (P, 3)   | float32 | only with ``workspace_features=True``: ``[radius, x, y]`` [cm] of |
+    | ``surface_relation``| (M, M)   | float32 | 1 same part, -1 orthogonal, parallel distance [m], 0 self       |
+    | ``part_workspace``  | (P, 3)   | float32 | only with ``workspace_features=True``: ``[radius, x, y]`` [m] of |
     |                     |          |         | each part centre in the robot base frame                        |
-    | ``surface_workspace``| (M, 4)  | float32 | only with ``geometry_features=True``: ``[nx, ny, x_m, y_m]``,    |
-    |                     |          |         | each face's outward normal and centre in the robot base frame   |
-    | ``surface_contact`` | (M, M, 4)| float32 | only with ``geometry_features=True``: ``[facing, overlap_cm,``   |
-    |                     |          |         | ``lo_cm, hi_cm]`` of every face pair                            |
+    | ``surface_workspace``| (M, 4)  | float32 | only with ``geometry_features=True``: ``[nx, ny, x, y]`` (unit   |
+    |                     |          |         | normal; centre [m]) of each face in the robot base frame        |
+    | ``surface_contact`` | (M, M, 4)| float32 | only with ``geometry_features=True``: ``[facing (0/1), overlap,``|
+    |                     |          |         | ``lo, hi]`` [m] of every face pair                              |
 
     The graph is invariant to rotating or mirroring the whole assembly. Reachability, however, depends
     on where the assembly sits relative to the robot base, which the graph cannot see; ``part_workspace``
-    exposes it for learners that want it (it is not rotation invariant, by design).
-    ``geometry_features`` adds the face geometry of :func:`asp_gym.features.surface_workspace_m` and
-    :func:`asp_gym.features.surface_contact_cm`, the inputs of graph learners with geometric features.
-    The state-independent arrays are built once per assembly and kept, so a reset only copies them.
+    (:func:`asp_gym.geometry.part_workspace_m`) exposes it for learners that want it (it is not rotation
+    invariant, by design). ``geometry_features`` adds the face geometry of
+    :func:`asp_gym.geometry.surface_workspace_m` and :func:`asp_gym.geometry.surface_contact_m`, the inputs
+    of graph learners with geometric features. The state-independent arrays are built once per assembly
+    and kept, so a reset only copies them (:class:`asp_gym.envs.observation.ObservationLayout`).
 
     ## Starting State
     Nothing placed. The assembly comes from ``options["assembly"]`` if given, else from the episode
@@ -132,7 +134,11 @@ class AssemblySeqEnv(gym.Env):
     :param render_size: (height, width) of rgb_array frames [px].
 
     ## Version History
-    * v0: initial version.
+    * v0: initial version. Unit change within v0 (session 8, before any release): ``surface_relation``,
+      ``part_workspace`` and ``surface_contact``'s ``overlap, lo, hi`` were in centimetres and are now in
+      metres (values / 100; ``surface_workspace`` was already in metres), and the observation space's
+      length bounds are 4 m instead of 400 cm. Learned models keep their behaviour: each scales the metres
+      to the unit it was trained on (:attr:`agents.features.FeatureConfig.relation_unit_m` and siblings).
     """
 
     metadata = {"render_modes": ["rgb_array", "ansi"], "render_fps": 2}
@@ -166,8 +172,9 @@ class AssemblySeqEnv(gym.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode={render_mode!r} is not one of {self.metadata['render_modes']}")
         self.min_parts, self.max_parts = int(min_parts), int(max_parts)
-        self.max_surfaces = MAX_SURFACES_PER_PART * self.max_parts
         self.robot = _episode_robot(assemblies, robot)
+        self._layout = ObservationLayout(self.max_parts, self.robot, bool(workspace_features), bool(geometry_features))
+        self.max_surfaces = self._layout.max_surfaces
         self.render_mode = render_mode
         self.render_size = tuple(render_size)
         self.workspace_features = bool(workspace_features)
@@ -182,22 +189,8 @@ class AssemblySeqEnv(gym.Env):
         self._obs_cache: OrderedDict[Assembly, tuple[AssemblyGraph, dict[str, np.ndarray]]] = OrderedDict()
         self._table_cache_size = int(table_cache_size)
 
-        p, m = self.max_parts, self.max_surfaces
-        obs = {
-            "part_features": spaces.Box(0.0, float(max(2, p - 1)), (p, 3), np.float32),
-            "part_mask": spaces.MultiBinary(p),
-            "surface_features": spaces.Box(0.0, float(max(4, m - 1)), (m, 2), np.float32),
-            "surface_mask": spaces.MultiBinary(m),
-            "surface_part": spaces.Box(0, p - 1, (m,), np.int64),
-            "surface_relation": spaces.Box(-1.0, MAX_DISTANCE_CM, (m, m), np.float32),
-        }
-        if self.workspace_features:
-            obs["part_workspace"] = spaces.Box(-MAX_DISTANCE_CM, MAX_DISTANCE_CM, (p, 3), np.float32)
-        if self.geometry_features:
-            obs["surface_workspace"] = spaces.Box(-MAX_DISTANCE_CM, MAX_DISTANCE_CM, (m, 4), np.float32)
-            obs["surface_contact"] = spaces.Box(-MAX_DISTANCE_CM, MAX_DISTANCE_CM, (m, m, 4), np.float32)
-        self.observation_space = spaces.Dict(obs)
-        self.action_space = spaces.Discrete(p)
+        self.observation_space = self._layout.space()
+        self.action_space = spaces.Discrete(self.max_parts)
 
         self.assembly: Assembly | None = None
         self.table: ValidityTable | None = None
@@ -355,49 +348,10 @@ class AssemblySeqEnv(gym.Env):
 
     # ------------------------------------------------------------------ observation / info
     def _build_static_obs(self, assembly: Assembly) -> tuple[AssemblyGraph, dict[str, np.ndarray]]:
-        g, p, m = AssemblyGraph.from_assembly(assembly), self.max_parts, self.max_surfaces
-        n, k = g.num_parts, g.num_surfaces
-        part_mask = np.zeros(p, np.int8)
-        part_mask[:n] = 1
-        surf_feat = np.zeros((m, 2), np.float32)
-        surf_feat[:k] = g.surface_features()
-        surf_mask = np.zeros(m, np.int8)
-        surf_mask[:k] = 1
-        surf_part = np.zeros(m, np.int64)
-        surf_part[:k] = g.surface_part
-        rel = np.zeros((m, m), np.float32)
-        rel[:k, :k] = g.relation
-        part_feat = np.zeros((p, 3), np.float32)
-        part_feat[:n] = g.part_features(0)
-        static = {
-            "part_features": part_feat,
-            "part_mask": part_mask,
-            "surface_features": surf_feat,
-            "surface_mask": surf_mask,
-            "surface_part": surf_part,
-            "surface_relation": rel,
-        }
-        if self.workspace_features:
-            ws = np.zeros((p, 3), np.float32)
-            ws[:n] = part_workspace_cm(assembly, self.robot)
-            static["part_workspace"] = ws
-        if self.geometry_features:
-            sws = np.zeros((m, 4), np.float32)
-            sws[:k] = surface_workspace_m(assembly, self.robot)
-            static["surface_workspace"] = sws
-            contact = np.zeros((m, m, 4), np.float32)
-            contact[:k, :k] = surface_contact_cm(assembly)
-            static["surface_contact"] = contact
-        for v in static.values():
-            v.setflags(write=False)
-        return g, static
+        return self._layout.static(assembly)
 
     def _obs(self) -> dict[str, np.ndarray]:
-        obs = {k: v.copy() for k, v in self._static_obs.items()}
-        n = self.graph.num_parts
-        flags = _assembled_flags(n)
-        obs["part_features"][:n, 0] = flags[self.state] if flags is not None else (self.state >> self._bit_index) & 1
-        return obs
+        return self._layout.observe(self._static_obs, self.graph.num_parts, self.state)
 
     def _info(self, failure: str | None, detail: dict | None, success: bool = False) -> dict[str, Any]:
         info = {
@@ -449,19 +403,6 @@ class AssemblySeqEnv(gym.Env):
     def parts_placed(self) -> tuple[int, ...]:
         """Placed part indices (sorted)."""
         return parts_from_state(self.state)
-
-
-_FLAG_TABLES: dict[int, np.ndarray] = {}
-
-
-def _assembled_flags(n: int) -> np.ndarray | None:
-    """(2**n, n) float32 assembled-flags of every state of n parts (n <= 12; None above: computed per step)."""
-    table = _FLAG_TABLES.get(n)
-    if table is None and n <= 12:
-        states = np.arange(1 << n)[:, None]
-        table = _FLAG_TABLES[n] = ((states >> np.arange(n)[None, :]) & 1).astype(np.float32)
-        table.setflags(write=False)
-    return table
 
 
 def _assembly_from_path(path: str | os.PathLike) -> Assembly:

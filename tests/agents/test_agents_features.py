@@ -1,16 +1,15 @@
-"""Node input features: positional encodings, FeatureConfig sizes, and the geometric inputs of
-asp_gym.features (robot base frame, face contacts) that the relational network reads."""
+"""Node input features: positional encodings, FeatureConfig sizes, and the units in which the network
+reads the metres of asp_gym.geometry."""
 
 import math
 
 import numpy as np
 import pytest
+import torch
 from toys import toy_assemblies
 
 from agents.features import FeatureConfig, sinusoidal_encoding
 from asp_gym import AssemblyGraph
-from asp_gym.features import part_workspace_cm, surface_contact_cm, surface_workspace_m
-from asp_gym.sim.robot import get_robot
 
 
 def test_positional_encoding_values():
@@ -47,56 +46,41 @@ def test_feature_config_sizes_and_validation():
             FeatureConfig(**removed)
 
 
-def test_part_workspace_in_the_robot_base_frame():
-    a = toy_assemblies()[0]  # part 0: the long profile centred at (500, 0) mm
-    np.testing.assert_allclose(part_workspace_cm(a)[0], [50.0, 50.0, 0.0], atol=1e-4)
-    # iiwa7_offset: base at (-0.15, 0.30) m, so the part lies at (0.65, -0.30) m in its base frame
-    off = part_workspace_cm(a, "iiwa7_offset")
-    np.testing.assert_allclose(off[0], [math.hypot(65.0, 30.0), 65.0, -30.0], atol=1e-4)
-    np.testing.assert_allclose(off, part_workspace_cm(a, get_robot("iiwa7_offset")))
-    # a base turned by 90 degrees sees the part on its -y axis
-    turned = get_robot("iiwa7").with_base((0.0, 0.0, 0.0), 90.0)
-    np.testing.assert_allclose(part_workspace_cm(a, turned)[0], [50.0, 0.0, -50.0], atol=1e-4)
+def test_unit_fields_are_checked():
+    with pytest.raises(ValueError, match="FeatureConfig.relation_unit_m"):
+        FeatureConfig(relation_unit_m=0.0)
+    with pytest.raises(ValueError, match="FeatureConfig.contact_unit_m"):
+        FeatureConfig(contact_unit_m=-1.0)
+    assert FeatureConfig().to_dict()["relation_unit_m"] == 0.01  # saved with a network's config
 
 
-def test_surface_workspace_normals_and_centres():
-    a = toy_assemblies()[0]
-    sws = surface_workspace_m(a)
-    assert sws.shape == (len(a.surfaces), 4)
-    np.testing.assert_allclose(np.linalg.norm(sws[:, :2], axis=1), 1.0, atol=1e-6)
-    for k, s in enumerate(a.surfaces):  # the outward normals are the world axes for the default robot
-        expected = {"+x": (1, 0), "-x": (-1, 0), "+y": (0, 1), "-y": (0, -1)}[s.normal]
-        np.testing.assert_allclose(sws[k, :2], expected, atol=1e-6)
-    off = surface_workspace_m(a, "iiwa7_offset")  # translated base: same normals, shifted centres
-    np.testing.assert_allclose(off[:, :2], sws[:, :2], atol=1e-6)
-    np.testing.assert_allclose(off[:, 2:] - sws[:, 2:], np.tile([0.15, -0.30], (len(a.surfaces), 1)), atol=1e-6)
-    turned = surface_workspace_m(a, get_robot("iiwa7").with_base((0.0, 0.0, 0.0), 90.0))
-    np.testing.assert_allclose(turned[:, 0], sws[:, 1], atol=1e-6)  # rotated by -90 degrees
-    np.testing.assert_allclose(turned[:, 1], -sws[:, 0], atol=1e-6)
-
-
-def test_contact_features():
-    a = toy_assemblies()[1]  # three long profiles stacked flush in y: 0 in the middle
-    c = surface_contact_cm(a)
-    surfs = a.surfaces
+def test_inputs_in_the_config_units():
+    """The default units feed the numbers the models were trained on: the relation distances and contact
+    lengths in cm (the codes 1 / -1, the diagonal 0 and ``facing`` unchanged), the workspace in m."""
+    a = toy_assemblies()[2]
     g = AssemblyGraph.from_assembly(a)
-    touching_pairs = 0
-    for i, si in enumerate(surfs):
-        for j, sj in enumerate(surfs):
-            touching = (si.part != sj.part and g.relation[i, j] == 0 and si.normal[1] == sj.normal[1] == "y"
-                        and si.normal != sj.normal)
-            if touching:  # the long faces between neighbouring profiles: facing, 18 cm overlap
-                touching_pairs += 1
-                assert c[i, j, 0] == 1 and c[i, j, 1] == pytest.approx(18.0)
-    assert touching_pairs == 4  # two interfaces, both directions
-    # the outer profiles' inner faces face each other too, across the middle profile (2 cm apart)
-    for i, j in np.argwhere(c[..., 0] == 1):
-        assert g.relation[i, j] == 0 or (surfs[i].part != 0 and surfs[j].part != 0 and g.relation[i, j] == 2.0)
-    assert int(c[..., 0].sum()) == touching_pairs + 2
-    np.testing.assert_array_equal(c[..., :2], c[..., :2].transpose(1, 0, 2))
-    # coplanar end faces of the stacked profiles (same normal, distance 0) are not facing
-    ends = [i for i, s in enumerate(surfs) if s.normal == "+x"]
-    assert all(c[i, j, 0] == 0 for i in ends for j in ends)
-    # overlap ends on face i are symmetric about its centre for these equal-length stacked profiles
-    i, j = np.argwhere(c[:, :, 0] == 1)[0]
-    assert c[i, j, 2] == pytest.approx(-9.0) and c[i, j, 3] == pytest.approx(9.0)
+    rel_m, part = torch.tensor(g.relation), torch.tensor(g.surface_part)
+    cfg = FeatureConfig()
+    rel = cfg.relation_input(rel_m, part)
+    same = part[:, None] == part[None, :]
+    assert torch.equal(rel[same], rel_m[same]) and torch.equal(rel[rel_m < 0], rel_m[rel_m < 0])
+    dist = ~same & (rel_m >= 0)
+    torch.testing.assert_close(rel[dist], rel_m[dist] * 100.0, rtol=0, atol=1e-5)
+    assert set(np.round(rel[dist].numpy(), 4)) >= {2.0}  # the profiles stacked 2 cm apart
+    # a 1 m distance between two parts stays a distance (100 cm), not the same-part code
+    one = torch.tensor([[0.0, 1.0], [1.0, 0.0]])
+    torch.testing.assert_close(cfg.relation_input(one, torch.tensor([0, 1])), one * 100.0)
+    torch.testing.assert_close(cfg.relation_input(one, torch.tensor([0, 0])), one)
+    # batched and padded (the RL extractor's layout): padding stays zero
+    batch = torch.zeros(2, 6, 6)
+    batch[0, :2, :2] = one
+    torch.testing.assert_close(cfg.relation_input(batch, torch.tensor([[0, 1, 0, 0, 0, 0]] * 2))[0, :2, :2], one * 100)
+    contact = torch.tensor([[1.0, 0.18, -0.09, 0.09]])
+    torch.testing.assert_close(cfg.contact_input(contact), torch.tensor([[1.0, 18.0, -9.0, 9.0]]))
+    sws = torch.tensor([[0.0, 1.0, 0.5, -0.25]])
+    torch.testing.assert_close(cfg.surface_workspace_input(sws), sws)
+    in_dm = FeatureConfig(workspace_unit_m=0.1, relation_unit_m=1.0)
+    torch.testing.assert_close(in_dm.surface_workspace_input(sws), torch.tensor([[0.0, 1.0, 5.0, -2.5]]))
+    torch.testing.assert_close(in_dm.part_workspace_input(torch.tensor([[0.5, 0.3, 0.4]])),
+                               torch.tensor([[5.0, 3.0, 4.0]]))
+    assert torch.equal(in_dm.relation_input(rel_m, part), rel_m)

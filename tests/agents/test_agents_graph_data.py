@@ -20,7 +20,7 @@ from agents.graph_data import (
     state_of_obs,
 )
 from asp_gym import AssemblyGraph
-from asp_gym.features import part_workspace_cm, surface_contact_cm, surface_workspace_m
+from asp_gym.geometry import part_workspace_m, surface_contact_m, surface_workspace_m
 from asp_gym.generator import AssemblyGenerator
 from asp_gym.sim.robot import get_robot
 
@@ -72,14 +72,14 @@ def test_geometric_inputs_and_their_robot():
     np.testing.assert_allclose(d["part"].x[0, -3:].numpy(), [0.5, 0.5, 0.0], atol=1e-6)
     base = AssemblyTensors.from_assembly(a)
     off = AssemblyTensors.from_assembly(a, "iiwa7_offset")
-    np.testing.assert_allclose(off.workspace_m.numpy(), part_workspace_cm(a, "iiwa7_offset") / 100.0)
+    np.testing.assert_allclose(off.workspace_m.numpy(), part_workspace_m(a, "iiwa7_offset"))
     np.testing.assert_allclose(off.surface_workspace_m.numpy(), surface_workspace_m(a, "iiwa7_offset"))
     assert not torch.allclose(off.workspace_m, base.workspace_m)
     assert not torch.allclose(off.surface_workspace_m, base.surface_workspace_m)
     # the graph itself and the face contacts do not depend on the robot
     torch.testing.assert_close(off.relation, base.relation)
-    torch.testing.assert_close(off.contact_cm, base.contact_cm)
-    np.testing.assert_allclose(base.contact_cm.numpy(), surface_contact_cm(a))
+    torch.testing.assert_close(off.contact_m, base.contact_m)
+    np.testing.assert_allclose(base.contact_m.numpy(), surface_contact_m(a))
     d_off = assembly_to_heterodata(a, 0, GEOMETRY, robot="iiwa7_offset")
     torch.testing.assert_close(d_off["part"].x, assembly_to_heterodata(off, 0, GEOMETRY)["part"].x)
     assert not torch.allclose(d_off["part"].x, d["part"].x)

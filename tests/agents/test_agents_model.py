@@ -98,7 +98,7 @@ def test_permutation_equivariance_without_ids():
     inv = torch.argsort(pp)
     sp = torch.randperm(a.num_surfaces, generator=torch.Generator().manual_seed(0))
     b = AssemblyTensors(a.part_type[pp], a.surface_type[sp], inv[a.surface_part[sp]], a.relation[sp][:, sp],
-                        a.workspace_m[pp], a.surface_workspace_m[sp], a.contact_cm[sp][:, sp])
+                        a.workspace_m[pp], a.surface_workspace_m[sp], a.contact_m[sp][:, sp])
     state = 0b0101
     state_b = sum(1 << k for k in range(4) if (state >> int(pp[k])) & 1)
     with torch.no_grad():

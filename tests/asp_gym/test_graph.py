@@ -21,14 +21,14 @@ def test_relation_matrix_known_values():
     assert r.shape == (8, 8)
     assert np.all(np.diag(r) == 0)
     assert r[0, 1] == 1 and r[1, 0] == 1  # same part
-    # surface 0 = long top (y=10), surface 4 = short top (y=30): parallel, 2 cm apart
-    assert r[0, 4] == 2.0
-    # long top (y=10) vs short bottom (y=10): in contact, 0 cm
+    # surface 0 = long top (y=10), surface 4 = short top (y=30): parallel, 0.02 m apart
+    assert r[0, 4] == np.float32(0.02)
+    # long top (y=10) vs short bottom (y=10): in contact, 0 m
     assert r[0, 6] == 0.0
     # long top vs short right face (x=530): orthogonal
     assert r[0, 5] == -1
-    # long right face (x=590) vs short right face (x=530): 6 cm
-    assert r[1, 5] == 6.0
+    # long right face (x=590) vs short right face (x=530): 0.06 m
+    assert r[1, 5] == np.float32(0.06)
     assert np.array_equal(r, r.T)
 
 

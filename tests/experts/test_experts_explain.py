@@ -159,12 +159,12 @@ def test_unreachable_parts_with_their_radii(checker, env):
     table = checker.table(a)
     why = explain_infeasible(a, table=table)
     assert why.kind == InfeasibilityKind.UNREACHABLE_PART and not why.feasible
-    assert [(u.part, round(u.radius_cm, 1)) for u in why.unreachable] == [(2, 86.0), (3, 104.0)]
+    assert [(u.part, round(u.radius_m, 3)) for u in why.unreachable] == [(2, 0.86), (3, 1.04)]
     assert why.placed_order == (0, 1)
     assert [lo.reason for lo in why.left_over] == [FailureReason.UNREACHABLE] * 2
     assert why.text == ("infeasible, unreachable parts 2, 3: at most 2 of 4 parts can be placed (order 0, 1); "
-                        "part 2: no grasp reaches it (86.0 cm from the robot base); "
-                        "part 3: no grasp reaches it (104.0 cm from the robot base)")
+                        "part 2: no grasp reaches it (0.860 m from the robot base); "
+                        "part 3: no grasp reaches it (1.040 m from the robot base)")
     check_against_table(why, table)
     replay(env, why)
 

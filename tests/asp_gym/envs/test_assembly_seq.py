@@ -173,7 +173,7 @@ def test_workspace_features():
     obs, _ = e.reset(seed=0)
     ws = obs["part_workspace"]
     a = e.unwrapped.assembly
-    assert np.allclose(ws[0, 0], np.hypot(a.parts[0].x_mm, a.parts[0].y_mm) / 10, atol=1e-3)
+    assert np.allclose(ws[0, 0], np.hypot(a.parts[0].x_mm, a.parts[0].y_mm) / 1000, atol=1e-5)  # [m]
     assert e.observation_space.contains(obs)
 
 

@@ -15,7 +15,7 @@ import asp_gym  # noqa: F401
 from asp_gym import InputFileError, InvalidAssemblyError
 from asp_gym.envs.assembly_seq import AssemblySeqEnv
 from asp_gym.episodes import EpisodePool, PooledAssembly, build_pool, is_item_with_table
-from asp_gym.features import surface_contact_cm, surface_workspace_m
+from asp_gym.geometry import surface_contact_m, surface_workspace_m
 from asp_gym.sim.checker import PlacementChecker
 from asp_gym.sim.robot import get_robot
 
@@ -193,7 +193,7 @@ def test_geometry_features(pooled):
         a, m = p.assembly, len(p.assembly.surfaces)
         assert env.observation_space.contains(obs)
         np.testing.assert_array_equal(obs["surface_workspace"][:m], surface_workspace_m(a, env.robot))
-        np.testing.assert_array_equal(obs["surface_contact"][:m, :m], surface_contact_cm(a))
+        np.testing.assert_array_equal(obs["surface_contact"][:m, :m], surface_contact_m(a))
         assert not obs["surface_contact"][m:].any() and not obs["surface_workspace"][m:].any()
 
 
