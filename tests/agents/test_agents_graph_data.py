@@ -1,6 +1,8 @@
 """Assembly graphs as model inputs: HeteroData layout, observations, dense batches, permutations, and the
 robot whose base frame the geometric inputs use."""
 
+import dataclasses
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -40,7 +42,10 @@ def test_heterodata_layout_on_t_joint():
     np.testing.assert_allclose(d["surface"].x[:, 1:].numpy(), sinusoidal_encoding(range(10)).numpy())
     ei, ea = d[SS_EDGE].edge_index, d[SS_EDGE].edge_attr
     assert ei.shape == (2, 100) and ea.shape == (100, 1)  # complete graph with self loops
-    np.testing.assert_allclose(ea[:, 0].numpy(), g.relation[ei[1].numpy(), ei[0].numpy()])
+    rel = g.relation[ei[1].numpy(), ei[0].numpy()]
+    same = g.surface_part[ei[1].numpy()] == g.surface_part[ei[0].numpy()]
+    rel_cm = np.where(same | (rel < 0), rel, rel * 100.0)  # the network reads the distances in cm (default unit)
+    np.testing.assert_allclose(ea[:, 0].numpy(), rel_cm, rtol=1e-6)
     self_loops = ei[0] == ei[1]
     assert int(self_loops.sum()) == 10 and torch.all(ea[self_loops] == 0)
     sp = d[SP_EDGE].edge_index
@@ -155,3 +160,44 @@ def test_permuted_ids_are_a_permutation():
     assert not torch.allclose(ids, canon["part"].x[:, 2:])
     again = assembly_to_heterodata(a, 0, FeatureConfig(pe_mode="random"), generator=torch.Generator().manual_seed(0))
     torch.testing.assert_close(again["part"].x, rnd["part"].x)  # seeded by the generator
+
+
+def _old_units(t: AssemblyTensors) -> AssemblyTensors:
+    """The tensors in the numbers of the code before the SI change: relation distances and contact
+    lengths in cm (x 100; the codes 1 / -1 and ``facing`` kept), workspace in m."""
+    same = t.surface_part[:, None] == t.surface_part[None, :]
+    rel_cm = torch.where(same | (t.relation < 0), t.relation, t.relation * 100.0)
+    contact_cm = torch.cat([t.contact_m[..., :1], t.contact_m[..., 1:] * 100.0], dim=-1)
+    return AssemblyTensors(t.part_type, t.surface_type, t.surface_part, rel_cm, t.workspace_m,
+                           t.surface_workspace_m, contact_cm)
+
+
+def test_trained_models_see_their_old_numbers():
+    """A network built for cm relations and contacts (every stored checkpoint: no unit fields) gives the
+    same outputs from the metres of asp_gym.geometry as the old code gave from its cm arrays."""
+    from agents.model import GraphAssemblyNetwork, network_config
+    from agents.model_config import NetworkConfig
+
+    cfg = network_config("relational", hidden_channels=16, pair_channels=8, relation_heads=2)
+    stored = cfg.to_dict()
+    for key in ("relation_unit_m", "workspace_unit_m", "contact_unit_m"):
+        stored["features"].pop(key)  # a checkpoint written before the unit fields existed
+    loaded = NetworkConfig.from_dict(stored)
+    assert loaded == cfg
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(3)
+        net = GraphAssemblyNetwork(loaded).eval()
+    raw = dataclasses.replace(loaded.features, relation_unit_m=1.0, workspace_unit_m=1.0, contact_unit_m=1.0)
+    new_t = [AssemblyTensors.from_assembly(a, "iiwa7_offset") for a in toy_assemblies()]
+    old_t = [_old_units(t) for t in new_t]
+    gi = [g for g, t in enumerate(new_t) for _ in range(1 << t.num_parts)]
+    states = [s for t in new_t for s in range(1 << t.num_parts)]
+    new_b = collate(new_t, gi, states, features=loaded.features)
+    old_b = collate(old_t, gi, states, features=raw)  # units 1: the arrays as they are (the old code path)
+    assert float(old_b.relation[..., 0].abs().max()) > 10.0  # really cm: the toys span > 10 cm
+    torch.testing.assert_close(new_b.relation, old_b.relation, rtol=0, atol=1e-5)
+    torch.testing.assert_close(new_b.x_surface, old_b.x_surface, rtol=0, atol=1e-6)
+    torch.testing.assert_close(new_b.x_part, old_b.x_part, rtol=0, atol=1e-6)
+    with torch.no_grad():
+        diff = (net.forward_dense(new_b) - net.forward_dense(old_b)).abs().max()
+    assert float(diff) < 1e-5

@@ -32,7 +32,10 @@ def test_features_known_geometry():
     assert int(f.variant_mask[0].sum()) == len(grasp_variants(L))
     k = [v.name for v in grasp_variants(L)].index("across+0")  # tool frame = world frame at part 0's centre
     tx, ty = f.pair[0, k, 1, :2].tolist()
-    assert tx == pytest.approx(0.0, abs=1e-6) and ty == pytest.approx(0.2, abs=1e-6)  # 20 mm = 0.2 dm
+    assert tx == pytest.approx(0.0, abs=1e-6) and ty == pytest.approx(0.02, abs=1e-7)  # 20 mm = 0.02 m
+    in_model_units = ValidityModel(ValidityModelConfig(hidden=4, layers=1)).features(a)  # pair lengths in dm
+    assert float(in_model_units.pair[0, k, 1, 1]) == pytest.approx(0.2, abs=1e-6)
+    torch.testing.assert_close(in_model_units.reach, f.reach)  # the grasp pose in m
     assert torch.all(f.pair[0, :, 0] == 0) and torch.all(f.pair[1, :, 1] == 0)  # no self pairs
     assert list(f.neighbours) == [2, 1] and list(f.first_allowed) == [True, True]
 
@@ -126,3 +129,44 @@ def test_fitted_model_persists_and_keeps_its_robot(heldout_validity, offset_data
     b = offset_dataset[0].assembly
     torch.testing.assert_close(off.features(b).reach, grasp_features(b, robot="iiwa7_offset").reach)
     assert not torch.allclose(off.features(b).reach, grasp_features(b).reach)
+
+
+_PAIR_LENGTHS = [0, 1, 2, 7, 8]  # the pair inputs that are lengths: tool-frame x, y, distance; part-frame x, y
+
+
+def test_stored_models_see_their_old_numbers(toy_records):
+    """A model stored before the unit fields existed loads with the decimetres it was trained on: its
+    facts from the metres of asp_gym.geometry equal those of the old inputs (pair lengths in dm, x 10)."""
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(5)
+        model = ValidityModel(ValidityModelConfig(hidden=16, layers=2)).eval()
+    plain = model.to_plain()
+    for key in ("reach_unit_m", "pair_unit_m"):
+        plain["config"].pop(key)
+    loaded = ValidityModel.from_plain(plain)
+    assert (loaded.config.reach_unit_m, loaded.config.pair_unit_m) == (1.0, 0.1)
+    for rec in toy_records:
+        si = grasp_features(rec.assembly)  # metres
+        old_pair = si.pair.clone()
+        old_pair[..., _PAIR_LENGTHS] *= 10.0  # the old code's decimetres
+        assert float((old_pair - si.pair).abs().max()) > 0.5  # the units matter: the old numbers differ
+        with torch.no_grad():
+            pr = torch.sigmoid(loaded.reach(si.reach).squeeze(-1)) * si.variant_mask
+            pb = torch.sigmoid(loaded.block(old_pair).squeeze(-1))
+        n = pb.shape[0]
+        pb = pb * (1.0 - torch.eye(n)).unsqueeze(1) * si.variant_mask.unsqueeze(-1)
+        new_pr, new_pb, _, _ = loaded.facts(rec.assembly)
+        assert np.abs(new_pr - pr.numpy()).max() < 1e-5 and np.abs(new_pb - pb.numpy()).max() < 1e-5
+
+
+def test_a_model_in_other_units_reads_them():
+    cfg = ValidityModelConfig(hidden=4, layers=1, reach_unit_m=0.01, pair_unit_m=1.0)
+    a = Assembly((Part(L, 500, 0, 0), Part(L, 500, 20, 0)))
+    f, si = ValidityModel(cfg).features(a), grasp_features(a)
+    r = PAIR_DIM - 3  # the pair's last columns: the tcp's distance from the base (a reach length) and azimuth
+    torch.testing.assert_close(f.pair[..., :r], si.pair[..., :r])
+    torch.testing.assert_close(f.pair[..., r], si.pair[..., r] * 100.0)
+    torch.testing.assert_close(f.reach[..., :3], si.reach[..., :3] * 100.0)  # x, y, radius in cm
+    torch.testing.assert_close(f.reach[..., 3:], si.reach[..., 3:])
+    with pytest.raises(ValueError, match="ValidityModelConfig.pair_unit_m"):
+        ValidityModelConfig(pair_unit_m=0.0)

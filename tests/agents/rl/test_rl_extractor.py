@@ -103,3 +103,27 @@ def test_missing_inputs_are_named():
         from agents.features import FeatureConfig
 
         GraphFeaturesExtractor(env.observation_space, network_config("thesis", features=FeatureConfig(pe_mode="random")))
+
+
+def test_observations_in_metres_give_the_old_outputs(batch):
+    """The observation was in cm (relation distances, part_workspace, contact lengths) before the SI change;
+    a policy whose network config predates the unit fields gives the same outputs on the metres."""
+    import dataclasses
+
+    env, obs, _ = batch
+    torch.manual_seed(0)
+    fe = GraphFeaturesExtractor(env.observation_space, NETWORKS["relational"]).eval()
+    old = dict(obs)
+    sp = torch.round(obs["surface_part"])
+    same = sp.unsqueeze(-1) == sp.unsqueeze(-2)
+    rel = obs["surface_relation"]
+    old["surface_relation"] = torch.where(same | (rel < 0), rel, rel * 100.0)  # the old observation [cm]
+    old["surface_contact"] = torch.cat([obs["surface_contact"][..., :1], obs["surface_contact"][..., 1:] * 100.0], -1)
+    old["part_workspace"] = (obs["part_workspace"] * 100.0) / 100.0  # old obs [cm], then the old extractor's / 100
+    raw = dataclasses.replace(fe.config.features, relation_unit_m=1.0, workspace_unit_m=1.0, contact_unit_m=1.0)
+    assert float(old["surface_relation"].max()) > 10.0
+    new_b = dense_batch_from_obs(obs, fe.config.features, fe.pe)
+    old_b = dense_batch_from_obs(old, raw, fe.pe)  # units 1: the arrays as the old extractor fed them
+    with torch.no_grad():
+        diff = (fe.network.embed_dense(new_b) - fe.network.embed_dense(old_b)).abs().max()
+    assert float(diff) < 1e-5
