@@ -141,11 +141,12 @@ class FeatureConfig:
 
 
 def _in_unit(values_m: Tensor, unit_m: float) -> Tensor:
-    """float32 ``values_m / unit_m``, divided in float64 (float32 metres / 0.01 then give the float32
-    centimetres that the models were trained on, to the last bit in all but rare cases)."""
+    """float32 ``values_m / unit_m``: the metres snapped to 1 um (float32 metres carry noise below that on a
+    4 m table), then divided in float64, so that metres / 0.01 give exactly the float32 centimetres the old
+    arrays held (they were rounded to 1e-6 cm); unit 1 passes the values through."""
     if unit_m == 1.0:
         return values_m.float()
-    return (values_m.double() / unit_m).float()
+    return (torch.round(values_m.double(), decimals=6) / unit_m).float()
 
 
 def sinusoidal_encoding(ids: Tensor | Sequence[int], dim: int = 16) -> Tensor:
