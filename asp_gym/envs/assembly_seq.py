@@ -15,9 +15,9 @@ from gymnasium import spaces
 from asp_gym.assembly import MAX_ASSEMBLY_PARTS, Assembly
 from asp_gym.checks import check_float, check_int
 from asp_gym.core import FailureReason, ValidityTable, parts_from_state
+from asp_gym.envs.observation import ObservationLayout
 from asp_gym.episodes import EpisodeItem, EpisodePool, build_pool, is_item_with_table, resolve_item
 from asp_gym.errors import InputFileError
-from asp_gym.envs.observation import ObservationLayout
 from asp_gym.generator import AssemblyGenerator
 from asp_gym.graph import AssemblyGraph
 from asp_gym.sim.robot import RobotSpec, get_robot

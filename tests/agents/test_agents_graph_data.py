@@ -22,8 +22,8 @@ from agents.graph_data import (
     state_of_obs,
 )
 from asp_gym import AssemblyGraph
-from asp_gym.geometry import part_workspace_m, surface_contact_m, surface_workspace_m
 from asp_gym.generator import AssemblyGenerator
+from asp_gym.geometry import part_workspace_m, surface_contact_m, surface_workspace_m
 from asp_gym.sim.robot import get_robot
 
 GEOMETRY = FeatureConfig(contact=True, workspace=True)
