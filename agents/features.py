@@ -121,6 +121,14 @@ class FeatureConfig:
         scaled = _in_unit(relation_m, self.relation_unit_m)
         return torch.where(same | (relation_m < 0), relation_m.float(), scaled)
 
+    def edge_input(self, edge_m: Tensor, surface_part: Tensor) -> Tensor:
+        """(..., M, M, E) edge attributes ``[relation(, facing, overlap, lo, hi)]`` in metres as the network
+        reads them (:meth:`relation_input`, :meth:`contact_input`; one pass over a whole padded batch)."""
+        rel = self.relation_input(edge_m[..., 0], surface_part).unsqueeze(-1)
+        if edge_m.shape[-1] == 1:
+            return rel
+        return torch.cat([rel, self.contact_input(edge_m[..., 1:])], dim=-1)
+
     def part_workspace_input(self, workspace_m: Tensor) -> Tensor:
         """(..., 3) ``[radius, x, y]`` [m] / ``workspace_unit_m``."""
         return _in_unit(workspace_m, self.workspace_unit_m)
@@ -141,12 +149,12 @@ class FeatureConfig:
 
 
 def _in_unit(values_m: Tensor, unit_m: float) -> Tensor:
-    """float32 ``values_m / unit_m``: the metres snapped to 1 um (float32 metres carry noise below that on a
-    4 m table), then divided in float64, so that metres / 0.01 give exactly the float32 centimetres the old
+    """float32 ``values_m / unit_m``: the metres snapped to whole micrometres (float32 metres carry noise
+    below that), then divided once, so that metres / 0.01 give exactly the float32 centimetres the old
     arrays held (they were rounded to 1e-6 cm); unit 1 passes the values through."""
     if unit_m == 1.0:
         return values_m.float()
-    return (torch.round(values_m.double(), decimals=6) / unit_m).float()
+    return torch.round(values_m.float() * 1e6) / (1e6 * unit_m)  # whole um (exact in float32 below 16 m) / um per unit
 
 
 def sinusoidal_encoding(ids: Tensor | Sequence[int], dim: int = 16) -> Tensor:

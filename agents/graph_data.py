@@ -163,14 +163,18 @@ class AssemblyTensors:
         )
 
     def edge_attr(self, cfg: FeatureConfig) -> Tensor:
-        """(M, M, E) surface-surface edge attributes, ``[i, j]`` for the edge j -> i."""
-        rel = cfg.relation_input(self.relation, self.surface_part)
+        """(M, M, E) surface-surface edge attributes in the network's units, ``[i, j]`` for the edge j -> i."""
+        return cfg.edge_input(self.edge_attr_m(cfg), self.surface_part)
+
+    def edge_attr_m(self, cfg: FeatureConfig) -> Tensor:
+        """(M, M, E) edge attributes ``[relation(, contact)]`` in metres (:meth:`edge_attr` before the units)."""
+        rel = self.relation.float().unsqueeze(-1)
         if not cfg.contact:
-            return rel.unsqueeze(-1)
+            return rel
         if self.contact_m is None:
             raise ValueError("FeatureConfig(contact=True) needs the footprint geometry: build the graph from an "
                              "Assembly, or an observation of an env made with workspace_features=True")
-        return torch.cat([rel.unsqueeze(-1), cfg.contact_input(self.contact_m)], dim=-1)
+        return torch.cat([rel, self.contact_m.float()], dim=-1)
 
     def surface_x(self, cfg: FeatureConfig, perm: Tensor | None = None, gen=None) -> Tensor:
         """(M, F_s) surface node inputs ``[surface-type, PE(surface-id)(, workspace pose)]``."""
@@ -333,11 +337,12 @@ def collate(
         m, n = a.num_surfaces, a.num_parts
         pperm, sperm = _perms(a, cfg, generator) if cfg.stochastic else (None, None)
         xs[k, :m] = a.surface_x(cfg, sperm, generator)
-        rel[k, :m, :m] = a.edge_attr(cfg)
+        rel[k, :m, :m] = a.edge_attr_m(cfg)
         smask[k, :m] = True
         sown[k, :m] = a.surface_part
         pstatic[k, :n] = a.part_x_static(cfg, pperm, generator)
         pmask_g[k, :n] = True
+    rel = cfg.edge_input(rel, sown)  # the units once for the whole batch (padding stays zero)
     gi = torch.as_tensor(graph_index, dtype=torch.long).reshape(-1)
     st = torch.as_tensor(states, dtype=torch.long).reshape(-1)
     pmask = pmask_g[gi]
