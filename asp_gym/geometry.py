@@ -32,8 +32,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    from asp_gym.sim.robot import RobotSpec
 
 __all__ = [
     "BasePose",
@@ -68,25 +73,25 @@ class BasePose:
     y_m: float
     yaw_rad: float
 
-    def to_base(self, x_m, y_m) -> tuple[np.ndarray, np.ndarray]:
+    def to_base(self, x_m: ArrayLike, y_m: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """World points ``(x, y)`` [m] (scalars or arrays) in the base frame [m]."""
         c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
         dx, dy = np.asarray(x_m, dtype=np.float64) - self.x_m, np.asarray(y_m, dtype=np.float64) - self.y_m
         return c * dx + s * dy, -s * dx + c * dy
 
-    def to_world(self, x_m, y_m) -> tuple[np.ndarray, np.ndarray]:
+    def to_world(self, x_m: ArrayLike, y_m: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """Base-frame points ``(x, y)`` [m] in the world frame [m] (inverse of :meth:`to_base`)."""
         c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
         lx, ly = np.asarray(x_m, dtype=np.float64), np.asarray(y_m, dtype=np.float64)
         return self.x_m + c * lx - s * ly, self.y_m + s * lx + c * ly
 
-    def rotate_to_base(self, vx, vy) -> tuple[np.ndarray, np.ndarray]:
+    def rotate_to_base(self, vx: ArrayLike, vy: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """World directions ``(vx, vy)`` (unitless) in the base frame (rotation only)."""
         c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
         return c * np.asarray(vx) + s * np.asarray(vy), -s * np.asarray(vx) + c * np.asarray(vy)
 
 
-def base_pose(robot=None) -> BasePose:
+def base_pose(robot: RobotSpec | str | None = None) -> BasePose:
     """The :class:`BasePose` of ``robot``'s base in the world (its ``base_pos_m`` and ``base_yaw_deg``)."""
     if robot is None or isinstance(robot, str):
         from asp_gym.sim.robot import get_robot
@@ -102,7 +107,7 @@ def part_centres_m(assembly) -> tuple[np.ndarray, np.ndarray]:
     return x, y
 
 
-def part_workspace_m(assembly, robot=None) -> np.ndarray:
+def part_workspace_m(assembly, robot: RobotSpec | str | None = None) -> np.ndarray:
     """(N, 3) float32 ``[radius_m, x_m, y_m]`` of each part centre in the robot base frame."""
     bx, by = base_pose(robot).to_base(*part_centres_m(assembly))
     out = np.stack([np.hypot(bx, by), bx, by], axis=1)
@@ -114,7 +119,7 @@ def surface_offsets_m(assembly) -> np.ndarray:
     return np.array([s.offset_mm for s in assembly.surfaces], dtype=np.float64) / _MM_PER_M
 
 
-def surface_workspace_m(assembly, robot=None) -> np.ndarray:
+def surface_workspace_m(assembly, robot: RobotSpec | str | None = None) -> np.ndarray:
     """(M, 4) float32 ``[nx, ny, x_m, y_m]`` per surface: outward normal and face centre, robot base frame."""
     pose = base_pose(robot)
     out = np.zeros((len(assembly.surfaces), 4), dtype=np.float32)
@@ -196,7 +201,8 @@ class FootprintGeometry:
 
 
 def geometry_from_part_workspace(part_workspace_m: np.ndarray, part_type: np.ndarray, surface_type: np.ndarray,
-                                 surface_part: np.ndarray, relation: np.ndarray, robot=None) -> FootprintGeometry:
+                                 surface_part: np.ndarray, relation: np.ndarray,
+                                 robot: RobotSpec | str | None = None) -> FootprintGeometry:
     """Footprints and faces (world frame) from an observation's ``part_workspace`` [m] and graph arrays.
 
     The positions are turned back from the robot base frame into the world with ``robot``'s base pose,

@@ -17,6 +17,7 @@ from asp_gym.assembly import Assembly
 from asp_gym.geometry import MAX_DISTANCE_M, part_workspace_m, surface_contact_m, surface_workspace_m
 from asp_gym.graph import AssemblyGraph
 from asp_gym.parts import MAX_SURFACES_PER_PART
+from asp_gym.sim.robot import RobotSpec
 
 __all__ = ["ObservationLayout"]
 
@@ -32,7 +33,7 @@ class ObservationLayout:
     """
 
     max_parts: int
-    robot: object
+    robot: RobotSpec
     workspace_features: bool = False
     geometry_features: bool = False
 
