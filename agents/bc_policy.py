@@ -268,8 +268,9 @@ class BCPolicy:
         if self.use_action_mask and "action_mask" in info:
             mask &= np.asarray(info["action_mask"][:n]).astype(bool)
         if self.mode == "plan":
-            if state == 0 or self._episode_plan is None:
-                plans = self.plan(source, max_sequences=1)
+            if state == 0 or self._episode_plan is None:  # as self.plan(source, max_sequences=1)
+                search = _changed(self.search, {"max_sequences": 1}, "BCPolicy.act")
+                plans = plan(self.scorer(search.head, seed=0), source, search)
                 self._episode_plan = plans[0].sequence if plans else None
             seq = self._episode_plan
             if seq is not None:
@@ -277,7 +278,7 @@ class BCPolicy:
                 prefix = sum(1 << a for a in seq[:k])
                 if prefix == state and k < n and mask[seq[k]]:
                     return int(seq[k])
-        p = self.probabilities(source, [state])[0]
+        p = self.scorer(self.head, seed=None).for_assembly(source)([state])[0]  # as self.probabilities
         if not mask.any():
             mask = np.array([not (state >> i) & 1 for i in range(n)], dtype=bool)
         if not mask.any():

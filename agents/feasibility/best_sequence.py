@@ -30,7 +30,8 @@ import numpy as np
 
 from agents.search import SearchConfig, search_sequences
 
-__all__ = ["BestSequence", "best_sequence", "exact_best_sequence", "EXACT_MAX_PARTS", "SEARCH_MAX_STATES"]
+__all__ = ["BestSequence", "best_sequence", "exact_best_sequence", "exact_or_searched", "EXACT_MAX_PARTS",
+           "SEARCH_MAX_STATES"]
 
 EXACT_MAX_PARTS = 12
 """Up to this many parts the best sequence score of the learned validity model is computed exactly by
@@ -174,3 +175,21 @@ def best_sequence(step: Callable[[list[int]], np.ndarray], num_parts: int, *,
     if exact or found.score >= upper:
         exact, upper = True, found.score
     return BestSequence(found.score, found.sequence, exact, max(upper, found.score), spent)
+
+
+def exact_or_searched(step: Callable[[Sequence[int]], np.ndarray], num_parts: int, *, max_states: int,
+                      exact_max_parts: int = EXACT_MAX_PARTS) -> BestSequence:
+    """The best sequence of a step-probability function: exact over all ``2**N`` states
+    (:func:`exact_best_sequence`) up to ``exact_max_parts`` parts, else :func:`best_sequence` under the
+    ``max_states`` budget (a lower bound when the budget cuts it).
+
+    :param step: ``step(states) -> (len(states), num_parts)`` step probabilities in [0, 1].
+    :param num_parts: N.
+    :param max_states: the search's budget of expanded states (above ``exact_max_parts`` parts).
+    :param exact_max_parts: the largest assembly scored exactly (0: always the search, for step functions
+        whose every state costs a network forward pass).
+    """
+    n = int(num_parts)
+    if n <= exact_max_parts:
+        return exact_best_sequence(step(range(1 << n)))
+    return best_sequence(step, n, max_states=max_states)

@@ -9,13 +9,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import torch
 
-from agents.feasibility.best_sequence import (
-    EXACT_MAX_PARTS,
-    SEARCH_MAX_STATES,
-    BestSequence,
-    best_sequence,
-    exact_best_sequence,
-)
+from agents.feasibility.best_sequence import SEARCH_MAX_STATES, BestSequence, exact_or_searched
 from agents.validity_model import ValidityModel
 from asp_gym.assembly import Assembly
 
@@ -64,10 +58,8 @@ def best_validity_sequence(validity: ValidityModel, assembly: Assembly, *,
     :param assembly: the assembly.
     :param max_states: the search's budget of expanded states (assemblies above ``EXACT_MAX_PARTS`` parts).
     """
-    n = assembly.num_parts
-    if n <= EXACT_MAX_PARTS:
-        return exact_best_sequence(validity.valid_probabilities(assembly, range(1 << n)))
-    return best_sequence(lambda states: validity.valid_probabilities(assembly, states), n, max_states=max_states)
+    return exact_or_searched(lambda states: validity.valid_probabilities(assembly, states), assembly.num_parts,
+                             max_states=max_states)
 
 
 def best_sequence_score(validity: ValidityModel, assembly: Assembly, *, max_states: int = SEARCH_MAX_STATES) -> float:

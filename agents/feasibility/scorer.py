@@ -38,12 +38,14 @@ from agents.checkpoint import (
     robot_to_plain,
     same_robot,
 )
-from agents.feasibility.best_sequence import SEARCH_MAX_STATES, best_sequence
+from agents.feasibility.best_sequence import EXACT_MAX_PARTS, SEARCH_MAX_STATES
 from agents.feasibility.config import FeasibilityConfig
 from agents.feasibility.flow import DensityFlow
-from agents.feasibility.inputs import assembly_vectors, best_sequence_score
+from agents.feasibility.inputs import assembly_vectors
 from agents.feasibility.ocsvm import OneClassModel
+from agents.feasibility.score_functions import BestSequenceScore, ScoreFunction, VectorScore
 from agents.metrics import as_jsonable
+from agents.step_scores import ValidityScorer
 from agents.validity_model import ValidityModel
 from asp_gym.assembly import Assembly
 from asp_gym.files import atomic_path
@@ -183,26 +185,24 @@ class FeasibilityScorer:
             where = "assemblies"
         if robot is not None:
             self.check_robot(robot, where=where)
-        assemblies = [_as_assembly(a, i) for i, a in enumerate(assemblies)]
+        return self._score_function()([_as_assembly(a, i) for i, a in enumerate(assemblies)])
+
+    def _score_function(self) -> ScoreFunction:
+        """What :meth:`scores` computes for the method (built per call: ``max_states`` may change)."""
         m = self.method
         if m == "flow":
-            return self.flow.log_likelihood(self.vectors(assemblies))
+            return VectorScore(self.vectors, self.flow.log_likelihood)
         if m == "ocsvm":
-            return self.ocsvm.decision(self.vectors(assemblies))
+            return VectorScore(self.vectors, self.ocsvm.decision)
         if m == "validity":
-            return np.array([best_sequence_score(self.validity, a, max_states=self.max_states) for a in assemblies],
-                            dtype=np.float64)
-        return np.array([self._set_size_score(a) for a in assemblies], dtype=np.float64)
-
-    def _set_size_score(self, assembly: Assembly) -> float:
-        """The best sequence score of the network's step probabilities (the set-size planner at threshold 0),
-        under the ``max_states`` budget."""
+            return BestSequenceScore(ValidityScorer(self.validity), max_states=self.max_states,
+                                     exact_max_parts=EXACT_MAX_PARTS)
         if self._network_scorer is None:  # one scorer for the scorer's lifetime, not one policy per assembly
             from agents.step_scores import NetworkScorer
 
             self._network_scorer = NetworkScorer(self.network, self.robot, seed=None)
-        step = self._network_scorer.for_assembly(assembly)
-        return best_sequence(step, assembly.num_parts, max_states=self.max_states).score
+        # the set-size planner at threshold 0: every state is a forward pass, so always the budgeted search
+        return BestSequenceScore(self._network_scorer, max_states=self.max_states)
 
     def __call__(self, assembly: Assembly) -> float:
         """The score of one assembly (higher = more likely feasible)."""
