@@ -28,6 +28,8 @@ The user API (``agents.__all__``; everything else is importable from its module)
 * evaluation -- :func:`evaluate` (any :class:`Policy`, e.g. the baselines :class:`RandomPolicy`,
   :class:`MaskedRandomPolicy`, in ``AssemblySeq-v0``) and :func:`evaluate_records` (planners against the
   expert, the thesis's metrics);
+* benchmark -- :func:`benchmark` (:class:`BenchmarkConfig`) scores any policy on a suite's splits:
+  greedy, model-only search, oracle search (privileged) and a masked-random control (:class:`BenchmarkResult`);
 * feasibility -- :func:`fit_feasibility` (:class:`FeasibilityConfig`) returns a :class:`FeasibilityScorer`;
 * reinforcement learning -- :func:`train_rl` (:class:`RLConfig`) returns an :class:`RLPolicy`;
 * errors -- :class:`RobotMismatchError` (a policy used with another robot than its own).
@@ -51,6 +53,9 @@ from agents._lazy import lazy_exports
 
 if TYPE_CHECKING:  # the static view of the lazy names below
     from agents.bc_policy import BCPolicy, RobotMismatchError
+    from agents.benchmark_config import BenchmarkConfig
+    from agents.benchmark_result import BenchmarkResult
+    from agents.benchmark_runner import benchmark
     from agents.evaluation import evaluate, evaluate_records
     from agents.feasibility import FeasibilityConfig, FeasibilityScorer, fit_feasibility
     from agents.model_config import NetworkConfig, network_config
@@ -96,6 +101,10 @@ __all__ = [
     "MaskedRandomPolicy",
     "evaluate",
     "evaluate_records",
+    # benchmark
+    "benchmark",
+    "BenchmarkConfig",
+    "BenchmarkResult",
     # feasibility
     "fit_feasibility",
     "FeasibilityConfig",
@@ -131,6 +140,9 @@ _EXPORTS = {
     "MaskedRandomPolicy": "agents.policies",
     "evaluate": "agents.evaluation",
     "evaluate_records": "agents.evaluation",
+    "benchmark": "agents.benchmark_runner",
+    "BenchmarkConfig": "agents.benchmark_config",
+    "BenchmarkResult": "agents.benchmark_result",
     "fit_feasibility": "agents.feasibility",
     "FeasibilityConfig": "agents.feasibility",
     "FeasibilityScorer": "agents.feasibility",

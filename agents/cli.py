@@ -46,6 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The ``asp-gym`` parser with every layer's subcommands (this imports the heavy modules)."""
     import argparse
 
+    import agents.benchmark_cli
     import agents.feasibility.cli
     import agents.rl.cli
     import asp_gym.cli
@@ -61,6 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
     experts.minari_cli.register(sub)
     agents.feasibility.cli.register(sub)
     agents.rl.cli.register(sub)
+    agents.benchmark_cli.register(sub)
     _register_agents(sub)
     return parser
 
