@@ -38,8 +38,8 @@ def load_policy_spec(spec: str):
             raise ValueError(f"--policy {spec}: module {module_name} has no attribute {attr!r}")
         obj = getattr(obj, part)
     if not callable(obj) and not callable(getattr(obj, "act", None)):
-        raise ValueError(f"--policy {spec}: {attr} is a {type(obj).__name__}, not a policy (act(obs, info)), a "
-                         "factory or a trainer")
+        raise ValueError(f"--policy {spec}: {attr} (a {type(obj).__name__} value) is not a policy (act(obs, info)), "
+                         "a factory or a trainer")
     return obj
 
 
