@@ -13,7 +13,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from agents.benchmark_agents import PhasePolicy, control_agent, has_probabilities, model_only_agent, oracle_agent
+from agents.benchmark_agents import (
+    PhasePolicy,
+    control_agent,
+    has_probabilities,
+    model_only_agent,
+    oracle_agent,
+)
 from agents.benchmark_config import BenchmarkConfig
 from agents.benchmark_result import Row
 from agents.evaluation import EpisodeStats, evaluate

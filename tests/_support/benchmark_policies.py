@@ -1,6 +1,6 @@
 """Policies for the benchmark tests, importable as ``benchmark_policies:NAME`` (``asp-gym benchmark --policy``).
 
-* :class:`FirstValidPart` -- the README's example policy (the first valid part of ``info["action_mask"]``);
+* :class:`FirstValidPart` -- the README's example policy, as written there (a test checks the text);
 * :class:`FirstFreeScored` -- knows nothing of validity: acts on the first unplaced part and gives every
   unplaced part the same probability 0.9 (so a model-only search allows every unplaced part);
 * :func:`seeded_trainer` -- a trainer ``f(train, val, seed=...)`` whose policy is :class:`SeededScores`, a
@@ -16,10 +16,10 @@ NOT_A_POLICY = 42
 CALLS: list[dict] = []  # what seeded_trainer was called with, for the tests
 
 
-class FirstValidPart:  # a policy: act(obs, info) -> part index
+class FirstValidPart:                                  # a policy: act(obs, info) -> part index
     def act(self, obs, info):
-        valid = np.flatnonzero(info["action_mask"])  # the env's valid actions (np.int8 mask)
-        return int(valid[0]) if len(valid) else 0
+        valid = np.flatnonzero(info["action_mask"])    # the env's valid actions (np.int8 mask)
+        return int(valid[0]) if len(valid) else 0      # obs: the padded assembly graph (see below)
 
 
 def _free(obs) -> np.ndarray:

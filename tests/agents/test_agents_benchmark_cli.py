@@ -1,6 +1,8 @@
 """asp-gym benchmark: the same figures as agents.benchmark, JSON written atomically, one-line errors."""
 
+import inspect
 import json
+from pathlib import Path
 
 import benchmark_policies as bp
 import pytest
@@ -9,6 +11,12 @@ import agents
 from agents import cli
 from agents.benchmark_result import TIMING_FIELDS
 from asp_gym.errors import EXIT_OUTPUT, EXIT_USAGE
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_the_support_policy_is_the_readmes_first_valid_part():
+    assert inspect.getsource(bp.FirstValidPart).strip() in (ROOT / "README.md").read_text()
 
 
 def _figures(rows):
