@@ -32,7 +32,8 @@ class BenchmarkConfig:
         every allowed part followed, deepest states first, 50 ms per episode).
     :param own_threshold: model-only search for a policy without its own validity model: a step is taken
         as valid when the policy's own probability reaches this.
-    :param max_assemblies: score at most this many records of each split (None: all).
+    :param max_assemblies: score at most this many records of each split (None: all; a trainer's ``train``
+        and ``val`` are given whole).
     :param name: the agent's name in the tables (None: its class or function name).
     :param progress: progress bars on stderr (and while a suite split is generated).
     """

@@ -71,12 +71,8 @@ def _records_of(splits: Sequence[str], need: Sequence[str], suite: str, records,
     if records is None:
         loader = _suite_loader(load)
         return {s: loader(suite, s, progress=progress) for s in need}, f"suite {suite}"
-    if isinstance(records, (str, os.PathLike)):
-        import experts
-
-        source, records = f"dataset {os.fspath(records)}", experts.load_dataset(records)
-    else:
-        source = "records"
+    source = f"dataset {os.fspath(records)}" if isinstance(records, (str, os.PathLike)) else "records"
+    records = _load_path(records)
     if not isinstance(records, Mapping):
         if len(splits) != 1 or len(need) != 1:
             raise ValueError(f"agents.benchmark: {source} is one split, but {list(need)} are needed; pass "
@@ -85,7 +81,7 @@ def _records_of(splits: Sequence[str], need: Sequence[str], suite: str, records,
     missing = [s for s in need if s not in records]
     if missing:
         raise ValueError(f"agents.benchmark: the records have no split {missing}; they have {sorted(records)}")
-    return {s: records[s] for s in need}, source
+    return {s: _load_path(records[s]) for s in need}, source
 
 
 def _policies(obj: Any, kind: str, data: Mapping[str, Sequence], seeds: Sequence[int]) -> list[tuple[int | None, Any]]:
@@ -137,8 +133,6 @@ def benchmark(policy_or_factory: Any, suite: str = "flat-v0", splits: Sequence[s
     kind = policy_kind(policy_or_factory)
     need = (*(s for s in ("train", "val") if kind == "trainer" and s not in splits), *splits)
     data, source = _records_of(splits, need, suite, records, load, cfg.progress)
-    if isinstance(records, Mapping):
-        data = {s: _load_path(r) for s, r in data.items()}
     runs = _policies(policy_or_factory, kind, data, cfg.seeds)
     name = _agent_name(cfg, policy_or_factory, runs[0][1])
     rows, sizes = [], {}

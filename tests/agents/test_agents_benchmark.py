@@ -1,6 +1,7 @@
 """agents.benchmark: the modes and their figures, the guard that model-only search reads no env table and
 no MuJoCo, intervals with known answers, trainers over seeds, suites through a loader."""
 
+import dataclasses
 import json
 
 import benchmark_policies as bp
@@ -12,6 +13,7 @@ from agents.benchmark_agents import PhasePolicy
 from agents.benchmark_result import TIMING_FIELDS
 from agents.benchmark_runner import benchmark, policy_kind
 from agents.intervals import t_interval, wilson_interval
+from agents.search_agent import DEFAULT_AGENT_SEARCH
 from asp_gym.core import ValidityTable
 from asp_gym.sim.checker import PlacementChecker
 
@@ -125,7 +127,9 @@ def test_the_guard_trips_in_the_oracle_phase(tiny_dataset, guard):
 
 def test_a_bc_policy_model_only_search_uses_its_validity_model_only(offset_policy, offset_dataset, guard):
     guard("model-only")
-    res = benchmark(offset_policy, records=offset_dataset[:10], modes=("model-only", "oracle"), control=False)
+    unbounded = dataclasses.replace(DEFAULT_AGENT_SEARCH, time_budget_s=None)  # success not cut by the load
+    res = benchmark(offset_policy, records=offset_dataset[:10], modes=("model-only", "oracle"), control=False,
+                    search=unbounded)
     model_only, oracle = res.rows
     assert "learned validity model" in model_only.given and model_only.skipped is None
     assert oracle.oracle and "PRIVILEGED" in oracle.given
