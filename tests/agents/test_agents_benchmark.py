@@ -134,6 +134,10 @@ def test_a_bc_policy_model_only_search_uses_its_validity_model_only(offset_polic
     assert "learned validity model" in model_only.given and model_only.skipped is None
     assert oracle.oracle and "PRIVILEGED" in oracle.given
     assert oracle.success_rate == sum(r.feasible for r in offset_dataset[:10]) / 10
+    network_only = agents.BCPolicy(offset_policy.model, robot=offset_policy.robot)  # no validity model
+    (row,) = benchmark(network_only, records=offset_dataset[:4], modes=("model-only",), control=False,
+                       own_threshold=0.3).rows
+    assert "the steps its network gives p >= 0.3" in row.given and row.skipped is None and row.episodes == 4
 
 
 def test_model_only_info_has_no_action_mask(tiny_dataset):
