@@ -72,6 +72,12 @@ def _skipped(split: str, agent: str, mode: str, given: str, why: str) -> Row:
     return Row(split=split, agent=agent, mode=MODE_TITLES[mode], oracle=mode == "oracle", given=given, skipped=why)
 
 
+def _greedy_given(policy) -> str:
+    mode = getattr(policy, "mode", None)  # e.g. a BCPolicy's "plan" (its own model-only planner) or "greedy"
+    own = f" (its mode={mode!r})" if isinstance(mode, str) else ""
+    return f"its own act(obs, info){own}; info holds the env's action_mask"
+
+
 def score_policy(policy, records: Sequence, split: str, agent: str, config: BenchmarkConfig) -> list[Row]:
     """The rows of ``policy`` on ``records`` in each of ``config.modes`` (skipped rows say why)."""
     from agents.bc_policy import RobotMismatchError
@@ -86,7 +92,7 @@ def score_policy(policy, records: Sequence, split: str, agent: str, config: Benc
     rows = []
     for mode in config.modes:
         if mode == "greedy":
-            agent_, given = policy, "act(obs, info); info holds the env's action_mask"
+            agent_, given = policy, _greedy_given(policy)
         elif not has_probabilities(policy):
             rows.append(_skipped(split, agent, mode, "", f"{type(policy).__name__} has no probabilities(obs, "
                                  "states, masks) to order a search"))
