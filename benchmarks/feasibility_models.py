@@ -17,17 +17,17 @@ __all__ = ["GivenModels", "TrainingSet", "parse_scorer"]
 
 
 def parse_scorer(name: str) -> dict[str, Any]:
-    """``"flow[latent, thesis]"`` -> the FeasibilityConfig changes (``method``, ``input``, ``network``, ...)."""
+    """``"flow[latent, thesis]"`` -> the FeasibilityConfig changes (``method``, ``vectors``, ``network``, ...)."""
     name = name.strip()
     method, _, rest = name.partition("[")
     opts = [x.strip() for x in rest.rstrip("]").split(",") if x.strip()]
     ch: dict = {"method": method}
     if method in ("flow", "ocsvm"):
-        ch["input"] = opts[0] if opts else "validity"
-        if ch["input"] == "latent":
+        ch["vectors"] = opts[0] if opts else "validity"
+        if ch["vectors"] == "latent":
             ch["network"] = opts[1] if len(opts) > 1 else "relational"
     elif method == "set_size":
-        ch["binary"] = bool(opts) and opts[0] == "binary"
+        ch["set_size"] = {"binary": bool(opts) and opts[0] == "binary"}
         ch["network"] = opts[1] if len(opts) > 1 else "thesis"
     elif method != "validity":
         raise SystemExit(f"--scorers: unknown scorer {name!r}")
@@ -132,11 +132,12 @@ class TrainingSet:
     def models_for(self, changes: dict) -> GivenModels:
         """What the scorer of ``changes`` (:func:`parse_scorer`) needs: the network and/or the validity model."""
         from agents.feasibility import FeasibilityConfig
+        from asp_gym.overrides import with_changes
 
-        cfg = FeasibilityConfig(**changes)
+        cfg = with_changes(FeasibilityConfig(), changes, where="--scorers")
         vm = self.validity() if cfg.uses_validity_model else None
         if cfg.uses_network:
-            pol = self.network(cfg.network, cfg.binary)
+            pol = self.network(cfg.network, cfg.set_size.binary)
             return GivenModels(pol.model, vm, pol.robot)
         return GivenModels(None, vm, vm.robot)
 
