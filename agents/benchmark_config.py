@@ -1,8 +1,8 @@
-"""The options of :func:`agents.benchmark` (:class:`BenchmarkConfig`) and how keyword changes apply to them."""
+"""The options of :func:`agents.benchmark`: :class:`BenchmarkConfig` (keyword changes apply through
+:func:`asp_gym.overrides.with_changes`)."""
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -77,12 +77,3 @@ class BenchmarkConfig:
                 "own_threshold": self.own_threshold,
                 "max_assemblies": self.max_assemblies, "name": self.name}
 
-
-def _with_changes(config: BenchmarkConfig, changes: dict[str, Any], where: str) -> BenchmarkConfig:
-    """``config`` with ``changes`` (as ``dataclasses.replace``); an unknown name is refused in one line.
-    (The lead swaps this for ``asp_gym.overrides.with_changes``.)"""
-    names = [f.name for f in dataclasses.fields(config)]
-    unknown = sorted(set(changes) - set(names))
-    if unknown:
-        raise TypeError(f"{where}: unknown option(s) {unknown}; BenchmarkConfig has {names}")
-    return dataclasses.replace(config, **changes) if changes else config

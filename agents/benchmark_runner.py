@@ -20,9 +20,10 @@ import os
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-from agents.benchmark_config import BenchmarkConfig, _with_changes
+from agents.benchmark_config import BenchmarkConfig
 from agents.benchmark_result import BenchmarkResult
 from agents.benchmark_scoring import over_seeds, score_control, score_policy
+from asp_gym.overrides import with_changes
 
 __all__ = ["benchmark", "policy_kind", "POLICY_KINDS"]
 
@@ -65,7 +66,7 @@ def _suite_loader(load: Callable | None) -> Callable:
     return load_suite
 
 
-def _records_of(splits: Sequence[str], need: Sequence[str], suite: str, records, load: Callable | None,
+def _records_of(splits: Sequence[str], need: Sequence[str], suite, records, load: Callable | None,
                 progress: bool) -> tuple[dict[str, Sequence], str]:
     """The records of every split in ``need`` and a description of where they came from."""
     if records is None:
@@ -104,7 +105,7 @@ def _agent_name(config: BenchmarkConfig, obj: Any, policy: Any) -> str:
     return getattr(obj, "__name__", None) or type(policy).__name__
 
 
-def benchmark(policy_or_factory: Any, suite: str = "flat-v0", splits: Sequence[str] = ("test",), *,
+def benchmark(policy_or_factory: Any, suite: str | os.PathLike = "flat-v0", splits: Sequence[str] = ("test",), *,
               config: BenchmarkConfig | None = None, records=None, load: Callable | None = None,
               **changes) -> BenchmarkResult:
     """Score a policy on a suite's splits: greedy, model-only search, oracle search (PRIVILEGED) and the
@@ -115,18 +116,20 @@ def benchmark(policy_or_factory: Any, suite: str = "flat-v0", splits: Sequence[s
         (``config.seeds``) with ``seed=`` when it accepts one. Model-only and oracle search need the
         policy's probabilities (a :class:`~agents.BCPolicy`, or ``probabilities(obs, states, masks)``);
         without them those rows are n/a with the reason.
-    :param suite: the suite name, loaded with ``load(suite, split, progress=...)`` (the trainer's
-        ``train`` and ``val`` too).
+    :param suite: the suite's name (or spec file), loaded with ``load(suite, split, progress=...)`` (the
+        trainer's ``train`` and ``val`` too).
     :param splits: the splits to score.
     :param config: the options (default :class:`~agents.benchmark_config.BenchmarkConfig`); ``changes``
-        replace its fields (``seeds=(0, 1, 2)``, ``max_assemblies=100``); an unknown name is refused.
+        replace its fields (``seeds=(0, 1, 2)``, ``max_assemblies=100``, ``search={"time_budget_s": 1.0}``) by
+        :func:`asp_gym.overrides.with_changes`; an unknown name is refused in one line.
     :param records: instead of a suite: a dataset directory or a sequence of records (the one split of
         ``splits``), or a mapping from split names to either (with ``train`` and ``val`` for a trainer).
-    :param load: the suite loader (default :func:`experts.load_suite`).
+    :param load: the suite loader (default :func:`experts.load_suite`; e.g.
+        ``functools.partial(experts.load_suite, root=...)`` for another cache).
     :returns: a :class:`~agents.benchmark_result.BenchmarkResult` (``.rows``, ``.to_json()``,
         ``.markdown()``).
     """
-    cfg = _with_changes(config or BenchmarkConfig(), changes, "agents.benchmark")
+    cfg = with_changes(config or BenchmarkConfig(), changes, where="agents.benchmark")
     if isinstance(splits, str) or not splits:
         raise ValueError(f"agents.benchmark: splits={splits!r}: give a sequence of split names, e.g. ('test',)")
     splits = tuple(splits)

@@ -2,6 +2,7 @@
 no MuJoCo, intervals with known answers, trainers over seeds, suites through a loader."""
 
 import dataclasses
+import functools
 import json
 
 import benchmark_policies as bp
@@ -197,6 +198,23 @@ def test_suite_splits_come_from_the_loader(tiny_dataset, monkeypatch):
     assert asked == [("flat-v0", "test")]
 
 
+def test_a_real_suite_split_through_experts_load_suite(tmp_path):
+    # a one-split spec: the seed and hash of tests/experts/test_experts_suites.py's tiny split "b"
+    config = {"min_parts": 3, "max_parts": 4, "infeasible_fraction": 0.5, "robot": "iiwa7", "shard_size": 3,
+              "seed": 7_000_999}
+    spec = {"format": "asp_gym.suite", "format_version": 1, "name": "tiny-v0", "asp_gym_version": "0.1.0",
+            "description": "four assemblies", "splits": {"test": {"num_assemblies": 4, "config": config,
+            "sha256": "1fe38cfe334da82c23619333077e77dbe907fa4dd1b92f430fe1a6edbf15cca8"}}}
+    path = tmp_path / "tiny-v0.json"
+    path.write_text(json.dumps(spec), encoding="utf-8")
+    load = functools.partial(experts.load_suite, root=tmp_path / "cache", workers=1)
+    res = benchmark(bp.FirstValidPart(), path, ("test",), load=load)
+    records = experts.load_suite(path, "test", root=tmp_path / "cache", progress=False)
+    greedy = res.rows[0]
+    assert greedy.episodes == 4 and res.meta["source"] == f"suite {path}"
+    assert greedy.success_rate == [_first_valid_by_table(r) for r in records].count("success") / 4
+
+
 def test_the_figures_are_reproducible(tiny_dataset):
     def figures(res):
         return [{k: v for k, v in r.to_dict().items() if k not in TIMING_FIELDS} for r in res.rows]
@@ -207,7 +225,7 @@ def test_the_figures_are_reproducible(tiny_dataset):
 
 
 def test_user_errors_are_one_line(tiny_dataset):
-    with pytest.raises(TypeError, match=r"unknown option\(s\) \['bogus'\]; BenchmarkConfig has"):
+    with pytest.raises(ValueError, match="agents.benchmark: unknown option 'bogus'.*fields of BenchmarkConfig"):
         benchmark(bp.FirstValidPart(), records=tiny_dataset, bogus=1)
     with pytest.raises(ValueError, match="takes 1 required arguments"):
         policy_kind(lambda x: x)
