@@ -149,7 +149,8 @@ def test_no_development_seed_is_a_reserved_suite_seed():
                     "experts/suite_data/"):
                 continue
             for s in _literal_seeds(f.read_text(encoding="utf-8", errors="replace")):
-                dev.setdefault(s, rel)
+                if not (rel.startswith("tests/") and s in TINY_SEEDS):  # tiny test suites take these two
+                    dev.setdefault(s, rel)
     assert {0, 1, 2, 7} <= set(dev)  # the scan sees the development seeds (tests, benchmarks, README)
     clash = {s: f for s, f in dev.items() if s in RESERVED_SEEDS}
     assert not clash, f"development seeds inside the suites' reserved range: {clash}"
