@@ -36,11 +36,15 @@ from torch import Tensor, nn
 from agents.features import FeatureConfig, sinusoidal_encoding
 from agents.graph_data import DenseBatch
 from agents.model import GraphAssemblyNetwork, NetworkConfig, network_config
+from agents.rl.shared_cache import SharedSurfaceCache
 
-__all__ = ["GraphFeaturesExtractor", "dense_batch_from_obs", "PartActorCritic", "PartQHead",
+__all__ = ["GraphFeaturesExtractor", "dense_batch_from_obs", "embed_by_size", "PartActorCritic", "PartQHead",
            "GraphActorCriticPolicy", "MaskableGraphActorCriticPolicy", "GraphDQNPolicy", "PADDING_LOGIT",
-           "required_env_kwargs", "as_network_config"]
+           "BY_SIZE_MIN", "required_env_kwargs", "as_network_config"]
 
+BY_SIZE_MIN = 192
+"""Batches of at least this many states run the network once per assembly size (:func:`embed_by_size`;
+measured on one core: a 256-state PPO minibatch of the 3-7 mix 1.5x faster, a 128-state one slower)."""
 PADDING_LOGIT = -1e8
 """Logit of a padding slot (not a part): never sampled (the value sb3-contrib uses for masked actions)."""
 
@@ -77,6 +81,12 @@ def dense_batch_from_obs(obs: dict[str, Tensor], features: FeatureConfig, pe: Te
     :param pe: (at least M, id_dim) id encodings of ids 0, 1, ...
     :param share_assemblies: group observations by assembly (False: one graph per observation).
     """
+    return _dense_batch(obs, features, pe, share_assemblies)[0]
+
+
+def _dense_batch(obs: dict[str, Tensor], features: FeatureConfig, pe: Tensor,
+                 share_assemblies: bool) -> tuple[DenseBatch, Tensor]:
+    """``(batch, first)``: :func:`dense_batch_from_obs` and one observation index per assembly (G,)."""
     pmask_full = obs["part_mask"] > 0.5
     smask_full = obs["surface_mask"] > 0.5
     b = pmask_full.shape[0]
@@ -96,15 +106,16 @@ def dense_batch_from_obs(obs: dict[str, Tensor], features: FeatureConfig, pe: Te
     if features.contact:
         rel = torch.cat([rel, obs["surface_contact"][:, :m, :m]], dim=-1)
     surface_part = torch.round(obs["surface_part"][:, :m]).long().clamp(0, n - 1) * smask
-    gi = torch.arange(b)
+    gi = first = torch.arange(b)
     if share_assemblies and b > 1:
-        first, inv = _group_equal_rows(torch.cat([x_surface.flatten(1), rel.flatten(1), surface_part.float(),
-                                                  x_part[..., 1:].flatten(1)], dim=1))
-        if first is not None:
-            x_surface, rel, smask, surface_part, gi = (x_surface[first], rel[first], smask[first],
-                                                       surface_part[first], inv)
-    return DenseBatch(x_surface=x_surface, relation=rel, surface_mask=smask, surface_part=surface_part,
-                      graph_index=gi, x_part=x_part, part_mask=pmask)
+        shared, inv = _group_equal_rows(torch.cat([x_surface.flatten(1), rel.flatten(1), surface_part.float(),
+                                                   x_part[..., 1:].flatten(1)], dim=1))
+        if shared is not None:
+            x_surface, rel, smask, surface_part, gi, first = (x_surface[shared], rel[shared], smask[shared],
+                                                              surface_part[shared], inv, shared)
+    batch = DenseBatch(x_surface=x_surface, relation=rel, surface_mask=smask, surface_part=surface_part,
+                       graph_index=gi, x_part=x_part, part_mask=pmask)
+    return batch, first
 
 
 def _group_equal_rows(rows: Tensor) -> tuple[Tensor | None, Tensor]:
@@ -162,19 +173,62 @@ class GraphFeaturesExtractor(BaseFeaturesExtractor):
         ids = max(num_parts, num_surfaces)
         pe = sinusoidal_encoding(range(ids), cfg.features.pe_dim) if cfg.features.id_dim else torch.zeros(ids, 0)
         self.register_buffer("pe", pe, persistent=False)
+        self.cache = SharedSurfaceCache()
 
     def forward(self, observations: dict[str, Tensor]) -> Tensor:
-        batch = dense_batch_from_obs(observations, self.config.features, self.pe)
-        hp = self.network.embed_dense(batch)  # (B, n, C)
+        batch, first = _dense_batch(observations, self.config.features, self.pe, True)
+        if self.training or torch.is_grad_enabled():
+            hp = self.embed(batch)  # (B, n, C)
+        else:  # fixed weights: the state-independent layers come from the cache where they can
+            with torch.inference_mode():
+                hp = self.network.embed_dense(batch, self.cache.shared(self.network, observations, batch, first))
         b, n, c = hp.shape
-        out = hp.new_zeros(b, self.num_parts, c)
-        out[:, :n] = hp
+        if n < self.num_parts:
+            hp = torch.cat([hp, hp.new_zeros(b, self.num_parts - n, c)], dim=1)
         mask = (observations["part_mask"] > 0.5).to(hp.dtype)
-        return torch.cat([out.reshape(b, -1), mask], dim=1)
+        return torch.cat([hp.reshape(b, -1), mask], dim=1)
+
+    def embed(self, batch: DenseBatch) -> Tensor:
+        """Part embeddings (B, n, C) of ``batch``: for batches of :data:`BY_SIZE_MIN` states or more, the
+        network run once per assembly size in the batch (:func:`embed_by_size`)."""
+        if batch.num_states >= BY_SIZE_MIN:
+            return embed_by_size(self.network, batch)
+        return self.network.embed_dense(batch)
 
     def split(self, features: Tensor) -> tuple[Tensor, Tensor]:
         """``(embeddings (B, P, C), part mask (B, P) bool)`` of this extractor's output."""
         return split_features(features, self.num_parts, self.channels)
+
+
+def embed_by_size(network: GraphAssemblyNetwork, batch: DenseBatch) -> Tensor:
+    """``network.embed_dense(batch)``, computed once per part count: each size runs on tensors cut to its
+    own surface and part counts (the surface layers cost O(M^2) per assembly, the relational ones O(N^2)
+    per state, so a 3-part assembly padded to a 7-part batch's width costs several times its own work).
+
+    Equal to one ``embed_dense`` call up to float rounding: every layer acts within one assembly.
+    """
+    parts = batch.part_mask.sum(1)
+    sizes = torch.unique(parts)
+    if sizes.numel() <= 1:
+        return network.embed_dense(batch)
+    n_all, pieces, order = batch.x_part.shape[1], [], []
+    sm_count = batch.surface_mask.sum(1)
+    for size in sizes.tolist():
+        states = torch.nonzero(parts == size).squeeze(1)
+        groups, gi = torch.unique(batch.graph_index[states], return_inverse=True)
+        n, m = max(int(size), 1), max(int(sm_count[groups].max()), 1)
+        sub = DenseBatch(x_surface=batch.x_surface[groups, :m], relation=batch.relation[groups, :m, :m],
+                         surface_mask=batch.surface_mask[groups, :m],
+                         surface_part=batch.surface_part[groups, :m].clamp(max=n - 1),
+                         graph_index=gi, x_part=batch.x_part[states, :n], part_mask=batch.part_mask[states, :n])
+        hp = network.embed_dense(sub)
+        pieces.append(torch.cat([hp, hp.new_zeros(hp.shape[0], n_all - n, hp.shape[2])], dim=1)
+                      if n < n_all else hp)
+        order.append(states)
+    inverse = torch.empty_like(parts, dtype=torch.long)
+    perm = torch.cat(order)
+    inverse[perm] = torch.arange(perm.numel())
+    return torch.cat(pieces, dim=0)[inverse]
 
 
 def split_features(features: Tensor, num_parts: int, channels: int) -> tuple[Tensor, Tensor]:
