@@ -12,7 +12,11 @@ or the Graph Assembly Network as the observation encoder::
 * :mod:`agents.rl.config` -- :class:`RLConfig` (API, CLI and benchmark);
 * :mod:`agents.rl.extractor` -- :class:`GraphFeaturesExtractor` (the BC network's trunk on the padded
   observation) and the policies with per-part logits / Q-values;
-* :mod:`agents.rl.train` -- :func:`train_rl`, :func:`evaluate_rl` (batched held-out episodes);
+* :mod:`agents.rl.train` -- :func:`train_rl`; :mod:`agents.rl.envs` (its vector envs),
+  :mod:`agents.rl.tracker` (its learning curve), :mod:`agents.rl.evaluation` -- :func:`evaluate_rl`
+  (batched held-out episodes);
+* :mod:`agents.rl.shared_cache` -- the graph network's state-independent layers cached per assembly
+  during inference;
 * :mod:`agents.rl.policy` -- :class:`RLPolicy` (acting, per-part probabilities, safe checkpoints);
 * :class:`SearchAgent` (re-exported from :mod:`agents.search_agent`): any policy with per-part
   probabilities (BC or RL) ordering the planner's depth-first search;
@@ -29,6 +33,8 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # the static view of the lazy names below
     from agents.rl.config import ALGOS, EXTRACTORS, RL_NETWORKS, VEC_ENVS, RLConfig
+    from agents.rl.envs import make_vec_env
+    from agents.rl.evaluation import evaluate_rl
     from agents.rl.extractor import (
         GraphActorCriticPolicy,
         GraphDQNPolicy,
@@ -38,7 +44,7 @@ if TYPE_CHECKING:  # the static view of the lazy names below
     )
     from agents.rl.models import rl_network_config
     from agents.rl.policy import RLPolicy
-    from agents.rl.train import evaluate_rl, make_vec_env, train_rl
+    from agents.rl.train import train_rl
     from agents.search_agent import DEFAULT_AGENT_SEARCH, SearchAgent
 
 __all__ = [
@@ -78,8 +84,8 @@ _EXPORTS = {
     "SearchAgent": "agents.search_agent",
     "DEFAULT_AGENT_SEARCH": "agents.search_agent",
     "train_rl": "agents.rl.train",
-    "evaluate_rl": "agents.rl.train",
-    "make_vec_env": "agents.rl.train",
+    "evaluate_rl": "agents.rl.evaluation",
+    "make_vec_env": "agents.rl.envs",
 }
 
 

@@ -121,8 +121,8 @@ def cmd_evaluate(args) -> int:
 
     import asp_gym  # noqa: F401
     from agents.evaluation import evaluate
+    from agents.rl.evaluation import evaluate_rl
     from agents.rl.policy import RLPolicy
-    from agents.rl.train import evaluate_rl
     from agents.search_agent import DEFAULT_AGENT_SEARCH, SearchAgent
     from agents.step_scores import TableMask
 
