@@ -7,7 +7,8 @@ evaluation) and times, through an SB3 callback that wraps the model's own method
 
 * **rollout**: the vector env's ``step`` (envs, resets and SB3's ``DummyVecEnv`` copies) and the policy's
   inference (``policy.forward`` / ``predict``), split into the features extractor (for the graph
-  extractor: the observation -> dense batch conversion and the graph network) and the heads; the rest of
+  extractor: the observation -> dense batch conversion, the cache of state-independent surface
+  embeddings where the extractor has one, and the graph network) and the heads; the rest of
   ``collect_rollouts`` is SB3 overhead (buffers, tensor conversion);
 * **update** (``train``): the forward pass (``evaluate_actions``; extractor, network, value head as
   above), the optimizer step, and the rest (loss, ``backward``, minibatch sampling: SB3);
@@ -42,6 +43,9 @@ class Args:
     arms: tuple[str, ...] = field(default=ARMS, metadata={"help": f"<algo>_<extractor> runs, of {ARMS}"})
     steps: int = field(default=8192, metadata={"help": "env steps per arm"})
     n_envs: int = field(default=0, metadata={"help": "parallel envs (0: RLConfig's default)"})
+    batch_size: int = field(default=0, metadata={"help": "PPO minibatch / DQN batch (0: RLConfig's default)"})
+    n_epochs: int = field(default=0, metadata={"help": "PPO epochs per rollout (0: RLConfig's default)"})
+    n_steps: int = field(default=0, metadata={"help": "PPO steps per env per rollout (0: RLConfig's default)"})
     threads: int = field(default=1, metadata={"help": "torch threads"})
     seed: int = field(default=0, metadata={"help": "seed of the subset and the models"})
     quick: bool = field(default=False, metadata={"help": "tiny budgets (smoke test)"})
@@ -106,6 +110,8 @@ class Profiler:
                 network = getattr(fe, "network", None)
                 if network is not None:
                     self.wrap(network, "embed_dense", "graph network")
+                if getattr(fe, "cache", None) is not None:
+                    self.wrap(fe.cache, "shared", "surface cache")
         mlp = getattr(policy, "mlp_extractor", None)
         if mlp is not None:
             self.wrap(mlp, "forward_critic", "value head")
@@ -118,11 +124,13 @@ class Profiler:
         out: dict[str, float] = {}
         for phase in ("rollout", "update"):
             total = s[(phase, "total")]
-            fe, net = s[(phase, "features extractor")], s[(phase, "graph network")]
+            fe, net, cache = s[(phase, "features extractor")], s[(phase, "graph network")], s[(phase, "surface cache")]
             policy, value = s[(phase, "policy")], s[(phase, "value head")]
-            out[f"{phase}: obs to dense batch" if net else f"{phase}: features extractor"] = fe - net
+            out[f"{phase}: obs to dense batch" if net else f"{phase}: features extractor"] = fe - net - cache
             if net:
                 out[f"{phase}: graph network"] = net
+            if cache:
+                out[f"{phase}: surface cache (lookups, misses computed)"] = cache
             out[f"{phase}: value head"] = value
             out[f"{phase}: policy, other"] = max(policy - fe - value, 0.0)
             if phase == "rollout":
@@ -161,18 +169,21 @@ def run_arm(arm: str, train, args: Args) -> dict:
     from agents.rl import RLConfig, train_rl
 
     algo, extractor = arm.rsplit("_", 1)
+    changes = {k: getattr(args, k) for k in ("batch_size", "n_epochs", "n_steps") if getattr(args, k)}
     cfg = RLConfig(total_timesteps=args.steps, n_envs=args.n_envs or None, seed=args.seed, extractor=extractor,
-                   eval_every=0, progress=False, num_threads=args.threads)
+                   eval_every=0, progress=False, num_threads=args.threads, **changes)
     prof = Profiler()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     pol = train_rl(algo, train, config=cfg, callback=_ProfileCallback(prof))
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     learn = getattr(prof, "learn_seconds", wall)
     parts = prof.breakdown(learn)
     info = pol.train_info
-    return {"algo": algo, "extractor": extractor, "n_envs": pol.config.n_envs, "timesteps": info["timesteps"],
+    c = pol.config
+    return {"algo": algo, "extractor": extractor, "n_envs": c.n_envs, "batch_size": c.batch_size,
+            "n_epochs": c.n_epochs, "n_steps": c.n_steps, "timesteps": info["timesteps"],
             "train_seconds": info["train_seconds"], "steps_per_s": info["steps_per_s"], "learn_seconds": learn,
-            "wall_seconds": wall, "seconds": parts, "share": {k: v / max(learn, 1e-9) for k, v in parts.items()},
+            "wall_seconds": wall, "cpu_seconds": cpu, "steps_per_cpu_s": info["timesteps"] / max(cpu, 1e-9), "seconds": parts, "share": {k: v / max(learn, 1e-9) for k, v in parts.items()},
             "calls": {f"{p}: {n}": c for (p, n), c in prof.calls.items()}}
 
 
@@ -194,8 +205,11 @@ def report(args: Args, res: dict) -> tuple[str, None]:
              f"steps per arm, {args.threads} torch thread(s))", "",
              f"Load average at the start {res['load_average_start'][0]:.1f}, at the end "
              f"{res['load_average_end'][0]:.1f} ({res['cpu_count']} CPUs).", ""]
-    rows = [[arm, r["n_envs"], f"{r['steps_per_s']:.0f}", f"{r['learn_seconds']:.1f}"] for arm, r in res["arms"].items()]
-    lines += [C.md_table(["arm", "envs", "env steps/s", "learn [s]"], rows), ""]
+    rows = [[arm, r["n_envs"], r["batch_size"], r["n_epochs"], f"{r['steps_per_s']:.0f}",
+             f"{r['steps_per_cpu_s']:.0f}", f"{r['learn_seconds']:.1f}"] for arm, r in res["arms"].items()]
+    lines += [C.md_table(["arm", "envs", "batch", "epochs", "env steps/s", "env steps per CPU s", "learn [s]"], rows),
+              "", "Env steps per CPU second (process time, one torch thread) are less sensitive to the load than "
+              "wall-clock rates.", ""]
     for arm, r in res["arms"].items():
         lines += [f"## {arm}", ""]
         items = sorted(r["seconds"].items(), key=lambda kv: -kv[1])

@@ -103,3 +103,45 @@ def test_missing_inputs_are_named():
         from agents.features import FeatureConfig
 
         GraphFeaturesExtractor(env.observation_space, network_config("thesis", features=FeatureConfig(pe_mode="random")))
+
+
+def test_one_pass_per_assembly_size_gives_the_one_batch_embeddings(batch):
+    from agents.rl.extractor import embed_by_size
+
+    env, obs, states = batch
+    fe = GraphFeaturesExtractor(env.observation_space, NETWORKS["compact"]).eval()
+    b = dense_batch_from_obs(obs, fe.config.features, fe.pe)
+    assert len({a.num_parts for a, _ in states}) == 2  # the toy batch mixes 3- and 4-part assemblies
+    with torch.no_grad():
+        torch.testing.assert_close(embed_by_size(fe.network, b), fe.network.embed_dense(b), atol=2e-5, rtol=1e-5)
+    grads = []
+    for embed in (embed_by_size, type(fe.network).embed_dense):  # the same gradients, too
+        fe.network.zero_grad()
+        embed(fe.network, b).square().sum().backward()
+        grads.append([p.grad.clone() for p in fe.network.parameters() if p.grad is not None])
+    assert len(grads[0]) == len(grads[1]) > 10
+    for g_sizes, g_one in zip(*grads, strict=True):
+        torch.testing.assert_close(g_sizes, g_one, atol=1e-3, rtol=1e-3)
+
+
+def test_inference_cache_reuses_assemblies_and_forgets_changed_weights(batch):
+    env, obs, _ = batch
+    fe = GraphFeaturesExtractor(env.observation_space, NETWORKS["compact"]).eval()
+    with torch.no_grad():
+        ref = fe.network.embed_dense(dense_batch_from_obs(obs, fe.config.features, fe.pe))
+        first = fe(obs)
+        assert fe.cache.misses == len(toy_assemblies()) and fe.cache.hits == 0
+        again = fe(obs)
+        assert fe.cache.hits == len(toy_assemblies())  # no surface block ran the second time
+        torch.testing.assert_close(again, first, atol=0.0, rtol=0.0)
+        hp, _ = fe.split(first)
+        torch.testing.assert_close(hp[:, : ref.shape[1]], ref, atol=2e-5, rtol=1e-5)
+        fe.network.surface_convs[0].lin_l.weight.mul_(0.5)  # a weight changes in place (an optimizer step)
+        changed = fe(obs)
+        assert fe.cache.misses == 2 * len(toy_assemblies())
+        new_ref = fe.network.embed_dense(dense_batch_from_obs(obs, fe.config.features, fe.pe))
+        torch.testing.assert_close(fe.split(changed)[0][:, : new_ref.shape[1]], new_ref, atol=2e-5, rtol=1e-5)
+    fe.train()
+    with torch.no_grad():
+        fe(obs)  # training mode (dropout): the cache is not used
+    assert fe.cache.misses == 2 * len(toy_assemblies())
