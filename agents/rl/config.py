@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 
 from asp_gym.checks import check_bool, check_choice, check_float, check_int
 
-__all__ = ["RLConfig", "ALGOS", "EXTRACTORS", "VEC_ENVS", "RL_NETWORKS", "MAX_STEPS", "MAX_ENVS"]
+__all__ = ["RLConfig", "ALGOS", "EXTRACTORS", "VEC_ENVS", "RL_NETWORKS", "MAX_STEPS", "MAX_ENVS", "GRAPH_PPO_BATCH",
+           "GRAPH_PPO_EPOCHS", "BATCH", "EPOCHS"]
 
 ALGOS = ("maskable_ppo", "ppo", "dqn")
 """RL algorithms: sb3-contrib ``MaskablePPO`` (uses the env's action mask), SB3 ``PPO`` and ``DQN`` (no
@@ -27,6 +28,15 @@ MAX_STEPS = 10_000_000
 """Upper bound of the step counts of :class:`RLConfig` (``n_steps``, ``batch_size``, ``n_epochs``,
 ``buffer_size``): beyond what a run of this code trains (200k steps by default); the memory of the
 buffers these allocate is checked exactly before training (:func:`agents.size_guard.check_rl_buffers`)."""
+GRAPH_PPO_BATCH = 512
+"""Default PPO / MaskablePPO minibatch with the graph extractor: large enough that the extractor runs the
+network once per assembly size (:func:`agents.rl.extractor.embed_by_size`)."""
+GRAPH_PPO_EPOCHS = 5
+"""Default PPO epochs per rollout with the graph extractor."""
+BATCH = 128
+"""Default DQN batch, and PPO minibatch with the MLP extractor."""
+EPOCHS = 10
+"""Default PPO epochs per rollout with the MLP extractor."""
 MAX_ENVS = 4096
 """Upper bound of :attr:`RLConfig.n_envs` (each env holds its own simulator)."""
 
@@ -35,11 +45,15 @@ MAX_ENVS = 4096
 class RLConfig:
     """Options of :func:`agents.train_rl` (defaults: the best configuration measured with MaskablePPO and the
     graph extractor -- 10 epochs of 128-state minibatches at learning rate 1e-3 learned more per env step
-    than 4 epochs of 256 at 3e-4 -- and SB3's own defaults where nothing was varied).
+    than 4 epochs of 256 at 3e-4; 5 epochs of 512-state minibatches learn as much per env step as those
+    10 of 128 over the first 100k steps, at 2.8x the env steps per second (issue 23) -- and SB3's own
+    defaults where nothing was varied).
 
     :param total_timesteps: training budget [env steps, summed over the vector envs].
     :param n_envs: parallel envs (None: 16 with ``vec_env="dummy"``, one per available CPU with
-        ``"subproc"``).
+        ``"subproc"``; measured with the inference cache of :mod:`agents.rl.shared_cache`: 16 envs
+        infer a 1024-state rollout in 2.5 s, 64 envs in 3.7 s, one core at load 13, since a wider
+        batch pads more assemblies to the largest one's size).
     :param vec_env: ``"dummy"`` (every env in this process; the env steps in ~20 us, so batching the
         network over many envs pays more than processes) or ``"subproc"`` (``SubprocVecEnv``, spawn).
     :param seed: seeds the networks, the algorithm and the envs (env i starts from ``seed + i``).
@@ -49,8 +63,10 @@ class RLConfig:
     :param learning_rate: Adam learning rate.
     :param gamma: discount (episodes last at most ``max_parts`` steps and reward only the end).
     :param n_steps: PPO: steps per env per rollout.
-    :param batch_size: PPO minibatch / DQN batch size (>= 2: SB3's PPO needs 2).
-    :param n_epochs: PPO epochs per rollout.
+    :param batch_size: PPO minibatch / DQN batch size (>= 2: SB3's PPO needs 2; None:
+        :data:`GRAPH_PPO_BATCH` for PPO and MaskablePPO with the graph extractor, :data:`BATCH` otherwise).
+    :param n_epochs: PPO epochs per rollout (None: :data:`GRAPH_PPO_EPOCHS` with the graph extractor,
+        :data:`EPOCHS` with the MLP).
     :param gae_lambda: PPO GAE lambda.
     :param clip_range: PPO clip range.
     :param ent_coef: PPO entropy bonus.
@@ -81,8 +97,8 @@ class RLConfig:
     learning_rate: float = 1e-3
     gamma: float = 1.0
     n_steps: int = 64
-    batch_size: int = 128
-    n_epochs: int = 10
+    batch_size: int | None = None
+    n_epochs: int | None = None
     gae_lambda: float = 0.95
     clip_range: float = 0.2
     ent_coef: float = 0.01
@@ -109,7 +125,8 @@ class RLConfig:
         check_int(f"{where}.seed", self.seed, lo=0)
         for name, hi in (("n_steps", MAX_STEPS), ("batch_size", MAX_STEPS), ("n_epochs", MAX_STEPS),
                          ("buffer_size", MAX_STEPS), ("train_freq", None), ("target_update_interval", None)):
-            check_int(f"{where}.{name}", getattr(self, name), lo=2 if name == "batch_size" else 1, hi=hi)
+            check_int(f"{where}.{name}", getattr(self, name), lo=2 if name == "batch_size" else 1, hi=hi,
+                      optional=name in ("batch_size", "n_epochs"))
         check_float(f"{where}.learning_rate", self.learning_rate, lo=0.0, lo_open=True)
         for name in ("gamma", "gae_lambda", "exploration_fraction", "exploration_final_eps"):
             check_float(f"{where}.{name}", getattr(self, name), lo=0.0, hi=1.0)
@@ -124,6 +141,13 @@ class RLConfig:
         if self.tensorboard_log is not None and not isinstance(self.tensorboard_log, str):
             raise ValueError(f"{where}.tensorboard_log={self.tensorboard_log!r}: must be a directory path (a "
                              "string) or None")
+
+    def resolved(self, algo: str) -> RLConfig:
+        """This config with ``batch_size`` and ``n_epochs`` set for ``algo`` where they are None."""
+        graph_ppo = self.extractor == "graph" and algo != "dqn"
+        batch = self.batch_size or (GRAPH_PPO_BATCH if graph_ppo else BATCH)
+        epochs = self.n_epochs or (GRAPH_PPO_EPOCHS if self.extractor == "graph" else EPOCHS)
+        return replace(self, batch_size=batch, n_epochs=epochs)
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -68,6 +68,7 @@ def build_model(algo: str, vec_env, config: RLConfig, network: NetworkConfig | N
         no TensorBoard).
     """
     cls = algorithm_class(algo)
+    config = config.resolved(algo)
     policy, policy_kwargs = policy_spec(algo, config.extractor, network, padding_value)
     common: dict[str, Any] = dict(learning_rate=config.learning_rate, gamma=config.gamma, seed=config.seed,
                                   verbose=0, device="cpu", policy_kwargs=policy_kwargs,

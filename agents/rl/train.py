@@ -113,7 +113,7 @@ def train_rl(
     if out is not None:
         out = _checked_out(out, assemblies, eval_assemblies, init_from)  # before any expensive work
     cfg = _with_shortcuts(config or RLConfig(), total_timesteps=total_timesteps, n_envs=n_envs, seed=seed,
-                          extractor=extractor)
+                          extractor=extractor).resolved(algo)
     bc = load_init_policy(init_from) if init_from is not None else None
     network = _network(cfg, bc)
     train_kw = training_env_kwargs(env_kwargs, assemblies, cfg, network)

@@ -116,3 +116,17 @@ def test_rl_checkpoint_with_a_huge_network_is_refused(rl_file, tmp_path):
                                                                               relation_layers=64))
     with pytest.raises(CheckpointError, match=r"n.pt: .*NetworkConfig\(hidden_channels=16384.*above the size guard"):
         RLPolicy.load(path)
+
+
+def test_unset_batch_and_epochs_follow_the_algorithm_and_extractor():
+    from agents.rl.config import BATCH, EPOCHS, GRAPH_PPO_BATCH, GRAPH_PPO_EPOCHS
+
+    cfg = RLConfig()
+    assert cfg.batch_size is None and cfg.n_epochs is None
+    for algo in ("maskable_ppo", "ppo"):
+        r = cfg.resolved(algo)
+        assert (r.batch_size, r.n_epochs) == (GRAPH_PPO_BATCH, GRAPH_PPO_EPOCHS) == (512, 5)
+        r = RLConfig(extractor="mlp").resolved(algo)
+        assert (r.batch_size, r.n_epochs) == (BATCH, EPOCHS) == (128, 10)
+    assert cfg.resolved("dqn").batch_size == BATCH
+    assert RLConfig(batch_size=64, n_epochs=3).resolved("ppo") == RLConfig(batch_size=64, n_epochs=3)  # set: kept
