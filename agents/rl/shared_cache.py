@@ -25,10 +25,11 @@ STATIC_KEYS = ("part_mask", "surface_mask", "surface_features", "surface_part", 
 class SharedSurfaceCache:
     """State-independent surface embeddings ``(m, C)`` per assembly, keyed by the assembly's observation.
 
-    :param max_items: assemblies kept at most (the cache empties when full).
+    :param max_items: assemblies kept at most (the cache empties when full; an entry holds the
+        assembly's ~4,200 observation values for the exact check and its (m, C) embeddings, ~20 kB).
     """
 
-    def __init__(self, max_items: int = 4096) -> None:
+    def __init__(self, max_items: int = 1024) -> None:
         self.max_items = int(max_items)
         self._items: dict[float, tuple[Tensor, Tensor]] = {}
         self._version: tuple[int, ...] | None = None
