@@ -45,9 +45,10 @@ MAX_ENVS = 4096
 class RLConfig:
     """Options of :func:`agents.train_rl` (defaults: the best configuration measured with MaskablePPO and the
     graph extractor -- 10 epochs of 128-state minibatches at learning rate 1e-3 learned more per env step
-    than 4 epochs of 256 at 3e-4; 5 epochs of 512-state minibatches learn as much per env step as those
-    10 of 128 over the first 100k steps, at 2.8x the env steps per second (issue 23) -- and SB3's own
-    defaults where nothing was varied).
+    than 4 epochs of 256 at 3e-4; 5 epochs of 512-state minibatches (the default since issue 23) learn
+    less over the first 20k env steps -- held-out success 0.685 / 0.76 at 10k / 20k against 0.785 /
+    0.845 -- and as much from 30k on (0.81 both; 0.905 at 100k), at 2.7-2.9x the env steps per second
+    (``benchmarks/results/profile_rl*``) -- and SB3's own defaults where nothing was varied).
 
     :param total_timesteps: training budget [env steps, summed over the vector envs].
     :param n_envs: parallel envs (None: 16 with ``vec_env="dummy"``, one per available CPU with
