@@ -47,7 +47,8 @@ class RLConfig:
     graph extractor -- 10 epochs of 128-state minibatches at learning rate 1e-3 learned more per env step
     than 4 epochs of 256 at 3e-4; 5 epochs of 512-state minibatches (the default since issue 23) learn
     less over the first 20k env steps -- held-out success 0.685 / 0.76 at 10k / 20k against 0.785 /
-    0.845 -- and as much from 30k on (0.81 both; 0.905 at 100k), at 2.7-2.9x the env steps per second
+    0.845 -- and as much from 30k on (0.81 both at 30k; 0.86 / 0.87 / 0.875 against 0.85 / 0.855 / 0.84
+    at 40k / 50k / 60k; 0.905 at 100k), at 2.7-2.9x the env steps per second
     (``benchmarks/results/profile_rl*``) -- and SB3's own defaults where nothing was varied).
 
     :param total_timesteps: training budget [env steps, summed over the vector envs].
