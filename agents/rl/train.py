@@ -26,6 +26,7 @@ from agents.rl.evaluation import evaluate_rl
 from agents.rl.policy import ENV_OPTIONS, RLPolicy
 from agents.runtime import torch_threads
 from agents.size_guard import check_rl_buffers
+from asp_gym.overrides import with_changes
 
 __all__ = ["train_rl", "load_init_policy", "evaluate_rl", "make_vec_env"]
 
@@ -68,15 +69,12 @@ def train_rl(
     *,
     eval_assemblies: Sequence | None = None,
     env_kwargs: dict[str, Any] | None = None,
-    total_timesteps: int | None = None,
-    n_envs: int | None = None,
-    seed: int | None = None,
-    extractor: str | None = None,
     init_from=None,
     feasibility_filter: Callable | None = None,
     config: RLConfig | None = None,
     callback=None,
     out=None,
+    **changes: Any,
 ) -> RLPolicy:
     """Train an RL baseline on ``AssemblySeq-v0`` and return it as a policy.
 
@@ -89,10 +87,6 @@ def train_rl(
         greedy episode each, at most ``config.eval_episodes`` of them); None: no evaluation.
     :param env_kwargs: further ``AssemblySeq-v0`` arguments (robot, rewards, sizes); the observation
         options the encoder needs are added.
-    :param total_timesteps: shortcut for ``config.total_timesteps``.
-    :param n_envs: shortcut for ``config.n_envs``.
-    :param seed: shortcut for ``config.seed``.
-    :param extractor: shortcut for ``config.extractor`` (``"graph"`` or ``"mlp"``).
     :param init_from: a :class:`~agents.BCPolicy` or BC checkpoint path: the graph extractor takes its
         network (architecture and weights) and the per-part action head its head (PPO / MaskablePPO).
     :param feasibility_filter: a scorer ``Assembly -> float`` (with ``.threshold``; e.g.
@@ -102,6 +96,8 @@ def train_rl(
     :param callback: an extra SB3 callback.
     :param out: optional policy file: checked before any work, written when training ends
         (:meth:`RLPolicy.save`).
+    :param changes: fields of ``config`` to replace (:func:`asp_gym.with_changes`), e.g.
+        ``total_timesteps=200_000, extractor="mlp", seed=1``.
     :return: the trained :class:`~agents.rl.RLPolicy`; ``train_info["curve"]`` holds the held-out learning
         curve (env steps, training wall time, success / dead-end / invalid rates, and the training episodes
         and successes so far).
@@ -110,10 +106,9 @@ def train_rl(
     """
     if algo not in ALGOS:
         raise ValueError(f"train_rl: algo={algo!r} is not one of {ALGOS}")
+    cfg = with_changes(config or RLConfig(), changes, where="train_rl").resolved(algo)
     if out is not None:
         out = _checked_out(out, assemblies, eval_assemblies, init_from)  # before any expensive work
-    cfg = _with_shortcuts(config or RLConfig(), total_timesteps=total_timesteps, n_envs=n_envs, seed=seed,
-                          extractor=extractor).resolved(algo)
     bc = load_init_policy(init_from) if init_from is not None else None
     network = _network(cfg, bc)
     train_kw = training_env_kwargs(env_kwargs, assemblies, cfg, network)
@@ -158,12 +153,6 @@ def _checked_out(out, assemblies, eval_assemblies, init_from):
     if isinstance(init_from, (str, os.PathLike)):
         sources.append(init_from)  # the BC checkpoint it starts from is never overwritten
     return check_output_file(out, "RL policy file", inputs=sources)
-
-
-def _with_shortcuts(cfg: RLConfig, **shortcuts) -> RLConfig:
-    """``cfg`` with the shortcut arguments of :func:`train_rl` that are not None."""
-    changes = {k: v for k, v in shortcuts.items() if v is not None}
-    return replace(cfg, **changes) if changes else cfg
 
 
 def _learn(algo: str, cfg: RLConfig, network, bc, train_kw: dict[str, Any], wrapper, probe, eval_items,

@@ -105,6 +105,10 @@ def test_argument_errors(records, tmp_path):
         train_rl("a2c", records)
     with pytest.raises(ValueError, match="total_timesteps=0"):
         RLConfig(total_timesteps=0)
+    with pytest.raises(ValueError, match=r"^train_rl: unknown option 'n_env' \(did you mean 'n_envs'\?\)"):
+        train_rl("ppo", records, config=TINY, n_env=2)  # refused before any env is made
+    with pytest.raises(ValueError, match="total_timesteps=0"):
+        train_rl("ppo", records, config=TINY, total_timesteps=0)  # a change is checked like the config
     with pytest.raises(ValueError, match="give the training assemblies once"):
         train_rl("ppo", records, env_kwargs={"assemblies": records}, config=TINY)
     with pytest.raises(FileNotFoundError, match="no such RL policy file"):
