@@ -15,6 +15,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TextIO
 
+from asp_gym.checks import check_int
+
 __all__ = ["DemoConfig", "run_demo", "report_table"]
 
 
@@ -28,6 +30,9 @@ class DemoConfig:
     :param test_fraction: share of assemblies held out for evaluation.
     :param seed: seed of generation, split and training.
     :param workers: dataset worker processes.
+    :param threads: torch intra-op threads for the whole run (training, planning, episodes), restored
+        afterwards (None: leave torch's setting). One thread is the fastest measured on 2 cores, idle or
+        shared (benchmarks/results/profile_training.md).
     :param gif: write an animated GIF of the top plan of the largest held-out assembly.
     :param progress: show a progress bar on stderr through every long phase.
     """
@@ -38,6 +43,7 @@ class DemoConfig:
     test_fraction: float = 0.1
     seed: int = 0
     workers: int = 1
+    threads: int | None = 1
     gif: bool = True
     progress: bool = True
 
@@ -48,6 +54,7 @@ class DemoConfig:
             raise ValueError("DemoConfig: epochs and workers must be >= 1")
         if not 0.0 < self.test_fraction < 1.0:
             raise ValueError(f"DemoConfig: test_fraction={self.test_fraction} must be in (0, 1)")
+        check_int("DemoConfig.threads", self.threads, lo=1, optional=True)
 
 
 def report_table(rep) -> str:
@@ -77,7 +84,7 @@ def run_demo(config: DemoConfig | None = None, *, train=None, validity=True, str
 
     :param config: the budget (:class:`DemoConfig`).
     :param train: optional :class:`~agents.train.TrainConfig` (tests pass a tiny budget; its ``epochs``,
-        ``seed`` and ``progress`` are replaced by the config's).
+        ``seed``, ``progress`` and ``num_threads`` are replaced by the config's).
     :param validity: passed to :func:`agents.train_bc` (tests pass a small ``ValidityModelConfig``).
     :param stream: where the report lines go.
     :raises RenderingUnavailableError: when ``config.gif`` and MuJoCo has no offscreen OpenGL backend.
@@ -91,6 +98,13 @@ def run_demo(config: DemoConfig | None = None, *, train=None, validity=True, str
 
         require_offscreen_gl()  # before generating and training, not after
     out.mkdir(parents=True, exist_ok=True)
+    from agents.runtime import torch_threads
+
+    with torch_threads(cfg.threads):
+        return _run(cfg, out, train, validity, stream)
+
+
+def _run(cfg: DemoConfig, out: Path, train, validity, stream: TextIO) -> dict:
     t0 = time.perf_counter()
     data_dir, data, t_gen = _dataset(cfg, out, stream)
     train_set, test = data.split((1 - cfg.test_fraction, cfg.test_fraction), seed=cfg.seed)
@@ -125,9 +139,10 @@ def _train(cfg: DemoConfig, records, train, validity, out: Path, stream: TextIO)
     """Train the default planner and save it; returns (the policy, the checkpoint, seconds)."""
     from agents.train import TrainConfig, train_bc
 
-    tc = TrainConfig(epochs=cfg.epochs, seed=cfg.seed, patience=None, progress=cfg.progress)
+    tc = TrainConfig(epochs=cfg.epochs, seed=cfg.seed, patience=None, progress=cfg.progress, num_threads=cfg.threads)
     if train is not None:
-        tc = type(train)(**{**asdict(train), "epochs": cfg.epochs, "seed": cfg.seed, "progress": cfg.progress})
+        tc = type(train)(**{**asdict(train), "epochs": cfg.epochs, "seed": cfg.seed, "progress": cfg.progress,
+                            "num_threads": cfg.threads})
     t1 = time.perf_counter()
     pol = train_bc(records, train=tc, validity=validity)
     t_train = time.perf_counter() - t1

@@ -31,7 +31,8 @@ from agents.search import SearchConfig
 from agents.train_config import TrainConfig
 from agents.validity_model import ValidityModelConfig, fit_validity_model
 
-__all__ = ["TrainConfig", "train_bc", "train_network", "bc_loss", "split_assemblies", "evaluate_loss"]
+__all__ = ["TrainConfig", "train_bc", "train_network", "bc_loss", "split_assemblies", "evaluate_loss",
+           "make_optimizer"]
 
 
 def bc_loss(logits: torch.Tensor, batch: DenseBatch, reg_weight: float = 0.3) -> tuple[torch.Tensor, dict]:
@@ -47,7 +48,7 @@ def bc_loss(logits: torch.Tensor, batch: DenseBatch, reg_weight: float = 0.3) ->
     return loss, {"bce": float(bce.detach()), "reg": float(reg.detach())}
 
 
-@torch.no_grad()
+@torch.inference_mode()
 def evaluate_loss(model: GraphAssemblyNetwork, data: StateDataset, batch_size: int = 512,
                   reg_weight: float = 0.3, seed: int = 0) -> float:
     """Mean loss (per part node) of ``model`` over ``data`` in eval mode."""
@@ -64,6 +65,11 @@ def evaluate_loss(model: GraphAssemblyNetwork, data: StateDataset, batch_size: i
     finally:
         model.train(was)
     return total / max(count, 1)
+
+
+def make_optimizer(model: torch.nn.Module, train: TrainConfig) -> torch.optim.Optimizer:
+    """The optimiser of behaviour cloning: Adam with ``train.lr``."""
+    return torch.optim.Adam(model.parameters(), lr=train.lr)
 
 
 def split_assemblies(data: StateDataset, val_fraction: float, seed: int) -> tuple[StateDataset, StateDataset | None]:
@@ -117,7 +123,7 @@ def _train(samples: StateDataset, model_config: NetworkConfig, tc: TrainConfig,
     if len(train_s) == 0:
         raise ValueError("train_bc: no training samples (is the dataset empty or all infeasible?)")
     model = GraphAssemblyNetwork(model_config)
-    opt = torch.optim.Adam(model.parameters(), lr=tc.lr)
+    opt = make_optimizer(model, tc)
     history: list[dict[str, float]] = []
     best_val, best_state, best_epoch, bad = math.inf, None, -1, 0
     t0 = time.perf_counter()
