@@ -40,6 +40,7 @@ class Args:
     :param num_assemblies: feasible assemblies trained on (a seeded size-stratified subset).
     :param variant: the network (``relational``: the default planner's).
     :param steps: training steps timed per thread setting and repeat.
+    :param validation_assemblies: assemblies of the timed validation pass (train_bc holds out 10%).
     :param threads: torch intra-op thread counts compared.
     :param repeats: alternations over the thread counts.
     :param validity_steps: optimiser steps of the timed validity-model fit per thread setting.
@@ -53,7 +54,8 @@ class Args:
     generate: int = 1400
     num_assemblies: int = 1200
     variant: str = "relational"
-    steps: int = 30
+    steps: int = 10
+    validation_assemblies: int = 120
     threads: tuple[int, ...] = (1, 2)
     repeats: int = 2
     validity_steps: int = 300
@@ -64,6 +66,7 @@ class Args:
     def __post_init__(self) -> None:
         if self.quick:
             self.generate, self.num_assemblies, self.steps, self.repeats, self.validity_steps = 40, 30, 3, 1, 5
+            self.validation_assemblies = 5
 
 
 PHASES = ("collate", "forward", "backward", "optimizer")
@@ -88,10 +91,11 @@ class _Clock:
         self._t = (w, c)
 
 
-def profile_bc(samples, network, train, steps: int) -> dict:
+def profile_bc(samples, network, train, steps: int, validation=None) -> dict:
     """Time ``steps`` training steps of a fresh ``network`` on ``samples`` (a
     :class:`~agents.samples.StateDataset`) with ``train``'s batch size, learning rate, loss weight, seed and
-    threads, phase by phase, then one validation pass over ``samples`` (:func:`agents.train.evaluate_loss`).
+    threads, phase by phase, then one validation pass (:func:`agents.train.evaluate_loss`) over
+    ``validation`` (default: ``samples``).
 
     :returns: ``{"wall": {phase: s}, "cpu": {phase: s}, "states": n, "steps": k, "states_per_s": ...,
         "cpu_states_per_s": ..., "threads": ...}``.
@@ -124,14 +128,15 @@ def profile_bc(samples, network, train, steps: int) -> dict:
                 if done >= steps:
                     break
         clock.start()
-        evaluate_loss(model, samples, reg_weight=train.reg_weight, seed=train.seed)
+        val = samples if validation is None else validation
+        evaluate_loss(model, val, reg_weight=train.reg_weight, seed=train.seed)
         clock.lap("validation")
         threads = torch.get_num_threads()
     step_wall = sum(clock.wall[p] for p in PHASES)
     step_cpu = sum(clock.cpu[p] for p in PHASES)
     return {"wall": clock.wall, "cpu": clock.cpu, "states": states, "steps": done, "threads": threads,
             "states_per_s": states / step_wall, "cpu_states_per_s": states / max(step_cpu, 1e-9),
-            "validation_states": len(samples)}
+            "validation_states": len(val)}
 
 
 def profile_validity(records, steps: int, threads: int, seed: int) -> dict:
@@ -175,12 +180,13 @@ def run(args: Args) -> dict:
     t0, c0 = time.perf_counter(), time.process_time()
     samples = build_samples(records, seed=args.seed)
     loading = {"wall": time.perf_counter() - t0, "cpu": time.process_time() - c0}
+    val = samples.subset(range(min(args.validation_assemblies, samples.num_assemblies)))
     bc: dict[str, list] = {str(t): [] for t in args.threads}
     validity: dict[str, list] = {str(t): [] for t in args.threads}
     for _ in range(args.repeats):
         for t in args.threads:
             tc = TrainConfig(seed=args.seed, num_threads=t, progress=False)
-            bc[str(t)].append(profile_bc(samples, network, tc, args.steps))
+            bc[str(t)].append(profile_bc(samples, network, tc, args.steps, val))
             validity[str(t)].append(profile_validity(records, args.validity_steps, t, args.seed))
     return {"num_assemblies": len(records), "num_states": len(samples), "variant": args.variant,
             "data_loading": loading, "bc": bc, "validity": validity,

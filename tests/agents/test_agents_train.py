@@ -102,6 +102,38 @@ def test_training_restores_the_thread_count(toy_records):
     assert after == before
 
 
+def test_training_runs_on_one_torch_thread_by_default(toy_records, monkeypatch):
+    # issue 23: with torch's default (a thread per core) training ran 10x slower on a shared 2-core machine and
+    # no faster on an idle one; TrainConfig.num_threads=1 by default, None leaves the caller's setting
+    seen, fit_threads = [], []
+    real_loss, real_fit = agents.train.bc_loss, agents.train.fit_validity_model
+
+    def spy_loss(*args, **kw):
+        seen.append(torch.get_num_threads())
+        return real_loss(*args, **kw)
+
+    def spy_fit(records, config, **kw):
+        fit_threads.append(kw["num_threads"])
+        return real_fit(records, config, **kw)
+
+    monkeypatch.setattr(agents.train, "bc_loss", spy_loss)
+    monkeypatch.setattr(agents.train, "fit_validity_model", spy_fit)
+    net = network_config("thesis", hidden_channels=8)
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        agents.train_bc(toy_records, network=net, train=QUIET, validity=TINY_VALIDITY)
+        ones = sorted(set(seen))
+        seen.clear()
+        agents.train_bc(toy_records, network=net, train=dataclasses.replace(QUIET, num_threads=None),
+                        validity=TINY_VALIDITY)
+        after = torch.get_num_threads()
+    finally:
+        torch.set_num_threads(before)
+    assert TrainConfig().num_threads == 1 and ones == [1] and fit_threads == [1, None]
+    assert sorted(set(seen)) == [2] and after == 2
+
+
 def test_train_bc_defaults_are_the_measured_best(toy_records, monkeypatch):
     """``train_bc(records)`` with no options: the relational network, TrainConfig() and a validity model
     with ValidityModelConfig() defaults, planning with head "validity" at 0.5. The spies record what
