@@ -26,9 +26,9 @@ class TrainConfig:
     :param binary: include infeasible assemblies (initial state, all-zero target; thesis Sec. 5.4.4 (a)).
     :param max_states_per_assembly: optional cap of samples per assembly (subsampled, seeded).
     :param num_threads: torch intra-op threads during training and the validity model's fit (None: leave
-        torch's setting). Default 1: these small dense operations gain nothing from a second thread on an
-        idle 2-core machine, and on a shared one extra threads wait on busy cores (measured 10x slower
-        with 2 threads: benchmarks/results/profile_training.md).
+        torch's setting). Default 1: these small dense operations ran no faster on two threads on a nearly
+        idle 2-core machine, and on a shared one extra threads wait on busy cores (10x slower with two:
+        benchmarks/results/profile_training.md).
     :param progress: show a tqdm progress bar on stderr (of the training states, epoch after epoch; and of
         the learned validity model's fit); False keeps training silent.
     """
