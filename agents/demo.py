@@ -31,8 +31,8 @@ class DemoConfig:
     :param seed: seed of generation, split and training.
     :param workers: dataset worker processes.
     :param threads: torch intra-op threads for the whole run (training, planning, episodes), restored
-        afterwards (None: leave torch's setting). One thread was the fastest measured on 2 cores, nearly
-        idle or shared (benchmarks/results/profile_training.md).
+        afterwards (None: leave torch's setting). One thread: 5-10x faster on a shared 2-core machine,
+        about 1.3x slower on an idle one (benchmarks/results/profile_training.md).
     :param gif: write an animated GIF of the top plan of the largest held-out assembly.
     :param progress: show a progress bar on stderr through every long phase.
     """

@@ -26,9 +26,9 @@ class TrainConfig:
     :param binary: include infeasible assemblies (initial state, all-zero target; thesis Sec. 5.4.4 (a)).
     :param max_states_per_assembly: optional cap of samples per assembly (subsampled, seeded).
     :param num_threads: torch intra-op threads during training and the validity model's fit (None: leave
-        torch's setting). Default 1: these small dense operations ran no faster on two threads on a nearly
-        idle 2-core machine, and on a shared one extra threads wait on busy cores (10x slower with two:
-        benchmarks/results/profile_training.md).
+        torch's setting). Default 1: on a shared 2-core machine a second thread waits on busy cores (10x
+        slower with two: benchmarks/results/profile_training.md); on an idle one two threads train about
+        1.35x faster (pass ``num_threads=2``). One thread also makes training reproducible run to run.
     :param progress: show a tqdm progress bar on stderr (of the training states, epoch after epoch; and of
         the learned validity model's fit); False keeps training silent.
     """

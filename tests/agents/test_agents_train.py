@@ -103,8 +103,8 @@ def test_training_restores_the_thread_count(toy_records):
 
 
 def test_training_runs_on_one_torch_thread_by_default(toy_records, monkeypatch):
-    # issue 23: with torch's default (a thread per core) training ran 10x slower on a shared 2-core machine and
-    # no faster on an idle one; TrainConfig.num_threads=1 by default, None leaves the caller's setting
+    # issue 23: with torch's default (a thread per core) training ran 10x slower on a shared 2-core machine;
+    # TrainConfig.num_threads=1 by default, None leaves the caller's setting
     seen, fit_threads = [], []
     real_loss, real_fit = agents.train.bc_loss, agents.train.fit_validity_model
 
