@@ -28,7 +28,13 @@ from dataclasses import dataclass, field
 from functools import wraps
 from typing import Any
 
-from benchmarks import _common as C
+try:
+    from benchmarks import _common as C
+except ModuleNotFoundError as missing:  # run as a file: the benchmarks package is not on the path
+    if missing.name != "benchmarks":
+        raise
+    raise SystemExit("benchmarks/profile_rl.py: run it from the repository root as "
+                     "`python -m benchmarks.profile_rl`") from None
 
 ARMS = ("maskable_ppo_graph", "ppo_graph", "dqn_graph", "maskable_ppo_mlp")
 

@@ -27,7 +27,13 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks import _common as C
+try:
+    from benchmarks import _common as C
+except ModuleNotFoundError as missing:  # run as a file: the benchmarks package is not on the path
+    if missing.name != "benchmarks":
+        raise
+    raise SystemExit("benchmarks/profile_training.py: run it from the repository root as "
+                     "`python -m benchmarks.profile_training`") from None
 
 
 @dataclass
