@@ -186,12 +186,17 @@ def _glance_feasibility(out: list[str]) -> None:
         rows.append([f"`{s}`", *aucs, tcol, _src("feasibility")])
     out.append(md_table(["scorer", *[f"A{n}" for n in sizes], "thesis " + " / ".join(f"A{n}" for n in sizes),
                          "source"], rows))
+    def auc_range(net: str) -> str:  # the latent scorers' ROC AUCs of one network, from the figures above
+        v = [per[n][sc]["by_test_size"][n]["roc_auc"] for sc in fe["scorers"] if f"[latent, {net}]" in sc
+             for n in sizes if per[n].get(sc)]
+        return f"ROC AUC {min(v):.2f}-{max(v):.2f}" if v else "not run"
+
     out += ["", "Why the validity rows are easy: the learned validity model predicts the simulator's own facts "
             "(per-grasp reachability, per-pair collisions; state-independent by construction) from feasible "
             "assemblies, and the score is the best order those predictions allow, so infeasibility follows from "
-            "them. The thesis network's pooled latent separates nothing here (about chance): like its sequence "
-            "prediction above, it does not fit this environment, and the relational network's latent carries only "
-            "part of the signal."]
+            f"them. The thesis network's pooled latent separates nothing here ({auc_range('thesis')}; chance is "
+            "0.5): like its sequence prediction above, it does not fit this environment, and the relational "
+            f"network's latent carries only part of the signal ({auc_range('relational')})."]
     if any("not run" in line for line in out):
         out[-1] += " `not run`: left out of this result for time."
     bk = fe.get("by_kind") or {}
@@ -237,11 +242,13 @@ def _glance_bc_vs_rl(out: list[str]) -> None:
     budgets = res.get("args", {})
     short, long_ = budgets.get("search_budget_ms"), budgets.get("search_budget_long_ms")
     out += [f"**Imitation versus RL on one env** ({res['test_assemblies']} held-out feasible assemblies of 3-7 parts; "
-            "greedy = the most probable action, MaskablePPO and BC among the valid ones; with search = the agent's "
-            "probabilities ordering a depth-first search over the env's validity table, the same time per episode "
-            "for every agent):", "",
-            md_table(["agent", "env steps", "training time", "greedy success", "dead end", f"with search, {short:g} ms",
-                      f"with search, {long_:g} ms", "source"],
+            "greedy = the most probable action, MaskablePPO and BC among the valid ones, an invalid action ends the "
+            "episode; oracle search = the agent's probabilities ordering a depth-first search pruned by the env's own "
+            "validity table (privileged: the simulator is the model), with a time budget per episode that the "
+            "measured mean plan time next to it may exceed; masked-random is the control without search):", "",
+            md_table(["agent", "env steps", "training time", "greedy success", "dead end", "invalid action",
+                      f"oracle search, {short:g} ms budget", "its mean plan time",
+                      f"oracle search, {long_:g} ms budget", "source"],
                      [_agent_row(label, jobs[k], "bc_vs_rl") for k, label in rows] + (
                          [_agent_row(f"{labels['maskable_ppo_graph']}, longer run", long_run, "bc_vs_rl_long")]
                          if long_run else []))]
@@ -262,8 +269,9 @@ def _agent_row(label: str, v: dict, source: str) -> list[str]:
     g = v["greedy"]
     return [label, f"{v['timesteps']:,}" if "timesteps" in v else "-",
             f"{v['train_seconds']:.0f} s" if "train_seconds" in v else "-", _f(g["success_rate"], 3, pct=True),
-            _f(g["dead_end_rate"], 3, pct=True),
+            _f(g["dead_end_rate"], 3, pct=True), _f(g["invalid_rate"], 3, pct=True),
             _f(v["search"]["success_rate"], 3, pct=True) if "search" in v else "-",
+            f"{v['search']['plan_ms_mean']:.0f} ms" if "plan_ms_mean" in v.get("search", {}) else "-",
             _f(v["search_long"]["success_rate"], 3, pct=True) if "search_long" in v else "-", _src(source)]
 
 

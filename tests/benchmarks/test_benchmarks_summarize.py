@@ -40,3 +40,19 @@ def test_each_section_names_the_script_that_wrote_its_result():
     for script, name in pairs:
         module = json.loads((ROOT / "benchmarks" / "results" / f"{name}.json").read_text())["command"].split()[2]
         assert script == module.removeprefix("benchmarks.").replace(".", "/") + ".py", name
+
+
+def test_readme_prose_states_the_figures_it_stands_next_to():
+    """The feasibility prose quotes the latent scorers' AUC range from feasibility.json, and the RL table shows
+    the invalid-action endings and the measured plan time next to the oracle search's budget."""
+    res = json.loads((ROOT / "benchmarks" / "results" / "feasibility.json").read_text())
+    per = res["by_train_size"]
+    aucs = [per[n][s]["by_test_size"][n]["roc_auc"] for s in res["scorers"] if "[latent, thesis]" in s
+            for n in ("5", "6") if per[n].get(s)]
+    text = (ROOT / "README.md").read_text()
+    assert f"ROC AUC {min(aucs):.2f}-{max(aucs):.2f}; chance is 0.5" in text
+    assert "about chance" not in text
+    rl = json.loads((ROOT / "benchmarks" / "results" / "bc_vs_rl.json").read_text())["jobs"]
+    row = next(line for line in text.splitlines() if line.startswith("| PPO + graph |"))
+    assert f"{100 * rl['ppo_graph']['greedy']['invalid_rate']:.1f}%" in row
+    assert f"{rl['ppo_graph']['search']['plan_ms_mean']:.0f} ms" in row
