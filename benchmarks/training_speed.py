@@ -1,0 +1,174 @@
+"""Training speed where users wait (issue 23), before and after a change, in one run on one machine.
+
+For each code tree (this checkout, and ``--before``, a git revision checked out as a worktree under ``--out``)
+and each measurement, a fresh Python process imports that tree's packages (``PYTHONPATH``) and runs the same
+public calls with their defaults; the trees alternate, ``--repeats`` times, so both see the same load. It
+measures:
+
+* env steps/s of ``agents.train_rl(algo, train, total_timesteps=--rl-steps, extractor=...)`` for
+  MaskablePPO + graph, PPO + graph, DQN + graph and MaskablePPO + MLP (wall and process CPU seconds; the
+  learner's set-up and the first rollout included);
+* ``agents.train_bc(records)`` with its defaults on ``--bc-assemblies`` feasible assemblies: its wall
+  seconds (network and validity model) and the network's training samples per second.
+
+Prints and saves ``benchmarks/results/training_speed.{json,md}`` (``--quick``: ``training_speed_quick.*``).
+The 1-minute load average is recorded next to every measurement.
+
+Run::
+
+    .venv/bin/python -m benchmarks.training_speed --before 0ccf6d2
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+try:
+    from benchmarks import _common as C
+except ModuleNotFoundError as missing:  # run as a file: the benchmarks package is not on the path
+    if missing.name != "benchmarks":
+        raise
+    raise SystemExit("benchmarks/training_speed.py: run it from the repository root as "
+                     "`python -m benchmarks.training_speed`") from None
+
+ROOT = Path(__file__).resolve().parents[1]
+ARMS = (("maskable_ppo", "graph"), ("ppo", "graph"), ("dqn", "graph"), ("maskable_ppo", "mlp"))
+"""The RL arms of the issue: (algorithm, extractor)."""
+
+_RL = """
+import json, sys, time, experts, agents
+a = json.loads(sys.argv[1])
+train = list(experts.load_dataset(a["data"]).feasible_only())[: a["train"]]
+w, c = time.perf_counter(), time.process_time()
+pol = agents.train_rl(a["algo"], train, total_timesteps=a["steps"], extractor=a["extractor"], seed=0)
+print(json.dumps({"wall_s": time.perf_counter() - w, "cpu_s": time.process_time() - c, "steps": a["steps"]}))
+"""
+_BC = """
+import json, sys, time, experts, agents
+a = json.loads(sys.argv[1])
+train = list(experts.load_dataset(a["data"]).feasible_only())[: a["n"]]
+w = time.perf_counter()
+pol = agents.train_bc(train)
+i = pol.train_info
+print(json.dumps({"wall_s": time.perf_counter() - w, "train_s": i["train_seconds"],
+                  "samples": i["num_train_samples"], "epochs": len(i["history"])}))
+"""
+
+
+@dataclass
+class Args:
+    """What is measured.
+
+    :param before: git revision of the code to compare against (empty: this checkout only).
+    :param data: an expert dataset directory (empty: generate ``--generate`` assemblies under ``--out``).
+    :param out: job directory (the generated dataset and the ``--before`` worktree).
+    :param generate: assemblies generated when ``--data`` is empty (3-7 parts, the default mix).
+    :param rl_steps: env steps per RL arm.
+    :param rl_train: training assemblies of the RL episodes.
+    :param bc_assemblies: feasible assemblies ``train_bc`` trains on.
+    :param repeats: alternations over the trees.
+    :param results_dir: where the result files go (default benchmarks/results).
+    :param quick: tiny budgets (smoke test).
+    """
+
+    before: str = ""
+    data: str = ""
+    out: str = "runs/training_speed"
+    generate: int = 1500
+    rl_steps: int = 4096
+    rl_train: int = 1000
+    bc_assemblies: int = 1200
+    repeats: int = 1
+    results_dir: str = ""
+    quick: bool = False
+
+    def __post_init__(self) -> None:
+        if self.quick:
+            self.generate, self.rl_steps, self.rl_train, self.bc_assemblies = 30, 64, 10, 12
+
+
+def _trees(args: Args) -> dict[str, Path]:
+    """``{"after": this checkout, "before": a worktree of --before}`` (the worktree made once)."""
+    trees = {"after": ROOT}
+    if args.before:
+        path = Path(args.out).resolve() / f"tree-{args.before}"
+        if not path.is_dir():
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(path), args.before],
+                           check=True, capture_output=True, text=True)
+        trees = {"before": path, **trees}
+    return trees
+
+
+def _measure(tree: Path, code: str, payload: dict) -> dict:
+    """Run ``code`` in a fresh process on ``tree``'s packages; its last stdout line is the JSON result."""
+    env = {**os.environ, "PYTHONPATH": str(tree), "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    proc = subprocess.run([sys.executable, "-c", code, json.dumps(payload)], cwd=tree, env=env,
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise SystemExit(f"training_speed: a measurement on {tree} failed:\n{proc.stderr[-2000:]}")
+    return {**json.loads(proc.stdout.strip().splitlines()[-1]), "load_1min": os.getloadavg()[0]}
+
+
+def run(args: Args) -> dict:
+    data = args.data
+    if not data:
+        import experts
+
+        data = str(Path(args.out) / f"data_{args.generate}_s0")
+        experts.generate_dataset(data, args.generate, seed=0, workers=1, progress=False,
+                                 resume=(Path(data) / "manifest.json").exists())
+    data = str(Path(data).resolve())
+    trees = _trees(args)
+    rows: list[dict] = []
+    for rep in range(args.repeats):
+        for algo, extractor in ARMS:
+            for name, tree in trees.items():
+                r = _measure(tree, _RL, {"data": data, "train": args.rl_train, "algo": algo,
+                                         "extractor": extractor, "steps": args.rl_steps})
+                rows.append({"what": f"{algo} + {extractor}", "code": name, "repeat": rep, **r,
+                             "steps_per_s": r["steps"] / r["wall_s"], "steps_per_cpu_s": r["steps"] / r["cpu_s"]})
+                print(f"{rows[-1]['what']:>20} {name:>6}: {rows[-1]['steps_per_s']:.0f} env steps/s", flush=True)
+        for name, tree in trees.items():
+            r = _measure(tree, _BC, {"data": data, "n": args.bc_assemblies})
+            rows.append({"what": "train_bc defaults", "code": name, "repeat": rep, **r,
+                         "samples_per_s": r["samples"] * r["epochs"] / r["train_s"]})
+            print(f"{'train_bc':>20} {name:>6}: {r['wall_s']:.0f} s", flush=True)
+    return {"before": args.before or None, "trees": {k: os.path.relpath(v, ROOT) for k, v in trees.items()}, "rows": rows,
+            "cpus": len(os.sched_getaffinity(0))}
+
+
+def report(args: Args, res: dict):
+    def cell(what: str, code: str, key: str, fmt: str) -> str:
+        vals = [r[key] for r in res["rows"] if r["what"] == what and r["code"] == code]
+        return " / ".join(fmt.format(v) for v in vals) if vals else "-"
+
+    codes = list(res["trees"])
+    whats = [f"{a} + {e}" for a, e in ARMS]
+    rows = [[w, "env steps/s (wall; per CPU s)", *[f"{cell(w, c, 'steps_per_s', '{:,.0f}')} "
+                                                  f"({cell(w, c, 'steps_per_cpu_s', '{:,.0f}')})" for c in codes]]
+            for w in whats]
+    rows.append(["train_bc defaults", "seconds (samples/s)", *[f"{cell('train_bc defaults', c, 'wall_s', '{:.0f}')} "
+                                                              f"({cell('train_bc defaults', c, 'samples_per_s', '{:,.0f}')})"
+                                                              for c in codes]])
+    loads = [r["load_1min"] for r in res["rows"]]
+    head = (f"Code before: `{res['before']}`; after: this checkout. Each figure one fresh process with the "
+            f"tree's defaults, trees alternating ({args.repeats} repeat(s), values listed per repeat); "
+            f"{args.rl_steps:,} env steps per RL arm on {args.rl_train:,} training assemblies, train_bc on "
+            f"{args.bc_assemblies:,}; {res['cpus']} CPUs, 1-minute load average {min(loads):.1f}-{max(loads):.1f}.")
+    md = "\n".join(["## Training speed, before and after", "", head, "",
+                    C.md_table(["what", "figure", *codes], rows), ""])
+    print(md)
+    return md, None
+
+
+def main(argv=None) -> dict:
+    return C.run_benchmark("benchmarks.training_speed", Args, argv, __doc__.split("\n\n")[0], run, report)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,43 @@
+"""Smoke run of benchmarks/training_speed.py through its real entry point, with a tiny budget (this checkout
+only: the before/after comparison needs a second tree, which the committed result file shows)."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.mark.slow
+def test_training_speed_quick(tmp_path, tiny_dataset_dir):
+    env = dict(os.environ, PYTHONPATH=str(ROOT), MUJOCO_GL="egl")
+    proc = subprocess.run([sys.executable, "-m", "benchmarks.training_speed", "--quick", "--data",
+                           str(tiny_dataset_dir), "--results-dir", str(tmp_path)],
+                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    res = json.loads((tmp_path / "training_speed_quick.json").read_text())
+    assert res["before"] is None and list(res["trees"]) == ["after"]
+    whats = [r["what"] for r in res["rows"]]
+    assert whats == ["maskable_ppo + graph", "ppo + graph", "dqn + graph", "maskable_ppo + mlp", "train_bc defaults"]
+    for r in res["rows"][:4]:
+        assert r["steps"] == 64 and r["steps_per_s"] > 0 and r["cpu_s"] > 0
+    bc = res["rows"][4]
+    assert bc["samples"] > 0 and bc["epochs"] >= 1 and bc["samples_per_s"] > 0
+    md = (tmp_path / "training_speed_quick.md").read_text()
+    assert "| train_bc defaults | seconds (samples/s) |" in md
+
+
+def test_a_failing_measurement_names_the_tree_and_shows_its_error(tmp_path, monkeypatch):
+    monkeypatch.syspath_prepend(str(ROOT))
+    from benchmarks.training_speed import _measure
+
+    with pytest.raises(SystemExit, match=rf"(?s)^training_speed: a measurement on {re.escape(str(tmp_path))} failed:\n"
+                                         r".*ZeroDivisionError"):
+        _measure(tmp_path, "1 / 0", {})
