@@ -169,7 +169,13 @@ def environment() -> dict[str, Any]:
     import torch
 
     return {"python": platform.python_version(), "torch": str(torch.__version__), "threads": torch.get_num_threads(),
-            "cpu_count": os.cpu_count(), "argv": sys.argv}
+            "cpu_count": os.cpu_count(), "argv": [script_name(sys.argv[0]), *sys.argv[1:]]}
+
+
+def script_name(path: str) -> str:
+    """A script's path as a result file records it: ``benchmarks/NAME.py``, never the machine's checkout path."""
+    p = Path(path)
+    return f"{p.parent.name}/{p.name}" if p.parent.name else p.name
 
 
 def as_plain(obj: Any) -> Any:

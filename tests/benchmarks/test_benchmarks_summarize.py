@@ -56,3 +56,13 @@ def test_readme_prose_states_the_figures_it_stands_next_to():
     row = next(line for line in text.splitlines() if line.startswith("| PPO + graph |"))
     assert f"{100 * rl['ppo_graph']['greedy']['invalid_rate']:.1f}%" in row
     assert f"{rl['ppo_graph']['search']['plan_ms_mean']:.0f} ms" in row
+
+
+def test_result_files_record_the_script_not_the_machines_checkout_path(monkeypatch):
+    monkeypatch.syspath_prepend(str(ROOT))
+    from benchmarks._common import script_name
+
+    assert script_name("/home/u/asp_gym/benchmarks/feasibility.py") == "benchmarks/feasibility.py"
+    for path in sorted((ROOT / "benchmarks" / "results").glob("*.json")):
+        argv = (json.loads(path.read_text()).get("environment") or {}).get("argv") or []
+        assert not argv or not argv[0].startswith("/"), (path.name, argv[0])
