@@ -47,6 +47,10 @@ class FailureReason(enum.StrEnum):
     UNSUPPORTED = "unsupported"
     BLOCKED = "blocked"
     DEAD_END = "dead_end"
+    # The frames3d level only (asp_gym.core3d); the flat table never returns these.
+    UNSTABLE = "unstable"
+    OVER_HOLD_BUDGET = "over_hold_budget"
+    HOLDER_BLOCKS = "holder_blocks"
 
 
 def state_from_parts(placed: Iterable[int]) -> int:
@@ -106,6 +110,8 @@ class ValidityTable:
     neighbours: np.ndarray
     first_allowed: np.ndarray
     variant_names: tuple[tuple[str, ...], ...] | None = None
+
+    level = "flat"
 
     def __post_init__(self) -> None:
         n, k = self.reachable.shape

@@ -1,0 +1,291 @@
+"""The set-dependent physics of the ``frames3d`` level: which placed parts stand and which must be held.
+
+The facts are computed once per assembly (:func:`stability_facts`); the rule reads a state (bitmask ``S``
+of placed parts) and is pure, analytic and memoised, so it costs microseconds per state:
+
+* **Rigid bodies.** An angle bracket bolts every part it touches: the clusters of ``S`` are the connected
+  components of the ``joins`` graph restricted to ``S`` (bit ``j`` of ``joins[i]`` is set when ``i`` or
+  ``j`` is a bracket and they touch). Parts that only rest on each other are separate bodies.
+* **Stable.** A cluster ``C`` is stable when the mass-weighted xy centre of mass of its members lies inside
+  the convex hull of the support patches of its members on the table or on placed parts outside ``C``, at
+  least ``eps_mm`` (default 0.5 mm) inside every edge of the hull. A cluster with no such support is not
+  stable.
+* **Held.** Every placed cluster that is not stable is held. A held cluster is fixed by its holder, so it
+  is a valid support for the others (the rule never recurses). The holder grips the heaviest member of the
+  cluster (ties: the lowest index): :meth:`StabilityFacts.holder_parts`.
+* :meth:`StabilityFacts.held_parts` is the bitmask of the parts in held clusters and
+  :meth:`StabilityFacts.num_held` their number; :class:`asp_gym.core3d.FramesValidityTable` bounds the
+  latter by the hold budget and asks for zero once every part is placed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["StabilityFacts", "HoldState", "stability_facts", "point_in_hull"]
+
+_ARRAY_FIELDS = ("mass", "com", "is_bracket", "joins", "patches")
+
+
+@dataclass(frozen=True)
+class HoldState:
+    """What the rule says about one state.
+
+    :param held_parts: bitmask of the parts in held clusters.
+    :param holder_parts: bitmask of the parts the holders grip (one per held cluster).
+    :param num_held: number of held clusters.
+    :param held_clusters: the held clusters, each a bitmask, in the order of their lowest member.
+    """
+
+    held_parts: int
+    holder_parts: int
+    num_held: int
+    held_clusters: tuple[int, ...]
+
+
+def _cross(o: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+
+def _hull(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """Convex hull, counter-clockwise, without collinear points (Andrew's monotone chain)."""
+    pts = sorted(set(points))
+    if len(pts) <= 2:
+        return pts
+    lower: list[tuple[float, float]] = []
+    for p in pts:
+        while len(lower) >= 2 and _cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    upper: list[tuple[float, float]] = []
+    for p in reversed(pts):
+        while len(upper) >= 2 and _cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return lower[:-1] + upper[:-1]
+
+
+def point_in_hull(x: float, y: float, points: list[tuple[float, float]], eps_mm: float) -> bool:
+    """Whether ``(x, y)`` lies inside the convex hull of ``points``, at least ``eps_mm`` from every edge.
+
+    A hull without area (fewer than three points not on one line) contains no point.
+    """
+    hull = _hull(points)
+    if len(hull) < 3:
+        return False
+    for i, a in enumerate(hull):
+        b = hull[(i + 1) % len(hull)]
+        ex, ey = b[0] - a[0], b[1] - a[1]
+        # Signed distance of the point to the edge's line, positive on the inner (left) side.
+        if (ex * (y - a[1]) - ey * (x - a[0])) < eps_mm * (ex * ex + ey * ey) ** 0.5:
+            return False
+    return True
+
+
+@dataclass(frozen=True, eq=False)
+class StabilityFacts:
+    """Per-assembly facts the stability rule reads (see the module docstring for the rule).
+
+    :param mass: float array (N,): mass of each part [kg].
+    :param com: float array (N, 3): centre of mass of each part in the world [mm].
+    :param is_bracket: bool array (N,): the part is an angle bracket.
+    :param joins: int64 array (N,): bit ``j`` of ``joins[i]`` set when ``i`` or ``j`` is a bracket and they
+        touch (symmetric).
+    :param patches: float array (N, N + 1, R, 4): the support rectangles ``(x0, x1, y0, y1)`` [mm] of part
+        ``i`` on supporter ``j`` (``j = N`` is the table), padded with NaN.
+    :param eps_mm: how far inside the support hull the centre of mass must lie [mm].
+    """
+
+    mass: np.ndarray
+    com: np.ndarray
+    is_bracket: np.ndarray
+    joins: np.ndarray
+    patches: np.ndarray
+    eps_mm: float = 0.5
+
+    def __post_init__(self) -> None:
+        n = int(self.mass.shape[0])
+        shapes = {"mass": (n,), "com": (n, 3), "is_bracket": (n,), "joins": (n,)}
+        for name, shape in shapes.items():
+            if getattr(self, name).shape != shape:
+                raise ValueError(f"StabilityFacts.{name} has shape {getattr(self, name).shape}, expected {shape}")
+        if self.patches.ndim != 4 or self.patches.shape[:2] != (n, n + 1) or self.patches.shape[3] != 4:
+            raise ValueError(f"StabilityFacts.patches has shape {self.patches.shape}, expected ({n}, {n + 1}, R, 4)")
+        for name in _ARRAY_FIELDS:
+            getattr(self, name).setflags(write=False)
+        corners: list[dict[int, list[tuple[float, float]]]] = []
+        for i in range(n):
+            per: dict[int, list[tuple[float, float]]] = {}
+            for j in range(n + 1):
+                for x0, x1, y0, y1 in self.patches[i, j].tolist():
+                    if not np.isnan(x0):
+                        per.setdefault(j, []).extend([(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
+            corners.append(per)
+        sup = tuple(sum(1 << j for j in per if j < n) for per in corners)
+        mass = self.mass.tolist()
+        com = self.com.tolist()
+        object.__setattr__(self, "_n", n)
+        object.__setattr__(self, "_corners", tuple(corners))
+        object.__setattr__(self, "_sup", sup)
+        object.__setattr__(self, "_mass", tuple(mass))
+        object.__setattr__(self, "_mxy", tuple((m * c[0], m * c[1]) for m, c in zip(mass, com, strict=True)))
+        object.__setattr__(self, "_joins", tuple(self.joins.tolist()))
+        object.__setattr__(self, "_state_cache", {})
+        object.__setattr__(self, "_cluster_cache", {})
+
+    @property
+    def num_parts(self) -> int:
+        return self._n
+
+    # ------------------------------------------------------------------ the rule
+    def clusters(self, state: int) -> tuple[int, ...]:
+        """The rigid bodies of ``state``: bitmasks, in the order of their lowest member."""
+        out = []
+        rest = int(state)
+        joins = self._joins
+        while rest:
+            low = rest & -rest
+            comp = frontier = low
+            while frontier:
+                bit = frontier & -frontier
+                frontier ^= bit
+                new = joins[bit.bit_length() - 1] & state & ~comp
+                comp |= new
+                frontier |= new
+            out.append(comp)
+            rest &= ~comp
+        return tuple(out)
+
+    def is_stable(self, cluster: int, state: int) -> bool:
+        """Whether ``cluster`` (a rigid body of ``state``) stands on the table and the other placed parts."""
+        members = _bits(cluster)
+        supporters = 0
+        for i in members:
+            supporters |= self._sup[i]
+        key = (cluster, supporters & state & ~cluster)
+        hit = self._cluster_cache.get(key)
+        if hit is not None:
+            return hit
+        outside = key[1] | (1 << self._n)  # the table always supports
+        points: list[tuple[float, float]] = []
+        mass = mx = my = 0.0
+        for i in members:
+            for j, pts in self._corners[i].items():
+                if (outside >> j) & 1:
+                    points.extend(pts)
+            mass += self._mass[i]
+            mx += self._mxy[i][0]
+            my += self._mxy[i][1]
+        ok = mass > 0 and point_in_hull(mx / mass, my / mass, points, self.eps_mm)
+        if len(self._cluster_cache) < 1 << 18:
+            self._cluster_cache[key] = ok
+        return ok
+
+    def hold_state(self, state: int) -> HoldState:
+        """Held clusters, their parts and their holders in ``state`` (memoised per state)."""
+        state = int(state)
+        hit = self._state_cache.get(state)
+        if hit is not None:
+            return hit
+        held = holders = 0
+        clusters = []
+        for c in self.clusters(state):
+            if not self.is_stable(c, state):
+                held |= c
+                clusters.append(c)
+                holders |= 1 << max(_bits(c), key=lambda i: (self._mass[i], -i))
+        hs = HoldState(held, holders, len(clusters), tuple(clusters))
+        if len(self._state_cache) < 1 << 18:
+            self._state_cache[state] = hs
+        return hs
+
+    def held_parts(self, state: int) -> int:
+        """Bitmask of the parts in held clusters of ``state``."""
+        return self.hold_state(state).held_parts
+
+    def holder_parts(self, state: int) -> int:
+        """Bitmask of the parts gripped by a holder in ``state`` (the heaviest of each held cluster)."""
+        return self.hold_state(state).holder_parts
+
+    def num_held(self, state: int) -> int:
+        """Number of held clusters in ``state``."""
+        return self.hold_state(state).num_held
+
+    # ------------------------------------------------------------------ serialisation
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """The facts as a flat dict of numpy arrays (``eps_mm`` as a 0-d float array)."""
+        out = {name: np.asarray(getattr(self, name)) for name in _ARRAY_FIELDS}
+        out["eps_mm"] = np.asarray(self.eps_mm, dtype=np.float64)
+        return out
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray]) -> StabilityFacts:
+        """Inverse of :meth:`to_arrays`."""
+        return cls(
+            mass=np.asarray(arrays["mass"], dtype=np.float64).copy(),
+            com=np.asarray(arrays["com"], dtype=np.float64).copy(),
+            is_bracket=np.asarray(arrays["is_bracket"], dtype=bool).copy(),
+            joins=np.asarray(arrays["joins"], dtype=np.int64).copy(),
+            patches=np.asarray(arrays["patches"], dtype=np.float64).copy(),
+            eps_mm=float(arrays["eps_mm"]),
+        )
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, StabilityFacts):
+            return NotImplemented
+        return self.eps_mm == other.eps_mm and all(
+            np.array_equal(getattr(self, f), getattr(other, f), equal_nan=f in ("mass", "com", "patches"))
+            for f in _ARRAY_FIELDS)
+
+    def __hash__(self) -> int:
+        return hash((self.mass.tobytes(), self.joins.tobytes(), self.patches.shape, self.eps_mm))
+
+    def __getstate__(self):
+        return self.to_arrays()
+
+    def __setstate__(self, arrays):
+        fresh = StabilityFacts.from_arrays(arrays)
+        for name in (*_ARRAY_FIELDS, "eps_mm"):
+            object.__setattr__(self, name, getattr(fresh, name))
+        self.__post_init__()
+
+
+def _bits(mask: int) -> list[int]:
+    out = []
+    while mask:
+        low = mask & -mask
+        out.append(low.bit_length() - 1)
+        mask ^= low
+    return out
+
+
+def stability_facts(assembly, eps_mm: float = 0.5) -> StabilityFacts:
+    """The :class:`StabilityFacts` of an :class:`asp_gym.assembly3d.Assembly3D`.
+
+    Reads ``parts[i].mass_kg``, ``parts[i].com_mm``, ``touching`` and ``contact_patches(i)`` (key ``-1``
+    is the table; a value is one rectangle or a list of rectangles).
+    """
+    from asp_gym.parts import PartType
+
+    n = assembly.num_parts
+    is_bracket = np.array([p.type == PartType.ANGLE_BRACKET for p in assembly.parts], dtype=bool)
+    touching = np.asarray(assembly.touching, dtype=bool)
+    joinable = touching & (is_bracket[:, None] | is_bracket[None, :])
+    np.fill_diagonal(joinable, False)
+    joins = np.array([sum(1 << j for j in range(n) if joinable[i, j]) for i in range(n)], dtype=np.int64)
+    rects: dict[tuple[int, int], list[tuple[float, ...]]] = {}
+    for i in range(n):
+        for j, value in assembly.contact_patches(i).items():
+            seq = [value] if np.ndim(value) == 1 else list(value)
+            rects[(i, n if j == -1 else int(j))] = [tuple(float(v) for v in r) for r in seq]
+    r_max = max((len(v) for v in rects.values()), default=1)
+    patches = np.full((n, n + 1, r_max, 4), np.nan)
+    for (i, j), seq in rects.items():
+        patches[i, j, :len(seq)] = seq
+    return StabilityFacts(
+        mass=np.array([float(p.mass_kg) for p in assembly.parts]),
+        com=np.array([np.asarray(p.com_mm, dtype=np.float64) for p in assembly.parts]).reshape(n, 3),
+        is_bracket=is_bracket, joins=joins, patches=patches, eps_mm=float(eps_mm),
+    )

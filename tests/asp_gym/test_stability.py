@@ -1,0 +1,103 @@
+import pickle
+
+import numpy as np
+import pytest
+from frames_tables import TABLE, bridge, make_facts, random_table
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.spatial import ConvexHull
+
+from asp_gym.stability import StabilityFacts, point_in_hull
+
+
+def test_point_in_hull_margin_is_inside():
+    square = [(0.0, 0.0), (20.0, 0.0), (20.0, 20.0), (0.0, 20.0)]
+    assert point_in_hull(10, 10, square, 0.5)
+    assert point_in_hull(19.4, 10, square, 0.5)
+    assert not point_in_hull(19.6, 10, square, 0.5)  # inside the square, but within the margin
+    assert not point_in_hull(25, 10, square, 0.0)
+    # Two patches far apart: the hull bridges them.
+    two = square + [(100.0, 0.0), (120.0, 0.0), (120.0, 20.0), (100.0, 20.0)]
+    assert point_in_hull(60, 10, two, 0.5)
+    assert not point_in_hull(60, 25, two, 0.5)
+    # No area: no point is inside.
+    assert not point_in_hull(5, 0, [(0.0, 0.0), (10.0, 0.0)], 0.0)
+    assert not point_in_hull(0, 0, [], 0.0)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 40), st.integers(0, 40)), min_size=3, max_size=12),
+       st.integers(-5, 45), st.integers(-5, 45), st.sampled_from([0.0, 0.5, 2.0]))
+def test_point_in_hull_agrees_with_scipy(points, x, y, eps):
+    pts = [(float(a), float(b)) for a, b in points]
+    arr = np.array(pts)
+    centred = arr - arr.mean(axis=0)
+    if len(set(points)) < 3 or np.linalg.matrix_rank(centred) < 2:
+        assert not point_in_hull(x, y, pts, eps)
+        return
+    eq = ConvexHull(arr).equations  # a x + b y + c <= 0 inside, (a, b) unit
+    dist = -(eq[:, :2] @ np.array([x, y], dtype=float) + eq[:, 2])
+    if abs(dist.min() - eps) > 1e-9:  # away from the boundary of the test
+        assert point_in_hull(x, y, pts, eps) == bool(dist.min() >= eps)
+
+
+def test_single_off_centre_support_is_held_and_centred_is_stable():
+    # Post 0 on the table (x 0-20); profile 1 on its top from x 0 to 100 (COM at x 50), profile 2 centred.
+    facts = make_facts([0.035, 0.035, 0.035], [(10, 10), (50, 10), (10, 10)],
+                       patches={(0, TABLE): (0, 20, 0, 20), (1, 0): (0, 20, 0, 20), (2, 0): (0, 20, 0, 20)})
+    assert facts.num_held(0b001) == 0
+    assert facts.held_parts(0b011) == 0b010 and facts.holder_parts(0b011) == 0b010 and facts.num_held(0b011) == 1
+    assert facts.num_held(0b101) == 0
+    # Without the post under it, even the centred profile has no support.
+    assert facts.held_parts(0b100) == 0b100
+    assert facts.hold_state(0b011).held_clusters == (0b010,)
+
+
+def test_resting_on_a_held_part_counts_as_support():
+    # Profile 1 rests only on profile 0, which has no support: 0 is held, 1 stands on it.
+    facts = make_facts([0.035, 0.035], [(10, 10), (10, 10)], patches={(1, 0): (0, 20, 0, 20)})
+    assert facts.held_parts(0b11) == 0b01
+    assert facts.held_parts(0b10) == 0b10
+
+
+def test_bridge_clusters_and_holder_grips_heaviest_member():
+    facts = bridge().stability
+    assert facts.clusters(0b11111) == (0b11111,)
+    assert facts.clusters(0b00111) == (0b001, 0b010, 0b100)  # no bracket: three separate bodies
+    assert facts.clusters(0b01111) == (0b1101, 0b0010)
+    assert facts.num_held(0b00011) == 0
+    assert facts.num_held(0b01001) == 0  # a bracket bolted to a post stands with it
+    assert facts.held_parts(0b00111) == 0b00100  # the beam alone between the posts' sides
+    hs = facts.hold_state(0b01111)  # post 0, bracket 3 and the beam: one body cantilevered off post 0
+    assert hs.held_parts == 0b01101 and hs.num_held == 1
+    assert hs.holder_parts == 0b00001  # post 0 (0.042 kg) is heavier than the beam (0.035 kg)
+    assert facts.num_held(0b11111) == 0  # bolted to both posts: stands
+
+
+def test_holder_tie_takes_lowest_index():
+    facts = make_facts([0.02, 0.035, 0.035], [(0, 0), (50, 0), (80, 0)], brackets=(0,),
+                       touching=[(0, 1), (0, 2)])
+    assert facts.holder_parts(0b111) == 0b010
+    assert facts.holder_parts(0b110) == 0b110  # two separate bodies, each held
+
+
+def test_roundtrip_pickle_eq():
+    facts = random_table(np.random.default_rng(3), 6).stability
+    again = StabilityFacts.from_arrays(facts.to_arrays())
+    assert again == facts and hash(again) == hash(facts)
+    restored = pickle.loads(pickle.dumps(facts))
+    assert restored == facts
+    assert [restored.held_parts(s) for s in range(64)] == [facts.held_parts(s) for s in range(64)]
+    other = StabilityFacts.from_arrays({**facts.to_arrays(), "eps_mm": np.asarray(1.0)})
+    assert other != facts
+
+
+def test_bad_shapes_raise():
+    facts = make_facts([0.1, 0.1], [(0, 0), (1, 1)])
+    arrays = facts.to_arrays()
+    with pytest.raises(ValueError, match="patches"):
+        StabilityFacts.from_arrays({**arrays, "patches": np.zeros((2, 2, 1, 4))})
+    with pytest.raises(ValueError, match="com"):
+        StabilityFacts.from_arrays({**arrays, "com": np.zeros((2, 2))})
+    with pytest.raises(ValueError):
+        facts.mass[0] = 1.0  # read-only
