@@ -85,19 +85,22 @@ def two_cantilevers() -> FramesValidityTable:
 
 
 def random_table(rng: np.random.Generator, n: int, k: int = 2, hold_budget: int = 1) -> FramesValidityTable:
-    """A random small table: integer patches on a 0-40 mm grid, random brackets, blockers and holders."""
+    """A random small table: integer patches on a 0-40 mm grid, random brackets, sparse blockers and holders
+    (about a quarter of them feasible with hold budget 1)."""
     touching = [(i, j) for i in range(n) for j in range(i + 1, n) if rng.random() < 0.5]
     brackets = tuple(i for i in range(n) if rng.random() < 0.25)
     patches = {}
     for i in range(n):
         for j in [TABLE, *range(n)]:
-            if j != i and rng.random() < (0.5 if j == TABLE else 0.3):
-                x0, y0 = rng.integers(0, 30, size=2)
-                x1, y1 = x0 + rng.integers(1, 11), y0 + rng.integers(1, 11)
+            if j != i and rng.random() < (0.8 if j == TABLE else 0.4):
+                x0, y0 = rng.integers(0, 15, size=2)
+                x1, y1 = x0 + rng.integers(10, 30), y0 + rng.integers(10, 30)
                 patches[(i, j)] = (float(x0), float(x1), float(y0), float(y1))
-    facts = make_facts(rng.uniform(0.01, 0.05, n), rng.integers(0, 40, (n, 2)), brackets, touching, patches)
-    full = (1 << n) - 1
-    return make_table(facts, rng.random((n, k)) < 0.8, rng.integers(0, full + 1, (n, k)) & rng.integers(0, full + 1, (n, k)),
-                      neighbour_masks(n, touching), rng.random(n) < 0.6,
-                      holder_blocked=rng.integers(0, full + 1, (n, k)) & rng.integers(0, full + 1, (n, k)),
-                      hold_budget=hold_budget)
+    facts = make_facts(rng.uniform(0.01, 0.05, n), rng.integers(8, 32, (n, 2)), brackets, touching, patches)
+
+    def sparse() -> np.ndarray:
+        bits = rng.random((n, k, n)) < 0.15
+        return (bits * (1 << np.arange(n))).sum(axis=2).astype(np.int64)
+
+    return make_table(facts, rng.random((n, k)) < 0.85, sparse(), neighbour_masks(n, touching),
+                      rng.random(n) < 0.7, holder_blocked=sparse(), hold_budget=hold_budget)
