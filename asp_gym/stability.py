@@ -72,6 +72,9 @@ def point_in_hull(x: float, y: float, points: list[tuple[float, float]], eps_mm:
 
     A hull without area (fewer than three points not on one line) contains no point.
     """
+    if not points or x < min(p[0] for p in points) + eps_mm or x > max(p[0] for p in points) - eps_mm \
+            or y < min(p[1] for p in points) + eps_mm or y > max(p[1] for p in points) - eps_mm:
+        return False  # outside the bounding box shrunk by the margin: outside the hull
     hull = _hull(points)
     if len(hull) < 3:
         return False
@@ -82,6 +85,16 @@ def point_in_hull(x: float, y: float, points: list[tuple[float, float]], eps_mm:
         if (ex * (y - a[1]) - ey * (x - a[0])) < eps_mm * (ex * ex + ey * ey) ** 0.5:
             return False
     return True
+
+
+def _inside(x: float, y: float, corners: list[tuple[float, float]], eps_mm: float) -> bool:
+    """:func:`point_in_hull` over rectangle corners (four per rectangle), with a shortcut: a point inside
+    one rectangle, ``eps_mm`` from its sides, is inside the hull."""
+    for r in range(0, len(corners), 4):
+        (x0, y0), (x1, y1) = corners[r], corners[r + 2]
+        if x0 + eps_mm <= x <= x1 - eps_mm and y0 + eps_mm <= y <= y1 - eps_mm:
+            return True
+    return point_in_hull(x, y, corners, eps_mm)
 
 
 @dataclass(frozen=True, eq=False)
@@ -169,16 +182,17 @@ class StabilityFacts:
         if hit is not None:
             return hit
         outside = key[1] | (1 << self._n)  # the table always supports
-        points: list[tuple[float, float]] = []
         mass = mx = my = 0.0
+        for i in members:
+            mass += self._mass[i]
+            mx += self._mxy[i][0]
+            my += self._mxy[i][1]
+        points: list[tuple[float, float]] = []
         for i in members:
             for j, pts in self._corners[i].items():
                 if (outside >> j) & 1:
                     points.extend(pts)
-            mass += self._mass[i]
-            mx += self._mxy[i][0]
-            my += self._mxy[i][1]
-        ok = mass > 0 and point_in_hull(mx / mass, my / mass, points, self.eps_mm)
+        ok = mass > 0 and _inside(mx / mass, my / mass, points, self.eps_mm)
         if len(self._cluster_cache) < 1 << 18:
             self._cluster_cache[key] = ok
         return ok

@@ -92,7 +92,7 @@ def _brute_valid_sequence(t: FramesValidityTable, seq) -> bool:
     return s == (1 << t.num_parts) - 1
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=200, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.integers(1, 6), st.integers(0, 2))
 def test_random_tables_agree_with_the_formula_and_brute_force(seed, n, budget):
     rng = np.random.default_rng(seed)

@@ -101,3 +101,40 @@ def test_bad_shapes_raise():
         StabilityFacts.from_arrays({**arrays, "com": np.zeros((2, 2))})
     with pytest.raises(ValueError):
         facts.mass[0] = 1.0  # read-only
+
+
+def _reference_held(facts: StabilityFacts, state: int) -> tuple[int, int, int]:
+    """(held_parts, holder_parts, num_held) by scipy: connected components and ConvexHull equations."""
+    from scipy.sparse.csgraph import connected_components
+
+    n = facts.num_parts
+    placed = [i for i in range(n) if (state >> i) & 1]
+    adj = np.array([[bool((int(facts.joins[i]) >> j) & 1) for j in placed] for i in placed]).reshape(len(placed), -1)
+    _, labels = connected_components(adj, directed=False)
+    held = holders = count = 0
+    for label in sorted(set(labels.tolist()), key=lambda c: placed[labels.tolist().index(c)]):
+        members = [placed[k] for k in range(len(placed)) if labels[k] == label]
+        outside = [j for j in range(n) if (state >> j) & 1 and j not in members] + [n]
+        rects = facts.patches[members][:, outside].reshape(-1, 4)
+        rects = rects[~np.isnan(rects[:, 0])]
+        corners = np.concatenate([rects[:, [0, 2]], rects[:, [1, 2]], rects[:, [1, 3]], rects[:, [0, 3]]])
+        m = facts.mass[members]
+        com = (m[:, None] * facts.com[members, :2]).sum(axis=0) / m.sum()
+        stable = False
+        if len(corners) and np.linalg.matrix_rank(corners - corners.mean(axis=0)) == 2:
+            eq = ConvexHull(corners).equations
+            stable = bool((-(eq[:, :2] @ com + eq[:, 2]) >= facts.eps_mm - 1e-9).all())
+        if not stable:
+            count += 1
+            held |= sum(1 << i for i in members)
+            holders |= 1 << min(members, key=lambda i: (-facts.mass[i], i))
+    return held, holders, count
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 6))
+def test_rule_agrees_with_a_scipy_reference(seed, n):
+    facts = random_table(np.random.default_rng(seed), n).stability
+    for s in range(1, 1 << n):
+        hs = facts.hold_state(s)
+        assert (hs.held_parts, hs.holder_parts, hs.num_held) == _reference_held(facts, s)
