@@ -51,13 +51,13 @@ from asp_gym.assembly import Assembly
 from asp_gym.checks import check_float, check_int
 from asp_gym.core import ValidityTable, support_facts
 from asp_gym.geometry import base_pose, part_centres_m
-from asp_gym.parts import PartType
+from asp_gym.parts import FLAT_PART_TYPES, PartType
 from asp_gym.sim.grasps import MAX_VARIANTS, grasp_point, grasp_variants
 from asp_gym.sim.robot import RobotSpec, get_robot
 
 __all__ = ["ValidityModelConfig", "ValidityModel", "GraspFeatures", "grasp_features", "fit_validity_model"]
 
-_NUM_TYPES = len(PartType)
+_NUM_TYPES = len(FLAT_PART_TYPES)
 REACH_DIM = 2 + 3 + 2 + _NUM_TYPES + MAX_VARIANTS
 """Per-variant inputs: tcp x, y in the robot base frame and its distance from the base (lengths in
 ``reach_unit_m``), azimuth (sin, cos) from the base; tool yaw relative to the base (sin, cos); part type

@@ -15,6 +15,7 @@ from __future__ import annotations
 import gymnasium
 
 from asp_gym.assembly import MAX_ASSEMBLY_PARTS, Assembly, Part
+from asp_gym.assembly3d import Assembly3D, Part3D
 from asp_gym.core import FailureReason, ValidityTable, parts_from_state, state_from_parts, successor
 from asp_gym.errors import (
     AspGymError,
@@ -27,6 +28,7 @@ from asp_gym.generator import AssemblyGenerator
 from asp_gym.geometry import part_workspace_m, surface_contact_m, surface_workspace_m
 from asp_gym.graph import AssemblyGraph, surface_relation_matrix
 from asp_gym.overrides import with_changes
+from asp_gym.orientation import Orientation
 from asp_gym.parts import PART_DIMS, PartType, SurfaceType
 from asp_gym.wrappers import FeasibilityFilter
 
@@ -35,6 +37,9 @@ __version__ = "0.1.0"
 __all__ = [
     "Assembly",
     "Part",
+    "Assembly3D",
+    "Part3D",
+    "Orientation",
     "PartType",
     "SurfaceType",
     "PART_DIMS",

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from asp_gym.errors import InvalidAssemblyError
-from asp_gym.parts import PART_DIMS, PartType, SurfaceType, surface_faces
+from asp_gym.parts import FLAT_PART_TYPES, PART_DIMS, PartType, SurfaceType, surface_faces
 
 __all__ = [
     "Part",
@@ -62,7 +62,7 @@ the table whichever registered robot stands at it."""
 _MAX_YAW_DEG = 360
 
 _EPS_MM = 1e-6
-_PART_TYPE_NAMES = {t.name.lower(): t for t in PartType}
+_PART_TYPE_NAMES = {t.name.lower(): t for t in FLAT_PART_TYPES}
 _DIRS = {"+x": (1, 0), "-x": (-1, 0), "+y": (0, 1), "-y": (0, -1)}
 _CLOCKWISE = ("+y", "+x", "-y", "-x")  # top, right, bottom, left in plan view
 
@@ -213,6 +213,9 @@ class Assembly:
     """
 
     parts: tuple[Part, ...] = field()
+    level = "flat"
+    """The level this assembly belongs to (``AssemblySeq-v0``; the 3D level's :class:`asp_gym.assembly3d.Assembly3D`
+    says ``"frames3d"``)."""
 
     def __post_init__(self) -> None:
         parts = self.parts

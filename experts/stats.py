@@ -24,13 +24,13 @@ from typing import Any
 import numpy as np
 
 from asp_gym.graph import surface_relation_matrix
-from asp_gym.parts import PartType
+from asp_gym.parts import FLAT_PART_TYPES
 from experts.dataset import Dataset, load_dataset
 
 __all__ = ["surface_distance_stats", "compute_stats", "write_card", "check_card_dir"]
 
 _CM_PER_M = 100.0  # the card's display unit (the thesis's Fig. 5.2 is in cm)
-_TYPE_NAMES = {t: t.name.lower().replace("_", " ") for t in PartType}
+_TYPE_NAMES = {t: t.name.lower().replace("_", " ") for t in FLAT_PART_TYPES}
 
 
 def surface_distance_stats(assembly) -> tuple[float, float]:
@@ -71,9 +71,9 @@ def compute_stats(ds: Dataset, *, labels: bool = True) -> dict[str, Any]:
         maxd.append(mx)
         mind.append(mn)
         c = Counter(int(t) for t in a.part_types)
-        type_counts.append([c.get(int(t), 0) for t in PartType])
+        type_counts.append([c.get(int(t), 0) for t in FLAT_PART_TYPES])
     maxd, mind = np.array(maxd), np.array(mind)
-    type_counts = np.array(type_counts, dtype=np.int64).reshape(n_rec, len(PartType))
+    type_counts = np.array(type_counts, dtype=np.int64).reshape(n_rec, len(FLAT_PART_TYPES))
 
     natural: dict[int, list[int]] = defaultdict(lambda: [0, 0])
     for s in ds.manifest.get("shards", []):
@@ -101,7 +101,7 @@ def compute_stats(ds: Dataset, *, labels: bool = True) -> dict[str, Any]:
         "feasible_share": float(feas.mean()) if n_rec else None,
         "by_size": by_size,
         "part_types": {
-            cls: {_TYPE_NAMES[t]: int(type_counts[m, j].sum()) for j, t in enumerate(PartType)}
+            cls: {_TYPE_NAMES[t]: int(type_counts[m, j].sum()) for j, t in enumerate(FLAT_PART_TYPES)}
             for cls, m in (("feasible", feas), ("infeasible", ~feas))
         },
         "min_nonzero_distance_cm": {"feasible": _summary(mind[feas]), "infeasible": _summary(mind[~feas])},
@@ -150,8 +150,8 @@ def _panel_type_mix(ax, pr: dict[str, Any], all_sizes: list[int]) -> None:
     tc = pr["type_counts"][pr["feasible"]]
     kmax = int(tc.max()) if tc.size else 0
     x = np.arange(kmax + 1)
-    w = 0.8 / len(PartType)
-    for j, t in enumerate(PartType):
+    w = 0.8 / len(FLAT_PART_TYPES)
+    for j, t in enumerate(FLAT_PART_TYPES):
         counts = np.bincount(tc[:, j], minlength=kmax + 1) if tc.size else np.zeros(kmax + 1)
         ax.bar(x + (j - 1) * w, counts, w, label=_TYPE_NAMES[t])
     ax.set_xticks(x)
@@ -289,10 +289,10 @@ def _markdown(st: dict[str, Any], ds: Dataset, files: list[str]) -> str:
             f"| {_fmt(b['max_distance_cm']['median'])} | {_fmt(b['min_nonzero_distance_cm']['median'])} |"
         )
     lines += ["", "## Part-type mix (parts in all assemblies of the class)", "",
-              "| class | " + " | ".join(_TYPE_NAMES[t] for t in PartType) + " |",
-              "|---|" + "---:|" * len(PartType)]
+              "| class | " + " | ".join(_TYPE_NAMES[t] for t in FLAT_PART_TYPES) + " |",
+              "|---|" + "---:|" * len(FLAT_PART_TYPES)]
     for cls, d in st["part_types"].items():
-        lines.append(f"| {cls} | " + " | ".join(str(d[_TYPE_NAMES[t]]) for t in PartType) + " |")
+        lines.append(f"| {cls} | " + " | ".join(str(d[_TYPE_NAMES[t]]) for t in FLAT_PART_TYPES) + " |")
     lines += ["", "## Surface distances [cm] vs feasibility", "",
               "| class | min non-zero: median | min | max | max distance: median | min | max |",
               "|---|---:|---:|---:|---:|---:|---:|"]

@@ -25,7 +25,7 @@ import numpy as np
 
 from asp_gym.assembly import ROBOT_KEEPOUT_RADIUS_MM, Assembly, Part, keepout_violation
 from asp_gym.core import FailureReason, ValidityTable, parts_from_state, support_facts
-from asp_gym.parts import PartType
+from asp_gym.parts import FLAT_PART_TYPES, PartType
 from asp_gym.sim.grasps import (
     DESCENT_OFFSETS_MM,
     MAX_VARIANTS,
@@ -82,7 +82,7 @@ class PlacementChecker:
         # Joint 3 stays at 0 (closed form, no DLS refinement): yaw gaps of the closed form are covered by
         # the 180-degree grasp variants, and every trajectory stays a deterministic function of its pose.
         self.ik = TopDownIK(self.robot, refine=refine_ik)
-        self._variants = {t: grasp_variants(t, self.robot.gripper_max_opening_mm) for t in PartType}
+        self._variants = {t: grasp_variants(t, self.robot.gripper_max_opening_mm) for t in FLAT_PART_TYPES}
         self._descent_offsets = np.array([[0.0, 0.0, h / 1000.0] for h in self.descent_mm])
         self._mjspec = self.robot.load_spec()
         self._template = scene_template(self.robot, shrink_mm=self.shrink_mm, robot_mjspec=self._mjspec)
@@ -187,11 +187,11 @@ class PlacementChecker:
     def _slot_scene(self, assembly: Assembly) -> SceneModel:
         """A compiled scene with enough part slots (capacities rounded up to even numbers per part type,
         one compiled model kept per capacity), loaded with ``assembly``."""
-        counts = [sum(p.type == t for p in assembly.parts) for t in PartType]
+        counts = [sum(p.type == t for p in assembly.parts) for t in FLAT_PART_TYPES]
         capacity = tuple(2 * ((c + 1) // 2) for c in counts)
         slots = self._slot_scenes.get(capacity)
         if slots is None:
-            slots = build_slot_scene(self._template, dict(zip(PartType, capacity, strict=True)))
+            slots = build_slot_scene(self._template, dict(zip(FLAT_PART_TYPES, capacity, strict=True)))
             self._slot_scenes[capacity] = slots
         slots.load(assembly)
         return slots.scene

@@ -27,7 +27,7 @@ import mujoco
 import numpy as np
 
 from asp_gym.assembly import TABLE_BOUNDS_MM, Assembly, Part
-from asp_gym.parts import PART_DIMS, PartType
+from asp_gym.parts import FLAT_PART_TYPES, PART_DIMS, PartType
 from asp_gym.sim.grasps import GraspVariant, grasp_variants, held_part_box_tool
 from asp_gym.sim.robot import RobotSpec
 
@@ -188,7 +188,7 @@ def scene_template(
     mujoco.mju_quat2Mat(site_mat, np.array(site.quat, dtype=float))
     site_mat = site_mat.reshape(3, 3)
     if held is None:
-        held = [(t, v) for t in PartType for v in grasp_variants(t, robot.gripper_max_opening_mm)]
+        held = [(t, v) for t in FLAT_PART_TYPES for v in grasp_variants(t, robot.gripper_max_opening_mm)]
     held_names: dict[tuple, str] = {}
     for ptype, v in held:
         key = held_key(ptype, v)
@@ -309,11 +309,11 @@ def build_slot_scene(template: SceneTemplate, slots: dict[PartType, int] | int) 
     number for every type). Unused slots still cost kinematics and broadphase time, so callers keep a
     few scenes of different capacities rather than one large one."""
     if isinstance(slots, int):
-        slots = {t: slots for t in PartType}
+        slots = {t: slots for t in FLAT_PART_TYPES}
     spec = template.spec.copy()
     wb = spec.worldbody
     names: dict[int, list[str]] = {}
-    for t in PartType:
+    for t in FLAT_PART_TYPES:
         d = PART_DIMS[t]
         half = [(d.length_mm / 2 - template.shrink_mm) / 1000, (d.width_mm / 2 - template.shrink_mm) / 1000,
                 (d.height_mm / 2 - template.shrink_mm) / 1000]

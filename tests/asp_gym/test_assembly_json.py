@@ -147,13 +147,13 @@ def test_versions_are_dispatched_by_the_one_reader_table(monkeypatch):
     doc = _doc([GOOD])
     seen = []
 
-    def v2(raw):
-        seen.append(raw)
-        return assembly_json._parts_v1(raw)
+    def v3(data):
+        seen.append(data["parts"])
+        return assembly_json._read_v1(dict(data, version=1))
 
-    with pytest.raises(InvalidAssemblyError, match=r"unsupported schema version 2 \(this is the integer 1\)$"):
-        assembly_from_dict(dict(doc, version=2))
-    monkeypatch.setitem(assembly_json._PART_READERS, 2, v2)
-    assert assembly_from_dict(dict(doc, version=2)) == assembly_from_dict(doc) and seen == [[GOOD]]
-    with pytest.raises(InvalidAssemblyError, match=r"version 3 \(this is one of the integers 1, 2\)$"):
-        Assembly.from_dict(dict(doc, version=3))
+    with pytest.raises(InvalidAssemblyError, match=r"unsupported schema version 3 \(this is one of the integers 1, 2\)$"):
+        assembly_from_dict(dict(doc, version=3))
+    monkeypatch.setitem(assembly_json._READERS, 3, v3)
+    assert assembly_from_dict(dict(doc, version=3)) == assembly_from_dict(doc) and seen == [[GOOD]]
+    with pytest.raises(InvalidAssemblyError, match=r"version 4 \(this is one of the integers 1, 2, 3\)$"):
+        Assembly.from_dict(dict(doc, version=4))

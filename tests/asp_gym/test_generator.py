@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from asp_gym import AssemblyGenerator, PartType
+from asp_gym.parts import FLAT_PART_TYPES
 
 
 def test_same_seed_same_assemblies():
@@ -21,7 +22,7 @@ def test_sizes_and_types():
         sizes.append(a.num_parts)
         types += [p.type for p in a.parts]
     assert set(sizes) == {3, 4, 5, 6, 7}
-    assert {PartType(t) for t in types} == set(PartType)
+    assert {PartType(t) for t in types} == set(FLAT_PART_TYPES)
 
 
 def test_fifteen_parts_grid_aligned():
