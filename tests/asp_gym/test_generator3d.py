@@ -1,0 +1,133 @@
+import math
+
+import numpy as np
+import pytest
+
+from asp_gym.assembly3d import Assembly3D
+from asp_gym.generator3d import FRAME_KINDS, FrameGenerator, kind_summary
+from asp_gym.generator3d_layouts import KIND_MIN_PARTS, boxes_overlap, build_layout
+from asp_gym.parts import PartType
+
+
+@pytest.fixture(scope="module")
+def thousand():
+    g = FrameGenerator()
+    rng = np.random.default_rng(2026)
+    return [g.sample_with_kind(rng) for _ in range(1000)]
+
+
+def _area(a, b):
+    """Area of the face patch two boxes share (0 when they overlap in volume or only meet on an edge)."""
+    ov = [min(a[2 * k + 1], b[2 * k + 1]) - max(a[2 * k], b[2 * k]) for k in range(3)]
+    flat = [k for k in range(3) if abs(ov[k]) < 1e-6]
+    if min(ov) < -1e-6 or len(flat) != 1:
+        return 0.0
+    return float(np.prod([ov[k] for k in range(3) if k != flat[0]]))
+
+
+def test_same_seed_same_frames():
+    g = FrameGenerator()
+    a = [[g.sample_with_kind(np.random.default_rng(7)) for _ in range(3)] for _ in range(2)]
+    assert a[0] == a[1]
+    b = {g.sample(np.random.default_rng(s)) for s in range(30)}
+    assert len(b) >= 28
+
+
+def test_thousand_samples_are_valid_frames_of_the_right_sizes(thousand):
+    sizes = [a.num_parts for a, _ in thousand]
+    assert set(sizes) == set(range(3, 16))
+    for a, _ in thousand:
+        assert isinstance(a, Assembly3D) and a.level == "frames3d"
+        assert Assembly3D(a.parts) == a  # the constructor validates again (overlap, table, keep-out, connected)
+        assert Assembly3D.from_json(a.to_json()) == a
+    types = {PartType(int(t)) for a, _ in thousand for t in a.part_types}
+    assert types == set(PartType)
+
+
+def test_every_kind_present_and_summarised(thousand):
+    kinds = [k for _, k in thousand]
+    assert set(kinds) == set(FRAME_KINDS)
+    assert all(kinds.count(k) >= 100 for k in FRAME_KINDS)  # default weights are uniform
+    text = kind_summary(thousand)
+    lines = text.splitlines()
+    assert lines[0].split()[:3] == ["kind", "count", "share"]
+    assert [ln.split()[0] for ln in lines[1:-1]] == list(FRAME_KINDS)
+    assert sum(int(ln.split()[1]) for ln in lines[1:-1]) == 1000
+    assert lines[-1].split() == ["total", "1000"]
+
+
+def test_every_part_centre_in_the_reach_band(thousand):
+    r = [math.hypot(p.x_mm, p.y_mm) for a, _ in thousand for p in a.parts]
+    assert 400.0 <= min(r) and max(r) <= 800.0
+    assert min(r) < 450.0 and max(r) > 750.0  # the band is used, not a narrow ring inside it
+    assert all(p.x_mm % 10 == 0 and p.y_mm % 10 == 0 and p.z_mm % 10 == 0 for a, _ in thousand for p in a.parts)
+    narrow = FrameGenerator(reach_mm=(550.0, 650.0), max_parts=6)
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        a = narrow.sample(rng)
+        assert all(550.0 <= math.hypot(p.x_mm, p.y_mm) <= 650.0 for p in a.parts)
+
+
+def test_kind_weights_control_the_mix():
+    g = FrameGenerator(kind_weights=(0, 0, 1, 0, 0))
+    rng = np.random.default_rng(4)
+    assert {g.sample_with_kind(rng)[1] for _ in range(40)} == {"cantilever"}
+    g = FrameGenerator(min_parts=3, max_parts=6, kind_weights=(0, 1, 0, 0, 0))  # side beams need 5 parts
+    drawn = [g.sample_with_kind(rng) for _ in range(30)]
+    assert {k for _, k in drawn} == {"side_beam"} and {a.num_parts for a, _ in drawn} == {5, 6}
+
+
+def test_side_beam_brackets_sit_in_the_corner_of_post_side_and_beam_bottom():
+    g = FrameGenerator(kind_weights=(0, 1, 0, 0, 0), min_parts=5, max_parts=5)
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        a, _ = g.sample_with_kind(rng)
+        types = [PartType(int(t)) for t in a.part_types]
+        assert types.count(PartType.POST) == 2 and types.count(PartType.ANGLE_BRACKET) == 2
+        beam = next(p for p in a.parts if p.type not in (PartType.POST, PartType.ANGLE_BRACKET))
+        for br in (p for p in a.parts if p.type == PartType.ANGLE_BRACKET):
+            foot, leg = br.collision_boxes_mm
+            assert _area(foot, beam.box_mm) == 400.0  # the foot (turned up) presses the beam's bottom
+            assert max(_area(leg, p.box_mm) for p in a.parts if p.type == PartType.POST) >= 20.0 * 17.0
+            assert br.box_mm[4] > 0.0  # in the air: the brackets are the beam's only support
+        assert not a.on_table[np.array([p.type != PartType.POST for p in a.parts])].any()
+
+
+def test_corner_brackets_lean_their_leg_on_a_part():
+    g = FrameGenerator(kind_weights=(1, 0, 0, 0, 1))
+    rng = np.random.default_rng(6)
+    seen = 0
+    for _ in range(100):
+        a = g.sample(rng)
+        for br in (p for p in a.parts if p.type == PartType.ANGLE_BRACKET):
+            foot, leg = br.collision_boxes_mm
+            walls = [p for p in a.parts if p is not br and p.type != PartType.ANGLE_BRACKET]
+            assert max(_area(leg, p.box_mm) for p in walls) >= 20.0 * 17.0
+            seen += 1
+    assert seen > 100
+
+
+def test_layouts_never_overlap_and_have_exactly_the_asked_size():
+    rng = np.random.default_rng(8)
+    for kind in FRAME_KINDS:
+        for n in range(KIND_MIN_PARTS[kind], 16):
+            boxes = build_layout(kind, n, rng)
+            assert boxes is not None and len(boxes) == n
+            assert not any(boxes_overlap(boxes[i], boxes[j]) for i in range(n) for j in range(i))
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="min_parts"):
+        FrameGenerator(min_parts=5, max_parts=3)
+    with pytest.raises(ValueError, match="max_parts"):
+        FrameGenerator(max_parts=25)
+    with pytest.raises(ValueError, match="kind_weights"):
+        FrameGenerator(kind_weights=(1, 1))
+    with pytest.raises(ValueError, match="no weighted kind fits"):
+        FrameGenerator(min_parts=3, max_parts=4, kind_weights=(0, 0, 0, 1, 0))
+    with pytest.raises(ValueError, match="reach_mm"):
+        FrameGenerator(reach_mm=(800.0, 400.0))
+    with pytest.raises(ValueError, match="kind="):
+        FrameGenerator().generate(3, np.random.default_rng(0), kind="span")
+    with pytest.raises(RuntimeError, match="widen"):
+        FrameGenerator(reach_mm=(600.0, 601.0), attempts=2).generate(15, np.random.default_rng(0), kind="portal")
