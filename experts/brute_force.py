@@ -1,17 +1,22 @@
 """Reference answers by brute force: every one of the N! placement orders of an assembly replayed through
-the pure core (:meth:`asp_gym.core.ValidityTable.is_valid`), one placement at a time. Exponential in N:
+the pure core (:meth:`asp_gym.core.ValidityTable.is_valid`, or on the 3D level
+:meth:`asp_gym.core3d.FramesValidityTable.is_valid`), one placement at a time. Exponential in N:
 for tests, and for the benchmarks that measure the exact search (:mod:`experts.search`) against it."""
 
 from __future__ import annotations
 
 import itertools
+from typing import TYPE_CHECKING
 
 from asp_gym.core import ValidityTable
+
+if TYPE_CHECKING:  # pragma: no cover
+    from asp_gym.core3d import FramesValidityTable
 
 __all__ = ["brute_force_replay", "brute_force_sequences"]
 
 
-def brute_force_replay(table: ValidityTable) -> tuple[set[tuple[int, ...]], int]:
+def brute_force_replay(table: ValidityTable | FramesValidityTable) -> tuple[set[tuple[int, ...]], int]:
     """Reference: replay all N! permutations one placement at a time through
     :meth:`ValidityTable.is_valid`, each replay stopping at its first invalid placement. For tests and
     benchmarks; exponential in N.
@@ -32,7 +37,7 @@ def brute_force_replay(table: ValidityTable) -> tuple[set[tuple[int, ...]], int]
     return out, longest
 
 
-def brute_force_sequences(table: ValidityTable) -> set[tuple[int, ...]]:
+def brute_force_sequences(table: ValidityTable | FramesValidityTable) -> set[tuple[int, ...]]:
     """Reference: the complete orders found by replaying all N! permutations (:func:`brute_force_replay`).
     For tests and for the speed-up benchmark; exponential in N."""
     return brute_force_replay(table)[0]

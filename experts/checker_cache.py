@@ -1,4 +1,4 @@
-"""One MuJoCo placement checker per robot and process, reused by :func:`experts.solve`.
+"""One MuJoCo placement checker per robot, level and process, reused by :func:`experts.solve`.
 
 Building a :class:`~asp_gym.sim.checker.PlacementChecker` compiles the robot and the scene template and
 starts with an empty IK cache; :func:`experts.solve` used to build one per call, which made it about three
@@ -7,8 +7,9 @@ is a deterministic function of its robot (every trajectory is fixed per part pos
 caches inside it only save work), so reusing one changes no label.
 
 The cache is keyed by the :class:`~asp_gym.sim.robot.RobotSpec` (a frozen dataclass: two equal specs share
-a checker) and holds at most one checker per distinct spec for the life of the process, each with its
-default IK cache bound (``ik_cache_size`` trajectories). It is not thread-safe: threads that label in
+a checker) and the level (``"flat"``: a :class:`~asp_gym.sim.checker.PlacementChecker`; ``"frames3d"``: a
+:class:`~asp_gym.sim.checker3d.FramesChecker`, whose tables take the hold budget per call), and holds at most
+one checker per distinct (spec, level) for the life of the process, each with its default caches. It is not thread-safe: threads that label in
 parallel pass their own ``checker=`` to :func:`experts.solve`. Forked workers inherit a copy. An MJCF file
 that changes on disk after its checker was built is not re-read; :meth:`CheckerCache.clear` (tests do)
 drops every checker.
@@ -19,30 +20,34 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from asp_gym.sim.robot import RobotSpec, get_robot
+from experts.levels import LEVELS, new_checker
 
 if TYPE_CHECKING:  # pragma: no cover
     from asp_gym.sim.checker import PlacementChecker
+    from asp_gym.sim.checker3d import FramesChecker
 
 __all__ = ["CheckerCache", "CHECKERS"]
 
 
 class CheckerCache:
-    """Default-configured :class:`~asp_gym.sim.checker.PlacementChecker` s, one per robot spec."""
+    """Default-configured checkers, one per robot spec and level."""
 
     def __init__(self) -> None:
-        self._checkers: dict[RobotSpec, PlacementChecker] = {}
+        self._checkers: dict[tuple[RobotSpec, str], PlacementChecker | FramesChecker] = {}
 
-    def get(self, robot: RobotSpec | str | None = None) -> PlacementChecker:
-        """The checker of ``robot`` (a spec or registered name; None: ``"iiwa7"``), built on first use.
+    def get(self, robot: RobotSpec | str | None = None, level: str = "flat") -> PlacementChecker | FramesChecker:
+        """The checker of ``robot`` (a spec or registered name; None: ``"iiwa7"``) for ``level`` (``"flat"`` or
+        ``"frames3d"``), built on first use.
 
         :raises InvalidRobotError: for an unknown robot name.
+        :raises ValueError: for an unknown level.
         """
+        if level not in LEVELS:
+            raise ValueError(f"level={level!r}: must be one of {', '.join(map(repr, LEVELS))}")
         spec = get_robot(robot)
-        checker = self._checkers.get(spec)
+        checker = self._checkers.get((spec, level))
         if checker is None:
-            from asp_gym.sim.checker import PlacementChecker
-
-            checker = self._checkers[spec] = PlacementChecker(spec)
+            checker = self._checkers[(spec, level)] = new_checker(level, spec)
         return checker
 
     def clear(self) -> None:

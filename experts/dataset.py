@@ -95,6 +95,20 @@ class Dataset(Sequence[Record]):
             spec = dataclasses.replace(spec, base_pos_m=pos, base_yaw_deg=yaw)
         return spec
 
+    @property
+    def level(self) -> str:
+        """The level of the records: the manifest's ``params.level`` (``"frames3d"``), else ``"flat"`` (a flat
+        manifest has no level field; so has a dataset built in memory)."""
+        params = self.manifest.get("params") if self.manifest else None
+        return params.get("level", "flat") if isinstance(params, dict) else "flat"
+
+    @property
+    def hold_budget(self) -> int | None:
+        """The hold budget the frames3d records were labelled with (``params.hold_budget``); None on the flat
+        level."""
+        params = self.manifest.get("params") if self.manifest else None
+        return params.get("hold_budget") if isinstance(params, dict) else None
+
     # ------------------------------------------------------------------ subsets
     def filter(self, pred: Callable[[Record], bool]) -> Dataset:
         """The records for which ``pred(record)`` is true (order kept)."""

@@ -29,7 +29,10 @@ key                    content
                        ``max_parts``, ``size_weights`` (normalised, one per size), ``robot`` (name),
                        ``robot_spec`` (``base_pos_m``, ``base_yaw_deg``, ``mjcf``; with ``robot`` it gives
                        :attr:`~experts.dataset.Dataset.robot`), ``seed``, ``shard_size``, ``generator`` (the
-                       :class:`~asp_gym.generator.AssemblyGenerator` parameters), ``max_draws_per_record``
+                       :class:`~asp_gym.generator.AssemblyGenerator` parameters, or on frames3d the
+                       :class:`~asp_gym.generator3d.FrameGenerator` ones), ``max_draws_per_record``; a
+                       ``frames3d`` dataset adds ``level`` (``"frames3d"``) and ``hold_budget``, a flat one has
+                       neither (``"flat"`` is implied)
 ``requested``          ``num_assemblies``, ``num_feasible``, ``num_infeasible`` (null without rebalancing)
 ``num_shards``         number of shards when complete
 ``shards``             completed shards, sorted by index: ``index``, ``file``, ``num_records``,
@@ -46,10 +49,14 @@ assembly, in record-index order:
 * ``num_parts``: N;
 * ``feasible``: bool;
 * ``num_sequences``: number of complete orders, as a decimal string (exact; may exceed 2**53);
-* ``assembly``: the assembly spec, :meth:`asp_gym.assembly.Assembly.to_dict` (schema ``asp_gym.assembly``);
+* ``assembly``: the assembly spec, :meth:`asp_gym.assembly.Assembly.to_dict` (schema ``asp_gym.assembly``
+  version 1), or on frames3d :meth:`asp_gym.assembly3d.Assembly3D.to_dict` (version 2, ``"level": "frames3d"``);
 * ``table``: the validity table, compact: ``variants`` (K, grasp-variant slots per part),
   ``reachable`` (per part an int bitmask over its K variants), ``blocked_by`` (per part K int bitmasks
-  of blocking parts), ``neighbours`` (per part an int bitmask), ``first_allowed`` (per part 0/1).
+  of blocking parts), ``neighbours`` (per part an int bitmask), ``first_allowed`` (per part 0/1); on
+  frames3d ``first_allowed`` gives way to ``grounded`` and ``level``, ``holder_blocked``, ``hold_budget`` and
+  the stability facts join (:mod:`experts.frames_codec`);
+* ``kind`` (frames3d only): the generator's construction kind of the assembly.
 
 Every label (feasibility, expert actions of every state, counts, sequences, failure states) is
 recovered exactly by :func:`experts.search.solve_table` on the stored table;

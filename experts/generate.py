@@ -12,8 +12,11 @@ Generation and determinism
 Shard ``i`` holds records ``i * shard_size`` .. and has fixed quotas of feasible and infeasible
 assemblies (the requested fraction spread exactly over the records). Its content is a pure function of
 ``params`` and ``i``: a Generator seeded with ``SeedSequence([seed, i])`` draws natural-mix assemblies
-(size from ``size_weights``, then :meth:`AssemblyGenerator.generate`), labels each with a fresh
-:class:`~asp_gym.sim.checker.PlacementChecker` and :func:`~experts.search.solve_table`, and keeps it
+(size from ``size_weights``, then the level's generator: :meth:`AssemblyGenerator.generate` or
+:meth:`FrameGenerator.generate <asp_gym.generator3d.FrameGenerator.generate>`), labels each with a fresh
+checker of the level (:class:`~asp_gym.sim.checker.PlacementChecker`, or
+:class:`~asp_gym.sim.checker3d.FramesChecker` with the config's ``hold_budget``) and
+:func:`~experts.search.solve_table`, and keeps it
 while its class's quota is open (:mod:`experts.shards`). So the dataset does not depend on the number of
 workers or on interruptions. Shards and the manifest are written to a temporary file and
 ``os.replace``-d; a killed run loses at most the shards in flight, and ``resume=True`` regenerates
@@ -225,7 +228,7 @@ def _pending_tasks(plan: Plan, manifest: dict[str, Any], max_new_shards: int | N
     w = tuple(plan.params["size_weights"])
     return [
         _ShardTask(i, quotas[i][0], quotas[i][1], quotas[i][2], int(cfg.seed), sizes, w, plan.gparams, plan.spec,
-                   int(cfg.max_draws_per_record) * quotas[i][1], str(plan.path))
+                   int(cfg.max_draws_per_record) * quotas[i][1], str(plan.path), cfg.level, int(cfg.hold_budget))
         for i in pending
     ]
 

@@ -12,12 +12,17 @@ from typing import Any
 from asp_gym.assembly import MAX_ASSEMBLY_PARTS
 from asp_gym.checks import check_int
 
-__all__ = ["GenerationConfig", "DEFAULT_SHARD_SIZE"]
+__all__ = ["GenerationConfig", "DEFAULT_SHARD_SIZE", "LEVELS"]
 
 DEFAULT_SHARD_SIZE = 250
 """Records per shard file unless :attr:`GenerationConfig.shard_size` says otherwise."""
 
 _GENERATOR_OWN = ("robot", "min_parts", "max_parts")  # AssemblyGenerator fields set from the config itself
+
+LEVELS = ("flat", "frames3d")
+"""The levels a dataset can hold: ``"flat"`` (``AssemblySeq-v0``, :class:`~asp_gym.generator.AssemblyGenerator`,
+:class:`~asp_gym.sim.checker.PlacementChecker`) and ``"frames3d"`` (``AssemblySeq3D-v0``,
+:class:`~asp_gym.generator3d.FrameGenerator`, :class:`~asp_gym.sim.checker3d.FramesChecker`)."""
 
 
 @dataclass(frozen=True)
@@ -41,8 +46,9 @@ class GenerationConfig:
     :param shard_size: records per shard file (>= 1).
     :param max_draws_per_record: give up (DatasetError) when a shard needs more than this many draws per
         record to fill its quotas (a class too rare in the natural mix); >= 1.
-    :param generator_params: extra AssemblyGenerator arguments (e.g. type_weights); min_parts, max_parts
-        and robot come from the fields above. Not a command-line flag.
+    :param generator_params: extra generator arguments (flat: AssemblyGenerator's, e.g. type_weights;
+        frames3d: FrameGenerator's, e.g. kind_weights); min_parts, max_parts and robot come from the fields
+        above. Not a command-line flag.
     :param backend: where the shards are computed: "processes" (this machine's worker processes) or
         "ray" (Ray tasks, pip install 'asp-gym[ray]'; see experts.ray_backend); does not change the data.
     :param address: Ray cluster address for backend "ray" (HOST:PORT as printed by `ray start --head`,
@@ -61,8 +67,19 @@ class GenerationConfig:
     generator_params: Mapping[str, Any] | None = field(default=None, hash=False)
     backend: str = field(default="processes", metadata={"choices": ("processes", "ray")})
     address: str | None = None
+    level: str = field(default="flat", metadata={"choices": LEVELS})
+    hold_budget: int = 1
 
     def __post_init__(self) -> None:
+        if self.level not in LEVELS:
+            raise ValueError(f"level={self.level!r}: must be one of {', '.join(map(repr, LEVELS))}")
+        _check_int("hold_budget", self.hold_budget, 0, "use hold_budget >= 0")
+        if self.level == "frames3d" and isinstance(self.min_parts, int) and self.min_parts < 2:
+            raise ValueError(f"min_parts={self.min_parts}: a frames3d assembly has at least 2 parts; use "
+                             "min_parts >= 2")
+        if self.level == "flat" and self.hold_budget != 1:
+            raise ValueError(f"hold_budget={self.hold_budget}: the flat level holds nothing; set "
+                             "level='frames3d' or leave hold_budget at 1")
         f = self.infeasible_fraction
         if f is not None and (isinstance(f, bool) or not isinstance(f, (int, float)) or not 0.0 <= f <= 1.0):
             raise ValueError(f"infeasible_fraction={f!r}: must be a number in [0, 1], or None for the "
@@ -102,7 +119,7 @@ class GenerationConfig:
             if own:
                 raise ValueError(f"generator_params: {', '.join(own)} cannot be set here; set the "
                                  "GenerationConfig field(s) of the same name instead")
-            _generator_params(gp, self.min_parts, self.max_parts)  # validate now, not in a worker
+            _generator_params(gp, self.min_parts, self.max_parts, self.level)  # validate now, not in a worker
             object.__setattr__(self, "generator_params", gp)
         from experts.ray_backend import check_backend_args
 
@@ -117,18 +134,28 @@ def _check_int(name: str, value: Any, lo: int, fix: str) -> None:
     check_int(f"GenerationConfig.{name}", value, lo=lo, hint=fix)
 
 
-def _generator_params(extra: Mapping[str, Any] | None, min_parts: int, max_parts: int) -> dict[str, Any]:
-    """The full AssemblyGenerator arguments (without the robot), in manifest order; checked."""
+def generator_class(level: str) -> type:
+    """The generator of a level: AssemblyGenerator (flat) or FrameGenerator (frames3d)."""
+    if level == "frames3d":
+        from asp_gym.generator3d import FrameGenerator
+
+        return FrameGenerator
     from asp_gym.generator import AssemblyGenerator
 
-    gparams = {f.name: getattr(AssemblyGenerator(), f.name) for f in dataclasses.fields(AssemblyGenerator)
-               if f.name not in _GENERATOR_OWN}
+    return AssemblyGenerator
+
+
+def _generator_params(extra: Mapping[str, Any] | None, min_parts: int, max_parts: int,
+                      level: str = "flat") -> dict[str, Any]:
+    """The full generator arguments of the level (without the robot), in manifest order; checked."""
+    cls = generator_class(level)
+    gparams = {f.name: getattr(cls(), f.name) for f in dataclasses.fields(cls) if f.name not in _GENERATOR_OWN}
     gparams.update(extra or {})
     gparams.update(min_parts=min_parts, max_parts=max_parts)
     try:
-        AssemblyGenerator(**gparams)
+        cls(**gparams)
     except TypeError as exc:
-        raise ValueError(f"generator_params: {exc}; see asp_gym.generator.AssemblyGenerator for its "
+        raise ValueError(f"generator_params: {exc}; see {cls.__module__}.{cls.__name__} for its "
                          "arguments") from None
     except ValueError as exc:
         raise ValueError(f"generator_params: {exc}") from None

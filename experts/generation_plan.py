@@ -32,7 +32,7 @@ class Plan:
     :param num: the number of assemblies (records).
     :param config: the config with the keyword overrides applied.
     :param spec: the robot to label with.
-    :param gparams: the full AssemblyGenerator arguments (without the robot).
+    :param gparams: the full generator arguments of the level (without the robot).
     :param params: the manifest's ``params``.
     :param quotas: (start, num_records, num_infeasible) per shard.
     :param n_inf: the infeasible records in all (None: the natural mix).
@@ -86,7 +86,7 @@ def plan_generation(path: Any, num_assemblies: Any, config: GenerationConfig | N
     path = Path(path)
     _check_path(path)
     num = int(num_assemblies)
-    gparams = _generator_params(config.generator_params, config.min_parts, config.max_parts)
+    gparams = _generator_params(config.generator_params, config.min_parts, config.max_parts, config.level)
     params = _manifest_params(num, config, spec, gparams)
     frac = None if config.infeasible_fraction is None else Fraction(str(config.infeasible_fraction))
     quotas = _quotas(num, config.shard_size, frac)
@@ -122,9 +122,12 @@ def _check_path(path: Path) -> None:
 
 
 def _manifest_params(num: int, cfg: GenerationConfig, spec: RobotSpec, gparams: dict[str, Any]) -> dict[str, Any]:
-    """The manifest's ``params``: everything a shard's content depends on (in the on-disk key order)."""
+    """The manifest's ``params``: everything a shard's content depends on (in the on-disk key order). A
+    frames3d dataset adds ``level`` and ``hold_budget``; a flat one has neither (its manifest, and so the
+    committed suite hashes, stay as they were)."""
     n_sizes = cfg.max_parts - cfg.min_parts + 1
     w = np.ones(n_sizes) if cfg.size_weights is None else np.asarray(cfg.size_weights, dtype=float)
+    level = {} if cfg.level == "flat" else {"level": cfg.level, "hold_budget": int(cfg.hold_budget)}
     return {
         "num_assemblies": int(num),
         "infeasible_fraction": cfg.infeasible_fraction,
@@ -137,6 +140,7 @@ def _manifest_params(num: int, cfg: GenerationConfig, spec: RobotSpec, gparams: 
         "shard_size": int(cfg.shard_size),
         "generator": json.loads(json.dumps(gparams, default=list)),
         "max_draws_per_record": int(cfg.max_draws_per_record),
+        **level,
     }
 
 

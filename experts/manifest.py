@@ -63,6 +63,7 @@ def read_manifest(path: str | os.PathLike) -> dict[str, Any]:
     for key, typ in (("params", dict), ("shards", list), ("num_shards", int), ("complete", bool)):
         if not isinstance(m.get(key), typ):
             raise DatasetError(f"{mpath}: field {key!r}: missing or not a {typ.__name__}")
+    _check_level(mpath, m["params"])
     if m["num_shards"] < 0 or isinstance(m["num_shards"], bool):
         raise DatasetError(f"{mpath}: field 'num_shards': {m['num_shards']!r} is not a non-negative integer")
     seen: set[int] = set()
@@ -83,6 +84,19 @@ def read_manifest(path: str | os.PathLike) -> dict[str, Any]:
         if not isinstance(sha, str) or not _SHA256.fullmatch(sha):
             raise DatasetError(f"{mpath}: field 'shards[{j}].sha256': {short(sha)} is not a sha256 hex digest")
     return m
+
+
+def _check_level(mpath: Path, params: dict[str, Any]) -> None:
+    """``params.level`` and ``params.hold_budget``: absent on the flat level, ``"frames3d"`` and an int >= 0 on
+    the 3D level."""
+    if "level" not in params and "hold_budget" not in params:
+        return
+    level, budget = params.get("level"), params.get("hold_budget")
+    if level != "frames3d":
+        raise DatasetError(f"{mpath}: field 'params.level': {short(level)} is not 'frames3d' (a flat dataset "
+                           "has no level field)")
+    if isinstance(budget, bool) or not isinstance(budget, int) or budget < 0:
+        raise DatasetError(f"{mpath}: field 'params.hold_budget': {short(budget)} is not a non-negative integer")
 
 
 def enclosing_dataset(path: str | os.PathLike) -> Path | None:

@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 import json
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from asp_gym.assembly import MAX_ASSEMBLY_PARTS, Assembly
 from asp_gym.core import ValidityTable
@@ -12,6 +12,10 @@ from experts.dataset_format import short
 from experts.errors import DatasetError
 from experts.search import Solution, solve_table
 from experts.table_codec import table_from_json, table_to_json
+
+if TYPE_CHECKING:  # pragma: no cover
+    from asp_gym.assembly3d import Assembly3D
+    from asp_gym.core3d import FramesValidityTable
 
 __all__ = ["Record", "record_to_json"]
 
@@ -25,9 +29,15 @@ class Record:
     :ivar feasible: whether the assembly can be completed.
     :ivar num_sequences: number of complete placement orders.
     :ivar source: ``"<shard file>:<line>"`` where the record is stored.
+    :ivar kind: the generator's construction kind of a ``frames3d`` assembly (e.g. ``"portal"``); None on the
+        flat level.
+
+    ``assembly`` is an :class:`~asp_gym.assembly.Assembly` or an :class:`~asp_gym.assembly3d.Assembly3D`, and
+    ``table`` a :class:`~asp_gym.core.ValidityTable` or a :class:`~asp_gym.core3d.FramesValidityTable`, by the
+    record's level (both must agree).
     """
 
-    __slots__ = ("index", "num_parts", "feasible", "num_sequences", "source", "_raw", "_text", "_assembly",
+    __slots__ = ("index", "num_parts", "feasible", "num_sequences", "source", "kind", "_raw", "_text", "_assembly",
                  "_table", "_solution")
 
     def __init__(self, raw: dict[str, Any], source: str, text: str | None = None) -> None:
@@ -51,16 +61,23 @@ class Record:
             for key in ("assembly", "table"):
                 if not isinstance(raw.get(key), dict):
                     raise ValueError(f"field {key!r}: missing or not an object")
+            level = raw["assembly"].get("level", "flat")
+            if raw["table"].get("level", "flat") != level:
+                raise ValueError(f"field 'table': a {raw['table'].get('level', 'flat')!r} table for a {level!r} "
+                                 "assembly")
+            self.kind = raw.get("kind")
+            if self.kind is not None and not isinstance(self.kind, str):
+                raise ValueError(f"field 'kind': expected a string, got {short(self.kind)}")
         except ValueError as exc:
             raise DatasetError(f"{source}: {exc}") from None
         self._raw: dict[str, Any] | None = None if text is not None else raw
         self._text = text
-        self._assembly: Assembly | None = None
-        self._table: ValidityTable | None = None
+        self._assembly: Assembly | Assembly3D | None = None
+        self._table: ValidityTable | FramesValidityTable | None = None
         self._solution: Solution | None = None
 
     @property
-    def assembly(self) -> Assembly:
+    def assembly(self) -> Assembly | Assembly3D:
         if self._assembly is None:
             try:
                 a = Assembly.from_dict(self._fields()["assembly"])
@@ -74,7 +91,7 @@ class Record:
         return self._assembly
 
     @property
-    def table(self) -> ValidityTable:
+    def table(self) -> ValidityTable | FramesValidityTable:
         if self._table is None:
             try:
                 t = table_from_json(self._fields()["table"])
@@ -135,9 +152,11 @@ def _field(raw: dict[str, Any], key: str, typ: type):
     return v
 
 
-def record_to_json(index: int, assembly: Assembly, table: ValidityTable, sol: Solution) -> dict[str, Any]:
-    """The stored JSON object of one record (one shard line; see the module docstring)."""
-    return {
+def record_to_json(index: int, assembly: Assembly | Assembly3D, table: ValidityTable | FramesValidityTable,
+                   sol: Solution, kind: str | None = None) -> dict[str, Any]:
+    """The stored JSON object of one record (one shard line; see :mod:`experts.dataset_format`); ``kind``, the
+    generator's construction kind, is stored when given (frames3d)."""
+    out = {
         "index": index,
         "num_parts": assembly.num_parts,
         "feasible": sol.feasible,
@@ -145,3 +164,6 @@ def record_to_json(index: int, assembly: Assembly, table: ValidityTable, sol: So
         "assembly": assembly.to_dict(),
         "table": table_to_json(table),
     }
+    if kind is not None:
+        out["kind"] = kind
+    return out

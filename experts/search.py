@@ -1,7 +1,8 @@
 """Exact search over an assembly's placement states: feasibility, expert actions, sequence counts.
 
-The search runs on the pure MDP core (:class:`asp_gym.core.ValidityTable`) and never re-implements
-validity. A state is a bitmask of placed parts; validity of a placement depends only on the state, not
+The search runs on the pure MDP core (:class:`asp_gym.core.ValidityTable`, or on the 3D level
+:class:`asp_gym.core3d.FramesValidityTable`: it reads only ``num_parts``, ``valid_actions`` and
+``valid_action_masks``, which both tables have) and never re-implements validity. A state is a bitmask of placed parts; validity of a placement depends only on the state, not
 on the order that produced it, so the search is memoised over *subsets*, not over orders:
 
 1. Forward, layer by layer (layer ``k`` = states with ``k`` parts placed), every state reachable from
@@ -40,6 +41,8 @@ from asp_gym.core import ValidityTable, parts_from_state
 
 if TYPE_CHECKING:  # pragma: no cover
     from asp_gym.assembly import Assembly
+    from asp_gym.assembly3d import Assembly3D
+    from asp_gym.core3d import FramesValidityTable
 
 __all__ = ["Solution", "solve", "solve_table"]
 
@@ -56,7 +59,8 @@ class Solution:
     table, pure). States are int bitmasks of placed parts; methods that take ``placed`` also accept an
     iterable of part indices.
 
-    :ivar table: the :class:`~asp_gym.core.ValidityTable` solved.
+    :ivar table: the :class:`~asp_gym.core.ValidityTable` (or frames3d
+        :class:`~asp_gym.core3d.FramesValidityTable`) solved.
     :ivar num_parts: number of parts N.
     :ivar feasible: whether some order places every part.
     :ivar num_sequences: number of complete placement orders (exact Python int).
@@ -409,22 +413,37 @@ def _uniform_int(rng: np.random.Generator, n: int) -> int:
             return x
 
 
-def solve_table(table: ValidityTable) -> Solution:
-    """Solve an assembly given its validity table (pure; no MuJoCo)."""
+def solve_table(table: ValidityTable | FramesValidityTable) -> Solution:
+    """Solve an assembly given its validity table of either level (pure; no MuJoCo)."""
     return Solution(table)
 
 
-def solve(assembly: Assembly, robot=None, *, checker=None) -> Solution:
-    """Solve an assembly for a robot: its validity table from MuJoCo, then :func:`solve_table`.
+def solve(assembly: Assembly | Assembly3D, robot=None, *, checker=None, hold_budget: int = 1) -> Solution:
+    """Solve an assembly of either level for a robot: its validity table from MuJoCo, then :func:`solve_table`.
+
+    The assembly knows its level (``assembly.level``): a flat :class:`~asp_gym.assembly.Assembly` is checked by
+    a :class:`~asp_gym.sim.checker.PlacementChecker`, a ``frames3d``
+    :class:`~asp_gym.assembly3d.Assembly3D` by a :class:`~asp_gym.sim.checker3d.FramesChecker` with
+    ``hold_budget``.
 
     :param assembly: the assembly.
     :param robot: robot name or :class:`~asp_gym.sim.robot.RobotSpec` (None: ``"iiwa7"``); ignored when
         ``checker`` is given.
-    :param checker: a :class:`~asp_gym.sim.checker.PlacementChecker` to use (None: this process's checker
-        of ``robot``, built on first use and reused, :data:`experts.checker_cache.CHECKERS`).
+    :param checker: a checker of the assembly's level to use (None: this process's checker of ``robot`` and
+        the level, built on first use and reused, :data:`experts.checker_cache.CHECKERS`).
+    :param hold_budget: frames3d only: how many placed clusters may be held at a time (>= 0); the flat level
+        holds nothing and needs the default.
+    :raises ValueError: for an object that is not an assembly, or a hold budget the level cannot take.
     """
+    from experts.levels import level_of, table_of
+
+    level = level_of(assembly)
+    if isinstance(hold_budget, bool) or not isinstance(hold_budget, int) or hold_budget < 0:
+        raise ValueError(f"solve: hold_budget={hold_budget!r} must be an integer >= 0")
+    if level == "flat" and hold_budget != 1:
+        raise ValueError(f"solve: hold_budget={hold_budget}: a flat assembly holds nothing; leave it at 1")
     if checker is None:
         from experts.checker_cache import CHECKERS
 
-        checker = CHECKERS.get(robot)
-    return solve_table(checker.table(assembly))
+        checker = CHECKERS.get(robot, level)
+    return solve_table(table_of(checker, assembly, hold_budget))

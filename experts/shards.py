@@ -16,6 +16,7 @@ import numpy as np
 
 from asp_gym.files import atomic_write
 from experts.errors import DatasetError
+from experts.levels import draw, new_checker, new_generator, table_of
 from experts.records import record_to_json
 from experts.search import solve_table
 
@@ -37,6 +38,8 @@ class ShardTask:
     robot: Any  # RobotSpec (picklable)
     max_draws: int
     out_dir: str
+    level: str = "flat"
+    hold_budget: int = 1
 
 
 def shard_name(i: int) -> str:
@@ -53,12 +56,9 @@ def write_shard_file(path: Path, data: bytes) -> None:
 
 def make_shard(task: ShardTask) -> dict[str, Any]:
     """Generate, label and write one shard; returns its manifest entry. A pure function of the task."""
-    from asp_gym.generator import AssemblyGenerator
-    from asp_gym.sim.checker import PlacementChecker
-
     rng = np.random.default_rng(np.random.SeedSequence([task.seed, task.index]))
-    gen = AssemblyGenerator(**task.generator, robot=task.robot)  # the robot matters in mode='feasible'
-    checker = PlacementChecker(task.robot)  # fresh per shard: nothing carries over between shards
+    gen = new_generator(task.level, task.generator, task.robot)  # the flat robot matters in mode='feasible'
+    checker = new_checker(task.level, task.robot)  # fresh per shard: nothing carries over between shards
     sizes, p = np.asarray(task.sizes), np.asarray(task.size_weights)
     if task.num_infeasible is None:
         quota = None
@@ -80,8 +80,8 @@ def make_shard(task: ShardTask) -> dict[str, Any]:
                 "infeasible_fraction is out of reach (change it or the size mix, or raise max_draws_per_record)"
             )
         n = int(sizes[rng.choice(sizes.size, p=p)])
-        assembly = gen.generate(n, rng)
-        table = checker.table(assembly)
+        assembly, kind = draw(gen, task.level, n, rng)
+        table = table_of(checker, assembly, task.hold_budget)
         sol = solve_table(table)
         draws += 1
         drawn[n][0 if sol.feasible else 1] += 1
@@ -89,7 +89,7 @@ def make_shard(task: ShardTask) -> dict[str, Any]:
             if quota[sol.feasible] == 0:
                 continue
             quota[sol.feasible] -= 1
-        kept.append(record_to_json(task.start + len(kept), assembly, table, sol))
+        kept.append(record_to_json(task.start + len(kept), assembly, table, sol, kind=kind))
     text = "".join(json.dumps(r, separators=(",", ":")) + "\n" for r in kept)
     buf = io.BytesIO()
     with gzip.GzipFile(filename="", mode="wb", compresslevel=6, fileobj=buf, mtime=0) as gz:

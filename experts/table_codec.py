@@ -1,5 +1,7 @@
-"""The compact JSON form of a :class:`~asp_gym.core.ValidityTable`, as a dataset record stores it (field
-``table``; see :mod:`experts.dataset_format`)."""
+"""The compact JSON form of a validity table, as a dataset record stores it (field ``table``; see
+:mod:`experts.dataset_format`): a flat :class:`~asp_gym.core.ValidityTable` (no ``level`` key, as always) or a
+:class:`~asp_gym.core3d.FramesValidityTable` (``"level": "frames3d"``, its stability facts and hold budget; the
+codec of those in :mod:`experts.frames_codec`)."""
 
 from __future__ import annotations
 
@@ -11,11 +13,15 @@ from asp_gym.assembly import MAX_ASSEMBLY_PARTS
 from asp_gym.core import ValidityTable
 from experts.dataset_format import MAX_VARIANTS
 
-__all__ = ["table_to_json", "table_from_json"]
+__all__ = ["table_to_json", "table_from_json", "bitmask_rows", "mask_matrix"]
 
 
-def table_to_json(table: ValidityTable) -> dict[str, Any]:
-    """The compact JSON form of a validity table (see the module docstring)."""
+def table_to_json(table: Any) -> dict[str, Any]:
+    """The compact JSON form of a validity table of either level (see the module docstring)."""
+    if getattr(table, "level", "flat") == "frames3d":
+        from experts.frames_codec import frames_table_to_json
+
+        return frames_table_to_json(table)
     n, k = table.reachable.shape
     return {
         "variants": int(k),
@@ -26,40 +32,68 @@ def table_to_json(table: ValidityTable) -> dict[str, Any]:
     }
 
 
-def table_from_json(d: dict[str, Any]) -> ValidityTable:
-    """Inverse of :func:`table_to_json`.
+def table_from_json(d: dict[str, Any]) -> Any:
+    """Inverse of :func:`table_to_json`: a :class:`ValidityTable`, or a
+    :class:`~asp_gym.core3d.FramesValidityTable` when ``d["level"] == "frames3d"``.
 
     :raises ValueError: when a field is missing or has the wrong shape.
     """
     if not isinstance(d, dict):
         raise ValueError(f"expected an object, got {type(d).__name__}")
-    for key in ("variants", "reachable", "blocked_by", "neighbours", "first_allowed"):
+    if "level" in d:
+        if d["level"] != "frames3d":
+            raise ValueError(f"field 'table.level': {d['level']!r} is not 'frames3d' (a flat table has no level)")
+        from experts.frames_codec import frames_table_from_json
+
+        return frames_table_from_json(d)
+    n, k, reach, blocked = bitmask_rows(d, ("neighbours", "first_allowed"), flags=("first_allowed",))
+    return ValidityTable(
+        reachable=reach,
+        blocked_by=blocked,
+        neighbours=np.array(d["neighbours"], dtype=np.int64),
+        first_allowed=np.array(d["first_allowed"], dtype=bool),
+    )
+
+
+def bitmask_rows(d: dict[str, Any], per_part: tuple[str, ...], flags: tuple[str, ...] = ()
+                 ) -> tuple[int, int, np.ndarray, np.ndarray]:
+    """Check the fields both levels share (``variants``, ``reachable``, ``blocked_by``, ``neighbours``) and the
+    level's other per-part integer lists ``per_part`` (of which ``flags`` hold 0/1); returns N, K, reachable
+    (N, K) bool and blocked_by (N, K) int64.
+
+    :raises ValueError: naming the first field that is missing or malformed.
+    """
+    for key in ("variants", "reachable", "blocked_by", *per_part):
         if key not in d:
             raise ValueError(f"field 'table.{key}': missing")
     k = d["variants"]
     if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= MAX_VARIANTS:
         raise ValueError(f"field 'table.variants': {k!r} is not an integer in [1, {MAX_VARIANTS}]")
-    for key in ("reachable", "blocked_by", "neighbours", "first_allowed"):
+    for key in ("reachable", "blocked_by", *per_part):
         v = d[key]
         if not isinstance(v, list) or len(v) > MAX_ASSEMBLY_PARTS:
             raise ValueError(f"field 'table.{key}': expected a list of at most {MAX_ASSEMBLY_PARTS} entries")
     n = len(d["reachable"])
     full = (1 << n) - 1
-    for key in ("reachable", "neighbours", "first_allowed"):
+    for key in ("reachable", *per_part):
         if len(d[key]) != n or any(isinstance(m, bool) or not isinstance(m, int) or m < 0 for m in d[key]):
             raise ValueError(f"field 'table.{key}': expected {n} non-negative integers")
     if any(m >> k for m in d["reachable"]) or any(m & ~full for m in d["neighbours"]) \
-            or any(m > 1 for m in d["first_allowed"]):
+            or any(m > 1 for key in flags for m in d[key]):
         raise ValueError("field 'table': a bitmask has bits beyond the parts or variants")
-    rows = d["blocked_by"]
-    if len(rows) != n or any(not isinstance(r, list) or len(r) != k for r in rows) or any(
-            isinstance(m, bool) or not isinstance(m, int) or m < 0 or m & ~full for r in rows for m in r):
-        raise ValueError(f"field 'table.blocked_by': expected {n} lists of {k} bitmasks over the parts")
+    blocked = mask_matrix(d, "blocked_by", n, k)
     reach = (np.array(d["reachable"], dtype=np.int64)[:, None] >> np.arange(k)) & 1 != 0
-    blocked = np.array(d["blocked_by"], dtype=np.int64).reshape(n, k) if n else np.zeros((0, k), np.int64)
-    return ValidityTable(
-        reachable=reach.reshape(n, k),
-        blocked_by=blocked,
-        neighbours=np.array(d["neighbours"], dtype=np.int64),
-        first_allowed=np.array(d["first_allowed"], dtype=bool),
-    )
+    return n, k, reach.reshape(n, k), blocked
+
+
+def mask_matrix(d: dict[str, Any], key: str, n: int, k: int) -> np.ndarray:
+    """Field ``key`` of ``d``: ``n`` lists of ``k`` bitmasks over the ``n`` parts, as an (n, k) int64 array.
+
+    :raises ValueError: when it has another shape or a mask has bits beyond the parts.
+    """
+    full = (1 << n) - 1
+    rows = d.get(key)
+    if not isinstance(rows, list) or len(rows) != n or any(not isinstance(r, list) or len(r) != k for r in rows) or any(
+            isinstance(m, bool) or not isinstance(m, int) or m < 0 or m & ~full for r in rows for m in r):
+        raise ValueError(f"field 'table.{key}': expected {n} lists of {k} bitmasks over the parts")
+    return np.array(rows, dtype=np.int64).reshape(n, k) if n else np.zeros((0, k), np.int64)
