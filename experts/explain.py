@@ -23,7 +23,13 @@ search (:class:`experts.search.Solution`); nothing here re-implements validity:
   union over the variants of their blocked-by sets intersected with the placed set).
 
 A largest placeable set is maximal: no part can follow it, so every left-over part has one of those
-reasons. The result is a frozen :class:`InfeasibilityExplanation` with a one-line :attr:`~InfeasibilityExplanation.text`, a
+reasons.
+
+A ``frames3d`` assembly (:class:`asp_gym.assembly3d.Assembly3D`; the level is read off ``assembly.level``) is
+checked by a :class:`~asp_gym.sim.checker3d.FramesChecker` with a hold budget; after the first two kinds its
+kind is decided by re-solving the same facts under relaxations (a larger budget, transparent holders), which
+adds the kinds ``"unstable"``, ``"over_hold_budget"`` and ``"holder_blocks"`` with their culprit parts
+(:mod:`experts.explain_frames`), and its left-over parts may also carry those three reasons. The result is a frozen :class:`InfeasibilityExplanation` with a one-line :attr:`~InfeasibilityExplanation.text`, a
 JSON-able :meth:`~InfeasibilityExplanation.to_dict` and a picture with the culprit parts highlighted
 (:meth:`~InfeasibilityExplanation.save_png`; ``asp-gym explain FILE --out why.png``)::
 
@@ -40,6 +46,8 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from asp_gym.core import FailureReason, ValidityTable, parts_from_state
+from experts.explain_frames import FramesDiagnosis, diagnose_frames
+from experts.levels import explained_table
 from experts.search import Solution, solve_table
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -48,6 +56,8 @@ if TYPE_CHECKING:  # pragma: no cover
     import numpy as np
 
     from asp_gym.assembly import Assembly
+    from asp_gym.assembly3d import Assembly3D
+    from asp_gym.core3d import FramesValidityTable
     from asp_gym.sim.robot import RobotSpec
     from experts.records import Record
 
@@ -61,6 +71,9 @@ class InfeasibilityKind(enum.StrEnum):
     UNREACHABLE_PART = "unreachable_part"
     NO_VALID_FIRST_PART = "no_valid_first_part"
     ORDERING_CONFLICT = "ordering_conflict"
+    UNSTABLE = "unstable"  # frames3d only, as the next two (experts.explain_frames)
+    OVER_HOLD_BUDGET = "over_hold_budget"
+    HOLDER_BLOCKS = "holder_blocks"
 
 
 HIGHLIGHT_ROLES = ("blocked", "unsupported", "unreachable", "blocker")
@@ -96,6 +109,11 @@ class LeftOverPart:
     :param supported: the part touches a placed part (in the empty state: it may be placed first).
     :param radius_m: distance of the part's centre from the robot base axis [m].
     :param first: the reasons are those of the empty state (nothing can be placed first).
+    :param culprits: frames3d: the culprit parts of the reason (:meth:`FramesValidityTable.reason
+        <asp_gym.core3d.FramesValidityTable.reason>`: held parts, or the held parts whose holder blocks).
+    :param level: the level of the assembly (``"flat"`` or ``"frames3d"``).
+    :param hold_budget: frames3d: the hold budget of the table.
+    :param last: frames3d: the part is the last one missing (its placement would finish the frame).
     """
 
     part: int
@@ -105,10 +123,20 @@ class LeftOverPart:
     supported: bool
     radius_m: float
     first: bool = False
+    culprits: tuple[int, ...] = ()
+    level: str = "flat"
+    hold_budget: int | None = None
+    last: bool = False
 
     @property
     def text(self) -> str:
         """One clause, e.g. ``"part 5: every reachable grasp collides with part 3 or 4"``."""
+        if self.level == "frames3d":
+            from experts.explain_frames import frames_clause
+
+            clause = frames_clause(self.part, self.reason, self.culprits, self.first, self.hold_budget, self.last)
+            if clause is not None:
+                return clause
         if self.reason == FailureReason.UNREACHABLE:
             return f"part {self.part}: no grasp reaches it ({self.radius_m:.3f} m from the robot base)"
         if self.reason == FailureReason.UNSUPPORTED:
@@ -117,7 +145,7 @@ class LeftOverPart:
         return f"part {self.part}: every reachable grasp collides with {_parts_phrase(self.blocking_parts)}"
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        out = {
             "part": self.part,
             "reason": self.reason.value,
             "blocking_parts": list(self.blocking_parts),
@@ -126,6 +154,9 @@ class LeftOverPart:
             "radius_m": round(self.radius_m, 4),
             "text": self.text,
         }
+        if self.level == "frames3d":
+            out["culprits"] = list(self.culprits)
+        return out
 
 
 @dataclass(frozen=True)
@@ -143,6 +174,10 @@ class InfeasibilityExplanation:
     :param num_largest_sets: how many different sets of that size are reachable (the one shown is the
         smallest bitmask).
     :param left_over: one entry per part outside the largest placeable set, by part index.
+    :param level: ``"flat"`` or ``"frames3d"``.
+    :param hold_budget: frames3d: the hold budget of the table explained (None on the flat level).
+    :param diagnosis: frames3d and infeasible: what the relaxations say
+        (:class:`~experts.explain_frames.FramesDiagnosis`: culprits, the relaxed order, the budget needed).
     """
 
     assembly: Assembly
@@ -154,6 +189,14 @@ class InfeasibilityExplanation:
     placed_order: tuple[int, ...]
     num_largest_sets: int
     left_over: tuple[LeftOverPart, ...]
+    level: str = "flat"
+    hold_budget: int | None = None
+    diagnosis: FramesDiagnosis | None = None
+
+    @property
+    def culprits(self) -> tuple[int, ...]:
+        """The culprit parts of a frames3d kind (:mod:`experts.explain_frames`; empty otherwise)."""
+        return () if self.diagnosis is None else self.diagnosis.culprits
 
     @property
     def num_parts(self) -> int:
@@ -196,7 +239,11 @@ class InfeasibilityExplanation:
                 + ", ".join(str(u.part) for u in self.unreachable),
             InfeasibilityKind.NO_VALID_FIRST_PART: "no valid first part",
             InfeasibilityKind.ORDERING_CONFLICT: "ordering conflict",
-        }[self.kind]
+        }.get(self.kind)
+        if self.diagnosis is not None:
+            from experts.explain_frames import diagnosis_phrase
+
+            phrase = diagnosis_phrase(self.diagnosis, self.hold_budget)
         k = len(self.placed_order)
         if k == 0:
             head = f"infeasible, {phrase}: none of the {n} parts can be placed"
@@ -209,8 +256,10 @@ class InfeasibilityExplanation:
         return self.text
 
     def to_dict(self) -> dict[str, Any]:
-        """The explanation as plain JSON types (the assembly in its JSON form)."""
-        return {
+        """The explanation as plain JSON types (the assembly in its JSON form); a frames3d one adds ``level``,
+        ``hold_budget``, ``culprits`` and ``relaxation`` (the relaxed order, its rejected steps and the budget
+        needed)."""
+        out = {
             "feasible": self.feasible,
             "kind": None if self.kind is None else self.kind.value,
             "num_parts": self.num_parts,
@@ -223,14 +272,24 @@ class InfeasibilityExplanation:
             "text": self.text,
             "assembly": self.assembly.to_dict(),
         }
+        if self.level == "frames3d":
+            d = self.diagnosis
+            out.update(level=self.level, hold_budget=self.hold_budget, culprits=list(self.culprits))
+            out["relaxation"] = None if d is None else {
+                "order": list(d.relaxed_order), "needed_hold_budget": d.needed_hold_budget,
+                "holders_transparent": d.holders_transparent,
+                "rejected_steps": [{"part": a, "reason": r.value, "culprits": list(c)} for a, r, c in d.steps]}
+        return out
 
     # ------------------------------------------------------------------ picture
     def render(self, *, height: int = 480, width: int = 640) -> np.ndarray:
         """An RGB frame (H, W, 3) uint8 of the scene: the largest placeable set placed, the culprit parts
         coloured by role (:data:`asp_gym.sim.highlight.HIGHLIGHT_RGBA`), the other parts as ghosts; no
-        labels (see :meth:`save_png`). Needs ``MUJOCO_GL=egl``."""
+        labels (see :meth:`save_png`). Needs ``MUJOCO_GL=egl``. Flat assemblies only (a ValueError for a
+        frames3d one)."""
         from asp_gym.sim.highlight import HIGHLIGHT_RGBA, render_highlight
 
+        self._check_picture()
         colors = {p: HIGHLIGHT_RGBA[r] for p, r in self.roles().items()}
         return render_highlight(self.assembly, self.placed_state, colors, robot=self.robot, height=height,
                                 width=width)
@@ -245,6 +304,7 @@ class InfeasibilityExplanation:
         """
         from asp_gym.sim.highlight import HIGHLIGHT_RGBA, check_png_path, save_highlight_png
 
+        self._check_picture()
         out = check_png_path(path)
         roles = self.roles()
         legend = {"placed (largest placeable set)": None}
@@ -259,6 +319,12 @@ class InfeasibilityExplanation:
         save_highlight_png(out, self.assembly, self.placed_state, colors, robot=self.robot, title=self.text,
                            legend=legend, height=height, width=width)
         return out
+
+
+    def _check_picture(self) -> None:
+        if self.level != "flat":
+            raise ValueError(f"explanation picture: the highlight renderer draws flat assemblies only, this one is "
+                             f"{self.level}; use .text or .to_dict() for a {self.level} assembly")
 
 
 def _parts_phrase(parts: tuple[int, ...]) -> str:
@@ -278,8 +344,8 @@ def _order_to(table: ValidityTable, target: int) -> tuple[int, ...]:
     return order
 
 
-def _left_over(table: ValidityTable, state: int, a: int, radius_m: float) -> LeftOverPart:
-    reason, _ = table.reason(state, a)
+def _left_over(table: ValidityTable | FramesValidityTable, state: int, a: int, radius_m: float) -> LeftOverPart:
+    reason, culprits = table.reason(state, a)
     names = table.variant_names[a] if table.variant_names is not None else None
     variants = []
     for k in range(table.reachable.shape[1]):
@@ -287,51 +353,53 @@ def _left_over(table: ValidityTable, state: int, a: int, radius_m: float) -> Lef
             name = names[k] if names is not None and k < len(names) else str(k)
             variants.append((name, parts_from_state(int(table.blocked_by[a, k]) & state)))
     blocking = tuple(sorted({b for _, bs in variants for b in bs}))
-    supported = bool(table.first_allowed[a]) if state == 0 else bool(int(table.neighbours[a]) & state)
     if reason is None:  # pragma: no cover - a largest placeable set is maximal
         raise RuntimeError(f"part {a} can follow state {state:#x}: not a largest placeable set")
+    if table.level == "frames3d":
+        supported = bool(table.grounded[a]) or bool(int(table.neighbours[a]) & state)
+        return LeftOverPart(part=a, reason=reason, blocking_parts=blocking, variant_blockers=tuple(variants),
+                            supported=supported, radius_m=radius_m, first=state == 0,
+                            culprits=tuple(int(c) for c in culprits), level="frames3d",
+                            hold_budget=table.hold_budget, last=(state | 1 << a) == table.full_state)
+    supported = bool(table.first_allowed[a]) if state == 0 else bool(int(table.neighbours[a]) & state)
     return LeftOverPart(part=a, reason=reason, blocking_parts=blocking, variant_blockers=tuple(variants),
                         supported=supported, radius_m=radius_m, first=state == 0)
 
 
-def explain_infeasible(assembly: Assembly, *, robot: RobotSpec | str | None = None,
-                       table: ValidityTable | None = None, solution: Solution | None = None
-                       ) -> InfeasibilityExplanation:
-    """Explain why ``assembly`` is infeasible for ``robot`` (or confirm that it is feasible).
+def explain_infeasible(assembly: Assembly | Assembly3D, *, robot: RobotSpec | str | None = None,
+                       table: ValidityTable | FramesValidityTable | None = None, solution: Solution | None = None,
+                       hold_budget: int = 1) -> InfeasibilityExplanation:
+    """Explain why ``assembly`` is infeasible for ``robot`` (or confirm that it is feasible); either level,
+    read off ``assembly.level``.
 
-    :param assembly: the assembly.
+    :param assembly: the assembly (flat :class:`~asp_gym.assembly.Assembly` or frames3d
+        :class:`~asp_gym.assembly3d.Assembly3D`).
     :param robot: robot name or :class:`~asp_gym.sim.RobotSpec` (None: ``"iiwa7"``); used for the
         validity table when ``table`` is not given, for the parts' radii, and for the picture. It must be
         the robot ``table`` was computed for.
     :param table: the assembly's validity table (None: computed with MuJoCo for ``robot``).
     :param solution: the exact search of ``table`` if already done (None: :func:`experts.solve_table`).
+    :param hold_budget: frames3d, when the table is computed here: the hold budget (a given table keeps its own).
     :returns: an :class:`InfeasibilityExplanation`.
-    :raises ValueError: when ``table`` or ``solution`` does not have the assembly's number of parts.
+    :raises ValueError: when ``table`` or ``solution`` does not have the assembly's number of parts or level.
     """
     from asp_gym.geometry import part_workspace_m
     from asp_gym.sim.robot import get_robot
 
     spec = get_robot(robot)
     n = assembly.num_parts
-    if table is None:
-        table = solution.table if solution is not None else None
-    if table is None:
-        from asp_gym.sim.checker import PlacementChecker
-
-        table = PlacementChecker(spec).table(assembly)
-    if table.num_parts != n:
-        raise ValueError(f"explain_infeasible: the validity table has {table.num_parts} parts, the assembly {n}; "
-                         "pass the table of this assembly")
+    table = explained_table(assembly, spec, table, solution, hold_budget)
     if solution is None:
         solution = solve_table(table)
     elif solution.num_parts != n:
         raise ValueError(f"explain_infeasible: the solution has {solution.num_parts} parts, the assembly {n}")
     radius = [float(r) for r in part_workspace_m(assembly, spec)[:, 0]]
     unreachable = tuple(UnreachablePart(a, radius[a]) for a in range(n) if not table.reachable[a].any())
+    frames = {} if table.level == "flat" else {"level": table.level, "hold_budget": table.hold_budget}
 
     if solution.feasible:
         return InfeasibilityExplanation(assembly, spec, True, None, int(solution.num_sequences), unreachable,
-                                        solution.sequence(0), 1, ())
+                                        solution.sequence(0), 1, (), **frames)
     states = solution.reachable_states()
     size = max(s.bit_count() for s in states)
     largest = [s for s in states if s.bit_count() == size]
@@ -340,11 +408,14 @@ def explain_infeasible(assembly: Assembly, *, robot: RobotSpec | str | None = No
         kind = InfeasibilityKind.UNREACHABLE_PART
     elif table.valid_actions(0) == 0:
         kind = InfeasibilityKind.NO_VALID_FIRST_PART
+    elif frames:
+        frames["diagnosis"] = diagnose_frames(table)
+        kind = InfeasibilityKind(frames["diagnosis"].kind)
     else:
         kind = InfeasibilityKind.ORDERING_CONFLICT
     left = tuple(_left_over(table, target, a, radius[a]) for a in range(n) if not (target >> a) & 1)
     return InfeasibilityExplanation(assembly, spec, False, kind, 0, unreachable, _order_to(table, target),
-                                    len(largest), left)
+                                    len(largest), left, **frames)
 
 
 def infeasibility_kinds(records: Iterable[Record]) -> np.ndarray:

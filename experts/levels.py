@@ -18,7 +18,7 @@ import numpy as np
 
 from experts.generation_config import LEVELS, generator_class
 
-__all__ = ["LEVELS", "level_of", "new_checker", "table_of", "new_generator", "draw"]
+__all__ = ["LEVELS", "level_of", "new_checker", "table_of", "new_generator", "draw", "explained_table"]
 
 
 def level_of(assembly: Any) -> str:
@@ -62,3 +62,29 @@ def draw(generator: Any, level: str, num_parts: int, rng: np.random.Generator) -
     if level == "frames3d":
         return generator.generate(num_parts, rng)
     return generator.generate(num_parts, rng), None
+
+
+def explained_table(assembly: Any, spec: Any, table: Any = None, solution: Any = None, hold_budget: int = 1) -> Any:
+    """The validity table :func:`experts.explain_infeasible` explains: ``table``, else the solution's, else from
+    MuJoCo (flat: a fresh PlacementChecker; frames3d: the process's FramesChecker of the robot, with
+    ``hold_budget``).
+
+    :raises ValueError: when the table's level or number of parts is not the assembly's.
+    """
+    level = level_of(assembly)
+    if table is None:
+        table = solution.table if solution is not None else None
+    if table is None:
+        if level == "frames3d":
+            from experts.checker_cache import CHECKERS
+
+            table = table_of(CHECKERS.get(spec, level), assembly, hold_budget)
+        else:
+            table = new_checker(level, spec).table(assembly)
+    if getattr(table, "level", "flat") != level:
+        raise ValueError(f"explain_infeasible: a {table.level} validity table for a {level} assembly; pass the "
+                         "table of this assembly")
+    if table.num_parts != assembly.num_parts:
+        raise ValueError(f"explain_infeasible: the validity table has {table.num_parts} parts, the assembly "
+                         f"{assembly.num_parts}; pass the table of this assembly")
+    return table
