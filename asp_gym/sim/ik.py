@@ -286,3 +286,25 @@ class TopDownIK:
                 else:
                     seed = res.q[i]
                 self._try_dls(res, i, seed, targets, R_des)
+
+    # ------------------------------------------------------------------ general tool rotations
+    def solve_oriented_paths(self, targets_m: np.ndarray, R_des: np.ndarray) -> IKResult:
+        """Closed-form paths with a general (per path) tool rotation, ONE branch per path (as
+        :meth:`solve_descent` with ``verify=False``): for the horizontal slide-in grasps of the 3D level.
+
+        :param targets_m: world tcp positions ``(N, P, 3)`` [m], in path order.
+        :param R_des: world tool rotations ``(N, 3, 3)`` (columns = tcp x, y, z axes), one per path.
+        :returns: an :class:`IKResult` with leading shape ``(N, P)``; ``ok`` says the closed form reached the
+            pose within the joint limits (the caller verifies the tool pose with MuJoCo kinematics); errors
+            are NaN, nothing is refined.
+        :raises ValueError: for a robot without a closed form (``lbr_lengths_m`` is None).
+        """
+        if self._closed is None:
+            raise ValueError(f"robot {self.robot.name!r} has no closed form (lbr_lengths_m); oriented paths need one")
+        t = np.asarray(targets_m, dtype=np.float64)
+        N, P = t.shape[:2]
+        R = np.repeat(np.asarray(R_des, dtype=np.float64).reshape(N, 1, 3, 3), P, axis=1).reshape(N * P, 3, 3)
+        q, branch, reach = self._path_branches(t.reshape(N * P, 3), R, N, P)
+        res = IKResult(q, reach & self.kinematics.within_limits(q), np.full(N * P, np.nan), np.full(N * P, np.nan),
+                       branch)
+        return res.reshaped((N, P))

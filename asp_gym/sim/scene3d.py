@@ -1,0 +1,171 @@
+"""MuJoCo scenes of the 3D level: the robot with menagerie-sized capsules and self-collision, the table, the
+parts as their collision boxes (the bracket as its L), one holder volume per part and two held-part slots.
+
+The flat level's robot files and scenes (:mod:`asp_gym.sim.scene`) are untouched: the 3D robot is a copy of
+the robot's ``MjSpec`` changed here, in memory.
+
+* Arm capsules are enlarged to at least :data:`MENAGERIE_RADII_M` (the largest collision sphere of each link
+  of mujoco_menagerie's ``kuka_iiwa_14``; sources in ``assets/kuka_iiwa7/README.md``).
+* Collision bits: robot geoms ``contype=3, conaffinity=2`` (so robot-robot pairs are tested: self-collision;
+  MuJoCo skips parent-child body pairs, and the two fingers are excluded from each other), held-part geoms
+  ``contype=1, conaffinity=2`` (they hit parts, the table and the arm links, not the gripper holding them),
+  table / parts / holders ``contype=0, conaffinity=1``. Robot and held geoms carry a margin (the checker's
+  ``margin_mm``) so that contacts come with distances up to it (conservative advancement along the transit).
+* Geom owners (:attr:`Scene3D.owner`): part ``i`` -> ``i``, the holder of part ``h`` -> ``N + h``, the table
+  -> ``-2``, robot and held geoms -> ``-1``.
+* Part boxes, held boxes and holders are shrunk by ``shrink_mm`` per side (flush faces do not collide).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from asp_gym.assembly import TABLE_BOUNDS_MM
+from asp_gym.sim.motion3d import PartPose
+from asp_gym.sim.robot import RobotSpec
+from asp_gym.sim.scene import ROBOT_PREFIX, TABLE_THICKNESS_M
+
+__all__ = ["MENAGERIE_RADII_M", "HOLDER_GROW_MM", "HOLDER_HEIGHT_MM", "Scene3D", "robot_spec_3d", "build_scene3d",
+           "holder_box_mm", "set_held"]
+
+MENAGERIE_RADII_M = {"link2": 0.095, "link3": 0.075, "link4": 0.078, "link5": 0.075, "link6": 0.08, "link7": 0.06}
+"""Smallest collision radius per arm link on the 3D level [m]: the largest sphere of that link in
+mujoco_menagerie ``kuka_iiwa_14/iiwa14.xml`` (link7 is a cylinder here; its radius is raised the same way)."""
+
+HOLDER_GROW_MM = 10.0
+"""A holder's footprint: the held part's top face grown by this much on each side in x and y [mm]."""
+
+HOLDER_HEIGHT_MM = 250.0
+"""A holder reaches from the held part's top this high [mm] (a second gripper or a clamp from above)."""
+
+_HELD_SLOTS = 2  # the bracket's L has two boxes
+
+
+@dataclass
+class Scene3D:
+    """A compiled 3D scene and its index maps (ids are of ``model``)."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    arm_qpos: np.ndarray  # (7,)
+    finger_qpos: np.ndarray  # (2,)
+    tcp_site: int
+    owner: np.ndarray  # (ngeom,) int64, see the module docstring
+    part_geoms: dict[int, list[int]]
+    holder_geoms: dict[int, int]
+    held_geoms: list[int]
+    held_frame: tuple[np.ndarray, np.ndarray]  # tcp position (3,) and rotation (3, 3) in the gripper body
+
+
+def robot_spec_3d(robot: RobotSpec, margin_m: float) -> mujoco.MjSpec:
+    """The robot's MjSpec for the 3D level: capsules at least :data:`MENAGERIE_RADII_M`, self-collision bits,
+    margins (see the module docstring)."""
+    spec = robot.load_spec()
+    for g in spec.geoms:
+        if g.classname.name != "collision" or (g.contype == 0 and g.conaffinity == 0):
+            continue
+        if g.name in MENAGERIE_RADII_M:
+            g.size[0] = max(float(g.size[0]), MENAGERIE_RADII_M[g.name])
+        g.contype, g.conaffinity, g.margin = 3, 2, float(margin_m)
+    spec.add_exclude(bodyname1="finger_left", bodyname2="finger_right")
+    return spec
+
+
+def holder_box_mm(pose: PartPose) -> tuple[float, float, float, float, float, float]:
+    """The holder volume of a part: ``(x0, x1, y0, y1, z0, z1)`` [mm]."""
+    x0, x1, y0, y1, _, z1 = pose.box_mm
+    g = HOLDER_GROW_MM
+    return (x0 - g, x1 + g, y0 - g, y1 + g, z1, z1 + HOLDER_HEIGHT_MM)
+
+
+def _add_box(body, name: str, box_mm, shrink_mm: float, **kw):
+    lo, hi = np.array(box_mm[0::2], dtype=float), np.array(box_mm[1::2], dtype=float)
+    return body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=list((hi - lo) / 2000.0 - shrink_mm / 1000.0),
+                         pos=list((hi + lo) / 2000.0), **kw)
+
+
+def build_scene3d(
+    robot: RobotSpec,
+    robot_mjspec: mujoco.MjSpec,
+    poses: Sequence[PartPose],
+    *,
+    present: Iterable[int],
+    holders: Iterable[int],
+    shrink_mm: float,
+    margin_m: float,
+    held: Sequence[tuple[np.ndarray, np.ndarray]] | None = None,
+) -> Scene3D:
+    """Compile a scene with the parts ``present`` and the holders of the parts ``holders`` (the others are
+    left out). ``held``: held-part boxes in the tool frame (:func:`~asp_gym.sim.motion3d.held_boxes_tool`)
+    compiled into the two held slots; ``None``: the slots start empty (:func:`set_held` fills them)."""
+    spec = mujoco.MjSpec()
+    spec.compiler.degree = False
+    wb = spec.worldbody
+    xmin, xmax, ymin, ymax = (v / 1000.0 for v in TABLE_BOUNDS_MM)
+    wb.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX,
+                size=[(xmax - xmin) / 2, (ymax - ymin) / 2, TABLE_THICKNESS_M / 2],
+                pos=[(xmax + xmin) / 2, (ymax + ymin) / 2, -TABLE_THICKNESS_M / 2], contype=0, conaffinity=1)
+    rspec = robot_mjspec.copy()
+    spec.option.integrator = rspec.option.integrator
+    gripper, site = rspec.body("gripper"), rspec.site(robot.tool_site)
+    site_pos = np.array(site.pos, dtype=float)
+    site_mat = np.zeros(9)
+    mujoco.mju_quat2Mat(site_mat, np.array(site.quat, dtype=float))
+    site_mat = site_mat.reshape(3, 3)
+    for j in range(_HELD_SLOTS):
+        box = held[j] if held is not None and j < len(held) else None
+        centre, half = box if box is not None else (np.zeros(3), np.full(3, 0.005))
+        gripper.add_geom(name=f"held{j}", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(half),
+                         pos=list(site_pos + site_mat @ centre), quat=list(site.quat),
+                         contype=1 if box is not None else 0, conaffinity=2 if box is not None else 0,
+                         margin=float(margin_m), group=3, mass=0.0, density=0.0)
+    frame = wb.add_frame(pos=list(robot.base_pos_m),
+                         quat=[np.cos(np.radians(robot.base_yaw_deg) / 2), 0.0, 0.0,
+                               np.sin(np.radians(robot.base_yaw_deg) / 2)])
+    frame.attach_body(rspec.body("base"), ROBOT_PREFIX, "")
+    present = sorted(set(int(i) for i in present))
+    holders = sorted(set(int(h) for h in holders))
+    for i in present:
+        for b, bx in enumerate(poses[i].boxes_mm):
+            _add_box(wb, f"part{i}_{b}", bx, shrink_mm, contype=0, conaffinity=1)
+    for h in holders:
+        _add_box(wb, f"holder{h}", holder_box_mm(poses[h]), shrink_mm, contype=0, conaffinity=1)
+    model = spec.compile()
+    n = len(poses)
+    owner = np.full(model.ngeom, -1, dtype=np.int64)
+    owner[model.geom("table").id] = -2
+    part_geoms = {i: [model.geom(f"part{i}_{b}").id for b in range(len(poses[i].boxes_mm))] for i in present}
+    for i, gs in part_geoms.items():
+        owner[gs] = i
+    holder_geoms = {h: model.geom(f"holder{h}").id for h in holders}
+    for h, gid in holder_geoms.items():
+        owner[gid] = n + h
+    jid = [model.joint(ROBOT_PREFIX + j).id for j in robot.arm_joints]
+    fid = [model.joint(ROBOT_PREFIX + j).id for j in robot.finger_joints]
+    return Scene3D(model, mujoco.MjData(model), model.jnt_qposadr[jid].copy(), model.jnt_qposadr[fid].copy(),
+                   model.site(ROBOT_PREFIX + robot.tool_site).id, owner, part_geoms, holder_geoms,
+                   [model.geom(ROBOT_PREFIX + f"held{j}").id for j in range(_HELD_SLOTS)], (site_pos, site_mat))
+
+
+def set_held(scene: Scene3D, boxes: Sequence[tuple[np.ndarray, np.ndarray]] | None) -> None:
+    """Put held-part boxes (tool frame) into the held slots of a compiled scene, or empty them (``None``).
+
+    Sizes and positions are edited in place together with the bounding sphere and box MuJoCo's broadphase
+    reads (``geom_rbound``, ``geom_aabb``); the direct check compiles the boxes instead and must agree."""
+    m = scene.model
+    site_pos, site_mat = scene.held_frame
+    boxes = list(boxes or ())
+    for j, gid in enumerate(scene.held_geoms):
+        if j < len(boxes):
+            centre, half = boxes[j]
+            m.geom_size[gid] = half
+            m.geom_pos[gid] = site_pos + site_mat @ centre
+            m.geom_rbound[gid] = float(np.linalg.norm(half))
+            m.geom_aabb[gid] = np.concatenate([np.zeros(3), half])
+            m.geom_contype[gid], m.geom_conaffinity[gid] = 1, 2
+        else:
+            m.geom_contype[gid], m.geom_conaffinity[gid] = 0, 0
