@@ -1,5 +1,5 @@
 """MuJoCo scenes of the 3D level: the robot with menagerie-sized capsules and self-collision, the table, the
-parts as their collision boxes (the bracket as its L), one holder volume per part and two held-part slots.
+parts as their collision boxes (the bracket as its L), one holder volume per part and the held parts on the gripper.
 
 The flat level's robot files and scenes (:mod:`asp_gym.sim.scene`) are untouched: the 3D robot is a copy of
 the robot's ``MjSpec`` changed here, in memory.
@@ -7,7 +7,8 @@ the robot's ``MjSpec`` changed here, in memory.
 * Arm capsules are enlarged to at least :data:`MENAGERIE_RADII_M` (the largest collision sphere of each link
   of mujoco_menagerie's ``kuka_iiwa_14``; sources in ``assets/kuka_iiwa7/README.md``).
 * Collision bits: robot geoms ``contype=3, conaffinity=2`` (so robot-robot pairs are tested: self-collision;
-  MuJoCo skips parent-child body pairs, and the two fingers are excluded from each other), held-part geoms
+  MuJoCo skips parent-child body pairs; the two fingers, and links 5 / 7 across the joint-6 housing, are
+  excluded), held-part geoms
   ``contype=1, conaffinity=2`` (they hit parts, the table and the arm links, not the gripper holding them),
   table / parts / holders ``contype=0, conaffinity=1``. Robot and held geoms carry a margin (the checker's
   ``margin_mm``) so that contacts come with distances up to it (conservative advancement along the transit).
@@ -30,7 +31,7 @@ from asp_gym.sim.robot import RobotSpec
 from asp_gym.sim.scene import ROBOT_PREFIX, TABLE_THICKNESS_M
 
 __all__ = ["MENAGERIE_RADII_M", "HOLDER_GROW_MM", "HOLDER_HEIGHT_MM", "Scene3D", "robot_spec_3d", "build_scene3d",
-           "holder_box_mm", "set_held"]
+           "holder_box_mm", "set_held", "enable_held"]
 
 MENAGERIE_RADII_M = {"link2": 0.095, "link3": 0.075, "link4": 0.078, "link5": 0.075, "link6": 0.08, "link7": 0.06}
 """Smallest collision radius per arm link on the 3D level [m]: the largest sphere of that link in
@@ -41,8 +42,6 @@ HOLDER_GROW_MM = 10.0
 
 HOLDER_HEIGHT_MM = 250.0
 """A holder reaches from the held part's top this high [mm] (a second gripper or a clamp from above)."""
-
-_HELD_SLOTS = 2  # the bracket's L has two boxes
 
 
 @dataclass
@@ -57,8 +56,8 @@ class Scene3D:
     owner: np.ndarray  # (ngeom,) int64, see the module docstring
     part_geoms: dict[int, list[int]]
     holder_geoms: dict[int, int]
-    held_geoms: list[int]
-    held_frame: tuple[np.ndarray, np.ndarray]  # tcp position (3,) and rotation (3, 3) in the gripper body
+    held_geoms: list[list[int]]  # per held set, its geom ids
+    held: int = -1  # the held set in use (-1: none)
 
 
 def robot_spec_3d(robot: RobotSpec, margin_m: float) -> mujoco.MjSpec:
@@ -72,6 +71,9 @@ def robot_spec_3d(robot: RobotSpec, margin_m: float) -> mujoco.MjSpec:
             g.size[0] = max(float(g.size[0]), MENAGERIE_RADII_M[g.name])
         g.contype, g.conaffinity, g.margin = 3, 2, float(margin_m)
     spec.add_exclude(bodyname1="finger_left", bodyname2="finger_right")
+    # links 5 and 7 sandwich the joint-6 housing: at menagerie radii their capsule ends overlap at every wrist
+    # angle (4 mm with the wrist straight), a modelling artefact, not a collision
+    spec.add_exclude(bodyname1="link5", bodyname2="link7")
     return spec
 
 
@@ -97,11 +99,12 @@ def build_scene3d(
     holders: Iterable[int],
     shrink_mm: float,
     margin_m: float,
-    held: Sequence[tuple[np.ndarray, np.ndarray]] | None = None,
+    held_sets: Iterable[Sequence[tuple[np.ndarray, np.ndarray]]] = (),
 ) -> Scene3D:
     """Compile a scene with the parts ``present`` and the holders of the parts ``holders`` (the others are
-    left out). ``held``: held-part boxes in the tool frame (:func:`~asp_gym.sim.motion3d.held_boxes_tool`)
-    compiled into the two held slots; ``None``: the slots start empty (:func:`set_held` fills them)."""
+    left out). ``held_sets``: held parts, each a list of boxes in the tool frame
+    (:func:`~asp_gym.sim.motion3d.held_boxes_tool`), compiled onto the gripper switched off (:func:`set_held`
+    picks one). Geometry is never edited in a compiled model: MuJoCo's bounding volumes would go stale."""
     spec = mujoco.MjSpec()
     spec.compiler.degree = False
     wb = spec.worldbody
@@ -116,13 +119,12 @@ def build_scene3d(
     site_mat = np.zeros(9)
     mujoco.mju_quat2Mat(site_mat, np.array(site.quat, dtype=float))
     site_mat = site_mat.reshape(3, 3)
-    for j in range(_HELD_SLOTS):
-        box = held[j] if held is not None and j < len(held) else None
-        centre, half = box if box is not None else (np.zeros(3), np.full(3, 0.005))
-        gripper.add_geom(name=f"held{j}", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(half),
-                         pos=list(site_pos + site_mat @ centre), quat=list(site.quat),
-                         contype=1 if box is not None else 0, conaffinity=2 if box is not None else 0,
-                         margin=float(margin_m), group=3, mass=0.0, density=0.0)
+    held_sets = list(held_sets)
+    for j, boxes in enumerate(held_sets):
+        for b, (centre, half) in enumerate(boxes):
+            gripper.add_geom(name=f"held{j}_{b}", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(half),
+                             pos=list(site_pos + site_mat @ centre), quat=list(site.quat), contype=0, conaffinity=0,
+                             margin=float(margin_m), group=3, mass=0.0, density=0.0)
     frame = wb.add_frame(pos=list(robot.base_pos_m),
                          quat=[np.cos(np.radians(robot.base_yaw_deg) / 2), 0.0, 0.0,
                                np.sin(np.radians(robot.base_yaw_deg) / 2)])
@@ -148,24 +150,20 @@ def build_scene3d(
     fid = [model.joint(ROBOT_PREFIX + j).id for j in robot.finger_joints]
     return Scene3D(model, mujoco.MjData(model), model.jnt_qposadr[jid].copy(), model.jnt_qposadr[fid].copy(),
                    model.site(ROBOT_PREFIX + robot.tool_site).id, owner, part_geoms, holder_geoms,
-                   [model.geom(ROBOT_PREFIX + f"held{j}").id for j in range(_HELD_SLOTS)], (site_pos, site_mat))
+                   [[model.geom(ROBOT_PREFIX + f"held{j}_{b}").id for b in range(len(bx))]
+                    for j, bx in enumerate(held_sets)])
 
 
-def set_held(scene: Scene3D, boxes: Sequence[tuple[np.ndarray, np.ndarray]] | None) -> None:
-    """Put held-part boxes (tool frame) into the held slots of a compiled scene, or empty them (``None``).
+def set_held(scene: Scene3D, index: int) -> None:
+    """Choose the held set ``index`` (``-1``: none) and switch it on."""
+    enable_held(scene, False)
+    scene.held = int(index)
+    enable_held(scene, True)
 
-    Sizes and positions are edited in place together with the bounding sphere and box MuJoCo's broadphase
-    reads (``geom_rbound``, ``geom_aabb``); the direct check compiles the boxes instead and must agree."""
-    m = scene.model
-    site_pos, site_mat = scene.held_frame
-    boxes = list(boxes or ())
-    for j, gid in enumerate(scene.held_geoms):
-        if j < len(boxes):
-            centre, half = boxes[j]
-            m.geom_size[gid] = half
-            m.geom_pos[gid] = site_pos + site_mat @ centre
-            m.geom_rbound[gid] = float(np.linalg.norm(half))
-            m.geom_aabb[gid] = np.concatenate([np.zeros(3), half])
-            m.geom_contype[gid], m.geom_conaffinity[gid] = 1, 2
-        else:
-            m.geom_contype[gid], m.geom_conaffinity[gid] = 0, 0
+
+def enable_held(scene: Scene3D, on: bool) -> None:
+    """Switch the chosen held set on (``contype=1, conaffinity=2``) or off (the part has been released)."""
+    if scene.held < 0:
+        return
+    gids = scene.held_geoms[scene.held]
+    scene.model.geom_contype[gids], scene.model.geom_conaffinity[gids] = (1, 2) if on else (0, 0)

@@ -1,0 +1,105 @@
+"""The 3D level's MuJoCo facts: known answers (the bracket's L, holders, slide-in sides) and agreement of the
+cached facts with the direct check on random states."""
+
+import numpy as np
+import pytest
+
+from asp_gym.sim.checker3d import FramesChecker
+from asp_gym.sim.motion3d import PartPose
+
+
+def _box(box, ptype=0, local_y_axis=1):
+    return PartPose(ptype, box, (box,), local_y_axis)
+
+
+# a bracket right of a short profile, standing leg on its far side (+y), foot flat on the table
+_BRACKET_L = PartPose(2, (490, 510, 10, 30, 0, 20), ((490, 510, 10, 30, 0, 3), (490, 510, 27, 30, 0, 20)), 0)
+_BRACKET_BOX = _box((490, 510, 10, 30, 0, 20), ptype=2, local_y_axis=0)
+_PROFILE = _box((470, 530, -10, 10, 0, 20))
+
+
+@pytest.fixture(scope="module")
+def checker():
+    return FramesChecker("iiwa7")
+
+
+def _names(facts, a, mask):
+    return {n for n, m in zip(facts.variant_names[a], mask, strict=False) if m}
+
+
+def test_bracket_as_an_l_frees_the_finger_beside_it(checker):
+    as_l = checker.facts([_PROFILE, _BRACKET_L])
+    as_box = checker.facts([_PROFILE, _BRACKET_BOX])
+    centre = {n for n in _names(as_l, 0, as_l.reachable[0]) if "+0" in n}
+    assert centre, "a centred top-down grasp of the profile must be reachable"
+    for k, n in enumerate(as_l.variant_names[0]):
+        if n in centre:
+            assert as_box.blocked_by[0, k] & 0b10, n  # the pad enters the 20 mm box ...
+            assert not as_l.blocked_by[0, k] & 0b10, n  # ... but not the L's empty quadrant
+
+
+def test_a_part_inside_a_holder_column_is_holder_blocked(checker):
+    lower = _box((470, 530, -10, 10, 0, 20))
+    upper = _box((470, 530, -10, 10, 20, 40))
+    f = checker.facts([lower, upper])
+    assert f.reachable[1].any()
+    assert all(f.holder_blocked[1, k] & 0b01 for k in np.flatnonzero(f.reachable[1]))
+    assert not f.blocked_by[1][f.reachable[1]].any()
+
+
+def test_slide_in_blocked_on_its_approach_side_only(checker):
+    part = _box((520, 580, -10, 10, 100, 120))
+    wall = _box((520, 580, 10, 30, 100, 120))  # flush on the +y side
+    f = checker.facts([part, wall])
+    plus = [k for k, n in enumerate(f.variant_names[0]) if n.startswith("+y") and f.reachable[0, k]]
+    minus = [k for k, n in enumerate(f.variant_names[0]) if n.startswith("-y") and f.reachable[0, k]]
+    assert plus and minus
+    assert all(f.blocked_by[0, k] & 0b10 for k in plus)
+    assert not any(f.blocked_by[0, k] & 0b10 for k in minus)
+
+
+def test_self_collision_and_table_make_low_slide_ins_unreachable(checker):
+    f = checker.facts([_PROFILE])
+    assert not any(f.reachable[0, k] for k, n in enumerate(f.variant_names[0]) if not n.startswith("top"))
+
+
+def test_direct_check_agrees_with_the_facts_on_random_states(checker):
+    layout = [
+        _box((520, 580, -10, 10, 100, 120)),
+        _box((520, 580, 10, 30, 100, 120)),
+        _box((540, 560, -10, 10, 0, 100), ptype=3),
+        _box((470, 530, -40, -20, 0, 20)),
+        _BRACKET_L,
+    ]
+    f = checker.facts(layout)
+    rng = np.random.default_rng(7)
+    n = len(layout)
+    for _ in range(6):
+        a = int(rng.integers(n))
+        placed = [j for j in range(n) if j != a and rng.random() < 0.5]
+        holders = [j for j in placed if rng.random() < 0.5]
+        d = checker.check_direct(layout, placed, a, holders)
+        s = sum(1 << j for j in placed)
+        h = sum(1 << j for j in holders)
+        K = len(f.variant_names[a])
+        free = tuple(k for k in range(K) if f.reachable[a, k] and not f.blocked_by[a, k] & s
+                     and not f.holder_blocked[a, k] & h)
+        assert d.free_variants == free, (a, placed, holders)
+        blockers = set()
+        held_by = set()
+        for k in range(K):
+            if f.reachable[a, k]:
+                blockers |= {j for j in placed if f.blocked_by[a, k] >> j & 1}
+                held_by |= {j for j in holders if f.holder_blocked[a, k] >> j & 1}
+        assert set(d.blocking_parts) == blockers and set(d.holder_parts) == held_by, (a, placed, holders)
+
+
+def test_motion_ends_at_the_final_configuration(checker):
+    layout = [_PROFILE]
+    k = int(np.flatnonzero(checker.facts(layout).reachable[0])[0])
+    mo = checker.motion(layout, 0, k)
+    assert np.allclose(mo.q[0], checker.home_q)
+    fin = checker.final_configuration(layout, 0, k)
+    i = mo.phase.index("release") - 1
+    assert np.allclose(mo.q[i], fin[:7]) and np.isclose(mo.fingers[i], fin[7])
+    assert mo.phase[-1] == "retreat" and not mo.held[-1]
