@@ -28,6 +28,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import mujoco
 import numpy as np
@@ -47,7 +48,14 @@ from asp_gym.sim.robot import RobotSpec, get_robot
 from asp_gym.sim.scene import ROBOT_PREFIX
 from asp_gym.sim.scene3d import Scene3D, build_scene3d, enable_held, robot_spec_3d, set_held
 
-__all__ = ["FramesChecker", "FramesFacts", "DirectCheck3D", "Motion3D", "poses_of"]
+__all__ = ["FramesChecker", "FramesFacts", "DirectCheck3D", "Motion3D", "poses_of", "contact_facts"]
+
+_EMPTY_I, _EMPTY_F = np.zeros(0, dtype=np.int64), np.zeros(0)
+
+
+@lru_cache(maxsize=4096)
+def _grasps(pose: PartPose, max_opening_mm: float) -> tuple[Grasp3D, ...]:
+    return grasps_for(pose, max_opening_mm)
 
 
 def poses_of(assembly) -> tuple[PartPose, ...]:
@@ -180,7 +188,7 @@ class FramesChecker:
     def variants(self, part) -> tuple[Grasp3D, ...]:
         """The grasps of a part (``Part3D`` or :class:`PartPose`)."""
         pose = part if isinstance(part, PartPose) else PartPose.of(part)
-        return grasps_for(pose, self.robot.gripper_max_opening_mm)
+        return _grasps(pose, float(self.robot.gripper_max_opening_mm))
 
     # ------------------------------------------------------------------ IK of the straight poses
     def _solve(self, pose: PartPose) -> list[_Straight]:
@@ -195,28 +203,23 @@ class FramesChecker:
         return [self._straight[(pose, k)] for k in range(len(grasps))]
 
     # ------------------------------------------------------------------ contacts at one pose
-    def _contacts(self, sc: Scene3D, row: np.ndarray, fingers: float, limit: float) -> tuple[bool, dict[int, float]]:
-        """Set the pose and collide: ``(terminal, near)``: ``terminal`` when the table or a self pair is within
-        ``limit``; ``near`` maps obstacle owners (parts ``i``, holders ``N + h``) and ``-3`` (table / self) to
-        their smallest contact distance [m]."""
+    def _contacts(self, sc: Scene3D, row: np.ndarray, fingers: float, limit: float) -> tuple[bool, np.ndarray, np.ndarray]:
+        """Set the pose and collide: ``(terminal, owners, dists)``: ``terminal`` when the table or a self pair is
+        within ``limit``; per contact the obstacle owner (parts ``i``, holders ``N + h``, ``-3`` table / self)
+        and its distance [m]."""
         m, d = sc.model, sc.data
         d.qpos[sc.arm_qpos] = row
         d.qpos[sc.finger_qpos] = fingers
         mujoco.mj_kinematics(m, d)
         mujoco.mj_collision(m, d)
-        near: dict[int, float] = {}
         n = d.ncon
         if not n:
-            return False, near
-        geom, dist = d.contact.geom[:n], d.contact.dist[:n]
+            return False, _EMPTY_I, _EMPTY_F
+        geom, dist = d.contact.geom[:n], d.contact.dist[:n].copy()
         o1, o2 = sc.owner[geom[:, 0]], sc.owner[geom[:, 1]]
         own = np.where(o1 != -1, o1, o2)
-        own = np.where(own == -2, -3, own)  # table
-        own = np.where((o1 == -1) & (o2 == -1), -3, own)  # self
-        for o, dd in zip(own.tolist(), dist.tolist(), strict=True):
-            if dd < near.get(o, np.inf):
-                near[o] = dd
-        return near.get(-3, np.inf) < limit, near
+        own[(own == -2) | ((o1 == -1) & (o2 == -1))] = -3  # table, self
+        return bool(np.any((own == -3) & (dist < limit))), own, dist
 
     def _tool_ok(self, sc: Scene3D, target: np.ndarray, R: np.ndarray) -> bool:
         d = sc.data
@@ -235,10 +238,10 @@ class FramesChecker:
         for row, fingers, target, holding in steps:
             if not holding:
                 enable_held(sc, False)
-            terminal, near = self._contacts(sc, row, fingers, 0.0)
+            terminal, own, dist = self._contacts(sc, row, fingers, 0.0)
             if terminal or not self._tool_ok(sc, target, st.R):
                 return False, set()
-            touched |= {o for o, dd in near.items() if dd < 0.0}
+            touched.update(own[dist < 0.0].tolist())
         return True, touched
 
     def _advance(self, sc: Scene3D, st: _Straight) -> tuple[np.ndarray, bool, set[int]]:
@@ -249,11 +252,12 @@ class FramesChecker:
         s, samples, touched = 0.0, [], set()
         while True:
             samples.append(s)
-            terminal, near = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
+            terminal, own, dist = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
             if terminal:
                 return np.array(samples), False, set()
-            touched |= {o for o, dd in near.items() if dd < self.touch_m}
-            gap = min([dd for o, dd in near.items() if o not in touched] + [self.margin_m])
+            touched.update(own[dist < self.touch_m].tolist())
+            rest = dist[~np.isin(own, list(touched))] if touched else dist
+            gap = min(float(rest.min()), self.margin_m) if rest.size else self.margin_m
             if s >= 1.0:
                 return np.array(samples), True, touched
             s = min(1.0, s + gap / rate) if rate > 0 else 1.0
@@ -263,10 +267,10 @@ class FramesChecker:
         touched: set[int] = set()
         dq = st.q[0] - self.home_q
         for s in samples.tolist():
-            terminal, near = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
+            terminal, own, dist = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
             if terminal:
                 return False, set()
-            touched |= {o for o, dd in near.items() if dd < self.touch_m}
+            touched.update(own[dist < self.touch_m].tolist())
         return True, touched
 
     # ------------------------------------------------------------------ the facts
