@@ -104,3 +104,17 @@ def random_table(rng: np.random.Generator, n: int, k: int = 2, hold_budget: int 
 
     return make_table(facts, rng.random((n, k)) < 0.85, sparse(), neighbour_masks(n, touching),
                       rng.random(n) < 0.7, holder_blocked=sparse(), hold_budget=hold_budget)
+
+
+def free_table(assembly, hold_budget: int = 1) -> FramesValidityTable:
+    """The table of a real Assembly3D whose every part has one variant that nothing blocks: only support
+    and stability decide."""
+    from asp_gym.core import support_facts
+    from asp_gym.parts import PartType
+    from asp_gym.stability import stability_facts
+
+    n = assembly.num_parts
+    neighbours, _ = support_facts(assembly)
+    grounded = assembly.on_table & (assembly.part_types != int(PartType.ANGLE_BRACKET))
+    return make_table(stability_facts(assembly), [[True]] * n, [[0]] * n, neighbours, grounded,
+                      hold_budget=hold_budget)

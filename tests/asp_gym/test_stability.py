@@ -2,12 +2,15 @@ import pickle
 
 import numpy as np
 import pytest
-from frames_tables import TABLE, bridge, make_facts, random_table
+from frames_tables import TABLE, bridge, free_table, make_facts, random_table
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial import ConvexHull
 
-from asp_gym.stability import StabilityFacts, point_in_hull
+from asp_gym import FailureReason
+from asp_gym.assembly3d import Assembly3D, Part3D
+from asp_gym.parts import PartType
+from asp_gym.stability import StabilityFacts, point_in_hull, stability_facts
 
 
 def test_point_in_hull_margin_is_inside():
@@ -138,3 +141,56 @@ def test_rule_agrees_with_a_scipy_reference(seed, n):
     for s in range(1, 1 << n):
         hs = facts.hold_state(s)
         assert (hs.held_parts, hs.holder_parts, hs.num_held) == _reference_held(facts, s)
+
+
+# ---------------------------------------------------------------------------------------- real assemblies
+def _post(x, y=0.0):
+    return Part3D(PartType.POST, x, y, 50.0, (0, 1, 0))  # standing: 20 x 20 x 100, on the table
+
+
+def test_facts_of_a_profile_off_centre_on_a_post():
+    a = Assembly3D([_post(500), Part3D(PartType.SHORT_PROFILE, 520, 0, 110)])  # x 490-550 on the post's top
+    facts = stability_facts(a)
+    assert facts.mass.tolist() == pytest.approx([0.035, 0.021])
+    assert facts.com[1].tolist() == pytest.approx([520, 0, 110])
+    assert facts.joins.tolist() == [0, 0] and not facts.is_bracket.any()
+    assert facts.patches.shape == (2, 3, 1, 4)
+    assert facts.patches[0, 2, 0].tolist() == [490, 510, -10, 10]  # the post on the table
+    assert facts.patches[1, 0, 0].tolist() == [490, 510, -10, 10]  # the profile on the post
+    assert np.isnan(facts.patches[0, 1]).all() and np.isnan(facts.patches[1, 2]).all()
+    assert facts.held_parts(0b11) == 0b10 and facts.num_held(0b01) == 0
+    centred = stability_facts(Assembly3D([_post(500), Part3D(PartType.SHORT_PROFILE, 500, 0, 110)]))
+    assert centred.num_held(0b11) == 0
+
+
+def test_facts_of_a_beam_resting_on_two_posts():
+    a = Assembly3D([_post(500), _post(600), Part3D(PartType.MEDIUM_PROFILE, 550, 0, 110)])  # x 490-610
+    beam = int(np.flatnonzero(a.part_types == int(PartType.MEDIUM_PROFILE))[0])
+    posts = [i for i in range(3) if i != beam]
+    facts = stability_facts(a)
+    assert facts.held_parts((1 << beam) | (1 << posts[0])) == 1 << beam  # on one post: held
+    assert facts.num_held(0b111) == 0  # on both: stands
+    t = free_table(a, hold_budget=0)
+    assert t.first_valid_order() is not None and not t.is_valid(1 << posts[0], beam)
+
+
+def test_facts_of_a_beam_bolted_between_posts():
+    # Posts at x 490-510 and 630-650; the beam between their sides (x 510-630, z 80-100) on two brackets
+    # whose foot is under the beam and whose leg is bolted to a post's side.
+    a = Assembly3D([_post(500), _post(640), Part3D(PartType.MEDIUM_PROFILE, 570, 0, 90),
+                    Part3D(PartType.ANGLE_BRACKET, 520, 0, 70, (2, 0, 0)),
+                    Part3D(PartType.ANGLE_BRACKET, 620, 0, 70, (0, 2, 0))])
+    assert a.part_types.tolist() == [3, 2, 4, 2, 3]  # post A, bracket A, beam, bracket B, post B
+    facts = stability_facts(a)
+    assert facts.is_bracket.tolist() == [False, True, False, True, False]
+    assert facts.joins.tolist() == [0b00010, 0b00101, 0b01010, 0b10100, 0b01000]
+    assert facts.patches[2, 1, 0].tolist() == [510, 530, -10, 10] and np.isnan(facts.patches[1]).all()
+    assert facts.clusters(0b00111) == (0b00111,)
+    assert facts.held_parts(0b00011) == 0  # a bracket bolted to a post stands with it
+    hs = facts.hold_state(0b00111)  # the beam on bracket A only: one body overhanging post A
+    assert (hs.held_parts, hs.holder_parts) == (0b00111, 0b00100)  # the holder grips the beam (0.042 kg)
+    assert facts.num_held(0b11111) == 0
+    t0 = free_table(a, hold_budget=0)
+    assert t0.reason(0b10011, 2) == (FailureReason.UNSTABLE, (0, 1, 2))
+    assert t0.first_valid_order() == (0, 1, 4, 3, 2)  # bracket B touches only the beam and post B
+    assert free_table(a, hold_budget=1).first_valid_order() == (0, 1, 2, 3, 4)
