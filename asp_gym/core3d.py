@@ -128,9 +128,16 @@ class FramesValidityTable:
         m = cache.get(state)
         if m is None:
             m = 0
-            for a in range(self.num_parts):
-                if self.is_valid(state, a):
-                    m |= 1 << a
+            holders = self.stability.holder_parts(state) if state else 0
+            num_held, budget, full = self.stability.num_held, self.hold_budget, self.full_state
+            for a, variants in enumerate(self._variants):  # is_valid, with the per-state terms hoisted
+                bit = 1 << a
+                if state & bit or not (self._grounded[a] or self._nbrs[a] & state):
+                    continue
+                if any(not (b & state) and not (h & holders) for b, h in variants):
+                    held = num_held(state | bit)
+                    if held <= budget and (state | bit != full or held == 0):
+                        m |= bit
             if len(cache) < 1 << 16:
                 cache[state] = m
         return m

@@ -1,3 +1,4 @@
+import copy
 import itertools
 import pickle
 
@@ -130,6 +131,10 @@ def test_arrays_pickle_eq_hash():
     restored = pickle.loads(pickle.dumps(t))
     assert restored == t
     assert [restored.valid_actions(s) for s in range(64)] == [t.valid_actions(s) for s in range(64)]
+    named = FramesValidityTable(t.reachable, t.blocked_by, t.holder_blocked, t.neighbours, t.grounded,
+                                t.stability, 2, variant_names=(("top", "slide+x"),) * 6)
+    for copy_ in (copy.deepcopy(named), pickle.loads(pickle.dumps(named))):
+        assert copy_ == t and copy_.variant_names == named.variant_names and copy_.hold_budget == 2
     assert t.with_hold_budget(1) != t
     assert t.with_hold_budget(2) == t
 
