@@ -12,7 +12,8 @@ of placed parts) and is pure, analytic and memoised, so it costs microseconds pe
   stable.
 * **Held.** Every placed cluster that is not stable is held. A held cluster is fixed by its holder, so it
   is a valid support for the others (the rule never recurses). The holder grips the heaviest member of the
-  cluster (ties: the lowest index): :meth:`StabilityFacts.holder_parts`.
+  cluster that does not rest on the table (the heaviest member if all do; ties: the lowest index):
+  :meth:`StabilityFacts.holder_parts`.
 * :meth:`StabilityFacts.held_parts` is the bitmask of the parts in held clusters and
   :meth:`StabilityFacts.num_held` their number; :class:`asp_gym.core3d.FramesValidityTable` bounds the
   latter by the hold budget and asks for zero once every part is placed.
@@ -143,6 +144,8 @@ class StabilityFacts:
         object.__setattr__(self, "_corners", tuple(corners))
         object.__setattr__(self, "_sup", sup)
         object.__setattr__(self, "_mass", tuple(mass))
+        # the holder's preference: parts off the table first (a clamp grips what would fall), then the heaviest
+        object.__setattr__(self, "_grip_key", tuple((n not in per, m) for per, m in zip(corners, mass, strict=True)))
         object.__setattr__(self, "_mxy", tuple((m * c[0], m * c[1]) for m, c in zip(mass, com, strict=True)))
         object.__setattr__(self, "_joins", tuple(self.joins.tolist()))
         object.__setattr__(self, "_state_cache", {})
@@ -209,7 +212,7 @@ class StabilityFacts:
             if not self.is_stable(c, state):
                 held |= c
                 clusters.append(c)
-                holders |= 1 << max(_bits(c), key=lambda i: (self._mass[i], -i))
+                holders |= 1 << max(_bits(c), key=lambda i: (*self._grip_key[i], -i))
         hs = HoldState(held, holders, len(clusters), tuple(clusters))
         if len(self._state_cache) < 1 << 18:
             self._state_cache[state] = hs
@@ -220,7 +223,7 @@ class StabilityFacts:
         return self.hold_state(state).held_parts
 
     def holder_parts(self, state: int) -> int:
-        """Bitmask of the parts gripped by a holder in ``state`` (the heaviest of each held cluster)."""
+        """Bitmask of the parts gripped by a holder in ``state`` (one per held cluster: its heaviest part off the table)."""
         return self.hold_state(state).holder_parts
 
     def num_held(self, state: int) -> int:

@@ -63,7 +63,7 @@ def test_resting_on_a_held_part_counts_as_support():
     assert facts.held_parts(0b10) == 0b10
 
 
-def test_bridge_clusters_and_holder_grips_heaviest_member():
+def test_bridge_clusters_and_holder_grips_the_heaviest_part_off_the_table():
     facts = bridge().stability
     assert facts.clusters(0b11111) == (0b11111,)
     assert facts.clusters(0b00111) == (0b001, 0b010, 0b100)  # no bracket: three separate bodies
@@ -73,7 +73,7 @@ def test_bridge_clusters_and_holder_grips_heaviest_member():
     assert facts.held_parts(0b00111) == 0b00100  # the beam alone between the posts' sides
     hs = facts.hold_state(0b01111)  # post 0, bracket 3 and the beam: one body cantilevered off post 0
     assert hs.held_parts == 0b01101 and hs.num_held == 1
-    assert hs.holder_parts == 0b00001  # post 0 (0.042 kg) is heavier than the beam (0.035 kg)
+    assert hs.holder_parts == 0b00100  # the beam: the heaviest part off the table (post 0 is heavier but stands)
     assert facts.num_held(0b11111) == 0  # bolted to both posts: stands
 
 
@@ -130,7 +130,8 @@ def _reference_held(facts: StabilityFacts, state: int) -> tuple[int, int, int]:
         if not stable:
             count += 1
             held |= sum(1 << i for i in members)
-            holders |= 1 << min(members, key=lambda i: (-facts.mass[i], i))
+            on_table = [not np.isnan(facts.patches[i, n]).all() for i in range(n)]
+            holders |= 1 << min(members, key=lambda i: (on_table[i], -facts.mass[i], i))  # off the table first
     return held, holders, count
 
 
