@@ -53,6 +53,10 @@ class GenerationConfig:
         "ray" (Ray tasks, pip install 'asp-gym[ray]'; see experts.ray_backend); does not change the data.
     :param address: Ray cluster address for backend "ray" (HOST:PORT as printed by `ray start --head`,
         ray://HOST:PORT or auto); None starts a local Ray cluster of `workers` CPUs for the run.
+    :param level: "flat" (default: today's world, AssemblySeq-v0) or "frames3d" (3D frames under gravity,
+        AssemblySeq3D-v0); recorded in the manifest for frames3d only, so flat manifests are unchanged.
+    :param hold_budget: frames3d only: how many placed clusters may be held at a time (>= 0; default 1, a
+        second gripper or a clamp); the flat level holds nothing and needs the default.
     """
 
     infeasible_fraction: float | None = 0.1
