@@ -30,6 +30,11 @@
 * :mod:`experts.cli` -- the ``asp-gym generate`` and ``asp-gym dataset-stats`` commands;
   :mod:`experts.explain_cli` -- ``asp-gym explain``.
 
+Both levels go through the same functions: :func:`solve`, :func:`explain_infeasible`, :class:`ExpertPolicy`, the
+records and :func:`generate_dataset` (``GenerationConfig(level="frames3d", hold_budget=1)``) read the level off
+the assembly or the config and pick the level's generator and checker in :mod:`experts.levels`; the frames3d
+table's JSON is :mod:`experts.frames_codec`, its extra explanation kinds :mod:`experts.explain_frames`.
+
 Only the pure core of ``asp_gym`` is imported here; MuJoCo loads when a validity table is computed, a
 :class:`GenerationConfig` is checked or :attr:`Dataset.robot` is read.
 """

@@ -1,4 +1,4 @@
-"""The exact expert as a policy acting in ``AssemblySeq-v0``."""
+"""The exact expert as a policy acting in ``AssemblySeq-v0`` or ``AssemblySeq3D-v0``."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from asp_gym.assembly import Assembly
+from asp_gym.assembly3d import Assembly3D
 from asp_gym.core import parts_from_state
 from experts.search import Solution, _uniform_int, solve_table
 
@@ -17,10 +18,14 @@ EXPERT_MODES = ("uniform", "first", "sequence")
 
 
 class ExpertPolicy:
-    """Acts in an ``AssemblySeq-v0`` env by choosing among the expert actions of the current state.
+    """Acts in an ``AssemblySeq-v0`` or ``AssemblySeq3D-v0`` env by choosing among the expert actions of the
+    current state.
 
     The policy reads the env's current assembly, state and validity table (``env.unwrapped.assembly``,
-    ``.state``, ``.table``) and caches one :class:`~experts.search.Solution` per assembly. When no expert
+    ``.state``, ``.table``: a :class:`~asp_gym.core.ValidityTable` or, on the 3D level, a
+    :class:`~asp_gym.core3d.FramesValidityTable` with the env's hold budget) and caches one
+    :class:`~experts.search.Solution` per assembly (re-solved when the env's table differs, e.g. another hold
+    budget). When no expert
     action exists (an infeasible assembly, or a state that can no longer complete) it picks a valid
     action from ``info["action_mask"]`` if there is one, else action 0.
 
@@ -39,7 +44,7 @@ class ExpertPolicy:
         self.env = env
         self.mode = mode
         self.rng = np.random.default_rng(seed)
-        self._cache: OrderedDict[Assembly, Solution] = OrderedDict()
+        self._cache: OrderedDict[Assembly | Assembly3D, Solution] = OrderedDict()
         self._cache_size = int(cache_size)
 
     def reset(self, seed: int | None = None) -> None:
