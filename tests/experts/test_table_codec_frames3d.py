@@ -93,3 +93,26 @@ def test_record_refuses_a_table_of_another_level(labelled):
                                                np.zeros(4, np.int64), np.ones(4, bool)))
     with pytest.raises(DatasetError, match="a 'flat' table for a 'frames3d' assembly"):
         Record(raw, "x:1")
+
+
+def _paths(d, prefix=()):
+    for key, value in d.items():
+        yield (*prefix, key)
+        if isinstance(value, dict):
+            yield from _paths(value, (*prefix, key))
+
+
+@pytest.mark.parametrize("junk", [None, "x", -1, 1.5, True, [], [[]], [None], {"a": 1}, 2**70])
+def test_any_junk_field_is_a_value_error_or_a_table(junk):
+    base = table_to_json(ft.bridge())
+    for path in _paths(base):
+        d = copy.deepcopy(base)
+        target = d
+        for key in path[:-1]:
+            target = target[key]
+        target[path[-1]] = junk
+        try:
+            table = table_from_json(d)
+        except ValueError:
+            continue
+        assert table.num_parts == 5  # junk that is still well-formed (e.g. a large hold budget) gives a table
