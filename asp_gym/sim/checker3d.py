@@ -11,10 +11,11 @@ holder (:mod:`asp_gym.sim.scene3d`):
   holder volume is touched.
 
 Contacts: at the straight poses (approach, release, retreat) a pair counts when it penetrates (parts, held part
-and holders are shrunk by ``shrink_mm``). Along the transit, a joint-space line from ``home`` to the pre-place
+and holders are shrunk by ``shrink_mm``). Along the transit, a joint-space line from the home pose (:data:`~asp_gym.sim.motion3d.HOME_3D_DEG`) to the pre-place
 pose, the samples are chosen by conservative advancement: every point of the robot and the held part moves at
-most ``B = sum_j |q_pre_j - q_home_j| R_j`` per unit of the path parameter, with ``R_j`` the arm's length from
-joint ``j``'s anchor to the tcp plus ``reach_extra_m`` (the held part, the pads, the capsule radii); from a
+most ``B = sum_j |q_pre_j - q_home_j| R_j`` per unit of the path parameter, with ``R_j`` the largest distance of
+joint ``j``'s axis from the tcp (:meth:`FramesChecker._joint_reach`) plus the larger of ``reach_extra_m`` (capsule
+radii, fingers, palm) and the held part's farthest corner from the tcp; from a
 sample whose nearest not-yet-touched obstacle (or the table, or a non-adjacent link) is ``d`` away (MuJoCo
 contact distances within the margin ``margin_mm``, else ``margin_mm``), the next sample is ``d / B`` further:
 no point can close the gap in between, so no contact is missed; a pair within ``touch_mm`` at a sample counts as
@@ -37,6 +38,7 @@ from asp_gym.core import FailureReason
 from asp_gym.sim.ik import TopDownIK
 from asp_gym.sim.motion3d import (
     BRACKET_TYPE,
+    HOME_3D_DEG,
     Grasp3D,
     PartPose,
     finger_openings_m,
@@ -154,6 +156,7 @@ class _Straight:
     R: np.ndarray  # (3, 3)
     hold: float
     release: tuple[float, ...]
+    held_reach: float  # farthest held-box corner from the tcp [m]
 
 
 class FramesChecker:
@@ -163,27 +166,39 @@ class FramesChecker:
     :param shrink_mm: parts, held parts and holders shrink by this per side [mm].
     :param margin_mm: contact margin of robot geoms: the largest transit step gap [mm].
     :param touch_mm: along the transit a pair this close counts as touching [mm].
-    :param reach_extra_m: added to the chain length in the transit's displacement bound [m].
+    :param home_deg: the transit's start pose (7 joint angles) [deg].
+    :param reach_extra_m: least distance added to the axis-to-tcp lengths in the transit's displacement bound
+        (the capsule radii, fingers and palm lie within 0.1 m of the chain) [m]; the held part's farthest corner
+        from the tcp is used when larger.
     """
 
     def __init__(self, robot: RobotSpec | str | None = None, shrink_mm: float = 0.5, margin_mm: float = 30.0,
-                 touch_mm: float = 1.0, reach_extra_m: float = 0.25) -> None:
+                 touch_mm: float = 1.0, reach_extra_m: float = 0.1,
+                 home_deg: Sequence[float] = HOME_3D_DEG) -> None:
         self.robot = get_robot(robot)
         self.shrink_mm, self.margin_m, self.touch_m = float(shrink_mm), margin_mm / 1000.0, touch_mm / 1000.0
         self.ik = TopDownIK(self.robot, refine=False)
-        self.home_q = self.ik.home_q.copy()
+        self.home_q = np.radians(np.asarray(home_deg, dtype=np.float64))
+        if self.home_q.shape != (7,) or not self.ik.kinematics.within_limits(self.home_q[None])[0]:
+            raise ValueError(f"home_deg must be 7 joint angles within the limits, got {tuple(home_deg)}")
         self._mjspec = robot_spec_3d(self.robot, self.margin_m)
-        self._R = self._joint_reach(float(reach_extra_m))
+        self._R = self._joint_reach()
+        self.reach_extra_m = float(reach_extra_m)
         self._straight: dict[tuple[PartPose, int], _Straight] = {}
         self._samples: dict[tuple, np.ndarray] = {}
 
-    def _joint_reach(self, extra: float) -> np.ndarray:
+    def _joint_reach(self) -> np.ndarray:
+        """Per joint ``j`` the largest distance from its axis to the tcp [m]: ``|tcp - pivot_j|`` in the straight
+        zero pose, where the pivot is a point that stays on axis ``j`` (joints 1-2: the shoulder, 3-4: the elbow,
+        5-6: the wrist centre; joint 7: the tcp itself, which lies on its axis)."""
         kin = self.ik.kinematics
         d = mujoco.MjData(kin.model)
         mujoco.mj_kinematics(kin.model, d)
         ids = [kin.model.joint(ROBOT_PREFIX + j).id for j in self.robot.arm_joints]
         tcp = d.site_xpos[kin.site_id]
-        return np.array([np.linalg.norm(tcp - d.xanchor[j]) for j in ids]) + extra
+        pivots = [d.xanchor[ids[1]], d.xanchor[ids[1]], d.xanchor[ids[3]], d.xanchor[ids[3]], d.xanchor[ids[5]],
+                  d.xanchor[ids[5]], tcp]
+        return np.array([np.linalg.norm(tcp - p) for p in pivots])
 
     def variants(self, part) -> tuple[Grasp3D, ...]:
         """The grasps of a part (``Part3D`` or :class:`PartPose`)."""
@@ -199,7 +214,9 @@ class FramesChecker:
             res = self.ik.solve_oriented_paths(np.stack([t for t, _ in tr]), np.stack([R for _, R in tr]))
             for i, k in enumerate(todo):
                 hold, rel = finger_openings_m(pose, grasps[k])
-                self._straight[(pose, k)] = _Straight(res.q[i], bool(res.ok[i].all()), tr[i][0], tr[i][1], hold, rel)
+                reach = max(float(np.linalg.norm(np.abs(c) + h)) for c, h in held_boxes_tool(pose, grasps[k], 0.0))
+                self._straight[(pose, k)] = _Straight(res.q[i], bool(res.ok[i].all()), tr[i][0], tr[i][1], hold, rel,
+                                                      reach)
         return [self._straight[(pose, k)] for k in range(len(grasps))]
 
     # ------------------------------------------------------------------ contacts at one pose
@@ -248,7 +265,7 @@ class FramesChecker:
         """Conservative advancement along the transit (module docstring): samples, reached, touched owners."""
         enable_held(sc, True)
         dq = st.q[0] - self.home_q
-        rate = float(np.abs(dq) @ self._R)
+        rate = float(np.abs(dq) @ (self._R + max(self.reach_extra_m, st.held_reach)))
         s, samples, touched = 0.0, [], set()
         while True:
             samples.append(s)

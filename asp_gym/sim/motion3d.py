@@ -17,7 +17,7 @@ At the target pose the tool-centre point is ``TCP_DEPTH_MM`` inside the part's b
 tool comes through (the 14 mm pads then cover 1 .. 15 mm of the part), centred on the part along the closing
 axis and at the offset along the third axis. The motion of a placement:
 
-1. *transit*: joint-space straight line from the robot's ``home`` pose to the pre-place pose (sampled by the
+1. *transit*: joint-space straight line from :data:`HOME_3D_DEG` to the pre-place pose (sampled by the
    checker, :mod:`asp_gym.sim.checker3d`), holding the part;
 2. *approach*: tool poses ``APPROACH_MM`` back from the target along the approach axis, holding the part;
 3. *release*: at the target the fingers open by ``RELEASE_MM`` per side in ``len(RELEASE_MM)`` steps;
@@ -45,6 +45,7 @@ __all__ = [
     "RELEASE_MM",
     "TCP_DEPTH_MM",
     "SIDES",
+    "HOME_3D_DEG",
     "BRACKET_TYPE",
 ]
 
@@ -58,6 +59,11 @@ RELEASE_MM = (1.5, 3.0)
 
 TCP_DEPTH_MM = 8.0
 """Depth of the tcp inside the part's bounding box, from the face the tool comes through [mm]."""
+
+HOME_3D_DEG = (0.0, -30.0, 0.0, -90.0, 0.0, 60.0, 0.0)
+"""The 3D level's home pose [deg]: the arm raised above the workspace (tcp at (0.40, 0, 0.74) m for the iiwa 7,
+pointing out and down), clear of every part (tops <= 400 mm) and holder (<= 650 mm). The MJCF's ``home``
+keyframe puts the tcp 0.20 m above the table, inside the frames this level builds."""
 
 SIDES: tuple[str, ...] = ("top", "+x", "-x", "+y", "-y")
 """Approach sides, in variant order."""

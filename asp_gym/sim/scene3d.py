@@ -123,7 +123,7 @@ def build_scene3d(
     for j, boxes in enumerate(held_sets):
         for b, (centre, half) in enumerate(boxes):
             gripper.add_geom(name=f"held{j}_{b}", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(half),
-                             pos=list(site_pos + site_mat @ centre), quat=list(site.quat), contype=0, conaffinity=0,
+                             pos=list(site_pos + site_mat @ centre), quat=list(site.quat), contype=1, conaffinity=2,
                              margin=float(margin_m), group=3, mass=0.0, density=0.0)
     frame = wb.add_frame(pos=list(robot.base_pos_m),
                          quat=[np.cos(np.radians(robot.base_yaw_deg) / 2), 0.0, 0.0,
@@ -148,6 +148,12 @@ def build_scene3d(
         owner[gid] = n + h
     jid = [model.joint(ROBOT_PREFIX + j).id for j in robot.arm_joints]
     fid = [model.joint(ROBOT_PREFIX + j).id for j in robot.finger_joints]
+    # compiled colliding (MuJoCo leaves geoms compiled with contype = conaffinity = 0 out of its bounding
+    # volumes: switching them on later finds no contacts, measured), then switched off until chosen
+    for j in range(len(held_sets)):
+        for b in range(len(held_sets[j])):
+            gid = model.geom(ROBOT_PREFIX + f"held{j}_{b}").id
+            model.geom_contype[gid], model.geom_conaffinity[gid] = 0, 0
     return Scene3D(model, mujoco.MjData(model), model.jnt_qposadr[jid].copy(), model.jnt_qposadr[fid].copy(),
                    model.site(ROBOT_PREFIX + robot.tool_site).id, owner, part_geoms, holder_geoms,
                    [[model.geom(ROBOT_PREFIX + f"held{j}_{b}").id for b in range(len(bx))]
