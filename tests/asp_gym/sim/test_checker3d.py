@@ -103,3 +103,53 @@ def test_motion_ends_at_the_final_configuration(checker):
     i = mo.phase.index("release") - 1
     assert np.allclose(mo.q[i], fin[:7]) and np.isclose(mo.fingers[i], fin[7])
     assert mo.phase[-1] == "retreat" and not mo.held[-1]
+
+
+def _frame():
+    from asp_gym.assembly3d import Assembly3D, Part3D
+    from asp_gym.parts import PartType
+
+    return Assembly3D((
+        Part3D(PartType.POST, 500, -60, 50, (0, 1, 0)),
+        Part3D(PartType.POST, 500, 60, 50, (0, 1, 0)),
+        Part3D(PartType.LONG_PROFILE, 500, 0, 110, (0, 0, 1)),
+        Part3D(PartType.SHORT_PROFILE, 630, 0, 10),
+        Part3D(PartType.ANGLE_BRACKET, 520, -60, 10),
+    ))
+
+
+def test_table_of_a_real_frame(checker):
+    from asp_gym.core3d import FramesValidityTable
+
+    a = _frame()
+    t = checker.table(a, hold_budget=1)
+    assert isinstance(t, FramesValidityTable) and t.level == "frames3d" and t.hold_budget == 1
+    n = a.num_parts
+    assert t.reachable.shape[0] == n and t.reachable.shape == t.blocked_by.shape == t.holder_blocked.shape
+    touching = np.asarray(a.touching)
+    assert all(((int(t.neighbours[i]) >> j) & 1) == touching[i, j] for i in range(n) for j in range(n))
+    assert list(t.grounded) == [bool(a.on_table[i]) and a.parts[i].type != 2 for i in range(n)]
+    assert t.reachable.any(axis=1).all()
+    # the beam rests on the posts: inside both posts' holder columns
+    beam = next(i for i, p in enumerate(a.parts) if p.type == 1)
+    posts = [i for i, p in enumerate(a.parts) if p.type == 3]
+    for k in np.flatnonzero(t.reachable[beam]):
+        assert all(int(t.holder_blocked[beam, k]) >> h & 1 for h in posts)
+
+
+def test_direct_check_with_the_rule_s_holders_agrees_with_the_table(checker):
+    from asp_gym.core import parts_from_state
+
+    a = _frame()
+    t = checker.table(a)
+    n = a.num_parts
+    rng = np.random.default_rng(3)
+    for _ in range(6):
+        target = int(rng.integers(n))
+        s = sum(1 << j for j in range(n) if j != target and rng.random() < 0.6)
+        holders = parts_from_state(t.stability.holder_parts(s))
+        d = checker.check_direct(a, parts_from_state(s), target, holders)
+        h = sum(1 << j for j in holders)
+        free = tuple(k for k in range(t.reachable.shape[1]) if t.reachable[target, k]
+                     and not t.blocked_by[target, k] & s and not t.holder_blocked[target, k] & h)
+        assert d.free_variants == free, (target, s, holders)
