@@ -52,7 +52,7 @@ from asp_gym.sim.scene3d import Scene3D, build_scene3d, enable_held, robot_spec_
 
 __all__ = ["FramesChecker", "FramesFacts", "DirectCheck3D", "Motion3D", "poses_of", "contact_facts"]
 
-_EMPTY_I, _EMPTY_F = np.zeros(0, dtype=np.int64), np.zeros(0)
+_EMPTY_I, _EMPTY_F, _EMPTY_G = np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros((0, 2), dtype=np.int32)
 
 
 @lru_cache(maxsize=4096)
@@ -172,7 +172,7 @@ class FramesChecker:
         from the tcp is used when larger.
     """
 
-    def __init__(self, robot: RobotSpec | str | None = None, shrink_mm: float = 0.5, margin_mm: float = 30.0,
+    def __init__(self, robot: RobotSpec | str | None = None, shrink_mm: float = 0.5, margin_mm: float = 60.0,
                  touch_mm: float = 1.0, reach_extra_m: float = 0.1,
                  home_deg: Sequence[float] = HOME_3D_DEG) -> None:
         self.robot = get_robot(robot)
@@ -220,10 +220,11 @@ class FramesChecker:
         return [self._straight[(pose, k)] for k in range(len(grasps))]
 
     # ------------------------------------------------------------------ contacts at one pose
-    def _contacts(self, sc: Scene3D, row: np.ndarray, fingers: float, limit: float) -> tuple[bool, np.ndarray, np.ndarray]:
-        """Set the pose and collide: ``(terminal, owners, dists)``: ``terminal`` when the table or a self pair is
-        within ``limit``; per contact the obstacle owner (parts ``i``, holders ``N + h``, ``-3`` table / self)
-        and its distance [m]."""
+    def _contacts(self, sc: Scene3D, row: np.ndarray, fingers: float,
+                  limit: float) -> tuple[bool, np.ndarray, np.ndarray, np.ndarray]:
+        """Set the pose and collide: ``(terminal, owners, dists, geoms)``: ``terminal`` when the table or a self
+        pair is within ``limit``; per contact the obstacle owner (parts ``i``, holders ``N + h``, ``-3`` table /
+        self), its distance [m] and its geom pair ``(n, 2)``."""
         m, d = sc.model, sc.data
         d.qpos[sc.arm_qpos] = row
         d.qpos[sc.finger_qpos] = fingers
@@ -231,12 +232,12 @@ class FramesChecker:
         mujoco.mj_collision(m, d)
         n = d.ncon
         if not n:
-            return False, _EMPTY_I, _EMPTY_F
-        geom, dist = d.contact.geom[:n], d.contact.dist[:n].copy()
+            return False, _EMPTY_I, _EMPTY_F, _EMPTY_G
+        geom, dist = d.contact.geom[:n].copy(), d.contact.dist[:n].copy()
         o1, o2 = sc.owner[geom[:, 0]], sc.owner[geom[:, 1]]
         own = np.where(o1 != -1, o1, o2)
         own[(own == -2) | ((o1 == -1) & (o2 == -1))] = -3  # table, self
-        return bool(np.any((own == -3) & (dist < limit))), own, dist
+        return bool(np.any((own == -3) & (dist < limit))), own, dist, geom
 
     def _tool_ok(self, sc: Scene3D, target: np.ndarray, R: np.ndarray) -> bool:
         d = sc.data
@@ -255,36 +256,48 @@ class FramesChecker:
         for row, fingers, target, holding in steps:
             if not holding:
                 enable_held(sc, False)
-            terminal, own, dist = self._contacts(sc, row, fingers, 0.0)
+            terminal, own, dist, _ = self._contacts(sc, row, fingers, 0.0)
             if terminal or not self._tool_ok(sc, target, st.R):
                 return False, set()
             touched.update(own[dist < 0.0].tolist())
         return True, touched
 
     def _advance(self, sc: Scene3D, st: _Straight) -> tuple[np.ndarray, bool, set[int]]:
-        """Conservative advancement along the transit (module docstring): samples, reached, touched owners."""
+        """Conservative advancement along the transit (module docstring): samples, reached, touched owners.
+
+        A pair's distance can shrink per unit of the path parameter by at most ``sum_j |dq_j| R_j`` over the
+        joints that move one geom relative to the other: every joint for an obstacle or the table, only the
+        joints between the two links for a self pair."""
         enable_held(sc, True)
         dq = st.q[0] - self.home_q
-        rate = float(np.abs(dq) @ (self._R + max(self.reach_extra_m, st.held_reach)))
+        cum = np.concatenate([[0.0], np.cumsum(np.abs(dq) * (self._R + max(self.reach_extra_m, st.held_reach)))])
+        full = float(cum[-1])
         s, samples, touched = 0.0, [], set()
         while True:
             samples.append(s)
-            terminal, own, dist = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
+            terminal, own, dist, geom = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
             if terminal:
                 return np.array(samples), False, set()
             touched.update(own[dist < self.touch_m].tolist())
-            rest = dist[~np.isin(own, list(touched))] if touched else dist
-            gap = min(float(rest.min()), self.margin_m) if rest.size else self.margin_m
-            if s >= 1.0:
+            if s >= 1.0 or full <= 0.0:
                 return np.array(samples), True, touched
-            s = min(1.0, s + gap / rate) if rate > 0 else 1.0
+            step = self.margin_m / full
+            if own.size:
+                keep = ~np.isin(own, list(touched)) if touched else np.ones(own.size, dtype=bool)
+                c1, c2 = sc.chain[geom[:, 0]], sc.chain[geom[:, 1]]
+                pair = (c1 >= 0) & (c2 >= 0)
+                rate = np.where(pair, cum[np.maximum(c1, c2)] - cum[np.minimum(c1, c2)], full)
+                ok = keep & (rate > 0.0)
+                if ok.any():
+                    step = min(step, float((dist[ok] / rate[ok]).min()))
+            s = min(1.0, s + step)
 
     def _run_samples(self, sc: Scene3D, st: _Straight, samples: np.ndarray) -> tuple[bool, set[int]]:
         enable_held(sc, True)
         touched: set[int] = set()
         dq = st.q[0] - self.home_q
         for s in samples.tolist():
-            terminal, own, dist = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
+            terminal, own, dist, _ = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
             if terminal:
                 return False, set()
             touched.update(own[dist < self.touch_m].tolist())

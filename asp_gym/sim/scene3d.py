@@ -12,6 +12,8 @@ the robot's ``MjSpec`` changed here, in memory.
   ``contype=1, conaffinity=2`` (they hit parts, the table and the arm links, not the gripper holding them),
   table / parts / holders ``contype=0, conaffinity=1``. Robot and held geoms carry a margin (the checker's
   ``margin_mm``) so that contacts come with distances up to it (conservative advancement along the transit).
+* :attr:`Scene3D.chain`: the arm link a geom moves with (gripper, fingers and held part: 7; others -1), for the
+  transit's per-pair displacement bound.
 * Geom owners (:attr:`Scene3D.owner`): part ``i`` -> ``i``, the holder of part ``h`` -> ``N + h``, the table
   -> ``-2``, robot and held geoms -> ``-1``.
 * Part boxes, held boxes and holders are shrunk by ``shrink_mm`` per side (flush faces do not collide).
@@ -57,6 +59,7 @@ class Scene3D:
     part_geoms: dict[int, list[int]]
     holder_geoms: dict[int, int]
     held_geoms: list[list[int]]  # per held set, its geom ids
+    chain: np.ndarray  # (ngeom,) int64: k for geoms moving with link k (gripper, fingers, held: 7), else -1
     held: int = -1  # the held set in use (-1: none)
 
 
@@ -154,10 +157,17 @@ def build_scene3d(
         for b in range(len(held_sets[j])):
             gid = model.geom(ROBOT_PREFIX + f"held{j}_{b}").id
             model.geom_contype[gid], model.geom_conaffinity[gid] = 0, 0
+    chain = np.full(model.ngeom, -1, dtype=np.int64)
+    for gid in range(model.ngeom):
+        body = model.body(int(model.geom_bodyid[gid])).name
+        if body.startswith(ROBOT_PREFIX + "link"):
+            chain[gid] = int(body[len(ROBOT_PREFIX) + 4:])
+        elif body.startswith(ROBOT_PREFIX) and body != ROBOT_PREFIX + "base":
+            chain[gid] = 7
     return Scene3D(model, mujoco.MjData(model), model.jnt_qposadr[jid].copy(), model.jnt_qposadr[fid].copy(),
                    model.site(ROBOT_PREFIX + robot.tool_site).id, owner, part_geoms, holder_geoms,
                    [[model.geom(ROBOT_PREFIX + f"held{j}_{b}").id for b in range(len(bx))]
-                    for j, bx in enumerate(held_sets)])
+                    for j, bx in enumerate(held_sets)], chain)
 
 
 def set_held(scene: Scene3D, index: int) -> None:
