@@ -50,7 +50,7 @@ from asp_gym.sim.robot import RobotSpec, get_robot
 from asp_gym.sim.scene import ROBOT_PREFIX
 from asp_gym.sim.scene3d import Scene3D, build_scene3d, enable_held, robot_spec_3d, set_held
 
-__all__ = ["FramesChecker", "FramesFacts", "DirectCheck3D", "Motion3D", "poses_of", "contact_facts"]
+__all__ = ["FramesChecker", "FramesFacts", "DirectCheck", "Motion3D", "poses_of", "contact_facts"]
 
 _EMPTY_I, _EMPTY_F, _EMPTY_G = np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros((0, 2), dtype=np.int32)
 
@@ -120,7 +120,7 @@ class FramesFacts:
 
 
 @dataclass(frozen=True)
-class DirectCheck3D:
+class DirectCheck:
     """The pairwise part of one placement checked in a scene of exactly the placed parts and given holders.
 
     :param valid: reachable, supported and some grasp free of placed parts and holders.
@@ -377,13 +377,13 @@ class FramesChecker:
             self._variant_facts(sc, poses, a, k, where[(a, k)])
         return self._samples.get((poses, a, k))
 
-    def check_direct(self, assembly, placed: Iterable[int], target: int, holders: Iterable[int] = ()) -> DirectCheck3D:
+    def check_direct(self, assembly, placed: Iterable[int], target: int, holders: Iterable[int] = ()) -> DirectCheck:
         """Check one placement in a freshly compiled scene of exactly the placed parts, the holders of the parts
         ``holders`` and the held part as compiled geoms, along the same motions (and transit samples)."""
         poses = poses_of(assembly)
         placed, holders, target = sorted(set(int(i) for i in placed)), sorted(set(int(h) for h in holders)), int(target)
         if target in placed:
-            return DirectCheck3D(False, FailureReason.ALREADY_PLACED, (), (), ())
+            return DirectCheck(False, FailureReason.ALREADY_PLACED, (), (), ())
         nb, grounded = contact_facts(poses)
         supported = bool(grounded[target]) or any((int(nb[target]) >> j) & 1 for j in placed)
         n = len(poses)
@@ -411,7 +411,7 @@ class FramesChecker:
         reason = (FailureReason.UNREACHABLE if not any_reach else FailureReason.UNSUPPORTED if not supported
                   else None if free else
                   FailureReason.BLOCKED if blockers else getattr(FailureReason, "HOLDER_BLOCKS", FailureReason.BLOCKED))
-        return DirectCheck3D(reason is None, reason, tuple(free), tuple(sorted(blockers)), tuple(sorted(held_by)))
+        return DirectCheck(reason is None, reason, tuple(free), tuple(sorted(blockers)), tuple(sorted(held_by)))
 
     # ------------------------------------------------------------------ for pictures
     def motion(self, assembly, part: int, k: int, transit_steps: int = 30) -> Motion3D:
