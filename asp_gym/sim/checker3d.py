@@ -233,11 +233,12 @@ class FramesChecker:
         n = d.ncon
         if not n:
             return False, _EMPTY_I, _EMPTY_F, _EMPTY_G
-        geom, dist = d.contact.geom[:n].copy(), d.contact.dist[:n].copy()
+        con = d.contact
+        geom, dist = con.geom.copy(), con.dist.copy()
         o1, o2 = sc.owner[geom[:, 0]], sc.owner[geom[:, 1]]
-        own = np.where(o1 != -1, o1, o2)
-        own[(own == -2) | ((o1 == -1) & (o2 == -1))] = -3  # table, self
-        return bool(np.any((own == -3) & (dist < limit))), own, dist, geom
+        own = np.maximum(o1, o2)  # obstacles are >= 0 and the robot -1; the table (-2) only meets the robot
+        own[own < 0] = -3  # table, self
+        return bool((dist[own == -3] < limit).any()), own, dist, geom
 
     def _tool_ok(self, sc: Scene3D, target: np.ndarray, R: np.ndarray) -> bool:
         d = sc.data
@@ -272,24 +273,28 @@ class FramesChecker:
         dq = st.q[0] - self.home_q
         cum = np.concatenate([[0.0], np.cumsum(np.abs(dq) * (self._R + max(self.reach_extra_m, st.held_reach)))])
         full = float(cum[-1])
-        s, samples, touched = 0.0, [], set()
+        # pair_rate[c1 + 1, c2 + 1]: the bound for a geom on link c1 against one on link c2 (-1: not the robot)
+        c = np.arange(-1, 8)
+        lo, hi = np.minimum.outer(c, c), np.maximum.outer(c, c)
+        pair_rate = np.where(lo >= 0, cum[np.maximum(hi, 0)] - cum[np.maximum(lo, 0)], full)
+        pair_rate = np.maximum(pair_rate, 1e-12)  # links moved by no joint: never closer (ratio ~ inf)
+        chain = sc.chain + 1
+        samples = []
+        s, touched = 0.0, np.zeros(sc.owner.max() + 4, dtype=bool)  # owner + 3 -> touched
         while True:
             samples.append(s)
             terminal, own, dist, geom = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
             if terminal:
                 return np.array(samples), False, set()
-            touched.update(own[dist < self.touch_m].tolist())
+            touched[own[dist < self.touch_m] + 3] = True
             if s >= 1.0 or full <= 0.0:
-                return np.array(samples), True, touched
+                return np.array(samples), True, set((np.flatnonzero(touched) - 3).tolist())
             step = self.margin_m / full
-            if own.size:
-                keep = ~np.isin(own, list(touched)) if touched else np.ones(own.size, dtype=bool)
-                c1, c2 = sc.chain[geom[:, 0]], sc.chain[geom[:, 1]]
-                pair = (c1 >= 0) & (c2 >= 0)
-                rate = np.where(pair, cum[np.maximum(c1, c2)] - cum[np.minimum(c1, c2)], full)
-                ok = keep & (rate > 0.0)
-                if ok.any():
-                    step = min(step, float((dist[ok] / rate[ok]).min()))
+            keep = ~touched[own + 3]
+            if keep.any():
+                g = geom[keep]
+                rate = pair_rate[chain[g[:, 0]], chain[g[:, 1]]]
+                step = min(step, float((dist[keep] / rate).min()))
             s = min(1.0, s + step)
 
     def _run_samples(self, sc: Scene3D, st: _Straight, samples: np.ndarray) -> tuple[bool, set[int]]:

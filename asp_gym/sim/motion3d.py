@@ -30,6 +30,7 @@ Everything here is a pure function of the part's geometry (:class:`PartPose`), s
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -155,8 +156,10 @@ def grasps_for(pose: PartPose, max_opening_mm: float = 85.0) -> tuple[Grasp3D, .
     return tuple(out)
 
 
+@lru_cache(maxsize=65536)
 def grasp_frame(pose: PartPose, g: Grasp3D) -> tuple[np.ndarray, np.ndarray]:
-    """World tcp position at the target [m] ``(3,)`` and the tool rotation ``(3, 3)`` (columns = tcp x, y, z)."""
+    """World tcp position at the target [m] ``(3,)`` and the tool rotation ``(3, 3)`` (columns = tcp x, y, z).
+    Cached: treat the arrays as read-only."""
     axis, sign = _SIDE_AXIS[g.side]
     z = np.zeros(3)
     z[axis] = sign
@@ -164,12 +167,15 @@ def grasp_frame(pose: PartPose, g: Grasp3D) -> tuple[np.ndarray, np.ndarray]:
     y[g.closing_axis] = -1.0 if g.flip else 1.0
     R = np.column_stack([np.cross(y, z), y, z])
     b = pose.box_mm
-    p = pose.centre_mm.copy()
+    p = pose.centre_mm
     # the tool moves along +z: it comes through the face at the low end of z (high end of the world axis if
     # sign < 0)
     p[axis] = (b[2 * axis + 1] - TCP_DEPTH_MM) if sign < 0 else (b[2 * axis] + TCP_DEPTH_MM)
     p[3 - axis - g.closing_axis] += g.offset_mm
-    return p / 1000.0, R
+    p = p / 1000.0
+    p.setflags(write=False)
+    R.setflags(write=False)
+    return p, R
 
 
 def straight_targets(pose: PartPose, g: Grasp3D) -> tuple[np.ndarray, np.ndarray]:
@@ -186,14 +192,18 @@ def finger_openings_m(pose: PartPose, g: Grasp3D) -> tuple[float, tuple[float, .
     return hold, tuple(hold + r / 1000.0 for r in RELEASE_MM)
 
 
+@lru_cache(maxsize=65536)
 def held_boxes_tool(pose: PartPose, g: Grasp3D, shrink_mm: float) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
     """The held part's collision boxes in the tool frame: ``(centre (3,), half-sizes (3,))`` [m] each, shrunk by
-    ``shrink_mm`` per side. The tool rotation is a signed permutation, so the boxes stay axis-aligned."""
+    ``shrink_mm`` per side. The tool rotation is a signed permutation, so the boxes stay axis-aligned. Cached: treat
+    the arrays as read-only."""
     p, R = grasp_frame(pose, g)
     out = []
     for bx in pose.boxes_mm:
         lo, hi = np.array(bx[0::2]) / 1000.0, np.array(bx[1::2]) / 1000.0
         centre = R.T @ ((lo + hi) / 2.0 - p)
         half = np.abs(R.T) @ ((hi - lo) / 2.0) - shrink_mm / 1000.0
+        centre.setflags(write=False)
+        half.setflags(write=False)
         out.append((centre, half))
     return tuple(out)
