@@ -22,7 +22,12 @@ no point can close the gap in between, so no contact is missed; a pair within ``
 touching (conservative by at most ``touch_mm``). The samples are computed once per (assembly, part, grasp) with
 every obstacle present and reused by :meth:`FramesChecker.check_direct`, so the direct check (a scene with only
 the placed parts and the given holders) sees every pair at the same poses: it agrees with the table's pairwise
-facts exactly (``tests/sim/test_checker3d.py``).
+facts exactly (``tests/asp_gym/sim/test_checker3d.py``).
+
+Cost (2-core machine shared by several jobs, CPU time): one pose (kinematics, collision, bookkeeping) ~25-40 us,
+of which MuJoCo ~13 us; a transit takes ~50-140 samples. A 7-part table ~80 ms on a hand-built frame and ~190-220
+ms on generated frames (``FrameGenerator``), 3 parts ~40-50 ms, 12 parts ~240-500 ms: the per-pose Python
+bookkeeping and the sample count dominate.
 """
 
 from __future__ import annotations
