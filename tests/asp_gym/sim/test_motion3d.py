@@ -77,3 +77,23 @@ def test_oriented_paths_reach_a_horizontal_slide_in(side):
     pos, mat = ik.fk(res.q[0])
     assert np.abs(pos - t).max() < 1e-4
     assert np.abs(mat - R[None]).max() < 1e-3
+
+
+def test_every_part_type_in_every_orientation_has_grasps():
+    from asp_gym.assembly3d import Part3D
+    from asp_gym.orientation import ORIENTATIONS
+    from asp_gym.parts import FRAME_PART_TYPES
+
+    for t in FRAME_PART_TYPES:
+        for o in ORIENTATIONS:
+            part = Part3D(t, 500.0, 0.0, 200.0, o.quarter_turns)
+            pose = PartPose.of(part)
+            g = grasps_for(pose)
+            assert g, (t, o.quarter_turns)
+            sides = {x.side for x in g}
+            assert len(sides) >= 3, (t, o.quarter_turns, sides)  # top-down or slide-ins from several sides
+            for x in g:
+                assert pose.extents_mm[x.closing_axis] <= 80.0
+                if t != 2:
+                    assert pose.extents_mm[x.closing_axis] == min(
+                        pose.extents_mm[a] for a in range(3) if a != {"top": 2, "+x": 0, "-x": 0}.get(x.side, 1))
