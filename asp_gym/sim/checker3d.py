@@ -11,17 +11,23 @@ holder (:mod:`asp_gym.sim.scene3d`):
   holder volume is touched.
 
 Contacts: at the straight poses (approach, release, retreat) a pair counts when it penetrates (parts, held part
-and holders are shrunk by ``shrink_mm``). Along the transit, a joint-space line from ``home`` to the pre-place
+and holders are shrunk by ``shrink_mm``). Along the transit, a joint-space line from the home pose (:data:`~asp_gym.sim.motion3d.HOME_3D_DEG`) to the pre-place
 pose, the samples are chosen by conservative advancement: every point of the robot and the held part moves at
-most ``B = sum_j |q_pre_j - q_home_j| R_j`` per unit of the path parameter, with ``R_j`` the arm's length from
-joint ``j``'s anchor to the tcp plus ``reach_extra_m`` (the held part, the pads, the capsule radii); from a
+most ``B = sum_j |q_pre_j - q_home_j| R_j`` per unit of the path parameter, with ``R_j`` the largest distance of
+joint ``j``'s axis from the tcp (:meth:`FramesChecker._joint_reach`) plus the larger of ``reach_extra_m`` (capsule
+radii, fingers, palm) and the held part's farthest corner from the tcp; from a
 sample whose nearest not-yet-touched obstacle (or the table, or a non-adjacent link) is ``d`` away (MuJoCo
 contact distances within the margin ``margin_mm``, else ``margin_mm``), the next sample is ``d / B`` further:
 no point can close the gap in between, so no contact is missed; a pair within ``touch_mm`` at a sample counts as
 touching (conservative by at most ``touch_mm``). The samples are computed once per (assembly, part, grasp) with
 every obstacle present and reused by :meth:`FramesChecker.check_direct`, so the direct check (a scene with only
 the placed parts and the given holders) sees every pair at the same poses: it agrees with the table's pairwise
-facts exactly (``tests/sim/test_checker3d.py``).
+facts exactly (``tests/asp_gym/sim/test_checker3d.py``).
+
+Cost (2-core machine shared by several jobs, CPU time): one pose (kinematics, collision, bookkeeping) ~25-40 us,
+of which MuJoCo ~13 us; a transit takes ~50-140 samples. A 7-part table ~80 ms on a hand-built frame and ~190-220
+ms on generated frames (``FrameGenerator``), 3 parts ~40-50 ms, 12 parts ~240-500 ms: the per-pose Python
+bookkeeping and the sample count dominate.
 """
 
 from __future__ import annotations
@@ -37,6 +43,7 @@ from asp_gym.core import FailureReason
 from asp_gym.sim.ik import TopDownIK
 from asp_gym.sim.motion3d import (
     BRACKET_TYPE,
+    HOME_3D_DEG,
     Grasp3D,
     PartPose,
     finger_openings_m,
@@ -48,9 +55,9 @@ from asp_gym.sim.robot import RobotSpec, get_robot
 from asp_gym.sim.scene import ROBOT_PREFIX
 from asp_gym.sim.scene3d import Scene3D, build_scene3d, enable_held, robot_spec_3d, set_held
 
-__all__ = ["FramesChecker", "FramesFacts", "DirectCheck3D", "Motion3D", "poses_of", "contact_facts"]
+__all__ = ["FramesChecker", "FramesFacts", "DirectCheck", "Motion3D", "poses_of", "contact_facts"]
 
-_EMPTY_I, _EMPTY_F = np.zeros(0, dtype=np.int64), np.zeros(0)
+_EMPTY_I, _EMPTY_F, _EMPTY_G = np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros((0, 2), dtype=np.int32)
 
 
 @lru_cache(maxsize=4096)
@@ -118,7 +125,7 @@ class FramesFacts:
 
 
 @dataclass(frozen=True)
-class DirectCheck3D:
+class DirectCheck:
     """The pairwise part of one placement checked in a scene of exactly the placed parts and given holders.
 
     :param valid: reachable, supported and some grasp free of placed parts and holders.
@@ -154,6 +161,7 @@ class _Straight:
     R: np.ndarray  # (3, 3)
     hold: float
     release: tuple[float, ...]
+    held_reach: float  # farthest held-box corner from the tcp [m]
 
 
 class FramesChecker:
@@ -163,27 +171,39 @@ class FramesChecker:
     :param shrink_mm: parts, held parts and holders shrink by this per side [mm].
     :param margin_mm: contact margin of robot geoms: the largest transit step gap [mm].
     :param touch_mm: along the transit a pair this close counts as touching [mm].
-    :param reach_extra_m: added to the chain length in the transit's displacement bound [m].
+    :param home_deg: the transit's start pose (7 joint angles) [deg].
+    :param reach_extra_m: least distance added to the axis-to-tcp lengths in the transit's displacement bound
+        (the capsule radii, fingers and palm lie within 0.1 m of the chain) [m]; the held part's farthest corner
+        from the tcp is used when larger.
     """
 
-    def __init__(self, robot: RobotSpec | str | None = None, shrink_mm: float = 0.5, margin_mm: float = 30.0,
-                 touch_mm: float = 1.0, reach_extra_m: float = 0.25) -> None:
+    def __init__(self, robot: RobotSpec | str | None = None, shrink_mm: float = 0.5, margin_mm: float = 60.0,
+                 touch_mm: float = 1.0, reach_extra_m: float = 0.1,
+                 home_deg: Sequence[float] = HOME_3D_DEG) -> None:
         self.robot = get_robot(robot)
         self.shrink_mm, self.margin_m, self.touch_m = float(shrink_mm), margin_mm / 1000.0, touch_mm / 1000.0
         self.ik = TopDownIK(self.robot, refine=False)
-        self.home_q = self.ik.home_q.copy()
+        self.home_q = np.radians(np.asarray(home_deg, dtype=np.float64))
+        if self.home_q.shape != (7,) or not self.ik.kinematics.within_limits(self.home_q[None])[0]:
+            raise ValueError(f"home_deg must be 7 joint angles within the limits, got {tuple(home_deg)}")
         self._mjspec = robot_spec_3d(self.robot, self.margin_m)
-        self._R = self._joint_reach(float(reach_extra_m))
+        self._R = self._joint_reach()
+        self.reach_extra_m = float(reach_extra_m)
         self._straight: dict[tuple[PartPose, int], _Straight] = {}
         self._samples: dict[tuple, np.ndarray] = {}
 
-    def _joint_reach(self, extra: float) -> np.ndarray:
+    def _joint_reach(self) -> np.ndarray:
+        """Per joint ``j`` the largest distance from its axis to the tcp [m]: ``|tcp - pivot_j|`` in the straight
+        zero pose, where the pivot is a point that stays on axis ``j`` (joints 1-2: the shoulder, 3-4: the elbow,
+        5-6: the wrist centre; joint 7: the tcp itself, which lies on its axis)."""
         kin = self.ik.kinematics
         d = mujoco.MjData(kin.model)
         mujoco.mj_kinematics(kin.model, d)
         ids = [kin.model.joint(ROBOT_PREFIX + j).id for j in self.robot.arm_joints]
         tcp = d.site_xpos[kin.site_id]
-        return np.array([np.linalg.norm(tcp - d.xanchor[j]) for j in ids]) + extra
+        pivots = [d.xanchor[ids[1]], d.xanchor[ids[1]], d.xanchor[ids[3]], d.xanchor[ids[3]], d.xanchor[ids[5]],
+                  d.xanchor[ids[5]], tcp]
+        return np.array([np.linalg.norm(tcp - p) for p in pivots])
 
     def variants(self, part) -> tuple[Grasp3D, ...]:
         """The grasps of a part (``Part3D`` or :class:`PartPose`)."""
@@ -199,14 +219,17 @@ class FramesChecker:
             res = self.ik.solve_oriented_paths(np.stack([t for t, _ in tr]), np.stack([R for _, R in tr]))
             for i, k in enumerate(todo):
                 hold, rel = finger_openings_m(pose, grasps[k])
-                self._straight[(pose, k)] = _Straight(res.q[i], bool(res.ok[i].all()), tr[i][0], tr[i][1], hold, rel)
+                reach = max(float(np.linalg.norm(np.abs(c) + h)) for c, h in held_boxes_tool(pose, grasps[k], 0.0))
+                self._straight[(pose, k)] = _Straight(res.q[i], bool(res.ok[i].all()), tr[i][0], tr[i][1], hold, rel,
+                                                      reach)
         return [self._straight[(pose, k)] for k in range(len(grasps))]
 
     # ------------------------------------------------------------------ contacts at one pose
-    def _contacts(self, sc: Scene3D, row: np.ndarray, fingers: float, limit: float) -> tuple[bool, np.ndarray, np.ndarray]:
-        """Set the pose and collide: ``(terminal, owners, dists)``: ``terminal`` when the table or a self pair is
-        within ``limit``; per contact the obstacle owner (parts ``i``, holders ``N + h``, ``-3`` table / self)
-        and its distance [m]."""
+    def _contacts(self, sc: Scene3D, row: np.ndarray, fingers: float,
+                  limit: float) -> tuple[bool, np.ndarray, np.ndarray, np.ndarray]:
+        """Set the pose and collide: ``(terminal, owners, dists, geoms)``: ``terminal`` when the table or a self
+        pair is within ``limit``; per contact the obstacle owner (parts ``i``, holders ``N + h``, ``-3`` table /
+        self), its distance [m] and its geom pair ``(n, 2)``."""
         m, d = sc.model, sc.data
         d.qpos[sc.arm_qpos] = row
         d.qpos[sc.finger_qpos] = fingers
@@ -214,12 +237,13 @@ class FramesChecker:
         mujoco.mj_collision(m, d)
         n = d.ncon
         if not n:
-            return False, _EMPTY_I, _EMPTY_F
-        geom, dist = d.contact.geom[:n], d.contact.dist[:n].copy()
+            return False, _EMPTY_I, _EMPTY_F, _EMPTY_G
+        con = d.contact
+        geom, dist = con.geom.copy(), con.dist.copy()
         o1, o2 = sc.owner[geom[:, 0]], sc.owner[geom[:, 1]]
-        own = np.where(o1 != -1, o1, o2)
-        own[(own == -2) | ((o1 == -1) & (o2 == -1))] = -3  # table, self
-        return bool(np.any((own == -3) & (dist < limit))), own, dist
+        own = np.maximum(o1, o2)  # obstacles are >= 0 and the robot -1; the table (-2) only meets the robot
+        own[own < 0] = -3  # table, self
+        return bool((dist[own == -3] < limit).any()), own, dist, geom
 
     def _tool_ok(self, sc: Scene3D, target: np.ndarray, R: np.ndarray) -> bool:
         d = sc.data
@@ -238,36 +262,52 @@ class FramesChecker:
         for row, fingers, target, holding in steps:
             if not holding:
                 enable_held(sc, False)
-            terminal, own, dist = self._contacts(sc, row, fingers, 0.0)
+            terminal, own, dist, _ = self._contacts(sc, row, fingers, 0.0)
             if terminal or not self._tool_ok(sc, target, st.R):
                 return False, set()
             touched.update(own[dist < 0.0].tolist())
         return True, touched
 
     def _advance(self, sc: Scene3D, st: _Straight) -> tuple[np.ndarray, bool, set[int]]:
-        """Conservative advancement along the transit (module docstring): samples, reached, touched owners."""
+        """Conservative advancement along the transit (module docstring): samples, reached, touched owners.
+
+        A pair's distance can shrink per unit of the path parameter by at most ``sum_j |dq_j| R_j`` over the
+        joints that move one geom relative to the other: every joint for an obstacle or the table, only the
+        joints between the two links for a self pair."""
         enable_held(sc, True)
         dq = st.q[0] - self.home_q
-        rate = float(np.abs(dq) @ self._R)
-        s, samples, touched = 0.0, [], set()
+        cum = np.concatenate([[0.0], np.cumsum(np.abs(dq) * (self._R + max(self.reach_extra_m, st.held_reach)))])
+        full = float(cum[-1])
+        # pair_rate[c1 + 1, c2 + 1]: the bound for a geom on link c1 against one on link c2 (-1: not the robot)
+        c = np.arange(-1, 8)
+        lo, hi = np.minimum.outer(c, c), np.maximum.outer(c, c)
+        pair_rate = np.where(lo >= 0, cum[np.maximum(hi, 0)] - cum[np.maximum(lo, 0)], full)
+        pair_rate = np.maximum(pair_rate, 1e-12)  # links moved by no joint: never closer (ratio ~ inf)
+        chain = sc.chain + 1
+        samples = []
+        s, touched = 0.0, np.zeros(sc.owner.max() + 4, dtype=bool)  # owner + 3 -> touched
         while True:
             samples.append(s)
-            terminal, own, dist = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
+            terminal, own, dist, geom = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
             if terminal:
                 return np.array(samples), False, set()
-            touched.update(own[dist < self.touch_m].tolist())
-            rest = dist[~np.isin(own, list(touched))] if touched else dist
-            gap = min(float(rest.min()), self.margin_m) if rest.size else self.margin_m
-            if s >= 1.0:
-                return np.array(samples), True, touched
-            s = min(1.0, s + gap / rate) if rate > 0 else 1.0
+            touched[own[dist < self.touch_m] + 3] = True
+            if s >= 1.0 or full <= 0.0:
+                return np.array(samples), True, set((np.flatnonzero(touched) - 3).tolist())
+            step = self.margin_m / full
+            keep = ~touched[own + 3]
+            if keep.any():
+                g = geom[keep]
+                rate = pair_rate[chain[g[:, 0]], chain[g[:, 1]]]
+                step = min(step, float((dist[keep] / rate).min()))
+            s = min(1.0, s + step)
 
     def _run_samples(self, sc: Scene3D, st: _Straight, samples: np.ndarray) -> tuple[bool, set[int]]:
         enable_held(sc, True)
         touched: set[int] = set()
         dq = st.q[0] - self.home_q
         for s in samples.tolist():
-            terminal, own, dist = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
+            terminal, own, dist, _ = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
             if terminal:
                 return False, set()
             touched.update(own[dist < self.touch_m].tolist())
@@ -347,13 +387,13 @@ class FramesChecker:
             self._variant_facts(sc, poses, a, k, where[(a, k)])
         return self._samples.get((poses, a, k))
 
-    def check_direct(self, assembly, placed: Iterable[int], target: int, holders: Iterable[int] = ()) -> DirectCheck3D:
+    def check_direct(self, assembly, placed: Iterable[int], target: int, holders: Iterable[int] = ()) -> DirectCheck:
         """Check one placement in a freshly compiled scene of exactly the placed parts, the holders of the parts
         ``holders`` and the held part as compiled geoms, along the same motions (and transit samples)."""
         poses = poses_of(assembly)
         placed, holders, target = sorted(set(int(i) for i in placed)), sorted(set(int(h) for h in holders)), int(target)
         if target in placed:
-            return DirectCheck3D(False, FailureReason.ALREADY_PLACED, (), (), ())
+            return DirectCheck(False, FailureReason.ALREADY_PLACED, (), (), ())
         nb, grounded = contact_facts(poses)
         supported = bool(grounded[target]) or any((int(nb[target]) >> j) & 1 for j in placed)
         n = len(poses)
@@ -381,7 +421,7 @@ class FramesChecker:
         reason = (FailureReason.UNREACHABLE if not any_reach else FailureReason.UNSUPPORTED if not supported
                   else None if free else
                   FailureReason.BLOCKED if blockers else getattr(FailureReason, "HOLDER_BLOCKS", FailureReason.BLOCKED))
-        return DirectCheck3D(reason is None, reason, tuple(free), tuple(sorted(blockers)), tuple(sorted(held_by)))
+        return DirectCheck(reason is None, reason, tuple(free), tuple(sorted(blockers)), tuple(sorted(held_by)))
 
     # ------------------------------------------------------------------ for pictures
     def motion(self, assembly, part: int, k: int, transit_steps: int = 30) -> Motion3D:

@@ -17,7 +17,7 @@ At the target pose the tool-centre point is ``TCP_DEPTH_MM`` inside the part's b
 tool comes through (the 14 mm pads then cover 1 .. 15 mm of the part), centred on the part along the closing
 axis and at the offset along the third axis. The motion of a placement:
 
-1. *transit*: joint-space straight line from the robot's ``home`` pose to the pre-place pose (sampled by the
+1. *transit*: joint-space straight line from :data:`HOME_3D_DEG` to the pre-place pose (sampled by the
    checker, :mod:`asp_gym.sim.checker3d`), holding the part;
 2. *approach*: tool poses ``APPROACH_MM`` back from the target along the approach axis, holding the part;
 3. *release*: at the target the fingers open by ``RELEASE_MM`` per side in ``len(RELEASE_MM)`` steps;
@@ -30,6 +30,7 @@ Everything here is a pure function of the part's geometry (:class:`PartPose`), s
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -45,6 +46,7 @@ __all__ = [
     "RELEASE_MM",
     "TCP_DEPTH_MM",
     "SIDES",
+    "HOME_3D_DEG",
     "BRACKET_TYPE",
 ]
 
@@ -58,6 +60,11 @@ RELEASE_MM = (1.5, 3.0)
 
 TCP_DEPTH_MM = 8.0
 """Depth of the tcp inside the part's bounding box, from the face the tool comes through [mm]."""
+
+HOME_3D_DEG = (0.0, -30.0, 0.0, -90.0, 0.0, 60.0, 0.0)
+"""The 3D level's home pose [deg]: the arm raised above the workspace (tcp at (0.40, 0, 0.74) m for the iiwa 7,
+pointing out and down), clear of every part (tops <= 400 mm) and holder (<= 650 mm). The MJCF's ``home``
+keyframe puts the tcp 0.20 m above the table, inside the frames this level builds."""
 
 SIDES: tuple[str, ...] = ("top", "+x", "-x", "+y", "-y")
 """Approach sides, in variant order."""
@@ -149,8 +156,10 @@ def grasps_for(pose: PartPose, max_opening_mm: float = 85.0) -> tuple[Grasp3D, .
     return tuple(out)
 
 
+@lru_cache(maxsize=65536)
 def grasp_frame(pose: PartPose, g: Grasp3D) -> tuple[np.ndarray, np.ndarray]:
-    """World tcp position at the target [m] ``(3,)`` and the tool rotation ``(3, 3)`` (columns = tcp x, y, z)."""
+    """World tcp position at the target [m] ``(3,)`` and the tool rotation ``(3, 3)`` (columns = tcp x, y, z).
+    Cached: treat the arrays as read-only."""
     axis, sign = _SIDE_AXIS[g.side]
     z = np.zeros(3)
     z[axis] = sign
@@ -158,12 +167,15 @@ def grasp_frame(pose: PartPose, g: Grasp3D) -> tuple[np.ndarray, np.ndarray]:
     y[g.closing_axis] = -1.0 if g.flip else 1.0
     R = np.column_stack([np.cross(y, z), y, z])
     b = pose.box_mm
-    p = pose.centre_mm.copy()
+    p = pose.centre_mm
     # the tool moves along +z: it comes through the face at the low end of z (high end of the world axis if
     # sign < 0)
     p[axis] = (b[2 * axis + 1] - TCP_DEPTH_MM) if sign < 0 else (b[2 * axis] + TCP_DEPTH_MM)
     p[3 - axis - g.closing_axis] += g.offset_mm
-    return p / 1000.0, R
+    p = p / 1000.0
+    p.setflags(write=False)
+    R.setflags(write=False)
+    return p, R
 
 
 def straight_targets(pose: PartPose, g: Grasp3D) -> tuple[np.ndarray, np.ndarray]:
@@ -180,14 +192,18 @@ def finger_openings_m(pose: PartPose, g: Grasp3D) -> tuple[float, tuple[float, .
     return hold, tuple(hold + r / 1000.0 for r in RELEASE_MM)
 
 
+@lru_cache(maxsize=65536)
 def held_boxes_tool(pose: PartPose, g: Grasp3D, shrink_mm: float) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
     """The held part's collision boxes in the tool frame: ``(centre (3,), half-sizes (3,))`` [m] each, shrunk by
-    ``shrink_mm`` per side. The tool rotation is a signed permutation, so the boxes stay axis-aligned."""
+    ``shrink_mm`` per side. The tool rotation is a signed permutation, so the boxes stay axis-aligned. Cached: treat
+    the arrays as read-only."""
     p, R = grasp_frame(pose, g)
     out = []
     for bx in pose.boxes_mm:
         lo, hi = np.array(bx[0::2]) / 1000.0, np.array(bx[1::2]) / 1000.0
         centre = R.T @ ((lo + hi) / 2.0 - p)
         half = np.abs(R.T) @ ((hi - lo) / 2.0) - shrink_mm / 1000.0
+        centre.setflags(write=False)
+        half.setflags(write=False)
         out.append((centre, half))
     return tuple(out)
