@@ -38,6 +38,12 @@ FRAME_KINDS: tuple[str, ...] = ("portal", "side_beam", "cantilever", "span", "st
 KIND_MIN_PARTS: dict[str, int] = {"portal": 3, "side_beam": 5, "cantilever": 2, "span": 5, "stack": 2}
 """Fewest parts of one bay of each kind (a smaller assembly draws among the kinds that fit)."""
 
+CANTILEVER_OFFSET_P = 0.25
+"""Probability that a cantilever's beam sits off centre on its post (else it is a centred T, which stands)."""
+
+CROSSED_OFFSET_P = 0.3
+"""Probability that a crossed profile sits off centre on the profile it rests on (else centred)."""
+
 MAX_ROW_MM = 560.0
 """Longest row of bays along x [mm]; more parts go into fillers (this keeps the frame inside the reach band)."""
 
@@ -92,6 +98,14 @@ def _pick(rng: np.random.Generator, items: tuple):
     return items[int(rng.integers(len(items)))]
 
 
+def _offset(rng: np.random.Generator, half: float, p_offset: float) -> float:
+    """0 (centred) or, with probability ``p_offset``, a random grid offset keeping 10 mm of the part over
+    its support's centre line [mm]."""
+    if rng.random() >= p_offset:
+        return 0.0
+    return 10.0 * float(rng.integers(-int(half // 10) + 1, int(half // 10)))
+
+
 # ---------------------------------------------------------------------------------------------- the kinds
 def _portal(rng: np.random.Generator, budget: int) -> list[Box]:
     boxes, x = [_post(0.0, 0.0)], 0.0
@@ -127,12 +141,12 @@ def _cantilever(rng: np.random.Generator, budget: int) -> list[Box]:
     while len(boxes) + 2 <= budget:
         beam = _pick(rng, _BEAMS)
         half = _LENGTH[beam] / 2
-        off = 10.0 * float(rng.integers(-int(half // 10) + 1, int(half // 10)))  # beam end stays on the post
+        off = _offset(rng, half, CANTILEVER_OFFSET_P)  # the beam end stays on the post
         start = x + max(10.0, half - off)  # post and beam clear the previous module
         if boxes and start + half + off + 10.0 > MAX_ROW_MM:
             break
         boxes += [_post(start, 0.0), _beam(beam, start + off, 0.0, _POST_H)]
-        if len(boxes) < budget and abs(off) >= 20.0 and rng.random() < 0.5:  # a bracket under the overhang
+        if len(boxes) < budget and abs(off) >= 20.0 and rng.random() < 0.6:  # a bracket under the overhang
             sign = 1.0 if off > 0 else -1.0
             boxes.append(_bracket(start + sign * 20.0, 0.0, _POST_H - 20.0, "-x" if sign > 0 else "+x", True))
         x = start + max(half + off, 10.0) + 40.0
@@ -199,7 +213,7 @@ def _crossed(rng: np.random.Generator, boxes: list[Box], under: Box) -> Box | No
     x0, x1, y0, y1, _, z1 = under.bounds
     lo, hi = (x0 + 10.0, x1 - 10.0) if along_x else (y0 + 10.0, y1 - 10.0)
     at = lo + 10.0 * float(rng.integers(int(round((hi - lo) / 10.0)) + 1))
-    off = 0.0 if rng.random() < 0.5 else 10.0 * float(rng.integers(-int(half // 10) + 1, int(half // 10)))
+    off = _offset(rng, half, CROSSED_OFFSET_P)
     if along_x:
         return _beam(ptype, at, under.y + off, z1, "y")
     return _beam(ptype, under.x + off, at, z1, "x")
