@@ -131,3 +131,47 @@ def test_bad_arguments():
         FrameGenerator().generate(3, np.random.default_rng(0), kind="span")
     with pytest.raises(RuntimeError, match="widen"):
         FrameGenerator(reach_mm=(600.0, 601.0), attempts=2).generate(15, np.random.default_rng(0), kind="portal")
+
+
+def _frames(kind, n, seed, count):
+    g = FrameGenerator(min_parts=n, max_parts=n)
+    rng = np.random.default_rng(seed)
+    return [g.generate(n, rng, kind=kind)[0] for _ in range(count)]
+
+
+def test_known_answers_of_the_constructions_under_the_stability_rule():
+    stability = pytest.importorskip("asp_gym.stability")  # the lead merges it from helper 1
+    for a in _frames("portal", 3, 9, 10):  # a beam on two post tops stands; alone on one post it is held
+        f = stability.stability_facts(a)
+        beam = next(i for i, p in enumerate(a.parts) if p.type != PartType.POST)
+        post = next(i for i, p in enumerate(a.parts) if p.type == PartType.POST)
+        assert f.num_held(0b111) == 0 and f.num_held((1 << beam) | (1 << post)) == 1
+    for a in _frames("side_beam", 5, 10, 10):  # brackets first: nothing is ever held
+        f = stability.stability_facts(a)
+        brackets = sum(1 << i for i, p in enumerate(a.parts) if p.type in (PartType.POST, PartType.ANGLE_BRACKET))
+        assert f.num_held(brackets) == 0 and f.num_held(0b11111) == 0
+    held_midway = 0
+    for a in _frames("span", 5, 11, 30):  # each cantilever is held until the tie joins the pair (or never stands)
+        f = stability.stability_facts(a)
+        posts = sum(1 << i for i, p in enumerate(a.parts) if p.type == PartType.POST)
+        beams = [i for i, p in enumerate(a.parts) if p.type in (PartType.MEDIUM_PROFILE, PartType.LONG_PROFILE)]
+        assert len(beams) == 2 and all(f.num_held(posts | (1 << b)) == 1 for b in beams)
+        tie = next(p.type for i, p in enumerate(a.parts) if not posts >> i & 1 and i not in beams)
+        assert (f.num_held(0b11111) == 0) == (tie == PartType.ANGLE_BRACKET)
+        held_midway += tie == PartType.ANGLE_BRACKET
+    assert held_midway >= 15
+
+
+def test_natural_mix_has_frames_that_stand_and_frames_that_fall():
+    stability = pytest.importorskip("asp_gym.stability")
+    g = FrameGenerator()
+    rng = np.random.default_rng(12)
+    falls = {k: [] for k in FRAME_KINDS}
+    for _ in range(400):
+        a, kind = g.sample_with_kind(rng)
+        falls[kind].append(stability.stability_facts(a).num_held((1 << a.num_parts) - 1) > 0)
+    share = {k: float(np.mean(v)) for k, v in falls.items()}
+    assert share["portal"] < 0.2 and share["side_beam"] < 0.2  # they stand, unless a crossed profile overhangs
+    assert all(0.3 < share[k] < 0.8 for k in ("cantilever", "span", "stack"))
+    overall = np.mean([x for v in falls.values() for x in v])
+    assert 0.2 < overall < 0.5
