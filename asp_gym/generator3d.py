@@ -30,10 +30,17 @@ import numpy as np
 from asp_gym.assembly import MAX_ASSEMBLY_PARTS, ROBOT_BASES_MM, TABLE_BOUNDS_MM, keepout_violation
 from asp_gym.assembly3d import Assembly3D, Part3D
 from asp_gym.checks import check_int
-from asp_gym.generator3d_layouts import FRAME_KINDS, KIND_MIN_PARTS, Box, build_layout
+from asp_gym.generator3d_layouts import (
+    DEFAULT_FILLER_WEIGHTS,
+    FILLER_KINDS,
+    FRAME_KINDS,
+    KIND_MIN_PARTS,
+    Box,
+    build_layout,
+)
 from asp_gym.parts import PartType
 
-__all__ = ["FrameGenerator", "FRAME_KINDS", "kind_summary"]
+__all__ = ["FrameGenerator", "FRAME_KINDS", "FILLER_KINDS", "kind_summary"]
 
 _GRID_MM = 10.0
 _TOP_MM = 400.0
@@ -47,6 +54,9 @@ class FrameGenerator:
     :param max_parts: largest number of parts (inclusive).
     :param kind_weights: relative frequency of each kind of :data:`FRAME_KINDS` (``portal``, ``side_beam``,
         ``cantilever``, ``span``, ``stack``); a size too small for a kind draws among the others.
+    :param filler_weights: relative frequency of each filler of :data:`FILLER_KINDS` (``crossed`` profiles,
+        ``corner_bracket`` with its foot down, ``beam_bracket`` under a beam against a post side) that fills a
+        kind's bays up to the drawn size; a filler with no part to lean on in a layout is not drawn there.
     :param reach_mm: (min, max) xy distance of every part centre from the robot base at the origin [mm].
     :param bearing_deg: (min, max) bearing of the frame centre, 0 = world +x [deg].
     :param attempts: layouts tried per sample before giving up (a RuntimeError names the fields to widen).
@@ -56,6 +66,7 @@ class FrameGenerator:
     min_parts: int = 3
     max_parts: int = 15
     kind_weights: tuple[float, ...] = (0.2, 0.2, 0.2, 0.2, 0.2)
+    filler_weights: tuple[float, ...] = DEFAULT_FILLER_WEIGHTS
     reach_mm: tuple[float, float] = (400.0, 800.0)
     bearing_deg: tuple[float, float] = (-60.0, 60.0)
     attempts: int = 50
@@ -70,6 +81,10 @@ class FrameGenerator:
         if w is None or (w < 0).any() or w.sum() <= 0:
             raise ValueError(f"FrameGenerator.kind_weights={self.kind_weights!r}: must be {len(FRAME_KINDS)} finite "
                              f"non-negative weights for {FRAME_KINDS}, not all 0")
+        f = _floats(self.filler_weights, len(FILLER_KINDS))
+        if f is None or (f < 0).any() or f.sum() <= 0:
+            raise ValueError(f"FrameGenerator.filler_weights={self.filler_weights!r}: must be {len(FILLER_KINDS)} "
+                             f"finite non-negative weights for {FILLER_KINDS}, not all 0")
         fits = [k for k, wk in zip(FRAME_KINDS, w, strict=True) if wk > 0 and KIND_MIN_PARTS[k] <= self.max_parts]
         if not fits:
             raise ValueError(f"FrameGenerator.kind_weights={self.kind_weights!r}: no weighted kind fits "
@@ -103,7 +118,7 @@ class FrameGenerator:
         elif kind not in FRAME_KINDS or KIND_MIN_PARTS[kind] > num_parts:
             raise ValueError(f"kind={kind!r}: must be one of {FRAME_KINDS} with at least KIND_MIN_PARTS parts")
         for _ in range(self.attempts):
-            layout = build_layout(kind, num_parts, rng)
+            layout = build_layout(kind, num_parts, rng, tuple(float(v) for v in self.filler_weights))
             parts = None if layout is None else self._place(layout, rng)
             if parts is not None:
                 return Assembly3D(parts), kind

@@ -18,8 +18,9 @@ Kinds (:data:`FRAME_KINDS`):
   profile resting on both (it never stands).
 * ``"stack"``: profiles lying on the table with crossed profiles resting on them, layer over layer.
 
-Every kind is then filled up to the wanted size with brackets in corners (post foot and table, post side
-and beam bottom, profile and profile) and crossed profiles resting on lying ones.
+Every kind is then filled up to the wanted size (:data:`FILLER_KINDS`, drawn by weight) with crossed profiles
+resting on lying ones and brackets in corners (post foot and table, profile and profile, post side and beam
+bottom).
 """
 
 from __future__ import annotations
@@ -30,10 +31,19 @@ import numpy as np
 
 from asp_gym.parts import PartType
 
-__all__ = ["Box", "FRAME_KINDS", "KIND_MIN_PARTS", "build_layout", "boxes_overlap"]
+__all__ = ["Box", "FRAME_KINDS", "FILLER_KINDS", "DEFAULT_FILLER_WEIGHTS", "KIND_MIN_PARTS", "build_layout",
+           "boxes_overlap"]
 
 FRAME_KINDS: tuple[str, ...] = ("portal", "side_beam", "cantilever", "span", "stack")
 """The construction kinds, in the order of ``FrameGenerator.kind_weights``."""
+
+FILLER_KINDS: tuple[str, ...] = ("crossed", "corner_bracket", "beam_bracket")
+"""The fillers, in the order of ``FrameGenerator.filler_weights``: a profile resting across a lying one; a
+bracket with its foot down and its leg against a post or profile (post foot and table, profile and table,
+profile and crossing profile); a bracket with its foot up under a beam and its leg against the post side."""
+
+DEFAULT_FILLER_WEIGHTS: tuple[float, float, float] = (0.3, 0.45, 0.25)
+"""Default relative frequency of the :data:`FILLER_KINDS`."""
 
 KIND_MIN_PARTS: dict[str, int] = {"portal": 3, "side_beam": 5, "cantilever": 2, "span": 5, "stack": 2}
 """Fewest parts of one bay of each kind (a smaller assembly draws among the kinds that fit)."""
@@ -41,7 +51,7 @@ KIND_MIN_PARTS: dict[str, int] = {"portal": 3, "side_beam": 5, "cantilever": 2, 
 CANTILEVER_OFFSET_P = 0.25
 """Probability that a cantilever's beam sits off centre on its post (else it is a centred T, which stands)."""
 
-CROSSED_OFFSET_P = 0.3
+CROSSED_OFFSET_P = 0.15
 """Probability that a crossed profile sits off centre on the profile it rests on (else centred)."""
 
 MAX_ROW_MM = 560.0
@@ -188,7 +198,7 @@ def _stack(rng: np.random.Generator, budget: int) -> list[Box]:
     for _ in range(40):
         if len(boxes) >= budget or len(boxes) >= rows + 4:
             break
-        cand = _crossed(rng, boxes, _pick(rng, tuple(b for b in boxes if b.type != PartType.ANGLE_BRACKET)))
+        cand = _crossed(rng, _pick(rng, tuple(b for b in boxes if b.type != PartType.ANGLE_BRACKET)))
         if cand is not None and _fits(cand, boxes):
             boxes.append(cand)
     return boxes
@@ -203,7 +213,7 @@ def _lying(b: Box) -> bool:
     return b.type != PartType.ANGLE_BRACKET and b.ext[2] == 20.0
 
 
-def _crossed(rng: np.random.Generator, boxes: list[Box], under: Box) -> Box | None:
+def _crossed(rng: np.random.Generator, under: Box) -> Box | None:
     """A profile resting across the top of the lying profile ``under``, centred on it or at a random offset."""
     if not _lying(under):
         return None
@@ -219,9 +229,10 @@ def _crossed(rng: np.random.Generator, boxes: list[Box], under: Box) -> Box | No
     return _beam(ptype, under.x + off, at, z1, "x")
 
 
-def _corner_bracket(rng: np.random.Generator, boxes: list[Box], wall: Box) -> Box | None:
-    """A bracket with its standing leg against a vertical face of ``wall``: on the table at a post foot or
-    a lying profile, on a lying profile against a crossing one, or under a beam against a post side."""
+def _corner_bracket(rng: np.random.Generator, wall: Box, foot_up: bool) -> Box:
+    """A bracket with its standing leg against a vertical face of ``wall``, on whatever the wall stands on (the
+    table at a post foot or a lying profile, or a profile under a crossing one) or, ``foot_up``, under the
+    beam on a post's top (the caller checks that a part is there)."""
     side = _pick(rng, ("+x", "-x", "+y", "-y"))
     x0, x1, y0, y1, z0, z1 = wall.bounds
     axis = 0 if side[1] == "x" else 1
@@ -230,9 +241,7 @@ def _corner_bracket(rng: np.random.Generator, boxes: list[Box], wall: Box) -> Bo
     face = (x1 + 10.0 if side == "+x" else x0 - 10.0) if axis == 0 else (y1 + 10.0 if side == "+y" else y0 - 10.0)
     x, y = (face, along) if axis == 0 else (along, face)
     leg = {"+x": "-x", "-x": "+x", "+y": "-y", "-y": "+y"}[side]  # the leg faces back towards the wall
-    if wall.type == PartType.POST and rng.random() < 0.4:
-        return _bracket(x, y, z1 - 20.0, leg, True)  # under a beam on the post top (kept if one is there)
-    return _bracket(x, y, z0, leg, False)  # on whatever the wall stands on (the table or a profile)
+    return _bracket(x, y, z1 - 20.0, leg, True) if foot_up else _bracket(x, y, z0, leg, False)
 
 
 def _supported_bracket(cand: Box, boxes: list[Box]) -> bool:
@@ -254,32 +263,43 @@ def _fits(cand: Box, boxes: list[Box]) -> bool:
     return cand.bounds[4] >= -_EPS and not any(boxes_overlap(cand, b) for b in boxes)
 
 
-def _filler(rng: np.random.Generator, boxes: list[Box]) -> Box | None:
-    anchor = _pick(rng, tuple(boxes))
-    if anchor.type == PartType.ANGLE_BRACKET:
+def _filler(rng: np.random.Generator, boxes: list[Box], weights: np.ndarray) -> Box | None:
+    """One filler candidate of a kind drawn by ``weights`` among the kinds that have an anchor part, or None
+    when it does not fit."""
+    anchors = (tuple(b for b in boxes if _lying(b)),
+               tuple(b for b in boxes if b.type != PartType.ANGLE_BRACKET),
+               tuple(b for b in boxes if b.type == PartType.POST))
+    w = np.array([wk if pool else 0.0 for wk, pool in zip(weights, anchors, strict=True)])
+    if w.sum() <= 0:
         return None
-    if _lying(anchor) and rng.random() < 0.35:
-        cand = _crossed(rng, boxes, anchor)
+    kind = int(rng.choice(len(FILLER_KINDS), p=w / w.sum()))
+    anchor = _pick(rng, anchors[kind])
+    if kind == 0:
+        cand = _crossed(rng, anchor)
     else:
-        cand = _corner_bracket(rng, boxes, anchor)
-        if cand is not None and not _supported_bracket(cand, boxes):
+        cand = _corner_bracket(rng, anchor, foot_up=kind == 2)
+        if not _supported_bracket(cand, boxes):
             return None
     return cand if cand is not None and _fits(cand, boxes) else None
 
 
-def build_layout(kind: str, num_parts: int, rng: np.random.Generator, tries_per_part: int = 60) -> list[Box] | None:
+def build_layout(kind: str, num_parts: int, rng: np.random.Generator,
+                 filler_weights: tuple[float, float, float] = DEFAULT_FILLER_WEIGHTS,
+                 tries_per_part: int = 60) -> list[Box] | None:
     """A layout of ``kind`` with exactly ``num_parts`` parts in the local frame, or None when the fillers
     found no room (the caller draws again).
 
     :param kind: one of :data:`FRAME_KINDS`.
     :param num_parts: the number of parts (at least ``KIND_MIN_PARTS[kind]``).
     :param rng: the random generator (the only source of randomness).
+    :param filler_weights: relative frequency of the :data:`FILLER_KINDS` (non-negative, not all 0).
     :param tries_per_part: filler candidates tried per missing part.
     """
+    weights = np.asarray(filler_weights, dtype=float)
     boxes = _BUILDERS[kind](rng, num_parts)
     misses = 0
     while len(boxes) < num_parts:
-        cand = _filler(rng, boxes)
+        cand = _filler(rng, boxes, weights)
         if cand is None:
             misses += 1
             if misses > tries_per_part * num_parts:

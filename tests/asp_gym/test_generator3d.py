@@ -77,6 +77,21 @@ def test_kind_weights_control_the_mix():
     assert {k for _, k in drawn} == {"side_beam"} and {a.num_parts for a, _ in drawn} == {5, 6}
 
 
+def test_filler_weights_control_the_fillers():
+    rng = np.random.default_rng(13)
+    crossed_only = FrameGenerator(min_parts=8, max_parts=12, kind_weights=(1, 0, 0, 0, 0), filler_weights=(1, 0, 0))
+    for _ in range(20):  # a portal's bays have no bracket, and crossed profiles add none
+        a = crossed_only.sample(rng)
+        assert PartType.ANGLE_BRACKET not in {p.type for p in a.parts}
+        assert all(p.z_mm >= 110.0 for p in a.parts if p.type != PartType.POST)  # on the beams, layer over layer
+        assert any(p.z_mm >= 130.0 for p in a.parts)
+    under_beams = FrameGenerator(min_parts=8, max_parts=12, kind_weights=(1, 0, 0, 0, 0), filler_weights=(0, 0, 1))
+    for _ in range(20):  # every filler bracket has its foot up against a beam on the post tops
+        a = under_beams.sample(rng)
+        brackets = [p for p in a.parts if p.type == PartType.ANGLE_BRACKET]
+        assert brackets and all(p.collision_boxes_mm[0][5] == 100.0 == p.box_mm[5] for p in brackets)
+
+
 def test_side_beam_brackets_sit_in_the_corner_of_post_side_and_beam_bottom():
     g = FrameGenerator(kind_weights=(0, 1, 0, 0, 0), min_parts=5, max_parts=5)
     rng = np.random.default_rng(5)
@@ -123,6 +138,8 @@ def test_bad_arguments():
         FrameGenerator(max_parts=25)
     with pytest.raises(ValueError, match="kind_weights"):
         FrameGenerator(kind_weights=(1, 1))
+    with pytest.raises(ValueError, match="filler_weights"):
+        FrameGenerator(filler_weights=(0, 0, 0))
     with pytest.raises(ValueError, match="no weighted kind fits"):
         FrameGenerator(min_parts=3, max_parts=4, kind_weights=(0, 0, 0, 1, 0))
     with pytest.raises(ValueError, match="reach_mm"):
@@ -172,6 +189,6 @@ def test_natural_mix_has_frames_that_stand_and_frames_that_fall():
         falls[kind].append(stability.stability_facts(a).num_held((1 << a.num_parts) - 1) > 0)
     share = {k: float(np.mean(v)) for k, v in falls.items()}
     assert share["portal"] < 0.2 and share["side_beam"] < 0.2  # they stand, unless a crossed profile overhangs
-    assert all(0.3 < share[k] < 0.8 for k in ("cantilever", "span", "stack"))
+    assert all(0.2 < share[k] < 0.8 for k in ("cantilever", "span", "stack"))
     overall = np.mean([x for v in falls.values() for x in v])
-    assert 0.2 < overall < 0.5
+    assert 0.2 < overall < 0.45
