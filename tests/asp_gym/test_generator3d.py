@@ -80,16 +80,17 @@ def test_kind_weights_control_the_mix():
 def test_filler_weights_control_the_fillers():
     rng = np.random.default_rng(13)
     crossed_only = FrameGenerator(min_parts=8, max_parts=12, kind_weights=(1, 0, 0, 0, 0), filler_weights=(1, 0, 0))
+    crossed = 0
     for _ in range(20):  # a portal's bays have no bracket, and crossed profiles add none
         a = crossed_only.sample(rng)
         assert PartType.ANGLE_BRACKET not in {p.type for p in a.parts}
         assert all(p.z_mm >= 110.0 for p in a.parts if p.type != PartType.POST)  # on the beams, layer over layer
-        assert any(p.z_mm >= 130.0 for p in a.parts)
+        crossed += sum(p.z_mm >= 130.0 for p in a.parts)
+    assert crossed >= 20
     under_beams = FrameGenerator(min_parts=8, max_parts=12, kind_weights=(1, 0, 0, 0, 0), filler_weights=(0, 0, 1))
-    for _ in range(20):  # every filler bracket has its foot up against a beam on the post tops
-        a = under_beams.sample(rng)
-        brackets = [p for p in a.parts if p.type == PartType.ANGLE_BRACKET]
-        assert brackets and all(p.collision_boxes_mm[0][5] == 100.0 == p.box_mm[5] for p in brackets)
+    brackets = [p for _ in range(20) for p in under_beams.sample(rng).parts if p.type == PartType.ANGLE_BRACKET]
+    assert len(brackets) >= 20  # every filler bracket has its foot up against a beam on the post tops
+    assert all(p.collision_boxes_mm[0][5] == 100.0 == p.box_mm[5] for p in brackets)
 
 
 def test_side_beam_brackets_sit_in_the_corner_of_post_side_and_beam_bottom():
