@@ -123,7 +123,8 @@ class FrameGenerator:
             if parts is not None:
                 return Assembly3D(parts), kind
         raise RuntimeError(f"could not generate a {num_parts}-part {kind!r} frame in {self.attempts} attempts with "
-                           f"reach_mm={self.reach_mm} and bearing_deg={self.bearing_deg}; widen them")
+                           f"reach_mm={self.reach_mm}, bearing_deg={self.bearing_deg} and filler_weights="
+                           f"{self.filler_weights}; widen the ranges or give more fillers weight")
 
     def _kind_weights(self, n: int) -> np.ndarray:
         w = np.asarray(self.kind_weights, dtype=float)

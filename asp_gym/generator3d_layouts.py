@@ -246,17 +246,22 @@ def _corner_bracket(rng: np.random.Generator, wall: Box, foot_up: bool) -> Box:
 
 def _supported_bracket(cand: Box, boxes: list[Box]) -> bool:
     """Whether a bracket's foot rests on the table or a part top, or (foot up) presses a part bottom."""
-    x0, x1, y0, y1, z0, z1 = cand.bounds
     foot_up = cand.rot[0] == 2
-    level = z1 if foot_up else z0
+    level = cand.bounds[5] if foot_up else cand.bounds[4]
     if not foot_up and level == 0.0:
         return True
-    for b in boxes:
-        bx0, bx1, by0, by1, bz0, bz1 = b.bounds
-        face = bz0 if foot_up else bz1
-        if abs(face - level) < _EPS and min(x1, bx1) - max(x0, bx0) > _EPS and min(y1, by1) - max(y0, by0) > _EPS:
-            return True
-    return False
+    return any(abs((b.bounds[4] if foot_up else b.bounds[5]) - level) < _EPS and _overlap_xy(cand, b) for b in boxes)
+
+
+def _carries(post: Box, boxes: list[Box]) -> bool:
+    """Whether some part rests on the top of ``post`` (so a bracket fits under it against the post side)."""
+    top = post.bounds[5]
+    return any(abs(b.bounds[4] - top) < _EPS and _overlap_xy(post, b) for b in boxes)
+
+
+def _overlap_xy(a: Box, b: Box) -> bool:
+    p, q = a.bounds, b.bounds
+    return min(p[1], q[1]) - max(p[0], q[0]) > _EPS and min(p[3], q[3]) - max(p[2], q[2]) > _EPS
 
 
 def _fits(cand: Box, boxes: list[Box]) -> bool:
@@ -268,7 +273,7 @@ def _filler(rng: np.random.Generator, boxes: list[Box], weights: np.ndarray) -> 
     when it does not fit."""
     anchors = (tuple(b for b in boxes if _lying(b)),
                tuple(b for b in boxes if b.type != PartType.ANGLE_BRACKET),
-               tuple(b for b in boxes if b.type == PartType.POST))
+               tuple(b for b in boxes if b.type == PartType.POST and _carries(b, boxes)))
     w = np.array([wk if pool else 0.0 for wk, pool in zip(weights, anchors, strict=True)])
     if w.sum() <= 0:
         return None

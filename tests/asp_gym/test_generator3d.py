@@ -147,6 +147,9 @@ def test_bad_arguments():
         FrameGenerator(reach_mm=(800.0, 400.0))
     with pytest.raises(ValueError, match="kind="):
         FrameGenerator().generate(3, np.random.default_rng(0), kind="span")
+    only_beam_brackets = FrameGenerator(min_parts=7, max_parts=7, kind_weights=(0, 1, 0, 0, 0), filler_weights=(0, 0, 1))
+    with pytest.raises(RuntimeError, match="filler_weights"):  # side beams leave no post top to hang one under
+        only_beam_brackets.sample(np.random.default_rng(0))
     with pytest.raises(RuntimeError, match="widen"):
         FrameGenerator(reach_mm=(600.0, 601.0), attempts=2).generate(15, np.random.default_rng(0), kind="portal")
 
