@@ -38,7 +38,8 @@ key                    content
 ``shards``             completed shards, sorted by index: ``index``, ``file``, ``num_records``,
                        ``num_feasible``, ``num_infeasible``, ``draws`` (assemblies drawn from the natural
                        mix to fill the quotas), ``drawn_by_size`` (``{size: [feasible, infeasible]}``
-                       of all draws, i.e. the natural mix), ``sha256`` of the shard file
+                       of all draws, i.e. the natural mix), ``sha256`` of the shard file; on frames3d
+                       also ``drawn_by_kind`` (``{kind: [feasible, infeasible]}`` of all draws)
 ``complete``           whether every shard is done
 =====================  =================================================================================
 

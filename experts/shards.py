@@ -66,6 +66,7 @@ def make_shard(task: ShardTask) -> dict[str, Any]:
         quota = {True: task.num_records - task.num_infeasible, False: task.num_infeasible}
     kept: list[dict[str, Any]] = []
     drawn: dict[int, list[int]] = {int(n): [0, 0] for n in sizes}
+    by_kind: dict[str, list[int]] = {}  # frames3d: [feasible, infeasible] draws per construction kind
     draws = 0
     while len(kept) < task.num_records:
         if draws >= task.max_draws:
@@ -85,6 +86,8 @@ def make_shard(task: ShardTask) -> dict[str, Any]:
         sol = solve_table(table)
         draws += 1
         drawn[n][0 if sol.feasible else 1] += 1
+        if kind is not None:
+            by_kind.setdefault(kind, [0, 0])[0 if sol.feasible else 1] += 1
         if quota is not None:
             if quota[sol.feasible] == 0:
                 continue
@@ -98,7 +101,7 @@ def make_shard(task: ShardTask) -> dict[str, Any]:
     name = shard_name(task.index)
     write_shard_file(Path(task.out_dir) / name, data)
     nf = sum(r["feasible"] for r in kept)
-    return {
+    entry = {
         "index": task.index,
         "file": name,
         "num_records": len(kept),
@@ -108,3 +111,6 @@ def make_shard(task: ShardTask) -> dict[str, Any]:
         "drawn_by_size": {str(k): v for k, v in sorted(drawn.items())},
         "sha256": hashlib.sha256(data).hexdigest(),
     }
+    if task.level != "flat":
+        entry["drawn_by_kind"] = dict(sorted(by_kind.items()))
+    return entry

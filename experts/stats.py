@@ -24,18 +24,30 @@ from typing import Any
 import numpy as np
 
 from asp_gym.graph import surface_relation_matrix
-from asp_gym.parts import FLAT_PART_TYPES
+from asp_gym.parts import FLAT_PART_TYPES, FRAME_PART_TYPES, PartType
 from experts.dataset import Dataset, load_dataset
 
 __all__ = ["surface_distance_stats", "compute_stats", "write_card", "check_card_dir"]
 
 _CM_PER_M = 100.0  # the card's display unit (the thesis's Fig. 5.2 is in cm)
-_TYPE_NAMES = {t: t.name.lower().replace("_", " ") for t in FLAT_PART_TYPES}
+_TYPE_NAMES = {t: t.name.lower().replace("_", " ") for t in PartType}
+_AXIS_3D = {"+x": 0, "-x": 0, "+y": 1, "-y": 1, "+z": 2, "-z": 2}
+
+
+def _relation(assembly) -> np.ndarray:
+    """Parallel face-plane distances [m] (-1: orthogonal): the graph's matrix on the flat level; on frames3d the
+    same rule over all six faces of a part (x, y and z planes)."""
+    if assembly.level == "flat":
+        return surface_relation_matrix(assembly).astype(np.float64)
+    axis = np.array([_AXIS_3D[s.normal] for s in assembly.surfaces])
+    offset_m = np.array([s.offset_mm for s in assembly.surfaces], dtype=np.float64) / 1000.0
+    return np.round(np.where(axis[:, None] == axis[None, :], np.abs(offset_m[:, None] - offset_m[None, :]), -1.0), 8)
 
 
 def surface_distance_stats(assembly) -> tuple[float, float]:
-    """(max, min non-zero) distance [cm] between parallel surfaces of different parts (NaN if none)."""
-    rel = surface_relation_matrix(assembly).astype(np.float64)
+    """(max, min non-zero) distance [cm] between parallel surfaces of different parts (NaN if none); either
+    level."""
+    rel = _relation(assembly)
     part = np.array([s.part for s in assembly.surfaces])
     mask = (part[:, None] != part[None, :]) & (rel >= 0.0)
     d = np.round(rel[mask] * _CM_PER_M, 6)
@@ -64,6 +76,7 @@ def compute_stats(ds: Dataset, *, labels: bool = True) -> dict[str, Any]:
     sizes = np.array([r.num_parts for r in ds], dtype=np.int64)
     feas = np.array([r.feasible for r in ds], dtype=bool)
     orders = [r.num_sequences for r in ds]
+    types = FLAT_PART_TYPES if ds.level == "flat" else FRAME_PART_TYPES
     maxd, mind, type_counts = [], [], []
     for r in ds:
         a = r.assembly
@@ -71,9 +84,9 @@ def compute_stats(ds: Dataset, *, labels: bool = True) -> dict[str, Any]:
         maxd.append(mx)
         mind.append(mn)
         c = Counter(int(t) for t in a.part_types)
-        type_counts.append([c.get(int(t), 0) for t in FLAT_PART_TYPES])
+        type_counts.append([c.get(int(t), 0) for t in types])
     maxd, mind = np.array(maxd), np.array(mind)
-    type_counts = np.array(type_counts, dtype=np.int64).reshape(n_rec, len(FLAT_PART_TYPES))
+    type_counts = np.array(type_counts, dtype=np.int64).reshape(n_rec, len(types))
 
     natural: dict[int, list[int]] = defaultdict(lambda: [0, 0])
     for s in ds.manifest.get("shards", []):
@@ -101,7 +114,7 @@ def compute_stats(ds: Dataset, *, labels: bool = True) -> dict[str, Any]:
         "feasible_share": float(feas.mean()) if n_rec else None,
         "by_size": by_size,
         "part_types": {
-            cls: {_TYPE_NAMES[t]: int(type_counts[m, j].sum()) for j, t in enumerate(FLAT_PART_TYPES)}
+            cls: {_TYPE_NAMES[t]: int(type_counts[m, j].sum()) for j, t in enumerate(types)}
             for cls, m in (("feasible", feas), ("infeasible", ~feas))
         },
         "min_nonzero_distance_cm": {"feasible": _summary(mind[feas]), "infeasible": _summary(mind[~feas])},
@@ -110,6 +123,8 @@ def compute_stats(ds: Dataset, *, labels: bool = True) -> dict[str, Any]:
     nat_tot = [sum(v[0] for v in natural.values()), sum(v[1] for v in natural.values())]
     out["natural_draws"] = {"feasible": nat_tot[0], "infeasible": nat_tot[1],
                             "feasible_share": nat_tot[0] / sum(nat_tot) if sum(nat_tot) else None}
+    if ds.level != "flat":
+        out.update(_frames_stats(ds))
     if labels:
         exp_states = exp_actions = fail_states = 0
         for r in ds:
@@ -124,8 +139,24 @@ def compute_stats(ds: Dataset, *, labels: bool = True) -> dict[str, Any]:
             "failure_states_of_infeasible": fail_states,
         }
     out["_per_record"] = {"sizes": sizes, "feasible": feas, "orders": orders, "max_distance_cm": maxd,
-                          "min_nonzero_distance_cm": mind, "type_counts": type_counts}
+                          "min_nonzero_distance_cm": mind, "type_counts": type_counts, "types": types}
     return out
+
+
+def _frames_stats(ds: Dataset) -> dict[str, Any]:
+    """The frames3d additions: the level, the hold budget, and per construction kind the records and the
+    natural draws (``[feasible, infeasible]``)."""
+    kept: dict[str, list[int]] = defaultdict(lambda: [0, 0])
+    for r in ds:
+        kept[str(r.kind)][0 if r.feasible else 1] += 1
+    drawn: dict[str, list[int]] = defaultdict(lambda: [0, 0])
+    for s in ds.manifest.get("shards", []) if ds.manifest else []:
+        for k, (f, i) in s.get("drawn_by_kind", {}).items():
+            drawn[k][0] += f
+            drawn[k][1] += i
+    return {"level": ds.level, "hold_budget": ds.hold_budget, "by_kind": {
+        k: {"feasible": kept[k][0], "infeasible": kept[k][1], "natural_feasible": drawn[k][0],
+            "natural_infeasible": drawn[k][1]} for k in sorted(set(kept) | set(drawn))}}
 
 
 # ---------------------------------------------------------------------------------------- plots
@@ -148,12 +179,13 @@ def _panel_sizes(ax, pr: dict[str, Any], all_sizes: list[int]) -> None:
 
 def _panel_type_mix(ax, pr: dict[str, Any], all_sizes: list[int]) -> None:
     tc = pr["type_counts"][pr["feasible"]]
+    types = pr.get("types", FLAT_PART_TYPES)
     kmax = int(tc.max()) if tc.size else 0
     x = np.arange(kmax + 1)
-    w = 0.8 / len(FLAT_PART_TYPES)
-    for j, t in enumerate(FLAT_PART_TYPES):
+    w = 0.8 / len(types)
+    for j, t in enumerate(types):
         counts = np.bincount(tc[:, j], minlength=kmax + 1) if tc.size else np.zeros(kmax + 1)
-        ax.bar(x + (j - 1) * w, counts, w, label=_TYPE_NAMES[t])
+        ax.bar(x + (j - (len(types) - 1) / 2) * w, counts, w, label=_TYPE_NAMES[t])
     ax.set_xticks(x)
     ax.set_xlabel("parts of the type in the assembly")
     ax.set_ylabel("feasible assemblies")
@@ -288,11 +320,13 @@ def _markdown(st: dict[str, Any], ds: Dataset, files: list[str]) -> str:
             f"| {_fmt(b['orders']['median'])} | {_fmt(b['orders']['min'])} | {_fmt(b['orders']['max'])} "
             f"| {_fmt(b['max_distance_cm']['median'])} | {_fmt(b['min_nonzero_distance_cm']['median'])} |"
         )
+    if "by_kind" in st:
+        lines += _kind_lines(st)
+    names = list(st["part_types"]["feasible"])
     lines += ["", "## Part-type mix (parts in all assemblies of the class)", "",
-              "| class | " + " | ".join(_TYPE_NAMES[t] for t in FLAT_PART_TYPES) + " |",
-              "|---|" + "---:|" * len(FLAT_PART_TYPES)]
+              "| class | " + " | ".join(names) + " |", "|---|" + "---:|" * len(names)]
     for cls, d in st["part_types"].items():
-        lines.append(f"| {cls} | " + " | ".join(str(d[_TYPE_NAMES[t]]) for t in FLAT_PART_TYPES) + " |")
+        lines.append(f"| {cls} | " + " | ".join(str(d[name]) for name in names) + " |")
     lines += ["", "## Surface distances [cm] vs feasibility", "",
               "| class | min non-zero: median | min | max | max distance: median | min | max |",
               "|---|---:|---:|---:|---:|---:|---:|"]
@@ -310,6 +344,16 @@ def _markdown(st: dict[str, Any], ds: Dataset, files: list[str]) -> str:
     lines += [f"![{f}]({f})" for f in files]
     lines += ["", f"Produced by `asp-gym dataset-stats {ds.path}`.", ""]
     return "\n".join(lines)
+
+
+def _kind_lines(st: dict[str, Any]) -> list[str]:
+    lines = ["", f"## By construction kind (level `{st['level']}`, hold budget {st['hold_budget']})", "",
+             "| kind | feasible | infeasible | natural draws | natural infeasible share |", "|---|---:|---:|---:|---:|"]
+    for kind, b in st["by_kind"].items():
+        nat = b["natural_feasible"] + b["natural_infeasible"]
+        share = _fmt(100 * b["natural_infeasible"] / nat) if nat else _fmt(None)
+        lines.append(f"| {kind} | {b['feasible']} | {b['infeasible']} | {nat} | {share} % |")
+    return lines
 
 
 def check_card_dir(dataset_dir: str | os.PathLike | None, out_dir: str | os.PathLike | None) -> Path:

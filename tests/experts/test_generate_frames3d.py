@@ -73,3 +73,31 @@ def test_flat_manifest_params_gain_nothing(tmp_path):
 def test_level_fields_are_checked(changes, match):
     with pytest.raises(ValueError, match=match):
         GenerationConfig(**changes)
+
+
+def test_card_of_a_frames3d_dataset(frames_dataset, tmp_path):
+    m = json.loads((frames_dataset / "manifest.json").read_text())
+    drawn = {}
+    for shard in m["shards"]:
+        assert sum(f + i for f, i in shard["drawn_by_kind"].values()) == shard["draws"]
+        for kind, (f, i) in shard["drawn_by_kind"].items():
+            drawn[kind] = [drawn.get(kind, [0, 0])[0] + f, drawn.get(kind, [0, 0])[1] + i]
+    ds = load_dataset(frames_dataset)
+    st = experts.compute_stats(ds)
+    assert st["level"] == "frames3d" and st["hold_budget"] == 1
+    assert {k: [b["natural_feasible"], b["natural_infeasible"]] for k, b in st["by_kind"].items()} == drawn
+    assert sum(b["feasible"] + b["infeasible"] for b in st["by_kind"].values()) == len(ds)
+    assert set(st["part_types"]["feasible"]) == {"short profile", "long profile", "angle bracket", "post",
+                                                  "medium profile"}
+    assert all(v["max_distance_cm"]["n"] for v in st["by_size"].values())  # z planes count as parallel too
+    card = experts.write_card(ds, tmp_path / "card").read_text()
+    assert "## By construction kind (level `frames3d`, hold budget 1)" in card
+    assert "| class | short profile | long profile | angle bracket | post | medium profile |" in card
+
+
+def test_flat_shard_entries_have_no_kinds(tmp_path):
+    generate_dataset(tmp_path / "flat", 2, GenerationConfig(min_parts=3, max_parts=3, workers=1,
+                                                             infeasible_fraction=None), progress=False)
+    (shard,) = json.loads((tmp_path / "flat" / "manifest.json").read_text())["shards"]
+    assert "drawn_by_kind" not in shard
+    assert "by_kind" not in experts.compute_stats(load_dataset(tmp_path / "flat"), labels=False)
