@@ -1,11 +1,12 @@
 """asp_gym: learned robotic Assembly Sequence Planning.
 
-``import asp_gym`` registers ``AssemblySeq-v0``::
+``import asp_gym`` registers ``AssemblySeq-v0`` and the 3D level's ``AssemblySeq3D-v0``::
 
     import gymnasium as gym
     import asp_gym
 
     env = gym.make("AssemblySeq-v0", min_parts=3, max_parts=7)
+    env3d = gym.make("AssemblySeq3D-v0", min_parts=3, max_parts=15, hold_budget=1)
 
 Rendering offscreen needs ``MUJOCO_GL=egl`` (or ``osmesa``) in the environment before MuJoCo is imported.
 """
@@ -61,6 +62,7 @@ __all__ = [
     "surface_workspace_m",
     "surface_contact_m",
     "AssemblySeqEnv",
+    "AssemblySeq3DEnv",
     "PlacementChecker",
     "RobotSpec",
     "get_robot",
@@ -71,13 +73,13 @@ __all__ = [
 ]
 
 ENV_ID = "AssemblySeq-v0"
+ENV_ID_3D = "AssemblySeq3D-v0"
 
-if ENV_ID not in gymnasium.registry:
-    gymnasium.register(
-        id=ENV_ID,
-        entry_point="asp_gym.envs.assembly_seq:AssemblySeqEnv",
-        max_episode_steps=MAX_ASSEMBLY_PARTS,
-    )
+for _id, _entry in ((ENV_ID, "asp_gym.envs.assembly_seq:AssemblySeqEnv"),
+                    (ENV_ID_3D, "asp_gym.envs.assembly_seq3d:AssemblySeq3DEnv")):
+    if _id not in gymnasium.registry:
+        gymnasium.register(id=_id, entry_point=_entry, max_episode_steps=MAX_ASSEMBLY_PARTS)
+del _id, _entry
 
 
 def __getattr__(name: str):
@@ -86,6 +88,10 @@ def __getattr__(name: str):
         from asp_gym.envs.assembly_seq import AssemblySeqEnv
 
         return AssemblySeqEnv
+    if name == "AssemblySeq3DEnv":
+        from asp_gym.envs.assembly_seq3d import AssemblySeq3DEnv
+
+        return AssemblySeq3DEnv
     if name in ("PlacementChecker", "build_validity_table"):
         from asp_gym.sim import checker
 

@@ -32,14 +32,30 @@ import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from asp_gym.assembly import Assembly
+from asp_gym.assembly3d import Assembly3D
 from asp_gym.core import ValidityTable
+from asp_gym.core3d import FramesValidityTable
+from asp_gym.errors import InputFileError
 
-__all__ = ["AssemblyWithTable", "EpisodeItem", "PooledAssembly", "EpisodePool", "build_pool", "is_item_with_table"]
+if TYPE_CHECKING:
+    from asp_gym.sim.robot import RobotSpec
+
+__all__ = [
+    "AssemblyWithTable",
+    "EpisodeItem",
+    "PooledAssembly",
+    "EpisodePool",
+    "build_pool",
+    "is_item_with_table",
+    "resolve_item",
+    "assembly_from_path",
+    "episode_robot",
+]
 
 
 class AssemblyWithTable(Protocol):
@@ -52,8 +68,12 @@ class AssemblyWithTable(Protocol):
     def table(self) -> ValidityTable: ...
 
 
-EpisodeItem = Assembly | AssemblyWithTable
+EpisodeItem = Assembly | Assembly3D | AssemblyWithTable
 """One episode's assembly: bare (the env builds its table with MuJoCo) or with its table."""
+
+_LEVEL_TYPES = {"flat": (Assembly, ValidityTable, "Assembly", "asp_gym.ValidityTable"),
+                "frames3d": (Assembly3D, FramesValidityTable, "Assembly3D", "asp_gym.core3d.FramesValidityTable")}
+"""Per level (``assembly.level``): the assembly class, the table class and their names in messages."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,26 +124,33 @@ class EpisodePool:
     :param max_parts: the env's largest assembly; larger items raise :class:`ValueError` when they are
         resolved (at once for items that report ``num_parts`` without parsing, like dataset records).
     :param where: the argument name used in error messages.
+    :param level: the env's level (``"flat"``: :class:`~asp_gym.assembly.Assembly` and
+        :class:`~asp_gym.core.ValidityTable`; ``"frames3d"``: :class:`~asp_gym.assembly3d.Assembly3D` and
+        :class:`~asp_gym.core3d.FramesValidityTable`).
     :raises ValueError: for an empty sequence or an item that is too large.
-    :raises TypeError: for an item that is neither an Assembly nor exposes ``.assembly`` / ``.table``.
+    :raises TypeError: for an item that is neither an assembly of the level nor exposes ``.assembly`` /
+        ``.table``.
     """
 
-    def __init__(self, items: Sequence[EpisodeItem], max_parts: int, where: str = "assemblies") -> None:
+    def __init__(self, items: Sequence[EpisodeItem], max_parts: int, where: str = "assemblies",
+                 level: str = "flat") -> None:
         self.items: tuple = tuple(items)
         self.max_parts = int(max_parts)
         self.where = where
+        self.level = level
+        assembly_type, _, assembly_name, _ = _LEVEL_TYPES[level]
         if not self.items:
             raise ValueError(f"{where}: the episode source is an empty sequence; pass at least one assembly")
         for i, item in enumerate(self.items):
-            if isinstance(item, Assembly):
+            if isinstance(item, assembly_type):
                 self._check_size(item.num_parts, i)
             elif is_item_with_table(item):
                 n = getattr(item, "num_parts", None)  # records know their size without parsing
                 if isinstance(n, int):
                     self._check_size(n, i)
             else:
-                raise TypeError(f"{where}[{i}]: expected an Assembly or an object with .assembly and .table "
-                                f"(e.g. a dataset record), got {type(item).__name__}")
+                raise TypeError(f"{where}[{i}]: expected an {assembly_name} or an object with .assembly and .table "
+                                f"(e.g. a dataset record), got {type(item).__name__}{_level_hint(item, level)}")
         self._assembly: list[Assembly | None] = [None] * len(self.items)
         self._table: list[ValidityTable | None] = [None] * len(self.items)
         self._resolved = bytearray(len(self.items))
@@ -132,10 +159,13 @@ class EpisodePool:
         return len(self.items)
 
     def __getstate__(self):
-        return {"items": self.items, "max_parts": self.max_parts, "where": self.where}
+        st = {"items": self.items, "max_parts": self.max_parts, "where": self.where}
+        if self.level != "flat":  # a flat pool pickles as before
+            st["level"] = self.level
+        return st
 
     def __setstate__(self, st):
-        self.__init__(st["items"], st["max_parts"], st["where"])
+        self.__init__(st["items"], st["max_parts"], st["where"], st.get("level", "flat"))
 
     def _check_size(self, n: int, i: int) -> None:
         if n > self.max_parts:
@@ -151,35 +181,76 @@ class EpisodePool:
         """``(assembly, table or None)`` of item ``i`` (resolved and checked on first use)."""
         if self._resolved[i]:
             return self._assembly[i], self._table[i]
-        assembly, table = resolve_item(self.items[i], f"{self.where}[{i}]")
+        assembly, table = resolve_item(self.items[i], f"{self.where}[{i}]", self.level)
         self._check_size(assembly.num_parts, i)
         self._assembly[i], self._table[i] = assembly, table
         self._resolved[i] = 1
         return assembly, table
 
 
-def resolve_item(item: Any, where: str) -> tuple[Assembly, ValidityTable | None]:
-    """``(assembly, table or None)`` of an :data:`EpisodeItem`, checked.
+def resolve_item(item: Any, where: str, level: str = "flat") -> tuple[Assembly, ValidityTable | None]:
+    """``(assembly, table or None)`` of an :data:`EpisodeItem` of ``level`` (see :class:`EpisodePool`), checked.
 
     :raises TypeError: when ``item`` is not an episode item, or its ``.assembly`` / ``.table`` have the
         wrong types.
     :raises ValueError: when the table does not fit the assembly.
     """
-    if isinstance(item, Assembly):
+    assembly_type, table_type, assembly_name, table_name = _LEVEL_TYPES[level]
+    if isinstance(item, assembly_type):
         return item, None
     if not is_item_with_table(item):
-        raise TypeError(f"{where}: expected an Assembly or an object with .assembly and .table, got "
-                        f"{type(item).__name__}")
+        raise TypeError(f"{where}: expected an {assembly_name} or an object with .assembly and .table, got "
+                        f"{type(item).__name__}{_level_hint(item, level)}")
     assembly, table = item.assembly, item.table
-    if not isinstance(assembly, Assembly):
-        raise TypeError(f"{where}.assembly: expected an Assembly, got {type(assembly).__name__}")
-    if not isinstance(table, ValidityTable):
-        raise TypeError(f"{where}.table: expected an asp_gym.ValidityTable, got {type(table).__name__}")
+    if not isinstance(assembly, assembly_type):
+        raise TypeError(f"{where}.assembly: expected an {assembly_name}, got {type(assembly).__name__}"
+                        f"{_level_hint(assembly, level)}")
+    if not isinstance(table, table_type):
+        raise TypeError(f"{where}.table: expected an {table_name}, got {type(table).__name__}")
     if table.num_parts != assembly.num_parts:
         raise ValueError(f"{where}: its validity table is for a {table.num_parts}-part assembly but the assembly "
                          f"has {assembly.num_parts} parts; pass the table built for this assembly (a dataset "
                          "record carries both) or the bare Assembly (the env builds its table)")
     return assembly, table
+
+
+def _level_hint(item: Any, level: str) -> str:
+    """A hint for an assembly of the other level (empty for the flat level: its messages stay as they were)."""
+    if level == "frames3d" and isinstance(item, Assembly):
+        return " (a flat assembly: convert it with asp_gym.Assembly3D.from_flat, or use AssemblySeq-v0)"
+    return ""
+
+
+def assembly_from_path(path: str | os.PathLike, assembly_class: type = Assembly) -> Assembly:
+    """The assembly of an ``assemblies=`` path: an assembly JSON file (a dataset directory is refused)."""
+    p, text = Path(path), os.fspath(path)
+    if p.is_dir() and (p / "manifest.json").is_file():
+        raise InputFileError(f"assemblies={text!r}: a dataset directory, which the env does not read (asp_gym "
+                             f"does not load datasets): pass assemblies=experts.load_dataset({text!r}), whose "
+                             "records carry their validity tables")
+    if p.is_dir():
+        raise InputFileError(f"assemblies={text!r}: a directory, not an assembly JSON file (nor an expert "
+                             "dataset: no manifest.json)")
+    return assembly_class.from_file(p)  # missing, unreadable or invalid: one line naming the file
+
+
+def episode_robot(assemblies: Any, robot: RobotSpec | str | None) -> RobotSpec:
+    """The env's robot: ``robot``, else the robot an episode source records (an expert dataset's
+    ``.robot``), else the default; a ``robot`` that differs from the recorded one raises ValueError."""
+    from asp_gym.sim.robot import RobotSpec, get_robot
+
+    recorded = None if assemblies is None or callable(assemblies) else getattr(assemblies, "robot", None)
+    if not isinstance(recorded, RobotSpec):
+        return get_robot(robot)
+    if robot is None:
+        return recorded
+    spec = get_robot(robot)
+    if (spec.name, tuple(spec.base_pos_m), float(spec.base_yaw_deg)) != (
+            recorded.name, tuple(recorded.base_pos_m), float(recorded.base_yaw_deg)):
+        raise ValueError(f"robot={spec.name!r}: the assemblies' validity tables were built for robot "
+                         f"{recorded.name!r} (base at {tuple(recorded.base_pos_m)} m, yaw {recorded.base_yaw_deg} "
+                         f"deg); leave robot unset or use a dataset generated with --robot {spec.name}")
+    return spec
 
 
 # ---------------------------------------------------------------------------------------- pre-built pools
@@ -197,16 +268,22 @@ def _main_module_is_spawn_safe() -> bool:
     return "__name__" in text and "__main__" in text
 
 
-def _tables(job: tuple[Any, list[Assembly]]) -> list[ValidityTable]:
+def _tables(job: tuple[Any, list[Assembly], str, int]) -> list[ValidityTable]:
+    robot, assemblies, level, hold_budget = job
+    if level == "frames3d":
+        from asp_gym.sim.checker3d import FramesChecker
+
+        checker3d = FramesChecker(robot)
+        return [checker3d.table(a, hold_budget=hold_budget) for a in assemblies]
     from asp_gym.sim.checker import PlacementChecker
 
-    robot, assemblies = job
     checker = PlacementChecker(robot)
     return [checker.table(a) for a in assemblies]
 
 
 def build_pool(num_assemblies: int, *, min_parts: int = 3, max_parts: int = 7, robot=None, seed: int = 0,
-               workers: int | None = None, generator=None) -> list[PooledAssembly]:
+               workers: int | None = None, generator=None, level: str = "flat",
+               hold_budget: int = 1) -> list[PooledAssembly]:
     """Generate assemblies and build their validity tables up front (MuJoCo, in worker processes).
 
     The assemblies are drawn in this process from one seeded generator (the same seed gives the same
@@ -222,6 +299,11 @@ def build_pool(num_assemblies: int, *, min_parts: int = 3, max_parts: int = 7, r
     :param workers: worker processes (None: the CPUs this process may use; 1: none).
     :param generator: an :class:`~asp_gym.generator.AssemblyGenerator` (or any object with
         ``sample(rng) -> Assembly``) instead of the default natural mix of ``min_parts``..``max_parts``.
+    :param level: ``"flat"`` (:class:`~asp_gym.sim.PlacementChecker` tables; default generator
+        :class:`~asp_gym.generator.AssemblyGenerator`) or ``"frames3d"``
+        (:class:`~asp_gym.sim.checker3d.FramesChecker` tables; default generator
+        :class:`~asp_gym.generator3d.FrameGenerator`).
+    :param hold_budget: the frames3d tables' hold budget (ignored on the flat level).
     :return: one :class:`PooledAssembly` per assembly, in draw order (a natural mix of feasible and
         infeasible assemblies with the default generator).
     :raises ValueError: for a non-positive size or worker count.
@@ -233,8 +315,17 @@ def build_pool(num_assemblies: int, *, min_parts: int = 3, max_parts: int = 7, r
         raise ValueError(f"build_pool: num_assemblies={num_assemblies} must be >= 1")
     if workers is not None and workers < 1:
         raise ValueError(f"build_pool: workers={workers} must be >= 1 (or None for every available CPU)")
+    if level not in _LEVEL_TYPES:
+        raise ValueError(f"build_pool: level={level!r} is not one of {sorted(_LEVEL_TYPES)}")
     spec = get_robot(robot)
-    gen = generator if generator is not None else AssemblyGenerator(min_parts=min_parts, max_parts=max_parts)
+    if generator is not None:
+        gen = generator
+    elif level == "frames3d":
+        from asp_gym.generator3d import FrameGenerator
+
+        gen = FrameGenerator(min_parts=min_parts, max_parts=max_parts)
+    else:
+        gen = AssemblyGenerator(min_parts=min_parts, max_parts=max_parts)
     rng = np.random.default_rng(seed)
     assemblies = [gen.sample(rng) for _ in range(int(num_assemblies))]
     n_workers = len(os.sched_getaffinity(0)) if workers is None else int(workers)
@@ -248,11 +339,11 @@ def build_pool(num_assemblies: int, *, min_parts: int = 3, max_parts: int = 7, r
                       RuntimeWarning, stacklevel=2)
         n_workers = 1
     if n_workers == 1:
-        tables = _tables((spec, assemblies))
+        tables = _tables((spec, assemblies, level, hold_budget))
     else:
         chunks = [assemblies[k::n_workers] for k in range(n_workers)]
         with multiprocessing.get_context("spawn").Pool(n_workers) as pool:
-            parts = pool.map(_tables, [(spec, c) for c in chunks])
+            parts = pool.map(_tables, [(spec, c, level, hold_budget) for c in chunks])
         tables = [None] * len(assemblies)
         for k, part in enumerate(parts):
             tables[k::n_workers] = part

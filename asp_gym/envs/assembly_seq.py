@@ -5,7 +5,6 @@ from __future__ import annotations
 import os
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -16,11 +15,18 @@ from asp_gym.assembly import MAX_ASSEMBLY_PARTS, Assembly
 from asp_gym.checks import check_float, check_int
 from asp_gym.core import FailureReason, ValidityTable, parts_from_state
 from asp_gym.envs.observation import ObservationLayout
-from asp_gym.episodes import EpisodeItem, EpisodePool, build_pool, is_item_with_table, resolve_item
-from asp_gym.errors import InputFileError
+from asp_gym.episodes import (
+    EpisodeItem,
+    EpisodePool,
+    assembly_from_path,
+    build_pool,
+    episode_robot,
+    is_item_with_table,
+    resolve_item,
+)
 from asp_gym.generator import AssemblyGenerator
 from asp_gym.graph import AssemblyGraph
-from asp_gym.sim.robot import RobotSpec, get_robot
+from asp_gym.sim.robot import RobotSpec
 
 __all__ = ["AssemblySeqEnv"]
 
@@ -142,6 +148,8 @@ class AssemblySeqEnv(gym.Env):
     """
 
     metadata = {"render_modes": ["rgb_array", "ansi"], "render_fps": 2}
+    level = "flat"  # the assemblies' level (asp_gym.episodes checks items against it)
+    _assembly_class = Assembly  # what an assemblies= path is read as
 
     def __init__(
         self,
@@ -172,8 +180,8 @@ class AssemblySeqEnv(gym.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode={render_mode!r} is not one of {self.metadata['render_modes']}")
         self.min_parts, self.max_parts = int(min_parts), int(max_parts)
-        self.robot = _episode_robot(assemblies, robot)
-        self._layout = ObservationLayout(self.max_parts, self.robot, bool(workspace_features), bool(geometry_features))
+        self.robot = episode_robot(assemblies, robot)
+        self._layout = self._make_layout(bool(workspace_features), bool(geometry_features))
         self.max_surfaces = self._layout.max_surfaces
         self.render_mode = render_mode
         self.render_size = tuple(render_size)
@@ -214,22 +222,45 @@ class AssemblySeqEnv(gym.Env):
             raise ValueError("pool_size: builds a pool from the default generator; it cannot be combined with "
                              "assemblies (pass only one of them)")
         if pool_size:
-            items = build_pool(pool_size, min_parts=self.min_parts, max_parts=self.max_parts, robot=self.robot,
-                               seed=pool_seed, workers=pool_workers)
-            return EpisodePool(items, self.max_parts), None
+            items = self._build_pool(pool_size, pool_seed, pool_workers)
+            return EpisodePool(items, self.max_parts, level=self.level), None
         if assemblies is None:
-            gen = AssemblyGenerator(min_parts=self.min_parts, max_parts=self.max_parts)
-            return None, gen.sample
+            return None, self._default_sampler()
         if callable(assemblies):
             return None, assemblies
         if isinstance(assemblies, (str, os.PathLike)):
-            assembly = _assembly_from_path(assemblies)
+            assembly = assembly_from_path(assemblies, self._assembly_class)
             self._check_size(assembly, os.fspath(assemblies))
-            return EpisodePool([assembly], self.max_parts), None
-        if isinstance(assemblies, Assembly) or is_item_with_table(assemblies):
+            return EpisodePool([assembly], self.max_parts, level=self.level), None
+        if isinstance(assemblies, self._assembly_class) or is_item_with_table(assemblies):
             raise TypeError(f"assemblies: expected a sequence of assemblies (or of records), got one "
                             f"{type(assemblies).__name__}; wrap it in a list")
-        return EpisodePool(assemblies, self.max_parts), None
+        return EpisodePool(assemblies, self.max_parts, level=self.level), None
+
+    # Hooks of the level (AssemblySeq3DEnv overrides them; this class's are the flat level's).
+    def _make_layout(self, workspace_features: bool, geometry_features: bool) -> ObservationLayout:
+        return ObservationLayout(self.max_parts, self.robot, workspace_features, geometry_features)
+
+    def _build_pool(self, pool_size: int, pool_seed: int, pool_workers: int | None) -> list:
+        return build_pool(pool_size, min_parts=self.min_parts, max_parts=self.max_parts, robot=self.robot,
+                          seed=pool_seed, workers=pool_workers)
+
+    def _default_sampler(self) -> Callable[[np.random.Generator], Assembly]:
+        return AssemblyGenerator(min_parts=self.min_parts, max_parts=self.max_parts).sample
+
+    def _new_table(self, assembly: Assembly) -> ValidityTable:
+        return self.checker.table(assembly)
+
+    def _episode_table(self, table: ValidityTable) -> ValidityTable:
+        """The table an episode runs on, from the one its item carries or the env built."""
+        return table
+
+    def _failure_detail(self, reason: FailureReason, culprits: tuple[int, ...]) -> dict | None:
+        return {"blocking_parts": list(culprits)} if culprits else None
+
+    def _level_info(self) -> dict[str, Any]:
+        """Keys the level adds to ``info``."""
+        return {}
 
     def _check_size(self, assembly: Assembly, where: str) -> None:
         n = assembly.num_parts
@@ -250,7 +281,7 @@ class AssemblySeqEnv(gym.Env):
         cache = self._table_cache
         table = cache.get(assembly)
         if table is None:
-            table = self.checker.table(assembly)
+            table = self._new_table(assembly)
             cache[assembly] = table
             if len(cache) > self._table_cache_size:
                 cache.popitem(last=False)
@@ -269,13 +300,13 @@ class AssemblySeqEnv(gym.Env):
             if table is None:
                 table = self._pool_tables[i]
                 if table is None:
-                    table = self._pool_tables[i] = self.checker.table(assembly)
+                    table = self._pool_tables[i] = self._new_table(assembly)
             cached = self._pool_static[i]
             if cached is None:
                 cached = self._pool_static[i] = self._build_static_obs(assembly)
         else:
             where = _RESET_OPTION if item is not None else "the assemblies= sampler's assembly"
-            assembly, table = resolve_item(self._source(self.np_random) if item is None else item, where)
+            assembly, table = resolve_item(self._source(self.np_random) if item is None else item, where, self.level)
             self._check_size(assembly, where)
             if table is None:
                 table = self.validity_table(assembly)
@@ -286,7 +317,7 @@ class AssemblySeqEnv(gym.Env):
                 if len(self._obs_cache) > self._table_cache_size:
                     self._obs_cache.popitem(last=False)
         self.assembly = assembly
-        self.table = table
+        self.table = self._episode_table(table)
         self.graph, self._static_obs = cached
         self._bit_index = np.arange(self.graph.num_parts)
         self.state = 0
@@ -318,8 +349,7 @@ class AssemblySeqEnv(gym.Env):
         reason, blockers = table.reason(self.state, a) if a < table.num_parts else (FailureReason.NOT_A_PART, ())
         if reason is not None:
             self._done = True
-            detail = {"blocking_parts": list(blockers)} if blockers else None
-            info = self._info(reason.value, detail)
+            info = self._info(reason.value, self._failure_detail(reason, blockers))
             return self._obs(), self.reward_failure, True, False, info
         variants = table.free_variants(self.state, a)
         self._last_variant = (a, variants[0])
@@ -364,6 +394,7 @@ class AssemblySeqEnv(gym.Env):
             "assembly": self.assembly,
             "robot": self.robot.name,
         }
+        info.update(self._level_info())
         self._last_info = info
         return dict(info, action_mask=info["action_mask"].copy())
 
@@ -404,32 +435,3 @@ class AssemblySeqEnv(gym.Env):
         """Placed part indices (sorted)."""
         return parts_from_state(self.state)
 
-
-def _assembly_from_path(path: str | os.PathLike) -> Assembly:
-    """The assembly of an ``assemblies=`` path: an assembly JSON file (a dataset directory is refused)."""
-    p, text = Path(path), os.fspath(path)
-    if p.is_dir() and (p / "manifest.json").is_file():
-        raise InputFileError(f"assemblies={text!r}: a dataset directory, which the env does not read (asp_gym "
-                             f"does not load datasets): pass assemblies=experts.load_dataset({text!r}), whose "
-                             "records carry their validity tables")
-    if p.is_dir():
-        raise InputFileError(f"assemblies={text!r}: a directory, not an assembly JSON file (nor an expert "
-                             "dataset: no manifest.json)")
-    return Assembly.from_file(p)  # missing, unreadable or invalid: one line naming the file
-
-
-def _episode_robot(assemblies: AssemblySource, robot: RobotSpec | str | None) -> RobotSpec:
-    """The env's robot: ``robot``, else the robot an episode source records (an expert dataset's
-    ``.robot``), else the default; a ``robot`` that differs from the recorded one raises ValueError."""
-    recorded = None if assemblies is None or callable(assemblies) else getattr(assemblies, "robot", None)
-    if not isinstance(recorded, RobotSpec):
-        return get_robot(robot)
-    if robot is None:
-        return recorded
-    spec = get_robot(robot)
-    if (spec.name, tuple(spec.base_pos_m), float(spec.base_yaw_deg)) != (
-            recorded.name, tuple(recorded.base_pos_m), float(recorded.base_yaw_deg)):
-        raise ValueError(f"robot={spec.name!r}: the assemblies' validity tables were built for robot "
-                         f"{recorded.name!r} (base at {tuple(recorded.base_pos_m)} m, yaw {recorded.base_yaw_deg} "
-                         f"deg); leave robot unset or use a dataset generated with --robot {spec.name}")
-    return spec
