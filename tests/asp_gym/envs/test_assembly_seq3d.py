@@ -235,3 +235,77 @@ def test_render_ansi_lists_the_flags():
     play(env, [0, 1], records()[1])
     text = env.render()
     assert "held [1]" in text and "[x]  1: short_profile" in text and text.count("held") == 2
+
+
+# ---------------------------------------------------------------- the default source: FrameGenerator + FramesChecker
+def test_default_source_builds_real_tables_and_an_expert_free_plan_replays():
+    from asp_gym.sim.checker3d import FramesChecker
+
+    env = gym.make(ENV_ID, min_parts=3, max_parts=5)
+    checker = FramesChecker()
+    replayed = 0
+    for seed in range(12):
+        obs, info = env.reset(seed=seed)
+        u = env.unwrapped
+        assert isinstance(u.assembly, Assembly3D) and 3 <= u.assembly.num_parts <= 5
+        assert u.table == checker.table(u.assembly, hold_budget=1) and env.observation_space.contains(obs)
+        order = u.table.first_valid_order()
+        if order is None:
+            continue
+        _, reward, terminated, info = play(env, order, u.assembly)
+        assert terminated and info["is_success"] and reward == 1.0 and info["held"] == ()
+        replayed += 1
+    assert replayed >= 2  # the natural mix has feasible frames
+
+
+def test_default_source_with_budget_zero_and_the_gymnasium_checker():
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make(ENV_ID, min_parts=3, max_parts=4, hold_budget=0)
+    env.reset(seed=0)
+    assert env.unwrapped.table.hold_budget == 0
+    check_env(env.unwrapped, skip_render_check=True)
+
+
+def test_pool_of_generated_frames_matches_build_pool():
+    from asp_gym.episodes import build_pool
+
+    env = AssemblySeq3DEnv(pool_size=2, pool_seed=7, pool_workers=1, min_parts=3, max_parts=4)
+    expected = build_pool(2, min_parts=3, max_parts=4, seed=7, workers=1, level="frames3d")
+    seen = set()
+    for seed in range(6):
+        env.reset(seed=seed)
+        i = [p.assembly for p in expected].index(env.assembly)
+        assert env.table == expected[i].table
+        seen.add(i)
+    assert env._checker is None and seen == {0, 1}  # no MuJoCo at reset
+    clone = pickle.loads(pickle.dumps(env))
+    o1, _ = env.reset(seed=3)
+    o2, _ = clone.reset(seed=3)
+    assert all(np.array_equal(o1[k], o2[k]) for k in o1)
+
+
+def test_an_assembly_json_file_is_every_episode(tmp_path):
+    path = tmp_path / "frame.json"
+    path.write_text(cantilevers().to_json(), encoding="utf-8")
+    env = gym.make(ENV_ID, assemblies=str(path), max_parts=5)
+    for seed in (0, 1):
+        env.reset(seed=seed)
+        assert env.unwrapped.assembly == cantilevers()
+    flat = tmp_path / "flat.json"
+    flat.write_text(Assembly([Part(T.LONG_PROFILE, 500, 0, 0)]).to_json(), encoding="utf-8")
+    with pytest.raises(asp_gym.InvalidAssemblyError, match="flat"):
+        gym.make(ENV_ID, assemblies=str(flat))
+
+
+@pytest.mark.slow
+@pytest.mark.filterwarnings("ignore:Your observation .* has an unconventional shape")
+def test_maskable_ppo_short_run():
+    from sb3_contrib import MaskablePPO
+
+    e = make(records())
+    model = MaskablePPO("MultiInputPolicy", e, n_steps=64, batch_size=32, n_epochs=1, seed=0, verbose=0)
+    model.learn(total_timesteps=128)
+    obs, info = e.reset(seed=1)
+    action, _ = model.predict(obs, action_masks=e.unwrapped.action_masks())
+    assert info["action_mask"][int(action)] == 1
