@@ -262,6 +262,10 @@ class AssemblySeqEnv(gym.Env):
         """Keys the level adds to ``info``."""
         return {}
 
+    def _render_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments the level adds to :meth:`asp_gym.sim.render.SceneRenderer.render`."""
+        return {}
+
     def _check_size(self, assembly: Assembly, where: str) -> None:
         n = assembly.num_parts
         if n > self.max_parts:
@@ -416,7 +420,7 @@ class AssemblySeqEnv(gym.Env):
         arm_q = None
         if self._last_variant is not None:
             arm_q = self.checker.final_configuration(self.assembly, *self._last_variant)
-        return self._renderer.render(self.assembly, self.state, arm_q=arm_q)
+        return self._renderer.render(self.assembly, self.state, arm_q=arm_q, **self._render_kwargs())
 
     def close(self) -> None:
         if self._renderer is not None:

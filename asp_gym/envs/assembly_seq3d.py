@@ -117,7 +117,8 @@ class AssemblySeq3DEnv(AssemblySeqEnv):
 
     ``geometry_features`` is not available on this level (``part_pose``, ``surface_relation`` and
     ``surface_relation_axis`` carry the 3D geometry). ``render_mode="ansi"`` lists the parts with their
-    flags; ``"rgb_array"`` renders through :class:`asp_gym.sim.render.SceneRenderer`.
+    flags; ``"rgb_array"`` renders through :class:`asp_gym.sim.render.SceneRenderer` (the 3D frame, the held
+    parts and their holders marked, the arm at its last placement's final configuration).
 
     ## Version History
     * v0: initial version (session 9).
@@ -208,6 +209,9 @@ class AssemblySeq3DEnv(AssemblySeqEnv):
         return self._layout.observe(self._static_obs, self.graph.num_parts, self.state, self._held())
 
     # ------------------------------------------------------------------ rendering
+    def _render_kwargs(self) -> dict[str, Any]:
+        return {"stability": self.table.stability}  # the renderer marks the held parts and their holders
+
     def render(self):
         if self.render_mode == "ansi" and self.assembly is not None:
             return _text_view(self.assembly, self.state, self.placed, self._held())

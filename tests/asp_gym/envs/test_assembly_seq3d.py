@@ -309,3 +309,16 @@ def test_maskable_ppo_short_run():
     obs, info = e.reset(seed=1)
     action, _ = model.predict(obs, action_masks=e.unwrapped.action_masks())
     assert info["action_mask"][int(action)] == 1
+
+
+def test_render_rgb_array_marks_the_held_part():
+    pytest.importorskip("asp_gym.sim.render3d")  # the 3D pictures (helper 5's branch) once merged
+    env = make(records(), render_mode="rgb_array", render_size=(120, 160))
+    env.reset(options={"assembly": records()[1]})
+    env.step(0)
+    stable = env.render()
+    env.step(1)  # profile 1 is held now: its colour and its holder appear
+    held = env.render()
+    assert stable.shape == held.shape == (120, 160, 3) and stable.dtype == np.uint8
+    assert not np.array_equal(stable, held)
+    env.close()
