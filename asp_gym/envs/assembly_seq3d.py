@@ -53,8 +53,8 @@ class AssemblySeq3DEnv(AssemblySeqEnv):
 
     ``grounded[a]``: the part touches the table and is not a bracket; ``holder_parts(S)``, ``num_held(S)``:
     the stability rule of :mod:`asp_gym.stability` (clusters by bracket joins, centre of mass in the
-    support hull with a 0.5 mm margin, a held cluster gripped at its heaviest member). Some assemblies are
-    infeasible: no order completes them.
+    support hull with a 0.5 mm margin; a held cluster is gripped at its heaviest member off the table).
+    Some assemblies are infeasible: no order completes them.
 
     ## Action Space
     ``Discrete(max_parts)``: action ``i`` places part ``i`` (canonical numbering of
