@@ -15,7 +15,7 @@ import numpy as np
 from gymnasium import spaces
 
 from asp_gym.assembly3d import Assembly3D
-from asp_gym.envs.observation import ObservationLayout, _padded
+from asp_gym.envs.observation import ObservationLayout, _assembled_flags, _padded
 from asp_gym.geometry import MAX_DISTANCE_M, base_pose
 from asp_gym.graph3d import SURFACES_PER_PART_3D, AssemblyGraph3D
 from asp_gym.parts import FRAME_PART_TYPES, SurfaceType
@@ -106,9 +106,13 @@ class ObservationLayout3D:
         """A fresh observation: copies of ``static`` with the assembled-flags of ``state`` and the stable /
         held flags (``held``: bitmask of the placed parts in held clusters)."""
         obs = ObservationLayout.observe(static, num_parts, state)
-        bits = np.arange(num_parts)
-        placed = (state >> bits) & 1
-        held_flags = (held >> bits) & 1
-        obs["part_status"][:num_parts, 0] = placed & (1 - held_flags)
-        obs["part_status"][:num_parts, 1] = held_flags
+        status = obs["part_status"]
+        if held:
+            flags = _assembled_flags(num_parts)  # the flags of every bitmask (None above 12 parts)
+            placed, held_flags = (flags[state], flags[held]) if flags is not None else (
+                (state >> np.arange(num_parts)) & 1, (held >> np.arange(num_parts)) & 1)
+            status[:num_parts, 0] = placed * (1 - held_flags)
+            status[:num_parts, 1] = held_flags
+        else:
+            status[:num_parts, 0] = obs["part_features"][:num_parts, 0]  # every placed part stands
         return obs
