@@ -22,7 +22,12 @@ no point can close the gap in between, so no contact is missed; a pair within ``
 touching (conservative by at most ``touch_mm``). The samples are computed once per (assembly, part, grasp) with
 every obstacle present and reused by :meth:`FramesChecker.check_direct`, so the direct check (a scene with only
 the placed parts and the given holders) sees every pair at the same poses: it agrees with the table's pairwise
-facts exactly (``tests/sim/test_checker3d.py``).
+facts exactly (``tests/asp_gym/sim/test_checker3d.py``).
+
+Cost (2-core machine shared by several jobs, CPU time): one pose (kinematics, collision, bookkeeping) ~25-40 us,
+of which MuJoCo ~13 us; a transit takes ~50-140 samples. A 7-part table ~80 ms on a hand-built frame and ~190-220
+ms on generated frames (``FrameGenerator``), 3 parts ~40-50 ms, 12 parts ~240-500 ms: the per-pose Python
+bookkeeping and the sample count dominate.
 """
 
 from __future__ import annotations
@@ -50,9 +55,9 @@ from asp_gym.sim.robot import RobotSpec, get_robot
 from asp_gym.sim.scene import ROBOT_PREFIX
 from asp_gym.sim.scene3d import Scene3D, build_scene3d, enable_held, robot_spec_3d, set_held
 
-__all__ = ["FramesChecker", "FramesFacts", "DirectCheck3D", "Motion3D", "poses_of", "contact_facts"]
+__all__ = ["FramesChecker", "FramesFacts", "DirectCheck", "Motion3D", "poses_of", "contact_facts"]
 
-_EMPTY_I, _EMPTY_F = np.zeros(0, dtype=np.int64), np.zeros(0)
+_EMPTY_I, _EMPTY_F, _EMPTY_G = np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros((0, 2), dtype=np.int32)
 
 
 @lru_cache(maxsize=4096)
@@ -120,7 +125,7 @@ class FramesFacts:
 
 
 @dataclass(frozen=True)
-class DirectCheck3D:
+class DirectCheck:
     """The pairwise part of one placement checked in a scene of exactly the placed parts and given holders.
 
     :param valid: reachable, supported and some grasp free of placed parts and holders.
@@ -172,7 +177,7 @@ class FramesChecker:
         from the tcp is used when larger.
     """
 
-    def __init__(self, robot: RobotSpec | str | None = None, shrink_mm: float = 0.5, margin_mm: float = 30.0,
+    def __init__(self, robot: RobotSpec | str | None = None, shrink_mm: float = 0.5, margin_mm: float = 60.0,
                  touch_mm: float = 1.0, reach_extra_m: float = 0.1,
                  home_deg: Sequence[float] = HOME_3D_DEG) -> None:
         self.robot = get_robot(robot)
@@ -220,10 +225,11 @@ class FramesChecker:
         return [self._straight[(pose, k)] for k in range(len(grasps))]
 
     # ------------------------------------------------------------------ contacts at one pose
-    def _contacts(self, sc: Scene3D, row: np.ndarray, fingers: float, limit: float) -> tuple[bool, np.ndarray, np.ndarray]:
-        """Set the pose and collide: ``(terminal, owners, dists)``: ``terminal`` when the table or a self pair is
-        within ``limit``; per contact the obstacle owner (parts ``i``, holders ``N + h``, ``-3`` table / self)
-        and its distance [m]."""
+    def _contacts(self, sc: Scene3D, row: np.ndarray, fingers: float,
+                  limit: float) -> tuple[bool, np.ndarray, np.ndarray, np.ndarray]:
+        """Set the pose and collide: ``(terminal, owners, dists, geoms)``: ``terminal`` when the table or a self
+        pair is within ``limit``; per contact the obstacle owner (parts ``i``, holders ``N + h``, ``-3`` table /
+        self), its distance [m] and its geom pair ``(n, 2)``."""
         m, d = sc.model, sc.data
         d.qpos[sc.arm_qpos] = row
         d.qpos[sc.finger_qpos] = fingers
@@ -231,12 +237,13 @@ class FramesChecker:
         mujoco.mj_collision(m, d)
         n = d.ncon
         if not n:
-            return False, _EMPTY_I, _EMPTY_F
-        geom, dist = d.contact.geom[:n], d.contact.dist[:n].copy()
+            return False, _EMPTY_I, _EMPTY_F, _EMPTY_G
+        con = d.contact
+        geom, dist = con.geom.copy(), con.dist.copy()
         o1, o2 = sc.owner[geom[:, 0]], sc.owner[geom[:, 1]]
-        own = np.where(o1 != -1, o1, o2)
-        own[(own == -2) | ((o1 == -1) & (o2 == -1))] = -3  # table, self
-        return bool(np.any((own == -3) & (dist < limit))), own, dist
+        own = np.maximum(o1, o2)  # obstacles are >= 0 and the robot -1; the table (-2) only meets the robot
+        own[own < 0] = -3  # table, self
+        return bool((dist[own == -3] < limit).any()), own, dist, geom
 
     def _tool_ok(self, sc: Scene3D, target: np.ndarray, R: np.ndarray) -> bool:
         d = sc.data
@@ -255,36 +262,52 @@ class FramesChecker:
         for row, fingers, target, holding in steps:
             if not holding:
                 enable_held(sc, False)
-            terminal, own, dist = self._contacts(sc, row, fingers, 0.0)
+            terminal, own, dist, _ = self._contacts(sc, row, fingers, 0.0)
             if terminal or not self._tool_ok(sc, target, st.R):
                 return False, set()
             touched.update(own[dist < 0.0].tolist())
         return True, touched
 
     def _advance(self, sc: Scene3D, st: _Straight) -> tuple[np.ndarray, bool, set[int]]:
-        """Conservative advancement along the transit (module docstring): samples, reached, touched owners."""
+        """Conservative advancement along the transit (module docstring): samples, reached, touched owners.
+
+        A pair's distance can shrink per unit of the path parameter by at most ``sum_j |dq_j| R_j`` over the
+        joints that move one geom relative to the other: every joint for an obstacle or the table, only the
+        joints between the two links for a self pair."""
         enable_held(sc, True)
         dq = st.q[0] - self.home_q
-        rate = float(np.abs(dq) @ (self._R + max(self.reach_extra_m, st.held_reach)))
-        s, samples, touched = 0.0, [], set()
+        cum = np.concatenate([[0.0], np.cumsum(np.abs(dq) * (self._R + max(self.reach_extra_m, st.held_reach)))])
+        full = float(cum[-1])
+        # pair_rate[c1 + 1, c2 + 1]: the bound for a geom on link c1 against one on link c2 (-1: not the robot)
+        c = np.arange(-1, 8)
+        lo, hi = np.minimum.outer(c, c), np.maximum.outer(c, c)
+        pair_rate = np.where(lo >= 0, cum[np.maximum(hi, 0)] - cum[np.maximum(lo, 0)], full)
+        pair_rate = np.maximum(pair_rate, 1e-12)  # links moved by no joint: never closer (ratio ~ inf)
+        chain = sc.chain + 1
+        samples = []
+        s, touched = 0.0, np.zeros(sc.owner.max() + 4, dtype=bool)  # owner + 3 -> touched
         while True:
             samples.append(s)
-            terminal, own, dist = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
+            terminal, own, dist, geom = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
             if terminal:
                 return np.array(samples), False, set()
-            touched.update(own[dist < self.touch_m].tolist())
-            rest = dist[~np.isin(own, list(touched))] if touched else dist
-            gap = min(float(rest.min()), self.margin_m) if rest.size else self.margin_m
-            if s >= 1.0:
-                return np.array(samples), True, touched
-            s = min(1.0, s + gap / rate) if rate > 0 else 1.0
+            touched[own[dist < self.touch_m] + 3] = True
+            if s >= 1.0 or full <= 0.0:
+                return np.array(samples), True, set((np.flatnonzero(touched) - 3).tolist())
+            step = self.margin_m / full
+            keep = ~touched[own + 3]
+            if keep.any():
+                g = geom[keep]
+                rate = pair_rate[chain[g[:, 0]], chain[g[:, 1]]]
+                step = min(step, float((dist[keep] / rate).min()))
+            s = min(1.0, s + step)
 
     def _run_samples(self, sc: Scene3D, st: _Straight, samples: np.ndarray) -> tuple[bool, set[int]]:
         enable_held(sc, True)
         touched: set[int] = set()
         dq = st.q[0] - self.home_q
         for s in samples.tolist():
-            terminal, own, dist = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
+            terminal, own, dist, _ = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
             if terminal:
                 return False, set()
             touched.update(own[dist < self.touch_m].tolist())
@@ -364,13 +387,13 @@ class FramesChecker:
             self._variant_facts(sc, poses, a, k, where[(a, k)])
         return self._samples.get((poses, a, k))
 
-    def check_direct(self, assembly, placed: Iterable[int], target: int, holders: Iterable[int] = ()) -> DirectCheck3D:
+    def check_direct(self, assembly, placed: Iterable[int], target: int, holders: Iterable[int] = ()) -> DirectCheck:
         """Check one placement in a freshly compiled scene of exactly the placed parts, the holders of the parts
         ``holders`` and the held part as compiled geoms, along the same motions (and transit samples)."""
         poses = poses_of(assembly)
         placed, holders, target = sorted(set(int(i) for i in placed)), sorted(set(int(h) for h in holders)), int(target)
         if target in placed:
-            return DirectCheck3D(False, FailureReason.ALREADY_PLACED, (), (), ())
+            return DirectCheck(False, FailureReason.ALREADY_PLACED, (), (), ())
         nb, grounded = contact_facts(poses)
         supported = bool(grounded[target]) or any((int(nb[target]) >> j) & 1 for j in placed)
         n = len(poses)
@@ -398,7 +421,7 @@ class FramesChecker:
         reason = (FailureReason.UNREACHABLE if not any_reach else FailureReason.UNSUPPORTED if not supported
                   else None if free else
                   FailureReason.BLOCKED if blockers else getattr(FailureReason, "HOLDER_BLOCKS", FailureReason.BLOCKED))
-        return DirectCheck3D(reason is None, reason, tuple(free), tuple(sorted(blockers)), tuple(sorted(held_by)))
+        return DirectCheck(reason is None, reason, tuple(free), tuple(sorted(blockers)), tuple(sorted(held_by)))
 
     # ------------------------------------------------------------------ for pictures
     def motion(self, assembly, part: int, k: int, transit_steps: int = 30) -> Motion3D:
