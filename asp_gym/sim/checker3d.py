@@ -75,6 +75,18 @@ def _overlap(a0: float, a1: float, b0: float, b1: float) -> bool:
     return min(a1, b1) - max(a0, b0) > 1e-6
 
 
+def _support(assembly, poses: tuple[PartPose, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """``neighbours`` and ``grounded`` from an ``Assembly3D``'s ``touching`` / ``on_table``, else
+    :func:`contact_facts` of the poses."""
+    if not (hasattr(assembly, "touching") and hasattr(assembly, "on_table")):
+        return contact_facts(poses)
+    n = len(poses)
+    t = np.asarray(assembly.touching, dtype=bool)
+    nb = (t.astype(np.int64) << np.arange(n, dtype=np.int64)[None, :]).sum(axis=1)
+    types = np.array([p.type for p in poses])
+    return nb, np.asarray(assembly.on_table, dtype=bool) & (types != BRACKET_TYPE)
+
+
 def contact_facts(poses: Sequence[PartPose]) -> tuple[np.ndarray, np.ndarray]:
     """``neighbours`` (N,) int64 bitmasks (collision boxes sharing a face patch of positive area) and
     ``grounded`` (N,) bool (a collision box on the table and not a bracket) of a layout."""
@@ -366,13 +378,7 @@ class FramesChecker:
                     else:
                         holder[a, k] |= 1 << (o - n)
             m.geom_conaffinity[own] = 1
-        if hasattr(assembly, "touching") and hasattr(assembly, "on_table"):
-            t = np.asarray(assembly.touching, dtype=bool)
-            nb = (t.astype(np.int64) << np.arange(n, dtype=np.int64)[None, :]).sum(axis=1)
-            types = np.array([p.type for p in poses])
-            grounded = np.asarray(assembly.on_table, dtype=bool) & (types != BRACKET_TYPE)
-        else:
-            nb, grounded = contact_facts(poses)
+        nb, grounded = _support(assembly, poses)
         return FramesFacts(reachable, blocked, holder, nb, grounded, names)
 
     def table(self, assembly, hold_budget: int = 1):
@@ -394,7 +400,7 @@ class FramesChecker:
         placed, holders, target = sorted(set(int(i) for i in placed)), sorted(set(int(h) for h in holders)), int(target)
         if target in placed:
             return DirectCheck(False, FailureReason.ALREADY_PLACED, (), (), ())
-        nb, grounded = contact_facts(poses)
+        nb, grounded = _support(assembly, poses)
         supported = bool(grounded[target]) or any((int(nb[target]) >> j) & 1 for j in placed)
         n = len(poses)
         free, blockers, held_by, any_reach = [], set(), set(), False
