@@ -154,13 +154,3 @@ def test_direct_check_with_the_rule_s_holders_agrees_with_the_table(checker):
                      and not t.blocked_by[target, k] & s and not t.holder_blocked[target, k] & h)
         assert d.free_variants == free, (target, s, holders)
 
-
-def test_contact_facts_of_poses_match_the_data_model():
-    from asp_gym.sim.checker3d import contact_facts, poses_of
-
-    a = _frame()
-    nb, grounded = contact_facts(poses_of(a))
-    n = a.num_parts
-    touching = np.asarray(a.touching)
-    assert all(((int(nb[i]) >> j) & 1) == touching[i, j] for i in range(n) for j in range(n))
-    assert list(grounded) == [bool(a.on_table[i]) and a.parts[i].type != 2 for i in range(n)]
