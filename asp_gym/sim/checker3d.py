@@ -57,7 +57,7 @@ from asp_gym.sim.scene3d import Scene3D, build_scene3d, enable_held, robot_spec_
 
 __all__ = ["FramesChecker", "FramesFacts", "DirectCheck", "Motion3D", "poses_of", "contact_facts"]
 
-_EMPTY_I, _EMPTY_F, _EMPTY_G = np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros((0, 2), dtype=np.int32)
+_EMPTY_I, _EMPTY_F = np.zeros(0, dtype=np.int64), np.zeros(0)
 
 
 @lru_cache(maxsize=4096)
@@ -139,23 +139,21 @@ class FramesChecker:
     # ------------------------------------------------------------------ contacts at one pose
     def _contacts(self, sc: Scene3D, row: np.ndarray, fingers: float,
                   limit: float) -> tuple[bool, np.ndarray, np.ndarray, np.ndarray]:
-        """Set the pose and collide: ``(terminal, owners, dists, geoms)``: ``terminal`` when the table or a self
-        pair is within ``limit``; per contact the obstacle owner (parts ``i``, holders ``N + h``, ``-3`` table /
-        self), its distance [m] and its geom pair ``(n, 2)``."""
+        """Set the pose and collide: ``(terminal, owners3, dists, classes)``: ``terminal`` when the table or a self
+        pair is within ``limit``; per contact its obstacle owner + 3 (parts ``i``, holders ``N + h``; 0 = table or
+        self, :attr:`Scene3D.pair_owner3`), its distance [m] and its pair class (:attr:`Scene3D.pair_class`)."""
         m, d = sc.model, sc.data
         d.qpos[sc.arm_qpos] = row
         d.qpos[sc.finger_qpos] = fingers
         mujoco.mj_kinematics(m, d)
         mujoco.mj_collision(m, d)
-        n = d.ncon
-        if not n:
-            return False, _EMPTY_I, _EMPTY_F, _EMPTY_G
+        if not d.ncon:
+            return False, _EMPTY_I, _EMPTY_F, _EMPTY_I
         con = d.contact
-        geom, dist = con.geom.copy(), con.dist.copy()
-        o1, o2 = sc.owner[geom[:, 0]], sc.owner[geom[:, 1]]
-        own = np.maximum(o1, o2)  # obstacles are >= 0 and the robot -1; the table (-2) only meets the robot
-        own[own < 0] = -3  # table, self
-        return bool((dist[own == -3] < limit).any()), own, dist, geom
+        g, dist = con.geom, con.dist
+        g0, g1 = g[:, 0], g[:, 1]
+        own3 = sc.pair_owner3[g0, g1]
+        return bool((dist[own3 == 0] < limit).any()), own3, dist, sc.pair_class[g0, g1]
 
     def _tool_ok(self, sc: Scene3D, target: np.ndarray, R: np.ndarray) -> bool:
         d = sc.data
@@ -174,10 +172,10 @@ class FramesChecker:
         for row, fingers, target, holding in steps:
             if not holding:
                 enable_held(sc, False)
-            terminal, own, dist, _ = self._contacts(sc, row, fingers, 0.0)
+            terminal, own3, dist, _ = self._contacts(sc, row, fingers, 0.0)
             if terminal or not self._tool_ok(sc, target, st.R):
                 return False, set()
-            touched.update(own[dist < 0.0].tolist())
+            touched.update((own3[dist < 0.0] - 3).tolist())
         return True, touched
 
     def _advance(self, sc: Scene3D, st: _Straight) -> tuple[np.ndarray, bool, set[int]]:
@@ -190,28 +188,27 @@ class FramesChecker:
         dq = st.q[0] - self.home_q
         cum = np.concatenate([[0.0], np.cumsum(np.abs(dq) * (self._R + max(self.reach_extra_m, st.held_reach)))])
         full = float(cum[-1])
-        # pair_rate[c1 + 1, c2 + 1]: the bound for a geom on link c1 against one on link c2 (-1: not the robot)
         c = np.arange(-1, 8)
         lo, hi = np.minimum.outer(c, c), np.maximum.outer(c, c)
-        pair_rate = np.where(lo >= 0, cum[np.maximum(hi, 0)] - cum[np.maximum(lo, 0)], full)
-        pair_rate = np.maximum(pair_rate, 1e-12)  # links moved by no joint: never closer (ratio ~ inf)
-        chain = sc.chain + 1
+        rate = np.where(lo >= 0, cum[np.maximum(hi, 0)] - cum[np.maximum(lo, 0)], full).ravel()
+        rate[0] = full  # class 0: obstacles and the table
+        rate = np.maximum(rate, 1e-12)  # links moved by no joint: never closer (ratio ~ inf)
         samples = []
-        s, touched = 0.0, np.zeros(sc.owner.max() + 4, dtype=bool)  # owner + 3 -> touched
+        s, touched = 0.0, np.zeros(sc.owner.max() + 4, dtype=bool)  # owner + 3 -> touched (0: never set)
         while True:
             samples.append(s)
-            terminal, own, dist, geom = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
+            terminal, own3, dist, cls = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
             if terminal:
                 return np.array(samples), False, set()
-            touched[own[dist < self.touch_m] + 3] = True
             if s >= 1.0 or full <= 0.0:
+                touched[own3[dist < self.touch_m]] = True
                 return np.array(samples), True, set((np.flatnonzero(touched) - 3).tolist())
             step = self.margin_m / full
-            keep = ~touched[own + 3]
-            if keep.any():
-                g = geom[keep]
-                rate = pair_rate[chain[g[:, 0]], chain[g[:, 1]]]
-                step = min(step, float((dist[keep] / rate).min()))
+            if own3.size:
+                touched[own3[dist < self.touch_m]] = True
+                ratio = (dist / rate[cls])[~touched[own3]]
+                if ratio.size:
+                    step = min(step, float(ratio.min()))
             s = min(1.0, s + step)
 
     def _run_samples(self, sc: Scene3D, st: _Straight, samples: np.ndarray) -> tuple[bool, set[int]]:
@@ -219,10 +216,10 @@ class FramesChecker:
         touched: set[int] = set()
         dq = st.q[0] - self.home_q
         for s in samples.tolist():
-            terminal, own, dist, _ = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
+            terminal, own3, dist, _ = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
             if terminal:
                 return False, set()
-            touched.update(own[dist < self.touch_m].tolist())
+            touched.update((own3[dist < self.touch_m] - 3).tolist())
         return True, touched
 
     # ------------------------------------------------------------------ the facts

@@ -60,6 +60,9 @@ class Scene3D:
     holder_geoms: dict[int, int]
     held_geoms: list[list[int]]  # per held set, its geom ids
     chain: np.ndarray  # (ngeom,) int64: k for geoms moving with link k (gripper, fingers, held: 7), else -1
+    pair_owner3: np.ndarray = None  # (ngeom, ngeom) int64: the pair's obstacle owner + 3 (0: table or self)
+    pair_class: np.ndarray = None  # (ngeom, ngeom) int64: 9 * (lower link + 1) + (higher link + 1) for robot
+    # pairs, 0 otherwise (an index into a transit's per-pair rates)
     held: int = -1  # the held set in use (-1: none)
 
 
@@ -167,7 +170,16 @@ def build_scene3d(
     return Scene3D(model, mujoco.MjData(model), model.jnt_qposadr[jid].copy(), model.jnt_qposadr[fid].copy(),
                    model.site(ROBOT_PREFIX + robot.tool_site).id, owner, part_geoms, holder_geoms,
                    [[model.geom(ROBOT_PREFIX + f"held{j}_{b}").id for b in range(len(bx))]
-                    for j, bx in enumerate(held_sets)], chain)
+                    for j, bx in enumerate(held_sets)], chain, *_pair_tables(owner, chain))
+
+
+def _pair_tables(owner: np.ndarray, chain: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:attr:`Scene3D.pair_owner3` and :attr:`Scene3D.pair_class`."""
+    own = np.maximum.outer(owner, owner)  # obstacles >= 0, robot -1, table -2 (it only meets the robot)
+    own3 = np.where(own < 0, 0, own + 3)
+    lo, hi = np.minimum.outer(chain, chain), np.maximum.outer(chain, chain)
+    cls = np.where(lo >= 0, 9 * (lo + 1) + (hi + 1), 0)
+    return own3.astype(np.int64), cls.astype(np.int64)
 
 
 def set_held(scene: Scene3D, index: int) -> None:
