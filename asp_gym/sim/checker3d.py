@@ -24,10 +24,9 @@ every obstacle present and reused by :meth:`FramesChecker.check_direct`, so the 
 the placed parts and the given holders) sees every pair at the same poses: it agrees with the table's pairwise
 facts exactly (``tests/asp_gym/sim/test_checker3d.py``).
 
-Cost (2-core machine shared by several jobs, CPU time): one pose (kinematics, collision, bookkeeping) ~25-40 us,
-of which MuJoCo ~13 us; a transit takes ~50-140 samples. A 7-part table ~80 ms on a hand-built frame and ~190-220
-ms on generated frames (``FrameGenerator``), 3 parts ~40-50 ms, 12 parts ~240-500 ms: the per-pose Python
-bookkeeping and the sample count dominate.
+Cost (2-core machine shared by several jobs, CPU time): one transit sample ~22 us (MuJoCo kinematics and
+collision ~10-13 us of it); a transit takes ~40-140 samples. A table (IK included) on generated frames: 3 parts
+~36-43 ms, 7 parts ~150-175 ms, 12 parts ~210-440 ms; the collision calls and the sample count dominate.
 """
 
 from __future__ import annotations
