@@ -293,7 +293,9 @@ class FramesChecker:
         """Check one placement in a freshly compiled scene of exactly the placed parts, the holders of the parts
         ``holders`` and the held part as compiled geoms, along the same motions (and transit samples)."""
         poses = poses_of(assembly)
-        placed, holders, target = sorted(set(int(i) for i in placed)), sorted(set(int(h) for h in holders)), int(target)
+        target = int(target)
+        placed = sorted(set(int(i) for i in placed))
+        holders = sorted(set(int(h) for h in holders) - {target})  # a part is never held while it is placed
         if target in placed:
             return DirectCheck(False, FailureReason.ALREADY_PLACED, (), (), ())
         nb, grounded = support_facts3d(assembly, poses)
