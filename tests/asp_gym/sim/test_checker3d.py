@@ -154,3 +154,24 @@ def test_direct_check_with_the_rule_s_holders_agrees_with_the_table(checker):
                      and not t.blocked_by[target, k] & s and not t.holder_blocked[target, k] & h)
         assert d.free_variants == free, (target, s, holders)
 
+
+
+def test_direct_check_agrees_on_generated_frames(checker):
+    from asp_gym.core import parts_from_state
+    from asp_gym.generator3d import FrameGenerator
+
+    rng = np.random.default_rng(11)
+    gen = FrameGenerator(min_parts=5, max_parts=7)
+    for _ in range(2):
+        a = gen.sample(rng)
+        t = checker.table(a)
+        n = a.num_parts
+        for _ in range(4):
+            target = int(rng.integers(n))
+            s = sum(1 << j for j in range(n) if j != target and rng.random() < 0.6)
+            holders = [j for j in parts_from_state(s) if rng.random() < 0.4]
+            d = checker.check_direct(a, parts_from_state(s), target, holders)
+            h = sum(1 << j for j in holders)
+            free = tuple(k for k in range(t.reachable.shape[1]) if t.reachable[target, k]
+                         and not t.blocked_by[target, k] & s and not t.holder_blocked[target, k] & h)
+            assert d.free_variants == free, (a.to_json(), target, s, holders)
