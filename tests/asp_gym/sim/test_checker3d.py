@@ -175,3 +175,35 @@ def test_direct_check_agrees_on_generated_frames(checker):
             free = tuple(k for k in range(t.reachable.shape[1]) if t.reachable[target, k]
                          and not t.blocked_by[target, k] & s and not t.holder_blocked[target, k] & h)
             assert d.free_variants == free, (a.to_json(), target, s, holders)
+
+
+def test_transit_misses_no_contact_of_a_dense_uniform_sampling(checker):
+    from asp_gym.generator3d import FrameGenerator
+    from asp_gym.sim.checker3d import poses_of
+    from asp_gym.sim.scene3d import set_held
+
+    a = FrameGenerator(min_parts=7, max_parts=7).sample(np.random.default_rng(5))
+    f = checker.facts(a)
+    poses = poses_of(a)
+    n = len(poses)
+    sc, where = checker._full_scene(poses)
+    dense = np.linspace(0.0, 1.0, 801)
+    checked = 0
+    for p in range(n):
+        own = sc.part_geoms[p] + [sc.holder_geoms[p]]
+        sc.model.geom_conaffinity[own] = 0
+        for k in np.flatnonzero(f.reachable[p]):
+            st = checker._solve(poses[p])[k]
+            set_held(sc, where[(p, int(k))])
+            dq = st.q[0] - checker.home_q
+            hit = set()
+            for s in dense:
+                terminal, own3, dist, _ = checker._contacts(sc, checker.home_q + s * dq, st.hold, 0.0)
+                assert not terminal, (p, k, s)  # reachable: no table or self contact anywhere
+                hit |= set((own3[dist < 0.0] - 3).tolist())
+            facts_hit = {j for j in range(n) if f.blocked_by[p, k] >> j & 1}
+            facts_hit |= {n + h for h in range(n) if f.holder_blocked[p, k] >> h & 1}
+            assert hit <= facts_hit, (p, int(k), hit - facts_hit)
+            checked += 1
+        sc.model.geom_conaffinity[own] = 1
+    assert checked > 5
