@@ -11,22 +11,25 @@ holder (:mod:`asp_gym.sim.scene3d`):
   holder volume is touched.
 
 Contacts: at the straight poses (approach, release, retreat) a pair counts when it penetrates (parts, held part
-and holders are shrunk by ``shrink_mm``). Along the transit, a joint-space line from the home pose (:data:`~asp_gym.sim.motion3d.HOME_3D_DEG`) to the pre-place
-pose, the samples are chosen by conservative advancement: every point of the robot and the held part moves at
-most ``B = sum_j |q_pre_j - q_home_j| R_j`` per unit of the path parameter, with ``R_j`` the largest distance of
-joint ``j``'s axis from the tcp (:meth:`FramesChecker._joint_reach`) plus the larger of ``reach_extra_m`` (capsule
-radii, fingers, palm) and the held part's farthest corner from the tcp; from a
-sample whose nearest not-yet-touched obstacle (or the table, or a non-adjacent link) is ``d`` away (MuJoCo
-contact distances within the margin ``margin_mm``, else ``margin_mm``), the next sample is ``d / B`` further:
+and holders are shrunk by ``shrink_mm``). Along the transit, a joint-space line from the home pose
+(:data:`~asp_gym.sim.motion3d.HOME_3D_DEG`) to the pre-place pose, the samples are chosen by conservative
+advancement: a point of link ``c`` (the gripper, fingers and held part count as link 7) moves at most
+``B_c = sum_{j <= c} |q_pre_j - q_home_j| R[c, j]`` per unit of the path parameter, with ``R[c, j]`` the largest
+distance of a point of links ``j .. c`` from joint ``j``'s axis (:meth:`FramesChecker._link_reach`; for link 7 at
+least the tcp's plus the held part's farthest corner from the tcp), and two links ``lo < hi`` approach each other
+at most at the rate of joints ``lo + 1 .. hi``. From a sample where a not-yet-touched pair (an obstacle, the
+table or two non-adjacent links) is ``d`` away (MuJoCo contact distances within the margin ``margin_mm``; pairs
+without a contact are at least ``margin_mm`` apart), the next sample is at most ``d / B`` further for every pair:
 no point can close the gap in between, so no contact is missed; a pair within ``touch_mm`` at a sample counts as
 touching (conservative by at most ``touch_mm``). The samples are computed once per (assembly, part, grasp) with
 every obstacle present and reused by :meth:`FramesChecker.check_direct`, so the direct check (a scene with only
 the placed parts and the given holders) sees every pair at the same poses: it agrees with the table's pairwise
 facts exactly (``tests/asp_gym/sim/test_checker3d.py``).
 
-Cost (2-core machine shared by several jobs, CPU time): one transit sample ~22 us (MuJoCo kinematics and
-collision ~10-13 us of it); a transit takes ~40-140 samples. A table (IK included) on generated frames: 3 parts
-~36-43 ms, 7 parts ~150-175 ms, 12 parts ~210-440 ms; the collision calls and the sample count dominate.
+Cost (2-core machine shared by several jobs, CPU time, 8 generated frames per size): one transit sample ~22 us
+(MuJoCo kinematics and collision ~10-13 us of it); a transit takes ~75-150 samples on average. A table (IK and
+stability facts included): 3 parts median 37 ms (31-79), 7 parts 162 ms (106-193), 12 parts 402 ms (206-878);
+the collision calls and the sample count dominate.
 """
 
 from __future__ import annotations
@@ -83,14 +86,10 @@ class FramesChecker:
     :param margin_mm: contact margin of robot geoms: the largest transit step gap [mm].
     :param touch_mm: along the transit a pair this close counts as touching [mm].
     :param home_deg: the transit's start pose (7 joint angles) [deg].
-    :param reach_extra_m: least distance added to the axis-to-tcp lengths in the transit's displacement bound
-        (the capsule radii, fingers and palm lie within 0.1 m of the chain) [m]; the held part's farthest corner
-        from the tcp is used when larger.
     """
 
     def __init__(self, robot: RobotSpec | str | None = None, shrink_mm: float = 0.5, margin_mm: float = 60.0,
-                 touch_mm: float = 1.0, reach_extra_m: float = 0.1,
-                 home_deg: Sequence[float] = HOME_3D_DEG) -> None:
+                 touch_mm: float = 1.0, home_deg: Sequence[float] = HOME_3D_DEG) -> None:
         self.robot = get_robot(robot)
         self.shrink_mm, self.margin_m, self.touch_m = float(shrink_mm), margin_mm / 1000.0, touch_mm / 1000.0
         self.ik = TopDownIK(self.robot, refine=False)
@@ -98,23 +97,40 @@ class FramesChecker:
         if self.home_q.shape != (7,) or not self.ik.kinematics.within_limits(self.home_q[None])[0]:
             raise ValueError(f"home_deg must be 7 joint angles within the limits, got {tuple(home_deg)}")
         self._mjspec = robot_spec_3d(self.robot, self.margin_m)
-        self._R = self._joint_reach()
-        self.reach_extra_m = float(reach_extra_m)
+        self._R, self._R_tcp = self._link_reach()
         self._straight: dict[tuple[PartPose, int], _Straight] = {}
         self._samples: dict[tuple, np.ndarray] = {}
 
-    def _joint_reach(self) -> np.ndarray:
-        """Per joint ``j`` the largest distance from its axis to the tcp [m]: ``|tcp - pivot_j|`` in the straight
-        zero pose, where the pivot is a point that stays on axis ``j`` (joints 1-2: the shoulder, 3-4: the elbow,
-        5-6: the wrist centre; joint 7: the tcp itself, which lies on its axis)."""
-        kin = self.ik.kinematics
-        d = mujoco.MjData(kin.model)
-        mujoco.mj_kinematics(kin.model, d)
-        ids = [kin.model.joint(ROBOT_PREFIX + j).id for j in self.robot.arm_joints]
-        tcp = d.site_xpos[kin.site_id]
-        pivots = [d.xanchor[ids[1]], d.xanchor[ids[1]], d.xanchor[ids[3]], d.xanchor[ids[3]], d.xanchor[ids[5]],
-                  d.xanchor[ids[5]], tcp]
-        return np.array([np.linalg.norm(tcp - p) for p in pivots])
+    def _link_reach(self) -> tuple[np.ndarray, np.ndarray]:
+        """``R`` (8, 7): ``R[c, j - 1]`` bounds the distance from joint ``j``'s axis of any point of links
+        ``j .. c`` (gripper and fingers count as link 7); and ``tcp`` (7,): the tcp's bound [m].
+
+        Measured in the straight zero pose with the fingers wide open, from a pivot that stays on axis ``j``
+        (joints 1-2: the shoulder, 3-4: the elbow, 5-6: the wrist centre, 7: the tcp): two points of the arm are
+        never farther apart than along the straight arm, and a geom's bounding sphere covers its points. Joint 7
+        turns only the rigid hand: its row uses the distance from the axis itself."""
+        sc = build_scene3d(self.robot, self._mjspec, (), present=(), holders=(), shrink_mm=self.shrink_mm,
+                           margin_m=self.margin_m)
+        m, d = sc.model, sc.data
+        d.qpos[:] = 0.0
+        d.qpos[sc.finger_qpos] = self.robot.gripper_max_opening_mm / 2000.0
+        mujoco.mj_kinematics(m, d)
+        ids = [m.joint(ROBOT_PREFIX + j).id for j in self.robot.arm_joints]
+        tcp = d.site_xpos[sc.tcp_site].copy()
+        pivots = [d.xanchor[ids[i]].copy() for i in (1, 1, 3, 3, 5, 5)] + [tcp]
+        geoms = [g for g in range(m.ngeom) if sc.chain[g] >= 2 and m.geom_contype[g] == 3]
+        R = np.zeros((8, 7))
+        for c in range(2, 8):
+            for jj in range(1, c + 1):
+                reach = [np.linalg.norm(d.geom_xpos[g] - pivots[jj - 1]) + m.geom_rbound[g] for g in geoms
+                         if max(jj, 2) <= sc.chain[g] <= c]
+                R[c, jj - 1] = max(reach, default=0.0)
+        # joint 7 turns only the rigid hand about its own axis: distances from that axis, not from a pivot
+        axis = d.xaxis[ids[6]]
+        rel = [d.geom_xpos[g] - tcp for g in geoms if sc.chain[g] == 7]
+        R[7, 6] = max(np.linalg.norm(r - (r @ axis) * axis) + m.geom_rbound[g]
+                      for r, g in zip(rel, [g for g in geoms if sc.chain[g] == 7], strict=True))
+        return R, np.array([np.linalg.norm(tcp - p) for p in pivots])
 
     def variants(self, part) -> tuple[Grasp3D, ...]:
         """The grasps of a part (``Part3D`` or :class:`PartPose`)."""
@@ -180,18 +196,21 @@ class FramesChecker:
     def _advance(self, sc: Scene3D, st: _Straight) -> tuple[np.ndarray, bool, set[int]]:
         """Conservative advancement along the transit (module docstring): samples, reached, touched owners.
 
-        A pair's distance can shrink per unit of the path parameter by at most ``sum_j |dq_j| R_j`` over the
-        joints that move one geom relative to the other: every joint for an obstacle or the table, only the
-        joints between the two links for a self pair."""
+        A pair's distance can shrink per unit of the path parameter by at most ``sum_j |dq_j| R[c, j]`` over
+        the joints that move one geom relative to the other, ``c`` the (higher) link: joints ``1 .. c`` for an
+        obstacle or the table, ``lo + 1 .. hi`` for a self pair (:meth:`_link_reach`; the held part is link 7)."""
         enable_held(sc, True)
         dq = st.q[0] - self.home_q
-        cum = np.concatenate([[0.0], np.cumsum(np.abs(dq) * (self._R + max(self.reach_extra_m, st.held_reach)))])
-        full = float(cum[-1])
-        c = np.arange(-1, 8)
-        lo, hi = np.minimum.outer(c, c), np.maximum.outer(c, c)
-        rate = np.where(lo >= 0, cum[np.maximum(hi, 0)] - cum[np.maximum(lo, 0)], full).ravel()
-        rate[0] = full  # class 0: obstacles and the table
-        rate = np.maximum(rate, 1e-12)  # links moved by no joint: never closer (ratio ~ inf)
+        R = self._R.copy()
+        R[7] = np.maximum(R[7], self._R_tcp + st.held_reach)
+        cw = np.concatenate([np.zeros((8, 1)), np.cumsum(np.abs(dq)[None, :] * R, axis=1)], axis=1)  # (8, 8)
+        rate = np.zeros((9, 9))  # [lower link + 1, higher link + 1]; lower -1: an obstacle or the table
+        for hi in range(2, 8):
+            rate[0, hi + 1] = cw[hi, hi]
+            for lo in range(2, hi):
+                rate[lo + 1, hi + 1] = cw[hi, hi] - cw[hi, lo]
+        full = float(rate.max())
+        rate = np.maximum(rate.ravel(), 1e-12)  # links moved by no joint: never closer (ratio ~ inf)
         samples = []
         s, touched = 0.0, np.zeros(sc.owner.max() + 4, dtype=bool)  # owner + 3 -> touched (0: never set)
         while True:

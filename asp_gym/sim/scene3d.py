@@ -61,8 +61,8 @@ class Scene3D:
     held_geoms: list[list[int]]  # per held set, its geom ids
     chain: np.ndarray  # (ngeom,) int64: k for geoms moving with link k (gripper, fingers, held: 7), else -1
     pair_owner3: np.ndarray = None  # (ngeom, ngeom) int64: the pair's obstacle owner + 3 (0: table or self)
-    pair_class: np.ndarray = None  # (ngeom, ngeom) int64: 9 * (lower link + 1) + (higher link + 1) for robot
-    # pairs, 0 otherwise (an index into a transit's per-pair rates)
+    pair_class: np.ndarray = None  # (ngeom, ngeom) int64: 9 * (lower link + 1) + (higher link + 1) (links -1 for
+    # obstacles and the table; an index into a transit's per-pair rates)
     held: int = -1  # the held set in use (-1: none)
 
 
@@ -178,7 +178,7 @@ def _pair_tables(owner: np.ndarray, chain: np.ndarray) -> tuple[np.ndarray, np.n
     own = np.maximum.outer(owner, owner)  # obstacles >= 0, robot -1, table -2 (it only meets the robot)
     own3 = np.where(own < 0, 0, own + 3)
     lo, hi = np.minimum.outer(chain, chain), np.maximum.outer(chain, chain)
-    cls = np.where(lo >= 0, 9 * (lo + 1) + (hi + 1), 0)
+    cls = np.where(hi >= 0, 9 * (np.maximum(lo, -1) + 1) + (hi + 1), 0)
     return own3.astype(np.int64), cls.astype(np.int64)
 
 
