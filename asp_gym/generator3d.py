@@ -29,7 +29,7 @@ import numpy as np
 
 from asp_gym.assembly import MAX_ASSEMBLY_PARTS, ROBOT_BASES_MM, TABLE_BOUNDS_MM, keepout_violation
 from asp_gym.assembly3d import Assembly3D, Part3D
-from asp_gym.checks import check_int
+from asp_gym.checks import check_float, check_int
 from asp_gym.generator3d_layouts import (
     DEFAULT_FILLER_WEIGHTS,
     FILLER_KINDS,
@@ -58,6 +58,9 @@ class FrameGenerator:
         ``corner_bracket`` with its foot down, ``beam_bracket`` under a beam against a post side) that fills a
         kind's bays up to the drawn size; a filler with no part to lean on in a layout is not drawn there.
     :param reach_mm: (min, max) xy distance of every part centre from the robot base at the origin [mm].
+    :param post_reach_mm: largest xy distance of a standing post's centre from the base [mm] (the gripper
+        takes a post at its top, 100 mm up, which the arm reaches less far: helper 2's MuJoCo checker of
+        session 9 found 13 of 33 posts between 750 and 800 mm unreachable and none of 356 closer ones).
     :param bearing_deg: (min, max) bearing of the frame centre, 0 = world +x [deg].
     :param attempts: layouts tried per sample before giving up (a RuntimeError names the fields to widen).
     :raises ValueError: for a field out of range (the message names it).
@@ -68,6 +71,7 @@ class FrameGenerator:
     kind_weights: tuple[float, ...] = (0.2, 0.2, 0.2, 0.2, 0.2)
     filler_weights: tuple[float, ...] = DEFAULT_FILLER_WEIGHTS
     reach_mm: tuple[float, float] = (400.0, 800.0)
+    post_reach_mm: float = 750.0
     bearing_deg: tuple[float, float] = (-60.0, 60.0)
     attempts: int = 50
 
@@ -92,6 +96,8 @@ class FrameGenerator:
         r = _floats(self.reach_mm, 2)
         if r is None or not 0.0 <= r[0] < r[1]:
             raise ValueError(f"FrameGenerator.reach_mm={self.reach_mm!r}: must be (min, max) [mm] with 0 <= min < max")
+        check_float("FrameGenerator.post_reach_mm", self.post_reach_mm, lo=float(r[0]),
+                    hint="a post's centre must fit in reach_mm too")
         t = _floats(self.bearing_deg, 2)
         if t is None or not t[0] <= t[1]:
             raise ValueError(f"FrameGenerator.bearing_deg={self.bearing_deg!r}: must be (min, max) [deg], min <= max")
@@ -143,7 +149,7 @@ class FrameGenerator:
             tx = _snap(r * math.cos(th) - cx)
             ty = _snap(r * math.sin(th) - cy)
             moved = [b._replace(x=b.x + tx, y=b.y + ty) for b in boxes]
-            if all(_in_reach(b, lo, hi) for b in moved):
+            if all(_in_reach(b, lo, min(hi, self.post_reach_mm) if b.type == PartType.POST else hi) for b in moved):
                 return tuple(Part3D(b.type, b.x, b.y, b.z, b.rot) for b in moved)
         return None
 

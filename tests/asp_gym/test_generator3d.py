@@ -60,6 +60,8 @@ def test_every_part_centre_in_the_reach_band(thousand):
     r = [math.hypot(p.x_mm, p.y_mm) for a, _ in thousand for p in a.parts]
     assert 400.0 <= min(r) and max(r) <= 800.0
     assert min(r) < 450.0 and max(r) > 750.0  # the band is used, not a narrow ring inside it
+    posts = [math.hypot(p.x_mm, p.y_mm) for a, _ in thousand for p in a.parts if p.type == PartType.POST]
+    assert 400.0 <= min(posts) and 700.0 < max(posts) <= 750.0
     assert all(p.x_mm % 10 == 0 and p.y_mm % 10 == 0 and p.z_mm % 10 == 0 for a, _ in thousand for p in a.parts)
     narrow = FrameGenerator(reach_mm=(550.0, 650.0), max_parts=6)
     rng = np.random.default_rng(3)
@@ -145,6 +147,8 @@ def test_bad_arguments():
         FrameGenerator(min_parts=3, max_parts=4, kind_weights=(0, 0, 0, 1, 0))
     with pytest.raises(ValueError, match="reach_mm"):
         FrameGenerator(reach_mm=(800.0, 400.0))
+    with pytest.raises(ValueError, match="post_reach_mm"):
+        FrameGenerator(post_reach_mm=300.0)
     with pytest.raises(ValueError, match="kind="):
         FrameGenerator().generate(3, np.random.default_rng(0), kind="span")
     only_beam_brackets = FrameGenerator(min_parts=7, max_parts=7, kind_weights=(0, 1, 0, 0, 0), filler_weights=(0, 0, 1))
