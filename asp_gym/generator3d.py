@@ -111,10 +111,16 @@ class FrameGenerator:
         """One frame with a uniformly drawn number of parts (among the sizes some weighted kind fits), and the
         name of its construction kind."""
         sizes = [n for n in range(self.min_parts, self.max_parts + 1) if self._kind_weights(n).any()]
-        return self.generate(sizes[int(rng.integers(len(sizes)))], rng)
+        return self.generate_with_kind(sizes[int(rng.integers(len(sizes)))], rng)
 
-    def generate(self, num_parts: int, rng: np.random.Generator, kind: str | None = None) -> tuple[Assembly3D, str]:
-        """One frame of exactly ``num_parts`` parts and its kind (drawn by ``kind_weights`` when None)."""
+    def generate(self, num_parts: int, rng: np.random.Generator, kind: str | None = None) -> Assembly3D:
+        """One frame of exactly ``num_parts`` parts (2 .. ``MAX_ASSEMBLY_PARTS``), of ``kind`` (one of
+        :data:`FRAME_KINDS`, drawn by ``kind_weights`` among those that fit when None)."""
+        return self.generate_with_kind(num_parts, rng, kind)[0]
+
+    def generate_with_kind(self, num_parts: int, rng: np.random.Generator,
+                           kind: str | None = None) -> tuple[Assembly3D, str]:
+        """As :meth:`generate`, with the name of the frame's construction kind."""
         check_int("num_parts", num_parts, lo=2, hi=MAX_ASSEMBLY_PARTS)
         if kind is None:
             p = self._kind_weights(num_parts)

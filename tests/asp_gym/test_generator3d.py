@@ -151,6 +151,7 @@ def test_bad_arguments():
         FrameGenerator(post_reach_mm=300.0)
     with pytest.raises(ValueError, match="kind="):
         FrameGenerator().generate(3, np.random.default_rng(0), kind="span")
+    assert FrameGenerator().generate_with_kind(5, np.random.default_rng(0), kind="span")[1] == "span"
     only_beam_brackets = FrameGenerator(min_parts=7, max_parts=7, kind_weights=(0, 1, 0, 0, 0), filler_weights=(0, 0, 1))
     with pytest.raises(RuntimeError, match="filler_weights"):  # side beams leave no post top to hang one under
         only_beam_brackets.sample(np.random.default_rng(0))
@@ -161,7 +162,7 @@ def test_bad_arguments():
 def _frames(kind, n, seed, count):
     g = FrameGenerator(min_parts=n, max_parts=n)
     rng = np.random.default_rng(seed)
-    return [g.generate(n, rng, kind=kind)[0] for _ in range(count)]
+    return [g.generate(n, rng, kind=kind) for _ in range(count)]
 
 
 def test_known_answers_of_the_constructions_under_the_stability_rule():
