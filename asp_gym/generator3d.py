@@ -6,15 +6,19 @@ A sample is built in three steps:
    ``kind_weights`` among the kinds that fit that many parts; see :mod:`asp_gym.generator3d_layouts`:
    posts with beams on their tops, beams between post sides on brackets, cantilevers, spans of two
    cantilevers joined at the tips, stacked and crossed profiles);
-2. build the kind's bays in a local frame and fill up to the wanted size with brackets in corners and
-   crossed profiles (a bounded number of tries per part, never whole-assembly rejection loops);
+2. build the kind's bays in a local frame and fill up to the wanted size with crossed profiles and
+   brackets in corners (``filler_weights``; a bounded number of tries per part, and a layout that finds
+   no room is drawn again, at most ``attempts`` times);
 3. turn the layout by a random quarter turn about z and move it in front of the robot (base at the
-   origin), so that every part centre lies ``reach_mm`` from the base in the xy plane, clear of the
-   robot keep-out; then build the :class:`~asp_gym.assembly3d.Assembly3D` (which validates it).
+   origin), so that every part centre lies ``reach_mm`` from the base in the xy plane (a standing post's
+   within ``post_reach_mm``), clear of the robot keep-out; then build the
+   :class:`~asp_gym.assembly3d.Assembly3D` (which validates it).
 
-No robot is in the loop: feasibility is whatever the geometry gives. The kinds differ on purpose: centred
-portals and bracketed side beams stand, offset cantilevers never do, spans need a holder until they are
-joined, and crowded corners box brackets in. Change the mix with ``kind_weights``.
+No robot is in the loop: feasibility is whatever the geometry gives. The kinds differ on purpose: portals
+and bracketed side beams stand, an offset cantilever tips over unless a bracket under it keeps its centre
+of mass over the post, spans need a holder until they are joined (and a profile laid over the joint never
+joins them), and crowded corners box brackets in. Change the mix with ``kind_weights`` and
+``filler_weights``.
 """
 
 from __future__ import annotations
