@@ -44,6 +44,28 @@ def test_thousand_samples_are_valid_frames_of_the_right_sizes(thousand):
     assert types == set(PartType)
 
 
+def test_frames_checked_without_the_constructor(thousand):
+    """No two collision boxes share volume, everything is between the table and 400 mm, and every part is
+    connected to the table through face contacts (checked here, not by Assembly3D)."""
+    for a, _ in thousand[:200]:
+        boxes = [p.collision_boxes_mm for p in a.parts]
+        n = a.num_parts
+        for i in range(n):
+            for j in range(i):
+                for b in boxes[i]:
+                    for c in boxes[j]:
+                        assert min(min(b[2 * k + 1], c[2 * k + 1]) - max(b[2 * k], c[2 * k]) for k in range(3)) <= 1e-6
+        assert all(0.0 <= p.box_mm[4] and p.box_mm[5] <= 400.0 for p in a.parts)
+        reached = {i for i in range(n) if any(b[4] == 0.0 for b in boxes[i])}
+        grow = True
+        while grow:
+            new = {j for j in range(n) for i in reached if j not in reached
+                   and any(_area(b, c) > 0 for b in boxes[i] for c in boxes[j])}
+            reached |= new
+            grow = bool(new)
+        assert reached == set(range(n))
+
+
 def test_every_kind_present_and_summarised(thousand):
     kinds = [k for _, k in thousand]
     assert set(kinds) == set(FRAME_KINDS)
