@@ -6,15 +6,19 @@ A sample is built in three steps:
    ``kind_weights`` among the kinds that fit that many parts; see :mod:`asp_gym.generator3d_layouts`:
    posts with beams on their tops, beams between post sides on brackets, cantilevers, spans of two
    cantilevers joined at the tips, stacked and crossed profiles);
-2. build the kind's bays in a local frame and fill up to the wanted size with brackets in corners and
-   crossed profiles (a bounded number of tries per part, never whole-assembly rejection loops);
+2. build the kind's bays in a local frame and fill up to the wanted size with crossed profiles and
+   brackets in corners (``filler_weights``; a bounded number of tries per part, and a layout that finds
+   no room is drawn again, at most ``attempts`` times);
 3. turn the layout by a random quarter turn about z and move it in front of the robot (base at the
-   origin), so that every part centre lies ``reach_mm`` from the base in the xy plane, clear of the
-   robot keep-out; then build the :class:`~asp_gym.assembly3d.Assembly3D` (which validates it).
+   origin), so that every part centre lies ``reach_mm`` from the base in the xy plane (a standing post's
+   within ``post_reach_mm``), clear of the robot keep-out; then build the
+   :class:`~asp_gym.assembly3d.Assembly3D` (which validates it).
 
-No robot is in the loop: feasibility is whatever the geometry gives. The kinds differ on purpose: centred
-portals and bracketed side beams stand, offset cantilevers never do, spans need a holder until they are
-joined, and crowded corners box brackets in. Change the mix with ``kind_weights``.
+No robot is in the loop: feasibility is whatever the geometry gives. The kinds differ on purpose: portals
+and bracketed side beams stand, an offset cantilever tips over unless a bracket under it keeps its centre
+of mass over the post, spans need a holder until they are joined (and a profile laid over the joint never
+joins them), and crowded corners box brackets in. Change the mix with ``kind_weights`` and
+``filler_weights``.
 """
 
 from __future__ import annotations
@@ -29,7 +33,7 @@ import numpy as np
 
 from asp_gym.assembly import MAX_ASSEMBLY_PARTS, ROBOT_BASES_MM, TABLE_BOUNDS_MM, keepout_violation
 from asp_gym.assembly3d import Assembly3D, Part3D
-from asp_gym.checks import check_int
+from asp_gym.checks import check_float, check_int
 from asp_gym.generator3d_layouts import (
     DEFAULT_FILLER_WEIGHTS,
     FILLER_KINDS,
@@ -58,6 +62,9 @@ class FrameGenerator:
         ``corner_bracket`` with its foot down, ``beam_bracket`` under a beam against a post side) that fills a
         kind's bays up to the drawn size; a filler with no part to lean on in a layout is not drawn there.
     :param reach_mm: (min, max) xy distance of every part centre from the robot base at the origin [mm].
+    :param post_reach_mm: largest xy distance of a standing post's centre from the base [mm] (the gripper
+        takes a post at its top, 100 mm up, which the arm reaches less far: helper 2's MuJoCo checker of
+        session 9 found 13 of 33 posts between 750 and 800 mm unreachable and none of 356 closer ones).
     :param bearing_deg: (min, max) bearing of the frame centre, 0 = world +x [deg].
     :param attempts: layouts tried per sample before giving up (a RuntimeError names the fields to widen).
     :raises ValueError: for a field out of range (the message names it).
@@ -68,6 +75,7 @@ class FrameGenerator:
     kind_weights: tuple[float, ...] = (0.2, 0.2, 0.2, 0.2, 0.2)
     filler_weights: tuple[float, ...] = DEFAULT_FILLER_WEIGHTS
     reach_mm: tuple[float, float] = (400.0, 800.0)
+    post_reach_mm: float = 750.0
     bearing_deg: tuple[float, float] = (-60.0, 60.0)
     attempts: int = 50
 
@@ -92,6 +100,8 @@ class FrameGenerator:
         r = _floats(self.reach_mm, 2)
         if r is None or not 0.0 <= r[0] < r[1]:
             raise ValueError(f"FrameGenerator.reach_mm={self.reach_mm!r}: must be (min, max) [mm] with 0 <= min < max")
+        check_float("FrameGenerator.post_reach_mm", self.post_reach_mm, lo=float(r[0]),
+                    hint="a post's centre must fit in reach_mm too")
         t = _floats(self.bearing_deg, 2)
         if t is None or not t[0] <= t[1]:
             raise ValueError(f"FrameGenerator.bearing_deg={self.bearing_deg!r}: must be (min, max) [deg], min <= max")
@@ -105,10 +115,16 @@ class FrameGenerator:
         """One frame with a uniformly drawn number of parts (among the sizes some weighted kind fits), and the
         name of its construction kind."""
         sizes = [n for n in range(self.min_parts, self.max_parts + 1) if self._kind_weights(n).any()]
-        return self.generate(sizes[int(rng.integers(len(sizes)))], rng)
+        return self.generate_with_kind(sizes[int(rng.integers(len(sizes)))], rng)
 
-    def generate(self, num_parts: int, rng: np.random.Generator, kind: str | None = None) -> tuple[Assembly3D, str]:
-        """One frame of exactly ``num_parts`` parts and its kind (drawn by ``kind_weights`` when None)."""
+    def generate(self, num_parts: int, rng: np.random.Generator, kind: str | None = None) -> Assembly3D:
+        """One frame of exactly ``num_parts`` parts (2 .. ``MAX_ASSEMBLY_PARTS``), of ``kind`` (one of
+        :data:`FRAME_KINDS`, drawn by ``kind_weights`` among those that fit when None)."""
+        return self.generate_with_kind(num_parts, rng, kind)[0]
+
+    def generate_with_kind(self, num_parts: int, rng: np.random.Generator,
+                           kind: str | None = None) -> tuple[Assembly3D, str]:
+        """As :meth:`generate`, with the name of the frame's construction kind."""
         check_int("num_parts", num_parts, lo=2, hi=MAX_ASSEMBLY_PARTS)
         if kind is None:
             p = self._kind_weights(num_parts)
@@ -143,7 +159,7 @@ class FrameGenerator:
             tx = _snap(r * math.cos(th) - cx)
             ty = _snap(r * math.sin(th) - cy)
             moved = [b._replace(x=b.x + tx, y=b.y + ty) for b in boxes]
-            if all(_in_reach(b, lo, hi) for b in moved):
+            if all(_in_reach(b, lo, min(hi, self.post_reach_mm) if b.type == PartType.POST else hi) for b in moved):
                 return tuple(Part3D(b.type, b.x, b.y, b.z, b.rot) for b in moved)
         return None
 
