@@ -60,7 +60,7 @@ def new_generator(level: str, params: dict[str, Any], robot: Any) -> Any:
 def draw(generator: Any, level: str, num_parts: int, rng: np.random.Generator) -> tuple[Any, str | None]:
     """One assembly of ``num_parts`` parts and its construction kind (None on the flat level)."""
     if level == "frames3d":
-        return generator.generate(num_parts, rng)
+        return generator.generate_with_kind(num_parts, rng)
     return generator.generate(num_parts, rng), None
 
 

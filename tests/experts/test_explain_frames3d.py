@@ -21,7 +21,7 @@ def assemblies():
     gen, rng = FrameGenerator(min_parts=2, max_parts=12), np.random.default_rng(0)
     out = {}
     for n in range(2, 13):
-        out[n] = gen.generate(n, rng)[0]
+        out[n] = gen.generate(n, rng)
     return out
 
 
@@ -137,7 +137,7 @@ def test_relaxations_are_consistent_on_random_tables():
 
 def test_generated_assembly_explained_from_mujoco():
     gen, rng = FrameGenerator(min_parts=3, max_parts=5, kind_weights=(0, 0, 1, 0, 0)), np.random.default_rng(2)
-    a = gen.generate(4, rng)[0]  # an offset cantilever never stands by itself
+    a = gen.generate(4, rng)  # an offset cantilever never stands by itself
     why = experts.explain_infeasible(a)
     assert not why.feasible and why.level == "frames3d" and why.hold_budget == 1
     assert why.to_dict()["assembly"]["level"] == "frames3d"

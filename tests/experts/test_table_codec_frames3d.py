@@ -71,7 +71,7 @@ def test_malformed_frames_table_names_the_field(path, value, field):
 
 @pytest.fixture(scope="module")
 def labelled():
-    a, kind = FrameGenerator(min_parts=3, max_parts=4).generate(4, np.random.default_rng(1))
+    a, kind = FrameGenerator(min_parts=3, max_parts=4).generate_with_kind(4, np.random.default_rng(1))
     sol = experts.solve(a)
     return a, kind, sol
 
