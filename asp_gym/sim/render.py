@@ -1,5 +1,7 @@
 """Offscreen rendering of an assembly scene (``MUJOCO_GL=egl``): placed parts solid, pending parts as
-ghosts, the arm at a given configuration, optionally one part carried by the gripper.
+ghosts, the arm at a given configuration, optionally one part carried by the gripper. A 3D assembly
+(``assembly.level == "frames3d"``) is drawn by :mod:`asp_gym.sim.render3d`: its parts at their world boxes,
+held parts and their holders marked, an oblique default camera; the flat level's frames are unchanged.
 
 Two hazards are handled here rather than left to hang or crash:
 
@@ -20,6 +22,7 @@ import math
 import os
 import sys
 import warnings
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -122,21 +125,30 @@ class SceneRenderer:
         self._renderer: mujoco.Renderer | None = None
         self._solid: dict[int, list[int]] = {}
         self._ghost: dict[int, list[int]] = {}
+        self._frame = None  # a 3D assembly's render3d.FrameView (None: a flat assembly)
 
     def _load(self, assembly: Assembly) -> None:
         if self._renderer is not None:
             self._renderer.close()
         if self._template is None:
             self._template = scene_template(self.robot, held=[], visual=True)
-        self._scene = build_scene(self._template, assembly, ghosts=True)
+        self._frame = None
+        if getattr(assembly, "level", "flat") == "frames3d":
+            from asp_gym.sim.render3d import FrameView
+
+            self._frame = FrameView(self._template, assembly)
+            self._scene, self._solid, self._ghost = self._frame.scene, self._frame.geoms.solid, self._frame.geoms.ghost
+        else:
+            self._scene = build_scene(self._template, assembly, ghosts=True)
+            m = self._scene.model
+            self._solid = {i: [] for i in range(assembly.num_parts)}
+            self._ghost = {i: [] for i in range(assembly.num_parts)}
+            for g in range(m.ngeom):
+                name = m.geom(g).name
+                if name.startswith("part") and ("_vis" in name or "_ghost" in name):
+                    i = int(name[4:].split("_")[0])
+                    (self._ghost if "_ghost" in name else self._solid)[i].append(g)
         m = self._scene.model
-        self._solid = {i: [] for i in range(assembly.num_parts)}
-        self._ghost = {i: [] for i in range(assembly.num_parts)}
-        for g in range(m.ngeom):
-            name = m.geom(g).name
-            if name.startswith("part") and ("_vis" in name or "_ghost" in name):
-                i = int(name[4:].split("_")[0])
-                (self._ghost if "_ghost" in name else self._solid)[i].append(g)
         self._alpha = m.geom_rgba[:, 3].copy()
         if not self.antialias:
             m.vis.quality.offsamples = 0
@@ -152,19 +164,26 @@ class SceneRenderer:
         *,
         held: tuple[int, np.ndarray] | None = None,
         camera: mujoco.MjvCamera | None = None,
+        stability: Any = None,
+        colors: Mapping[int, tuple[float, float, float, float]] | None = None,
     ) -> np.ndarray:
         """An RGB frame (H, W, 3) uint8 of ``assembly`` in ``state`` with the arm at ``arm_q``.
 
-        :param assembly: the assembly (its scene model is compiled on first use and kept).
+        :param assembly: the assembly (its scene model is compiled on first use and kept), flat or 3D.
         :param state: bitmask of placed parts (drawn solid; the others are drawn as ghosts).
-        :param arm_q: 7 arm joints [rad], optionally + 2 finger joints [m]; default the ``home`` pose.
+        :param arm_q: 7 arm joints [rad], optionally + 2 finger joints [m]; default the ``home`` pose (3D:
+            :func:`asp_gym.sim.highlight.parked_arm`).
         :param held: ``(part, transform)``: also draw unplaced part ``part`` solid, moved rigidly by the
             4x4 world transform ``transform`` from its target pose (identity: at its target; a gripper
             carrying it: the tcp's motion since the grasp pose). Its ghost stays at the target.
         :param camera: a free camera (e.g. from :func:`framing_camera`); default: a view from beyond the
-            assembly towards the robot base.
+            assembly towards the robot base (3D: :func:`asp_gym.sim.render3d.frames_camera`).
+        :param stability, colors: 3D only, see :meth:`asp_gym.sim.render3d.FrameView.paint`.
         :raises RenderingUnavailableError: when no offscreen OpenGL context can be created.
         """
+        if (stability is not None or colors) and getattr(assembly, "level", "flat") != "frames3d":
+            raise ValueError("stability= and colors= are for 3D assemblies (level 'frames3d'); recolour a flat "
+                             "assembly's parts with asp_gym.sim.highlight.render_highlight")
         if self._renderer is not None and self._pid != os.getpid():  # this object was forked with its context
             self._renderer, self._assembly = None, None  # the parent's: never touch it here (not even close)
         if self._remote is not None and self._remote.owner != os.getpid():  # the parent's helper, likewise
@@ -172,7 +191,8 @@ class SceneRenderer:
         if self._remote is not None or (_FORKED_AFTER_GL and self._renderer is None):
             if self._remote is None:
                 self._remote = _RenderProcess(self.robot, self.height, self.width, self.antialias, self._sites)
-            return self._remote.render(assembly, state, arm_q, held=held, camera=camera)
+            return self._remote.render(assembly, state, arm_q, held=held, camera=camera, stability=stability,
+                                       colors=colors)
         if self._assembly != assembly:
             self._load(assembly)
         sc = self._scene
@@ -184,10 +204,13 @@ class SceneRenderer:
                 raise ValueError(f"held part {hidx} must be an unplaced part of the assembly")
             if transform.shape != (4, 4):
                 raise ValueError(f"held transform must be a 4x4 matrix, got shape {transform.shape}")
-        for i in range(assembly.num_parts):
-            placed = bool((state >> i) & 1)
-            m.geom_rgba[self._solid[i], 3] = self._alpha[self._solid[i]] if placed or i == hidx else 0.0
-            m.geom_rgba[self._ghost[i], 3] = 0.0 if placed else self._alpha[self._ghost[i]]
+        if self._frame is not None:
+            arm_q = self._frame.paint(state, stability, carried=hidx, colors=colors, arm_q=arm_q)
+        else:
+            for i in range(assembly.num_parts):
+                placed = bool((state >> i) & 1)
+                m.geom_rgba[self._solid[i], 3] = self._alpha[self._solid[i]] if placed or i == hidx else 0.0
+                m.geom_rgba[self._ghost[i], 3] = 0.0 if placed else self._alpha[self._ghost[i]]
         if m.nkey:
             d.qpos[:] = m.key_qpos[0]
         if arm_q is not None:
@@ -197,7 +220,7 @@ class SceneRenderer:
                 d.qpos[sc.finger_qpos] = arm_q[7:9]
         mujoco.mj_forward(m, d)
         if camera is None:
-            camera = self._default_camera(assembly)
+            camera = self._default_camera(assembly) if self._frame is None else self._frame.camera(self.width / self.height)
         self._renderer.update_scene(d, camera=camera, scene_option=self._option)
         if hidx is not None:
             self._move_geoms(set(self._solid[hidx]), transform)
@@ -317,9 +340,10 @@ class _RenderProcess:
         return value
 
     def render(self, assembly: Assembly, state: int, arm_q: np.ndarray | None, *,
-               held: tuple[int, np.ndarray] | None, camera: mujoco.MjvCamera | None) -> np.ndarray:
+               held: tuple[int, np.ndarray] | None, camera: mujoco.MjvCamera | None, stability: Any = None,
+               colors: Mapping[int, tuple[float, float, float, float]] | None = None) -> np.ndarray:
         return self._call("render", assembly, int(state), None if arm_q is None else np.asarray(arm_q, float),
-                          held, _camera_to_plain(camera))
+                          held, _camera_to_plain(camera), stability, None if colors is None else dict(colors))
 
     def close(self) -> None:
         if self.owner != os.getpid():  # inherited by fork: the helper belongs to the parent
@@ -353,8 +377,9 @@ def _serve(fd: int) -> None:
                 renderer = SceneRenderer(robot, height, width, antialias=antialias, sites=sites)
                 reply: tuple[str, Any] = ("ok", None)
             else:
-                assembly, state, arm_q, held, cam = args
-                reply = ("ok", renderer.render(assembly, state, arm_q, held=held, camera=_camera_from_plain(cam)))
+                assembly, state, arm_q, held, cam, stability, colors = args
+                reply = ("ok", renderer.render(assembly, state, arm_q, held=held, camera=_camera_from_plain(cam),
+                                               stability=stability, colors=colors))
         except Exception as exc:
             try:
                 pickle.dumps(exc)
