@@ -34,7 +34,7 @@ from asp_gym.sim.grasps import descent_targets, finger_opening_m
 from asp_gym.sim.render import MAX_FRAME_PX, SceneRenderer, framing_camera
 from asp_gym.sim.robot import RobotSpec
 
-__all__ = ["check_gif_path", "render_sequence_frames", "render_sequence_gif"]
+__all__ = ["check_gif_path", "render_sequence_frames", "render_sequence_gif", "gif_images", "write_gif"]
 
 RETRACT_FRAMES = 2
 """Frames per part after the release: the open gripper rises back along the descent (half-way, top)."""
@@ -214,6 +214,11 @@ def render_sequence_frames(
 ) -> list[np.ndarray]:
     """The frames of :func:`render_sequence_gif` as RGB arrays (H, W, 3) uint8, ``frames_per_part`` per
     part of ``sequence`` (same arguments and errors; nothing is written)."""
+    if getattr(assembly, "level", "flat") == "frames3d":
+        from asp_gym.sim.animation3d import render_frames_sequence
+
+        return render_frames_sequence(assembly, sequence, robot=robot, width=width, height=height,
+                                      frames_per_part=frames_per_part, table=table)
     seq = _parse_sequence(sequence)
     _check_size(width, height, frames_per_part)
     checker = PlacementChecker(robot)
@@ -265,7 +270,16 @@ def render_sequence_gif(
     :raises ValueError: for a bad output path, size or frame count (before any work), or a step of
         ``sequence`` that is not valid in its state (naming the step, the part and why: unreachable,
         blocked by which placed parts, unsupported), before anything is rendered or written.
+
+    A 3D assembly (``assembly.level == "frames3d"``) is animated by
+    :func:`asp_gym.sim.animation3d.render_frames_gif` with the same arguments (``table`` a
+    :class:`~asp_gym.core3d.FramesValidityTable`; no checker: the arm parked, each part coming down into place).
     """
+    if getattr(assembly, "level", "flat") == "frames3d":
+        from asp_gym.sim.animation3d import render_frames_gif
+
+        return render_frames_gif(assembly, sequence, path, robot=robot, width=width, height=height,
+                                 frames_per_part=frames_per_part, fps=fps, table=table, progress=progress)
     out = check_gif_path(path)
     seq = _parse_sequence(sequence)
     _check_size(width, height, frames_per_part)
@@ -273,31 +287,37 @@ def render_sequence_gif(
         raise ValueError(f"fps must be in (0, 50], got {fps}")
     checker = PlacementChecker(robot)
     steps = _plan_steps(assembly, seq, checker, table if table is not None else checker.table(assembly))
-
-    from PIL import Image
-
     r = _renderer(checker, width, height)
     try:
         cam = _camera(assembly, checker, steps, width / height)
         frames = _frames(r, assembly, steps, checker, cam, int(frames_per_part))
         first = next(frames)
-        # One palette for every frame (no colour flicker, small delta frames), from the first frame and
-        # the finished state, which between them show every colour of the animation.
         ref = r.render(assembly, sum(1 << st.part for st in steps), None, camera=cam)
-        palette = Image.fromarray(np.concatenate([first, ref], axis=0)).quantize(
-            colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
-        from tqdm.auto import tqdm
-
-        frames = tqdm(frames, desc="render gif", unit="frame", total=len(steps) * int(frames_per_part) - 1,
-                      leave=False, disable=not progress)
-        images = [Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE)
-                  for f in (first, *frames)]
+        images = gif_images(first, ref, frames, len(steps) * int(frames_per_part), progress)
     finally:
         r.close()
+    return write_gif(out, images, fps)
+
+
+def gif_images(first: np.ndarray, ref: np.ndarray, rest: Iterable[np.ndarray], total: int, progress: bool) -> list:
+    """Palette images of the frames ``first, *rest`` (``total`` in all): one palette for every frame (no colour
+    flicker, small delta frames), from the first frame and ``ref`` (the finished state), which between them
+    show every colour of the animation. ``progress``: a tqdm bar of the frames (on stderr)."""
+    from PIL import Image
+    from tqdm.auto import tqdm
+
+    palette = Image.fromarray(np.concatenate([first, ref], axis=0)).quantize(
+        colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    rest = tqdm(rest, desc="render gif", unit="frame", total=total - 1, leave=False, disable=not progress)
+    return [Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE) for f in (first, *rest)]
+
+
+def write_gif(out: Path, images: list, fps: float) -> Path:
+    """Write palette ``images`` to the GIF ``out`` atomically, ``fps`` frames per second, the last frame held
+    :data:`LAST_FRAME_HOLD_MS`; returns ``out``."""
     step_ms = max(20, round(1000.0 / float(fps)))
     durations = [step_ms] * len(images)
     durations[-1] = max(step_ms, LAST_FRAME_HOLD_MS)
-
     with atomic_path(out) as tmp:
         images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=durations, loop=0)
     return out

@@ -130,12 +130,25 @@ class FrameGeoms:
     shade: np.ndarray
 
 
+def _front_light_dir(assembly: Assembly3D, robot: RobotSpec) -> list[float]:
+    """A light along the default camera's view (:data:`CAMERA_AZIMUTH_OFFSET_DEG`), 30 degrees down, so that the
+    side faces of posts read (the template's two lights shine from above)."""
+    cx = float(np.mean([p.x_mm for p in assembly.parts])) / 1000.0 - float(robot.base_pos_m[0])
+    cy = float(np.mean([p.y_mm for p in assembly.parts])) / 1000.0 - float(robot.base_pos_m[1])
+    az = math.atan2(cy, cx) + math.radians(CAMERA_AZIMUTH_OFFSET_DEG)
+    el = math.radians(-30.0)
+    return [math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)]
+
+
 def build_frame_scene(template: SceneTemplate, assembly: Assembly3D) -> tuple[SceneModel, FrameGeoms]:
     """Compile the visual scene of ``assembly`` on a copy of a visual ``template``
     (:func:`asp_gym.sim.scene.scene_template` with ``visual=True``): every part solid (``part{i}_vis*``) and as
-    a ghost (``part{i}_ghost*``), a holder box per part (``holder{i}``); nothing collides (pictures only)."""
+    a ghost (``part{i}_ghost*``), a holder box per part (``holder{i}``), a light from the front; nothing
+    collides (pictures only)."""
     spec = template.spec.copy()
     wb = spec.worldbody
+    wb.add_light(name="front", type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, dir=_front_light_dir(assembly, template.robot),
+                 diffuse=[0.3, 0.3, 0.3], castshadow=False)
     for i, p in enumerate(assembly.parts):
         _add_visual(wb, f"part{i}_vis", p, FRAME_PART_RGBA[p.type])
         _add_visual(wb, f"part{i}_ghost", p, GHOST_RGBA)
