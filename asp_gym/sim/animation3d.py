@@ -212,8 +212,12 @@ def render_frames_gif(
     r, frames, finished, total = _prepare(assembly, sequence, robot, width, height, frames_per_part, table, checker,
                                           arm_q)
     try:
-        first = next(frames)
-        images = gif_images(first, finished(), frames, total, progress)
+        from tqdm.auto import tqdm
+
+        shown = list(tqdm(frames, desc="render gif", unit="frame", total=total, leave=False, disable=not progress))
+        # The palette also sees each step's last frame: where held parts turn green and holders appear.
+        ref = np.concatenate([*shown[int(frames_per_part) - 1::int(frames_per_part)], finished()], axis=0)
+        images = gif_images(shown[0], ref, shown[1:], total, False)
     finally:
         r.close()
     return write_gif(out, images, fps)

@@ -8,6 +8,9 @@ on top, a title and a legend (the picture of :meth:`experts.InfeasibilityExplana
 * :func:`project_points` -> pixel positions of world points in a frame rendered with a free camera;
 * :func:`save_highlight_png` -> the frame with part numbers, title and legend, written atomically.
 
+A 3D assembly (``assembly.level == "frames3d"``) is drawn by :mod:`asp_gym.sim.render3d` (its held parts green,
+their holders translucent, under the colours given) and framed by :func:`picture_camera`.
+
 Needs an offscreen GL backend (``MUJOCO_GL=egl``).
 """
 
@@ -29,7 +32,7 @@ from asp_gym.sim.robot import RobotSpec, get_robot
 from asp_gym.sim.scene import build_scene, scene_template
 
 __all__ = ["HIGHLIGHT_RGBA", "highlight_camera", "parked_arm", "project_points", "render_highlight",
-           "save_highlight_png", "check_png_path", "check_frame_size"]
+           "save_highlight_png", "check_png_path", "check_frame_size", "picture_camera", "label_points_m"]
 
 Color = tuple[float, float, float, float]
 
@@ -104,6 +107,26 @@ def highlight_camera(assembly: Assembly, robot: RobotSpec | str | None = None, *
                           aspect=aspect, margin=margin)
 
 
+def picture_camera(assembly, robot: RobotSpec | str | None = None, *, aspect: float = 4 / 3) -> mujoco.MjvCamera:
+    """The camera of a picture of ``assembly``: :func:`highlight_camera` (flat) or
+    :func:`asp_gym.sim.render3d.frames_camera` (3D: oblique, from the front side)."""
+    if getattr(assembly, "level", "flat") == "frames3d":
+        from asp_gym.sim.render3d import frames_camera
+
+        return frames_camera(assembly, robot, aspect=aspect)
+    return highlight_camera(assembly, robot, aspect=aspect)
+
+
+def label_points_m(assembly) -> np.ndarray:
+    """Where part numbers are written (N, 3) [m]: the centre of each part's top (3D: of its bounding box)."""
+    if getattr(assembly, "level", "flat") == "frames3d":
+        from asp_gym.sim.render3d import part_top_centres_m
+
+        return part_top_centres_m(assembly)
+    return np.array([(p.x_mm / 1000.0, p.y_mm / 1000.0, PART_DIMS[p.type].height_mm / 1000.0)
+                     for p in assembly.parts])
+
+
 def parked_arm(assembly: Assembly, robot: RobotSpec | str | None = None) -> np.ndarray:
     """Arm joints (7,) [rad] of the ``home`` pose turned about joint 1 to point away from the assembly,
     so that the arm does not hide the parts (joint 1 kept within +-165 deg)."""
@@ -171,6 +194,8 @@ def render_highlight(
         if not 0 <= int(i) < n:
             raise ValueError(f"colors: part {i} is not a part of the {n}-part assembly")
     spec = get_robot(robot)
+    if getattr(assembly, "level", "flat") == "frames3d":
+        return _render_frame_highlight(assembly, state, colors, spec, arm_q, height, width, camera)
     scene = build_scene(scene_template(spec, held=[], visual=True), assembly, ghosts=True)
     m, d = scene.model, scene.data
     for g in range(m.ngeom):
@@ -201,6 +226,20 @@ def render_highlight(
         renderer.close()
 
 
+def _render_frame_highlight(assembly, state: int, colors: Mapping[int, Color], spec: RobotSpec,
+                            arm_q: np.ndarray | None, height: int, width: int,
+                            camera: mujoco.MjvCamera | None) -> np.ndarray:
+    """:func:`render_highlight` of a 3D assembly (through :class:`asp_gym.sim.render.SceneRenderer`)."""
+    from asp_gym.sim.render import SceneRenderer
+
+    r = SceneRenderer(spec, height=int(height), width=int(width))
+    try:
+        cam = camera if camera is not None else picture_camera(assembly, spec, aspect=width / height)
+        return r.render(assembly, state, arm_q, camera=cam, colors=colors)
+    finally:
+        r.close()
+
+
 def save_highlight_png(
     path: str | os.PathLike,
     assembly: Assembly,
@@ -228,7 +267,7 @@ def save_highlight_png(
     """
     out = check_png_path(path)
     spec = get_robot(robot)
-    cam = highlight_camera(assembly, spec, aspect=width / height)
+    cam = picture_camera(assembly, spec, aspect=width / height)
     frame = render_highlight(assembly, state, colors, robot=spec, arm_q=arm_q, height=height, width=width,
                              camera=cam)
     import matplotlib
@@ -245,9 +284,7 @@ def save_highlight_png(
     ax.imshow(frame)
     ax.set_axis_off()
     if labels:
-        centres = np.array([(p.x_mm / 1000.0, p.y_mm / 1000.0, PART_DIMS[p.type].height_mm / 1000.0)
-                            for p in assembly.parts])
-        for i, (c, r) in enumerate(project_points(cam, centres, height, width)):
+        for i, (c, r) in enumerate(project_points(cam, label_points_m(assembly), height, width)):
             if np.isfinite(c) and 0 <= c < width and 0 <= r < height:
                 ax.text(c, r, str(i), ha="center", va="center", fontsize=9, fontweight="bold",
                         bbox={"boxstyle": "round,pad=0.15", "facecolor": "white", "alpha": 0.8, "linewidth": 0})

@@ -22,25 +22,21 @@ import numpy as np
 
 from asp_gym.sim.animation import _parse_sequence
 from asp_gym.sim.animation3d import check_sequence
-from asp_gym.sim.highlight import check_frame_size, check_png_path, highlight_camera, project_points
+from asp_gym.sim.highlight import (
+    check_frame_size,
+    check_png_path,
+    label_points_m,
+    picture_camera,
+    project_points,
+)
 from asp_gym.sim.render import SceneRenderer
 from asp_gym.sim.robot import RobotSpec, get_robot
 
-__all__ = ["render_plan_strip", "save_plan_strip_png", "strip_camera", "step_titles"]
+__all__ = ["render_plan_strip", "save_plan_strip_png", "step_titles"]
 
 
 def _is_3d(assembly: Any) -> bool:
     return getattr(assembly, "level", "flat") == "frames3d"
-
-
-def strip_camera(assembly: Any, robot: RobotSpec | str | None = None, *, aspect: float = 4 / 3) -> mujoco.MjvCamera:
-    """The camera of every panel: :func:`asp_gym.sim.render3d.frames_camera` for a 3D assembly (oblique, from
-    the front side), :func:`asp_gym.sim.highlight.highlight_camera` for a flat one."""
-    if _is_3d(assembly):
-        from asp_gym.sim.render3d import frames_camera
-
-        return frames_camera(assembly, robot, aspect=aspect)
-    return highlight_camera(assembly, robot, aspect=aspect)
 
 
 def _stability(assembly: Any, table: Any) -> Any:
@@ -88,7 +84,7 @@ def render_plan_strip(
         table's ``stability`` facts colour the held parts (default: the assembly's own facts; nothing checked).
     :param arm_q: the arm pose in every panel (7 or 9 joints); default :func:`asp_gym.sim.highlight.parked_arm`.
     :param height, width: panel size [px] (at most 960 x 1280).
-    :param camera: the panels' camera; default :func:`strip_camera`.
+    :param camera: the panels' camera; default :func:`asp_gym.sim.highlight.picture_camera`.
     :raises ValueError: for a step that is not an unplaced part (or, with a table, not valid in its state), a
         table of another size, or a panel size out of range, before anything is rendered.
     """
@@ -99,7 +95,7 @@ def render_plan_strip(
     check_sequence(assembly, seq, table)
     spec = get_robot(robot)
     q = parked_arm(assembly, spec) if arm_q is None else np.asarray(arm_q, dtype=float)
-    cam = camera if camera is not None else strip_camera(assembly, spec, aspect=width / height)
+    cam = camera if camera is not None else picture_camera(assembly, spec, aspect=width / height)
     stability = _stability(assembly, table)
     r = SceneRenderer(spec, height=int(height), width=int(width))
     try:
@@ -110,17 +106,6 @@ def render_plan_strip(
         return frames
     finally:
         r.close()
-
-
-def _label_points_m(assembly: Any) -> np.ndarray:
-    if _is_3d(assembly):
-        from asp_gym.sim.render3d import part_top_centres_m
-
-        return part_top_centres_m(assembly)
-    from asp_gym.parts import PART_DIMS
-
-    return np.array([(p.x_mm / 1000.0, p.y_mm / 1000.0, PART_DIMS[p.type].height_mm / 1000.0)
-                     for p in assembly.parts])
 
 
 def save_plan_strip_png(
@@ -149,7 +134,7 @@ def save_plan_strip_png(
     if isinstance(columns, bool) or not isinstance(columns, int) or columns < 1:
         raise ValueError(f"columns must be a positive integer, got {columns!r}")
     spec = get_robot(robot)
-    cam = strip_camera(assembly, spec, aspect=width / height)
+    cam = picture_camera(assembly, spec, aspect=width / height)
     frames = render_plan_strip(assembly, sequence, robot=spec, table=table, arm_q=arm_q, height=height,
                                width=width, camera=cam)
     titles = step_titles(assembly, sequence, table)
@@ -163,7 +148,7 @@ def save_plan_strip_png(
     rows = math.ceil(len(frames) / cols)
     fw, fh = cols * width, rows * (height + head)
     fig = Figure(figsize=(fw / dpi, fh / dpi), dpi=dpi)
-    px = project_points(cam, _label_points_m(assembly), height, width) if labels else None
+    px = project_points(cam, label_points_m(assembly), height, width) if labels else None
     for k, (frame, title) in enumerate(zip(frames, titles, strict=True)):
         r, c = divmod(k, cols)
         ax = fig.add_axes((c * width / fw, 1 - ((r + 1) * (height + head) - 0) / fh, width / fw, height / fh))

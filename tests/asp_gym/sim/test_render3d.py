@@ -1,0 +1,264 @@
+"""Pictures of the 3D level: parts where their boxes are, the held colour only when something is held, holders
+drawn, plan strips and GIFs of the right size; the flat level's renderer refuses the 3D-only arguments."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from asp_gym.assembly3d import Assembly3D, Part3D
+from asp_gym.core3d import FramesValidityTable
+from asp_gym.orientation import ORIENTATIONS
+from asp_gym.parts import PartType
+from asp_gym.sim.highlight import parked_arm, project_points, render_highlight
+from asp_gym.sim.plan_strip import save_plan_strip_png, step_titles
+from asp_gym.sim.render import SceneRenderer, save_png
+from asp_gym.sim.render3d import (
+    HELD_RGBA,
+    HOLDER_RGBA,
+    build_frame_scene,
+    frames_camera,
+    holder_box_mm,
+    paint_frame_state,
+)
+from asp_gym.sim.robot import get_robot
+from asp_gym.sim.scene import scene_template
+from asp_gym.stability import stability_facts
+
+H, W = 240, 320
+POST, BEAM, BRACKET = PartType.POST, PartType.LONG_PROFILE, PartType.ANGLE_BRACKET
+
+
+def bridge() -> Assembly3D:
+    """Part 0: a 180 mm beam along y on top of posts 1 (y = -60) and 2 (y = +60), each 100 mm tall. The beam on
+    one post is held (its centre of mass is 60 mm beyond the post); on both it stands."""
+    a = Assembly3D([Part3D(POST, 500, -60, 50, (0, 1, 0)), Part3D(POST, 500, 60, 50, (0, 1, 0)),
+                    Part3D(BEAM, 500, 0, 110, (0, 0, 1))])
+    assert a.parts[0].type == BEAM and a.parts[1].y_mm == -60 and a.parts[2].y_mm == 60
+    return a
+
+
+def geometry_table(a: Assembly3D, hold_budget: int = 1) -> FramesValidityTable:
+    """A table with every part reachable and unblocked: validity from support and stability alone."""
+    n = a.num_parts
+    touching = a.touching
+    neighbours = np.array([sum(1 << j for j in range(n) if touching[i, j]) for i in range(n)], dtype=np.int64)
+    grounded = np.array([bool(a.on_table[i]) and p.type != BRACKET for i, p in enumerate(a.parts)])
+    return FramesValidityTable(np.ones((n, 1), dtype=bool), np.zeros((n, 1), dtype=np.int64),
+                               np.zeros((n, 1), dtype=np.int64), neighbours, grounded, stability_facts(a),
+                               hold_budget)
+
+
+def held_pixels(frame: np.ndarray) -> int:
+    """Pixels in the held parts' green (the table, the profiles, the ghosts and the robot are not green)."""
+    f = frame.astype(float)
+    r, g, b = f[..., 0], f[..., 1], f[..., 2]
+    return int(((g > 1.6 * r) & (g > 1.4 * b) & (g > 60)).sum())
+
+
+def rgb_at(frame: np.ndarray, px) -> np.ndarray:
+    c, r = np.round(px).astype(int)
+    return frame[r - 1:r + 2, c - 1:c + 2].reshape(-1, 3).mean(axis=0)
+
+
+def test_parts_appear_at_their_projected_boxes(tmp_path):
+    a = bridge()
+    cam = frames_camera(a, aspect=W / H)
+    r = SceneRenderer(height=H, width=W)
+    try:
+        full = r.render(a, 0b111, camera=cam)
+        red = r.render(a, 0b111, camera=cam, colors={0: (1.0, 0.0, 0.0, 1.0)})
+        posts_only = r.render(a, 0b110, camera=cam)
+    finally:
+        r.close()
+    save_png(tmp_path / "frame.png", full)
+    with Image.open(tmp_path / "frame.png") as im:
+        assert im.size == (W, H) and np.array_equal(np.asarray(im), full)
+    # the beam's top face, 6 mm off its slot line; a post's top end
+    beam_top = np.array([(0.506, 0.03, 0.12)])
+    post_top = np.array([(0.5, -0.06, 0.1)])
+    pb, pp = project_points(cam, beam_top, H, W)[0], project_points(cam, post_top, H, W)[0]
+    assert 0 <= pb[0] < W and 0 <= pb[1] < H and 0 <= pp[0] < W and 0 <= pp[1] < H
+    beam = rgb_at(full, pb)
+    assert beam[2] > beam[0] + 10  # the profile's blue-grey, not the beige table
+    assert rgb_at(red, pb)[0] > 2.5 * rgb_at(red, pb)[1]  # recoloured red in place
+    assert np.abs(rgb_at(posts_only, pb) - beam).sum() > 30  # unplaced: a ghost, not the solid profile
+    assert rgb_at(full, pp)[2] > rgb_at(full, pp)[0]  # the post stands where its box is
+    assert np.allclose(project_points(cam, np.array([cam.lookat]), H, W)[0], (W / 2, H / 2))
+
+
+def test_held_colour_and_holder_appear_only_when_a_part_is_held():
+    a = bridge()
+    facts = stability_facts(a)
+    assert facts.held_parts(0b011) == 0b001 and facts.holder_parts(0b011) == 0b001
+    assert facts.held_parts(0b111) == 0 and facts.held_parts(0b010) == 0
+    cam = frames_camera(a, aspect=W / H)
+    r = SceneRenderer(height=H, width=W)
+    try:
+        frames = {s: r.render(a, s, camera=cam) for s in (0b010, 0b011, 0b111)}
+    finally:
+        r.close()
+    assert held_pixels(frames[0b011]) > 200
+    assert held_pixels(frames[0b010]) == 0 and held_pixels(frames[0b111]) == 0
+    # the holder: the column above the beam is tinted green while it is held
+    above = project_points(cam, np.array([(0.5, 0.0, 0.16)]), H, W)[0]  # 40 mm above the beam
+    assert 0 <= above[0] < W and 0 <= above[1] < H
+    tinted, clear = rgb_at(frames[0b011], above), rgb_at(frames[0b111], above)
+    assert (tinted[1] - tinted[0]) > (clear[1] - clear[0]) + 10
+
+
+def test_paint_frame_state_sets_held_colour_ghosts_and_holders():
+    a = bridge()
+    scene, geoms = build_frame_scene(scene_template(get_robot(None), held=[], visual=True), a)
+    m = scene.model
+    paint_frame_state(m, geoms, 0b011, stability_facts(a))
+    assert np.allclose(m.geom_rgba[geoms.solid[0][0]], HELD_RGBA)
+    assert m.geom_rgba[geoms.solid[1][0], 3] == 1.0 and not np.allclose(m.geom_rgba[geoms.solid[1][0]], HELD_RGBA)
+    assert (m.geom_rgba[geoms.solid[2], 3] == 0).all() and (m.geom_rgba[geoms.ghost[2], 3] > 0).all()
+    assert (m.geom_rgba[geoms.ghost[0], 3] == 0).all()
+    assert m.geom_rgba[geoms.holder[0], 3] == pytest.approx(HOLDER_RGBA[3])
+    assert m.geom_rgba[geoms.holder[1], 3] == 0 and m.geom_rgba[geoms.holder[2], 3] == 0
+    # the holder box: the beam's top face + 10 mm each side, 250 mm tall
+    assert holder_box_mm(a.parts[0]) == (480.0, 520.0, -100.0, 100.0, 120.0, 370.0)
+    g = geoms.holder[0]
+    assert np.allclose(m.geom_pos[g], (0.5, 0.0, 0.245)) and np.allclose(m.geom_size[g], (0.02, 0.1, 0.125))
+    paint_frame_state(m, geoms, 0b111, stability_facts(a))
+    assert all(m.geom_rgba[geoms.holder[i], 3] == 0 for i in range(3))
+
+
+@pytest.mark.parametrize("ptype", [BEAM, POST, BRACKET])
+def test_visual_boxes_are_the_parts_world_boxes_in_every_orientation(ptype):
+    parts = [Part3D(ptype, 500, 0, 60, o.quarter_turns) for o in ORIENTATIONS]
+    template = scene_template(get_robot(None), held=[], visual=True)
+    for p in parts:
+        a = _alone(p)
+        p = a.parts[0]
+        scene, geoms = build_frame_scene(template, a)
+        m = scene.model
+        boxes = {m.geom(g).name: _box(m, g) for g in geoms.solid[0]}
+        if ptype == BRACKET:
+            assert np.allclose(boxes["part0_vis_foot"], p.collision_boxes_mm[0])  # the L's foot, turned
+            leg = boxes["part0_vis_leg"]
+            assert _inside(leg, p.box_mm) and _inside(p.collision_boxes_mm[1], leg)
+        else:
+            assert np.allclose(boxes["part0_vis"], p.collision_boxes_mm[0])
+
+
+def _alone(p: Part3D) -> Assembly3D:
+    """``p`` resting on the table (moved down so its bottom is at z = 0)."""
+    return Assembly3D([Part3D(p.type, p.x_mm, p.y_mm, p.extents_mm[2] / 2, p.rot)])
+
+
+def _box(m, g) -> tuple[float, ...]:
+    c, h = m.geom_pos[g] * 1000, m.geom_size[g] * 1000
+    return tuple(v for k in range(3) for v in (c[k] - h[k], c[k] + h[k]))
+
+
+def _inside(inner, outer, tol=1e-6) -> bool:
+    return all(inner[2 * k] >= outer[2 * k] - tol and inner[2 * k + 1] <= outer[2 * k + 1] + tol for k in range(3))
+
+
+def test_gif_of_a_three_part_plan_has_frames_per_part_frames_each(tmp_path):
+    from asp_gym.sim.animation import render_sequence_gif
+
+    a = bridge()
+    table = geometry_table(a)
+    assert table.is_valid_sequence((1, 0, 2)) and not table.is_valid(0, 0)
+    out = render_sequence_gif(a, [1, 0, 2], tmp_path / "plan.gif", width=160, height=120, frames_per_part=4,
+                              table=table)
+    with Image.open(out) as im:
+        assert im.n_frames == 12 and im.size == (160, 120)
+        im.seek(7)  # the beam just placed on one post: held, drawn green
+        assert held_pixels(np.asarray(im.convert("RGB"))) > 20
+        im.seek(11)  # the finished frame: nothing held
+        assert held_pixels(np.asarray(im.convert("RGB"))) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.gif"]
+    with pytest.raises(ValueError, match=r"step 0 of the sequence \(part 0\) is not valid as the first placement"):
+        render_sequence_gif(a, [0, 1, 2], tmp_path / "bad.gif", table=table)
+    with pytest.raises(ValueError, match="step 1 .* not an unplaced part"):
+        render_sequence_gif(a, [1, 1], tmp_path / "bad.gif")
+    assert not (tmp_path / "bad.gif").exists()
+
+
+class _LineChecker:
+    """A checker-shaped test double: each part's motion is a straight joint line from the parked arm to the
+    home pose and back (9 joints), its placement configuration the middle pose."""
+
+    robot = get_robot(None)
+
+    def __init__(self, a: Assembly3D) -> None:
+        self._table = geometry_table(a)
+        park = np.concatenate([parked_arm(a), [0.01, 0.01]])
+        home = np.array([0.0, np.radians(30.0), 0.0, np.radians(-90.0), 0.0, np.radians(60.0), 0.0, 0.01, 0.01])
+        self.path = np.vstack([np.linspace(park, home, 5), np.linspace(home, park, 5)[1:]])
+
+    def table(self, a):
+        return self._table
+
+    def motion(self, a, part, k):
+        return self.path
+
+    def final_configuration(self, a, part, k):
+        return self.path[4]
+
+
+def test_frames_follow_a_checkers_motion_and_the_part_lands_at_the_release():
+    from asp_gym.sim.animation3d import _camera, render_frames_sequence
+
+    a = bridge()
+    checker = _LineChecker(a)
+    frames = render_frames_sequence(a, [1, 2, 0], width=W, height=H, frames_per_part=5, checker=checker)
+    assert len(frames) == 15
+    cam = _camera(a, checker.robot, (1, 2, 0), W / H)
+    r = SceneRenderer(checker.robot, height=H, width=W, antialias=False, sites=False)
+    try:
+        at_release = r.render(a, 0, checker.path[4], held=(1, np.eye(4)), camera=cam)  # carried, at its target
+        lifted = np.eye(4)
+        lifted[2, 3] = 0.05
+        elsewhere = r.render(a, 0, checker.path[4], held=(1, lifted), camera=cam)
+    finally:
+        r.close()
+    assert np.array_equal(frames[2], at_release)  # 3 frames up to the release (index 4 of the path), then 2
+    assert not np.array_equal(frames[2], elsewhere)
+    assert not np.array_equal(frames[0], frames[2])  # the arm moves
+
+
+def test_plan_strip_panels_and_titles(tmp_path):
+    a = bridge()
+    table = geometry_table(a)
+    assert step_titles(a, [1, 0, 2], table) == ["1. part 1", "2. part 0, held [0]", "3. part 2"]
+    out = save_plan_strip_png(tmp_path / "strip.png", a, [1, 0, 2], table=table, height=120, width=160, columns=2)
+    with Image.open(out) as im:
+        assert im.size == (2 * 160, 2 * (120 + 20))
+    with pytest.raises(ValueError, match="columns must be a positive integer"):
+        save_plan_strip_png(tmp_path / "s.png", a, [1], columns=0)
+
+
+def test_arm_pose_is_an_argument_and_flat_assemblies_refuse_3d_options():
+    from asp_gym import Assembly, Part
+
+    a = bridge()
+    r = SceneRenderer(height=H, width=W)
+    try:
+        parked = r.render(a, 0b111)
+        assert np.array_equal(parked, r.render(a, 0b111, parked_arm(a)))  # the default: the parked arm
+        home = np.array([0.0, np.radians(30.0), 0.0, np.radians(-90.0), 0.0, np.radians(60.0), 0.0])
+        assert not np.array_equal(parked, r.render(a, 0b111, home))
+        flat = Assembly((Part(PartType.LONG_PROFILE, 500, 0, 0),))
+        with pytest.raises(ValueError, match="for 3D assemblies"):
+            r.render(flat, 1, stability=stability_facts(a))
+        with pytest.raises(ValueError, match="for 3D assemblies"):
+            r.render(flat, 1, colors={0: (1.0, 0.0, 0.0, 1.0)})
+        assert r.render(flat, 1).shape == (H, W, 3)  # the same renderer draws both levels
+    finally:
+        r.close()
+
+
+def test_highlight_of_a_3d_assembly_recolours_parts():
+    a = bridge()
+    cam = frames_camera(a, aspect=W / H)
+    frame = render_highlight(a, 0b111, {0: (1.0, 0.0, 0.0, 1.0)}, height=H, width=W, camera=cam)
+    px = project_points(cam, np.array([(0.506, 0.03, 0.12)]), H, W)[0]
+    c = rgb_at(frame, px)
+    assert c[0] > 2.5 * c[1]
