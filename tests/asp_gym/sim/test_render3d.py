@@ -262,3 +262,22 @@ def test_highlight_of_a_3d_assembly_recolours_parts():
     px = project_points(cam, np.array([(0.506, 0.03, 0.12)]), H, W)[0]
     c = rgb_at(frame, px)
     assert c[0] > 2.5 * c[1]
+
+
+def test_the_rendering_helper_process_draws_3d_frames_like_the_local_renderer():
+    # a renderer in a process forked after GL renders in a fresh interpreter: the 3D arguments must reach it
+    from asp_gym.sim.render import _RenderProcess
+
+    a = bridge()
+    cam = frames_camera(a, aspect=W / H)
+    kwargs = {"held": (2, np.eye(4)), "camera": cam, "colors": {1: (1.0, 0.0, 0.0, 1.0)}}
+    r = SceneRenderer(height=H, width=W)
+    try:
+        local = r.render(a, 0b011, None, **kwargs)
+    finally:
+        r.close()
+    remote = _RenderProcess(get_robot(None), H, W, True, True)
+    try:
+        assert np.array_equal(remote.render(a, 0b011, None, **kwargs), local)
+    finally:
+        remote.close()
