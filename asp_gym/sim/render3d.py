@@ -60,7 +60,7 @@ HOLDER_GROW_MM = 10.0
 HOLDER_HEIGHT_MM = 250.0
 """A holder reaches this high above the gripped part's top [mm] (a second gripper or a clamp from above)."""
 
-CAMERA_ELEVATION_DEG = -34.0
+CAMERA_ELEVATION_DEG = -40.0
 """Oblique: low enough that the heights of posts and stacks read, high enough to see over the front row."""
 
 CAMERA_AZIMUTH_OFFSET_DEG = 215.0
