@@ -1,25 +1,27 @@
 """Animated GIFs of the 3D level (``frames3d``): each part of a sequence moves into its place, the placed parts
 of held clusters drawn green with their holders (:mod:`asp_gym.sim.render3d`).
 
-Two ways to move the arm, chosen by the ``checker`` argument:
+Two ways to move the arm:
 
-* a 3D checker (an object with ``motion(assembly, part, k)`` -> joint path (M, 7 or 9) and
-  ``final_configuration(assembly, part, k)`` -> joints at the placement, :class:`asp_gym.sim.checker3d.FramesChecker`):
-  the arm follows the motion of the first grasp variant that is free in that state, ``frames_per_part`` frames
-  sampled along it; the part moves rigidly with the tool-centre point up to the first pose of the path at the
-  placement configuration (the release) and stays placed after it;
-* no checker: the arm stays at ``arm_q`` (default :func:`asp_gym.sim.highlight.parked_arm`) and the part comes
-  down from :data:`DROP_MM` above its target, ``frames_per_part`` frames, the last one with it placed.
+* the checker's motions (default): per step, the :meth:`asp_gym.sim.checker3d.FramesChecker.motion` of the
+  first grasp variant that is free in that state (transit from home, approach, release, retreat), the part
+  moving rigidly with the tool-centre point while ``motion.held`` says it is in the gripper and placed after;
+  ``frames_per_part - 2`` frames while it is carried (half along the transit, half along the approach), 2 along
+  the release and retreat. The validity table (default ``checker.table(assembly)``) is checked step by step
+  first; it must be the checker's, whose variants are animated;
+* ``parked=True``: the arm stays at ``arm_q`` (default :func:`asp_gym.sim.highlight.parked_arm`) and each part
+  comes down from :data:`DROP_MM` above its target, ``frames_per_part`` frames, the last one with it placed;
+  no checker is needed, and a ``table`` (any validity table of the assembly), if given, is checked.
 
-A validity table (``table``, a :class:`asp_gym.core3d.FramesValidityTable`; by default ``checker.table`` when a
-checker is given) is checked step by step before anything is rendered; without one the sequence is drawn as
-given (its held parts still follow :mod:`asp_gym.stability`).
+Either way the parts of held clusters are drawn green and their holders translucent (the table's
+``stability`` facts, or :func:`asp_gym.stability.stability_facts`).
 """
 
 from __future__ import annotations
 
 import os
 from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -86,69 +88,101 @@ class _Tcp:
         return T
 
 
-def _motion_frames(r: SceneRenderer, assembly: Assembly3D, seq, table, checker, tcp: _Tcp, cam, stability,
-                   frames_per_part: int):
-    """Frames along the checker's motions: the part carried up to the release, placed after it."""
-    state = 0
+def _carried_samples(motion: Any, n_carried: int) -> np.ndarray:
+    """Path indices of the frames while the part is carried: half along the second half of the transit (the
+    arm coming into view), half along the approach (ending at the last carried pose, the placement)."""
+    carried = np.flatnonzero(np.asarray(motion.held, dtype=bool))
+    phases = np.asarray(motion.phase)[carried]
+    transit, approach = carried[phases == "transit"], carried[phases != "transit"]
+    transit = transit[len(transit) // 2:]
+    n_transit = n_carried // 2 if len(transit) and len(approach) else (n_carried if len(transit) else 0)
+    pick = [transit[np.linspace(0, len(transit) - 1, n_transit).round().astype(int)]] if n_transit else []
+    if n_carried - n_transit:
+        pick.append(approach[np.linspace(0, len(approach) - 1, n_carried - n_transit).round().astype(int)])
+    return np.concatenate(pick)
+
+
+@dataclass(frozen=True)
+class _Shot:
+    """One frame: the placed parts, the arm joints (None: parked) and the carried part with its transform."""
+
+    state: int
+    arm: np.ndarray | None
+    carried: tuple[int, np.ndarray] | None = None
+    tcp_m: np.ndarray | None = None  # (3,) where the tool-centre point is (None: the arm is parked)
+    framed: bool = True  # the camera keeps the tcp and the carried part of this frame in view
+
+
+def _motion_shots(assembly: Assembly3D, seq, table, checker, tcp: _Tcp, frames_per_part: int) -> list[_Shot]:
+    """Frames along the checker's motions: the part carried while ``motion.held``, placed after it."""
+    shots, state = [], 0
     for a in seq:
         k = table.free_variants(state, a)[0]
-        path = np.asarray(checker.motion(assembly, a, k), dtype=float)
-        q_place = np.asarray(checker.final_configuration(assembly, a, k), dtype=float)
-        release = int(np.argmin(np.linalg.norm(path[:, :7] - q_place[:7], axis=1)))
-        before = np.linspace(0, release, frames_per_part - RETRACT_FRAMES).round().astype(int)
-        after = np.linspace(release, len(path) - 1, RETRACT_FRAMES + 1)[1:].round().astype(int)
-        inv_place = np.linalg.inv(tcp.pose(q_place))
-        for j in before:
-            yield r.render(assembly, state, path[j], held=(a, tcp.pose(path[j]) @ inv_place), camera=cam,
-                           stability=stability)
+        motion = checker.motion(assembly, a, k)
+        path = np.column_stack([motion.q, motion.fingers, motion.fingers])
+        inv_place = np.linalg.inv(tcp.pose(checker.final_configuration(assembly, a, k)))
+        for j in _carried_samples(motion, frames_per_part - RETRACT_FRAMES):
+            T = tcp.pose(path[j])
+            framed = motion.phase[j] != "transit"  # the arm swings in from the home pose, outside the view
+            shots.append(_Shot(state, path[j], (a, T @ inv_place), T[:3, 3], framed))
         state |= 1 << a
-        for j in after:
-            yield r.render(assembly, state, path[j], camera=cam, stability=stability)
+        last_carried = int(np.flatnonzero(np.asarray(motion.held, dtype=bool))[-1])
+        for j in np.linspace(last_carried, len(path) - 1, RETRACT_FRAMES + 1)[1:].round().astype(int):
+            shots.append(_Shot(state, path[j], None, tcp.pose(path[j])[:3, 3]))
+    return shots
 
 
-def _drop_frames(r: SceneRenderer, assembly: Assembly3D, seq, arm_q, cam, stability, frames_per_part: int):
+def _drop_shots(seq, arm_q: np.ndarray | None, frames_per_part: int) -> list[_Shot]:
     """Frames of each part coming down from DROP_MM above its target, the arm fixed; the last one placed."""
-    state = 0
+    shots, state = [], 0
     heights = DROP_MM * (1.0 - np.linspace(0.0, 1.0, frames_per_part)) ** 1.5
     for a in seq:
         for h in heights[:-1]:
             T = np.eye(4)
             T[2, 3] = h / 1000.0
-            yield r.render(assembly, state, arm_q, held=(a, T), camera=cam, stability=stability)
+            shots.append(_Shot(state, arm_q, (a, T)))
         state |= 1 << a
-        yield r.render(assembly, state, arm_q, camera=cam, stability=stability)
+        shots.append(_Shot(state, arm_q))
+    return shots
 
 
-def _camera(assembly: Assembly3D, robot: RobotSpec, seq: tuple[int, ...], aspect: float) -> mujoco.MjvCamera:
-    """:func:`frames_camera` that also keeps each moved part's box at :data:`DROP_MM` above its target in view."""
-    extra = []
-    for a in seq:
-        x0, x1, y0, y1, _, z1 = (v / 1000.0 for v in assembly.parts[a].box_mm)
-        extra += [(x, y, z1 + DROP_MM / 1000.0) for x in (x0, x1) for y in (y0, y1)]
-    return frames_camera(assembly, robot, aspect=aspect, extra_points_m=np.array(extra), margin=1.08)
+def _camera(assembly: Assembly3D, robot: RobotSpec, shots: list[_Shot], aspect: float) -> mujoco.MjvCamera:
+    """:func:`frames_camera` that also keeps the tool-centre point and the carried part's box in view in every
+    framed frame (a parked arm's drops and a motion's approach, release and retreat; the transit from the home
+    pose enters the view from outside)."""
+    extra = [s.tcp_m for s in shots if s.framed and s.tcp_m is not None]
+    for s in shots:
+        if s.framed and s.carried is not None:
+            a, T = s.carried
+            x0, x1, y0, y1, z0, z1 = (v / 1000.0 for v in assembly.parts[a].box_mm)
+            corners = np.array([(x, y, z, 1.0) for x in (x0, x1) for y in (y0, y1) for z in (z0, z1)])
+            extra += list((corners @ T.T)[:, :3])
+    return frames_camera(assembly, robot, aspect=aspect, extra_points_m=np.array(extra).reshape(-1, 3), margin=1.08)
 
 
 def _prepare(assembly: Assembly3D, sequence: Iterable[int], robot, width: int, height: int, frames_per_part: int,
-             table: Any, checker: Any, arm_q: np.ndarray | None
+             table: Any, checker: Any, parked: bool, arm_q: np.ndarray | None
              ) -> tuple[SceneRenderer, Iterator[np.ndarray], Callable[[], np.ndarray], int]:
     """Check the arguments and the steps, then: the renderer (the caller closes it), the frames (lazy), a
     function rendering the finished state, and the number of frames."""
     seq = _parse_sequence(sequence)
     _check_size(width, height, frames_per_part)
-    spec = get_robot(robot if checker is None else getattr(checker, "robot", robot))
-    if table is None and checker is not None:
+    if not parked and checker is None:
+        from asp_gym.sim.checker3d import FramesChecker
+
+        checker = FramesChecker(robot)
+    spec = get_robot(robot) if parked else checker.robot
+    if table is None and not parked:
         table = checker.table(assembly)
     check_sequence(assembly, seq, table)
     stability = getattr(table, "stability", None)
     fpp = int(frames_per_part)
+    shots = _drop_shots(seq, arm_q, fpp) if parked else _motion_shots(assembly, seq, table, checker, _Tcp(spec), fpp)
     r = SceneRenderer(spec, height=int(height), width=int(width), antialias=False, sites=False)
-    cam = _camera(assembly, spec, seq, width / height)
-    if checker is not None:
-        frames = _motion_frames(r, assembly, seq, table, checker, _Tcp(spec), cam, stability, fpp)
-    else:
-        frames = _drop_frames(r, assembly, seq, arm_q, cam, stability, fpp)
+    cam = _camera(assembly, spec, shots, width / height)
+    frames = (r.render(assembly, s.state, s.arm, held=s.carried, camera=cam, stability=stability) for s in shots)
     full = sum(1 << a for a in seq)
-    return r, frames, lambda: r.render(assembly, full, arm_q, camera=cam, stability=stability), fpp * len(seq)
+    return r, frames, lambda: r.render(assembly, full, arm_q, camera=cam, stability=stability), len(shots)
 
 
 def render_frames_sequence(
@@ -161,11 +195,13 @@ def render_frames_sequence(
     frames_per_part: int = 12,
     table: Any = None,
     checker: Any = None,
+    parked: bool = False,
     arm_q: np.ndarray | None = None,
 ) -> list[np.ndarray]:
     """The frames (H, W, 3) uint8 of :func:`render_frames_gif`, ``frames_per_part`` per part of ``sequence``
     (same arguments and errors; nothing is written)."""
-    r, frames, _, _ = _prepare(assembly, sequence, robot, width, height, frames_per_part, table, checker, arm_q)
+    r, frames, _, _ = _prepare(assembly, sequence, robot, width, height, frames_per_part, table, checker, parked,
+                               arm_q)
     try:
         return list(frames)
     finally:
@@ -184,6 +220,7 @@ def render_frames_gif(
     fps: float = 8.0,
     table: Any = None,
     checker: Any = None,
+    parked: bool = False,
     arm_q: np.ndarray | None = None,
     progress: bool = False,
 ) -> Path:
@@ -194,14 +231,16 @@ def render_frames_gif(
     :param assembly: the 3D assembly.
     :param sequence: part indices in placement order (a complete order or a prefix of one).
     :param path: output file, ending in ``.gif``, written atomically (its directory created if missing).
-    :param robot: robot spec or name (default ``"iiwa7"``; a checker's own robot wins).
+    :param robot: robot spec or name (default ``"iiwa7"``; a given checker's own robot wins).
     :param width, height: frame size [px].
     :param frames_per_part: frames per placed part (>= 4).
     :param fps: frames per second (at most 50).
     :param table: the assembly's :class:`~asp_gym.core3d.FramesValidityTable` (its ``stability`` facts colour
-        the held parts); default ``checker.table(assembly)`` with a checker, else none (nothing checked).
-    :param checker: a 3D checker whose motions are animated (see the module docstring); default none.
-    :param arm_q: the fixed arm pose without a checker (7 or 9 joints); default the parked arm.
+        the held parts); default ``checker.table(assembly)``, or none with ``parked=True`` (nothing checked).
+    :param checker: the :class:`~asp_gym.sim.checker3d.FramesChecker` whose motions are animated (default one
+        for ``robot``); unused with ``parked=True``.
+    :param parked: keep the arm fixed and let the parts come down into place (see the module docstring).
+    :param arm_q: the fixed arm pose with ``parked=True`` (7 or 9 joints); default the parked arm.
     :param progress: a tqdm progress bar of the rendered frames (on stderr).
     :raises ValueError: for a bad path, size, frame count or fps, or a step that is not an unplaced part or
         (with a table) not valid in its state, before anything is rendered or written.
@@ -210,7 +249,7 @@ def render_frames_gif(
     if not (0.0 < float(fps) <= 50.0):
         raise ValueError(f"fps must be in (0, 50], got {fps}")
     r, frames, finished, total = _prepare(assembly, sequence, robot, width, height, frames_per_part, table, checker,
-                                          arm_q)
+                                          parked, arm_q)
     try:
         from tqdm.auto import tqdm
 

@@ -11,6 +11,7 @@ from asp_gym.assembly3d import Assembly3D, Part3D
 from asp_gym.core3d import FramesValidityTable
 from asp_gym.orientation import ORIENTATIONS
 from asp_gym.parts import PartType
+from asp_gym.sim.checker3d import FramesChecker
 from asp_gym.sim.highlight import parked_arm, project_points, render_highlight
 from asp_gym.sim.plan_strip import save_plan_strip_png, step_titles
 from asp_gym.sim.render import SceneRenderer, save_png
@@ -159,69 +160,67 @@ def _inside(inner, outer, tol=1e-6) -> bool:
     return all(inner[2 * k] >= outer[2 * k] - tol and inner[2 * k + 1] <= outer[2 * k + 1] + tol for k in range(3))
 
 
-def test_gif_of_a_three_part_plan_has_frames_per_part_frames_each(tmp_path):
+def test_gif_of_a_three_part_plan_along_the_checkers_motions(tmp_path):
     from asp_gym.sim.animation import render_sequence_gif
 
     a = bridge()
-    table = geometry_table(a)
-    assert table.is_valid_sequence((1, 0, 2)) and not table.is_valid(0, 0)
-    out = render_sequence_gif(a, [1, 0, 2], tmp_path / "plan.gif", width=160, height=120, frames_per_part=4,
+    checker = FramesChecker()
+    table = checker.table(a)
+    assert table.is_valid_sequence((1, 2, 0)) and not table.is_valid(0, 0)
+    out = render_sequence_gif(a, [1, 2, 0], tmp_path / "plan.gif", width=160, height=120, frames_per_part=4,
                               table=table)
     with Image.open(out) as im:
         assert im.n_frames == 12 and im.size == (160, 120)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.gif"]
+    with pytest.raises(ValueError, match=r"step 0 of the sequence \(part 0\) is not valid as the first placement: "
+                                         "unsupported"):
+        render_sequence_gif(a, [0, 1, 2], tmp_path / "bad.gif", table=table)
+    with pytest.raises(ValueError, match="step 1 .* not an unplaced part"):
+        render_sequence_gif(a, [1, 1], tmp_path / "bad.gif", table=table)
+    assert not (tmp_path / "bad.gif").exists()
+
+
+def test_frames_follow_the_motion_and_the_part_lands_where_the_gripper_releases_it():
+    from asp_gym.sim.animation3d import _camera, _motion_shots, _Tcp, render_frames_sequence
+
+    a = bridge()
+    checker = FramesChecker()
+    table = checker.table(a)
+    frames = render_frames_sequence(a, [1, 2, 0], width=W, height=H, frames_per_part=6, table=table,
+                                    checker=checker)
+    assert len(frames) == 18
+    k = table.free_variants(0, 1)[0]
+    motion = checker.motion(a, 1, k)
+    last = int(np.flatnonzero(motion.held)[-1])
+    q = np.r_[motion.q[last], motion.fingers[last], motion.fingers[last]]
+    assert np.allclose(q, checker.final_configuration(a, 1, k))
+    cam = _camera(a, checker.robot, _motion_shots(a, (1, 2, 0), table, checker, _Tcp(checker.robot), 6), W / H)
+    r = SceneRenderer(checker.robot, height=H, width=W, antialias=False, sites=False)
+    try:
+        carried_at_target = r.render(a, 0, q, held=(1, np.eye(4)), camera=cam)
+        lifted = np.eye(4)
+        lifted[2, 3] = 0.05
+        carried_above = r.render(a, 0, q, held=(1, lifted), camera=cam)
+    finally:
+        r.close()
+    assert np.array_equal(frames[3], carried_at_target)  # the 4th frame: the last carried pose, at the target
+    assert not np.array_equal(frames[3], carried_above)
+    assert not np.array_equal(frames[0], frames[3])  # the arm moves
+
+
+def test_parked_gif_shows_the_held_beam_green(tmp_path):
+    from asp_gym.sim.animation3d import render_frames_gif
+
+    a = bridge()
+    table = geometry_table(a)  # support and stability only: the beam may go onto one post, held
+    out = render_frames_gif(a, [1, 0, 2], tmp_path / "plan.gif", width=160, height=120, frames_per_part=4,
+                            table=table, parked=True)
+    with Image.open(out) as im:
+        assert im.n_frames == 12
         im.seek(7)  # the beam just placed on one post: held, drawn green
         assert held_pixels(np.asarray(im.convert("RGB"))) > 20
         im.seek(11)  # the finished frame: nothing held
         assert held_pixels(np.asarray(im.convert("RGB"))) == 0
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.gif"]
-    with pytest.raises(ValueError, match=r"step 0 of the sequence \(part 0\) is not valid as the first placement"):
-        render_sequence_gif(a, [0, 1, 2], tmp_path / "bad.gif", table=table)
-    with pytest.raises(ValueError, match="step 1 .* not an unplaced part"):
-        render_sequence_gif(a, [1, 1], tmp_path / "bad.gif")
-    assert not (tmp_path / "bad.gif").exists()
-
-
-class _LineChecker:
-    """A checker-shaped test double: each part's motion is a straight joint line from the parked arm to the
-    home pose and back (9 joints), its placement configuration the middle pose."""
-
-    robot = get_robot(None)
-
-    def __init__(self, a: Assembly3D) -> None:
-        self._table = geometry_table(a)
-        park = np.concatenate([parked_arm(a), [0.01, 0.01]])
-        home = np.array([0.0, np.radians(30.0), 0.0, np.radians(-90.0), 0.0, np.radians(60.0), 0.0, 0.01, 0.01])
-        self.path = np.vstack([np.linspace(park, home, 5), np.linspace(home, park, 5)[1:]])
-
-    def table(self, a):
-        return self._table
-
-    def motion(self, a, part, k):
-        return self.path
-
-    def final_configuration(self, a, part, k):
-        return self.path[4]
-
-
-def test_frames_follow_a_checkers_motion_and_the_part_lands_at_the_release():
-    from asp_gym.sim.animation3d import _camera, render_frames_sequence
-
-    a = bridge()
-    checker = _LineChecker(a)
-    frames = render_frames_sequence(a, [1, 2, 0], width=W, height=H, frames_per_part=5, checker=checker)
-    assert len(frames) == 15
-    cam = _camera(a, checker.robot, (1, 2, 0), W / H)
-    r = SceneRenderer(checker.robot, height=H, width=W, antialias=False, sites=False)
-    try:
-        at_release = r.render(a, 0, checker.path[4], held=(1, np.eye(4)), camera=cam)  # carried, at its target
-        lifted = np.eye(4)
-        lifted[2, 3] = 0.05
-        elsewhere = r.render(a, 0, checker.path[4], held=(1, lifted), camera=cam)
-    finally:
-        r.close()
-    assert np.array_equal(frames[2], at_release)  # 3 frames up to the release (index 4 of the path), then 2
-    assert not np.array_equal(frames[2], elsewhere)
-    assert not np.array_equal(frames[0], frames[2])  # the arm moves
 
 
 def test_plan_strip_panels_and_titles(tmp_path):
