@@ -41,8 +41,13 @@ HIGHLIGHT_RGBA: dict[str, Color] = {
     "unsupported": (0.55, 0.22, 0.85, 0.85),
     "unreachable": (0.95, 0.20, 0.65, 0.85),
     "blocker": (1.0, 0.88, 0.0, 1.0),
+    "unstable": (0.0, 0.55, 0.58, 0.85),
+    "over_hold_budget": (0.10, 0.78, 0.32, 0.85),
+    "holder_blocks": (0.50, 0.30, 0.08, 0.85),
 }
-"""Colours of the roles a part plays in an explanation (RGBA; unplaced parts are drawn with this alpha)."""
+"""Colours of the roles a part plays in an explanation (RGBA; unplaced parts are drawn with this alpha); the
+last three are the 3D level's reasons (``over_hold_budget`` in the held parts' green,
+:data:`asp_gym.sim.render3d.HELD_RGBA`)."""
 
 CAMERA_ELEVATION_DEG = -58.0
 """Steep enough that no part hides another, low enough that the heights still read."""
