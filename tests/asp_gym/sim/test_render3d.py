@@ -280,3 +280,22 @@ def test_the_rendering_helper_process_draws_3d_frames_like_the_local_renderer():
         assert np.array_equal(remote.render(a, 0b011, None, **kwargs), local)
     finally:
         remote.close()
+
+
+def test_the_envs_render_path_draws_the_gripper_at_the_last_placement():
+    # AssemblySeqEnv.render: SceneRenderer.render(assembly, state, arm_q=checker.final_configuration(...))
+    from asp_gym.sim.animation3d import _Tcp
+
+    a = bridge()
+    checker = FramesChecker()
+    k = checker.table(a).free_variants(0, 1)[0]
+    q = checker.final_configuration(a, 1, k)
+    above = _Tcp(checker.robot).pose(q)[:3, 3] + (0.0, 0.0, 0.06)  # the gripper's palm over the post's top
+    cam = frames_camera(a, aspect=W / H)
+    r = SceneRenderer(height=H, width=W)
+    try:
+        placed, parked = r.render(a, 0b010, q, camera=cam), r.render(a, 0b010, camera=cam)
+    finally:
+        r.close()
+    px = project_points(cam, above[None], H, W)[0]
+    assert rgb_at(placed, px).max() < 60 and rgb_at(parked, px).min() > 150  # the black gripper, else the table
