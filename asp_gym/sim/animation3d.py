@@ -48,7 +48,7 @@ DROP_MM = 150.0
 """Without a checker, a part comes down from this far above its target [mm] (the flat level's pre-place height)."""
 
 
-def check_sequence(assembly: Assembly3D, seq: tuple[int, ...], table: Any) -> None:
+def check_sequence(assembly: Any, seq: tuple[int, ...], table: Any) -> None:
     """Raise ValueError naming the first step of ``seq`` that is not an unplaced part of ``assembly`` or, with
     a validity ``table`` (flat or 3D: ``is_valid`` / ``reason``), not valid in its state (with the reason
     and its culprit parts)."""

@@ -1,19 +1,18 @@
-"""Pictures of the 3D level: parts where their boxes are, the held colour only when something is held, holders
-drawn, plan strips and GIFs of the right size; the flat level's renderer refuses the 3D-only arguments."""
+"""Pictures of the 3D level: parts where their boxes are in every orientation, the held colour and the holder
+only when something is held, the arm pose an argument, 3D highlights, the rendering helper process, the env's path."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from frames_pictures import BEAM, BRACKET, POST, H, W, bridge, held_pixels, rgb_at
 from PIL import Image
 
 from asp_gym.assembly3d import Assembly3D, Part3D
-from asp_gym.core3d import FramesValidityTable
 from asp_gym.orientation import ORIENTATIONS
 from asp_gym.parts import PartType
 from asp_gym.sim.checker3d import FramesChecker
 from asp_gym.sim.highlight import parked_arm, project_points, render_highlight
-from asp_gym.sim.plan_strip import save_plan_strip_png, step_titles
 from asp_gym.sim.render import SceneRenderer, save_png
 from asp_gym.sim.render3d import (
     HELD_RGBA,
@@ -26,41 +25,6 @@ from asp_gym.sim.render3d import (
 from asp_gym.sim.robot import get_robot
 from asp_gym.sim.scene import scene_template
 from asp_gym.stability import stability_facts
-
-H, W = 240, 320
-POST, BEAM, BRACKET = PartType.POST, PartType.LONG_PROFILE, PartType.ANGLE_BRACKET
-
-
-def bridge() -> Assembly3D:
-    """Part 0: a 180 mm beam along y on top of posts 1 (y = -60) and 2 (y = +60), each 100 mm tall. The beam on
-    one post is held (its centre of mass is 60 mm beyond the post); on both it stands."""
-    a = Assembly3D([Part3D(POST, 500, -60, 50, (0, 1, 0)), Part3D(POST, 500, 60, 50, (0, 1, 0)),
-                    Part3D(BEAM, 500, 0, 110, (0, 0, 1))])
-    assert a.parts[0].type == BEAM and a.parts[1].y_mm == -60 and a.parts[2].y_mm == 60
-    return a
-
-
-def geometry_table(a: Assembly3D, hold_budget: int = 1) -> FramesValidityTable:
-    """A table with every part reachable and unblocked: validity from support and stability alone."""
-    n = a.num_parts
-    touching = a.touching
-    neighbours = np.array([sum(1 << j for j in range(n) if touching[i, j]) for i in range(n)], dtype=np.int64)
-    grounded = np.array([bool(a.on_table[i]) and p.type != BRACKET for i, p in enumerate(a.parts)])
-    return FramesValidityTable(np.ones((n, 1), dtype=bool), np.zeros((n, 1), dtype=np.int64),
-                               np.zeros((n, 1), dtype=np.int64), neighbours, grounded, stability_facts(a),
-                               hold_budget)
-
-
-def held_pixels(frame: np.ndarray) -> int:
-    """Pixels in the held parts' green (the table, the profiles, the ghosts and the robot are not green)."""
-    f = frame.astype(float)
-    r, g, b = f[..., 0], f[..., 1], f[..., 2]
-    return int(((g > 1.6 * r) & (g > 1.4 * b) & (g > 60)).sum())
-
-
-def rgb_at(frame: np.ndarray, px) -> np.ndarray:
-    c, r = np.round(px).astype(int)
-    return frame[r - 1:r + 2, c - 1:c + 2].reshape(-1, 3).mean(axis=0)
 
 
 def test_parts_appear_at_their_projected_boxes(tmp_path):
@@ -158,80 +122,6 @@ def _box(m, g) -> tuple[float, ...]:
 
 def _inside(inner, outer, tol=1e-6) -> bool:
     return all(inner[2 * k] >= outer[2 * k] - tol and inner[2 * k + 1] <= outer[2 * k + 1] + tol for k in range(3))
-
-
-def test_gif_of_a_three_part_plan_along_the_checkers_motions(tmp_path):
-    from asp_gym.sim.animation import render_sequence_gif
-
-    a = bridge()
-    checker = FramesChecker()
-    table = checker.table(a)
-    assert table.is_valid_sequence((1, 2, 0)) and not table.is_valid(0, 0)
-    out = render_sequence_gif(a, [1, 2, 0], tmp_path / "plan.gif", width=160, height=120, frames_per_part=4,
-                              table=table)
-    with Image.open(out) as im:
-        assert im.n_frames == 12 and im.size == (160, 120)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.gif"]
-    with pytest.raises(ValueError, match=r"step 0 of the sequence \(part 0\) is not valid as the first placement: "
-                                         "unsupported"):
-        render_sequence_gif(a, [0, 1, 2], tmp_path / "bad.gif", table=table)
-    with pytest.raises(ValueError, match="step 1 .* not an unplaced part"):
-        render_sequence_gif(a, [1, 1], tmp_path / "bad.gif", table=table)
-    assert not (tmp_path / "bad.gif").exists()
-
-
-def test_frames_follow_the_motion_and_the_part_lands_where_the_gripper_releases_it():
-    from asp_gym.sim.animation3d import _camera, _motion_shots, _Tcp, render_frames_sequence
-
-    a = bridge()
-    checker = FramesChecker()
-    table = checker.table(a)
-    frames = render_frames_sequence(a, [1, 2, 0], width=W, height=H, frames_per_part=6, table=table,
-                                    checker=checker)
-    assert len(frames) == 18
-    k = table.free_variants(0, 1)[0]
-    motion = checker.motion(a, 1, k)
-    last = int(np.flatnonzero(motion.held)[-1])
-    q = np.r_[motion.q[last], motion.fingers[last], motion.fingers[last]]
-    assert np.allclose(q, checker.final_configuration(a, 1, k))
-    cam = _camera(a, checker.robot, _motion_shots(a, (1, 2, 0), table, checker, _Tcp(checker.robot), 6), W / H)
-    r = SceneRenderer(checker.robot, height=H, width=W, antialias=False, sites=False)
-    try:
-        carried_at_target = r.render(a, 0, q, held=(1, np.eye(4)), camera=cam)
-        lifted = np.eye(4)
-        lifted[2, 3] = 0.05
-        carried_above = r.render(a, 0, q, held=(1, lifted), camera=cam)
-    finally:
-        r.close()
-    assert np.array_equal(frames[3], carried_at_target)  # the 4th frame: the last carried pose, at the target
-    assert not np.array_equal(frames[3], carried_above)
-    assert not np.array_equal(frames[0], frames[3])  # the arm moves
-
-
-def test_parked_gif_shows_the_held_beam_green(tmp_path):
-    from asp_gym.sim.animation3d import render_frames_gif
-
-    a = bridge()
-    table = geometry_table(a)  # support and stability only: the beam may go onto one post, held
-    out = render_frames_gif(a, [1, 0, 2], tmp_path / "plan.gif", width=160, height=120, frames_per_part=4,
-                            table=table, parked=True)
-    with Image.open(out) as im:
-        assert im.n_frames == 12
-        im.seek(7)  # the beam just placed on one post: held, drawn green
-        assert held_pixels(np.asarray(im.convert("RGB"))) > 20
-        im.seek(11)  # the finished frame: nothing held
-        assert held_pixels(np.asarray(im.convert("RGB"))) == 0
-
-
-def test_plan_strip_panels_and_titles(tmp_path):
-    a = bridge()
-    table = geometry_table(a)
-    assert step_titles(a, [1, 0, 2], table) == ["1. part 1", "2. part 0, held [0]", "3. part 2"]
-    out = save_plan_strip_png(tmp_path / "strip.png", a, [1, 0, 2], table=table, height=120, width=160, columns=2)
-    with Image.open(out) as im:
-        assert im.size == (2 * 160, 2 * (120 + 20))
-    with pytest.raises(ValueError, match="columns must be a positive integer"):
-        save_plan_strip_png(tmp_path / "s.png", a, [1], columns=0)
 
 
 def test_arm_pose_is_an_argument_and_flat_assemblies_refuse_3d_options():
