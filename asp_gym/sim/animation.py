@@ -272,8 +272,10 @@ def render_sequence_gif(
         blocked by which placed parts, unsupported), before anything is rendered or written.
 
     A 3D assembly (``assembly.level == "frames3d"``) is animated by
-    :func:`asp_gym.sim.animation3d.render_frames_gif` with the same arguments (``table`` a
-    :class:`~asp_gym.core3d.FramesValidityTable`; no checker: the arm parked, each part coming down into place).
+    :func:`asp_gym.sim.animation3d.render_frames_gif` with the same arguments: the arm follows the
+    :class:`~asp_gym.sim.checker3d.FramesChecker` motion of each placement (transit, approach, release,
+    retreat), ``table`` a :class:`~asp_gym.core3d.FramesValidityTable` of that checker (default: computed);
+    its held parts are drawn green and their holders translucent.
     """
     if getattr(assembly, "level", "flat") == "frames3d":
         from asp_gym.sim.animation3d import render_frames_gif
