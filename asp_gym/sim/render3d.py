@@ -72,6 +72,7 @@ MIN_VIEW_M = 0.2
 
 _SLOT_HALF_MM = 3.0  # half width of the darker slot line on each long face of a profile
 _SLOT_DEPTH_MM = 0.2  # how far the slot line stands out of the face
+_SLOT_SHADE = 0.5  # the slot line's colour: the part's, darker by this factor (as on the flat level)
 
 
 def holder_box_mm(part: Part3D) -> tuple[float, float, float, float, float, float]:
@@ -97,7 +98,7 @@ def _visual_boxes(ptype: PartType) -> list[tuple[str, tuple[float, float, float]
     for k, sign in (("z", 1), ("z", -1), ("y", 1), ("y", -1)):
         centre = (0.0, 0.0, sign * (hz + e)) if k == "z" else (0.0, sign * (hy + e), 0.0)
         half = (hx - 1.0, s, e) if k == "z" else (hx - 1.0, e, s)
-        out.append((f"_slot{'p' if sign > 0 else 'm'}{k}", centre, half, 0.5))
+        out.append((f"_slot{'p' if sign > 0 else 'm'}{k}", centre, half, _SLOT_SHADE))
     return out
 
 
@@ -121,7 +122,7 @@ def _add_visual(body, prefix: str, part: Part3D, rgba) -> None:
 class FrameGeoms:
     """Geom ids of a frame scene: per part its solid visual geoms, its ghost geoms and its holder box; the
     compiled colours (``rgba`` (ngeom, 4)) that :func:`paint_frame_state` starts from, and each geom's shade
-    (``shade`` (ngeom,): 0.5 for slot lines, 1 otherwise) that a recolouring keeps."""
+    (``shade`` (ngeom,): darker for slot lines, 1 otherwise) that a recolouring keeps."""
 
     solid: dict[int, list[int]]
     ghost: dict[int, list[int]]
@@ -166,7 +167,7 @@ def build_frame_scene(template: SceneTemplate, assembly: Assembly3D) -> tuple[Sc
     for g in range(model.ngeom):
         name = model.geom(g).name
         if "_slot" in name:
-            shade[g] = 0.5
+            shade[g] = _SLOT_SHADE
         if name.startswith("holder"):
             holder[int(name[6:])] = g
         elif name.startswith("part"):
