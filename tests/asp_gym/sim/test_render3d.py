@@ -189,3 +189,21 @@ def test_the_envs_render_path_draws_the_gripper_at_the_last_placement():
         r.close()
     px = project_points(cam, above[None], H, W)[0]
     assert rgb_at(placed, px).max() < 60 and rgb_at(parked, px).min() > 150  # the black gripper, else the table
+
+
+def test_the_3d_envs_rgb_array_marks_the_held_beam():
+    import gymnasium as gym
+
+    import asp_gym  # noqa: F401  (registers the envs)
+
+    env = gym.make("AssemblySeq3D-v0", render_mode="rgb_array", render_size=(H, W))
+    try:
+        env.reset(options={"assembly": bridge()})
+        _, _, _, _, info = env.step(1)  # a post
+        assert info["failure"] is None and info["held"] == ()
+        assert held_pixels(env.render()) == 0
+        _, _, _, _, info = env.step(0)  # the beam on that post alone: held (its holder then blocks the other post)
+        assert info["held"] == (0,)
+        assert held_pixels(env.render()) > 200
+    finally:
+        env.close()
