@@ -224,7 +224,12 @@ def _render_gif(args: argparse.Namespace, out: Path) -> int:
     require_offscreen_gl()
     a = _load_assembly(args.assembly)
     seq = _parse_sequence(args.sequence) if args.sequence is not None else None
-    checker = PlacementChecker(args.robot)
+    if getattr(a, "level", "flat") == "frames3d":  # a 3D frame: its checker's table and motions
+        from asp_gym.sim.checker3d import FramesChecker
+
+        checker = FramesChecker(args.robot)
+    else:
+        checker = PlacementChecker(args.robot)
     table = checker.table(a)
     if seq is None:
         seq = table.first_valid_order()

@@ -186,6 +186,20 @@ def test_render_and_env_demo_write_pngs(tmp_path):
     assert (tmp_path / "demo" / "scene.png").stat().st_size > 1000
 
 
+def test_render_draws_a_3d_frame_as_png_and_gif(tmp_path, capsys):
+    from frames_pictures import bridge
+
+    path = tmp_path / "frame.json"
+    path.write_text(bridge().to_json())  # assembly JSON version 2 (frames3d)
+    assert main(["render", str(path), "--out", str(tmp_path / "f.png"), "--placed", "--height", "96",
+                 "--width", "128"]) == 0
+    assert main(["render", str(path), "--out", str(tmp_path / "f.gif"), "--frames-per-part", "4", "--height", "60",
+                 "--width", "80"]) == 0
+    assert "order 1,2,0; 12 frames" in capsys.readouterr().out  # the FramesChecker's table and motions
+    with Image.open(tmp_path / "f.png") as im:
+        assert im.size == (128, 96)
+
+
 @pytest.mark.parametrize("argv", [["sample", "--num", "x"], ["render"], ["check", "a.json", "--bogus"], []])
 def test_usage_errors_are_one_line_with_a_hint_at_help(argv, capsys):
     # issue 19 item 11: argparse printed its usage block (up to 29 lines) before the error line
