@@ -45,7 +45,7 @@ from asp_gym.sim.robot import RobotSpec, get_robot
 __all__ = ["DROP_MM", "check_sequence", "render_frames_sequence", "render_frames_gif"]
 
 DROP_MM = 150.0
-"""Without a checker, a part comes down from this far above its target [mm] (the flat level's pre-place height)."""
+"""With ``parked=True`` a part comes down from this far above its target [mm] (the flat level's pre-place height)."""
 
 
 def check_sequence(assembly: Any, seq: tuple[int, ...], table: Any) -> None:
@@ -68,7 +68,7 @@ def check_sequence(assembly: Any, seq: tuple[int, ...], table: Any) -> None:
 
 
 class _Tcp:
-    """Forward kinematics of the tool-centre point on the robot of a renderer's scene."""
+    """Forward kinematics of the robot's tool-centre point (in the scene's world frame, base placed as drawn)."""
 
     def __init__(self, robot: RobotSpec) -> None:
         from asp_gym.sim.scene import ROBOT_PREFIX, scene_template
@@ -178,8 +178,8 @@ def _prepare(assembly: Assembly3D, sequence: Iterable[int], robot, width: int, h
     stability = getattr(table, "stability", None)
     fpp = int(frames_per_part)
     shots = _drop_shots(seq, arm_q, fpp) if parked else _motion_shots(assembly, seq, table, checker, _Tcp(spec), fpp)
-    r = SceneRenderer(spec, height=int(height), width=int(width), antialias=False, sites=False)
     cam = _camera(assembly, spec, shots, width / height)
+    r = SceneRenderer(spec, height=int(height), width=int(width), antialias=False, sites=False)
     frames = (r.render(assembly, s.state, s.arm, held=s.carried, camera=cam, stability=stability) for s in shots)
     full = sum(1 << a for a in seq)
     return r, frames, lambda: r.render(assembly, full, arm_q, camera=cam, stability=stability), len(shots)
