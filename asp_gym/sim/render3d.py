@@ -8,8 +8,8 @@ What a frame shows (the same conventions as the flat level's pictures, :mod:`asp
   line along each long face, the angle bracket as its L with a rib, turned by its orientation);
 * the parts of held clusters (:meth:`asp_gym.stability.StabilityFacts.held_parts`) in :data:`HELD_RGBA`,
   and the holder of each held cluster (the part :meth:`~asp_gym.stability.StabilityFacts.holder_parts`
-  grips) as a translucent :data:`HOLDER_RGBA` box: the footprint of the gripped part's top face grown by
-  :data:`HOLDER_GROW_MM` on each side, from that top to :data:`HOLDER_HEIGHT_MM` above it (SPEC3D).
+  grips) as a translucent :data:`HOLDER_RGBA` box, :func:`holder_box_mm` (the checker's holder volume,
+  :mod:`asp_gym.sim.scene3d`).
 
 :class:`asp_gym.sim.render.SceneRenderer` draws a 3D assembly through :func:`build_frame_scene` and
 :func:`paint_frame_state` (it dispatches on ``assembly.level``); :func:`frames_camera` is its default
@@ -30,9 +30,10 @@ from asp_gym.parts import PART_DIMS, PartType
 from asp_gym.sim.render import framing_camera
 from asp_gym.sim.robot import RobotSpec, get_robot
 from asp_gym.sim.scene import PART_RGBA, ROBOT_PREFIX, SceneModel, SceneTemplate
+from asp_gym.sim.scene3d import HOLDER_GROW_MM, HOLDER_HEIGHT_MM
 from asp_gym.stability import StabilityFacts
 
-__all__ = ["FRAME_PART_RGBA", "GHOST_RGBA", "HELD_RGBA", "HOLDER_RGBA", "HOLDER_GROW_MM", "HOLDER_HEIGHT_MM",
+__all__ = ["FRAME_PART_RGBA", "GHOST_RGBA", "HELD_RGBA", "HOLDER_RGBA",
            "FrameGeoms", "FrameView", "build_frame_scene", "paint_frame_state", "holder_box_mm", "frames_camera",
            "frame_corners_m", "part_top_centres_m"]
 
@@ -54,12 +55,6 @@ HELD_RGBA: Color = (0.10, 0.78, 0.32, 1.0)
 HOLDER_RGBA: Color = (0.10, 0.78, 0.32, 0.18)
 """The holder volume of a held cluster: translucent, in the held parts' hue."""
 
-HOLDER_GROW_MM = 10.0
-"""A holder's footprint: the gripped part's top face grown by this much on each side in x and y [mm]."""
-
-HOLDER_HEIGHT_MM = 250.0
-"""A holder reaches this high above the gripped part's top [mm] (a second gripper or a clamp from above)."""
-
 CAMERA_ELEVATION_DEG = -40.0
 """Oblique: low enough that the heights of posts and stacks read, high enough to see over the front row."""
 
@@ -76,8 +71,9 @@ _SLOT_SHADE = 0.5  # the slot line's colour: the part's, darker by this factor (
 
 
 def holder_box_mm(part: Part3D) -> tuple[float, float, float, float, float, float]:
-    """The holder volume of ``part`` ``(x0, x1, y0, y1, z0, z1)`` [mm] (SPEC3D: the footprint of its top
-    face grown by :data:`HOLDER_GROW_MM` in x and y, from its top to :data:`HOLDER_HEIGHT_MM` above it)."""
+    """The holder volume of ``part`` ``(x0, x1, y0, y1, z0, z1)`` [mm]: the footprint of its top face grown by
+    :data:`asp_gym.sim.scene3d.HOLDER_GROW_MM` in x and y, from its top to
+    :data:`~asp_gym.sim.scene3d.HOLDER_HEIGHT_MM` above it (the volume the checker tests motions against)."""
     x0, x1, y0, y1, _, z1 = part.box_mm
     g = HOLDER_GROW_MM
     return (x0 - g, x1 + g, y0 - g, y1 + g, z1, z1 + HOLDER_HEIGHT_MM)

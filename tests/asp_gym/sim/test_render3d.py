@@ -86,6 +86,11 @@ def test_paint_frame_state_sets_held_colour_ghosts_and_holders():
     assert m.geom_rgba[geoms.holder[1], 3] == 0 and m.geom_rgba[geoms.holder[2], 3] == 0
     # the holder box: the beam's top face + 10 mm each side, 250 mm tall
     assert holder_box_mm(a.parts[0]) == (480.0, 520.0, -100.0, 100.0, 120.0, 370.0)
+    from asp_gym.sim import scene3d
+    from asp_gym.sim.checker3d import poses_of
+
+    assert all(np.allclose(holder_box_mm(p), scene3d.holder_box_mm(q))  # the volume the checker tests
+               for p, q in zip(a.parts, poses_of(a), strict=True))
     g = geoms.holder[0]
     assert np.allclose(m.geom_pos[g], (0.5, 0.0, 0.245)) and np.allclose(m.geom_size[g], (0.02, 0.1, 0.125))
     paint_frame_state(m, geoms, 0b111, stability_facts(a))
