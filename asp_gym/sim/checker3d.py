@@ -11,23 +11,25 @@ holder (:mod:`asp_gym.sim.scene3d`):
   holder volume is touched.
 
 Contacts: at the straight poses (approach, release, retreat) a pair counts when it penetrates (parts, held part
-and holders are shrunk by ``shrink_mm``). Along the transit, a joint-space line from the home pose (:data:`~asp_gym.sim.motion3d.HOME_3D_DEG`) to the pre-place
-pose, the samples are chosen by conservative advancement: every point of the robot and the held part moves at
-most ``B = sum_j |q_pre_j - q_home_j| R_j`` per unit of the path parameter, with ``R_j`` the largest distance of
-joint ``j``'s axis from the tcp (:meth:`FramesChecker._joint_reach`) plus the larger of ``reach_extra_m`` (capsule
-radii, fingers, palm) and the held part's farthest corner from the tcp; from a
-sample whose nearest not-yet-touched obstacle (or the table, or a non-adjacent link) is ``d`` away (MuJoCo
-contact distances within the margin ``margin_mm``, else ``margin_mm``), the next sample is ``d / B`` further:
+and holders are shrunk by ``shrink_mm``). Along the transit, a joint-space line from the home pose
+(:data:`~asp_gym.sim.motion3d.HOME_3D_DEG`) to the pre-place pose, the samples are chosen by conservative
+advancement: a point of link ``c`` (the gripper, fingers and held part count as link 7) moves at most
+``B_c = sum_{j <= c} |q_pre_j - q_home_j| R[c, j]`` per unit of the path parameter, with ``R[c, j]`` the largest
+distance of a point of links ``j .. c`` from joint ``j``'s axis (:meth:`FramesChecker._link_reach`; for link 7 at
+least the tcp's plus the held part's farthest corner from the tcp), and two links ``lo < hi`` approach each other
+at most at the rate of joints ``lo + 1 .. hi``. From a sample where a not-yet-touched pair (an obstacle, the
+table or two non-adjacent links) is ``d`` away (MuJoCo contact distances within the margin ``margin_mm``; pairs
+without a contact are at least ``margin_mm`` apart), the next sample is at most ``d / B`` further for every pair:
 no point can close the gap in between, so no contact is missed; a pair within ``touch_mm`` at a sample counts as
 touching (conservative by at most ``touch_mm``). The samples are computed once per (assembly, part, grasp) with
 every obstacle present and reused by :meth:`FramesChecker.check_direct`, so the direct check (a scene with only
 the placed parts and the given holders) sees every pair at the same poses: it agrees with the table's pairwise
 facts exactly (``tests/asp_gym/sim/test_checker3d.py``).
 
-Cost (2-core machine shared by several jobs, CPU time): one pose (kinematics, collision, bookkeeping) ~25-40 us,
-of which MuJoCo ~13 us; a transit takes ~50-140 samples. A 7-part table ~80 ms on a hand-built frame and ~190-220
-ms on generated frames (``FrameGenerator``), 3 parts ~40-50 ms, 12 parts ~240-500 ms: the per-pose Python
-bookkeeping and the sample count dominate.
+Cost (2-core machine shared by several jobs, CPU time, 8 generated frames per size): one transit sample ~22 us
+(MuJoCo kinematics and collision ~10-13 us of it); a transit takes ~75-150 samples on average. A table (IK and
+stability facts included): 3 parts median 37 ms (31-79), 7 parts 162 ms (106-193), 12 parts 402 ms (206-878);
+the collision calls and the sample count dominate.
 """
 
 from __future__ import annotations
@@ -40,9 +42,9 @@ import mujoco
 import numpy as np
 
 from asp_gym.core import FailureReason
+from asp_gym.sim.facts3d import DirectCheck, FramesFacts, Motion3D, contact_facts, poses_of, support_facts3d
 from asp_gym.sim.ik import TopDownIK
 from asp_gym.sim.motion3d import (
-    BRACKET_TYPE,
     HOME_3D_DEG,
     Grasp3D,
     PartPose,
@@ -57,100 +59,12 @@ from asp_gym.sim.scene3d import Scene3D, build_scene3d, enable_held, robot_spec_
 
 __all__ = ["FramesChecker", "FramesFacts", "DirectCheck", "Motion3D", "poses_of", "contact_facts"]
 
-_EMPTY_I, _EMPTY_F, _EMPTY_G = np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros((0, 2), dtype=np.int32)
+_EMPTY_I, _EMPTY_F = np.zeros(0, dtype=np.int64), np.zeros(0)
 
 
 @lru_cache(maxsize=4096)
 def _grasps(pose: PartPose, max_opening_mm: float) -> tuple[Grasp3D, ...]:
     return grasps_for(pose, max_opening_mm)
-
-
-def poses_of(assembly) -> tuple[PartPose, ...]:
-    """The part geometry of an ``Assembly3D`` (or a sequence of :class:`PartPose`, returned as a tuple)."""
-    parts = getattr(assembly, "parts", assembly)
-    return tuple(p if isinstance(p, PartPose) else PartPose.of(p) for p in parts)
-
-
-def _overlap(a0: float, a1: float, b0: float, b1: float) -> bool:
-    return min(a1, b1) - max(a0, b0) > 1e-6
-
-
-def contact_facts(poses: Sequence[PartPose]) -> tuple[np.ndarray, np.ndarray]:
-    """``neighbours`` (N,) int64 bitmasks (collision boxes sharing a face patch of positive area) and
-    ``grounded`` (N,) bool (a collision box on the table and not a bracket) of a layout."""
-    n = len(poses)
-    nb = np.zeros(n, dtype=np.int64)
-    for i in range(n):
-        for j in range(i + 1, n):
-            for a in poses[i].boxes_mm:
-                for b in poses[j].boxes_mm:
-                    for ax in range(3):
-                        o = [k for k in range(3) if k != ax]
-                        face = abs(a[2 * ax + 1] - b[2 * ax]) < 1e-6 or abs(b[2 * ax + 1] - a[2 * ax]) < 1e-6
-                        if face and all(_overlap(a[2 * k], a[2 * k + 1], b[2 * k], b[2 * k + 1]) for k in o):
-                            nb[i] |= 1 << j
-                            nb[j] |= 1 << i
-    grounded = np.array([p.type != BRACKET_TYPE and any(abs(b[4]) < 1e-6 for b in p.boxes_mm) for p in poses])
-    return nb, grounded
-
-
-@dataclass(frozen=True)
-class FramesFacts:
-    """The per-(part, grasp) facts of one assembly (``K`` = most grasps of any part; padding unreachable).
-
-    :param reachable: ``(N, K)`` bool.
-    :param blocked_by: ``(N, K)`` int64 bitmasks of parts touched along the motion.
-    :param holder_blocked: ``(N, K)`` int64: bit ``h`` when the holder of part ``h`` is touched.
-    :param neighbours: ``(N,)`` int64 bitmasks of touching parts.
-    :param grounded: ``(N,)`` bool: touches the table and is not a bracket.
-    :param variant_names: per part, its grasp names.
-    """
-
-    reachable: np.ndarray
-    blocked_by: np.ndarray
-    holder_blocked: np.ndarray
-    neighbours: np.ndarray
-    grounded: np.ndarray
-    variant_names: tuple[tuple[str, ...], ...]
-
-    def table(self, assembly, hold_budget: int = 1):
-        """The ``asp_gym.core3d.FramesValidityTable`` of these facts and ``assembly``'s stability facts."""
-        from asp_gym.core3d import FramesValidityTable
-        from asp_gym.stability import stability_facts
-
-        return FramesValidityTable(reachable=self.reachable, blocked_by=self.blocked_by,
-                                   holder_blocked=self.holder_blocked, neighbours=self.neighbours,
-                                   grounded=self.grounded, stability=stability_facts(assembly),
-                                   hold_budget=int(hold_budget), variant_names=self.variant_names)
-
-
-@dataclass(frozen=True)
-class DirectCheck:
-    """The pairwise part of one placement checked in a scene of exactly the placed parts and given holders.
-
-    :param valid: reachable, supported and some grasp free of placed parts and holders.
-    :param reason: why not (None when valid); stability and the hold budget are not checked here.
-    :param free_variants: grasps that are reachable and touch nothing.
-    :param blocking_parts: placed parts touched by some reachable grasp.
-    :param holder_parts: parts whose (given) holder is touched by some reachable grasp.
-    """
-
-    valid: bool
-    reason: FailureReason | None
-    free_variants: tuple[int, ...]
-    blocking_parts: tuple[int, ...]
-    holder_parts: tuple[int, ...]
-
-
-@dataclass(frozen=True)
-class Motion3D:
-    """The joint path of one placement (for rendering): ``q`` ``(P, 7)`` [rad], ``fingers`` ``(P,)`` [m],
-    ``held`` ``(P,)`` bool (the part is in the gripper), ``phase`` ``(P,)`` str."""
-
-    q: np.ndarray
-    fingers: np.ndarray
-    held: np.ndarray
-    phase: tuple[str, ...]
 
 
 @dataclass
@@ -172,14 +86,10 @@ class FramesChecker:
     :param margin_mm: contact margin of robot geoms: the largest transit step gap [mm].
     :param touch_mm: along the transit a pair this close counts as touching [mm].
     :param home_deg: the transit's start pose (7 joint angles) [deg].
-    :param reach_extra_m: least distance added to the axis-to-tcp lengths in the transit's displacement bound
-        (the capsule radii, fingers and palm lie within 0.1 m of the chain) [m]; the held part's farthest corner
-        from the tcp is used when larger.
     """
 
     def __init__(self, robot: RobotSpec | str | None = None, shrink_mm: float = 0.5, margin_mm: float = 60.0,
-                 touch_mm: float = 1.0, reach_extra_m: float = 0.1,
-                 home_deg: Sequence[float] = HOME_3D_DEG) -> None:
+                 touch_mm: float = 1.0, home_deg: Sequence[float] = HOME_3D_DEG) -> None:
         self.robot = get_robot(robot)
         self.shrink_mm, self.margin_m, self.touch_m = float(shrink_mm), margin_mm / 1000.0, touch_mm / 1000.0
         self.ik = TopDownIK(self.robot, refine=False)
@@ -187,23 +97,40 @@ class FramesChecker:
         if self.home_q.shape != (7,) or not self.ik.kinematics.within_limits(self.home_q[None])[0]:
             raise ValueError(f"home_deg must be 7 joint angles within the limits, got {tuple(home_deg)}")
         self._mjspec = robot_spec_3d(self.robot, self.margin_m)
-        self._R = self._joint_reach()
-        self.reach_extra_m = float(reach_extra_m)
+        self._R, self._R_tcp = self._link_reach()
         self._straight: dict[tuple[PartPose, int], _Straight] = {}
         self._samples: dict[tuple, np.ndarray] = {}
 
-    def _joint_reach(self) -> np.ndarray:
-        """Per joint ``j`` the largest distance from its axis to the tcp [m]: ``|tcp - pivot_j|`` in the straight
-        zero pose, where the pivot is a point that stays on axis ``j`` (joints 1-2: the shoulder, 3-4: the elbow,
-        5-6: the wrist centre; joint 7: the tcp itself, which lies on its axis)."""
-        kin = self.ik.kinematics
-        d = mujoco.MjData(kin.model)
-        mujoco.mj_kinematics(kin.model, d)
-        ids = [kin.model.joint(ROBOT_PREFIX + j).id for j in self.robot.arm_joints]
-        tcp = d.site_xpos[kin.site_id]
-        pivots = [d.xanchor[ids[1]], d.xanchor[ids[1]], d.xanchor[ids[3]], d.xanchor[ids[3]], d.xanchor[ids[5]],
-                  d.xanchor[ids[5]], tcp]
-        return np.array([np.linalg.norm(tcp - p) for p in pivots])
+    def _link_reach(self) -> tuple[np.ndarray, np.ndarray]:
+        """``R`` (8, 7): ``R[c, j - 1]`` bounds the distance from joint ``j``'s axis of any point of links
+        ``j .. c`` (gripper and fingers count as link 7); and ``tcp`` (7,): the tcp's bound [m].
+
+        Measured in the straight zero pose with the fingers wide open, from a pivot that stays on axis ``j``
+        (joints 1-2: the shoulder, 3-4: the elbow, 5-6: the wrist centre, 7: the tcp): two points of the arm are
+        never farther apart than along the straight arm, and a geom's bounding sphere covers its points. Joint 7
+        turns only the rigid hand: its row uses the distance from the axis itself."""
+        sc = build_scene3d(self.robot, self._mjspec, (), present=(), holders=(), shrink_mm=self.shrink_mm,
+                           margin_m=self.margin_m)
+        m, d = sc.model, sc.data
+        d.qpos[:] = 0.0
+        d.qpos[sc.finger_qpos] = self.robot.gripper_max_opening_mm / 2000.0
+        mujoco.mj_kinematics(m, d)
+        ids = [m.joint(ROBOT_PREFIX + j).id for j in self.robot.arm_joints]
+        tcp = d.site_xpos[sc.tcp_site].copy()
+        pivots = [d.xanchor[ids[i]].copy() for i in (1, 1, 3, 3, 5, 5)] + [tcp]
+        geoms = [g for g in range(m.ngeom) if sc.chain[g] >= 2 and m.geom_contype[g] == 3]
+        R = np.zeros((8, 7))
+        for c in range(2, 8):
+            for jj in range(1, c + 1):
+                reach = [np.linalg.norm(d.geom_xpos[g] - pivots[jj - 1]) + m.geom_rbound[g] for g in geoms
+                         if max(jj, 2) <= sc.chain[g] <= c]
+                R[c, jj - 1] = max(reach, default=0.0)
+        # joint 7 turns only the rigid hand about its own axis: distances from that axis, not from a pivot
+        axis = d.xaxis[ids[6]]
+        rel = [d.geom_xpos[g] - tcp for g in geoms if sc.chain[g] == 7]
+        R[7, 6] = max(np.linalg.norm(r - (r @ axis) * axis) + m.geom_rbound[g]
+                      for r, g in zip(rel, [g for g in geoms if sc.chain[g] == 7], strict=True))
+        return R, np.array([np.linalg.norm(tcp - p) for p in pivots])
 
     def variants(self, part) -> tuple[Grasp3D, ...]:
         """The grasps of a part (``Part3D`` or :class:`PartPose`)."""
@@ -227,23 +154,21 @@ class FramesChecker:
     # ------------------------------------------------------------------ contacts at one pose
     def _contacts(self, sc: Scene3D, row: np.ndarray, fingers: float,
                   limit: float) -> tuple[bool, np.ndarray, np.ndarray, np.ndarray]:
-        """Set the pose and collide: ``(terminal, owners, dists, geoms)``: ``terminal`` when the table or a self
-        pair is within ``limit``; per contact the obstacle owner (parts ``i``, holders ``N + h``, ``-3`` table /
-        self), its distance [m] and its geom pair ``(n, 2)``."""
+        """Set the pose and collide: ``(terminal, owners3, dists, classes)``: ``terminal`` when the table or a self
+        pair is within ``limit``; per contact its obstacle owner + 3 (parts ``i``, holders ``N + h``; 0 = table or
+        self, :attr:`Scene3D.pair_owner3`), its distance [m] and its pair class (:attr:`Scene3D.pair_class`)."""
         m, d = sc.model, sc.data
         d.qpos[sc.arm_qpos] = row
         d.qpos[sc.finger_qpos] = fingers
         mujoco.mj_kinematics(m, d)
         mujoco.mj_collision(m, d)
-        n = d.ncon
-        if not n:
-            return False, _EMPTY_I, _EMPTY_F, _EMPTY_G
+        if not d.ncon:
+            return False, _EMPTY_I, _EMPTY_F, _EMPTY_I
         con = d.contact
-        geom, dist = con.geom.copy(), con.dist.copy()
-        o1, o2 = sc.owner[geom[:, 0]], sc.owner[geom[:, 1]]
-        own = np.maximum(o1, o2)  # obstacles are >= 0 and the robot -1; the table (-2) only meets the robot
-        own[own < 0] = -3  # table, self
-        return bool((dist[own == -3] < limit).any()), own, dist, geom
+        g, dist = con.geom, con.dist
+        g0, g1 = g[:, 0], g[:, 1]
+        own3 = sc.pair_owner3[g0, g1]
+        return bool((dist[own3 == 0] < limit).any()), own3, dist, sc.pair_class[g0, g1]
 
     def _tool_ok(self, sc: Scene3D, target: np.ndarray, R: np.ndarray) -> bool:
         d = sc.data
@@ -262,44 +187,46 @@ class FramesChecker:
         for row, fingers, target, holding in steps:
             if not holding:
                 enable_held(sc, False)
-            terminal, own, dist, _ = self._contacts(sc, row, fingers, 0.0)
+            terminal, own3, dist, _ = self._contacts(sc, row, fingers, 0.0)
             if terminal or not self._tool_ok(sc, target, st.R):
                 return False, set()
-            touched.update(own[dist < 0.0].tolist())
+            touched.update((own3[dist < 0.0] - 3).tolist())
         return True, touched
 
     def _advance(self, sc: Scene3D, st: _Straight) -> tuple[np.ndarray, bool, set[int]]:
         """Conservative advancement along the transit (module docstring): samples, reached, touched owners.
 
-        A pair's distance can shrink per unit of the path parameter by at most ``sum_j |dq_j| R_j`` over the
-        joints that move one geom relative to the other: every joint for an obstacle or the table, only the
-        joints between the two links for a self pair."""
+        A pair's distance can shrink per unit of the path parameter by at most ``sum_j |dq_j| R[c, j]`` over
+        the joints that move one geom relative to the other, ``c`` the (higher) link: joints ``1 .. c`` for an
+        obstacle or the table, ``lo + 1 .. hi`` for a self pair (:meth:`_link_reach`; the held part is link 7)."""
         enable_held(sc, True)
         dq = st.q[0] - self.home_q
-        cum = np.concatenate([[0.0], np.cumsum(np.abs(dq) * (self._R + max(self.reach_extra_m, st.held_reach)))])
-        full = float(cum[-1])
-        # pair_rate[c1 + 1, c2 + 1]: the bound for a geom on link c1 against one on link c2 (-1: not the robot)
-        c = np.arange(-1, 8)
-        lo, hi = np.minimum.outer(c, c), np.maximum.outer(c, c)
-        pair_rate = np.where(lo >= 0, cum[np.maximum(hi, 0)] - cum[np.maximum(lo, 0)], full)
-        pair_rate = np.maximum(pair_rate, 1e-12)  # links moved by no joint: never closer (ratio ~ inf)
-        chain = sc.chain + 1
+        R = self._R.copy()
+        R[7] = np.maximum(R[7], self._R_tcp + st.held_reach)
+        cw = np.concatenate([np.zeros((8, 1)), np.cumsum(np.abs(dq)[None, :] * R, axis=1)], axis=1)  # (8, 8)
+        rate = np.zeros((9, 9))  # [lower link + 1, higher link + 1]; lower -1: an obstacle or the table
+        for hi in range(2, 8):
+            rate[0, hi + 1] = cw[hi, hi]
+            for lo in range(2, hi):
+                rate[lo + 1, hi + 1] = cw[hi, hi] - cw[hi, lo]
+        full = float(rate.max())
+        rate = np.maximum(rate.ravel(), 1e-12)  # links moved by no joint: never closer (ratio ~ inf)
         samples = []
-        s, touched = 0.0, np.zeros(sc.owner.max() + 4, dtype=bool)  # owner + 3 -> touched
+        s, touched = 0.0, np.zeros(sc.owner.max() + 4, dtype=bool)  # owner + 3 -> touched (0: never set)
         while True:
             samples.append(s)
-            terminal, own, dist, geom = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
+            terminal, own3, dist, cls = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
             if terminal:
                 return np.array(samples), False, set()
-            touched[own[dist < self.touch_m] + 3] = True
             if s >= 1.0 or full <= 0.0:
+                touched[own3[dist < self.touch_m]] = True
                 return np.array(samples), True, set((np.flatnonzero(touched) - 3).tolist())
             step = self.margin_m / full
-            keep = ~touched[own + 3]
-            if keep.any():
-                g = geom[keep]
-                rate = pair_rate[chain[g[:, 0]], chain[g[:, 1]]]
-                step = min(step, float((dist[keep] / rate).min()))
+            if own3.size:
+                touched[own3[dist < self.touch_m]] = True
+                ratio = (dist / rate[cls])[~touched[own3]]
+                if ratio.size:
+                    step = min(step, float(ratio.min()))
             s = min(1.0, s + step)
 
     def _run_samples(self, sc: Scene3D, st: _Straight, samples: np.ndarray) -> tuple[bool, set[int]]:
@@ -307,10 +234,10 @@ class FramesChecker:
         touched: set[int] = set()
         dq = st.q[0] - self.home_q
         for s in samples.tolist():
-            terminal, own, dist, _ = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
+            terminal, own3, dist, _ = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
             if terminal:
                 return False, set()
-            touched.update(own[dist < self.touch_m].tolist())
+            touched.update((own3[dist < self.touch_m] - 3).tolist())
         return True, touched
 
     # ------------------------------------------------------------------ the facts
@@ -366,13 +293,7 @@ class FramesChecker:
                     else:
                         holder[a, k] |= 1 << (o - n)
             m.geom_conaffinity[own] = 1
-        if hasattr(assembly, "touching") and hasattr(assembly, "on_table"):
-            t = np.asarray(assembly.touching, dtype=bool)
-            nb = (t.astype(np.int64) << np.arange(n, dtype=np.int64)[None, :]).sum(axis=1)
-            types = np.array([p.type for p in poses])
-            grounded = np.asarray(assembly.on_table, dtype=bool) & (types != BRACKET_TYPE)
-        else:
-            nb, grounded = contact_facts(poses)
+        nb, grounded = support_facts3d(assembly, poses)
         return FramesFacts(reachable, blocked, holder, nb, grounded, names)
 
     def table(self, assembly, hold_budget: int = 1):
@@ -391,10 +312,12 @@ class FramesChecker:
         """Check one placement in a freshly compiled scene of exactly the placed parts, the holders of the parts
         ``holders`` and the held part as compiled geoms, along the same motions (and transit samples)."""
         poses = poses_of(assembly)
-        placed, holders, target = sorted(set(int(i) for i in placed)), sorted(set(int(h) for h in holders)), int(target)
+        target = int(target)
+        placed = sorted(set(int(i) for i in placed))
+        holders = sorted(set(int(h) for h in holders) - {target})  # a part is never held while it is placed
         if target in placed:
             return DirectCheck(False, FailureReason.ALREADY_PLACED, (), (), ())
-        nb, grounded = contact_facts(poses)
+        nb, grounded = support_facts3d(assembly, poses)
         supported = bool(grounded[target]) or any((int(nb[target]) >> j) & 1 for j in placed)
         n = len(poses)
         free, blockers, held_by, any_reach = [], set(), set(), False
