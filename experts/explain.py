@@ -76,9 +76,10 @@ class InfeasibilityKind(enum.StrEnum):
     HOLDER_BLOCKS = "holder_blocks"
 
 
-HIGHLIGHT_ROLES = ("blocked", "unsupported", "unreachable", "blocker")
+HIGHLIGHT_ROLES = ("blocked", "unsupported", "unreachable", "blocker", "unstable", "over_hold_budget", "holder_blocks")
 """The roles a part can have in the picture: a left-over part by its reason, or a placed part that
-blocks a left-over one (``"blocker"``)."""
+blocks a left-over one (``"blocker"``: a grasp collides with it, or on frames3d its holder is in the way);
+the last three are reasons of the frames3d level only."""
 
 
 @dataclass(frozen=True)
@@ -222,6 +223,9 @@ class InfeasibilityExplanation:
         by its reason, each placed part that blocks one as ``"blocker"``."""
         out = {b: "blocker" for b in self.blockers}
         for lo in self.left_over:
+            if lo.reason == FailureReason.HOLDER_BLOCKS:
+                out.update({c: "blocker" for c in lo.culprits})
+        for lo in self.left_over:
             out[lo.part] = lo.reason.value
         return out
 
@@ -285,11 +289,10 @@ class InfeasibilityExplanation:
     def render(self, *, height: int = 480, width: int = 640) -> np.ndarray:
         """An RGB frame (H, W, 3) uint8 of the scene: the largest placeable set placed, the culprit parts
         coloured by role (:data:`asp_gym.sim.highlight.HIGHLIGHT_RGBA`), the other parts as ghosts; no
-        labels (see :meth:`save_png`). Needs ``MUJOCO_GL=egl``. Flat assemblies only (a ValueError for a
-        frames3d one)."""
+        labels (see :meth:`save_png`). A frames3d scene also shows the held parts and their holders
+        (:mod:`asp_gym.sim.render3d`). Needs ``MUJOCO_GL=egl``."""
         from asp_gym.sim.highlight import HIGHLIGHT_RGBA, render_highlight
 
-        self._check_picture()
         colors = {p: HIGHLIGHT_RGBA[r] for p, r in self.roles().items()}
         return render_highlight(self.assembly, self.placed_state, colors, robot=self.robot, height=height,
                                 width=width)
@@ -304,12 +307,13 @@ class InfeasibilityExplanation:
         """
         from asp_gym.sim.highlight import HIGHLIGHT_RGBA, check_png_path, save_highlight_png
 
-        self._check_picture()
         out = check_png_path(path)
         roles = self.roles()
         legend = {"placed (largest placeable set)": None}
         names = {"blocked": "left over: every grasp blocked", "unsupported": "left over: unsupported",
-                 "unreachable": "left over: unreachable", "blocker": "placed, blocks a left-over part"}
+                 "unreachable": "left over: unreachable", "blocker": "placed, blocks a left-over part",
+                 "unstable": "left over: leaves a part unsupported", "over_hold_budget":
+                 "left over: more held than the budget", "holder_blocks": "left over: a holder is in the way"}
         for role in HIGHLIGHT_ROLES:
             if role in roles.values():
                 legend[names[role]] = HIGHLIGHT_RGBA[role]
@@ -319,12 +323,6 @@ class InfeasibilityExplanation:
         save_highlight_png(out, self.assembly, self.placed_state, colors, robot=self.robot, title=self.text,
                            legend=legend, height=height, width=width)
         return out
-
-
-    def _check_picture(self) -> None:
-        if self.level != "flat":
-            raise ValueError(f"explanation picture: the highlight renderer draws flat assemblies only, this one is "
-                             f"{self.level}; use .text or .to_dict() for a {self.level} assembly")
 
 
 def _parts_phrase(parts: tuple[int, ...]) -> str:

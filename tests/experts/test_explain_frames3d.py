@@ -91,6 +91,9 @@ def test_cantilever_the_finished_frame_does_not_stand(assemblies):
 def test_holder_in_the_way(assemblies):
     table = bridge_with_rider()
     why = experts.explain_infeasible(assemblies[6], table=table)
+    # the largest placeable set is every part but 5, which bracket 3 then blocks: the picture shows that set;
+    # the kind (from the relaxation) names the held beam 2 whose holder is in the way
+    assert why.placed == (0, 1, 2, 3, 4) and why.roles() == {3: "blocker", 5: "blocked"}
     assert why.kind == experts.InfeasibilityKind.HOLDER_BLOCKS and why.culprits == (2,)
     assert why.diagnosis.holders_transparent and why.diagnosis.needed_hold_budget is None
     assert [(a, r) for a, r, _ in why.diagnosis.steps] == [(5, FailureReason.HOLDER_BLOCKS)]
@@ -135,16 +138,65 @@ def test_relaxations_are_consistent_on_random_tables():
     assert kinds >= {"unstable", "ordering_conflict", "over_hold_budget"}
 
 
-def test_generated_assembly_explained_from_mujoco():
+def test_generated_assembly_explained_from_mujoco(tmp_path):
     gen, rng = FrameGenerator(min_parts=3, max_parts=5, kind_weights=(0, 0, 1, 0, 0)), np.random.default_rng(2)
     a = gen.generate(4, rng)  # an offset cantilever never stands by itself
     why = experts.explain_infeasible(a)
     assert not why.feasible and why.level == "frames3d" and why.hold_budget == 1
     assert why.to_dict()["assembly"]["level"] == "frames3d"
-    with pytest.raises(ValueError, match="flat assemblies only"):
-        why.render()
+    frame = why.render(height=120, width=160)
+    assert frame.shape == (120, 160, 3) and frame.std() > 0
+    png = why.save_png(tmp_path / "why.png", height=120, width=160)
+    with open(png, "rb") as fh:
+        assert fh.read(8) == b"\x89PNG\r\n\x1a\n"
     with pytest.raises(ValueError, match="a flat validity table for a frames3d assembly"):
         from asp_gym.core import ValidityTable
 
         experts.explain_infeasible(a, table=ValidityTable(np.ones((4, 1), bool), np.zeros((4, 1), np.int64),
                                                           np.zeros(4, np.int64), np.ones(4, bool)))
+
+
+def test_roles_mark_the_holders_in_the_way(assemblies):
+    rng = np.random.default_rng(4)
+    seen = 0
+    for _ in range(300):
+        n = int(rng.integers(2, 7))
+        table = ft.random_table(rng, n)
+        why = experts.explain_infeasible(assemblies[n], table=table)
+        roles = why.roles()
+        assert set(roles.values()) <= set(experts.explain.HIGHLIGHT_ROLES)
+        for lo in why.left_over:
+            assert roles[lo.part] == lo.reason.value
+            if lo.reason == FailureReason.HOLDER_BLOCKS:
+                seen += 1
+                assert lo.culprits and all(roles[c] == "blocker" and (why.placed_state >> c) & 1 for c in lo.culprits)
+                assert lo.text.startswith(f"part {lo.part}: the holder of part")
+    assert seen
+
+
+def test_cli_explains_a_3d_assembly_file(tmp_path, capsys):
+    import argparse
+    import json
+
+    from experts.explain_cli import register
+
+    gen = FrameGenerator(min_parts=3, max_parts=5, kind_weights=(1, 0, 0, 0, 0))
+    a = gen.generate(3, np.random.default_rng(0))  # a portal
+    path = tmp_path / "frame.json"
+    path.write_text(a.to_json())
+    parser = argparse.ArgumentParser()
+    register(parser.add_subparsers(dest="command"))
+    for budget in ("0", "1"):
+        args = parser.parse_args(["explain", str(path), "--json", "--hold-budget", budget])
+        assert args.func(args) == 0
+        out = json.loads(capsys.readouterr().out)
+        assert out["level"] == "frames3d" and out["hold_budget"] == int(budget)
+        assert out["feasible"] == experts.solve(a, hold_budget=int(budget)).feasible
+    flat = tmp_path / "flat.json"
+    from asp_gym.assembly import Assembly, Part
+    from asp_gym.parts import PartType
+
+    flat.write_text(Assembly((Part(PartType.LONG_PROFILE, 500.0, 0.0, 0.0),)).to_json())
+    args = parser.parse_args(["explain", str(flat), "--hold-budget", "0"])
+    with pytest.raises(ValueError, match="--hold-budget: .* is a flat assembly"):
+        args.func(args)
