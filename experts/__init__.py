@@ -8,7 +8,7 @@
   answers from replaying all N! orders (for tests and benchmarks);
 * :mod:`experts.explain` -- :func:`explain_infeasible` -> :class:`InfeasibilityExplanation`: why an
   assembly is infeasible (its kind, the largest placeable set, a reason per part left over);
-* :mod:`experts.policy` -- :class:`ExpertPolicy`: the expert acting in ``AssemblySeq-v0``;
+* :mod:`experts.policy` -- :class:`ExpertPolicy`: the expert acting in ``AssemblySeq-v0`` or ``AssemblySeq3D-v0``;
 * :mod:`experts.dataset` -- :func:`load_dataset` -> :class:`Dataset` of :class:`Record` s (filters,
   seeded splits, k-fold, :attr:`Dataset.robot`); the on-disk format in :mod:`experts.dataset_format`, read by
   :mod:`experts.manifest`, :mod:`experts.shard_reader`, :mod:`experts.records` and

@@ -2,8 +2,9 @@
 
 :func:`export_minari` takes the feasible records of an expert dataset (:mod:`experts.dataset`), samples
 ``sequences_per_assembly`` complete orders of each, uniformly over all its complete orders and seeded
-(:meth:`~experts.search.Solution.sample_sequences`), and replays every order through ``AssemblySeq-v0``.
-Each replay is one Minari episode:
+(:meth:`~experts.search.Solution.sample_sequences`), and replays every order through ``AssemblySeq-v0`` (a
+``frames3d`` dataset: through ``AssemblySeq3D-v0`` with the dataset's hold budget). Each replay is one Minari
+episode:
 
 * ``observations``: the env's Dict observation at reset and after every step (``T + 1`` entries per key;
   the Dict space is stored with the dataset and restored by ``minari.load_dataset``);
@@ -59,6 +60,8 @@ __all__ = ["export_minari", "episode_assembly", "MINARI_INSTALL_HINT"]
 
 MINARI_INSTALL_HINT = "pip install 'asp-gym[minari]'"
 ENV_ID = "AssemblySeq-v0"
+ENV_ID_3D = "AssemblySeq3D-v0"
+"""The env of a frames3d dataset's episodes (with the dataset's hold budget)."""
 _STAGING_PREFIX = ".asp_gym-export-"
 _OWNER_FILE = ".owner.json"
 _STALE_AFTER_S = 3600.0  # a staging directory of unknown owner untouched this long is a leftover
@@ -200,7 +203,7 @@ def _replay(env, record, order: tuple[int, ...], episode_id: int):
         if (terminated or truncated) and t < len(order) - 1:
             break
     if not success[-1] or len(rewards) != len(order):
-        raise DatasetError(f"{record.source}: the expert order {list(order)} does not complete in {ENV_ID} "
+        raise DatasetError(f"{record.source}: the expert order {list(order)} does not complete in {env.spec.id} "
                            f"(step {len(rewards)}: {info.get('failure')}); the record's table disagrees with "
                            "this simulator (a dataset of another asp_gym version?)")
     return EpisodeBuffer(
@@ -306,6 +309,15 @@ class _Source:
     min_parts: int
     max_parts: int
 
+    @property
+    def env_id(self) -> str:
+        """The env that replays the records: ``AssemblySeq-v0``, or ``AssemblySeq3D-v0`` for a frames3d dataset."""
+        return ENV_ID if self.data.level == "flat" else ENV_ID_3D
+
+    def env_kwargs(self) -> dict[str, Any]:
+        """The env's level arguments (a frames3d dataset's hold budget)."""
+        return {} if self.data.level == "flat" else {"hold_budget": int(self.data.hold_budget)}
+
     @classmethod
     def of(cls, dataset) -> _Source:
         """Load (if a directory) and check the source dataset.
@@ -336,8 +348,8 @@ def _replay_all(src: _Source, k: int, seed: int, workspace_features: bool, desc:
 
     import asp_gym  # noqa: F401  (registers the env)
 
-    env = gym.make(ENV_ID, min_parts=src.min_parts, max_parts=src.max_parts, robot=src.robot,
-                   workspace_features=workspace_features)
+    env = gym.make(src.env_id, min_parts=src.min_parts, max_parts=src.max_parts, robot=src.robot,
+                   workspace_features=workspace_features, **src.env_kwargs())
     rng = np.random.default_rng(seed)
     buffers = []
     try:
@@ -354,7 +366,7 @@ def _description(src: _Source, num_episodes: int, k: int, seed: int) -> str:
     import asp_gym
 
     source = f"`{src.data.path}`" if src.data.path is not None else "an in-memory expert dataset"
-    return (f"Expert episodes of {ENV_ID} (asp_gym {asp_gym.__version__}, robot {src.robot}): {num_episodes} "
+    return (f"Expert episodes of {src.env_id} (asp_gym {asp_gym.__version__}, robot {src.robot}): {num_episodes} "
             f"episodes, {k} uniformly sampled complete order(s) of each of the {len(src.records)} feasible "
             f"assemblies of {source} ({src.min_parts}-{src.max_parts} parts, order seed {seed}). Options hold "
             "each episode's assembly as JSON.")
