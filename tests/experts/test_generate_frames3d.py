@@ -101,3 +101,11 @@ def test_flat_shard_entries_have_no_kinds(tmp_path):
     (shard,) = json.loads((tmp_path / "flat" / "manifest.json").read_text())["shards"]
     assert "drawn_by_kind" not in shard
     assert "by_kind" not in experts.compute_stats(load_dataset(tmp_path / "flat"), labels=False)
+
+
+@pytest.mark.slow  # a Ray cluster takes seconds to start
+def test_ray_writes_the_bytes_of_the_process_backend(ray_cluster, frames_dataset, tmp_path):
+    path = tmp_path / "ray"
+    res = generate_dataset(path, 5, FRAMES, backend="ray", workers=2, progress=False)
+    assert res.complete and shard_bytes(path) == shard_bytes(frames_dataset)
+    assert (path / "manifest.json").read_bytes() == (frames_dataset / "manifest.json").read_bytes()
