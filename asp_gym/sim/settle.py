@@ -23,6 +23,12 @@ zero force and the resting load presses them together by the soft-contact depth:
 table sinks 0.03 mm at the default ``solref``, far below the 2 mm threshold. A contact margin does not work
 here: in MuJoCo 4.2 the margins of a geom pair add up and ``gap`` does not offset them (measured: a 1 mm
 margin on part and table, with or without a 1 mm gap, lifts a profile resting on the table by 1.9 mm).
+Contacts use ``solref`` 4 ms and ``solimp`` 0.99: with MuJoCo's default softness a 180 mm beam on a post
+tipped with its centre of mass 0.3 mm inside the post's top (the post leans on its soft footing); now it
+stays at 0.1 mm inside and tips at 0.1 mm beyond. The welds need ``solimp`` 0.9999: a 20 g bracket
+often carries a frame several times its weight, and MuJoCo's constraint softness acts on the lightest
+body's acceleration, so at 0.99 a post-and-bracket cantilever whose centre of mass lay 2.6 mm inside its
+support tipped over (5 of 1,000 sampled states of ``benchmarks/stability_settle.py``; none at 0.9999).
 
 **Why a few hundred steps suffice.** An unstable cluster tips about the edge of its support like an inverted
 pendulum: with its centre of mass a height h above the pivot edge and a distance d beyond it, the tilt
@@ -32,7 +38,7 @@ part the level has (a 180 mm profile pivoting at its middle, h = 10 mm): tau = s
 / (9.81 * 0.01)) = 0.17 s, phi0 = 0.05 rad, and the 2 deg (0.035 rad) threshold is passed when
 cosh(t / tau) = 1.7, at t = 0.19 s. A part with no support at all falls 2 mm in 20 ms. The default, 300
 steps of 2 ms = 0.6 s, is three times the slowest tipping time. A stable set reaches rest within a few
-contact time constants (``solref`` 10 ms) and then stays still; the tests hold both.
+contact time constants (``solref`` 4 ms) and then stays still; the tests hold both.
 """
 
 from __future__ import annotations
@@ -60,7 +66,8 @@ class SettleConfig:
     :param friction: sliding friction coefficient of every contact (aluminium on aluminium, see the module).
     :param contact_timeconst_s: ``solref`` time constant of contacts [s] (at least 2 timesteps).
     :param weld_timeconst_s: ``solref`` time constant of the bracket welds [s] (at least 2 timesteps).
-    :param contact_dmax: ``solimp`` impedance of contacts and welds (closer to 1: harder, less sinking).
+    :param contact_dmax: ``solimp`` impedance of contacts (closer to 1: harder, less sinking).
+    :param weld_dmax: ``solimp`` impedance of the bracket welds (closer to 1: stiffer).
     :param moved_mm: a part whose reference point moved more than this has moved [mm].
     :param moved_deg: a part that turned more than this has moved [deg].
     :param table_half_mm: half the side of the (square) table box [mm].
@@ -71,6 +78,7 @@ class SettleConfig:
     contact_timeconst_s: float = 0.004
     weld_timeconst_s: float = 0.004
     contact_dmax: float = 0.99
+    weld_dmax: float = 0.9999
     moved_mm: float = 2.0
     moved_deg: float = 2.0
     table_half_mm: float = 2000.0
@@ -81,6 +89,8 @@ class SettleConfig:
         for name in ("contact_timeconst_s", "weld_timeconst_s"):
             check_float(f"SettleConfig.{name}", getattr(self, name), lo=2 * self.timestep_s, hi=1.0,
                         hint="MuJoCo needs a solref time constant of at least two timesteps")
+        for name in ("contact_dmax", "weld_dmax"):
+            check_float(f"SettleConfig.{name}", getattr(self, name), lo=0.0001, hi=0.9999)
         check_float("SettleConfig.moved_mm", self.moved_mm, lo=0.0, lo_open=True)
         check_float("SettleConfig.moved_deg", self.moved_deg, lo=0.0, lo_open=True)
         check_float("SettleConfig.table_half_mm", self.table_half_mm, lo=1.0)
@@ -196,7 +206,7 @@ def build_settle_model(assembly: Any, placed: int, held: int, config: SettleConf
                 continue
             spec.add_equality(type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY,
                               name1=f"part{i}", name2=f"part{j}", solref=[config.weld_timeconst_s, 1.0],
-                              solimp=[config.contact_dmax, config.contact_dmax, 0.001, 0.5, 2.0], data=_WELD_DATA)
+                              solimp=[config.weld_dmax, config.weld_dmax, 0.001, 0.5, 2.0], data=_WELD_DATA)
     return spec.compile()
 
 

@@ -179,3 +179,23 @@ def test_wrong_arguments_give_one_line_errors() -> None:
         settle_test(FRAME, placed=[7])
     with pytest.raises(ValueError, match="SettleConfig.weld_timeconst_s"):
         SettleConfig(weld_timeconst_s=0.001)
+
+
+@pytest.mark.parametrize(("shift_mm", "falls"), [(0.0, False), (-10.0, True)])
+def test_welds_are_stiff_enough_for_a_cantilever_carried_by_light_brackets(shift_mm: float, falls: bool) -> None:
+    # A post with a bracket at its foot (on the table) and one at its top, under a 180 mm profile that
+    # overhangs towards -x: the cluster's centre of mass lies 2.6 mm inside its support (x 650..690);
+    # shifting the profile 10 mm puts it 2.0 mm outside. With soft welds (solimp 0.99) the first case
+    # tipped over: nearly all the weight goes through a 20 g bracket.
+    foot = _Part(PartType.ANGLE_BRACKET, ((650.0, 670.0, -10.0, 10.0, 0.0, 3.0), (667.0, 670.0, -10.0, 10.0, 3.0, 20.0)), 0.02)
+    top = _Part(PartType.ANGLE_BRACKET, ((690.0, 710.0, -10.0, 10.0, 97.0, 100.0), (690.0, 693.0, -10.0, 10.0, 80.0, 97.0)),
+                0.02)
+    post = _Part(PartType.LONG_PROFILE, ((670.0, 690.0, -10.0, 10.0, 0.0, 100.0),), 0.035)
+    beam = _Part(PartType.LONG_PROFILE, (_box(620.0 + shift_mm, 0.0, 110.0, 180.0, 20.0, 20.0),), 0.063)
+    asm = _Assembly((post, foot, top, beam))
+    assert asm.touching[2, 3] and asm.touching[0, 1] and asm.touching[0, 2]  # both brackets bolt the post
+    result = settle_test(asm, placed=0b1111)
+    if falls:
+        assert result.moved == 0b1111
+    else:
+        _still(result)
