@@ -18,10 +18,10 @@ microseconds). One model is compiled per (assembly, placed set, held set):
   "Coefficient of friction reference chart"); the same for part on table (an aluminium plate).
 
 Flush faces must not jitter. The checker's 0.5 mm shrink is a collision-query device and is not used here:
-boxes keep their exact sizes and a zero contact margin, so two flush faces start in contact (distance 0) at
-zero force and the resting load presses them together by the soft-contact depth: a 180 mm profile on the
-table sinks 0.03 mm at the default ``solref``, far below the 2 mm threshold. A contact margin does not work
-here: in MuJoCo 4.2 the margins of a geom pair add up and ``gap`` does not offset them (measured: a 1 mm
+boxes keep their exact sizes and a zero contact margin, so two flush faces start in contact (distance 0)
+at zero force and the resting load presses them together by the soft-contact depth: a 180 mm profile on
+the table sinks 0.0005 mm at the default ``solref`` / ``solimp``, far below the 2 mm threshold. A contact
+margin does not work here: in MuJoCo 4.2 the margins of a geom pair add up and ``gap`` does not offset them (measured: a 1 mm
 margin on part and table, with or without a 1 mm gap, lifts a profile resting on the table by 1.9 mm).
 Contacts use ``solref`` 4 ms and ``solimp`` 0.99: with MuJoCo's default softness a 180 mm beam on a post
 tipped with its centre of mass 0.3 mm inside the post's top (the post leans on its soft footing); now it
@@ -33,12 +33,13 @@ support tipped over (5 of 1,000 sampled states of ``benchmarks/stability_settle.
 **Why a few hundred steps suffice.** An unstable cluster tips about the edge of its support like an inverted
 pendulum: with its centre of mass a height h above the pivot edge and a distance d beyond it, the tilt
 from the balance point grows as phi0 * cosh(t / tau), phi0 = atan(d / h), tau = sqrt(I_pivot / (m g L)),
-L = sqrt(h^2 + d^2). The slowest case the rule can call unstable is d = 0.5 mm (its margin) on the longest
-part the level has (a 180 mm profile pivoting at its middle, h = 10 mm): tau = sqrt((0.18^2 / 12 + 0.01^2)
-/ (9.81 * 0.01)) = 0.17 s, phi0 = 0.05 rad, and the 2 deg (0.035 rad) threshold is passed when
-cosh(t / tau) = 1.7, at t = 0.19 s. A part with no support at all falls 2 mm in 20 ms. The default, 300
-steps of 2 ms = 0.6 s, is three times the slowest tipping time. A stable set reaches rest within a few
-contact time constants (``solref`` 4 ms) and then stays still; the tests hold both.
+L = sqrt(h^2 + d^2). For the slowest part the level has (a 180 mm profile balanced at its middle on a
+post, h = 10 mm): tau = sqrt((0.18^2 / 12 + 0.01^2) / (9.81 * 0.01)) = 0.17 s, and the 2 deg (0.035 rad)
+threshold is passed at t = 0.19 s for d = 0.5 mm (the rule's margin) and 0.37 s for d = 0.1 mm. Measured
+here: 90 steps (0.18 s) for d = 0.5 mm, 130 for 0.1 mm, 150 for 0.05 mm; a part with no support falls
+2 mm in 20 ms. The default, 300 steps of 2 ms = 0.6 s, resolves every centre of mass more than ~0.05 mm
+beyond its support edge. A stable set reaches rest within a few contact time constants (``solref`` 4 ms)
+and then stays still: the tests step it 3,000 times and hold displacement and final speed.
 """
 
 from __future__ import annotations
@@ -146,7 +147,7 @@ def _as_mask(where: str, value: int | Iterable[int], n: int) -> int:
 def _box_inertia(boxes_m: np.ndarray, masses: np.ndarray, com_m: np.ndarray) -> np.ndarray:
     """Full inertia (xx, yy, zz, xy, xz, yz) of uniform boxes (x0, x1, y0, y1, z0, z1) about ``com_m``."""
     total = np.zeros((3, 3))
-    for box, m in zip(boxes_m, masses):
+    for box, m in zip(boxes_m, masses, strict=True):
         size = box[1::2] - box[0::2]
         centre = (box[1::2] + box[0::2]) / 2 - com_m
         own = np.diag([size[1] ** 2 + size[2] ** 2, size[0] ** 2 + size[2] ** 2, size[0] ** 2 + size[1] ** 2])

@@ -1,0 +1,289 @@
+"""The analytic stability rule (``asp_gym.stability``) against the MuJoCo settle test
+(``asp_gym.sim.settle``) on sampled states of generated 3D frames (issue 20: at least 99% of at least
+1,000 states).
+
+States: frames from :class:`asp_gym.generator3d.FrameGenerator` (one seeded Generator); per frame one
+random placement walk under the rule's set-dependent part (a part is placeable when it is not placed, is
+grounded (on the table and not a bracket) or touches a placed part, leaves at most ``--hold-budget`` held
+clusters, and the finished frame holds none; the robot's reach and blockers are left out: they decide
+which orders are valid, not whether a placed set stands), and up to ``--states-per-assembly`` distinct
+non-empty states of that walk, until ``--num-states`` states. For every state S with held parts H (the
+analytic held clusters):
+
+* *stable stay*: the settle test of S with H fixed moves no part outside H;
+* *held fall*: for each held cluster C, the settle test of S with H minus C fixed (C released alone, the
+  others as analysed) moves some part of C.
+
+A state agrees when all its checks pass. Each disagreement is given a cause: for a stable cluster that
+moved, "its support moved" (a supporter in S moved too: the cause is elsewhere), "loaded from above"
+(placed parts rest on it: the rule does not add their weight), "near its support edge" (its centre of mass
+is less than 3 mm inside the hull) or "other"; for a held cluster that stayed, "inside the rule's margin"
+(its centre of mass is inside the hull by less than the rule's 0.5 mm), "no support below" (it rests on
+nothing: flush side contacts hold it), "near its support edge" (less than 3 mm outside: slower than the
+settle time) or "other". Writes ``benchmarks/results/stability_settle.{json,md}`` (``--quick``:
+``stability_settle_quick.*``; ``--results-dir`` redirects them)::
+
+    MUJOCO_GL=egl .venv/bin/python -m benchmarks.stability_settle
+    MUJOCO_GL=egl .venv/bin/python -m benchmarks.stability_settle --quick    # smoke test
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from collections import Counter
+from dataclasses import dataclass
+
+import numpy as np
+
+try:
+    from benchmarks import _common as C
+except ModuleNotFoundError as missing:  # run as a file: the benchmarks package is not on the path
+    if missing.name != "benchmarks":
+        raise
+    raise SystemExit("benchmarks/stability_settle.py: run it from the repository root as "
+                     "`python -m benchmarks.stability_settle`") from None
+
+EDGE_MM = 3.0
+"""A centre of mass closer than this to its support hull's edge counts as "near its support edge" [mm]."""
+MAX_EXAMPLES = 10
+"""Disagreeing states recorded in full in the result file."""
+
+
+@dataclass
+class Args:
+    """Benchmark arguments (each is also a ``--flag``).
+
+    :param num_states: sampled states.
+    :param min_parts: smallest frame.
+    :param max_parts: largest frame.
+    :param hold_budget: held clusters allowed at a time along the walks.
+    :param states_per_assembly: distinct states taken from one frame's walk, at most.
+    :param steps: settle-test steps.
+    :param friction: friction coefficient of the settle test (default: aluminium on aluminium).
+    :param seed: seed of the frames and the walks.
+    :param results_dir: where the result files go (default benchmarks/results).
+    :param name: suffix of the result files (e.g. a friction sensitivity run).
+    :param quick: tiny budget (smoke test).
+    """
+
+    num_states: int = 1000
+    min_parts: int = 3
+    max_parts: int = 15
+    hold_budget: int = 1
+    states_per_assembly: int = 4
+    steps: int = 300
+    friction: float = 1.05
+    seed: int = 0
+    results_dir: str = ""
+    name: str = ""
+    quick: bool = False
+
+    def __post_init__(self) -> None:
+        if self.quick:
+            self.num_states = 12
+
+
+def _walk(assembly, facts, budget: int, rng: np.random.Generator) -> list[int]:
+    """The states (bitmasks) of one random placement walk under the rule's set-dependent part."""
+    n = assembly.num_parts
+    full = (1 << n) - 1
+    touching = np.asarray(assembly.touching, dtype=bool)
+    nbr = [sum(1 << j for j in range(n) if touching[a, j]) for a in range(n)]
+    grounded = [bool(assembly.on_table[a]) and not bool(facts.is_bracket[a]) for a in range(n)]
+    state, out = 0, []
+    while state != full:
+        options = [a for a in range(n) if not state >> a & 1 and (grounded[a] or nbr[a] & state)
+                   and facts.num_held(state | 1 << a) <= budget
+                   and (state | 1 << a != full or facts.num_held(state | 1 << a) == 0)]
+        if not options:
+            break
+        state |= 1 << int(options[int(rng.integers(len(options)))])
+        out.append(state)
+    return out
+
+
+def _supporters(facts, cluster: int, state: int) -> int:
+    """Placed parts outside ``cluster`` that some member of it rests on."""
+    n = facts.num_parts
+    patches = np.asarray(facts.patches)
+    members = [i for i in range(n) if cluster >> i & 1]
+    return sum(1 << j for j in range(n) if state >> j & 1 and not cluster >> j & 1
+               and any(not np.isnan(patches[i, j, :, 0]).all() for i in members))
+
+
+def _stable_cause(facts, edge_in, cluster: int, state: int, moved: int) -> str:
+    n = facts.num_parts
+    if _supporters(facts, cluster, state) & moved:
+        return "its support moved"
+    loads = [j for j in range(n) if state >> j & 1 and not cluster >> j & 1 and _supporters(facts, 1 << j, state) & cluster]
+    if loads:
+        return "loaded from above"
+    if not edge_in.is_stable(cluster, state):
+        return "near its support edge"
+    return "other"
+
+
+def _rests(patches: np.ndarray, i: int, j: int) -> bool:
+    """Part ``i`` rests on part ``j`` (``j = N``: the table)."""
+    return not np.isnan(patches[i, j, :, 0]).all()
+
+
+def _held_cause(assembly, facts, at_edge, edge_out, cluster: int, state: int) -> str:
+    if at_edge.is_stable(cluster, state):
+        return "centre of mass on its support edge (within the rule's 0.5 mm margin)"
+    patches = np.asarray(facts.patches)
+    n = facts.num_parts
+    touching = np.asarray(assembly.touching, dtype=bool)
+    inside = [i for i in range(n) if cluster >> i & 1]
+    others = [j for j in range(n) if state >> j & 1 and not cluster >> j & 1]
+    if any(touching[i, j] and not _rests(patches, i, j) and not _rests(patches, j, i) for i in inside for j in others):
+        return "leans on a placed part beside it (side contact)"
+    if not any(_rests(patches, i, j) for i in inside for j in others + [n]):
+        return "no support below"
+    if edge_out.is_stable(cluster, state):
+        return "near its support edge"
+    return "other"
+
+
+def _check_state(assembly, facts, probes, state: int, args: Args, cfg, costs: list[float]) -> dict:
+    """The settle checks of one state: its verdicts, causes and costs."""
+    from asp_gym.sim.settle import settle_test
+
+    hold = facts.hold_state(state)
+    t0 = time.perf_counter()
+    res = settle_test(assembly, state, hold.held_parts, steps=args.steps, config=cfg)
+    costs.append(time.perf_counter() - t0)
+    causes: list[str] = []
+    stray = res.moved & ~hold.held_parts
+    for c in facts.clusters(state):
+        if c & stray:
+            causes.append("stable moved: " + _stable_cause(facts, probes["edge_in"], c, state, res.moved))
+    fell = []
+    for c in hold.held_clusters:
+        t0 = time.perf_counter()
+        rel = settle_test(assembly, state, hold.held_parts & ~c, steps=args.steps, config=cfg)
+        costs.append(time.perf_counter() - t0)
+        fell.append(bool(rel.moved & c))
+        if not rel.moved & c:
+            causes.append("held stayed: " + _held_cause(assembly, facts, probes["at_edge"], probes["edge_out"], c, state))
+    on_edge = any(probes["at_edge"].is_stable(c, state) for c in hold.held_clusters)
+    return {"state": state, "held": hold.held_parts, "num_held": hold.num_held, "stable_ok": not stray,
+            "on_edge": on_edge,
+            "held_fell": fell, "causes": causes,
+            "max_stable_disp_mm": float(np.nanmax(np.where(
+                [(state & ~hold.held_parts) >> i & 1 for i in range(assembly.num_parts)],
+                res.displacement_mm, np.nan), initial=0.0))}
+
+
+def _sample(args: Args):
+    """(assembly, kind, state) triples: one walk per frame, distinct states, until ``num_states``."""
+    from asp_gym.generator3d import FrameGenerator
+    from asp_gym.stability import stability_facts
+
+    rng = np.random.default_rng(args.seed)
+    gen = FrameGenerator(min_parts=args.min_parts, max_parts=args.max_parts)
+    out = []
+    while len(out) < args.num_states:
+        assembly, kind = gen.sample_with_kind(rng)
+        facts = stability_facts(assembly)
+        states = _walk(assembly, facts, args.hold_budget, rng)
+        if not states:
+            continue
+        take = rng.choice(len(states), size=min(args.states_per_assembly, len(states)), replace=False)
+        out.extend((assembly, kind, facts, states[int(k)]) for k in sorted(take))
+    return out[:args.num_states]
+
+
+def run(args: Args) -> dict:
+    from asp_gym.sim.settle import SettleConfig
+    from asp_gym.stability import stability_facts
+
+    cfg = SettleConfig(friction=args.friction)
+    t_start = time.perf_counter()
+    samples = _sample(args)
+    rows, costs, examples = [], [], []
+    probe_cache: dict[int, dict] = {}
+    for assembly, kind, facts, state in samples:
+        key = id(assembly)
+        if key not in probe_cache:
+            probe_cache.clear()
+            number = len({r["assembly"] for r in rows})
+            probe_cache[key] = {name: stability_facts(assembly, eps_mm=eps) for name, eps in
+                                (("edge_in", EDGE_MM), ("at_edge", 0.0), ("edge_out", -EDGE_MM))}
+        row = _check_state(assembly, facts, probe_cache[key], state, args, cfg, costs)
+        row.update(assembly=number, num_parts=assembly.num_parts, kind=kind, placed=bin(state).count("1"))
+        rows.append(row)
+        if row["causes"] and len(examples) < MAX_EXAMPLES:
+            examples.append({"assembly": assembly.to_dict(), "state": state, "held": row["held"],
+                             "causes": row["causes"]})
+    return _summary(args, rows, costs, examples, time.perf_counter() - t_start)
+
+
+def _share(rows: list[dict]) -> float | None:
+    return sum(not r["causes"] for r in rows) / len(rows) if rows else None
+
+
+def _summary(args: Args, rows: list[dict], costs: list[float], examples: list[dict], wall_s: float) -> dict:
+    held_checks = [f for r in rows for f in r["held_fell"]]
+    causes = Counter(c for r in rows for c in r["causes"])
+    by_size = {str(n): {"states": len([r for r in rows if r["num_parts"] == n]),
+                        "agreement": _share([r for r in rows if r["num_parts"] == n])}
+               for n in sorted({r["num_parts"] for r in rows})}
+    by_kind = {k: {"states": len([r for r in rows if r["kind"] == k]), "agreement": _share([r for r in rows if r["kind"] == k])}
+               for k in sorted({r["kind"] for r in rows})}
+    return {
+        "states": len(rows),
+        "assemblies": len({r["assembly"] for r in rows}),
+        "states_with_held": sum(r["num_held"] > 0 for r in rows),
+        "agreement": _share(rows),
+        "states_on_edge": sum(r["on_edge"] for r in rows),
+        "agreement_off_edge": _share([r for r in rows if not r["on_edge"]]),
+        "stable_checks": len(rows),
+        "stable_stayed": sum(r["stable_ok"] for r in rows),
+        "held_checks": len(held_checks),
+        "held_fell": sum(held_checks),
+        "disagreements_by_cause": dict(causes.most_common()),
+        "by_size": by_size,
+        "by_kind": by_kind,
+        "max_stable_displacement_mm": max((r["max_stable_disp_mm"] for r in rows if r["stable_ok"]), default=0.0),
+        "settle_tests": len(costs),
+        "settle_ms": {"mean": 1e3 * statistics.fmean(costs), "median": 1e3 * statistics.median(costs),
+                      "max": 1e3 * max(costs)} if costs else None,
+        "wall_s": wall_s,
+        "examples": examples,
+    }
+
+
+def report(args: Args, res: dict) -> tuple[str, None]:
+    pct = lambda x: "-" if x is None else f"{100 * x:.1f}%"  # noqa: E731
+    lines = [f"# Analytic stability vs the MuJoCo settle test ({res['states']} states)", "",
+             f"Agreement: **{pct(res['agreement'])}** of {res['states']} states "
+             f"({res['states_with_held']} with a held cluster); **{pct(res['agreement_off_edge'])}** of the "
+             f"{res['states'] - res['states_on_edge']} states without a held cluster whose centre of mass lies on "
+             "its support edge (within the rule's 0.5 mm margin: an unstable balance the settle test cannot "
+             f"decide; the rule holds it). Stable parts stayed in {res['stable_stayed']} of "
+             f"{res['stable_checks']} states; held clusters released alone fell in {res['held_fell']} of "
+             f"{res['held_checks']}. Largest displacement of a stable part in an agreeing state: "
+             f"{res['max_stable_displacement_mm']:.3f} mm (threshold 2 mm).", ""]
+    if res["settle_ms"]:
+        ms = res["settle_ms"]
+        lines += [f"Cost: {res['settle_tests']} settle tests of {args.steps} steps, {ms['mean']:.1f} ms mean, "
+                  f"{ms['median']:.1f} ms median, {ms['max']:.1f} ms max per test (one process on a shared "
+                  f"2-core machine; wall {res['wall_s']:.0f} s in all).", ""]
+    lines += ["## Disagreements by cause", ""]
+    rows = [(c, k) for c, k in res["disagreements_by_cause"].items()] or [("none", 0)]
+    lines += [C.md_table(["cause", "checks"], rows), "", "## By size", ""]
+    lines += [C.md_table(["parts", "states", "agreement"],
+                         [(n, v["states"], pct(v["agreement"])) for n, v in res["by_size"].items()]), "", "## By kind", ""]
+    lines += [C.md_table(["kind", "states", "agreement"],
+                         [(k, v["states"], pct(v["agreement"])) for k, v in res["by_kind"].items()])]
+    return "\n".join(lines), None
+
+
+def main(argv=None) -> dict:
+    return C.run_benchmark("benchmarks.stability_settle", Args, argv, __doc__.split("\n\n")[0], run, report)
+
+
+if __name__ == "__main__":
+    main()
