@@ -20,7 +20,7 @@ microseconds). One model is compiled per (assembly, placed set, held set):
 Flush faces must not jitter. The checker's 0.5 mm shrink is a collision-query device and is not used here:
 boxes keep their exact sizes and a zero contact margin, so two flush faces start in contact (distance 0)
 at zero force and the resting load presses them together by the soft-contact depth: a 180 mm profile on
-the table sinks 0.0005 mm at the default ``solref`` / ``solimp``, far below the 2 mm threshold. A contact
+the table sinks 0.0003 mm at the default ``solref`` / ``solimp``, far below the 2 mm threshold. A contact
 margin does not work here: in MuJoCo 4.2 the margins of a geom pair add up and ``gap`` does not offset them (measured: a 1 mm
 margin on part and table, with or without a 1 mm gap, lifts a profile resting on the table by 1.9 mm).
 Contacts use ``solref`` 4 ms and ``solimp`` 0.99: with MuJoCo's default softness a 180 mm beam on a post
@@ -29,6 +29,10 @@ stays at 0.1 mm inside and tips at 0.1 mm beyond. The welds need ``solimp`` 0.99
 often carries a frame several times its weight, and MuJoCo's constraint softness acts on the lightest
 body's acceleration, so at 0.99 a post-and-bracket cantilever whose centre of mass lay 2.6 mm inside its
 support tipped over (5 of 1,000 sampled states of ``benchmarks/stability_settle.py``; none at 0.9999).
+Contacts have torsional friction (``condim`` 4, 5 mm): with sliding friction only, profiles crossing on a
+tall stack crept about the vertical by 2.5 deg in 0.6 s (2 of 1,000 states; MuJoCo's pyramidal cone);
+rolling friction (``condim`` 6) stills them too but lets a beam sliding down between two flush posts drag
+a post over.
 
 **Why a few hundred steps suffice.** An unstable cluster tips about the edge of its support like an inverted
 pendulum: with its centre of mass a height h above the pivot edge and a distance d beyond it, the tilt
@@ -36,7 +40,7 @@ from the balance point grows as phi0 * cosh(t / tau), phi0 = atan(d / h), tau = 
 L = sqrt(h^2 + d^2). For the slowest part the level has (a 180 mm profile balanced at its middle on a
 post, h = 10 mm): tau = sqrt((0.18^2 / 12 + 0.01^2) / (9.81 * 0.01)) = 0.17 s, and the 2 deg (0.035 rad)
 threshold is passed at t = 0.19 s for d = 0.5 mm (the rule's margin) and 0.37 s for d = 0.1 mm. Measured
-here: 90 steps (0.18 s) for d = 0.5 mm, 130 for 0.1 mm, 150 for 0.05 mm; a part with no support falls
+here: 90 steps (0.18 s) for d = 0.5 mm, 140 for 0.1 mm, 160 for 0.05 mm; a part with no support falls
 2 mm in 20 ms. The default, 300 steps of 2 ms = 0.6 s, resolves every centre of mass more than ~0.05 mm
 beyond its support edge. A stable set reaches rest within a few contact time constants (``solref`` 4 ms)
 and then stays still: the tests step it 3,000 times and hold displacement and final speed.
@@ -51,7 +55,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from asp_gym.checks import check_float, check_int
+from asp_gym.checks import check_choice, check_float, check_int
 from asp_gym.parts import PartType
 
 __all__ = ["SettleConfig", "SettleResult", "settle_test", "build_settle_model"]
@@ -69,6 +73,10 @@ class SettleConfig:
     :param weld_timeconst_s: ``solref`` time constant of the bracket welds [s] (at least 2 timesteps).
     :param contact_dmax: ``solimp`` impedance of contacts (closer to 1: harder, less sinking).
     :param weld_dmax: ``solimp`` impedance of the bracket welds (closer to 1: stiffer).
+    :param condim: contact dimensionality (MuJoCo ``condim``: 3 sliding friction, 4 + torsional, 6 + rolling).
+    :param cone: friction cone, ``"pyramidal"`` (MuJoCo's default) or ``"elliptic"``.
+    :param torsional_mm: torsional friction coefficient [mm] (``condim`` >= 4).
+    :param rolling_mm: rolling friction coefficient [mm] (``condim`` 6).
     :param moved_mm: a part whose reference point moved more than this has moved [mm].
     :param moved_deg: a part that turned more than this has moved [deg].
     :param table_half_mm: half the side of the (square) table box [mm].
@@ -80,6 +88,10 @@ class SettleConfig:
     weld_timeconst_s: float = 0.004
     contact_dmax: float = 0.99
     weld_dmax: float = 0.9999
+    condim: int = 4
+    cone: str = "pyramidal"
+    torsional_mm: float = 5.0
+    rolling_mm: float = 0.1
     moved_mm: float = 2.0
     moved_deg: float = 2.0
     table_half_mm: float = 2000.0
@@ -92,6 +104,10 @@ class SettleConfig:
                         hint="MuJoCo needs a solref time constant of at least two timesteps")
         for name in ("contact_dmax", "weld_dmax"):
             check_float(f"SettleConfig.{name}", getattr(self, name), lo=0.0001, hi=0.9999)
+        check_choice("SettleConfig.condim", self.condim, (3, 4, 6))
+        check_choice("SettleConfig.cone", self.cone, ("pyramidal", "elliptic"))
+        check_float("SettleConfig.torsional_mm", self.torsional_mm, lo=0.0, hi=100.0)
+        check_float("SettleConfig.rolling_mm", self.rolling_mm, lo=0.0, hi=10.0)
         check_float("SettleConfig.moved_mm", self.moved_mm, lo=0.0, lo_open=True)
         check_float("SettleConfig.moved_deg", self.moved_deg, lo=0.0, lo_open=True)
         check_float("SettleConfig.table_half_mm", self.table_half_mm, lo=1.0)
@@ -144,6 +160,10 @@ def _as_mask(where: str, value: int | Iterable[int], n: int) -> int:
     return mask
 
 
+def _friction(cfg: SettleConfig) -> list[float]:
+    return [cfg.friction, cfg.torsional_mm * MM, cfg.rolling_mm * MM]
+
+
 def _box_inertia(boxes_m: np.ndarray, masses: np.ndarray, com_m: np.ndarray) -> np.ndarray:
     """Full inertia (xx, yy, zz, xy, xz, yz) of uniform boxes (x0, x1, y0, y1, z0, z1) about ``com_m``."""
     total = np.zeros((3, 3))
@@ -163,7 +183,7 @@ def _add_part(spec: Any, i: int, part: Any, static: bool, cfg: SettleConfig) -> 
         half = (box[1::2] - box[0::2]) / 2
         body.add_geom(name=f"part{i}_box{k}", type=mujoco.mjtGeom.mjGEOM_BOX, size=half.tolist(),
                       pos=((box[1::2] + box[0::2]) / 2 - centre).tolist(),
-                      friction=[cfg.friction, 0.005, 0.0001], margin=0.0, solref=[cfg.contact_timeconst_s, 1.0],
+                      friction=_friction(cfg), condim=cfg.condim, margin=0.0, solref=[cfg.contact_timeconst_s, 1.0],
                       solimp=[cfg.contact_dmax, cfg.contact_dmax, 0.001, 0.5, 2.0])
     if static:
         return
@@ -186,9 +206,10 @@ def build_settle_model(assembly: Any, placed: int, held: int, config: SettleConf
     spec.option.timestep = config.timestep_s
     spec.option.gravity = [0.0, 0.0, -9.81]
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC if config.cone == "elliptic" else mujoco.mjtCone.mjCONE_PYRAMIDAL
     half = config.table_half_mm * MM
     spec.worldbody.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=[half, half, 0.02],
-                            pos=[0.0, 0.0, -0.02], friction=[config.friction, 0.005, 0.0001],
+                            pos=[0.0, 0.0, -0.02], friction=_friction(config), condim=config.condim,
                             margin=0.0, solref=[config.contact_timeconst_s, 1.0],
                             solimp=[config.contact_dmax, config.contact_dmax, 0.001, 0.5, 2.0])
     parts = assembly.parts

@@ -1,7 +1,8 @@
 """The MuJoCo settle test on tiny hand-built frames with known answers.
 
-The parts are Part3D-like boxes built here (world axis-aligned collision boxes, mass, centre of mass), so
-the physics is tested apart from the data model: a profile on the table stays; a beam on one post falls
+Most parts are Part3D-like boxes built here (world axis-aligned collision boxes, mass, centre of mass), so
+the physics is tested apart from the data model; the last test takes real ``Assembly3D`` frames and checks
+the settle test against the analytic rule on every placed set: a profile on the table stays; a beam on one post falls
 when its centre of mass is beyond the post's top and stays when it is over it; a beam between two posts
 falls alone and stays when brackets under it bolt it to the posts; a held part stays put.
 """
@@ -13,8 +14,10 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
+from asp_gym.assembly3d import Assembly3D, Part3D
 from asp_gym.parts import PartType
 from asp_gym.sim.settle import SettleConfig, SettleResult, build_settle_model, settle_test
+from asp_gym.stability import stability_facts
 
 Box = tuple[float, float, float, float, float, float]
 
@@ -199,3 +202,30 @@ def test_welds_are_stiff_enough_for_a_cantilever_carried_by_light_brackets(shift
         assert result.moved == 0b1111
     else:
         _still(result)
+
+
+# ------------------------------------------------------------------- real Assembly3D: agreement with the rule
+def _real_post(x: float) -> Part3D:
+    return Part3D(PartType.POST, x, 0.0, 50.0, (0, 1, 0))  # standing: 20 x 20 x 100, on the table
+
+
+REAL = {
+    "profile off-centre on a post": Assembly3D([_real_post(500), Part3D(PartType.SHORT_PROFILE, 520, 0, 110)]),
+    "beam on two posts": Assembly3D([_real_post(500), _real_post(600), Part3D(PartType.MEDIUM_PROFILE, 550, 0, 110)]),
+    "beam bolted between posts": Assembly3D([
+        _real_post(500), _real_post(640), Part3D(PartType.MEDIUM_PROFILE, 570, 0, 90),
+        Part3D(PartType.ANGLE_BRACKET, 520, 0, 70, (2, 0, 0)), Part3D(PartType.ANGLE_BRACKET, 620, 0, 70, (0, 2, 0))]),
+}
+
+
+@pytest.mark.parametrize("name", sorted(REAL))
+def test_the_settle_test_agrees_with_the_rule_on_every_placed_set(name: str) -> None:
+    asm = REAL[name]
+    facts = stability_facts(asm)
+    for state in range(1, 1 << asm.num_parts):
+        hold = facts.hold_state(state)
+        result = settle_test(asm, state, hold.held_parts)
+        assert result.moved == 0, (name, bin(state))  # the stable parts stand, the held ones are fixed
+        for cluster in hold.held_clusters:
+            released = settle_test(asm, state, hold.held_parts & ~cluster)
+            assert released.moved & cluster, (name, bin(state), bin(cluster))
