@@ -14,14 +14,17 @@ analytic held clusters):
 * *held fall*: for each held cluster C, the settle test of S with H minus C fixed (C released alone, the
   others as analysed) moves some part of C.
 
-A state agrees when all its checks pass. Each disagreement is given a cause: for a stable cluster that
-moved, "its support moved" (a supporter in S moved too: the cause is elsewhere), "loaded from above"
-(placed parts rest on it: the rule does not add their weight), "near its support edge" (its centre of mass
-is less than 3 mm inside the hull) or "other"; for a held cluster that stayed, "inside the rule's margin"
-(its centre of mass is inside the hull by less than the rule's 0.5 mm), "no support below" (it rests on
-nothing: flush side contacts hold it), "near its support edge" (less than 3 mm outside: slower than the
-settle time) or "other". Writes ``benchmarks/results/stability_settle.{json,md}`` (``--quick``:
-``stability_settle_quick.*``; ``--results-dir`` redirects them)::
+A state agrees when all its checks pass. Each disagreement is given a cause. For a stable cluster that
+moved: "its support moved" (a supporter in S moved too: the cause is elsewhere), "loaded from above"
+(placed parts rest on it: the rule does not add their weight), "near its support edge" (its centre of
+mass is less than 3 mm inside the hull) or "other". For a held cluster that stayed: "centre of mass on its
+support edge" (inside the hull by less than the rule's 0.5 mm: an unstable balance that the settle test
+cannot decide, so the result also gives the agreement without the states that hold such a cluster),
+"leans on a placed part beside it" (a side contact props it), "no support below" (it rests on nothing),
+"loaded from above (a counterweight)" (placed parts resting on it pull its centre of mass back over its
+support), "near its support edge" (less than 3 mm outside: slower than the settle time) or "other".
+Writes ``benchmarks/results/stability_settle.{json,md}`` (``--quick``: ``stability_settle_quick.*``;
+``--results-dir`` redirects them)::
 
     MUJOCO_GL=egl .venv/bin/python -m benchmarks.stability_settle
     MUJOCO_GL=egl .venv/bin/python -m benchmarks.stability_settle --quick    # smoke test
@@ -116,8 +119,8 @@ def _stable_cause(facts, edge_in, cluster: int, state: int, moved: int) -> str:
     n = facts.num_parts
     if _supporters(facts, cluster, state) & moved:
         return "its support moved"
-    loads = [j for j in range(n) if state >> j & 1 and not cluster >> j & 1 and _supporters(facts, 1 << j, state) & cluster]
-    if loads:
+    if any(state >> j & 1 and not cluster >> j & 1 and _supporters(facts, 1 << j, state) & cluster
+           for j in range(n)):
         return "loaded from above"
     if not edge_in.is_stable(cluster, state):
         return "near its support edge"
@@ -137,10 +140,13 @@ def _held_cause(assembly, facts, at_edge, edge_out, cluster: int, state: int) ->
     touching = np.asarray(assembly.touching, dtype=bool)
     inside = [i for i in range(n) if cluster >> i & 1]
     others = [j for j in range(n) if state >> j & 1 and not cluster >> j & 1]
-    if any(touching[i, j] and not _rests(patches, i, j) and not _rests(patches, j, i) for i in inside for j in others):
+    if any(touching[i, j] and not _rests(patches, i, j) and not _rests(patches, j, i)
+           for i in inside for j in others):
         return "leans on a placed part beside it (side contact)"
     if not any(_rests(patches, i, j) for i in inside for j in others + [n]):
         return "no support below"
+    if any(_rests(patches, j, i) for i in inside for j in others):
+        return "loaded from above (a counterweight)"
     if edge_out.is_stable(cluster, state):
         return "near its support edge"
     return "other"
@@ -166,7 +172,8 @@ def _check_state(assembly, facts, probes, state: int, args: Args, cfg, costs: li
         costs.append(time.perf_counter() - t0)
         fell.append(bool(rel.moved & c))
         if not rel.moved & c:
-            causes.append("held stayed: " + _held_cause(assembly, facts, probes["at_edge"], probes["edge_out"], c, state))
+            cause = _held_cause(assembly, facts, probes["at_edge"], probes["edge_out"], c, state)
+            causes.append("held stayed: " + cause)
     on_edge = any(probes["at_edge"].is_stable(c, state) for c in hold.held_clusters)
     return {"state": state, "held": hold.held_parts, "num_held": hold.num_held, "stable_ok": not stray,
             "on_edge": on_edge,
@@ -224,14 +231,23 @@ def _share(rows: list[dict]) -> float | None:
     return sum(not r["causes"] for r in rows) / len(rows) if rows else None
 
 
+def _root_causes(row: dict) -> set[str]:
+    """A disagreeing state's causes, without the cascade ("its support moved") when it has another one."""
+    causes = set(row["causes"])
+    rest = {c for c in causes if not c.endswith("its support moved")}
+    return rest or causes
+
+
+def _grouped(rows: list[dict], key: str) -> dict[str, dict]:
+    out = {}
+    for value in sorted({r[key] for r in rows}):
+        group = [r for r in rows if r[key] == value]
+        out[str(value)] = {"states": len(group), "agreement": _share(group)}
+    return out
+
+
 def _summary(args: Args, rows: list[dict], costs: list[float], examples: list[dict], wall_s: float) -> dict:
     held_checks = [f for r in rows for f in r["held_fell"]]
-    causes = Counter(c for r in rows for c in r["causes"])
-    by_size = {str(n): {"states": len([r for r in rows if r["num_parts"] == n]),
-                        "agreement": _share([r for r in rows if r["num_parts"] == n])}
-               for n in sorted({r["num_parts"] for r in rows})}
-    by_kind = {k: {"states": len([r for r in rows if r["kind"] == k]), "agreement": _share([r for r in rows if r["kind"] == k])}
-               for k in sorted({r["kind"] for r in rows})}
     return {
         "states": len(rows),
         "assemblies": len({r["assembly"] for r in rows}),
@@ -243,9 +259,10 @@ def _summary(args: Args, rows: list[dict], costs: list[float], examples: list[di
         "stable_stayed": sum(r["stable_ok"] for r in rows),
         "held_checks": len(held_checks),
         "held_fell": sum(held_checks),
-        "disagreements_by_cause": dict(causes.most_common()),
-        "by_size": by_size,
-        "by_kind": by_kind,
+        "disagreeing_checks_by_cause": dict(Counter(c for r in rows for c in r["causes"]).most_common()),
+        "disagreeing_states_by_root_cause": dict(Counter(c for r in rows for c in _root_causes(r)).most_common()),
+        "by_size": _grouped(rows, "num_parts"),
+        "by_kind": _grouped(rows, "kind"),
         "max_stable_displacement_mm": max((r["max_stable_disp_mm"] for r in rows if r["stable_ok"]), default=0.0),
         "settle_tests": len(costs),
         "settle_ms": {"mean": 1e3 * statistics.fmean(costs), "median": 1e3 * statistics.median(costs),
@@ -255,29 +272,36 @@ def _summary(args: Args, rows: list[dict], costs: list[float], examples: list[di
     }
 
 
+def _pct(x: float | None) -> str:
+    return "-" if x is None else f"{100 * x:.1f}%"
+
+
 def report(args: Args, res: dict) -> tuple[str, None]:
-    pct = lambda x: "-" if x is None else f"{100 * x:.1f}%"  # noqa: E731
-    lines = [f"# Analytic stability vs the MuJoCo settle test ({res['states']} states)", "",
-             f"Agreement: **{pct(res['agreement'])}** of {res['states']} states "
-             f"({res['states_with_held']} with a held cluster); **{pct(res['agreement_off_edge'])}** of the "
-             f"{res['states'] - res['states_on_edge']} states without a held cluster whose centre of mass lies on "
-             "its support edge (within the rule's 0.5 mm margin: an unstable balance the settle test cannot "
-             f"decide; the rule holds it). Stable parts stayed in {res['stable_stayed']} of "
-             f"{res['stable_checks']} states; held clusters released alone fell in {res['held_fell']} of "
-             f"{res['held_checks']}. Largest displacement of a stable part in an agreeing state: "
-             f"{res['max_stable_displacement_mm']:.3f} mm (threshold 2 mm).", ""]
+    lines = [f"## Analytic stability vs the MuJoCo settle test ({res['states']} states)", "",
+             f"{res['states']} states of {res['assemblies']} generated frames ({args.min_parts}-{args.max_parts} "
+             f"parts, hold budget {args.hold_budget}), {res['states_with_held']} of them with a held cluster. "
+             f"Agreement: **{_pct(res['agreement'])}** of the states; {_pct(res['agreement_off_edge'])} of the "
+             f"{res['states'] - res['states_on_edge']} that hold no cluster whose centre of mass lies on its "
+             "support edge (within the rule's 0.5 mm margin: an unstable balance the settle test cannot decide). "
+             f"Stable parts stood in {res['stable_stayed']} of {res['stable_checks']} states; held clusters "
+             f"released alone fell in {res['held_fell']} of {res['held_checks']}. Largest displacement of a "
+             f"stable part in an agreeing state: {res['max_stable_displacement_mm']:.2f} mm (threshold 2 mm).", ""]
     if res["settle_ms"]:
         ms = res["settle_ms"]
-        lines += [f"Cost: {res['settle_tests']} settle tests of {args.steps} steps, {ms['mean']:.1f} ms mean, "
-                  f"{ms['median']:.1f} ms median, {ms['max']:.1f} ms max per test (one process on a shared "
-                  f"2-core machine; wall {res['wall_s']:.0f} s in all).", ""]
-    lines += ["## Disagreements by cause", ""]
-    rows = [(c, k) for c, k in res["disagreements_by_cause"].items()] or [("none", 0)]
-    lines += [C.md_table(["cause", "checks"], rows), "", "## By size", ""]
-    lines += [C.md_table(["parts", "states", "agreement"],
-                         [(n, v["states"], pct(v["agreement"])) for n, v in res["by_size"].items()]), "", "## By kind", ""]
-    lines += [C.md_table(["kind", "states", "agreement"],
-                         [(k, v["states"], pct(v["agreement"])) for k, v in res["by_kind"].items()])]
+        lines += [f"Cost: {res['settle_tests']} settle tests of {args.steps} steps: {ms['mean']:.1f} ms mean, "
+                  f"{ms['median']:.1f} ms median, {ms['max']:.1f} ms max per test (one process on the shared "
+                  f"2-core machine; {res['wall_s']:.0f} s in all).", ""]
+    states = res["disagreeing_states_by_root_cause"]
+    checks = res["disagreeing_checks_by_cause"]
+    rows = [(c, states.get(c, 0), k) for c, k in checks.items()] or [("none", 0, 0)]
+    lines += ["### Disagreements by cause", "",
+              "A state may have several; *states* leaves out the cascade (its support moved) where the state has "
+              "another cause.", "", C.md_table(["cause", "states", "checks"], rows), "", "### By size", "",
+              C.md_table(["parts", "states", "agreement"],
+                         [(n, v["states"], _pct(v["agreement"])) for n, v in res["by_size"].items()]),
+              "", "### By kind", "",
+              C.md_table(["kind", "states", "agreement"],
+                         [(k, v["states"], _pct(v["agreement"])) for k, v in res["by_kind"].items()])]
     return "\n".join(lines), None
 
 
