@@ -255,6 +255,9 @@ def _summary(args: Args, rows: list[dict], costs: list[float], examples: list[di
         "agreement": _share(rows),
         "states_on_edge": sum(r["on_edge"] for r in rows),
         "agreement_off_edge": _share([r for r in rows if not r["on_edge"]]),
+        "states_rule_unsafe": sum(any(c.startswith("stable moved") for c in r["causes"]) for r in rows),
+        "states_rule_conservative": sum(bool(r["causes"]) and all(c.startswith("held stayed") for c in r["causes"])
+                                        for r in rows),
         "stable_checks": len(rows),
         "stable_stayed": sum(r["stable_ok"] for r in rows),
         "held_checks": len(held_checks),
@@ -283,6 +286,8 @@ def report(args: Args, res: dict) -> tuple[str, None]:
              f"Agreement: **{_pct(res['agreement'])}** of the states; {_pct(res['agreement_off_edge'])} of the "
              f"{res['states'] - res['states_on_edge']} that hold no cluster whose centre of mass lies on its "
              "support edge (within the rule's 0.5 mm margin: an unstable balance the settle test cannot decide). "
+             f"The rule is unsafe (a part it calls stable falls) in {res['states_rule_unsafe']} states and only "
+             f"conservative (a cluster it holds would stand) in {res['states_rule_conservative']}. "
              f"Stable parts stood in {res['stable_stayed']} of {res['stable_checks']} states; held clusters "
              f"released alone fell in {res['held_fell']} of {res['held_checks']}. Largest displacement of a "
              f"stable part in an agreeing state: {res['max_stable_displacement_mm']:.2f} mm (threshold 2 mm).", ""]

@@ -52,6 +52,7 @@ SECTIONS = [
     ("bc_vs_rl", "Imitation versus RL on one env: BC and the RL baselines on held-out assemblies"),
     ("bc_vs_rl_long", "Imitation versus RL: a longer MaskablePPO + graph extractor run"),
     ("episode_throughput", "Episode throughput with stored validity tables"),
+    ("stability_settle", "3D level: analytic stability against the MuJoCo settle test"),
 ]
 """(result name, heading) of the per-script sections of benchmarks/README.md, in order."""
 
