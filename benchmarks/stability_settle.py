@@ -14,15 +14,19 @@ analytic held clusters):
 * *held fall*: for each held cluster C, the settle test of S with H minus C fixed (C released alone, the
   others as analysed) moves some part of C.
 
-A state agrees when all its checks pass. Each disagreement is given a cause. For a stable cluster that
-moved: "its support moved" (a supporter in S moved too: the cause is elsewhere), "loaded from above"
-(placed parts rest on it: the rule does not add their weight), "near its support edge" (its centre of
-mass is less than 3 mm inside the hull) or "other". For a held cluster that stayed: "centre of mass on its
+A state agrees when all its checks pass. Each disagreement is given a cause, with the help of
+:func:`benchmarks._load_aware_stability.load_aware_held` (the same rule with every stable cluster's weight
+passed down to what it rests on). For a stable cluster that moved: "loaded from above" (the load-aware rule
+holds it: parts resting on it tip it), "its support is loaded from above" (it holds something below it),
+"its support moved" (a supporter moved for another reason), "hit by a falling part" (another cluster
+of the state fell from a load), "near its support edge" (its centre of mass is less than 3 mm inside the
+hull) or "other". For a held cluster that stayed: "centre of mass on its
 support edge" (inside the hull by less than the rule's 0.5 mm: an unstable balance that the settle test
 cannot decide, so the result also gives the agreement without the states that hold such a cluster),
-"leans on a placed part beside it" (a side contact props it), "no support below" (it rests on nothing),
-"loaded from above (a counterweight)" (placed parts resting on it pull its centre of mass back over its
-support), "near its support edge" (less than 3 mm outside: slower than the settle time) or "other".
+"loaded from above (a counterweight)" (the load-aware rule calls it stable), "leans on a placed part
+beside it" (a side contact props it), "no support below" (it rests on nothing), "near its support edge"
+(less than 3 mm outside: slower than the settle time) or "other". The load-aware rule is scored by the
+same checks (its held set fixed; each of its held clusters released alone) to show what the loads explain.
 Writes ``benchmarks/results/stability_settle.{json,md}`` (``--quick``: ``stability_settle_quick.*``;
 ``--results-dir`` redirects them)::
 
@@ -51,6 +55,8 @@ EDGE_MM = 3.0
 """A centre of mass closer than this to its support hull's edge counts as "near its support edge" [mm]."""
 MAX_EXAMPLES = 10
 """Disagreeing states recorded in full in the result file."""
+CASCADES = ("its support moved", "its support is loaded from above", "hit by a falling part")
+"""Causes that follow from another one in the same state."""
 
 
 @dataclass
@@ -115,13 +121,22 @@ def _supporters(facts, cluster: int, state: int) -> int:
                and any(not np.isnan(patches[i, j, :, 0]).all() for i in members))
 
 
-def _stable_cause(facts, edge_in, cluster: int, state: int, moved: int) -> str:
-    n = facts.num_parts
+def _below(facts, cluster: int, state: int) -> int:
+    """Placed parts that ``cluster`` rests on, directly or through other placed parts."""
+    seen, frontier = 0, _supporters(facts, cluster, state)
+    while frontier & ~seen:
+        seen |= frontier
+        frontier = _supporters(facts, seen, state) & ~cluster
+    return seen
+
+
+def _stable_cause(facts, edge_in, loaded: int, cluster: int, state: int, moved: int) -> str:
+    if cluster & loaded:
+        return "loaded from above"
+    if _below(facts, cluster, state) & loaded:
+        return "its support is loaded from above"
     if _supporters(facts, cluster, state) & moved:
         return "its support moved"
-    if any(state >> j & 1 and not cluster >> j & 1 and _supporters(facts, 1 << j, state) & cluster
-           for j in range(n)):
-        return "loaded from above"
     if not edge_in.is_stable(cluster, state):
         return "near its support edge"
     return "other"
@@ -132,9 +147,11 @@ def _rests(patches: np.ndarray, i: int, j: int) -> bool:
     return not np.isnan(patches[i, j, :, 0]).all()
 
 
-def _held_cause(assembly, facts, at_edge, edge_out, cluster: int, state: int) -> str:
-    if at_edge.is_stable(cluster, state):
+def _held_cause(assembly, facts, probes, loaded: int, cluster: int, state: int) -> str:
+    if probes["at_edge"].is_stable(cluster, state):
         return "centre of mass on its support edge (within the rule's 0.5 mm margin)"
+    if not cluster & loaded:
+        return "loaded from above (a counterweight)"
     patches = np.asarray(facts.patches)
     n = facts.num_parts
     touching = np.asarray(assembly.touching, dtype=bool)
@@ -145,42 +162,55 @@ def _held_cause(assembly, facts, at_edge, edge_out, cluster: int, state: int) ->
         return "leans on a placed part beside it (side contact)"
     if not any(_rests(patches, i, j) for i in inside for j in others + [n]):
         return "no support below"
-    if any(_rests(patches, j, i) for i in inside for j in others):
-        return "loaded from above (a counterweight)"
-    if edge_out.is_stable(cluster, state):
+    if probes["edge_out"].is_stable(cluster, state):
         return "near its support edge"
     return "other"
 
 
-def _check_state(assembly, facts, probes, state: int, args: Args, cfg, costs: list[float]) -> dict:
-    """The settle checks of one state: its verdicts, causes and costs."""
+def _settle_checks(assembly, facts, state: int, held: int, args: Args, cfg, costs: list[float]):
+    """The settle test of ``state`` with ``held`` fixed, and one per held cluster released alone."""
     from asp_gym.sim.settle import settle_test
 
-    hold = facts.hold_state(state)
     t0 = time.perf_counter()
-    res = settle_test(assembly, state, hold.held_parts, steps=args.steps, config=cfg)
+    res = settle_test(assembly, state, held, steps=args.steps, config=cfg)
     costs.append(time.perf_counter() - t0)
+    released = {}
+    for c in (c for c in facts.clusters(state) if c & held):
+        t0 = time.perf_counter()
+        released[c] = settle_test(assembly, state, held & ~c, steps=args.steps, config=cfg).moved
+        costs.append(time.perf_counter() - t0)
+    return res, released
+
+
+def _check_state(assembly, facts, probes, state: int, args: Args, cfg, costs: list[float]) -> dict:
+    """The settle checks of one state under the rule and under the load-aware diagnostic."""
+    from benchmarks._load_aware_stability import load_aware_held
+
+    hold = facts.hold_state(state)
+    loaded = load_aware_held(facts, state)
+    res, released = _settle_checks(assembly, facts, state, hold.held_parts, args, cfg, costs)
     causes: list[str] = []
     stray = res.moved & ~hold.held_parts
     for c in facts.clusters(state):
         if c & stray:
-            causes.append("stable moved: " + _stable_cause(facts, probes["edge_in"], c, state, res.moved))
-    fell = []
-    for c in hold.held_clusters:
-        t0 = time.perf_counter()
-        rel = settle_test(assembly, state, hold.held_parts & ~c, steps=args.steps, config=cfg)
-        costs.append(time.perf_counter() - t0)
-        fell.append(bool(rel.moved & c))
-        if not rel.moved & c:
-            cause = _held_cause(assembly, facts, probes["at_edge"], probes["edge_out"], c, state)
-            causes.append("held stayed: " + cause)
-    on_edge = any(probes["at_edge"].is_stable(c, state) for c in hold.held_clusters)
+            causes.append("stable moved: " + _stable_cause(facts, probes["edge_in"], loaded, c, state, res.moved))
+    if any(c.endswith("from above") for c in causes):  # the rest of a collapse: hit by what fell
+        causes = [c.replace(": other", ": hit by a falling part") for c in causes]
+    for c, moved in released.items():
+        if not moved & c:
+            causes.append("held stayed: " + _held_cause(assembly, facts, probes, loaded, c, state))
+    if loaded == hold.held_parts:
+        load_ok = not causes
+    else:
+        res_l, released_l = _settle_checks(assembly, facts, state, loaded, args, cfg, costs)
+        load_ok = not res_l.moved & ~loaded and all(m & c for c, m in released_l.items())
+    placed_free = [(state & ~hold.held_parts) >> i & 1 for i in range(assembly.num_parts)]
     return {"state": state, "held": hold.held_parts, "num_held": hold.num_held, "stable_ok": not stray,
-            "on_edge": on_edge,
-            "held_fell": fell, "causes": causes,
-            "max_stable_disp_mm": float(np.nanmax(np.where(
-                [(state & ~hold.held_parts) >> i & 1 for i in range(assembly.num_parts)],
-                res.displacement_mm, np.nan), initial=0.0))}
+            "on_edge": any(probes["at_edge"].is_stable(c, state) for c in hold.held_clusters),
+            "held_fell": [bool(m & c) for c, m in released.items()], "causes": causes,
+            "load_aware_held": loaded, "load_aware_agrees": bool(load_ok),
+            "max_stable_disp_mm": float(np.nanmax(np.where(placed_free, res.displacement_mm, np.nan),
+                                                  initial=0.0))}
 
 
 def _sample(args: Args):
@@ -232,9 +262,9 @@ def _share(rows: list[dict]) -> float | None:
 
 
 def _root_causes(row: dict) -> set[str]:
-    """A disagreeing state's causes, without the cascade ("its support moved") when it has another one."""
+    """A disagreeing state's causes, without the cascades (:data:`CASCADES`) when it has another one."""
     causes = set(row["causes"])
-    rest = {c for c in causes if not c.endswith("its support moved")}
+    rest = {c for c in causes if not c.endswith(CASCADES)}
     return rest or causes
 
 
@@ -247,6 +277,8 @@ def _grouped(rows: list[dict], key: str) -> dict[str, dict]:
 
 
 def _summary(args: Args, rows: list[dict], costs: list[float], examples: list[dict], wall_s: float) -> dict:
+    from benchmarks.code_version import code_version
+
     held_checks = [f for r in rows for f in r["held_fell"]]
     return {
         "states": len(rows),
@@ -255,6 +287,8 @@ def _summary(args: Args, rows: list[dict], costs: list[float], examples: list[di
         "agreement": _share(rows),
         "states_on_edge": sum(r["on_edge"] for r in rows),
         "agreement_off_edge": _share([r for r in rows if not r["on_edge"]]),
+        "agreement_load_aware": sum(r["load_aware_agrees"] for r in rows) / len(rows) if rows else None,
+        "states_load_aware_differs": sum(r["load_aware_held"] != r["held"] for r in rows),
         "states_rule_unsafe": sum(any(c.startswith("stable moved") for c in r["causes"]) for r in rows),
         "states_rule_conservative": sum(bool(r["causes"]) and all(c.startswith("held stayed") for c in r["causes"])
                                         for r in rows),
@@ -271,6 +305,7 @@ def _summary(args: Args, rows: list[dict], costs: list[float], examples: list[di
         "settle_ms": {"mean": 1e3 * statistics.fmean(costs), "median": 1e3 * statistics.median(costs),
                       "max": 1e3 * max(costs)} if costs else None,
         "wall_s": wall_s,
+        "code_version": code_version(),
         "examples": examples,
     }
 
@@ -286,7 +321,10 @@ def report(args: Args, res: dict) -> tuple[str, None]:
              f"Agreement: **{_pct(res['agreement'])}** of the states; {_pct(res['agreement_off_edge'])} of the "
              f"{res['states'] - res['states_on_edge']} that hold no cluster whose centre of mass lies on its "
              "support edge (within the rule's 0.5 mm margin: an unstable balance the settle test cannot decide). "
-             f"The rule is unsafe (a part it calls stable falls) in {res['states_rule_unsafe']} states and only "
+             f"With loads passed down to the supports (a diagnostic, `benchmarks/_load_aware_stability.py`; "
+             f"its held set differs in {res['states_load_aware_differs']} states) the agreement would be "
+             f"{_pct(res['agreement_load_aware'])}. The rule is unsafe (a part it calls stable falls) in "
+             f"{res['states_rule_unsafe']} states and only "
              f"conservative (a cluster it holds would stand) in {res['states_rule_conservative']}. "
              f"Stable parts stood in {res['stable_stayed']} of {res['stable_checks']} states; held clusters "
              f"released alone fell in {res['held_fell']} of {res['held_checks']}. Largest displacement of a "
@@ -300,8 +338,9 @@ def report(args: Args, res: dict) -> tuple[str, None]:
     checks = res["disagreeing_checks_by_cause"]
     rows = [(c, states.get(c, 0), k) for c, k in checks.items()] or [("none", 0, 0)]
     lines += ["### Disagreements by cause", "",
-              "A state may have several; *states* leaves out the cascade (its support moved) where the state has "
-              "another cause.", "", C.md_table(["cause", "states", "checks"], rows), "", "### By size", "",
+              "A state may have several; *states* counts a state once per cause and leaves out the cascades "
+              "(its support moved or is loaded from above, hit by a falling part) where it has another cause.", "",
+              C.md_table(["cause", "states", "checks"], rows), "", "### By size", "",
               C.md_table(["parts", "states", "agreement"],
                          [(n, v["states"], _pct(v["agreement"])) for n, v in res["by_size"].items()]),
               "", "### By kind", "",
