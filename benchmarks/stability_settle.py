@@ -3,12 +3,11 @@
 1,000 states).
 
 States: frames from :class:`asp_gym.generator3d.FrameGenerator` (one seeded Generator); per frame one
-random placement walk under the rule's set-dependent part (a part is placeable when it is not placed, is
-grounded (on the table and not a bracket) or touches a placed part, leaves at most ``--hold-budget`` held
-clusters, and the finished frame holds none; the robot's reach and blockers are left out: they decide
-which orders are valid, not whether a placed set stands), and up to ``--states-per-assembly`` distinct
-non-empty states of that walk, until ``--num-states`` states. For every state S with held parts H (the
-analytic held clusters):
+random placement walk under the validity rule (a uniform valid action of the frame's
+:class:`asp_gym.core3d.FramesValidityTable` at each step, until none is left; ``--no-robot-rule`` walks
+under its set-dependent part only: grounded or touching a placed part, at most ``--hold-budget`` held
+clusters, none once finished), and up to ``--states-per-assembly`` distinct non-empty states of that walk,
+until ``--num-states`` states. For every state S with held parts H (the analytic held clusters):
 
 * *stable stay*: the settle test of S with H fixed moves no part outside H;
 * *held fall*: for each held cluster C, the settle test of S with H minus C fixed (C released alone, the
@@ -67,6 +66,9 @@ class Args:
     :param min_parts: smallest frame.
     :param max_parts: largest frame.
     :param hold_budget: held clusters allowed at a time along the walks.
+    :param robot_rule: walk under the whole validity rule (``FramesChecker(robot).table``: reach, blockers,
+        holders and stability); ``--no-robot-rule``: under its set-dependent part only (no MuJoCo table).
+    :param robot: robot name for the validity tables.
     :param states_per_assembly: distinct states taken from one frame's walk, at most.
     :param steps: settle-test steps.
     :param friction: friction coefficient of the settle test (default: aluminium on aluminium).
@@ -80,6 +82,8 @@ class Args:
     min_parts: int = 3
     max_parts: int = 15
     hold_budget: int = 1
+    robot_rule: bool = True
+    robot: str = "iiwa7"
     states_per_assembly: int = 4
     steps: int = 300
     friction: float = 1.05
@@ -93,21 +97,28 @@ class Args:
             self.num_states = 12
 
 
-def _walk(assembly, facts, budget: int, rng: np.random.Generator) -> list[int]:
-    """The states (bitmasks) of one random placement walk under the rule's set-dependent part."""
+def _stability_moves(assembly, facts, budget: int):
+    """``state -> bitmask of placeable parts`` under the rule's set-dependent part only (no robot)."""
     n = assembly.num_parts
     full = (1 << n) - 1
     touching = np.asarray(assembly.touching, dtype=bool)
     nbr = [sum(1 << j for j in range(n) if touching[a, j]) for a in range(n)]
     grounded = [bool(assembly.on_table[a]) and not bool(facts.is_bracket[a]) for a in range(n)]
-    state, out = 0, []
-    while state != full:
-        options = [a for a in range(n) if not state >> a & 1 and (grounded[a] or nbr[a] & state)
+
+    def moves(state: int) -> int:
+        return sum(1 << a for a in range(n) if not state >> a & 1 and (grounded[a] or nbr[a] & state)
                    and facts.num_held(state | 1 << a) <= budget
-                   and (state | 1 << a != full or facts.num_held(state | 1 << a) == 0)]
-        if not options:
-            break
-        state |= 1 << int(options[int(rng.integers(len(options)))])
+                   and (state | 1 << a != full or facts.num_held(state | 1 << a) == 0))
+
+    return moves
+
+
+def _walk(moves, rng: np.random.Generator) -> list[int]:
+    """The states (bitmasks) of one random placement walk: a uniform valid action at each step."""
+    state, out = 0, []
+    while mask := moves(state):
+        options = [a for a in range(mask.bit_length()) if mask >> a & 1]
+        state |= 1 << options[int(rng.integers(len(options)))]
         out.append(state)
     return out
 
@@ -216,15 +227,22 @@ def _check_state(assembly, facts, probes, state: int, args: Args, cfg, costs: li
 def _sample(args: Args):
     """(assembly, kind, state) triples: one walk per frame, distinct states, until ``num_states``."""
     from asp_gym.generator3d import FrameGenerator
+    from asp_gym.sim.checker3d import FramesChecker
     from asp_gym.stability import stability_facts
 
     rng = np.random.default_rng(args.seed)
     gen = FrameGenerator(min_parts=args.min_parts, max_parts=args.max_parts)
+    checker = FramesChecker(args.robot) if args.robot_rule else None
     out = []
     while len(out) < args.num_states:
         assembly, kind = gen.sample_with_kind(rng)
-        facts = stability_facts(assembly)
-        states = _walk(assembly, facts, args.hold_budget, rng)
+        if checker is not None:
+            table = checker.table(assembly, hold_budget=args.hold_budget)
+            facts, moves = table.stability, table.valid_actions
+        else:
+            facts = stability_facts(assembly)
+            moves = _stability_moves(assembly, facts, args.hold_budget)
+        states = _walk(moves, rng)
         if not states:
             continue
         take = rng.choice(len(states), size=min(args.states_per_assembly, len(states)), replace=False)
@@ -315,9 +333,11 @@ def _pct(x: float | None) -> str:
 
 
 def report(args: Args, res: dict) -> tuple[str, None]:
+    walk = f"the whole validity rule, robot {args.robot}" if args.robot_rule else "the rule's set-dependent part"
     lines = [f"## Analytic stability vs the MuJoCo settle test ({res['states']} states)", "",
              f"{res['states']} states of {res['assemblies']} generated frames ({args.min_parts}-{args.max_parts} "
-             f"parts, hold budget {args.hold_budget}), {res['states_with_held']} of them with a held cluster. "
+             f"parts; walks under {walk}, hold budget {args.hold_budget}), {res['states_with_held']} of them with "
+             "a held cluster. "
              f"Agreement: **{_pct(res['agreement'])}** of the states; {_pct(res['agreement_off_edge'])} of the "
              f"{res['states'] - res['states_on_edge']} that hold no cluster whose centre of mass lies on its "
              "support edge (within the rule's 0.5 mm margin: an unstable balance the settle test cannot decide). "
