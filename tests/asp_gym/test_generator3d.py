@@ -44,6 +44,28 @@ def test_thousand_samples_are_valid_frames_of_the_right_sizes(thousand):
     assert types == set(PartType)
 
 
+def test_frames_checked_without_the_constructor(thousand):
+    """No two collision boxes share volume, everything is between the table and 400 mm, and every part is
+    connected to the table through face contacts (checked here, not by Assembly3D)."""
+    for a, _ in thousand[:200]:
+        boxes = [p.collision_boxes_mm for p in a.parts]
+        n = a.num_parts
+        for i in range(n):
+            for j in range(i):
+                for b in boxes[i]:
+                    for c in boxes[j]:
+                        assert min(min(b[2 * k + 1], c[2 * k + 1]) - max(b[2 * k], c[2 * k]) for k in range(3)) <= 1e-6
+        assert all(0.0 <= p.box_mm[4] and p.box_mm[5] <= 400.0 for p in a.parts)
+        reached = {i for i in range(n) if any(b[4] == 0.0 for b in boxes[i])}
+        grow = True
+        while grow:
+            new = {j for j in range(n) for i in reached if j not in reached
+                   and any(_area(b, c) > 0 for b in boxes[i] for c in boxes[j])}
+            reached |= new
+            grow = bool(new)
+        assert reached == set(range(n))
+
+
 def test_every_kind_present_and_summarised(thousand):
     kinds = [k for _, k in thousand]
     assert set(kinds) == set(FRAME_KINDS)
@@ -60,6 +82,8 @@ def test_every_part_centre_in_the_reach_band(thousand):
     r = [math.hypot(p.x_mm, p.y_mm) for a, _ in thousand for p in a.parts]
     assert 400.0 <= min(r) and max(r) <= 800.0
     assert min(r) < 450.0 and max(r) > 750.0  # the band is used, not a narrow ring inside it
+    posts = [math.hypot(p.x_mm, p.y_mm) for a, _ in thousand for p in a.parts if p.type == PartType.POST]
+    assert 400.0 <= min(posts) and 700.0 < max(posts) <= 750.0
     assert all(p.x_mm % 10 == 0 and p.y_mm % 10 == 0 and p.z_mm % 10 == 0 for a, _ in thousand for p in a.parts)
     narrow = FrameGenerator(reach_mm=(550.0, 650.0), max_parts=6)
     rng = np.random.default_rng(3)
@@ -145,8 +169,11 @@ def test_bad_arguments():
         FrameGenerator(min_parts=3, max_parts=4, kind_weights=(0, 0, 0, 1, 0))
     with pytest.raises(ValueError, match="reach_mm"):
         FrameGenerator(reach_mm=(800.0, 400.0))
+    with pytest.raises(ValueError, match="post_reach_mm"):
+        FrameGenerator(post_reach_mm=300.0)
     with pytest.raises(ValueError, match="kind="):
         FrameGenerator().generate(3, np.random.default_rng(0), kind="span")
+    assert FrameGenerator().generate_with_kind(5, np.random.default_rng(0), kind="span")[1] == "span"
     only_beam_brackets = FrameGenerator(min_parts=7, max_parts=7, kind_weights=(0, 1, 0, 0, 0), filler_weights=(0, 0, 1))
     with pytest.raises(RuntimeError, match="filler_weights"):  # side beams leave no post top to hang one under
         only_beam_brackets.sample(np.random.default_rng(0))
@@ -157,7 +184,7 @@ def test_bad_arguments():
 def _frames(kind, n, seed, count):
     g = FrameGenerator(min_parts=n, max_parts=n)
     rng = np.random.default_rng(seed)
-    return [g.generate(n, rng, kind=kind)[0] for _ in range(count)]
+    return [g.generate(n, rng, kind=kind) for _ in range(count)]
 
 
 def test_known_answers_of_the_constructions_under_the_stability_rule():
