@@ -6,10 +6,18 @@ of placed parts) and is pure, analytic and memoised, so it costs microseconds pe
 * **Rigid bodies.** An angle bracket bolts every part it touches: the clusters of ``S`` are the connected
   components of the ``joins`` graph restricted to ``S`` (bit ``j`` of ``joins[i]`` is set when ``i`` or
   ``j`` is a bracket and they touch). Parts that only rest on each other are separate bodies.
-* **Stable.** A cluster ``C`` is stable when the mass-weighted xy centre of mass of its members lies inside
-  the convex hull of the support patches of its members on the table or on placed parts outside ``C``, at
-  least ``eps_mm`` (default 0.5 mm) inside every edge of the hull. A cluster with no such support is not
-  stable.
+* **Stable.** A cluster ``C`` is stable when the xy centre of mass of its members *and of the loads resting
+  on it* lies inside the convex hull of the support patches of its members on the table or on placed parts
+  outside ``C``, at least ``eps_mm`` (default 0.5 mm) inside every edge of the hull. A cluster with no such
+  support is not stable.
+* **Loads.** Clusters are judged top down (each before the clusters it rests on). A stable cluster passes its
+  weight, with the loads it carries, to what it rests on: all of it at its centre of mass when it rests on one
+  placed cluster alone; shared among several supports in inverse proportion to the distance from that centre
+  of mass to each support's patch centroid (the lever rule of two supports on a line), at those centroids (the
+  table's share leaves the system). A held cluster is fixed by its holder and passes nothing down. Without
+  loads (``pass_loads=False``) each cluster is judged by its own weight; the MuJoCo settle test
+  (``benchmarks/stability_settle.py``) agrees with the rule with loads on more states: a part resting on the
+  overhanging end of a beam tips the beam.
 * **Held.** Every placed cluster that is not stable is held. A held cluster is fixed by its holder, so it
   is a valid support for the others (the rule never recurses). The holder grips the heaviest member of the
   cluster that does not rest on the table (the heaviest member if all do; ties: the lowest index):
@@ -110,6 +118,8 @@ class StabilityFacts:
     :param patches: float array (N, N + 1, R, 4): the support rectangles ``(x0, x1, y0, y1)`` [mm] of part
         ``i`` on supporter ``j`` (``j = N`` is the table), padded with NaN.
     :param eps_mm: how far inside the support hull the centre of mass must lie [mm].
+    :param pass_loads: stable clusters pass their weight down to what they rest on (the module docstring);
+        False judges every cluster by its own weight.
     """
 
     mass: np.ndarray
@@ -118,6 +128,7 @@ class StabilityFacts:
     joins: np.ndarray
     patches: np.ndarray
     eps_mm: float = 0.5
+    pass_loads: bool = True
 
     def __post_init__(self) -> None:
         n = int(self.mass.shape[0])
@@ -148,6 +159,9 @@ class StabilityFacts:
         object.__setattr__(self, "_grip_key", tuple((n not in per, m) for per, m in zip(corners, mass, strict=True)))
         object.__setattr__(self, "_mxy", tuple((m * c[0], m * c[1]) for m, c in zip(mass, com, strict=True)))
         object.__setattr__(self, "_joins", tuple(self.joins.tolist()))
+        # per (part, supporter): (area, area-weighted x, area-weighted y) of its patches, for load sharing
+        object.__setattr__(self, "_patch_moments", tuple(
+            {j: _moments(pts) for j, pts in per.items()} for per in corners))
         object.__setattr__(self, "_state_cache", {})
         object.__setattr__(self, "_cluster_cache", {})
 
@@ -175,7 +189,8 @@ class StabilityFacts:
         return tuple(out)
 
     def is_stable(self, cluster: int, state: int) -> bool:
-        """Whether ``cluster`` (a rigid body of ``state``) stands on the table and the other placed parts."""
+        """Whether ``cluster`` (a rigid body of ``state``) stands on the table and the other placed parts by its own
+        weight (without the loads resting on it; :meth:`hold_state` adds them unless ``pass_loads`` is False)."""
         members = _bits(cluster)
         supporters = 0
         for i in members:
@@ -206,17 +221,59 @@ class StabilityFacts:
         hit = self._state_cache.get(state)
         if hit is not None:
             return hit
+        clusters = self.clusters(state)
+        unstable = self._unstable_with_loads(clusters, state) if self.pass_loads else \
+            [c for c in clusters if not self.is_stable(c, state)]
         held = holders = 0
-        clusters = []
-        for c in self.clusters(state):
-            if not self.is_stable(c, state):
-                held |= c
-                clusters.append(c)
-                holders |= 1 << max(_bits(c), key=lambda i: (*self._grip_key[i], -i))
-        hs = HoldState(held, holders, len(clusters), tuple(clusters))
+        for c in unstable:
+            held |= c
+            holders |= 1 << max(_bits(c), key=lambda i: (*self._grip_key[i], -i))
+        hs = HoldState(held, holders, len(unstable), tuple(unstable))
         if len(self._state_cache) < 1 << 18:
             self._state_cache[state] = hs
         return hs
+
+    def _supports_of(self, clusters: tuple[int, ...], state: int) -> list[dict[int, list[int]]]:
+        """Per cluster: the members whose patches rest on each supporting cluster (``-1``: the table), as
+        ``{supporter: [(member, supporter part index or N), ...]}``."""
+        n = self._n
+        owner = {}
+        for k, c in enumerate(clusters):
+            for i in _bits(c):
+                owner[i] = k
+        out = []
+        for k, c in enumerate(clusters):
+            per: dict[int, list] = {}
+            for i in _bits(c):
+                for j in self._corners[i]:
+                    if j == n:
+                        per.setdefault(-1, []).append((i, j))
+                    elif (state >> j) & 1 and owner[j] != k:
+                        per.setdefault(owner[j], []).append((i, j))
+            out.append(per)
+        return out
+
+    def _unstable_with_loads(self, clusters: tuple[int, ...], state: int) -> list[int]:
+        supports = self._supports_of(clusters, state)
+        if all(set(per) <= {-1} for per in supports):  # nothing rests on a placed cluster: no loads
+            return [c for c in clusters if not self.is_stable(c, state)]
+        loads: list[list[tuple[float, float, float]]] = [[] for _ in clusters]
+        unstable = []
+        for k in _top_down(supports):
+            m = mx = my = 0.0
+            for i in _bits(clusters[k]):
+                m += self._mass[i]
+                mx += self._mxy[i][0]
+                my += self._mxy[i][1]
+            for w, x, y in loads[k]:
+                m, mx, my = m + w, mx + w * x, my + w * y
+            per = supports[k]
+            corners = [p for pairs in per.values() for i, j in pairs for p in self._corners[i][j]]
+            if m <= 0 or not _inside(mx / m, my / m, corners, self.eps_mm):
+                unstable.append(clusters[k])
+                continue
+            _share(loads, per, self._patch_moments, m, mx / m, my / m)
+        return sorted(unstable, key=lambda c: c & -c)
 
     def held_parts(self, state: int) -> int:
         """Bitmask of the parts in held clusters of ``state``."""
@@ -235,6 +292,7 @@ class StabilityFacts:
         """The facts as a flat dict of numpy arrays (``eps_mm`` as a 0-d float array)."""
         out = {name: np.asarray(getattr(self, name)) for name in _ARRAY_FIELDS}
         out["eps_mm"] = np.asarray(self.eps_mm, dtype=np.float64)
+        out["pass_loads"] = np.asarray(self.pass_loads, dtype=bool)
         return out
 
     @classmethod
@@ -247,12 +305,13 @@ class StabilityFacts:
             joins=np.asarray(arrays["joins"], dtype=np.int64).copy(),
             patches=np.asarray(arrays["patches"], dtype=np.float64).copy(),
             eps_mm=float(arrays["eps_mm"]),
+            pass_loads=bool(arrays.get("pass_loads", True)),
         )
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, StabilityFacts):
             return NotImplemented
-        return self.eps_mm == other.eps_mm and all(
+        return (self.eps_mm, self.pass_loads) == (other.eps_mm, other.pass_loads) and all(
             np.array_equal(getattr(self, f), getattr(other, f), equal_nan=f in ("mass", "com", "patches"))
             for f in _ARRAY_FIELDS)
 
@@ -264,9 +323,65 @@ class StabilityFacts:
 
     def __setstate__(self, arrays):
         fresh = StabilityFacts.from_arrays(arrays)
-        for name in (*_ARRAY_FIELDS, "eps_mm"):
+        for name in (*_ARRAY_FIELDS, "eps_mm", "pass_loads"):
             object.__setattr__(self, name, getattr(fresh, name))
         self.__post_init__()
+
+
+def _moments(corners: list[tuple[float, float]]) -> tuple[float, float, float]:
+    """(area, area * centroid x, area * centroid y) of rectangles given by their corners (four each)."""
+    a = ax = ay = 0.0
+    for r in range(0, len(corners), 4):
+        (x0, y0), (x1, y1) = corners[r], corners[r + 2]
+        area = (x1 - x0) * (y1 - y0)
+        a, ax, ay = a + area, ax + area * (x0 + x1) / 2, ay + area * (y0 + y1) / 2
+    return a, ax, ay
+
+
+def _top_down(supports: list[dict[int, list]]) -> list[int]:
+    """Cluster indices, each before every cluster it rests on (Kahn's order; a cycle of clusters resting
+    on each other is broken at its lowest index)."""
+    above = [0] * len(supports)
+    for per in supports:
+        for t in per:
+            if t >= 0:
+                above[t] += 1
+    order, left = [], set(range(len(supports)))
+    ready = [k for k, a in enumerate(above) if a == 0]
+    while left:
+        k = ready.pop(0) if ready else min(left)
+        if k not in left:
+            continue
+        left.discard(k)
+        order.append(k)
+        for t in supports[k]:
+            if t >= 0 and t in left:
+                above[t] -= 1
+                if above[t] == 0:
+                    ready.append(t)
+    return order
+
+
+def _share(loads: list[list[tuple[float, float, float]]], per: dict[int, list], moments, m: float,
+           x: float, y: float) -> None:
+    """Pass a stable cluster's load ``m`` at ``(x, y)`` down to the clusters in ``per`` (its supports)."""
+    below = [t for t in per if t >= 0]
+    if not below:
+        return
+    if len(per) == 1:
+        loads[below[0]].append((m, x, y))
+        return
+    cents, weight = {}, {}
+    for t, pairs in per.items():
+        a = ax = ay = 0.0
+        for i, j in pairs:
+            da, dx, dy = moments[i][j]
+            a, ax, ay = a + da, ax + dx, ay + dy
+        cents[t] = (ax / a, ay / a)
+        weight[t] = 1.0 / (1e-3 + ((cents[t][0] - x) ** 2 + (cents[t][1] - y) ** 2) ** 0.5)
+    total = sum(weight.values())
+    for t in below:
+        loads[t].append((m * weight[t] / total, *cents[t]))
 
 
 def _bits(mask: int) -> list[int]:
@@ -278,7 +393,7 @@ def _bits(mask: int) -> list[int]:
     return out
 
 
-def stability_facts(assembly, eps_mm: float = 0.5) -> StabilityFacts:
+def stability_facts(assembly, eps_mm: float = 0.5, pass_loads: bool = True) -> StabilityFacts:
     """The :class:`StabilityFacts` of an :class:`asp_gym.assembly3d.Assembly3D`.
 
     Reads ``parts[i].mass_kg``, ``parts[i].com_mm``, ``touching`` and ``contact_patches(i)`` (key ``-1``
@@ -304,5 +419,5 @@ def stability_facts(assembly, eps_mm: float = 0.5) -> StabilityFacts:
     return StabilityFacts(
         mass=np.array([float(p.mass_kg) for p in assembly.parts]),
         com=np.array([np.asarray(p.com_mm, dtype=np.float64) for p in assembly.parts]).reshape(n, 3),
-        is_bracket=is_bracket, joins=joins, patches=patches, eps_mm=float(eps_mm),
+        is_bracket=is_bracket, joins=joins, patches=patches, eps_mm=float(eps_mm), pass_loads=bool(pass_loads),
     )

@@ -13,19 +13,18 @@ until ``--num-states`` states. For every state S with held parts H (the analytic
 * *held fall*: for each held cluster C, the settle test of S with H minus C fixed (C released alone, the
   others as analysed) moves some part of C.
 
-A state agrees when all its checks pass. Each disagreement is given a cause, with the help of
-:func:`benchmarks._load_aware_stability.load_aware_held` (the same rule with every stable cluster's weight
-passed down to what it rests on). For a stable cluster that moved: "loaded from above" (the load-aware rule
-holds it: parts resting on it tip it), "its support is loaded from above" (it holds something below it),
-"its support moved" (a supporter moved for another reason), "hit by a falling part" (another cluster
-of the state fell from a load), "near its support edge" (its centre of mass is less than 3 mm inside the
-hull) or "other". For a held cluster that stayed: "centre of mass on its
-support edge" (inside the hull by less than the rule's 0.5 mm: an unstable balance that the settle test
-cannot decide, so the result also gives the agreement without the states that hold such a cluster),
-"loaded from above (a counterweight)" (the load-aware rule calls it stable), "leans on a placed part
-beside it" (a side contact props it), "no support below" (it rests on nothing), "near its support edge"
-(less than 3 mm outside: slower than the settle time) or "other". The load-aware rule is scored by the
-same checks (its held set fixed; each of its held clusters released alone) to show what the loads explain.
+A state agrees when all its checks pass. The rule passes loads down (a stable cluster's weight, with what
+it carries, goes to what it rests on: :mod:`asp_gym.stability`); the same rule judging every cluster by its
+own weight (``pass_loads=False``) is scored by the same checks (its held set fixed; each of its held
+clusters released alone) to show what the loads explain. Each disagreement is given a cause. For a stable
+cluster that moved: "loaded from above" (the rule's held set holds it), "its support is loaded from above",
+"its support moved" (a supporter moved for another reason), "hit by a falling part" (another cluster of the
+state fell), "near its support edge" (its own centre of mass is less than 3 mm inside the hull) or "other".
+For a held cluster that stayed: "centre of mass on its support edge" (inside the hull by less than the
+rule's 0.5 mm: an unstable balance that the settle test cannot decide, so the result also gives the
+agreement without the states that hold such a cluster), "loaded from above (a counterweight)", "leans on
+a placed part beside it" (a side contact props it), "no support below" (it rests on nothing), "near its
+support edge" (less than 3 mm outside: slower than the settle time) or "other".
 Writes ``benchmarks/results/stability_settle.{json,md}`` (``--quick``: ``stability_settle_quick.*``;
 ``--results-dir`` redirects them)::
 
@@ -194,11 +193,10 @@ def _settle_checks(assembly, facts, state: int, held: int, args: Args, cfg, cost
 
 
 def _check_state(assembly, facts, probes, state: int, args: Args, cfg, costs: list[float]) -> dict:
-    """The settle checks of one state under the rule and under the load-aware diagnostic."""
-    from benchmarks._load_aware_stability import load_aware_held
-
+    """The settle checks of one state under the rule and under the same rule without loads."""
     hold = facts.hold_state(state)
-    loaded = load_aware_held(facts, state)
+    loaded = hold.held_parts
+    own = probes["own_weight"].held_parts(state)
     res, released = _settle_checks(assembly, facts, state, hold.held_parts, args, cfg, costs)
     causes: list[str] = []
     stray = res.moved & ~hold.held_parts
@@ -210,16 +208,16 @@ def _check_state(assembly, facts, probes, state: int, args: Args, cfg, costs: li
     for c, moved in released.items():
         if not moved & c:
             causes.append("held stayed: " + _held_cause(assembly, facts, probes, loaded, c, state))
-    if loaded == hold.held_parts:
-        load_ok = not causes
+    if own == hold.held_parts:
+        own_ok = not causes
     else:
-        res_l, released_l = _settle_checks(assembly, facts, state, loaded, args, cfg, costs)
-        load_ok = not res_l.moved & ~loaded and all(m & c for c, m in released_l.items())
+        res_o, released_o = _settle_checks(assembly, facts, state, own, args, cfg, costs)
+        own_ok = not res_o.moved & ~own and all(m & c for c, m in released_o.items())
     placed_free = [(state & ~hold.held_parts) >> i & 1 for i in range(assembly.num_parts)]
     return {"state": state, "held": hold.held_parts, "num_held": hold.num_held, "stable_ok": not stray,
             "on_edge": any(probes["at_edge"].is_stable(c, state) for c in hold.held_clusters),
             "held_fell": [bool(m & c) for c, m in released.items()], "causes": causes,
-            "load_aware_held": loaded, "load_aware_agrees": bool(load_ok),
+            "own_weight_held": own, "own_weight_agrees": bool(own_ok),
             "max_stable_disp_mm": float(np.nanmax(np.where(placed_free, res.displacement_mm, np.nan),
                                                   initial=0.0))}
 
@@ -266,6 +264,7 @@ def run(args: Args) -> dict:
             number = len({r["assembly"] for r in rows})
             probe_cache[key] = {name: stability_facts(assembly, eps_mm=eps) for name, eps in
                                 (("edge_in", EDGE_MM), ("at_edge", 0.0), ("edge_out", -EDGE_MM))}
+            probe_cache[key]["own_weight"] = stability_facts(assembly, pass_loads=False)
         row = _check_state(assembly, facts, probe_cache[key], state, args, cfg, costs)
         row.update(assembly=number, num_parts=assembly.num_parts, kind=kind, placed=bin(state).count("1"))
         rows.append(row)
@@ -305,8 +304,8 @@ def _summary(args: Args, rows: list[dict], costs: list[float], examples: list[di
         "agreement": _share(rows),
         "states_on_edge": sum(r["on_edge"] for r in rows),
         "agreement_off_edge": _share([r for r in rows if not r["on_edge"]]),
-        "agreement_load_aware": sum(r["load_aware_agrees"] for r in rows) / len(rows) if rows else None,
-        "states_load_aware_differs": sum(r["load_aware_held"] != r["held"] for r in rows),
+        "agreement_own_weight": sum(r["own_weight_agrees"] for r in rows) / len(rows) if rows else None,
+        "states_own_weight_differs": sum(r["own_weight_held"] != r["held"] for r in rows),
         "states_rule_unsafe": sum(any(c.startswith("stable moved") for c in r["causes"]) for r in rows),
         "states_rule_conservative": sum(bool(r["causes"]) and all(c.startswith("held stayed") for c in r["causes"])
                                         for r in rows),
@@ -341,9 +340,9 @@ def report(args: Args, res: dict) -> tuple[str, None]:
              f"Agreement: **{_pct(res['agreement'])}** of the states; {_pct(res['agreement_off_edge'])} of the "
              f"{res['states'] - res['states_on_edge']} that hold no cluster whose centre of mass lies on its "
              "support edge (within the rule's 0.5 mm margin: an unstable balance the settle test cannot decide). "
-             f"With loads passed down to the supports (a diagnostic, `benchmarks/_load_aware_stability.py`; "
-             f"its held set differs in {res['states_load_aware_differs']} states) the agreement would be "
-             f"{_pct(res['agreement_load_aware'])}. The rule is unsafe (a part it calls stable falls) in "
+             f"The rule passes loads down to the supports; judging each cluster by its own weight instead "
+             f"(`pass_loads=False`; its held set differs in {res['states_own_weight_differs']} states) the "
+             f"agreement is {_pct(res['agreement_own_weight'])}. The rule is unsafe (a part it calls stable falls) in "
              f"{res['states_rule_unsafe']} states and only "
              f"conservative (a cluster it holds would stand) in {res['states_rule_conservative']}. "
              f"Stable parts stood in {res['stable_stayed']} of {res['stable_checks']} states; held clusters "

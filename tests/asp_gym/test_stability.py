@@ -138,10 +138,34 @@ def _reference_held(facts: StabilityFacts, state: int) -> tuple[int, int, int]:
 @settings(max_examples=80, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.integers(1, 6))
 def test_rule_agrees_with_a_scipy_reference(seed, n):
-    facts = random_table(np.random.default_rng(seed), n).stability
+    loaded = random_table(np.random.default_rng(seed), n).stability
+    facts = StabilityFacts.from_arrays(loaded.to_arrays() | {"pass_loads": np.asarray(False)})  # own weight only
     for s in range(1, 1 << n):
         hs = facts.hold_state(s)
         assert (hs.held_parts, hs.holder_parts, hs.num_held) == _reference_held(facts, s)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 6))
+def test_rule_with_loads_agrees_with_an_independent_reference(seed, n):
+    from tests._support.load_reference import load_aware_held
+
+    facts = random_table(np.random.default_rng(seed), n).stability
+    assert facts.pass_loads
+    for s in range(1, 1 << n):
+        assert facts.held_parts(s) == load_aware_held(facts, s)
+
+
+def test_loads_on_generated_frames_agree_with_the_reference():
+    from asp_gym.generator3d import FrameGenerator
+    from tests._support.load_reference import load_aware_held
+
+    gen, rng = FrameGenerator(min_parts=3, max_parts=12), np.random.default_rng(1)
+    for _ in range(40):
+        a = gen.sample(rng)
+        facts = stability_facts(a)
+        for s in rng.integers(1, 1 << a.num_parts, size=60).tolist():
+            assert facts.held_parts(s) == load_aware_held(facts, s)
 
 
 # ---------------------------------------------------------------------------------------- real assemblies

@@ -23,7 +23,7 @@ def test_stability_settle_quick(tmp_path):
     res = json.loads((tmp_path / "stability_settle_quick.json").read_text())
     assert res["states"] == 12 and res["stable_checks"] == 12
     assert res["settle_tests"] >= res["stable_checks"] + res["held_checks"]  # + the load-aware diagnostic's
-    assert 0.0 <= res["agreement_load_aware"] <= 1.0
+    assert 0.0 <= res["agreement_own_weight"] <= 1.0
     assert res["held_checks"] >= res["states_with_held"] > 0
     agreeing = round(res["agreement"] * res["states"])
     assert agreeing == res["states"] - len(res["examples"])  # every disagreeing state is recorded (at most 10)

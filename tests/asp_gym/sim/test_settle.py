@@ -229,3 +229,28 @@ def test_the_settle_test_agrees_with_the_rule_on_every_placed_set(name: str) -> 
         for cluster in hold.held_clusters:
             released = settle_test(asm, state, hold.held_parts & ~cluster)
             assert released.moved & cluster, (name, bin(state), bin(cluster))
+
+
+# ---------------------------------------------------------------------------- loads, against the settle test
+_POST = Part3D(PartType.POST, 500, 0, 50, (0, 1, 0))  # x 490-510, z 0-100
+
+
+def test_a_part_on_the_overhang_of_a_stable_beam_makes_it_held():
+    beam = Part3D(PartType.MEDIUM_PROFILE, 500, 0, 110)  # x 440-560, centred on the post
+    top = Part3D(PartType.SHORT_PROFILE, 550, 0, 130, (0, 0, 1))  # crosswise on the beam's +x end
+    asm = Assembly3D([_POST, beam, top])
+    b, full = asm.parts.index(beam), 0b111
+    assert stability_facts(asm, pass_loads=False).held_parts(full) == 0  # each cluster's own weight is supported
+    assert stability_facts(asm).held_parts(full) == 1 << b  # beam + load: (0.042 * 500 + 0.021 * 550) / 0.063 = 516.7
+    assert settle_test(asm, full).moved >> b & 1  # and it falls
+
+
+def test_a_part_on_the_other_end_of_a_held_beam_is_a_counterweight():
+    beam = Part3D(PartType.MEDIUM_PROFILE, 540, 0, 110)  # x 480-600: its centre of mass beyond the post
+    weight = Part3D(PartType.LONG_PROFILE, 485, 0, 130, (0, 0, 1))  # crosswise over the beam's -x end
+    asm = Assembly3D([_POST, beam, weight])
+    b, full = asm.parts.index(beam), 0b111
+    assert stability_facts(asm, pass_loads=False).held_parts(full) == 1 << b
+    assert stability_facts(asm).held_parts(full) == 0  # (0.042 * 540 + 0.063 * 485) / 0.105 = 507 inside 490-510
+    assert settle_test(asm, full).moved == 0  # released, the beam stands
+    assert settle_test(asm, full ^ (1 << asm.parts.index(weight))).moved >> b & 1  # without the weight it falls

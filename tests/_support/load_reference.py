@@ -1,17 +1,15 @@
-"""A diagnostic for ``benchmarks/stability_settle.py``: the stability rule with loads passed down.
+"""An independent reference of ``asp_gym.stability``'s rule with loads (numpy, written separately): the
+tests hold the library's rule to it.
 
-``asp_gym.stability`` judges each rigid cluster by its own centre of mass; a part resting on the overhanging
-end of a stable beam does not count against the beam. :func:`load_aware_held` is the same rule (clusters,
-support hulls, the 0.5 mm margin, held clusters are fixed) except that every stable cluster passes its
-weight, with the weight it carries, down to the clusters it rests on, top to bottom:
+Every stable cluster passes its weight, with the weight it carries, down to the clusters it rests on, top to
+bottom:
 
 * resting on one placed cluster and not on the table: the whole load at its centre of mass;
 * resting on several supports: each gets a share inversely proportional to the distance from the load's
   centre of mass to the centroid of its patches (the lever rule for two supports on a line), at that
   centroid; the table's share leaves the system.
 
-It is not used by the library: the benchmark reports how often the settle test agrees with it, to show
-what the loads explain. Clusters that rest on each other in a cycle are taken in index order.
+Clusters that rest on each other in a cycle are taken in index order.
 """
 
 from __future__ import annotations
