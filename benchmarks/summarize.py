@@ -53,6 +53,9 @@ SECTIONS = [
     ("bc_vs_rl_long", "Imitation versus RL: a longer MaskablePPO + graph extractor run"),
     ("episode_throughput", "Episode throughput with stored validity tables"),
     ("stability_settle", "3D level: analytic stability against the MuJoCo settle test"),
+    ("pairwise_gap", "3D level: the pairwise gap per level and size"),
+    ("frames3d_difficulty", "3D level: difficulty per size"),
+    ("frames3d_speed", "3D level: speed of tables, labelling and steps"),
 ]
 """(result name, heading) of the per-script sections of benchmarks/README.md, in order."""
 
@@ -126,25 +129,19 @@ def readme_section() -> str:
                           for r in dp["runs"] for key, label in labels if key in r]), ""]
     ab = _load("ablations")
     if ab and ab.get("variants"):
-        out += ["**The thesis network, understood** (same data and budget for every row; "
-                f"{ab['variants']['train']:,} training and {ab['variants']['test']:,} test assemblies):", "",
-                md_table(["network", "parameters", "complete-sequence AUC (macro)", "step AUC (macro)", "top-1 replay",
-                          "source"],
-                         [[v["label"], f"{v['parameters']:,}", _f(v["seq_auc_macro"]), _f(v["step_auc_macro"]),
-                           _f(v["replay_success"], 3, pct=True), _src("ablations")]
-                          for v in ab["variants"]["results"].values()])]
         res = ab["variants"]["results"]
         single = {k: v for k, v in res.items() if v["label"].startswith("thesis + ") and v["label"].count(" + ") == 1}
-        if "thesis" in res and single:
+        if "thesis" in res and single and "relational" in res:
             k = max(single, key=lambda k: single[k]["replay_success"])
-            out += ["", f"The one change to the thesis network that helps most is *{single[k]['label']}* (top-1 replay "
+            out += [f"**The thesis network, understood** ({_src('ablations')}; table in benchmarks/README): the one "
+                    f"change that helps it most is *{single[k]['label']}* (top-1 replay "
                     f"{_f(res['thesis']['replay_success'], 3, pct=True)} -> {_f(single[k]['replay_success'], 3, pct=True)}): "
                     "a part cannot see which other parts are placed when the assembled-flag enters only its own "
                     "part node. No single change of that kind comes close to relational attention over the part "
-                    "graph with the flags as inputs, and the geometric inputs add the rest."]
-        out.append("")
+                    f"graph with the flags as inputs ({_f(res['relational']['replay_success'], 3, pct=True)}).", ""]
     _glance_feasibility(out)
     _glance_bc_vs_rl(out)
+    _glance_frames3d(out)
     speed = []
     pt = _load("planning_time")
     if pt:
@@ -277,6 +274,50 @@ def _agent_row(label: str, v: dict, source: str) -> list[str]:
 
 
 # ------------------------------------------------------------------------------------------ benchmarks/README
+def _glance_frames3d(out: list[str]) -> None:
+    """The 3D level at a glance: why it exists (the pairwise gap), its physics check, difficulty and speed."""
+    gap, settle, diff, speed = (_load(n) for n in ("pairwise_gap", "stability_settle", "frames3d_difficulty",
+                                                  "frames3d_speed"))
+    items = []
+    if gap:
+        sizes = sorted(gap["frames3d"], key=int)
+        flat_max = max(gap["flat"].values())
+        items.append(f"pairwise gap (share of reachable state-action pairs that facts observed on states of at most "
+                     f"two parts compose wrongly): flat {_f(flat_max, 3, pct=True)} at every size (exact by "
+                     f"construction); frames3d {_f(gap['frames3d'].get('7'), 3, pct=True)} at 7 parts, "
+                     f"{_f(gap['frames3d'][sizes[0]], 3, pct=True)} at {sizes[0]} to "
+                     f"{_f(gap['frames3d'][sizes[-1]], 3, pct=True)} at {sizes[-1]} ({_src('pairwise_gap')})")
+    if settle:
+        items.append(f"the analytic stability rule agrees with a MuJoCo settle test (free bodies under gravity, "
+                     f"brackets welded) on {_f(settle['agreement'], 3, pct=True)} of {settle['states']:,} sampled "
+                     f"states ({_f(settle['agreement_own_weight'], 3, pct=True)} without passing loads down; "
+                     f"{_src('stability_settle')})")
+    if diff:
+        for lo, hi in ((3, 7), (8, 12)):
+            rows = [diff["frames3d"][str(n)] for n in range(lo, hi + 1) if str(n) in diff["frames3d"]]
+            if not rows:
+                continue
+            total = sum(r["assemblies"] for r in rows)
+            kinds: dict[str, float] = {}
+            for r in rows:
+                for k, v in r["infeasible_by_kind"].items():
+                    kinds[k] = kinds.get(k, 0.0) + v * r["assemblies"]
+            inf = sum(r["infeasible_share"] * r["assemblies"] for r in rows) / total
+            by = ", ".join(f"{k} {_f(v / total, 3, pct=True)}" for k, v in sorted(kinds.items(), key=lambda kv: -kv[1]))
+            rs = [r["masked_random_success"] for r in rows if r["masked_random_success"] is not None]
+            items.append(f"{lo}-{hi} parts: {_f(inf, 3, pct=True)} of natural frames infeasible ({by}); masked-random "
+                         f"success on feasible ones {_f(sum(rs) / len(rs), 3, pct=True) if rs else '-'} "
+                         f"({_src('frames3d_difficulty')})")
+    if speed:
+        t7 = speed["table"].get("7")
+        items.append(f"speed on one core: a 7-part table {_f(t7['mean_ms'], 1) if t7 else '-'} ms, expert labelling "
+                     f"{speed['labelling']['rate_per_s']:,.1f} assemblies/s on the 3-7 mix, "
+                     f"{speed['env_steps_per_s']['gym.make']:,.0f} env steps/s on stored tables ({_src('frames3d_speed')})")
+    if items:
+        out += ["**The 3D level** (`AssemblySeq3D-v0`: gravity, a hold budget of 1, full robot motion; natural "
+                "frames of 3-15 parts):", ""] + [f"* {s}" for s in items] + [""]
+
+
 def benchmarks_section() -> str:
     out = []
     for name, heading in SECTIONS:
