@@ -257,7 +257,7 @@ class BCPolicy:
         if "robot" in info and info["robot"] != self.robot.name:  # the env reports its robot by name
             self.check_robot(info["robot"])
         source = info.get("assembly")
-        if not isinstance(source, Assembly):
+        if not isinstance(source, Assembly) and getattr(source, "level", None) != "frames3d":
             if head_spec(self.head).needs_validity:
                 raise ValueError(f"BCPolicy.act with head={self.head!r} needs info['assembly'] (the part poses); "
                                  "AssemblySeq-v0 puts it there")

@@ -13,14 +13,15 @@ a single graph (:mod:`agents.graph_data`) and for padded batches (:mod:`agents.r
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import torch
 from torch import Tensor
 
 from asp_gym.checks import check_bool, check_float, check_int
 
-__all__ = ["FeatureConfig", "sinusoidal_encoding", "NUM_PART_TYPES", "NUM_SURFACE_TYPES", "PE_MODES"]
+__all__ = ["FeatureConfig", "sinusoidal_encoding", "NUM_PART_TYPES", "NUM_SURFACE_TYPES", "PE_MODES", "FEATURE_LEVELS",
+           "STATUS_DIM_3D", "AXIS_DIM_3D"]
 
 NUM_PART_TYPES = 3
 """Part-type codes 0..2 (short profile, long profile, angle bracket)."""
@@ -28,6 +29,14 @@ NUM_SURFACE_TYPES = 5
 """Surface-type codes 0..4 (see :class:`asp_gym.parts.SurfaceType`)."""
 PE_MODES = ("sinusoidal", "none", "random")
 """Choices of :attr:`FeatureConfig.pe_mode`."""
+FEATURE_LEVELS = ("flat", "frames3d")
+"""Choices of :attr:`FeatureConfig.level`."""
+STATUS_DIM_3D = 2
+"""Per-state part inputs after the assembled-flag on the 3D level: ``[stable, held]``."""
+_POSE_DIM_3D = (4, 9)  # part pose on the 3D level: [radius, x, y, z] [m], then the rotation matrix (row-major)
+_SURFACE_POSE_DIM_3D = (3, 3)  # surface pose on the 3D level: outward normal, then the face centre [m]
+AXIS_DIM_3D = 3
+"""Edge inputs after the relation value on the 3D level: one-hot axis of a parallel pair (x, y, z)."""
 
 
 @dataclass(frozen=True)
@@ -56,6 +65,14 @@ class FeatureConfig:
         1.0: metres, as stored checkpoints read them.
     :param contact_unit_m: the unit [m] of the contact lengths (overlap, lo, hi; ``facing`` stays 0/1).
         0.01: centimetres, as stored checkpoints read them.
+    :param level: the level of the assemblies the graph describes (:data:`FEATURE_LEVELS`; checkpoints stored
+        without this field are ``"flat"``). ``"frames3d"`` (:mod:`agents.graph_data3d`): six surfaces per part;
+        the part input gains the state's ``[stable, held]`` flags after the assembled-flag's part inputs; the
+        edge input gains the one-hot axis of each parallel pair after the relation value; ``workspace`` adds
+        the part's ``[radius, x, y, z]`` [m] and rotation matrix (9) in the robot base frame and each surface's
+        outward normal (3) and face centre (3) [m]; ``contact`` adds ``[touching, overlap_a, overlap_b]``: the
+        two faces touch, and the overlap of their rectangles along the plane's two axes [m] (parallel faces
+        of different parts).
     """
 
     pe_dim: int = 16
@@ -67,10 +84,13 @@ class FeatureConfig:
     relation_unit_m: float = 0.01
     workspace_unit_m: float = 1.0
     contact_unit_m: float = 0.01
+    level: str = field(default="flat", metadata={"choices": FEATURE_LEVELS})
 
     def __post_init__(self) -> None:
         if self.pe_mode not in PE_MODES:
             raise ValueError(f"FeatureConfig: pe_mode={self.pe_mode!r} is not one of {PE_MODES}")
+        if self.level not in FEATURE_LEVELS:
+            raise ValueError(f"FeatureConfig: level={self.level!r} is not one of {FEATURE_LEVELS}")
         check_int("FeatureConfig.pe_dim", self.pe_dim, lo=0, hint="a non-negative even number")
         if self.pe_dim % 2:
             raise ValueError(f"FeatureConfig.pe_dim={self.pe_dim}: must be a non-negative even number")
@@ -85,18 +105,32 @@ class FeatureConfig:
         return 0 if self.pe_mode == "none" else self.pe_dim
 
     @property
+    def frames3d(self) -> bool:
+        """Whether the graph is the 3D level's (``level == "frames3d"``)."""
+        return self.level == "frames3d"
+
+    @property
+    def status_dim(self) -> int:
+        """Per-state part inputs after the static ones: ``[stable, held]`` on the 3D level, none on the flat."""
+        return STATUS_DIM_3D if self.frames3d else 0
+
+    @property
     def part_dim(self) -> int:
-        """Part node input size: assembled-flag + part-type + id encoding (+ workspace position)."""
-        return 2 + self.id_dim + 3 * self.workspace
+        """Part node input size: assembled-flag + part-type + id encoding (+ workspace pose) (+ status)."""
+        pose = sum(_POSE_DIM_3D) if self.frames3d else 3
+        return 2 + self.id_dim + pose * self.workspace + self.status_dim
 
     @property
     def surface_dim(self) -> int:
         """Surface node input size: surface-type + id encoding (+ workspace pose)."""
-        return 1 + self.id_dim + 4 * self.workspace
+        pose = sum(_SURFACE_POSE_DIM_3D) if self.frames3d else 4
+        return 1 + self.id_dim + pose * self.workspace
 
     @property
     def edge_dim(self) -> int:
-        """Surface-surface edge attribute size: relation value (+ facing, overlap, lo, hi)."""
+        """Surface-surface edge attribute size: relation value (+ axis on the 3D level) (+ contact)."""
+        if self.frames3d:
+            return 1 + AXIS_DIM_3D + 3 * self.contact
         return 1 + 4 * self.contact
 
     @property
@@ -127,18 +161,30 @@ class FeatureConfig:
         rel = self.relation_input(edge_m[..., 0], surface_part).unsqueeze(-1)
         if edge_m.shape[-1] == 1:
             return rel
+        if self.frames3d:  # [relation, axis one-hot (3)(, touching, overlap_a, overlap_b)]
+            axis = edge_m[..., 1:1 + AXIS_DIM_3D].float()
+            if edge_m.shape[-1] == 1 + AXIS_DIM_3D:
+                return torch.cat([rel, axis], dim=-1)
+            return torch.cat([rel, axis, self.contact_input(edge_m[..., 1 + AXIS_DIM_3D:])], dim=-1)
         return torch.cat([rel, self.contact_input(edge_m[..., 1:])], dim=-1)
 
     def part_workspace_input(self, workspace_m: Tensor) -> Tensor:
-        """(..., 3) ``[radius, x, y]`` [m] / ``workspace_unit_m``."""
+        """(..., 3) ``[radius, x, y]`` [m] / ``workspace_unit_m``; on the 3D level (..., 13) ``[radius, x, y,
+        z]`` [m] / ``workspace_unit_m`` and the rotation matrix as is."""
+        if self.frames3d:
+            n = _POSE_DIM_3D[0]
+            return torch.cat([_in_unit(workspace_m[..., :n], self.workspace_unit_m), workspace_m[..., n:].float()],
+                             dim=-1)
         return _in_unit(workspace_m, self.workspace_unit_m)
 
     def surface_workspace_input(self, surface_workspace_m: Tensor) -> Tensor:
-        """(..., 4) ``[nx, ny, x, y]``: the normal as is, the centre [m] / ``workspace_unit_m``."""
+        """(..., 4) ``[nx, ny, x, y]``: the normal as is, the centre [m] / ``workspace_unit_m``; on the 3D
+        level (..., 6) ``[nx, ny, nz, x, y, z]``."""
         t = surface_workspace_m.float()
         if self.workspace_unit_m == 1.0:
             return t
-        return torch.cat([t[..., :2], _in_unit(surface_workspace_m[..., 2:], self.workspace_unit_m)], dim=-1)
+        k = _SURFACE_POSE_DIM_3D[0] if self.frames3d else 2
+        return torch.cat([t[..., :k], _in_unit(surface_workspace_m[..., k:], self.workspace_unit_m)], dim=-1)
 
     def contact_input(self, contact_m: Tensor) -> Tensor:
         """(..., 4) ``[facing, overlap, lo, hi]``: ``facing`` as is, the lengths [m] / ``contact_unit_m``."""

@@ -53,6 +53,7 @@ __all__ = [
     "DenseBatch",
     "collate",
     "state_flags",
+    "part_inputs",
     "state_of_obs",
     "SS_EDGE",
     "SP_EDGE",
@@ -78,6 +79,11 @@ class AssemblyTensors:
         [m] of each surface in the robot base frame (idem).
     :param contact_m: optional (M, M, 4) float32 ``[facing, overlap, lo, hi]`` (lengths [m];
         :func:`asp_gym.geometry.surface_contact_m`; only used with ``contact=True``).
+    :param relation_axis: the 3D level only: (M, M) int64 axis of each parallel pair (1 x, 2 y, 3 z, 0 else;
+        :mod:`asp_gym.graph3d`). On that level ``workspace_m`` is (N, 13), ``surface_workspace_m`` (M, 6)
+        and ``contact_m`` (M, M, 3) (:mod:`agents.graph_data3d`).
+    :param stability: the 3D level only: the assembly's :class:`~asp_gym.stability.StabilityFacts` (the
+        per-state ``[stable, held]`` part inputs).
     """
 
     part_type: Tensor
@@ -87,6 +93,13 @@ class AssemblyTensors:
     workspace_m: Tensor | None = None
     surface_workspace_m: Tensor | None = None
     contact_m: Tensor | None = None
+    relation_axis: Tensor | None = None
+    stability: object = None
+
+    @property
+    def level(self) -> str:
+        """``"frames3d"`` for a 3D assembly's graph (it has the axis matrix), else ``"flat"``."""
+        return "flat" if self.relation_axis is None else "frames3d"
 
     @property
     def num_parts(self) -> int:
@@ -107,7 +120,12 @@ class AssemblyTensors:
 
     @classmethod
     def from_assembly(cls, assembly: Assembly, robot=None) -> AssemblyTensors:
-        """From an assembly; positions are taken in ``robot``'s base frame (None: the default robot)."""
+        """From an assembly; positions are taken in ``robot``'s base frame (None: the default robot). A 3D
+        assembly (``assembly.level == "frames3d"``) gives its 3D graph (:mod:`agents.graph_data3d`)."""
+        if getattr(assembly, "level", "flat") == "frames3d":
+            from agents.graph_data3d import tensors_from_assembly3d
+
+            return tensors_from_assembly3d(assembly, robot)
         t = cls.from_graph(AssemblyGraph.from_assembly(assembly))
         ws = part_workspace_m(assembly, robot)
         sws = surface_workspace_m(assembly, robot)
@@ -119,7 +137,11 @@ class AssemblyTensors:
         """From an ``AssemblySeq-v0`` observation (padded arrays; SB3's float casts are undone).
 
         ``robot`` must be the env's robot: the footprints are rebuilt from ``part_workspace`` (base frame).
+        An ``AssemblySeq3D-v0`` observation is refused (pass its ``info["assembly"]``).
         """
+        if "surface_relation_axis" in obs:
+            raise ValueError("an AssemblySeq3D-v0 observation does not carry the stability facts the 3D graph needs; "
+                             "pass the Assembly3D (the env puts it in info['assembly'])")
         pmask = np.asarray(obs["part_mask"]).astype(bool)
         smask = np.asarray(obs["surface_mask"]).astype(bool)
         n, m = int(pmask.sum()), int(smask.sum())
@@ -152,7 +174,7 @@ class AssemblyTensors:
         """From an :class:`AssemblyTensors`, :class:`Assembly`, :class:`AssemblyGraph` or observation."""
         if isinstance(source, AssemblyTensors):
             return source
-        if isinstance(source, Assembly):
+        if isinstance(source, Assembly) or getattr(source, "level", None) == "frames3d":
             return cls.from_assembly(source, robot)
         if isinstance(source, AssemblyGraph):
             return cls.from_graph(source)
@@ -168,7 +190,11 @@ class AssemblyTensors:
 
     def edge_attr_m(self, cfg: FeatureConfig) -> Tensor:
         """(M, M, E) edge attributes ``[relation(, contact)]`` in metres (:meth:`edge_attr` before the units)."""
+        _check_level(self, cfg)
         rel = self.relation.float().unsqueeze(-1)
+        if cfg.frames3d:
+            axis = torch.nn.functional.one_hot(self.relation_axis.long(), 4)[..., 1:].float()
+            rel = torch.cat([rel, axis], dim=-1)
         if not cfg.contact:
             return rel
         if self.contact_m is None:
@@ -195,6 +221,32 @@ class AssemblyTensors:
                                  "Assembly, or an observation of an env made with workspace_features=True")
             cols.append(cfg.part_workspace_input(self.workspace_m))
         return torch.cat(cols, dim=1)
+
+
+def _check_level(t: AssemblyTensors, cfg: FeatureConfig) -> None:
+    if t.level != cfg.level:
+        raise ValueError(f"the network reads {cfg.level!r} assembly graphs, this assembly is {t.level!r}: plan a "
+                         f"{cfg.level} assembly, or train on a {t.level} dataset")
+
+
+def part_inputs(assemblies: Sequence[AssemblyTensors], graph_index: Tensor, states: Tensor, pstatic: Tensor,
+                cfg: FeatureConfig) -> Tensor:
+    """(B, Np, F_p) part inputs ``[assembled-flag, static inputs(, stable, held)]`` of states of assemblies.
+
+    :param graph_index: (B,) the assembly of each state; :param states: (B,) bitmask states.
+    :param pstatic: (B, Np, F_p - 1 - status) the static part inputs of each state's assembly (padding zero).
+    """
+    np_ = pstatic.shape[1]
+    pmask = torch.zeros(len(assemblies), np_, dtype=torch.bool)
+    for k, a in enumerate(assemblies):
+        pmask[k, :a.num_parts] = True
+    pmask = pmask[graph_index]
+    cols = [(state_flags(states, np_) * pmask).unsqueeze(-1), pstatic]
+    if cfg.status_dim:
+        from agents.graph_data3d import state_status
+
+        cols.append(state_status(assemblies, graph_index, states, np_) * pmask.unsqueeze(-1))
+    return torch.cat(cols, dim=-1)
 
 
 def state_flags(states: Tensor, num_parts: int) -> Tensor:
@@ -233,9 +285,9 @@ def assembly_to_heterodata(
     t = AssemblyTensors.coerce(source, robot)
     n, m = t.num_parts, t.num_surfaces
     pperm, sperm = _perms(t, cfg, generator)
-    flags = state_flags(torch.tensor([int(state)]), n)[0]
     data = HeteroData()
-    data["part"].x = torch.cat([flags.unsqueeze(1), t.part_x_static(cfg, pperm, generator)], dim=1)
+    data["part"].x = part_inputs([t], torch.zeros(1, dtype=torch.long), torch.tensor([int(state)]),
+                                 t.part_x_static(cfg, pperm, generator).unsqueeze(0), cfg)[0]
     data["surface"].x = t.surface_x(cfg, sperm, generator)
     idx = torch.arange(m)
     src, dst = idx.repeat(m), idx.repeat_interleave(m)  # edge j -> i for every (i, j)
@@ -331,7 +383,7 @@ def collate(
     rel = torch.zeros(g, ms, ms, cfg.edge_dim)
     smask = torch.zeros(g, ms, dtype=torch.bool)
     sown = torch.zeros(g, ms, dtype=torch.long)
-    pstatic = torch.zeros(g, np_, cfg.part_dim - 1)
+    pstatic = torch.zeros(g, np_, cfg.part_dim - 1 - cfg.status_dim)
     pmask_g = torch.zeros(g, np_, dtype=torch.bool)
     for k, a in enumerate(assemblies):
         m, n = a.num_surfaces, a.num_parts
@@ -346,8 +398,7 @@ def collate(
     gi = torch.as_tensor(graph_index, dtype=torch.long).reshape(-1)
     st = torch.as_tensor(states, dtype=torch.long).reshape(-1)
     pmask = pmask_g[gi]
-    flags = state_flags(st, np_) * pmask
-    x_part = torch.cat([flags.unsqueeze(-1), pstatic[gi]], dim=-1)
+    x_part = part_inputs(assemblies, gi, st, pstatic[gi], cfg)
     y = None
     if targets is not None:
         y = state_flags(torch.as_tensor(targets, dtype=torch.long).reshape(-1), np_) * pmask

@@ -81,7 +81,8 @@ class NetworkConfig:
     def variant(self) -> str:
         """``"thesis"`` or ``"relational"`` when this is exactly that named configuration, else ``"custom"``."""
         for name in VARIANTS:
-            if self == network_config(name):
+            level = {} if self.features.level == "flat" else {"features": {"level": self.features.level}}
+            if self == network_config(name, **level):
                 return name
         return "custom"
 

@@ -111,21 +111,23 @@ class _NetworkFunction:
         self.num_parts = tensors.num_parts
         tmpl = collate([tensors], [0], [0], features=model.config.features, generator=generator)
         self.tmpl = tmpl
-        self.pstatic = tmpl.x_part[:, :, 1:]
+        self.tensors = tensors
+        self.pstatic = tmpl.x_part[:, :, 1:tmpl.x_part.shape[-1] - model.config.features.status_dim]
         with torch.inference_mode():
             self.shared = model.shared_surfaces(tmpl)
         self.forward_passes = 0
 
     def __call__(self, states: Sequence[int]) -> np.ndarray:
-        from agents.graph_data import DenseBatch, state_flags
+        from agents.graph_data import DenseBatch, part_inputs
 
         b = len(states)
         t = self.tmpl
-        flags = state_flags(torch.as_tensor(list(states), dtype=torch.long), self.num_parts)
+        gi = torch.zeros(b, dtype=torch.long)
         batch = DenseBatch(
             x_surface=t.x_surface, relation=t.relation, surface_mask=t.surface_mask, surface_part=t.surface_part,
-            graph_index=torch.zeros(b, dtype=torch.long),
-            x_part=torch.cat([flags.unsqueeze(-1), self.pstatic.expand(b, -1, -1)], dim=-1),
+            graph_index=gi,
+            x_part=part_inputs([self.tensors], gi, torch.as_tensor(list(states), dtype=torch.long),
+                               self.pstatic.expand(b, -1, -1), self.model.config.features),
             part_mask=torch.ones(b, self.num_parts, dtype=torch.bool),
         )
         with torch.inference_mode():

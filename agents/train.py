@@ -31,7 +31,7 @@ from agents.train_config import TrainConfig
 from agents.validity_model import ValidityModelConfig, fit_validity_model
 from asp_gym.overrides import with_changes
 
-__all__ = ["TrainConfig", "train_bc", "train_network", "bc_loss", "split_assemblies", "evaluate_loss",
+__all__ = ["TrainConfig", "train_bc", "dataset_level", "train_network", "bc_loss", "split_assemblies", "evaluate_loss",
            "make_optimizer"]
 
 
@@ -189,12 +189,35 @@ def _train(samples: StateDataset, model_config: NetworkConfig, tc: TrainConfig,
     return model, info
 
 
+def dataset_level(dataset) -> str:
+    """The level of a dataset: its first record's ``assembly.level`` (``"flat"`` for an empty dataset or a flat
+    :class:`~asp_gym.assembly.Assembly`), or a :class:`~agents.samples.StateDataset`'s graphs' level."""
+    if isinstance(dataset, StateDataset):
+        return dataset.assemblies[0].level if dataset.assemblies else "flat"
+    for rec in dataset:
+        return getattr(rec.assembly, "level", "flat")
+    return "flat"
+
+
+def _level_network(network: NetworkConfig | str, level: str) -> NetworkConfig:
+    """The network configuration for the dataset's level: a variant name gets the level's graph inputs; a
+    :class:`NetworkConfig` must read that level already."""
+    if isinstance(network, str):
+        return network_config(network, features={"level": level}) if level != "flat" else network_config(network)
+    if not isinstance(network, NetworkConfig):
+        raise TypeError(f"train_bc: network must be a NetworkConfig or a variant name, got {type(network).__name__}")
+    if network.features.level != level:
+        raise ValueError(f"train_bc: the network reads {network.features.level!r} graphs, the dataset is {level!r}; "
+                         f"set features=FeatureConfig(level={level!r}, ...) or pass a variant name")
+    return network
+
+
 def train_bc(
     dataset,
     *,
     network: NetworkConfig | str = "relational",
     train: TrainConfig | None = None,
-    validity: ValidityModelConfig | bool = True,
+    validity: ValidityModelConfig | bool | None = None,
     search: SearchConfig | None = None,
     robot=None,
     val_dataset=None,
@@ -206,6 +229,12 @@ def train_bc(
     network and a learned validity model, planning with the validity model (``head="validity"``). The
     thesis's reproduction is ``train_bc(data, network="thesis", validity=False)``.
 
+    The level comes from the dataset (its records' ``assembly.level``). On the 3D level (``"frames3d"``) the
+    network reads the 3D graph (``FeatureConfig(level="frames3d")``, :mod:`agents.graph_data3d`: six surfaces
+    per part, the axis of parallel pairs, poses in the robot base frame in SI units, the state's per-part
+    stable / held flags) and the default is the network alone, planning with its own head: the learned
+    validity model is pairwise and cannot represent stability or the hold budget, so it is not fitted there.
+
     :param dataset: what :func:`experts.load_dataset` returns (or a split of it, or any sequence of
         records with ``.assembly``, ``.feasible``, ``.solution``), a dataset path, or a prepared
         :class:`~agents.samples.StateDataset` (then ``validity=False``).
@@ -214,7 +243,8 @@ def train_bc(
     :param train: training options (:class:`TrainConfig`; default: its defaults).
     :param validity: fit a learned :class:`~agents.validity_model.ValidityModel` to the records' validity
         tables (True: with :class:`~agents.validity_model.ValidityModelConfig` defaults; a config; or
-        False). Not in the thesis.
+        False; None: the level's default, True on the flat level, False on ``"frames3d"``, where a validity
+        model is refused). Not in the thesis.
     :param search: the policy's planner settings (:class:`~agents.search.SearchConfig`; default: the best
         head available with its default threshold).
     :param robot: the robot of the data (default: ``dataset.robot``, which
@@ -223,20 +253,24 @@ def train_bc(
     :param changes: fields of ``train`` to replace (:func:`asp_gym.with_changes`), e.g. ``epochs=5``,
         ``seed=1`` (``seed`` seeds the validity model too).
     :return: the trained policy; ``policy.train_info`` holds the history and timings.
-    :raises ValueError: for an unknown variant or change, an empty dataset, or ``validity`` with a
-        ``StateDataset``.
+    :raises ValueError: for an unknown variant or change, an empty dataset, ``validity`` with a
+        ``StateDataset`` or a 3D dataset, or a ``NetworkConfig`` of another level than the dataset's.
     """
     from agents.bc_policy import BCPolicy
 
     tc = with_changes(train or TrainConfig(), changes, where="train_bc")
-    nc = network_config(network) if isinstance(network, str) else network
-    if not isinstance(nc, NetworkConfig):
-        raise TypeError(f"train_bc: network must be a NetworkConfig or a variant name, got {type(network).__name__}")
-    vc = ValidityModelConfig() if validity is True else (validity or None)
     if isinstance(dataset, (str, os.PathLike)):
         import experts
 
         dataset = experts.load_dataset(dataset)
+    level = dataset_level(dataset)
+    nc = _level_network(network, level)
+    if validity is None:
+        validity = level == "flat"
+    vc = ValidityModelConfig() if validity is True else (validity or None)
+    if vc is not None and level != "flat":
+        raise ValueError(f"train_bc: the learned validity model is pairwise and cannot represent stability on the "
+                         f"{level!r} level; pass validity=False (the default there)")
     if vc is not None and isinstance(dataset, StateDataset):
         raise ValueError("train_bc: a learned validity model needs the dataset records (their validity tables), "
                          "not a StateDataset; pass the records or validity=False")
