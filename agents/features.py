@@ -67,8 +67,8 @@ class FeatureConfig:
         0.01: centimetres, as stored checkpoints read them.
     :param level: the level of the assemblies the graph describes (:data:`FEATURE_LEVELS`; checkpoints stored
         without this field are ``"flat"``). ``"frames3d"`` (:mod:`agents.graph_data3d`): six surfaces per part;
-        the part input gains the state's ``[stable, held]`` flags after the assembled-flag's part inputs; the
-        edge input gains the one-hot axis of each parallel pair after the relation value; ``workspace`` adds
+        the part input ends with the state's ``[stable, held]`` flags (after the static inputs); the edge
+        input gains the one-hot axis of each parallel pair after the relation value; ``workspace`` adds
         the part's ``[radius, x, y, z]`` [m] and rotation matrix (9) in the robot base frame and each surface's
         outward normal (3) and face centre (3) [m]; ``contact`` adds ``[touching, overlap_a, overlap_b]``: the
         two faces touch, and the overlap of their rectangles along the plane's two axes [m] (parallel faces

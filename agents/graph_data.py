@@ -9,6 +9,10 @@ The thesis's assembly graph (Sec. 4.2) at state ``S`` has
   optionally four more, see :attr:`agents.features.FeatureConfig.contact`);
 * surface-to-part edges: each surface to the part that owns it (no attribute).
 
+On the 3D level (``assembly.level == "frames3d"``, :mod:`agents.graph_data3d`) the graph has six surfaces per
+part, the edge attribute also carries the axis of each parallel pair and the part input ends with the
+state's ``[stable, held]`` flags (:func:`part_inputs`); ``FeatureConfig(level="frames3d")`` reads it.
+
 How node inputs are encoded is :class:`agents.features.FeatureConfig`; the geometric inputs (positions in
 the robot base frame, face contacts) come from :mod:`asp_gym.geometry`, for the robot given (the robot of
 the dataset; its base pose matters). :class:`AssemblyTensors` holds every length in metres; the node and
