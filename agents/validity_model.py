@@ -51,7 +51,7 @@ from asp_gym.assembly import Assembly
 from asp_gym.checks import check_float, check_int
 from asp_gym.core import ValidityTable, support_facts
 from asp_gym.geometry import base_pose, part_centres_m
-from asp_gym.parts import FLAT_PART_TYPES, PartType
+from asp_gym.parts import FLAT_PART_TYPES
 from asp_gym.sim.grasps import MAX_VARIANTS, grasp_point, grasp_variants
 from asp_gym.sim.robot import RobotSpec, get_robot
 

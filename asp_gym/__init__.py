@@ -28,8 +28,8 @@ from asp_gym.errors import (
 from asp_gym.generator import AssemblyGenerator
 from asp_gym.geometry import part_workspace_m, surface_contact_m, surface_workspace_m
 from asp_gym.graph import AssemblyGraph, surface_relation_matrix
-from asp_gym.overrides import with_changes
 from asp_gym.orientation import Orientation
+from asp_gym.overrides import with_changes
 from asp_gym.parts import PART_DIMS, PartType, SurfaceType
 from asp_gym.wrappers import FeasibilityFilter
 

@@ -59,7 +59,6 @@ def _level_tables(level: str, args: Args, size: int):
     rng = np.random.default_rng([args.seed, size, 0 if level == "flat" else 1])
     if level == "flat":
         from asp_gym.generator import AssemblyGenerator
-
         from asp_gym.sim.checker import PlacementChecker
 
         gen, checker = AssemblyGenerator(min_parts=size, max_parts=size), PlacementChecker(args.robot)
