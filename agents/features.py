@@ -67,7 +67,7 @@ class FeatureConfig:
         0.01: centimetres, as stored checkpoints read them.
     :param level: the level of the assemblies the graph describes (:data:`FEATURE_LEVELS`; checkpoints stored
         without this field are ``"flat"``). ``"frames3d"`` (:mod:`agents.graph_data3d`): six surfaces per part;
-        the part input ends with the state's ``[stable, held]`` flags (after the static inputs); the edge
+        the part input gains the part's on-table flag (after the workspace pose) and ends with the state's ``[stable, held]`` flags (after the static inputs); the edge
         input gains the one-hot axis of each parallel pair after the relation value; ``workspace`` adds
         the part's ``[radius, x, y, z]`` [m] and rotation matrix (9) in the robot base frame and each surface's
         outward normal (3) and face centre (3) [m]; ``contact`` adds ``[touching, overlap_a, overlap_b]``: the
@@ -116,9 +116,11 @@ class FeatureConfig:
 
     @property
     def part_dim(self) -> int:
-        """Part node input size: assembled-flag + part-type + id encoding (+ workspace pose) (+ status)."""
-        pose = sum(_POSE_DIM_3D) if self.frames3d else 3
-        return 2 + self.id_dim + pose * self.workspace + self.status_dim
+        """Part node input size: assembled-flag + part-type + id encoding (+ workspace pose) (3D level: + on-table
+        flag + status)."""
+        if self.frames3d:  # ... (+ pose) + on-table flag + [stable, held]
+            return 2 + self.id_dim + sum(_POSE_DIM_3D) * self.workspace + 1 + self.status_dim
+        return 2 + self.id_dim + 3 * self.workspace
 
     @property
     def surface_dim(self) -> int:

@@ -86,6 +86,7 @@ class AssemblyTensors:
     :param relation_axis: the 3D level only: (M, M) int64 axis of each parallel pair (1 x, 2 y, 3 z, 0 else;
         :mod:`asp_gym.graph3d`). On that level ``workspace_m`` is (N, 13), ``surface_workspace_m`` (M, 6)
         and ``contact_m`` (M, M, 3) (:mod:`agents.graph_data3d`).
+    :param on_table: the 3D level only: (N,) bool, the part rests a face on the table top.
     :param stability: the 3D level only: the assembly's :class:`~asp_gym.stability.StabilityFacts` (the
         per-state ``[stable, held]`` part inputs).
     """
@@ -98,6 +99,7 @@ class AssemblyTensors:
     surface_workspace_m: Tensor | None = None
     contact_m: Tensor | None = None
     relation_axis: Tensor | None = None
+    on_table: Tensor | None = None
     stability: object = None
 
     @property
@@ -217,13 +219,16 @@ class AssemblyTensors:
         return torch.cat(cols, dim=1)
 
     def part_x_static(self, cfg: FeatureConfig, perm: Tensor | None = None, gen=None) -> Tensor:
-        """(N, F_p - 1) part node inputs without the assembled-flag: ``[part-type, PE(part-id)(, workspace)]``."""
+        """(N, F_p - 1 - status) static part node inputs: ``[part-type, PE(part-id)(, workspace)]`` (3D level:
+        then ``on_table``)."""
         cols = [type_features(self.part_type), id_features(self.num_parts, cfg, perm, gen)]
         if cfg.workspace:
             if self.workspace_m is None:
                 raise ValueError("FeatureConfig(workspace=True) needs part positions: build the graph from an "
                                  "Assembly, or an observation of an env made with workspace_features=True")
             cols.append(cfg.part_workspace_input(self.workspace_m))
+        if cfg.frames3d:
+            cols.append(self.on_table.float().reshape(-1, 1))
         return torch.cat(cols, dim=1)
 
 

@@ -12,6 +12,7 @@ the geometry in the robot base frame, in SI units (read with ``FeatureConfig(lev
 * per surface pair ``[touching, overlap_a, overlap_b]``: parallel faces of different parts, their rectangles'
   overlap [m] along the plane's two axes (x, y, z order) and whether the two faces touch (opposite normals in
   one plane, positive overlap);
+* per part whether it rests on the table top (``Assembly3D.on_table``);
 * the stability facts (:func:`asp_gym.stability.stability_facts`, pure geometry, no simulator) from which
   :func:`state_status` gives each state's per-part ``[stable, held]`` flags.
 """
@@ -114,6 +115,7 @@ def tensors_from_assembly3d(assembly: Assembly3D, robot=None, stability=None):
         surface_workspace_m=torch.as_tensor(surface_pose_3d_m(assembly, robot)),
         contact_m=torch.as_tensor(surface_contact_3d_m(assembly)),
         relation_axis=torch.as_tensor(np.array(g.relation_axis, dtype=np.int64)),
+        on_table=torch.as_tensor(np.array(assembly.on_table, dtype=bool)),
         stability=stability if stability is not None else stability_facts(assembly),
     )
 

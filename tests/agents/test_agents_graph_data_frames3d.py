@@ -67,7 +67,8 @@ def test_state_status_marks_the_held_beam(beam_on_posts):
     assert s[:, :, 0].tolist() == [[0, 0, 0], [1, 0, 0], [1, 1, 1], [1, 0, 1]]  # stable
     assert s[:, :, 1].tolist() == [[0, 0, 0], [0, 1, 0], [0, 0, 0], [0, 0, 0]]  # held: the beam on one post
     b = collate([t], [0, 0], [0b011, 0b111], features=F3D)
-    assert b.x_part.shape == (2, 3, F3D.part_dim) == (2, 3, 2 + 16 + 13 + 2)
+    assert b.x_part.shape == (2, 3, F3D.part_dim) == (2, 3, 2 + 16 + 13 + 1 + 2)
+    assert b.x_part[0, :, -3].tolist() == [1, 0, 1]  # on the table: the posts
     assert b.x_part[0, :, -2:].tolist() == [[1, 0], [0, 1], [0, 0]]
     assert b.x_part[1, :, -2:].tolist() == [[1, 0], [1, 0], [1, 0]]
     assert b.flags.tolist() == [[1, 1, 0], [1, 1, 1]]
@@ -113,7 +114,7 @@ def test_network_sizes_per_level():
     assert GraphAssemblyNetwork(network_config("relational")).num_parameters() == 203_309
     rel3d = network_config("relational", features={"level": "frames3d"})
     assert rel3d.variant == "relational" and rel3d.features.frames3d
-    assert (rel3d.features.part_dim, rel3d.features.surface_dim, rel3d.features.edge_dim) == (33, 23, 7)
+    assert (rel3d.features.part_dim, rel3d.features.surface_dim, rel3d.features.edge_dim) == (34, 23, 7)
     assert GraphAssemblyNetwork(rel3d).num_parameters() > 203_309
     thesis3d = network_config("thesis", features={"level": "frames3d"})
     assert thesis3d.variant == "thesis" and GraphAssemblyNetwork(thesis3d).num_parameters() > 51_701
