@@ -229,11 +229,9 @@ def train_bc(
     network and a learned validity model, planning with the validity model (``head="validity"``). The
     thesis's reproduction is ``train_bc(data, network="thesis", validity=False)``.
 
-    The level comes from the dataset (its records' ``assembly.level``). On the 3D level (``"frames3d"``) the
-    network reads the 3D graph (``FeatureConfig(level="frames3d")``, :mod:`agents.graph_data3d`: six surfaces
-    per part, the axis of parallel pairs, poses in the robot base frame in SI units, the state's per-part
-    stable / held flags) and the default is the network alone, planning with its own head: the learned
-    validity model is pairwise and cannot represent stability or the hold budget, so it is not fitted there.
+    The level comes from the records' ``assembly.level``. On ``"frames3d"`` the network reads the 3D graph
+    (:mod:`agents.graph_data3d`) and plans alone with its own head: the learned validity model is pairwise
+    and cannot represent stability or the hold budget, so it is not fitted there.
 
     :param dataset: what :func:`experts.load_dataset` returns (or a split of it, or any sequence of
         records with ``.assembly``, ``.feasible``, ``.solution``), a dataset path, or a prepared
