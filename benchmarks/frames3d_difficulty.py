@@ -76,33 +76,17 @@ def masked_random_success(table) -> float:
 
 def _size_stats(level: str, args: Args, n: int) -> dict:
     import experts
+    from benchmarks._levels import natural_tables
 
-    rng = np.random.default_rng([args.seed, n, 0 if level == "flat" else 1])
-    if level == "flat":
-        from asp_gym.generator import AssemblyGenerator
-        from asp_gym.sim.checker import PlacementChecker
-
-        gen, checker = AssemblyGenerator(min_parts=n, max_parts=n), PlacementChecker(args.robot)
-        tables = (checker.table(a) for a in (gen.sample(rng) for _ in range(args.per_size)))
-        assemblies_tables = ((t, None) for t in tables)
-    else:
-        from asp_gym.generator3d import FrameGenerator
-        from asp_gym.sim.checker3d import FramesChecker
-
-        gen, checker = FrameGenerator(min_parts=n, max_parts=n), FramesChecker(args.robot)
-        assemblies_tables = ((checker.table(a, hold_budget=args.hold_budget), a)
-                             for a in (gen.sample(rng) for _ in range(args.per_size)))
     kinds: Counter[str] = Counter()
     random_success, orders = [], []
-    for table, assembly in assemblies_tables:
+    for assembly, table in natural_tables(level, n, args.per_size, args.seed, args.robot, args.hold_budget):
         sol = experts.solve_table(table)
         if sol.feasible:
             random_success.append(masked_random_success(table))
             orders.append(int(sol.num_sequences))
-        elif assembly is not None:
-            kinds[str(experts.explain_infeasible(assembly, robot=args.robot, table=table, solution=sol).kind)] += 1
         else:
-            kinds["infeasible"] += 1
+            kinds[str(experts.explain_infeasible(assembly, robot=args.robot, table=table, solution=sol).kind)] += 1
     total = args.per_size
     q = (lambda v, f: float(np.quantile(np.array(v, dtype=float), f))) if orders else (lambda v, f: None)
     return {

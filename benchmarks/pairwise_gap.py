@@ -21,8 +21,6 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-import numpy as np
-
 try:
     from benchmarks import _common as C
 except ModuleNotFoundError as missing:  # run as a file: the benchmarks package is not on the path
@@ -54,25 +52,8 @@ class Args:
             self.sizes, self.per_size = (3, 5), 2
 
 
-def _level_tables(level: str, args: Args, size: int):
-    """``per_size`` natural assemblies of ``size`` parts of ``level`` and their validity tables."""
-    rng = np.random.default_rng([args.seed, size, 0 if level == "flat" else 1])
-    if level == "flat":
-        from asp_gym.generator import AssemblyGenerator
-        from asp_gym.sim.checker import PlacementChecker
-
-        gen, checker = AssemblyGenerator(min_parts=size, max_parts=size), PlacementChecker(args.robot)
-    else:
-        from asp_gym.generator3d import FrameGenerator
-        from asp_gym.sim.checker3d import FramesChecker
-
-        gen, checker = FrameGenerator(min_parts=size, max_parts=size), FramesChecker(args.robot)
-    for _ in range(args.per_size):
-        a = gen.sample(rng)
-        yield checker.table(a) if level == "flat" else checker.table(a, hold_budget=args.hold_budget)
-
-
 def run(args: Args) -> dict:
+    from benchmarks._levels import natural_tables
     from experts.pairwise import pairwise_gap
 
     gaps: dict[str, dict[str, float]] = {}
@@ -83,7 +64,7 @@ def run(args: Args) -> dict:
             t0 = time.perf_counter()
             pairs = differ = false_valid = 0
             per_assembly = []
-            for table in _level_tables(level, args, n):
+            for _, table in natural_tables(level, n, args.per_size, args.seed, args.robot, args.hold_budget):
                 g = pairwise_gap(table)
                 pairs, differ, false_valid = pairs + g.pairs, differ + g.differ, false_valid + g.false_valid
                 per_assembly.append(g.gap)
