@@ -55,6 +55,7 @@ SECTIONS = [
     ("stability_settle", "3D level: analytic stability against the MuJoCo settle test"),
     ("pairwise_gap", "3D level: the pairwise gap per level and size"),
     ("frames3d_difficulty", "3D level: difficulty per size"),
+    ("frames3d_expert", "3D level: the exact expert against brute force, every sequence replayed"),
     ("frames3d_speed", "3D level: speed of tables, labelling and steps"),
 ]
 """(result name, heading) of the per-script sections of benchmarks/README.md, in order."""

@@ -64,3 +64,10 @@ def test_masked_random_success_is_exact_on_a_tiny_table():
     # {} -> 1 (1/3): then 0 or 2 (1/2 each): {1,0}: 2 blocked -> 0; {1,2}: 0 -> success 1  => 1/2
     # {} -> 2 (1/3): then 0 or 1: both lead to success => 1
     assert abs(masked_random_success(table) - (0 + 0.5 + 1) / 3) < 1e-12
+
+
+@pytest.mark.slow
+def test_frames3d_expert_quick(tmp_path):
+    res = _run("frames3d_expert", tmp_path)
+    assert res["assemblies"] == 4 and res["mismatches"] == 0 and res["env_replay_failures"] == 0
+    assert sum(v["assemblies"] for v in res["by_size"].values()) == 4
