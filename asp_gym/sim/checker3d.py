@@ -34,7 +34,7 @@ the collision calls and the sample count dominate.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -56,6 +56,7 @@ from asp_gym.sim.motion3d import (
 from asp_gym.sim.robot import RobotSpec, get_robot
 from asp_gym.sim.scene import ROBOT_PREFIX
 from asp_gym.sim.scene3d import Scene3D, build_scene3d, enable_held, robot_spec_3d, set_held
+from asp_gym.sim.transit3d import advance, run_samples
 
 __all__ = ["FramesChecker", "FramesFacts", "DirectCheck", "Motion3D", "poses_of", "contact_facts"]
 
@@ -165,10 +166,10 @@ class FramesChecker:
         if not d.ncon:
             return False, _EMPTY_I, _EMPTY_F, _EMPTY_I
         con = d.contact
-        g, dist = con.geom, con.dist
-        g0, g1 = g[:, 0], g[:, 1]
-        own3 = sc.pair_owner3[g0, g1]
-        return bool((dist[own3 == 0] < limit).any()), own3, dist, sc.pair_class[g0, g1]
+        key = con.geom @ sc.pair_key
+        dist = con.dist
+        own3 = sc.pair_owner3_flat[key]
+        return bool(dist[own3 == 0].min(initial=np.inf) < limit), own3, dist, sc.pair_class_flat[key]
 
     def _tool_ok(self, sc: Scene3D, target: np.ndarray, R: np.ndarray) -> bool:
         d = sc.data
@@ -181,6 +182,13 @@ class FramesChecker:
         """Approach (holding), release, retreat: ``(reached, touched owners)``."""
         touched: set[int] = set()
         enable_held(sc, True)
+        sc.model.geom_margin[sc.margin_geoms] = 0.0  # penetrations only: no margin contacts to compute
+        try:
+            return self._straight_steps(sc, st, touched)
+        finally:
+            sc.model.geom_margin[sc.margin_geoms] = self.margin_m
+
+    def _straight_steps(self, sc: Scene3D, st: _Straight, touched: set[int]) -> tuple[bool, set[int]]:
         steps = [(st.q[i], st.hold, st.targets[i], True) for i in range(len(st.q))]
         steps += [(st.q[-1], f, st.targets[-1], False) for f in st.release]
         steps += [(st.q[i], st.release[-1], st.targets[i], False) for i in range(len(st.q) - 2, -1, -1)]
@@ -193,52 +201,21 @@ class FramesChecker:
             touched.update((own3[dist < 0.0] - 3).tolist())
         return True, touched
 
-    def _advance(self, sc: Scene3D, st: _Straight) -> tuple[np.ndarray, bool, set[int]]:
-        """Conservative advancement along the transit (module docstring): samples, reached, touched owners.
-
-        A pair's distance can shrink per unit of the path parameter by at most ``sum_j |dq_j| R[c, j]`` over
-        the joints that move one geom relative to the other, ``c`` the (higher) link: joints ``1 .. c`` for an
-        obstacle or the table, ``lo + 1 .. hi`` for a self pair (:meth:`_link_reach`; the held part is link 7)."""
+    def _transit(self, sc: Scene3D, st: _Straight) -> tuple[np.ndarray, np.ndarray, Callable]:
+        """The transit's start, displacement and contact function (holding the part)."""
         enable_held(sc, True)
-        dq = st.q[0] - self.home_q
+        return self.home_q, st.q[0] - self.home_q, lambda q: self._contacts(sc, q, st.hold, self.touch_m)
+
+    def _advance(self, sc: Scene3D, st: _Straight) -> tuple[np.ndarray, bool, set[int]]:
+        """Conservative advancement along the transit (:func:`~asp_gym.sim.transit3d.advance`)."""
+        q0, dq, contacts = self._transit(sc, st)
         R = self._R.copy()
         R[7] = np.maximum(R[7], self._R_tcp + st.held_reach)
-        cw = np.concatenate([np.zeros((8, 1)), np.cumsum(np.abs(dq)[None, :] * R, axis=1)], axis=1)  # (8, 8)
-        rate = np.zeros((9, 9))  # [lower link + 1, higher link + 1]; lower -1: an obstacle or the table
-        for hi in range(2, 8):
-            rate[0, hi + 1] = cw[hi, hi]
-            for lo in range(2, hi):
-                rate[lo + 1, hi + 1] = cw[hi, hi] - cw[hi, lo]
-        full = float(rate.max())
-        rate = np.maximum(rate.ravel(), 1e-12)  # links moved by no joint: never closer (ratio ~ inf)
-        samples = []
-        s, touched = 0.0, np.zeros(sc.owner.max() + 4, dtype=bool)  # owner + 3 -> touched (0: never set)
-        while True:
-            samples.append(s)
-            terminal, own3, dist, cls = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
-            if terminal:
-                return np.array(samples), False, set()
-            if s >= 1.0 or full <= 0.0:
-                touched[own3[dist < self.touch_m]] = True
-                return np.array(samples), True, set((np.flatnonzero(touched) - 3).tolist())
-            step = self.margin_m / full
-            if own3.size:
-                touched[own3[dist < self.touch_m]] = True
-                ratio = (dist / rate[cls])[~touched[own3]]
-                if ratio.size:
-                    step = min(step, float(ratio.min()))
-            s = min(1.0, s + step)
+        return advance(contacts, sc, q0, dq, R, self.margin_m, self.touch_m)
 
     def _run_samples(self, sc: Scene3D, st: _Straight, samples: np.ndarray) -> tuple[bool, set[int]]:
-        enable_held(sc, True)
-        touched: set[int] = set()
-        dq = st.q[0] - self.home_q
-        for s in samples.tolist():
-            terminal, own3, dist, _ = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
-            if terminal:
-                return False, set()
-            touched.update((own3[dist < self.touch_m] - 3).tolist())
-        return True, touched
+        q0, dq, contacts = self._transit(sc, st)
+        return run_samples(contacts, q0, dq, samples, self.touch_m)
 
     # ------------------------------------------------------------------ the facts
     def _full_scene(self, poses: tuple[PartPose, ...]) -> tuple[Scene3D, dict[tuple[int, int], int]]:

@@ -64,6 +64,18 @@ class Scene3D:
     pair_class: np.ndarray = None  # (ngeom, ngeom) int64: 9 * (lower link + 1) + (higher link + 1) (links -1 for
     # obstacles and the table; an index into a transit's per-pair rates)
     held: int = -1  # the held set in use (-1: none)
+    pair_key: np.ndarray = None  # (2,) int64 (ngeom, 1): a contact's geom pair -> its index in the flat tables
+    pair_owner3_flat: np.ndarray = None  # pair_owner3 raveled
+    pair_class_flat: np.ndarray = None  # pair_class raveled
+    margin_geoms: np.ndarray = None  # geoms compiled with the margin (robot and held geoms)
+    arm_joints: np.ndarray = None  # (7,) joint ids of the arm
+
+    def __post_init__(self) -> None:
+        self.pair_key = np.array([self.model.ngeom, 1], dtype=np.int64)
+        self.pair_owner3_flat = self.pair_owner3.ravel()
+        self.pair_class_flat = self.pair_class.ravel()
+        self.margin_geoms = np.flatnonzero(self.model.geom_margin > 0.0)
+        self.arm_joints = np.array([int(np.flatnonzero(self.model.jnt_qposadr == a)[0]) for a in self.arm_qpos])
 
 
 def robot_spec_3d(robot: RobotSpec, margin_m: float) -> mujoco.MjSpec:
