@@ -129,8 +129,9 @@ class FramesChecker:
         # joint 7 turns only the rigid hand about its own axis: distances from that axis, not from a pivot
         axis = d.xaxis[ids[6]]
         rel = [d.geom_xpos[g] - tcp for g in geoms if sc.chain[g] == 7]
-        R[7, 6] = max(np.linalg.norm(r - (r @ axis) * axis) + m.geom_rbound[g]
-                      for r, g in zip(rel, [g for g in geoms if sc.chain[g] == 7], strict=True))
+        hand = [g for g in geoms if sc.chain[g] == 7]
+        R[7, 6] = max(np.linalg.norm(r - (r @ axis) * axis) + m.geom_rbound[g] for r, g in zip(rel, hand, strict=True))
+        self._hand_from_tcp = max(float(np.linalg.norm(r)) + m.geom_rbound[g] for r, g in zip(rel, hand, strict=True))
         return R, np.array([np.linalg.norm(tcp - p) for p in pivots])
 
     def variants(self, part) -> tuple[Grasp3D, ...]:
@@ -211,7 +212,9 @@ class FramesChecker:
         q0, dq, contacts = self._transit(sc, st)
         R = self._R.copy()
         R[7] = np.maximum(R[7], self._R_tcp + st.held_reach)
-        return advance(contacts, sc, q0, dq, R, self.margin_m, self.touch_m)
+        P = R.copy()  # from the pivots: the same but for joint 7, whose pivot is the tcp
+        P[7, 6] = max(self._hand_from_tcp, st.held_reach)
+        return advance(contacts, sc, q0, dq, R, P, self.margin_m, self.touch_m)
 
     def _run_samples(self, sc: Scene3D, st: _Straight, samples: np.ndarray) -> tuple[bool, set[int]]:
         q0, dq, contacts = self._transit(sc, st)

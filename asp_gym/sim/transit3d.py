@@ -23,57 +23,89 @@ import numpy as np
 
 from asp_gym.sim.scene3d import Scene3D
 
-__all__ = ["HAND_CLASS", "HandBound", "pair_rates", "advance", "run_samples"]
+__all__ = ["LINKS", "OBSTACLE_CLASSES", "LinkBounds", "pair_rates", "advance", "run_samples"]
 
-HAND_CLASS = 8
-"""Pair class (:attr:`Scene3D.pair_class`) of an obstacle or the table against link 7."""
+LINKS = np.arange(2, 8)
+"""The arm links with collision geoms (link 7: with the gripper, fingers and held part)."""
+
+OBSTACLE_CLASSES = LINKS + 1
+"""Pair classes (:attr:`Scene3D.pair_class`) of an obstacle or the table against each of :data:`LINKS`."""
 
 Contacts = Callable[[np.ndarray], tuple[bool, np.ndarray, np.ndarray, np.ndarray]]
 """Set the arm joints, collide: ``(terminal, owners3, dists, classes)`` (``FramesChecker._contacts``)."""
 
 
-class HandBound:
-    """The motion bound of link 7 along the rest of a transit, from the pose at a sample (module docstring).
+_I1, _I2 = [1, 2, 0], [2, 0, 1]
 
-    :param sc: the scene (its data holds the pose of the sample when :meth:`rate_now` is called).
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` over the last axis without its per-call overhead."""
+    return a[..., _I1] * b[..., _I2] - a[..., _I2] * b[..., _I1]
+
+
+_CORNERS = np.array([[x, y, z] for x in (-1.0, 1.0) for y in (-1.0, 1.0) for z in (-1.0, 1.0)])
+
+
+class LinkBounds:
+    """The speed bounds of every arm link along the rest of a transit, from the pose at a sample (module
+    docstring), per link of :data:`LINKS`.
+
+    :param sc: the scene (its data holds the pose of the sample when :meth:`rates_now` is called).
     :param dq: the transit's joint displacement (7,) [rad].
-    :param R7: straight-arm bounds of link 7 from each joint's axis (7,) [m].
+    :param R: straight-arm bounds (8, 7) of the distance from each joint's axis (row 7 covering the held part) [m].
+    :param P: the same from each joint's pivot (a point of its axis fixed to the link before it) [m].
+    :param refresh: recompute when the growth bound has grown a rate by this factor.
     """
 
-    def __init__(self, sc: Scene3D, dq: np.ndarray, R7: np.ndarray, refresh: float = 1.25) -> None:
+    def __init__(self, sc: Scene3D, dq: np.ndarray, R: np.ndarray, P: np.ndarray, refresh: float = 1.5) -> None:
         m, d = sc.model, sc.data
-        self.xpos, self.xanchor, self.xaxis = d.geom_xpos, d.xanchor, d.xaxis  # views into the data
+        self.xpos, self.xmat, self.xanchor, self.xaxis = d.geom_xpos, d.geom_xmat, d.xanchor, d.xaxis  # views
         self.jnt = sc.arm_joints
-        self.geoms = np.flatnonzero((sc.chain == 7) & (m.geom_contype != 0))
-        self.rb = m.geom_rbound[self.geoms][None, :]
-        self.adq = np.abs(dq)
-        B = np.concatenate([np.cumsum((self.adq * R7)[::-1])[::-1][1:], [0.0]])
-        self.Q = float(self.adq @ B)
+        geoms = np.flatnonzero((sc.chain >= 2) & (m.geom_contype != 0))
+        self.geoms = geoms[np.argsort(sc.chain[geoms], kind="stable")]
+        chain = sc.chain[self.geoms]
+        if len(np.unique(chain)) != len(LINKS):
+            raise AssertionError(f"links without collision geoms: {sorted(set(LINKS) - set(chain.tolist()))}")
+        self.starts = np.searchsorted(chain, LINKS)
+        self.link_of = chain - 1  # row of the cumulative joint sums that moves the geom
+        aabb = m.geom_aabb[self.geoms]  # (G, 6): centre and half sizes in the geom frame
+        self.local = aabb[:, None, :3] + _CORNERS[None, :, :] * aabb[:, None, 3:]  # (G, 8, 3)
+        self.dq = np.asarray(dq, dtype=np.float64)
+        adq = np.abs(self.dq)
+        W = np.concatenate([[0.0], np.cumsum(adq)[:-1]])  # W_j: joints before j turn axis j
+        self.Q = np.zeros(len(LINKS))
+        for i, c in enumerate(LINKS):
+            tail = np.cumsum((adq[:c] * R[c, :c])[::-1])[::-1]  # joints j .. c
+            self.Q[i] = float(adq[:c] @ (2.0 * W[:c] * P[c, :c] + tail))
         self.refresh = float(refresh)
-        self._s, self._A = np.inf, 0.0  # no sample yet
+        self._s, self._A = np.inf, np.zeros(len(LINKS))  # no sample yet
 
-    def rate_now(self) -> float:
-        """``A``: the speed bound of link 7 at the pose in the scene's data [m per unit path parameter]."""
-        rel = self.xpos[self.geoms][None, :, :] - self.xanchor[self.jnt][:, None, :]  # (7, G, 3)
-        along = rel @ self.xaxis[self.jnt][:, :, None]  # (7, G, 1)
-        perp2 = (rel * rel).sum(axis=2) - along[:, :, 0] ** 2
-        return float(self.adq @ (np.sqrt(np.maximum(perp2, 0.0)) + self.rb).max(axis=1))
+    def rates_now(self) -> np.ndarray:
+        """``V`` per link: the largest speed of a corner of a geom's box at the pose in the scene's data [m per
+        unit path parameter] (speed is convex in the point, the box covers the geom)."""
+        g = self.geoms
+        corners = self.xpos[g][:, None, :] + self.local @ self.xmat[g].reshape(-1, 3, 3).transpose(0, 2, 1)
+        turn = self.dq[:, None] * self.xaxis[self.jnt]  # (7, 3)
+        omega = np.cumsum(turn, axis=0)
+        v0 = -np.cumsum(_cross(turn, self.xanchor[self.jnt]), axis=0)  # v(p) = v0 + omega x p per link
+        v = v0[self.link_of][:, None, :] + _cross(omega[self.link_of][:, None, :], corners)
+        speed = np.sqrt((v * v).sum(axis=2)).max(axis=1)
+        return np.maximum.reduceat(speed, self.starts)
 
-    def rate_at(self, s: float) -> float:
-        """A speed bound at the sample ``s`` (the scene's data at its pose): ``A(s0) + Q (s - s0)`` from the last
-        sample ``s0`` where :meth:`rate_now` ran (the speed's growth bound), refreshed when that grew by the factor
-        ``refresh``."""
-        A = self._A + self.Q * (s - self._s) if self._s <= s else np.inf
-        if not A <= self.refresh * self._A:
-            self._s, self._A = s, self.rate_now()
-            A = self._A
-        return A
+    def rates_at(self, s: float) -> np.ndarray:
+        """Speed bounds at the sample ``s`` (the scene's data at its pose): ``A(s0) + Q (s - s0)`` from the last
+        sample ``s0`` where :meth:`rates_now` ran (the speed's growth bound), refreshed when that grew some
+        link's rate by the factor ``refresh``."""
+        if self._s <= s:
+            A = self._A + self.Q * (s - self._s)
+            if np.all(A <= self.refresh * self._A):
+                return A
+        self._s, self._A = s, self.rates_now()
+        return self._A
 
-    def reach(self, A: float, d: float) -> float:
-        """The largest ``h`` with ``A h + Q h^2 / 2 <= d``."""
-        if self.Q <= 0.0:
-            return d / A if A > 0.0 else np.inf
-        return 2.0 * d / (A + np.sqrt(A * A + 2.0 * self.Q * d))
+    def reach(self, A: np.ndarray, d: float) -> float:
+        """The largest ``h`` with ``A_c h + Q_c h^2 / 2 <= d`` for every link."""
+        return float((2.0 * d / (A + np.sqrt(A * A + 2.0 * self.Q * d))).min()) if d > 0.0 else 0.0
 
 
 def pair_rates(R: np.ndarray, dq: np.ndarray) -> np.ndarray:
@@ -87,17 +119,18 @@ def pair_rates(R: np.ndarray, dq: np.ndarray) -> np.ndarray:
     return rate.ravel()
 
 
-def advance(contacts: Contacts, sc: Scene3D, q0: np.ndarray, dq: np.ndarray, R: np.ndarray, margin_m: float,
-            touch_m: float) -> tuple[np.ndarray, bool, set[int]]:
+def advance(contacts: Contacts, sc: Scene3D, q0: np.ndarray, dq: np.ndarray, R: np.ndarray, P: np.ndarray,
+            margin_m: float, touch_m: float) -> tuple[np.ndarray, bool, set[int]]:
     """Conservative advancement along ``q0 + s dq``, ``s`` in [0, 1]: ``(samples, reached, touched owners)``.
 
-    ``R`` (8, 7) are the straight-arm bounds (row 7 covering the held part). A pair closer than ``touch_m`` at a
+    ``R``, ``P`` (8, 7) are the straight-arm bounds (:class:`LinkBounds`; row 7 covering the held part). A pair closer than ``touch_m`` at a
     sample counts as touching; from a sample the next one is as far as no untouched pair can close its gap."""
     rate = pair_rates(R, dq)
-    far = float(np.delete(rate, HAND_CLASS).max())  # every class but the hand's
+    rate[OBSTACLE_CLASSES] = 0.0
+    far = float(rate.max())  # self pairs
     cap_far = margin_m / far if far > 0.0 else np.inf
     inv = 1.0 / np.maximum(rate, 1e-12)  # links moved by no joint: never closer
-    hand = HandBound(sc, dq, R[7])
+    links = LinkBounds(sc, dq, R, P)
     samples: list[float] = []
     s, touched = 0.0, np.zeros(int(sc.owner.max()) + 4, dtype=bool)  # owner + 3 -> touched (0: never set)
     moving = bool(np.any(dq))
@@ -110,12 +143,12 @@ def advance(contacts: Contacts, sc: Scene3D, q0: np.ndarray, dq: np.ndarray, R: 
             touched[own3[dist < touch_m]] = True
         if s >= 1.0 or not moving:
             return np.array(samples), True, set((np.flatnonzero(touched) - 3).tolist())
-        A = hand.rate_at(s)
-        step = min(cap_far, hand.reach(A, margin_m))
+        A = links.rates_at(s)
+        step = min(cap_far, links.reach(A, margin_m))
         if own3.size:
             live = ~touched[own3]
             if live.any():
-                inv[HAND_CLASS] = 1.0 / max(A + hand.Q * step, 1e-12)
+                inv[OBSTACLE_CLASSES] = 1.0 / np.maximum(A + links.Q * step, 1e-12)
                 step = min(step, float((dist[live] * inv[cls[live]]).min()))
         s = min(1.0, s + step)
 
