@@ -160,8 +160,9 @@ class FramesChecker:
         pair is within ``limit``; per contact its obstacle owner + 3 (parts ``i``, holders ``N + h``; 0 = table or
         self, :attr:`Scene3D.pair_owner3`), its distance [m] and its pair class (:attr:`Scene3D.pair_class`)."""
         m, d = sc.model, sc.data
-        d.qpos[sc.arm_qpos] = row
-        d.qpos[sc.finger_qpos] = fingers
+        qpos = d.qpos
+        qpos[sc.arm_index] = row
+        qpos[sc.finger_index] = fingers
         mujoco.mj_kinematics(m, d)
         mujoco.mj_collision(m, d)
         if not d.ncon:

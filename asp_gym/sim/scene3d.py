@@ -69,13 +69,21 @@ class Scene3D:
     pair_class_flat: np.ndarray = None  # pair_class raveled
     margin_geoms: np.ndarray = None  # geoms compiled with the margin (robot and held geoms)
     arm_joints: np.ndarray = None  # (7,) joint ids of the arm
+    arm_index: slice | np.ndarray = None  # arm_qpos as a slice when contiguous (cheaper to assign)
+    finger_index: slice | np.ndarray = None  # finger_qpos likewise
 
     def __post_init__(self) -> None:
         self.pair_key = np.array([self.model.ngeom, 1], dtype=np.int64)
         self.pair_owner3_flat = self.pair_owner3.ravel()
         self.pair_class_flat = self.pair_class.ravel()
         self.margin_geoms = np.flatnonzero(self.model.geom_margin > 0.0)
+        self.arm_index, self.finger_index = _as_slice(self.arm_qpos), _as_slice(self.finger_qpos)
         self.arm_joints = np.array([int(np.flatnonzero(self.model.jnt_qposadr == a)[0]) for a in self.arm_qpos])
+
+
+def _as_slice(index: np.ndarray) -> slice | np.ndarray:
+    lo = int(index[0])
+    return slice(lo, lo + len(index)) if np.array_equal(index, np.arange(lo, lo + len(index))) else index
 
 
 def robot_spec_3d(robot: RobotSpec, margin_m: float) -> mujoco.MjSpec:

@@ -17,6 +17,7 @@ without a contact are at least the margin apart), so the hand's pairs move at mo
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -35,77 +36,70 @@ Contacts = Callable[[np.ndarray], tuple[bool, np.ndarray, np.ndarray, np.ndarray
 """Set the arm joints, collide: ``(terminal, owners3, dists, classes)`` (``FramesChecker._contacts``)."""
 
 
-_I1, _I2 = [1, 2, 0], [2, 0, 1]
+_EPS = np.zeros((3, 3, 3))
+_EPS[0, 1, 2] = _EPS[1, 2, 0] = _EPS[2, 0, 1] = 1.0
+_EPS[0, 2, 1] = _EPS[2, 1, 0] = _EPS[1, 0, 2] = -1.0
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``np.cross`` over the last axis without its per-call overhead."""
-    return a[..., _I1] * b[..., _I2] - a[..., _I2] * b[..., _I1]
-
-
-_CORNERS = np.array([[x, y, z] for x in (-1.0, 1.0) for y in (-1.0, 1.0) for z in (-1.0, 1.0)])
+    """Row-wise cross products of two (n, 3) arrays (``np.cross`` without its per-call overhead)."""
+    return np.einsum("ijk,nj,nk->ni", _EPS, a, b)
 
 
 class LinkBounds:
-    """The speed bounds of every arm link along the rest of a transit, from the pose at a sample (module
-    docstring), per link of :data:`LINKS`.
+    """A speed bound of every point of the arm links, the gripper and the held part along the rest of a transit,
+    from the pose at a sample (module docstring).
 
-    :param sc: the scene (its data holds the pose of the sample when :meth:`rates_now` is called).
+    :param sc: the scene (its data holds the pose of the sample when :meth:`rate_now` is called).
     :param dq: the transit's joint displacement (7,) [rad].
     :param R: straight-arm bounds (8, 7) of the distance from each joint's axis (row 7 covering the held part) [m].
     :param P: the same from each joint's pivot (a point of its axis fixed to the link before it) [m].
-    :param refresh: recompute when the growth bound has grown a rate by this factor.
+    :param refresh: recompute when the growth bound has grown the rate by this factor.
     """
 
     def __init__(self, sc: Scene3D, dq: np.ndarray, R: np.ndarray, P: np.ndarray, refresh: float = 1.5) -> None:
         m, d = sc.model, sc.data
-        self.xpos, self.xmat, self.xanchor, self.xaxis = d.geom_xpos, d.geom_xmat, d.xanchor, d.xaxis  # views
+        self.xpos, self.xanchor, self.xaxis = d.geom_xpos, d.xanchor, d.xaxis  # views into the data
         self.jnt = sc.arm_joints
-        geoms = np.flatnonzero((sc.chain >= 2) & (m.geom_contype != 0))
-        self.geoms = geoms[np.argsort(sc.chain[geoms], kind="stable")]
-        chain = sc.chain[self.geoms]
-        if len(np.unique(chain)) != len(LINKS):
-            raise AssertionError(f"links without collision geoms: {sorted(set(LINKS) - set(chain.tolist()))}")
-        self.starts = np.searchsorted(chain, LINKS)
-        self.link_of = chain - 1  # row of the cumulative joint sums that moves the geom
-        aabb = m.geom_aabb[self.geoms]  # (G, 6): centre and half sizes in the geom frame
-        self.local = aabb[:, None, :3] + _CORNERS[None, :, :] * aabb[:, None, 3:]  # (G, 8, 3)
+        self.geoms = np.flatnonzero((sc.chain >= 2) & (m.geom_contype != 0))
+        self.link_of = sc.chain[self.geoms] - 1  # row of the cumulative joint sums that moves the geom
+        self.rb = m.geom_rbound[self.geoms]
         self.dq = np.asarray(dq, dtype=np.float64)
         adq = np.abs(self.dq)
         W = np.concatenate([[0.0], np.cumsum(adq)[:-1]])  # W_j: joints before j turn axis j
-        self.Q = np.zeros(len(LINKS))
-        for i, c in enumerate(LINKS):
+        Q = 0.0
+        for c in LINKS:
             tail = np.cumsum((adq[:c] * R[c, :c])[::-1])[::-1]  # joints j .. c
-            self.Q[i] = float(adq[:c] @ (2.0 * W[:c] * P[c, :c] + tail))
+            Q = max(Q, float(adq[:c] @ (2.0 * W[:c] * P[c, :c] + tail)))
+        self.Q = Q
         self.refresh = float(refresh)
-        self._s, self._A = np.inf, np.zeros(len(LINKS))  # no sample yet
+        self._s, self._A, self._ds = np.inf, 0.0, -1.0  # no sample yet
 
-    def rates_now(self) -> np.ndarray:
-        """``V`` per link: the largest speed of a corner of a geom's box at the pose in the scene's data [m per
-        unit path parameter] (speed is convex in the point, the box covers the geom)."""
-        g = self.geoms
-        corners = self.xpos[g][:, None, :] + self.local @ self.xmat[g].reshape(-1, 3, 3).transpose(0, 2, 1)
+    def rate_now(self) -> float:
+        """``V``: the largest speed bound ``|v(centre)| + |omega| rbound`` of a robot or held geom at the pose in
+        the scene's data [m per unit path parameter] (a geom's bounding sphere covers it)."""
         turn = self.dq[:, None] * self.xaxis[self.jnt]  # (7, 3)
         omega = np.cumsum(turn, axis=0)
         v0 = -np.cumsum(_cross(turn, self.xanchor[self.jnt]), axis=0)  # v(p) = v0 + omega x p per link
-        v = v0[self.link_of][:, None, :] + _cross(omega[self.link_of][:, None, :], corners)
-        speed = np.sqrt((v * v).sum(axis=2)).max(axis=1)
-        return np.maximum.reduceat(speed, self.starts)
+        om = omega[self.link_of]
+        v = v0[self.link_of] + _cross(om, self.xpos[self.geoms])
+        return float((np.sqrt((v * v).sum(axis=1)) + np.sqrt((om * om).sum(axis=1)) * self.rb).max())
 
-    def rates_at(self, s: float) -> np.ndarray:
-        """Speed bounds at the sample ``s`` (the scene's data at its pose): ``A(s0) + Q (s - s0)`` from the last
-        sample ``s0`` where :meth:`rates_now` ran (the speed's growth bound), refreshed when that grew some
-        link's rate by the factor ``refresh``."""
-        if self._s <= s:
-            A = self._A + self.Q * (s - self._s)
-            if np.all(A <= self.refresh * self._A):
-                return A
-        self._s, self._A = s, self.rates_now()
+    def rate_at(self, s: float) -> float:
+        """A speed bound at the sample ``s`` (the scene's data at its pose): ``A(s0) + Q (s - s0)`` from the last
+        sample ``s0`` where :meth:`rate_now` ran (the speed's growth bound), refreshed once that would grow by
+        more than the factor ``refresh``."""
+        if 0.0 <= s - self._s <= self._ds:
+            return self._A + self.Q * (s - self._s)
+        self._s, self._A = s, self.rate_now()
+        self._ds = (self.refresh - 1.0) * self._A / self.Q if self.Q > 0.0 else np.inf
         return self._A
 
-    def reach(self, A: np.ndarray, d: float) -> float:
-        """The largest ``h`` with ``A_c h + Q_c h^2 / 2 <= d`` for every link."""
-        return float((2.0 * d / (A + np.sqrt(A * A + 2.0 * self.Q * d))).min()) if d > 0.0 else 0.0
+    def reach(self, A: float, d: float) -> float:
+        """The largest ``h`` with ``A h + Q h^2 / 2 <= d``."""
+        if d <= 0.0:
+            return 0.0
+        return 2.0 * d / (A + math.sqrt(A * A + 2.0 * self.Q * d)) if A > 0.0 or self.Q > 0.0 else np.inf
 
 
 def pair_rates(R: np.ndarray, dq: np.ndarray) -> np.ndarray:
@@ -131,6 +125,7 @@ def advance(contacts: Contacts, sc: Scene3D, q0: np.ndarray, dq: np.ndarray, R: 
     cap_far = margin_m / far if far > 0.0 else np.inf
     inv = 1.0 / np.maximum(rate, 1e-12)  # links moved by no joint: never closer
     links = LinkBounds(sc, dq, R, P)
+    lo, hi = int(OBSTACLE_CLASSES[0]), int(OBSTACLE_CLASSES[-1]) + 1  # contiguous
     samples: list[float] = []
     s, touched = 0.0, np.zeros(int(sc.owner.max()) + 4, dtype=bool)  # owner + 3 -> touched (0: never set)
     moving = bool(np.any(dq))
@@ -143,12 +138,12 @@ def advance(contacts: Contacts, sc: Scene3D, q0: np.ndarray, dq: np.ndarray, R: 
             touched[own3[dist < touch_m]] = True
         if s >= 1.0 or not moving:
             return np.array(samples), True, set((np.flatnonzero(touched) - 3).tolist())
-        A = links.rates_at(s)
+        A = links.rate_at(s)
         step = min(cap_far, links.reach(A, margin_m))
         if own3.size:
             live = ~touched[own3]
             if live.any():
-                inv[OBSTACLE_CLASSES] = 1.0 / np.maximum(A + links.Q * step, 1e-12)
+                inv[lo:hi] = 1.0 / max(A + links.Q * step, 1e-12)
                 step = min(step, float((dist[live] * inv[cls[live]]).min()))
         s = min(1.0, s + step)
 
