@@ -177,12 +177,13 @@ def test_direct_check_agrees_on_generated_frames(checker):
             assert d.free_variants == free, (a.to_json(), target, s, holders)
 
 
-def test_transit_misses_no_contact_of_a_dense_uniform_sampling(checker):
+@pytest.mark.parametrize(("size", "seed"), [(7, 5), (9, 8)])
+def test_transit_misses_no_contact_of_a_dense_uniform_sampling(checker, size, seed):
     from asp_gym.generator3d import FrameGenerator
     from asp_gym.sim.checker3d import poses_of
     from asp_gym.sim.scene3d import set_held
 
-    a = FrameGenerator(min_parts=7, max_parts=7).sample(np.random.default_rng(5))
+    a = FrameGenerator(min_parts=size, max_parts=size).sample(np.random.default_rng(seed))
     f = checker.facts(a)
     poses = poses_of(a)
     n = len(poses)
