@@ -223,12 +223,15 @@ class FramesChecker:
 
     # ------------------------------------------------------------------ the facts
     def _full_scene(self, poses: tuple[PartPose, ...]) -> tuple[Scene3D, dict[tuple[int, int], int]]:
-        """Every part and holder, and one held set per (part, grasp) (shared by equal boxes): the scene and
-        the held-set index of every (part, grasp)."""
+        """Every part and holder, and one held set per (part, grasp) whose IK succeeded (shared by equal boxes):
+        the scene and the held-set index of those (part, grasp)."""
         n = len(poses)
         sets, index, where = [], {}, {}
         for a in range(n):
+            solved = self._solve(poses[a])
             for k, g in enumerate(self.variants(poses[a])):
+                if not solved[k].ok:  # never run: no held set
+                    continue
                 boxes = held_boxes_tool(poses[a], g, self.shrink_mm)
                 key = tuple(np.round(np.concatenate([np.r_[c, h] for c, h in boxes]), 9).tolist())
                 if key not in index:
@@ -267,7 +270,7 @@ class FramesChecker:
             own = sc.part_geoms[a] + [sc.holder_geoms[a]]
             m.geom_conaffinity[own] = 0
             for k in range(len(names[a])):
-                reachable[a, k], touched = self._variant_facts(sc, poses, a, k, where[(a, k)])
+                reachable[a, k], touched = self._variant_facts(sc, poses, a, k, where.get((a, k), -1))
                 for o in touched:
                     if o < n:
                         blocked[a, k] |= 1 << o
@@ -286,7 +289,7 @@ class FramesChecker:
         if (poses, a, k) not in self._samples:
             sc, where = self._full_scene(poses)
             sc.model.geom_conaffinity[sc.part_geoms[a] + [sc.holder_geoms[a]]] = 0
-            self._variant_facts(sc, poses, a, k, where[(a, k)])
+            self._variant_facts(sc, poses, a, k, where.get((a, k), -1))
         return self._samples.get((poses, a, k))
 
     def check_direct(self, assembly, placed: Iterable[int], target: int, holders: Iterable[int] = ()) -> DirectCheck:

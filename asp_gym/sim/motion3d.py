@@ -165,7 +165,8 @@ def grasp_frame(pose: PartPose, g: Grasp3D) -> tuple[np.ndarray, np.ndarray]:
     z[axis] = sign
     y = np.zeros(3)
     y[g.closing_axis] = -1.0 if g.flip else 1.0
-    R = np.column_stack([np.cross(y, z), y, z])
+    x = np.array([y[1] * z[2] - y[2] * z[1], y[2] * z[0] - y[0] * z[2], y[0] * z[1] - y[1] * z[0]])  # y x z
+    R = np.column_stack([x, y, z])
     b = pose.box_mm
     p = pose.centre_mm
     # the tool moves along +z: it comes through the face at the low end of z (high end of the world axis if
