@@ -141,10 +141,10 @@ def advance(contacts: Contacts, sc: Scene3D, q0: np.ndarray, dq: np.ndarray, R: 
         A = links.rate_at(s)
         step = min(cap_far, links.reach(A, margin_m))
         if own3.size:
-            live = ~touched[own3]
-            if live.any():
-                inv[lo:hi] = 1.0 / max(A + links.Q * step, 1e-12)
-                step = min(step, float((dist[live] * inv[cls[live]]).min()))
+            inv[lo:hi] = 1.0 / max(A + links.Q * step, 1e-12)
+            ratio = dist * inv[cls]
+            ratio[touched[own3]] = np.inf  # touched pairs no longer limit the step
+            step = min(step, float(ratio.min()))
         s = min(1.0, s + step)
 
 
