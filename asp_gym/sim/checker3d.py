@@ -11,25 +11,25 @@ holder (:mod:`asp_gym.sim.scene3d`):
   holder volume is touched.
 
 Contacts: at the straight poses (approach, release, retreat) a pair counts when it penetrates (parts, held part
-and holders are shrunk by ``shrink_mm``). Along the transit, a joint-space line from the home pose
+and holders are shrunk by ``shrink_mm``; the robot's margins are switched off there, so MuJoCo computes no
+near-miss contacts). Along the transit, a joint-space line from the home pose
 (:data:`~asp_gym.sim.motion3d.HOME_3D_DEG`) to the pre-place pose, the samples are chosen by conservative
-advancement: a point of link ``c`` (the gripper, fingers and held part count as link 7) moves at most
-``B_c = sum_{j <= c} |q_pre_j - q_home_j| R[c, j]`` per unit of the path parameter, with ``R[c, j]`` the largest
-distance of a point of links ``j .. c`` from joint ``j``'s axis (:meth:`FramesChecker._link_reach`; for link 7 at
-least the tcp's plus the held part's farthest corner from the tcp), and two links ``lo < hi`` approach each other
-at most at the rate of joints ``lo + 1 .. hi``. From a sample where a not-yet-touched pair (an obstacle, the
-table or two non-adjacent links) is ``d`` away (MuJoCo contact distances within the margin ``margin_mm``; pairs
-without a contact are at least ``margin_mm`` apart), the next sample is at most ``d / B`` further for every pair:
-no point can close the gap in between, so no contact is missed; a pair within ``touch_mm`` at a sample counts as
-touching (conservative by at most ``touch_mm``). The samples are computed once per (assembly, part, grasp) with
+advancement (:func:`~asp_gym.sim.transit3d.advance`): from a sample where every not-yet-touched pair (an obstacle,
+the table or two non-adjacent links) is at least its MuJoCo contact distance ``d`` apart (distances within the
+margin ``margin_mm``; pairs without a contact are at least ``margin_mm`` apart), the next sample is as far as no
+point can close any gap in between: self pairs at the rate of the joints between the two links times the
+straight-arm reach ``R`` (:meth:`FramesChecker._link_reach`), obstacle and table pairs at the speed bound of the
+robot's and the held part's geoms at the sample plus its growth along the line (:mod:`asp_gym.sim.transit3d`). So no
+contact is missed; a pair within ``touch_mm`` at a sample counts as touching (conservative by at most
+``touch_mm``). The samples are computed once per (assembly, part, grasp) with
 every obstacle present and reused by :meth:`FramesChecker.check_direct`, so the direct check (a scene with only
 the placed parts and the given holders) sees every pair at the same poses: it agrees with the table's pairwise
 facts exactly (``tests/asp_gym/sim/test_checker3d.py``).
 
-Cost (2-core machine shared by several jobs, CPU time, 8 generated frames per size): one transit sample ~22 us
-(MuJoCo kinematics and collision ~10-13 us of it); a transit takes ~75-150 samples on average. A table (IK and
-stability facts included): 3 parts median 37 ms (31-79), 7 parts 162 ms (106-193), 12 parts 402 ms (206-878);
-the collision calls and the sample count dominate.
+Cost (2-core machine shared by several jobs, CPU time, generated frames, checker reused): a transit takes ~60
+samples on average at 7 parts (~116 with the straight-arm bound for every pair, before session 9's helper 8); the
+MuJoCo collision call and the per-sample numpy work are about even. A table (IK and stability facts included):
+``benchmarks/frames3d_speed.py``.
 """
 
 from __future__ import annotations
@@ -109,7 +109,8 @@ class FramesChecker:
         Measured in the straight zero pose with the fingers wide open, from a pivot that stays on axis ``j``
         (joints 1-2: the shoulder, 3-4: the elbow, 5-6: the wrist centre, 7: the tcp): two points of the arm are
         never farther apart than along the straight arm, and a geom's bounding sphere covers its points. Joint 7
-        turns only the rigid hand: its row uses the distance from the axis itself."""
+        turns only the rigid hand: its row uses the distance from the axis itself (its distance from the tcp, the
+        pivot of the transit's growth bound, is kept as ``_hand_from_tcp``)."""
         sc = build_scene3d(self.robot, self._mjspec, (), present=(), holders=(), shrink_mm=self.shrink_mm,
                            margin_m=self.margin_m)
         m, d = sc.model, sc.data

@@ -1,18 +1,26 @@
-"""The 3D level's transit check: conservative advancement along a joint-space line (the method:
-:mod:`asp_gym.sim.checker3d`'s module docstring).
+"""The 3D level's transit check: conservative advancement along a joint-space line ``q(s) = q0 + s dq``,
+``s`` in [0, 1] (used by :mod:`asp_gym.sim.checker3d`).
 
-A pair's distance can shrink per unit of the path parameter by at most ``sum_j |dq_j| R[c, j]`` over the joints
-that move one geom relative to the other, ``c`` the (higher) link: joints ``1 .. c`` for an obstacle or the table,
-``lo + 1 .. hi`` for a self pair (``R``: :meth:`FramesChecker._link_reach`; the held part is link 7).
+From a sample where every not-yet-touched pair is at least its MuJoCo contact distance ``d`` apart (pairs without
+a contact: at least the margin), the next sample is as far as no pair can close its gap in between:
 
-Obstacles and the table against link 7 (the gripper, fingers and held part: the pairs that set almost every step)
-use a bound from the pose at the sample instead (:class:`HandBound`): a point ``p`` of link 7 moves at
-``|dp/ds| <= sum_j |dq_j| dist(p, axis_j)``; its distance from joint ``j``'s axis changes only through the joints
-``i > j``, at most at ``B_j = sum_{i > j} |dq_i| R[7, i]``; so over ``[s, s + h]`` it moves at most
-``A h + Q h^2 / 2`` with ``A = sum_j |dq_j| r_j(s)`` (``r_j``: the largest distance of a link-7 geom's bounding
-sphere from axis ``j`` at ``s``) and ``Q = sum_j |dq_j| B_j``; the same growth bound gives ``A(s) <= A(s0) + Q (s -
-s0)``, so ``A`` is recomputed only when that has grown by a quarter. A step never exceeds the cap ``h_max`` (pairs
-without a contact are at least the margin apart), so the hand's pairs move at most at ``A + Q h_max`` within it.
+* *self pairs* (links ``lo < hi``): their distance shrinks per unit ``s`` at most at ``sum_{lo < j <= hi} |dq_j|
+  R[hi, j]`` (``R``: straight-arm bounds, :meth:`FramesChecker._link_reach`), so ``h <= d / rate``;
+* *an obstacle or the table against any link* (gripper, fingers and held part: link 7): every geom point ``p``
+  moves at ``dp/ds = v0_c + omega_c x p`` with ``omega_c = sum_{j <= c} dq_j a_j`` and ``v0_c = -sum_{j <= c} dq_j
+  a_j x o_j`` (axes ``a_j`` and anchors ``o_j`` at the sample), so at the sample every point of a geom is at most
+  ``|v(centre)| + |omega| rbound`` fast: ``V(s)``, the largest over the robot and held geoms
+  (:meth:`LinkBounds.rate_now`). Along the line the speed grows at most at ``Q = max_c sum_{j <= c} |dq_j| (2 W_j
+  P[c, j] + sum_{j <= i <= c} |dq_i| R[c, i])`` (``W_j = sum_{i < j} |dq_i|`` turns axis ``j``; ``P``: straight-arm
+  distances from a pivot on each axis), so over ``[s, s + h]`` a point moves at most ``V h + Q h^2 / 2``, and
+  ``V(s') <= V(s) + Q (s' - s)``: ``V`` is recomputed only when that bound has grown by half
+  (:meth:`LinkBounds.rate_at`).
+
+The step is capped where the margin could be closed (then pairs without a contact may come into range), and within
+the cap the obstacle pairs shrink at most at ``V + Q h_cap``. A pair within ``touch_m`` at a sample counts as
+touching and no longer limits the step. ``tests/asp_gym/sim/test_transit3d.py`` checks the bound against dense
+finite displacements; ``tests/asp_gym/sim/test_checker3d.py`` that a dense uniform transit finds no contact the
+facts miss.
 """
 
 from __future__ import annotations

@@ -37,7 +37,7 @@ def test_no_point_outruns_the_bound_along_generated_transits(checker):
     sc, where = checker._full_scene(poses)
     m, d = sc.model, sc.data
     checked = tight = 0
-    for p, k in list(zip(*np.nonzero(f.reachable)))[:6]:
+    for p, k in np.argwhere(f.reachable)[:6]:
         st = checker._solve(poses[p])[k]
         set_held(sc, where[(int(p), int(k))])
         dq = st.q[0] - checker.home_q
