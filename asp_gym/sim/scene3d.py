@@ -71,6 +71,7 @@ class Scene3D:
     arm_joints: np.ndarray = None  # (7,) joint ids of the arm
     arm_index: slice | np.ndarray = None  # arm_qpos as a slice when contiguous (cheaper to assign)
     finger_index: slice | np.ndarray = None  # finger_qpos likewise
+    arm_joint_index: slice | np.ndarray = None  # arm_joints likewise
 
     def __post_init__(self) -> None:
         self.pair_key = np.array([self.model.ngeom, 1], dtype=np.int64)
@@ -79,6 +80,7 @@ class Scene3D:
         self.margin_geoms = np.flatnonzero(self.model.geom_margin > 0.0)
         self.arm_index, self.finger_index = _as_slice(self.arm_qpos), _as_slice(self.finger_qpos)
         self.arm_joints = np.array([int(np.flatnonzero(self.model.jnt_qposadr == a)[0]) for a in self.arm_qpos])
+        self.arm_joint_index = _as_slice(self.arm_joints)
 
 
 def _as_slice(index: np.ndarray) -> slice | np.ndarray:

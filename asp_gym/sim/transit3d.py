@@ -68,9 +68,10 @@ class LinkBounds:
     def __init__(self, sc: Scene3D, dq: np.ndarray, R: np.ndarray, P: np.ndarray, refresh: float = 1.5) -> None:
         m, d = sc.model, sc.data
         self.xpos, self.xanchor, self.xaxis = d.geom_xpos, d.xanchor, d.xaxis  # views into the data
-        self.jnt = sc.arm_joints
+        self.jnt = sc.arm_joint_index
         self.geoms = np.flatnonzero((sc.chain >= 2) & (m.geom_contype != 0))
-        self.link_of = sc.chain[self.geoms] - 1  # row of the cumulative joint sums that moves the geom
+        # moved[g, j]: joint j + 1 moves geom g (joints 1 .. its link)
+        self.moved = (np.arange(7)[None, :] < sc.chain[self.geoms][:, None]).astype(np.float64)
         self.rb = m.geom_rbound[self.geoms]
         self.dq = np.asarray(dq, dtype=np.float64)
         adq = np.abs(self.dq)
@@ -87,11 +88,10 @@ class LinkBounds:
         """``V``: the largest speed bound ``|v(centre)| + |omega| rbound`` of a robot or held geom at the pose in
         the scene's data [m per unit path parameter] (a geom's bounding sphere covers it)."""
         turn = self.dq[:, None] * self.xaxis[self.jnt]  # (7, 3)
-        omega = np.cumsum(turn, axis=0)
-        v0 = -np.cumsum(_cross(turn, self.xanchor[self.jnt]), axis=0)  # v(p) = v0 + omega x p per link
-        om = omega[self.link_of]
-        v = v0[self.link_of] + _cross(om, self.xpos[self.geoms])
-        return float((np.sqrt((v * v).sum(axis=1)) + np.sqrt((om * om).sum(axis=1)) * self.rb).max())
+        om = self.moved @ turn  # (G, 3) the angular velocity of each geom's link
+        v = _cross(om, self.xpos[self.geoms]) - self.moved @ _cross(turn, self.xanchor[self.jnt])  # v0 + omega x p
+        speed = np.sqrt(np.einsum("ij,ij->i", v, v)) + np.sqrt(np.einsum("ij,ij->i", om, om)) * self.rb
+        return float(speed.max())
 
     def rate_at(self, s: float) -> float:
         """A speed bound at the sample ``s`` (the scene's data at its pose): ``A(s0) + Q (s - s0)`` from the last
