@@ -199,7 +199,8 @@ class FramesChecker:
             if not holding:
                 enable_held(sc, False)
             terminal, own3, dist, _ = self._contacts(sc, row, fingers, 0.0)
-            if terminal or not self._tool_ok(sc, target, st.R):
+            # release and retreat repeat the approach's arm poses: their tool poses were checked there
+            if terminal or (holding and not self._tool_ok(sc, target, st.R)):
                 return False, set()
             touched.update((own3[dist < 0.0] - 3).tolist())
         return True, touched
