@@ -11,30 +11,30 @@ holder (:mod:`asp_gym.sim.scene3d`):
   holder volume is touched.
 
 Contacts: at the straight poses (approach, release, retreat) a pair counts when it penetrates (parts, held part
-and holders are shrunk by ``shrink_mm``). Along the transit, a joint-space line from the home pose
+and holders are shrunk by ``shrink_mm``; the robot's margins are switched off there, so MuJoCo computes no
+near-miss contacts). Along the transit, a joint-space line from the home pose
 (:data:`~asp_gym.sim.motion3d.HOME_3D_DEG`) to the pre-place pose, the samples are chosen by conservative
-advancement: a point of link ``c`` (the gripper, fingers and held part count as link 7) moves at most
-``B_c = sum_{j <= c} |q_pre_j - q_home_j| R[c, j]`` per unit of the path parameter, with ``R[c, j]`` the largest
-distance of a point of links ``j .. c`` from joint ``j``'s axis (:meth:`FramesChecker._link_reach`; for link 7 at
-least the tcp's plus the held part's farthest corner from the tcp), and two links ``lo < hi`` approach each other
-at most at the rate of joints ``lo + 1 .. hi``. From a sample where a not-yet-touched pair (an obstacle, the
-table or two non-adjacent links) is ``d`` away (MuJoCo contact distances within the margin ``margin_mm``; pairs
-without a contact are at least ``margin_mm`` apart), the next sample is at most ``d / B`` further for every pair:
-no point can close the gap in between, so no contact is missed; a pair within ``touch_mm`` at a sample counts as
-touching (conservative by at most ``touch_mm``). The samples are computed once per (assembly, part, grasp) with
+advancement (:func:`~asp_gym.sim.transit3d.advance`): from a sample where every not-yet-touched pair (an obstacle,
+the table or two non-adjacent links) is at least its MuJoCo contact distance ``d`` apart (distances within the
+margin ``margin_mm``; pairs without a contact are at least ``margin_mm`` apart), the next sample is as far as no
+point can close any gap in between: self pairs at the rate of the joints between the two links times the
+straight-arm reach ``R`` (:meth:`FramesChecker._link_reach`), obstacle and table pairs at the speed bound of the
+robot's and the held part's geoms at the sample plus its growth along the line (:mod:`asp_gym.sim.transit3d`). So no
+contact is missed; a pair within ``touch_mm`` at a sample counts as touching (conservative by at most
+``touch_mm``). The samples are computed once per (assembly, part, grasp) with
 every obstacle present and reused by :meth:`FramesChecker.check_direct`, so the direct check (a scene with only
 the placed parts and the given holders) sees every pair at the same poses: it agrees with the table's pairwise
 facts exactly (``tests/asp_gym/sim/test_checker3d.py``).
 
-Cost (2-core machine shared by several jobs, CPU time, 8 generated frames per size): one transit sample ~22 us
-(MuJoCo kinematics and collision ~10-13 us of it); a transit takes ~75-150 samples on average. A table (IK and
-stability facts included): 3 parts median 37 ms (31-79), 7 parts 162 ms (106-193), 12 parts 402 ms (206-878);
-the collision calls and the sample count dominate.
+Cost (2-core machine shared by several jobs, CPU time, generated frames, checker reused): a transit takes ~60
+samples on average at 7 parts (~116 with the straight-arm bound for every pair, before session 9's helper 8); the
+MuJoCo collision call and the per-sample numpy work are about even. A table (IK and stability facts included):
+``benchmarks/frames3d_speed.py``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -56,6 +56,7 @@ from asp_gym.sim.motion3d import (
 from asp_gym.sim.robot import RobotSpec, get_robot
 from asp_gym.sim.scene import ROBOT_PREFIX
 from asp_gym.sim.scene3d import Scene3D, build_scene3d, enable_held, robot_spec_3d, set_held
+from asp_gym.sim.transit3d import advance, run_samples
 
 __all__ = ["FramesChecker", "FramesFacts", "DirectCheck", "Motion3D", "poses_of", "contact_facts"]
 
@@ -108,7 +109,8 @@ class FramesChecker:
         Measured in the straight zero pose with the fingers wide open, from a pivot that stays on axis ``j``
         (joints 1-2: the shoulder, 3-4: the elbow, 5-6: the wrist centre, 7: the tcp): two points of the arm are
         never farther apart than along the straight arm, and a geom's bounding sphere covers its points. Joint 7
-        turns only the rigid hand: its row uses the distance from the axis itself."""
+        turns only the rigid hand: its row uses the distance from the axis itself (its distance from the tcp, the
+        pivot of the transit's growth bound, is kept as ``_hand_from_tcp``)."""
         sc = build_scene3d(self.robot, self._mjspec, (), present=(), holders=(), shrink_mm=self.shrink_mm,
                            margin_m=self.margin_m)
         m, d = sc.model, sc.data
@@ -128,8 +130,9 @@ class FramesChecker:
         # joint 7 turns only the rigid hand about its own axis: distances from that axis, not from a pivot
         axis = d.xaxis[ids[6]]
         rel = [d.geom_xpos[g] - tcp for g in geoms if sc.chain[g] == 7]
-        R[7, 6] = max(np.linalg.norm(r - (r @ axis) * axis) + m.geom_rbound[g]
-                      for r, g in zip(rel, [g for g in geoms if sc.chain[g] == 7], strict=True))
+        hand = [g for g in geoms if sc.chain[g] == 7]
+        R[7, 6] = max(np.linalg.norm(r - (r @ axis) * axis) + m.geom_rbound[g] for r, g in zip(rel, hand, strict=True))
+        self._hand_from_tcp = max(float(np.linalg.norm(r)) + m.geom_rbound[g] for r, g in zip(rel, hand, strict=True))
         return R, np.array([np.linalg.norm(tcp - p) for p in pivots])
 
     def variants(self, part) -> tuple[Grasp3D, ...]:
@@ -158,17 +161,18 @@ class FramesChecker:
         pair is within ``limit``; per contact its obstacle owner + 3 (parts ``i``, holders ``N + h``; 0 = table or
         self, :attr:`Scene3D.pair_owner3`), its distance [m] and its pair class (:attr:`Scene3D.pair_class`)."""
         m, d = sc.model, sc.data
-        d.qpos[sc.arm_qpos] = row
-        d.qpos[sc.finger_qpos] = fingers
+        qpos = d.qpos
+        qpos[sc.arm_index] = row
+        qpos[sc.finger_index] = fingers
         mujoco.mj_kinematics(m, d)
         mujoco.mj_collision(m, d)
         if not d.ncon:
             return False, _EMPTY_I, _EMPTY_F, _EMPTY_I
         con = d.contact
-        g, dist = con.geom, con.dist
-        g0, g1 = g[:, 0], g[:, 1]
-        own3 = sc.pair_owner3[g0, g1]
-        return bool((dist[own3 == 0] < limit).any()), own3, dist, sc.pair_class[g0, g1]
+        key = con.geom @ sc.pair_key
+        dist = con.dist
+        own3 = sc.pair_owner3_flat[key]
+        return bool(dist[own3 == 0].min(initial=np.inf) < limit), own3, dist, sc.pair_class_flat[key]
 
     def _tool_ok(self, sc: Scene3D, target: np.ndarray, R: np.ndarray) -> bool:
         d = sc.data
@@ -181,6 +185,13 @@ class FramesChecker:
         """Approach (holding), release, retreat: ``(reached, touched owners)``."""
         touched: set[int] = set()
         enable_held(sc, True)
+        sc.model.geom_margin[sc.margin_geoms] = 0.0  # penetrations only: no margin contacts to compute
+        try:
+            return self._straight_steps(sc, st, touched)
+        finally:
+            sc.model.geom_margin[sc.margin_geoms] = self.margin_m
+
+    def _straight_steps(self, sc: Scene3D, st: _Straight, touched: set[int]) -> tuple[bool, set[int]]:
         steps = [(st.q[i], st.hold, st.targets[i], True) for i in range(len(st.q))]
         steps += [(st.q[-1], f, st.targets[-1], False) for f in st.release]
         steps += [(st.q[i], st.release[-1], st.targets[i], False) for i in range(len(st.q) - 2, -1, -1)]
@@ -188,66 +199,41 @@ class FramesChecker:
             if not holding:
                 enable_held(sc, False)
             terminal, own3, dist, _ = self._contacts(sc, row, fingers, 0.0)
-            if terminal or not self._tool_ok(sc, target, st.R):
+            # release and retreat repeat the approach's arm poses: their tool poses were checked there
+            if terminal or (holding and not self._tool_ok(sc, target, st.R)):
                 return False, set()
             touched.update((own3[dist < 0.0] - 3).tolist())
         return True, touched
 
-    def _advance(self, sc: Scene3D, st: _Straight) -> tuple[np.ndarray, bool, set[int]]:
-        """Conservative advancement along the transit (module docstring): samples, reached, touched owners.
-
-        A pair's distance can shrink per unit of the path parameter by at most ``sum_j |dq_j| R[c, j]`` over
-        the joints that move one geom relative to the other, ``c`` the (higher) link: joints ``1 .. c`` for an
-        obstacle or the table, ``lo + 1 .. hi`` for a self pair (:meth:`_link_reach`; the held part is link 7)."""
+    def _transit(self, sc: Scene3D, st: _Straight) -> tuple[np.ndarray, np.ndarray, Callable]:
+        """The transit's start, displacement and contact function (holding the part)."""
         enable_held(sc, True)
-        dq = st.q[0] - self.home_q
+        return self.home_q, st.q[0] - self.home_q, lambda q: self._contacts(sc, q, st.hold, self.touch_m)
+
+    def _advance(self, sc: Scene3D, st: _Straight) -> tuple[np.ndarray, bool, set[int]]:
+        """Conservative advancement along the transit (:func:`~asp_gym.sim.transit3d.advance`)."""
+        q0, dq, contacts = self._transit(sc, st)
         R = self._R.copy()
         R[7] = np.maximum(R[7], self._R_tcp + st.held_reach)
-        cw = np.concatenate([np.zeros((8, 1)), np.cumsum(np.abs(dq)[None, :] * R, axis=1)], axis=1)  # (8, 8)
-        rate = np.zeros((9, 9))  # [lower link + 1, higher link + 1]; lower -1: an obstacle or the table
-        for hi in range(2, 8):
-            rate[0, hi + 1] = cw[hi, hi]
-            for lo in range(2, hi):
-                rate[lo + 1, hi + 1] = cw[hi, hi] - cw[hi, lo]
-        full = float(rate.max())
-        rate = np.maximum(rate.ravel(), 1e-12)  # links moved by no joint: never closer (ratio ~ inf)
-        samples = []
-        s, touched = 0.0, np.zeros(sc.owner.max() + 4, dtype=bool)  # owner + 3 -> touched (0: never set)
-        while True:
-            samples.append(s)
-            terminal, own3, dist, cls = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
-            if terminal:
-                return np.array(samples), False, set()
-            if s >= 1.0 or full <= 0.0:
-                touched[own3[dist < self.touch_m]] = True
-                return np.array(samples), True, set((np.flatnonzero(touched) - 3).tolist())
-            step = self.margin_m / full
-            if own3.size:
-                touched[own3[dist < self.touch_m]] = True
-                ratio = (dist / rate[cls])[~touched[own3]]
-                if ratio.size:
-                    step = min(step, float(ratio.min()))
-            s = min(1.0, s + step)
+        P = R.copy()  # from the pivots: the same but for joint 7, whose pivot is the tcp
+        P[7, 6] = max(self._hand_from_tcp, st.held_reach)
+        return advance(contacts, sc, q0, dq, R, P, self.margin_m, self.touch_m)
 
     def _run_samples(self, sc: Scene3D, st: _Straight, samples: np.ndarray) -> tuple[bool, set[int]]:
-        enable_held(sc, True)
-        touched: set[int] = set()
-        dq = st.q[0] - self.home_q
-        for s in samples.tolist():
-            terminal, own3, dist, _ = self._contacts(sc, self.home_q + s * dq, st.hold, self.touch_m)
-            if terminal:
-                return False, set()
-            touched.update((own3[dist < self.touch_m] - 3).tolist())
-        return True, touched
+        q0, dq, contacts = self._transit(sc, st)
+        return run_samples(contacts, q0, dq, samples, self.touch_m)
 
     # ------------------------------------------------------------------ the facts
     def _full_scene(self, poses: tuple[PartPose, ...]) -> tuple[Scene3D, dict[tuple[int, int], int]]:
-        """Every part and holder, and one held set per (part, grasp) (shared by equal boxes): the scene and
-        the held-set index of every (part, grasp)."""
+        """Every part and holder, and one held set per (part, grasp) whose IK succeeded (shared by equal boxes):
+        the scene and the held-set index of those (part, grasp)."""
         n = len(poses)
         sets, index, where = [], {}, {}
         for a in range(n):
+            solved = self._solve(poses[a])
             for k, g in enumerate(self.variants(poses[a])):
+                if not solved[k].ok:  # never run: no held set
+                    continue
                 boxes = held_boxes_tool(poses[a], g, self.shrink_mm)
                 key = tuple(np.round(np.concatenate([np.r_[c, h] for c, h in boxes]), 9).tolist())
                 if key not in index:
@@ -286,7 +272,7 @@ class FramesChecker:
             own = sc.part_geoms[a] + [sc.holder_geoms[a]]
             m.geom_conaffinity[own] = 0
             for k in range(len(names[a])):
-                reachable[a, k], touched = self._variant_facts(sc, poses, a, k, where[(a, k)])
+                reachable[a, k], touched = self._variant_facts(sc, poses, a, k, where.get((a, k), -1))
                 for o in touched:
                     if o < n:
                         blocked[a, k] |= 1 << o
@@ -305,7 +291,7 @@ class FramesChecker:
         if (poses, a, k) not in self._samples:
             sc, where = self._full_scene(poses)
             sc.model.geom_conaffinity[sc.part_geoms[a] + [sc.holder_geoms[a]]] = 0
-            self._variant_facts(sc, poses, a, k, where[(a, k)])
+            self._variant_facts(sc, poses, a, k, where.get((a, k), -1))
         return self._samples.get((poses, a, k))
 
     def check_direct(self, assembly, placed: Iterable[int], target: int, holders: Iterable[int] = ()) -> DirectCheck:
