@@ -309,6 +309,11 @@ def _glance_frames3d(out: list[str]) -> None:
             items.append(f"{lo}-{hi} parts: {_f(inf, 3, pct=True)} of natural frames infeasible ({by}); masked-random "
                          f"success on feasible ones {_f(sum(rs) / len(rs), 3, pct=True) if rs else '-'} "
                          f"({_src('frames3d_difficulty')})")
+    ex = _load("frames3d_expert")
+    if ex:
+        items.append(f"the exact expert equals brute force over all N! orders on {ex['assemblies'] - ex['mismatches']} of "
+                     f"{ex['assemblies']} natural 3-7-part frames, and {ex['sequences'] - ex['env_replay_failures']:,} of "
+                     f"its {ex['sequences']:,} orders replay through the env ({_src('frames3d_expert')})")
     if speed:
         t7 = speed["table"].get("7")
         items.append(f"speed on one core: a 7-part table {_f(t7['mean_ms'], 1) if t7 else '-'} ms, expert labelling "
