@@ -95,8 +95,9 @@ def _register_agents(sub) -> None:
     add_dataclass_arguments(g, NetworkConfig, exclude=("features",), only_given=True)
     add_dataclass_arguments(g, FeatureConfig, only_given=True)
     g = t.add_argument_group("learned validity model (ValidityModelConfig)")
-    g.add_argument("--validity", action=argparse.BooleanOptionalAction, default=True,
-                   help="fit the learned validity model and plan with it (default: %(default)s)")
+    g.add_argument("--validity", action=argparse.BooleanOptionalAction, default=None,
+                   help="fit the learned validity model and plan with it (default: on the flat level; the model is "
+                        "pairwise, so not on frames3d)")
     add_dataclass_arguments(g, ValidityModelConfig, prefix="validity_")
     g = t.add_argument_group("planner stored in the checkpoint (SearchConfig)")
     add_dataclass_arguments(g, SearchConfig, only_given=True)
@@ -184,14 +185,16 @@ def cmd_train(args) -> int:
     where = "asp-gym train"
     tc = with_changes(TrainConfig(), {**dataclass_changes(TrainConfig, args, exclude=_TRAIN_EXCLUDE),
                                       "progress": args.progress}, where=where)
+    params = read_manifest(args.dataset).get("params")  # a dataset directory (DatasetError otherwise)
+    level = params.get("level", "flat") if isinstance(params, dict) else "flat"
+    features = {"level": level, **dataclass_changes(FeatureConfig, args)}  # the dataset's level unless --level
     nc = network_config(args.variant, **dataclass_changes(NetworkConfig, args, exclude=("features",)),
-                        features=dataclass_changes(FeatureConfig, args))
-    vc = False
-    if args.validity:
+                        features=features)
+    vc = None if args.validity is None else False  # None: train_bc's default for the level
+    if args.validity or (args.validity is None and nc.features.level == "flat"):
         vc = with_changes(ValidityModelConfig(), dataclass_changes(ValidityModelConfig, args, prefix="validity_"),
                           where=where)
     search = with_changes(SearchConfig(), dataclass_changes(SearchConfig, args), where=where)
-    read_manifest(args.dataset)  # a dataset directory (DatasetError otherwise), before any work
     data = experts.load_dataset(args.dataset)
     if args.max_assemblies is not None:
         data = data[: args.max_assemblies]

@@ -91,3 +91,13 @@ def test_evaluate_runs_on_assembly_seq3d(frames_policy, frames_records):
     assert res.success_rate + res.dead_end_rate + res.invalid_rate == pytest.approx(1.0)
     greedy = agents.evaluate(BCPolicy(frames_policy.model, mode="greedy"), env, episodes=4, seed=0)
     assert greedy.episodes == 4 and greedy.mean_steps >= 1
+
+
+def test_cli_train_takes_the_level_from_the_dataset(frames_records, tmp_path, capsys):
+    from agents import cli
+
+    ckpt = tmp_path / "m3d.pt"
+    assert cli.main(["train", str(frames_records.path), "--out", str(ckpt), "--epochs", "1", "--no-progress"]) == 0
+    assert "fitted the validity model" not in capsys.readouterr().out  # pairwise: not on frames3d by default
+    pol = agents.BCPolicy.load(ckpt)
+    assert pol.config.features.level == "frames3d" and pol.validity is None
