@@ -185,16 +185,19 @@ def cmd_train(args) -> int:
     where = "asp-gym train"
     tc = with_changes(TrainConfig(), {**dataclass_changes(TrainConfig, args, exclude=_TRAIN_EXCLUDE),
                                       "progress": args.progress}, where=where)
+    feature_changes = dataclass_changes(FeatureConfig, args)
+    nc = network_config(args.variant, **dataclass_changes(NetworkConfig, args, exclude=("features",)),
+                        features=feature_changes)  # checks the flags before any work
+    vc = with_changes(ValidityModelConfig(), dataclass_changes(ValidityModelConfig, args, prefix="validity_"),
+                      where=where)
+    search = with_changes(SearchConfig(), dataclass_changes(SearchConfig, args), where=where)
     params = read_manifest(args.dataset).get("params")  # a dataset directory (DatasetError otherwise)
     level = params.get("level", "flat") if isinstance(params, dict) else "flat"
-    features = {"level": level, **dataclass_changes(FeatureConfig, args)}  # the dataset's level unless --level
-    nc = network_config(args.variant, **dataclass_changes(NetworkConfig, args, exclude=("features",)),
-                        features=features)
-    vc = None if args.validity is None else False  # None: train_bc's default for the level
-    if args.validity or (args.validity is None and nc.features.level == "flat"):
-        vc = with_changes(ValidityModelConfig(), dataclass_changes(ValidityModelConfig, args, prefix="validity_"),
-                          where=where)
-    search = with_changes(SearchConfig(), dataclass_changes(SearchConfig, args), where=where)
+    if "level" not in feature_changes and level != nc.features.level:  # the dataset's level unless --level
+        nc = network_config(args.variant, **dataclass_changes(NetworkConfig, args, exclude=("features",)),
+                            features={**feature_changes, "level": level})
+    if not (args.validity or (args.validity is None and nc.features.level == "flat")):
+        vc = None if args.validity is None else False  # None: train_bc's default for the level (no model)
     data = experts.load_dataset(args.dataset)
     if args.max_assemblies is not None:
         data = data[: args.max_assemblies]
