@@ -96,7 +96,7 @@ def test_a_missing_config_field_and_a_shared_seed_are_refused(tmp_path):
 
 
 def test_unknown_suites_and_splits_list_the_known_ones():
-    with pytest.raises(ValueError, match=r"unknown suite 'flat-v9'; shipped suites: flat-v0"):
+    with pytest.raises(ValueError, match=r"unknown suite 'flat-v9'; shipped suites: flat-v0, frames3d-v0"):
         experts.load_suite("flat-v9", "test")
     with pytest.raises(ValueError, match=r"unknown split 'tests'; splits: train, val, test, test-large"):
         experts.load_suite("flat-v0", "tests")
@@ -159,14 +159,16 @@ def test_no_development_seed_is_a_reserved_suite_seed():
 # ---------------------------------------------------------------------------------------- first shards
 @pytest.fixture(scope="module")
 def first_shards(tmp_path_factory) -> dict[str, object]:
-    """The first shard of every flat-v0 split (as load_suite would generate it), and 100 records of two
-    development datasets."""
+    """The first shard of every split of every shipped suite (as load_suite would generate it; keys
+    ``suite/split``), and 100 records of two development datasets."""
     root = tmp_path_factory.mktemp("first")
     out = {}
-    for sp in get_suite("flat-v0").splits.values():
-        generate_dataset(root / sp.name, sp.num_assemblies, config=dataclasses.replace(sp.config, workers=1),
-                         progress=False, max_new_shards=1)
-        out[sp.name] = load_dataset(root / sp.name, allow_incomplete=True)
+    for name in suite_names():
+        for sp in get_suite(name).splits.values():
+            where = root / name / sp.name
+            generate_dataset(where, sp.num_assemblies, config=dataclasses.replace(sp.config, workers=1),
+                             progress=False, max_new_shards=1)
+            out[f"{name}/{sp.name}"] = load_dataset(where, allow_incomplete=True)
     # the README's runs/data/default20k (seed 0, the default mix) and benchmarks' natural2k (seed 2, natural mix)
     for seed, frac in ((0, 0.1), (2, None)):
         dev = experts.GenerationConfig(infeasible_fraction=frac, seed=seed, shard_size=100, workers=1)
@@ -175,11 +177,12 @@ def first_shards(tmp_path_factory) -> dict[str, object]:
     return out
 
 
-def test_the_committed_first_shard_hashes_are_what_this_code_generates(first_shards):
-    s = get_suite("flat-v0")
-    got = {n: content_hash(first_shards[n]) for n in SPLITS}
-    assert got == {n: s.split(n).first_shard_sha256 for n in SPLITS}
-    assert all(len(first_shards[n]) == s.split(n).first_shard_size for n in SPLITS)
+@pytest.mark.parametrize("suite", suite_names())
+def test_the_committed_first_shard_hashes_are_what_this_code_generates(first_shards, suite):
+    s = get_suite(suite)
+    got = {n: content_hash(first_shards[f"{suite}/{n}"]) for n in s.splits}
+    assert got == {n: s.split(n).first_shard_sha256 for n in s.splits}
+    assert all(len(first_shards[f"{suite}/{n}"]) == s.split(n).first_shard_size for n in s.splits)
 
 
 def test_the_first_shards_are_disjoint_by_assembly_across_splits_and_development_data(first_shards):
@@ -362,14 +365,15 @@ def test_cli_writes_the_dataset_card_of_a_loaded_split(tmp_path, capsys):
 # ---------------------------------------------------------------------------------------- the full splits
 @pytest.mark.slow
 @pytest.mark.skipif(os.environ.get("ASP_GYM_SUITE_FULL") != "1",
-                    reason="regenerates every split (12,000 assemblies, minutes on 2 cores): `make suite-check`; "
+                    reason="regenerates every split of every suite (18,600 assemblies, minutes on 2 cores): `make suite-check`; "
                            "the first shard of every split is checked in every run")
 def test_the_full_splits_have_their_committed_hashes_and_share_no_assembly(tmp_path):
-    s = get_suite("flat-v0")
     seen: dict[str, str] = {}
-    for name in SPLITS:
-        ds = experts.load_suite(s, name, root=tmp_path, workers=2, progress=False)  # checks the committed hash
-        assert len(ds) == s.split(name).num_assemblies
-        hashes = {assembly_hash(r) for r in ds}
-        assert len(hashes) == len(ds) and not hashes & set(seen), name
-        seen.update(dict.fromkeys(hashes, name))
+    for suite in suite_names():
+        s = get_suite(suite)
+        for name in s.splits:
+            ds = experts.load_suite(s, name, root=tmp_path, workers=2, progress=False)  # checks the committed hash
+            assert len(ds) == s.split(name).num_assemblies
+            hashes = {assembly_hash(r) for r in ds}
+            assert len(hashes) == len(ds) and not hashes & set(seen), f"{suite}/{name}"
+            seen.update(dict.fromkeys(hashes, f"{suite}/{name}"))
