@@ -211,14 +211,15 @@ def cmd_render(args: argparse.Namespace) -> int:
 def _render_gif(args: argparse.Namespace, out: Path) -> int:
     from PIL import Image
 
-    from asp_gym.sim.animation import _check_size, render_sequence_gif
+    from asp_gym.sim.animation import render_sequence_gif
     from asp_gym.sim.checker import PlacementChecker
+    from asp_gym.sim.gif_writer import check_frames
     from asp_gym.sim.render import require_offscreen_gl
 
     if args.placed:
         raise ValueError("--placed draws a still image: drop it, or give --out a .png path")
     width, height = _or(args.width, 480), _or(args.height, 360)
-    _check_size(width, height, args.frames_per_part)
+    check_frames(width, height, args.frames_per_part)
     if not 0.0 < args.fps <= 50.0:
         raise ValueError(f"--fps {args.fps}: must be in (0, 50]")
     require_offscreen_gl()

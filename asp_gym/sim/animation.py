@@ -27,20 +27,21 @@ import numpy as np
 
 from asp_gym.assembly import Assembly
 from asp_gym.core import FailureReason, ValidityTable, parts_from_state
-from asp_gym.files import atomic_path, check_output_file
 from asp_gym.parts import PART_DIMS
 from asp_gym.sim.checker import PlacementChecker
+from asp_gym.sim.gif_writer import (
+    RETRACT_FRAMES,
+    check_frames,
+    check_gif_path,
+    gif_images,
+    parse_sequence,
+    write_gif,
+)
 from asp_gym.sim.grasps import descent_targets, finger_opening_m
-from asp_gym.sim.render import MAX_FRAME_PX, SceneRenderer, framing_camera
+from asp_gym.sim.render import SceneRenderer, framing_camera
 from asp_gym.sim.robot import RobotSpec
 
-__all__ = ["check_gif_path", "render_sequence_frames", "render_sequence_gif", "gif_images", "write_gif"]
-
-RETRACT_FRAMES = 2
-"""Frames per part after the release: the open gripper rises back along the descent (half-way, top)."""
-
-LAST_FRAME_HOLD_MS = 1500
-"""Display time of the final frame (the finished state) [ms]."""
+__all__ = ["render_sequence_frames", "render_sequence_gif"]
 
 CAMERA_AZIMUTH_OFFSET_DEG = 250.0
 """Camera view direction relative to the robot-base -> assembly direction [deg]: 180 would look straight
@@ -53,9 +54,6 @@ MIN_VIEW_M = 0.3
 """The view covers at least a square of this side around the assembly's centre on the table [m], so
 that a small assembly is not shown as a close-up of the gripper."""
 
-_MAX_FRAME_PX = MAX_FRAME_PX  # (height, width) of the scene's offscreen buffer (scene_template)
-
-
 @dataclass(frozen=True)
 class _Step:
     """One placement of the sequence, with the descent it is animated along."""
@@ -66,16 +64,6 @@ class _Step:
     q: np.ndarray  # (P, 7) IK solutions of the descent poses, top first
     heights_mm: tuple[float, ...]  # tcp height above the target at each pose (decreasing)
     finger_m: float  # finger travel when gripping the part
-
-
-def check_gif_path(path: str | os.PathLike) -> Path:
-    """The output path of a GIF, checked before any work: it must end in ``.gif``, must not be a
-    directory, and its parent directory must exist or be creatable and be writable (nothing is created
-    here).
-
-    :raises OutputPathError: (a ValueError) with a one-line message saying what to fix.
-    """
-    return check_output_file(path, "animation", suffixes=(".gif",))
 
 
 def _why(table: ValidityTable, state: int, part: int) -> str:
@@ -94,16 +82,6 @@ def _why(table: ValidityTable, state: int, part: int) -> str:
     if reason == FailureReason.BLOCKED:
         return f"blocked by parts {list(blockers)} (every reachable grasp variant touches one of them)"
     return str(reason)
-
-
-def _parse_sequence(sequence: Iterable[int]) -> tuple[int, ...]:
-    try:
-        seq = tuple(int(a) for a in sequence)
-    except (TypeError, ValueError):
-        raise ValueError(f"sequence must be part indices, got {sequence!r}") from None
-    if not seq:
-        raise ValueError("sequence is empty: give at least one part index")
-    return seq
 
 
 def _plan_steps(assembly: Assembly, seq: tuple[int, ...], checker: PlacementChecker,
@@ -167,14 +145,6 @@ def _camera(assembly: Assembly, checker: PlacementChecker, steps: list[_Step], a
                           elevation_deg=CAMERA_ELEVATION_DEG, aspect=aspect, margin=1.08)
 
 
-def _check_size(width: int, height: int, frames_per_part: int) -> None:
-    if not (16 <= int(height) <= _MAX_FRAME_PX[0] and 16 <= int(width) <= _MAX_FRAME_PX[1]):
-        raise ValueError(f"frame size {width}x{height} px must be within 16x16 .. "
-                         f"{_MAX_FRAME_PX[1]}x{_MAX_FRAME_PX[0]}")
-    if int(frames_per_part) < RETRACT_FRAMES + 2:
-        raise ValueError(f"frames_per_part must be >= {RETRACT_FRAMES + 2}, got {frames_per_part}")
-
-
 def _frames(r: SceneRenderer, assembly: Assembly, steps: list[_Step], checker: PlacementChecker, cam,
             frames_per_part: int):
     """Yield the RGB frames (H, W, 3) uint8 of the animation, ``frames_per_part`` per step."""
@@ -219,8 +189,8 @@ def render_sequence_frames(
 
         return render_frames_sequence(assembly, sequence, robot=robot, width=width, height=height,
                                       frames_per_part=frames_per_part, table=table)
-    seq = _parse_sequence(sequence)
-    _check_size(width, height, frames_per_part)
+    seq = parse_sequence(sequence)
+    check_frames(width, height, frames_per_part)
     checker = PlacementChecker(robot)
     steps = _plan_steps(assembly, seq, checker, table if table is not None else checker.table(assembly))
     r = _renderer(checker, width, height)
@@ -283,8 +253,8 @@ def render_sequence_gif(
         return render_frames_gif(assembly, sequence, path, robot=robot, width=width, height=height,
                                  frames_per_part=frames_per_part, fps=fps, table=table, progress=progress)
     out = check_gif_path(path)
-    seq = _parse_sequence(sequence)
-    _check_size(width, height, frames_per_part)
+    seq = parse_sequence(sequence)
+    check_frames(width, height, frames_per_part)
     if not (0.0 < float(fps) <= 50.0):  # GIF delays are in 10 ms steps; players slow delays < 20 ms
         raise ValueError(f"fps must be in (0, 50], got {fps}")
     checker = PlacementChecker(robot)
@@ -299,27 +269,3 @@ def render_sequence_gif(
     finally:
         r.close()
     return write_gif(out, images, fps)
-
-
-def gif_images(first: np.ndarray, ref: np.ndarray, rest: Iterable[np.ndarray], total: int, progress: bool) -> list:
-    """Palette images of the frames ``first, *rest`` (``total`` in all): one palette for every frame (no colour
-    flicker, small delta frames), from the first frame and ``ref`` (the finished state), which between them
-    show every colour of the animation. ``progress``: a tqdm bar of the frames (on stderr)."""
-    from PIL import Image
-    from tqdm.auto import tqdm
-
-    palette = Image.fromarray(np.concatenate([first, ref], axis=0)).quantize(
-        colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
-    rest = tqdm(rest, desc="render gif", unit="frame", total=total - 1, leave=False, disable=not progress)
-    return [Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE) for f in (first, *rest)]
-
-
-def write_gif(out: Path, images: list, fps: float) -> Path:
-    """Write palette ``images`` to the GIF ``out`` atomically, ``fps`` frames per second, the last frame held
-    :data:`LAST_FRAME_HOLD_MS`; returns ``out``."""
-    step_ms = max(20, round(1000.0 / float(fps)))
-    durations = [step_ms] * len(images)
-    durations[-1] = max(step_ms, LAST_FRAME_HOLD_MS)
-    with atomic_path(out) as tmp:
-        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=durations, loop=0)
-    return out

@@ -30,12 +30,12 @@ import numpy as np
 
 from asp_gym.assembly3d import Assembly3D
 from asp_gym.core import parts_from_state
-from asp_gym.sim.animation import (
+from asp_gym.sim.gif_writer import (
     RETRACT_FRAMES,
-    _check_size,
-    _parse_sequence,
+    check_frames,
     check_gif_path,
     gif_images,
+    parse_sequence,
     write_gif,
 )
 from asp_gym.sim.render import SceneRenderer
@@ -165,8 +165,8 @@ def _prepare(assembly: Assembly3D, sequence: Iterable[int], robot, width: int, h
              ) -> tuple[SceneRenderer, Iterator[np.ndarray], Callable[[], np.ndarray], int]:
     """Check the arguments and the steps, then: the renderer (the caller closes it), the frames (lazy), a
     function rendering the finished state, and the number of frames."""
-    seq = _parse_sequence(sequence)
-    _check_size(width, height, frames_per_part)
+    seq = parse_sequence(sequence)
+    check_frames(width, height, frames_per_part)
     if not parked and checker is None:
         from asp_gym.sim.checker3d import FramesChecker
 

@@ -20,8 +20,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from asp_gym.sim.animation import _parse_sequence
 from asp_gym.sim.animation3d import check_sequence
+from asp_gym.sim.gif_writer import parse_sequence
 from asp_gym.sim.highlight import (
     check_frame_size,
     check_png_path,
@@ -54,7 +54,7 @@ def step_titles(assembly: Any, sequence: Iterable[int], table: Any = None) -> li
     after the step has held parts (:meth:`asp_gym.stability.StabilityFacts.held_parts`)."""
     stability = _stability(assembly, table)
     out, state = [], 0
-    for t, a in enumerate(_parse_sequence(sequence)):
+    for t, a in enumerate(parse_sequence(sequence)):
         state |= 1 << a
         title = f"{t + 1}. part {a}"
         held = stability.held_parts(state) if stability is not None else 0
@@ -91,7 +91,7 @@ def render_plan_strip(
     from asp_gym.sim.highlight import parked_arm
 
     check_frame_size(height, width)
-    seq = _parse_sequence(sequence)
+    seq = parse_sequence(sequence)
     check_sequence(assembly, seq, table)
     spec = get_robot(robot)
     q = parked_arm(assembly, spec) if arm_q is None else np.asarray(arm_q, dtype=float)
