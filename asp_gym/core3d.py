@@ -87,14 +87,16 @@ class FramesValidityTable:
         object.__setattr__(self, "_nbrs", tuple(self.neighbours.tolist()))
         object.__setattr__(self, "_grounded", tuple(self.grounded.tolist()))
         object.__setattr__(self, "_mask_cache", {})
+        object.__setattr__(self, "_n", int(n))  # read on every step and mask: kept, not recomputed
+        object.__setattr__(self, "_full", (1 << int(n)) - 1)
 
     @property
     def num_parts(self) -> int:
-        return int(self.reachable.shape[0])
+        return self._n
 
     @property
     def full_state(self) -> int:
-        return (1 << self.num_parts) - 1
+        return self._full
 
     def with_hold_budget(self, hold_budget: int) -> FramesValidityTable:
         """The same facts with another hold budget."""
