@@ -23,16 +23,20 @@ def evaluate_rl(policy, assemblies: Sequence, *, env_kwargs: dict[str, Any] | No
     :param policy: an :class:`~agents.rl.RLPolicy` (or any object with ``act_batch(observations, infos)``
         or ``act(obs, info)``).
     :param assemblies: the episodes' assemblies (or records with their tables).
-    :param env_kwargs: ``AssemblySeq-v0`` arguments (observation options; ``assemblies`` is ignored).
+    :param env_kwargs: env arguments (observation options; ``assemblies`` is ignored).
     :param batch_size: episodes stepped together.
+
+    The episodes run in the env of the assemblies' level (``AssemblySeq-v0``, or ``AssemblySeq3D-v0`` for 3D
+    assemblies).
     """
-    from asp_gym.envs.assembly_seq import AssemblySeqEnv
+    from agents.rl.inputs3d import env_class, items_level
 
     items = list(assemblies)
     kw = {k: v for k, v in (env_kwargs or {}).items() if k not in ("assemblies", "pool_size", "pool_workers",
                                                                    "pool_seed", "render_mode")}
     t0 = time.perf_counter()
-    envs = [AssemblySeqEnv(**kw) for _ in range(min(batch_size, len(items)))]
+    make = env_class(items_level(items, "evaluate_rl"))
+    envs = [make(**kw) for _ in range(min(batch_size, len(items)))]
     act_batch = getattr(policy, "act_batch", None)
     queue = iter(range(len(items)))
     active: dict[int, tuple[int, dict, dict]] = {}  # env slot -> (item index, obs, info)

@@ -33,14 +33,14 @@ from stable_baselines3.dqn.policies import MultiInputPolicy as DQNMultiInputPoli
 from stable_baselines3.dqn.policies import QNetwork
 from torch import Tensor, nn
 
-from agents.features import FeatureConfig, sinusoidal_encoding
+from agents.features import AXIS_DIM_3D, FeatureConfig, sinusoidal_encoding
 from agents.graph_data import DenseBatch
 from agents.model import GraphAssemblyNetwork, NetworkConfig, network_config
 from agents.rl.shared_cache import SharedSurfaceCache
 
 __all__ = ["GraphFeaturesExtractor", "dense_batch_from_obs", "embed_by_size", "PartActorCritic", "PartQHead",
            "GraphActorCriticPolicy", "MaskableGraphActorCriticPolicy", "GraphDQNPolicy", "PADDING_LOGIT",
-           "BY_SIZE_MIN", "required_env_kwargs", "as_network_config"]
+           "BY_SIZE_MIN", "required_env_kwargs", "graph_input_keys", "as_network_config"]
 
 BY_SIZE_MIN = 192
 """Batches of at least this many states run the network once per assembly size (:func:`embed_by_size`;
@@ -61,9 +61,24 @@ def as_network_config(network: NetworkConfig | dict | str) -> NetworkConfig:
 
 
 def required_env_kwargs(features: FeatureConfig) -> dict[str, bool]:
-    """The ``AssemblySeq-v0`` observation options a graph extractor with these node inputs needs."""
+    """The ``AssemblySeq-v0`` observation options a graph extractor with these node inputs needs (none on the 3D
+    level, whose extra inputs come from :class:`agents.rl.inputs3d.GraphInputs3D`)."""
+    if features.frames3d:
+        return {}
     return {"workspace_features": bool(features.workspace), "geometry_features": bool(features.workspace
                                                                                       or features.contact)}
+
+
+def graph_input_keys(features: FeatureConfig) -> set[str]:
+    """The observation keys a graph extractor with these node inputs reads."""
+    need = {"part_features", "part_mask", "surface_features", "surface_mask", "surface_part", "surface_relation"}
+    if features.frames3d:
+        need |= {"surface_relation_axis", "part_status", "part_on_table"}
+    if features.workspace:
+        need |= {"part_pose" if features.frames3d else "part_workspace", "surface_workspace"}
+    if features.contact:
+        need.add("surface_contact")
+    return need
 
 
 def dense_batch_from_obs(obs: dict[str, Tensor], features: FeatureConfig, pe: Tensor,
@@ -95,29 +110,52 @@ def _dense_batch(obs: dict[str, Tensor], features: FeatureConfig, pe: Tensor,
     n = max(int(pmask_full.sum(1).max()), 1) if b else 1
     m = max(int(smask_full.sum(1).max()), 1) if b else 1
     pmask, smask = pmask_full[:, :n], smask_full[:, :m]
-    pf = obs["part_features"][:, :n]
-    sf = obs["surface_features"][:, :m]
-    pcols = [torch.round(pf[..., 0:2]), pe[:n].expand(b, n, pe.shape[1])]
-    scols = [torch.round(sf[..., 0:1]), pe[:m].expand(b, m, pe.shape[1])]
-    if features.workspace:
-        pcols.append(features.part_workspace_input(obs["part_workspace"][:, :n]))
-        scols.append(features.surface_workspace_input(obs["surface_workspace"][:, :m]))
+    pcols, scols = _node_columns(obs, features, pe, b, n, m)
     x_part = torch.cat(pcols, dim=-1) * pmask.unsqueeze(-1)
     x_surface = torch.cat(scols, dim=-1) * smask.unsqueeze(-1)
     surface_part = torch.round(obs["surface_part"][:, :m]).long().clamp(0, n - 1) * smask
     rel = features.relation_input(obs["surface_relation"][:, :m, :m], surface_part).unsqueeze(-1)
+    if features.frames3d:  # the one-hot axis of each parallel pair (x, y, z), as agents.graph_data
+        axis = torch.round(obs["surface_relation_axis"][:, :m, :m]).long().clamp(0, AXIS_DIM_3D)
+        rel = torch.cat([rel, torch.nn.functional.one_hot(axis, AXIS_DIM_3D + 1)[..., 1:].float()], dim=-1)
     if features.contact:
         rel = torch.cat([rel, features.contact_input(obs["surface_contact"][:, :m, :m])], dim=-1)
     gi = first = torch.arange(b)
     if share_assemblies and b > 1:
+        static_part = x_part[..., 1:x_part.shape[-1] - features.status_dim]  # the state's inputs left out
         shared, inv = _group_equal_rows(torch.cat([x_surface.flatten(1), rel.flatten(1), surface_part.float(),
-                                                   x_part[..., 1:].flatten(1)], dim=1))
+                                                   static_part.flatten(1)], dim=1))
         if shared is not None:
             x_surface, rel, smask, surface_part, gi, first = (x_surface[shared], rel[shared], smask[shared],
                                                               surface_part[shared], inv, shared)
     batch = DenseBatch(x_surface=x_surface, relation=rel, surface_mask=smask, surface_part=surface_part,
                        graph_index=gi, x_part=x_part, part_mask=pmask)
     return batch, first
+
+
+def _node_columns(obs: dict[str, Tensor], features: FeatureConfig, pe: Tensor, b: int, n: int, m: int
+                  ) -> tuple[list[Tensor], list[Tensor]]:
+    """The part and surface input columns (before the masks), in :func:`agents.graph_data.collate`'s order:
+    part ``[flag, type, PE(id)(, workspace)]`` (3D level: then ``on_table``, ``stable``, ``held``), surface
+    ``[type, PE(id)(, workspace)]``."""
+    pf = obs["part_features"][:, :n]
+    sf = obs["surface_features"][:, :m]
+    pcols = [torch.round(pf[..., 0:2]), pe[:n].expand(b, n, pe.shape[1])]
+    scols = [torch.round(sf[..., 0:1]), pe[:m].expand(b, m, pe.shape[1])]
+    if features.workspace:
+        ws = _pose_input_3d(obs["part_pose"][:, :n]) if features.frames3d else obs["part_workspace"][:, :n]
+        pcols.append(features.part_workspace_input(ws))
+        scols.append(features.surface_workspace_input(obs["surface_workspace"][:, :m]))
+    if features.frames3d:
+        pcols += [torch.round(obs["part_on_table"][:, :n]).unsqueeze(-1), torch.round(obs["part_status"][:, :n])]
+    return pcols, scols
+
+
+def _pose_input_3d(pose: Tensor) -> Tensor:
+    """(..., 13) ``[radius, x, y, z, rotation (9)]`` of ``AssemblySeq3D-v0``'s ``part_pose`` (..., 12): the radius
+    computed in float64 from the float32 pose, as :func:`agents.graph_data3d.tensors_from_assembly3d` does."""
+    radius = torch.hypot(pose[..., 0].double(), pose[..., 1].double()).float().unsqueeze(-1)
+    return torch.cat([radius, pose], dim=-1)
 
 
 def _group_equal_rows(rows: Tensor) -> tuple[Tensor | None, Tensor]:
@@ -156,15 +194,16 @@ class GraphFeaturesExtractor(BaseFeaturesExtractor):
             raise ValueError("GraphFeaturesExtractor: random encodings or id permutations (ablations) are not "
                              "supported; use a network with FeatureConfig(pe_mode='sinusoidal') and no permutations")
         keys = set(observation_space.spaces)
-        need = {"part_features", "part_mask", "surface_features", "surface_mask", "surface_part", "surface_relation"}
-        if cfg.features.workspace:
-            need |= {"part_workspace", "surface_workspace"}
-        if cfg.features.contact:
-            need.add("surface_contact")
-        missing = sorted(need - keys)
+        level = "frames3d" if "surface_relation_axis" in keys else "flat"
+        if level != cfg.features.level:
+            raise ValueError(f"GraphFeaturesExtractor: the network reads {cfg.features.level!r} graphs, the observation "
+                             f"is of the {level!r} level; use a network with FeatureConfig(level={level!r})")
+        missing = sorted(graph_input_keys(cfg.features) - keys)
         if missing:
+            hint = ("wrap the env in agents.rl.inputs3d.GraphInputs3D" if cfg.features.frames3d
+                    else f"make the env with {required_env_kwargs(cfg.features)}")
             raise ValueError(f"GraphFeaturesExtractor: the observation lacks {missing}, which this network's inputs "
-                             f"need; make the env with {required_env_kwargs(cfg.features)}")
+                             f"need; {hint}")
         num_parts = int(observation_space["part_mask"].shape[0])
         num_surfaces = int(observation_space["surface_mask"].shape[0])
         channels = cfg.hidden_channels

@@ -11,18 +11,21 @@ from agents.rl.config import RLConfig
 __all__ = ["rl_network_config", "policy_spec", "build_model", "algorithm_class"]
 
 
-def rl_network_config(name: str = "compact") -> NetworkConfig:
+def rl_network_config(name: str = "compact", level: str = "flat") -> NetworkConfig:
     """The graph network of :class:`~agents.rl.RLConfig` ``network``.
 
     ``"compact"``: the relational network (relational attention over the part graph that sees which parts
     are placed, geometric inputs) at width 48 with 2 surface blocks, 2 relational layers and 16 pair
     channels (about a quarter of its parameters), because an RL update runs the trunk on every state of
     a rollout several times; ``"relational"`` and ``"thesis"`` are :func:`agents.network_config`'s.
+
+    :param level: the level whose graphs it reads (``"flat"`` or ``"frames3d"``: ``FeatureConfig(level=...)``).
     """
+    changes = {} if level == "flat" else {"features": {"level": level}}
     if name == "compact":
         return network_config("relational", hidden_channels=48, surface_blocks=2, relation_layers=2,
-                              pair_channels=16)
-    return network_config(name)
+                              pair_channels=16, **changes)
+    return network_config(name, **changes)
 
 
 def algorithm_class(algo: str):

@@ -15,17 +15,19 @@ code, unlike SB3's own zip files, whose ``data`` holds cloudpickled objects)::
 Loading rebuilds the SB3 model from these (a DQN gets a one-transition replay buffer: a loaded model
 acts; train a new one to learn more).
 
-A policy acts on any ``AssemblySeq-v0`` env of its robot, not only on one made with its training options
-(:meth:`RLPolicy.observation`): the workspace and geometry inputs the training env added
-(``workspace_features`` / ``geometry_features``) are computed from ``info["assembly"]`` and the policy's
-robot exactly as the env computes them, other padding sizes (``max_parts``) are padded or cut, and inputs
-the model does not read are dropped.
+Since issue 21 a checkpoint also holds ``"level"``: ``"flat"`` (``AssemblySeq-v0``; files without the key) or
+``"frames3d"`` (``AssemblySeq3D-v0``; ``"env"`` then holds ``hold_budget`` too).
+
+A policy acts on any env of its level and robot, not only on one made with its training options
+(:meth:`RLPolicy.observation`, :class:`agents.rl.inputs.ModelInputs`): the inputs the training env added are
+computed from ``info["assembly"]`` and the policy's robot exactly as the env computes them, other padding sizes
+(``max_parts``) are padded or cut, and inputs the model does not read are dropped; an env of the other level is
+refused in one line.
 """
 
 from __future__ import annotations
 
 import os
-from collections import OrderedDict
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -45,23 +47,28 @@ from agents.checkpoint import (
 from agents.metrics import as_jsonable
 from agents.model import NetworkConfig
 from agents.rl.config import RLConfig
+from agents.rl.inputs import COMPUTED_INPUTS, ModelInputs, fit_array
+from agents.rl.inputs3d import ENV_IDS
 from asp_gym.files import atomic_path
 
-__all__ = ["RLPolicy", "RL_FORMAT", "RL_VERSION", "ENV_OPTIONS", "COMPUTED_INPUTS"]
+__all__ = ["RLPolicy", "RL_FORMAT", "RL_VERSION", "ENV_OPTIONS", "ENV_OPTIONS_3D", "COMPUTED_INPUTS", "env_options_of"]
 
 RL_FORMAT = "asp_gym.rl"
 RL_VERSION = 1
 ENV_OPTIONS = ("min_parts", "max_parts", "workspace_features", "geometry_features", "reward_step",
                "reward_success", "reward_failure")
 """The env arguments a trained model depends on (stored in checkpoints; episode sources are not)."""
-COMPUTED_INPUTS = {"part_workspace": "workspace_features", "surface_workspace": "geometry_features",
-                   "surface_contact": "geometry_features"}
-"""Observation inputs a policy computes itself when the env does not give them: ``{key: the env option that
-adds it}``."""
+ENV_OPTIONS_3D = (*ENV_OPTIONS, "hold_budget")
+"""The same on the 3D level (``AssemblySeq3D-v0``), with its holding budget."""
+
+
+def env_options_of(level: str) -> tuple[str, ...]:
+    """:data:`ENV_OPTIONS` or, on ``"frames3d"``, :data:`ENV_OPTIONS_3D`."""
+    return ENV_OPTIONS_3D if level == "frames3d" else ENV_OPTIONS
 
 
 class RLPolicy:
-    """A trained SB3 model acting in ``AssemblySeq-v0``.
+    """A trained SB3 model acting in ``AssemblySeq-v0`` (or, trained on the 3D level, ``AssemblySeq3D-v0``).
 
     :param model: the SB3 model (``MaskablePPO``, ``PPO`` or ``DQN``).
     :param algo: its name (one of :data:`~agents.rl.ALGOS`).
@@ -70,18 +77,28 @@ class RLPolicy:
     :param env_options: the env's observation/reward options (:data:`ENV_OPTIONS`).
     :param robot: the robot of the training envs.
     :param train_info: training history (learning curve, timings).
+    :param level: the level of the training envs (``"flat"`` or ``"frames3d"``).
     """
 
     def __init__(self, model, algo: str, config: RLConfig, *, network: NetworkConfig | None,
-                 env_options: Mapping[str, Any], robot, train_info: dict[str, Any] | None = None) -> None:
+                 env_options: Mapping[str, Any], robot, train_info: dict[str, Any] | None = None,
+                 level: str = "flat") -> None:
+        if level not in ENV_IDS:
+            raise ValueError(f"RLPolicy: level={level!r} is not one of {tuple(ENV_IDS)}")
         self.model = model
         self.algo = algo
         self.config = config
         self.network = network
-        self.env_options = {k: env_options[k] for k in ENV_OPTIONS if k in env_options}
+        self.level = level
+        self.env_options = {k: env_options[k] for k in env_options_of(level) if k in env_options}
         self.robot = robot
         self.train_info = train_info or {}
-        self._inputs = _ModelInputs(model.observation_space)
+        self._inputs = ModelInputs(model.observation_space, level)
+
+    @property
+    def env_id(self) -> str:
+        """The registered env of the policy's level (``"AssemblySeq-v0"`` or ``"AssemblySeq3D-v0"``)."""
+        return ENV_IDS[self.level]
 
     @property
     def masked(self) -> bool:
@@ -152,7 +169,7 @@ class RLPolicy:
             if any("action_mask" not in i for i in infos):
                 raise ValueError("RLPolicy.act: a MaskablePPO policy needs info['action_mask'] (AssemblySeq-v0 "
                                  "puts it there); MaskablePPO.predict ignores masks that are not passed")
-            masks = np.stack([_fit(np.asarray(i["action_mask"]).astype(bool), (p,)) for i in infos])
+            masks = np.stack([fit_array(np.asarray(i["action_mask"]).astype(bool), (p,)) for i in infos])
             actions, _ = self.model.predict(obs, deterministic=True, action_masks=masks)
         elif min(slots) < p:  # the env has fewer slots than the model: the greedy choice among those it has
             masks = np.arange(p)[None, :] < np.asarray(slots)[:, None]
@@ -197,12 +214,14 @@ class RLPolicy:
         batch = {k: np.repeat(np.asarray(v)[None], len(states), axis=0) for k, v in obs.items()}
         batch["part_features"] = batch["part_features"].astype(np.float32)
         batch["part_features"][:, :n, 0] = (np.asarray(states)[:, None] >> bits) & 1
+        if self.level == "frames3d" and states != [state_of_obs(obs)]:
+            batch["part_status"][:, :n] = _status_3d(states, n, info)
         if masks is not None:
             masks = np.asarray(masks).astype(bool)
             if masks.shape != (len(states), slots):
                 raise ValueError(f"RLPolicy.probabilities: masks of shape {masks.shape}, expected "
                                  f"{(len(states), slots)} (one row per state, one column per slot of obs)")
-            masks = _fit(masks, (len(states), p))
+            masks = fit_array(masks, (len(states), p))
         policy = self.model.policy
         obs_t, _ = policy.obs_to_tensor(batch)
         real = np.asarray(obs["part_mask"]).astype(bool)
@@ -222,7 +241,7 @@ class RLPolicy:
                 out = torch.nan_to_num(torch.softmax(logits, -1), nan=0.0).numpy()
             else:
                 out = dist.distribution.probs.numpy() * real
-        return _fit(out, (len(states), slots))
+        return fit_array(out, (len(states), slots))
 
     # ------------------------------------------------------------------------------- persistence
     def save(self, path: str | os.PathLike) -> Path:
@@ -231,7 +250,7 @@ class RLPolicy:
         payload = {
             "format": RL_FORMAT, "version": RL_VERSION, "algo": self.algo, "config": self.config.to_dict(),
             "network": self.network.to_dict() if self.network is not None else None,
-            "env": dict(self.env_options), "robot": robot_to_plain(self.robot),
+            "env": dict(self.env_options), "robot": robot_to_plain(self.robot), "level": self.level,
             "state_dict": {k: v.detach().clone() for k, v in self.model.policy.state_dict().items()},
             "train_info": as_jsonable(self.train_info), "versions": library_versions(),
         }
@@ -250,8 +269,8 @@ class RLPolicy:
         """
         from stable_baselines3.common.vec_env import DummyVecEnv
 
+        from agents.rl.inputs3d import GraphInputs3D, env_class
         from agents.rl.models import build_model
-        from asp_gym.envs.assembly_seq import AssemblySeqEnv
 
         path = Path(path)
         payload = read_payload(path, RL_FORMAT, RL_VERSION, "RL policy",
@@ -261,7 +280,12 @@ class RLPolicy:
             network = NetworkConfig.from_dict(payload["network"]) if payload["network"] is not None else None
             robot = robot_from_plain(payload["robot"])
             env_options = dict(payload["env"])
-            env = AssemblySeqEnv(robot=robot, **env_options)
+            level = payload.get("level", "flat")  # files written before issue 21 are flat
+            if level not in ENV_IDS:
+                raise ValueError(f"unknown level {level!r}")
+            env = env_class(level)(robot=robot, **env_options)
+            if level == "frames3d" and network is not None:
+                env = GraphInputs3D(env)  # the graph extractor's observation space
             model = build_model(payload["algo"], DummyVecEnv([lambda: env]), config, network,
                                 padding_value=float(env_options.get("reward_failure", -1.0)), for_loading=True)
             model.policy.load_state_dict(payload["state_dict"], strict=True)
@@ -269,110 +293,29 @@ class RLPolicy:
         except (KeyError, TypeError, ValueError, RuntimeError) as exc:
             raise CheckpointError(f"{path}: incompatible {RL_FORMAT} policy file ({type(exc).__name__}: {exc})") from None
         return cls(model, payload["algo"], config, network=network, env_options=env_options, robot=robot,
-                   train_info=payload.get("train_info") or {})
+                   train_info=payload.get("train_info") or {}, level=level)
 
     def __repr__(self) -> str:
         net = "mlp" if self.network is None else f"graph ({self.network.variant})"
-        return f"RLPolicy({self.algo}, {net}, robot={self.robot.name!r})"
+        level = "" if self.level == "flat" else f", level={self.level!r}"
+        return f"RLPolicy({self.algo}, {net}, robot={self.robot.name!r}{level})"
 
 
-class _ModelInputs:
-    """Builds a model's observations from any ``AssemblySeq-v0`` observation of its robot.
+def _status_3d(states: list[int], n: int, info: Mapping[str, Any] | None) -> np.ndarray:
+    """(len(states), n, 2) int8 ``[stable, held]`` of the parts of a 3D assembly in ``states`` (the stability facts
+    of ``info["assembly"]``: a record's table carries them)."""
+    item = (info or {}).get("assembly")
+    if item is None:
+        raise ValueError("RLPolicy.probabilities: a 3D-level policy needs info (with info['assembly']) to score other "
+                         "states than the observation's (their stable / held flags come from the assembly)")
+    table = getattr(item, "table", None)
+    if table is not None and getattr(table, "stability", None) is not None:
+        facts = table.stability
+    else:
+        from asp_gym.stability import stability_facts
 
-    :param space: the model's observation space (the training env's).
-    :param cache_size: assemblies whose computed inputs are kept (an LRU keyed by assembly).
-    """
-
-    def __init__(self, space, cache_size: int = 256) -> None:
-        self.shapes = {k: tuple(v.shape) for k, v in space.spaces.items()}
-        self.dtypes = {k: np.dtype(v.dtype) for k, v in space.spaces.items()}
-        self.num_parts = self.shapes["part_mask"][0]
-        self.num_surfaces = self.shapes["surface_mask"][0]
-        self.robot = None
-        self.cache: OrderedDict[Any, dict[str, np.ndarray]] = OrderedDict()
-        self.cache_size = int(cache_size)
-
-    def __call__(self, obs: Mapping[str, np.ndarray], info: Mapping[str, Any], robot) -> dict[str, np.ndarray]:
-        """The model's observation of ``obs``; computed inputs use ``robot``'s base frame."""
-        if all(k in obs and np.shape(obs[k]) == shape for k, shape in self.shapes.items()) and len(obs) == len(
-                self.shapes):
-            return dict(obs)  # an observation of an env with the training options
-        pmask = np.asarray(obs["part_mask"]).astype(bool)
-        n, m = int(pmask.sum()), int(np.asarray(obs["surface_mask"]).astype(bool).sum())
-        if n > self.num_parts:
-            raise ValueError(f"RLPolicy: the assembly has {n} parts, but this policy was trained with "
-                             f"max_parts={self.num_parts} (its action space); train it with env_kwargs "
-                             f"max_parts={n} or more to act on it")
-        out = {k: _fit(np.asarray(obs[k]), shape) for k, shape in self.shapes.items() if k in obs}
-        missing = [k for k in self.shapes if k not in out]
-        if missing:
-            if robot is not self.robot:  # the computed inputs are those of one robot
-                self.robot = robot
-                self.cache.clear()
-            out.update(self._computed(obs, info, missing, n, m))
-        return {k: out[k] for k in self.shapes}
-
-    def _computed(self, obs, info, keys: list[str], n: int, m: int) -> dict[str, np.ndarray]:
-        unknown = [k for k in keys if k not in COMPUTED_INPUTS]
-        if unknown:
-            raise ValueError(f"RLPolicy: the observation lacks {unknown}, which this policy reads and cannot "
-                             f"compute; act on an AssemblySeq-v0 env")
-        assembly = info.get("assembly")
-        assembly = getattr(assembly, "assembly", assembly)  # a record with its table
-        if assembly is None:
-            return self._from_part_workspace(obs, keys, n, m)
-        part_types = np.rint(np.asarray(obs["part_features"], dtype=np.float32)[:n, 1]).astype(np.int64)
-        if assembly.num_parts != n or not np.array_equal(assembly.part_types, part_types):
-            raise ValueError(f"RLPolicy: info['assembly'] ({assembly.num_parts} parts) is not the assembly of the "
-                             f"observation ({n} parts, types {part_types.tolist()}); pass the info the env returned "
-                             f"with this observation")
-        cached = self.cache.get(assembly)
-        if cached is None:
-            cached = {}
-        else:
-            self.cache.move_to_end(assembly)
-        new = [k for k in keys if k not in cached]
-        if new:
-            from asp_gym.geometry import part_workspace_m, surface_contact_m, surface_workspace_m
-
-            compute = {"part_workspace": lambda: part_workspace_m(assembly, self.robot),
-                       "surface_workspace": lambda: surface_workspace_m(assembly, self.robot),
-                       "surface_contact": lambda: surface_contact_m(assembly)}
-            for k in new:
-                cached[k] = _fit(compute[k](), self.shapes[k], self.dtypes[k])
-                cached[k].setflags(write=False)
-            self.cache[assembly] = cached
-            if len(self.cache) > self.cache_size:
-                self.cache.popitem(last=False)
-        return {k: cached[k] for k in keys}
-
-    def _from_part_workspace(self, obs, keys: list[str], n: int, m: int) -> dict[str, np.ndarray]:
-        """The face geometry rebuilt from ``obs["part_workspace"]`` (an env with ``workspace_features``
-        only); anything else needs ``info["assembly"]``."""
-        if "part_workspace" in keys or "part_workspace" not in obs:
-            options = " and ".join(sorted({f"{COMPUTED_INPUTS[k]}=True" for k in keys}))
-            raise ValueError(f"RLPolicy: the observation lacks {keys} and info has no 'assembly' to compute them "
-                             f"from; pass the info the env returned with it (AssemblySeq-v0 puts the assembly "
-                             f"there), or make the env with {options} (as the training env was)")
-        from asp_gym.geometry import geometry_from_part_workspace, surface_contact_m, surface_workspace_m
-
-        pf = np.asarray(obs["part_features"], dtype=np.float32)[:n]
-        stype = np.rint(np.asarray(obs["surface_features"], dtype=np.float32)[:m, 0]).astype(np.int64)
-        spart = np.rint(np.asarray(obs["surface_part"])[:m]).astype(np.int64)
-        rel = np.asarray(obs["surface_relation"], dtype=np.float32)[:m, :m]
-        geom = geometry_from_part_workspace(np.asarray(obs["part_workspace"], dtype=np.float32)[:n],
-                                            np.rint(pf[:, 1]).astype(np.int64), stype, spart, rel, self.robot)
-        compute = {"surface_workspace": lambda: surface_workspace_m(geom, self.robot),
-                   "surface_contact": lambda: surface_contact_m(geom)}
-        return {k: _fit(compute[k](), self.shapes[k], self.dtypes[k]) for k in keys}
-
-
-def _fit(a: np.ndarray, shape: tuple[int, ...], dtype=None) -> np.ndarray:
-    """``a`` zero-padded or cut to ``shape`` along every axis (cuts drop only padding: the caller checks)."""
-    dtype = a.dtype if dtype is None else dtype
-    if a.shape == tuple(shape) and a.dtype == dtype:
-        return a
-    out = np.zeros(shape, dtype=dtype)
-    common = tuple(slice(0, min(s, t)) for s, t in zip(a.shape, shape, strict=True))
-    out[common] = a[common]
-    return out
+        facts = stability_facts(getattr(item, "assembly", item))
+    bits = np.arange(n)
+    st = np.asarray(states, dtype=np.int64)[:, None]
+    held = np.asarray([facts.held_parts(int(s)) if s else 0 for s in states], dtype=np.int64)[:, None]
+    return np.stack([((st & ~held) >> bits) & 1, (held >> bits) & 1], axis=-1).astype(np.int8)

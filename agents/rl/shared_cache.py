@@ -18,8 +18,10 @@ from agents.graph_data import DenseBatch
 __all__ = ["SharedSurfaceCache", "STATIC_KEYS"]
 
 STATIC_KEYS = ("part_mask", "surface_mask", "surface_features", "surface_part", "surface_relation",
-               "surface_workspace", "surface_contact", "part_workspace")
-"""Observation keys that depend on the assembly only (``part_features`` too, except its flag column)."""
+               "surface_workspace", "surface_contact", "part_workspace", "surface_relation_axis", "part_pose",
+               "part_on_table")
+"""Observation keys that depend on the assembly only (``part_features`` too, except its flag column; the 3D
+level's ``part_status`` depends on the state)."""
 
 
 class SharedSurfaceCache:

@@ -1,4 +1,5 @@
-"""Training the RL baselines: :func:`train_rl`.
+"""Training the RL baselines: :func:`train_rl`, on the level of its assemblies (``AssemblySeq-v0`` for flat ones,
+``AssemblySeq3D-v0`` for 3D ones, the graph extractor then reading the 3D graph).
 
 Episodes come from a train set of assemblies and the learning curve is measured on a separate, held-out
 set (``train_rl(algo, train, eval_assemblies=test)``), so RL is always evaluated on assemblies it has not
@@ -23,12 +24,13 @@ from agents.model_config import NetworkConfig
 from agents.rl.config import ALGOS, RLConfig
 from agents.rl.envs import filter_wrapper, make_vec_env, probe_env, training_env_kwargs
 from agents.rl.evaluation import evaluate_rl
-from agents.rl.policy import ENV_OPTIONS, RLPolicy
+from agents.rl.inputs3d import items_level
+from agents.rl.policy import RLPolicy, env_options_of
 from agents.runtime import torch_threads
 from agents.size_guard import check_rl_buffers
 from asp_gym.overrides import with_changes
 
-__all__ = ["train_rl", "load_init_policy", "evaluate_rl", "make_vec_env"]
+__all__ = ["train_rl", "load_init_policy", "evaluate_rl", "make_vec_env", "silent_logger"]
 
 
 # ------------------------------------------------------------------------------------------ training
@@ -76,7 +78,12 @@ def train_rl(
     out=None,
     **changes: Any,
 ) -> RLPolicy:
-    """Train an RL baseline on ``AssemblySeq-v0`` and return it as a policy.
+    """Train an RL baseline on ``AssemblySeq-v0`` (flat assemblies) or ``AssemblySeq3D-v0`` (3D ones, issue 21)
+    and return it as a policy.
+
+    The level comes from the assemblies (records' ``assembly.level``; no assemblies: the flat level); on the 3D
+    level the graph network reads the 3D graph (``FeatureConfig(level="frames3d")``, the inputs behaviour cloning
+    reads, :mod:`agents.rl.inputs3d`) and the MLP the 3D observation.
 
     :param algo: ``"maskable_ppo"`` (sb3-contrib, acts among the env's valid actions), ``"ppo"`` or
         ``"dqn"`` (SB3; an invalid action ends the episode with the failure reward).
@@ -85,8 +92,8 @@ def train_rl(
         default generator, or ``pool_size``).
     :param eval_assemblies: held-out assemblies for the learning curve and the final evaluation (one
         greedy episode each, at most ``config.eval_episodes`` of them); None: no evaluation.
-    :param env_kwargs: further ``AssemblySeq-v0`` arguments (robot, rewards, sizes); the observation
-        options the encoder needs are added.
+    :param env_kwargs: further env arguments (robot, rewards, sizes; ``hold_budget`` on the 3D level); the
+        observation options the encoder needs are added.
     :param init_from: a :class:`~agents.BCPolicy` or BC checkpoint path: the graph extractor takes its
         network (architecture and weights) and the per-part action head its head (PPO / MaskablePPO).
     :param feasibility_filter: a scorer ``Assembly -> float`` (with ``.threshold``; e.g.
@@ -101,29 +108,34 @@ def train_rl(
     :return: the trained :class:`~agents.rl.RLPolicy`; ``train_info["curve"]`` holds the held-out learning
         curve (env steps, training wall time, success / dead-end / invalid rates, and the training episodes
         and successes so far).
-    :raises ValueError: for an unknown algorithm or option, ``init_from`` with the MLP extractor, or a BC
-        policy trained for another robot.
+    :raises ValueError: for an unknown algorithm or option, ``init_from`` with the MLP extractor, a BC
+        policy trained for another robot or level, or held-out assemblies of another level.
     """
     if algo not in ALGOS:
         raise ValueError(f"train_rl: algo={algo!r} is not one of {ALGOS}")
     cfg = with_changes(config or RLConfig(), changes, where="train_rl").resolved(algo)
     if out is not None:
         out = _checked_out(out, assemblies, eval_assemblies, init_from)  # before any expensive work
+    level = items_level(assemblies)
+    eval_level = items_level(eval_assemblies, "train_rl eval_assemblies") if eval_assemblies else level
+    if eval_level != level:
+        raise ValueError(f"train_rl: the training assemblies are of the {level!r} level, eval_assemblies of "
+                         f"{eval_level!r}; evaluate on assemblies of the training level")
     bc = load_init_policy(init_from) if init_from is not None else None
-    network = _network(cfg, bc)
-    train_kw = training_env_kwargs(env_kwargs, assemblies, cfg, network)
+    network = _network(cfg, bc, level)
+    train_kw = training_env_kwargs(env_kwargs, assemblies, cfg, network, level)
     wrapper = filter_wrapper(feasibility_filter) if feasibility_filter is not None else None
-    probe = probe_env(train_kw)
+    probe = probe_env(train_kw, level)
     if bc is not None:
         bc.check_robot(probe.robot, where="training env")
     eval_items = _eval_subset(eval_assemblies, cfg.eval_episodes) if eval_assemblies is not None else None
     cfg = replace(cfg, n_envs=cfg.n_envs or (16 if cfg.vec_env == "dummy" else max(1, len(_cpus()))))
     check_rl_buffers(algo, cfg, cfg.n_envs, probe.observation_space)  # before any env or buffer is made
     with torch_threads(cfg.num_threads), _global_rng_kept():
-        policy, tracker = _learn(algo, cfg, network, bc, train_kw, wrapper, probe, eval_items, callback)
+        policy, tracker = _learn(algo, cfg, network, bc, train_kw, wrapper, probe, eval_items, callback, level)
     policy.model.policy.set_training_mode(False)
     policy.train_info = {
-        "algo": algo, "extractor": cfg.extractor, "init_from_bc": bc is not None,
+        "algo": algo, "extractor": cfg.extractor, "init_from_bc": bc is not None, "level": level,
         "network": network.to_dict() if network is not None else None,
         "num_train_assemblies": len(assemblies) if assemblies is not None else None,
         "num_eval_assemblies": len(eval_items) if eval_items is not None else 0,
@@ -134,15 +146,21 @@ def train_rl(
     return policy
 
 
-def _network(cfg: RLConfig, bc) -> NetworkConfig | None:
-    """The graph network to train (the BC policy's, or ``cfg.network``), None for the MLP extractor."""
+def _network(cfg: RLConfig, bc, level: str = "flat") -> NetworkConfig | None:
+    """The graph network to train (the BC policy's, or ``cfg.network`` reading ``level``'s graphs), None for the
+    MLP extractor."""
     if bc is not None and cfg.extractor != "graph":
         raise ValueError("train_rl: init_from needs extractor='graph' (BC weights are a graph network's)")
     if cfg.extractor != "graph":
         return None
     from agents.rl.models import rl_network_config
 
-    return bc.model.config if bc is not None else rl_network_config(cfg.network)
+    if bc is None:
+        return rl_network_config(cfg.network, level)
+    if bc.model.config.features.level != level:
+        raise ValueError(f"train_rl: init_from is a BC policy of the {bc.model.config.features.level!r} level, the "
+                         f"training assemblies are {level!r}; start from a BC policy trained on a {level} dataset")
+    return bc.model.config
 
 
 def _checked_out(out, assemblies, eval_assemblies, init_from):
@@ -156,18 +174,22 @@ def _checked_out(out, assemblies, eval_assemblies, init_from):
 
 
 def _learn(algo: str, cfg: RLConfig, network, bc, train_kw: dict[str, Any], wrapper, probe, eval_items,
-           callback):
+           callback, level: str = "flat"):
     """Build the vector env and the model, run ``learn``; ``(policy, tracker)``."""
     from agents.rl.models import build_model
     from agents.rl.tracker import Tracker
 
-    env_options = {k: getattr(probe, k) for k in ENV_OPTIONS}
-    vec = make_vec_env(train_kw, cfg.n_envs, cfg.vec_env, wrapper)
+    env_options = {k: getattr(probe, k) for k in env_options_of(level)}
+    vec = make_vec_env(train_kw, cfg.n_envs, cfg.vec_env, wrapper, level=level,
+                       graph_inputs=level == "frames3d" and network is not None)
     try:
         model = build_model(algo, vec, cfg, network, padding_value=probe.reward_failure)
+        if cfg.tensorboard_log is None:
+            model.set_logger(silent_logger())  # SB3's default makes an empty /tmp/SB3-<date> folder per learn
         if bc is not None:
             _load_bc_weights(model, bc)
-        policy = RLPolicy(model, algo, cfg, network=network, env_options=env_options, robot=probe.robot)
+        policy = RLPolicy(model, algo, cfg, network=network, env_options=env_options, robot=probe.robot,
+                          level=level)
         tracker = Tracker(policy, eval_items, dict(train_kw, robot=probe.robot), cfg)
         callbacks = [tracker] + ([callback] if callback is not None else [])
         model.learn(total_timesteps=cfg.total_timesteps, callback=callbacks,
@@ -176,6 +198,13 @@ def _learn(algo: str, cfg: RLConfig, network, bc, train_kw: dict[str, Any], wrap
     finally:
         vec.close()
     return policy, tracker
+
+
+def silent_logger():
+    """An SB3 logger that records (callbacks may read it) and writes nowhere: no folder, no output."""
+    from stable_baselines3.common.logger import Logger
+
+    return Logger(folder=None, output_formats=[])
 
 
 def _cpus() -> set[int]:
