@@ -1,5 +1,6 @@
-"""RL baselines on ``AssemblySeq-v0``: stable-baselines3 PPO and DQN, sb3-contrib MaskablePPO, with an MLP
-or the Graph Assembly Network as the observation encoder::
+"""RL baselines on ``AssemblySeq-v0`` and, for 3D datasets, ``AssemblySeq3D-v0`` (the level comes from the
+assemblies): stable-baselines3 PPO and DQN, sb3-contrib MaskablePPO, with an MLP or the Graph Assembly Network as
+the observation encoder::
 
     import experts, agents
 
@@ -15,6 +16,8 @@ or the Graph Assembly Network as the observation encoder::
 * :mod:`agents.rl.train` -- :func:`train_rl`; :mod:`agents.rl.envs` (its vector envs),
   :mod:`agents.rl.tracker` (its learning curve), :mod:`agents.rl.evaluation` -- :func:`evaluate_rl`
   (batched held-out episodes);
+* :mod:`agents.rl.inputs3d` -- the 3D graph's inputs the training envs add (:class:`GraphInputs3D`),
+  :mod:`agents.rl.inputs` -- a model's observation from any env observation of its level;
 * :mod:`agents.rl.shared_cache` -- the graph network's state-independent layers cached per assembly
   during inference;
 * :mod:`agents.rl.policy` -- :class:`RLPolicy` (acting, per-part probabilities, safe checkpoints);
@@ -43,6 +46,7 @@ if TYPE_CHECKING:  # the static view of the lazy names below
         MaskableGraphActorCriticPolicy,
         dense_batch_from_obs,
     )
+    from agents.rl.inputs3d import GraphInputs3D
     from agents.rl.models import rl_network_config
     from agents.rl.policy import RLPolicy
     from agents.rl.train import train_rl
@@ -66,6 +70,7 @@ __all__ = [
     "train_rl",
     "evaluate_rl",
     "make_vec_env",
+    "GraphInputs3D",
 ]
 
 # name -> module that defines it; the module is imported on first use (agents/_lazy.py)
@@ -87,6 +92,7 @@ _EXPORTS = {
     "train_rl": "agents.rl.train",
     "evaluate_rl": "agents.rl.evaluation",
     "make_vec_env": "agents.rl.envs",
+    "GraphInputs3D": "agents.rl.inputs3d",
 }
 
 

@@ -38,7 +38,7 @@ def register(sub) -> None:
     """Add the ``rl`` command (``train``, ``evaluate``) to the ``asp-gym`` subparsers ``sub``."""
     rl = sub.add_parser("rl", help="RL baselines (PPO, DQN, MaskablePPO; MLP or graph encoder)",
                         description="Train and evaluate stable-baselines3 RL baselines on AssemblySeq-v0 episodes "
-                                    "drawn from an expert dataset (its stored validity tables: no MuJoCo at reset).")
+                                    "(AssemblySeq3D-v0 for a frames3d dataset) drawn from an expert dataset (its stored validity tables: no MuJoCo at reset).")
     rsub = rl.add_subparsers(dest="rl_command", metavar="RL_COMMAND")
 
     t = rsub.add_parser("train", help="train an RL baseline on a dataset's assemblies and save it")
@@ -134,7 +134,7 @@ def cmd_evaluate(args) -> int:
         pol.check_robot(robot, where=f"dataset {args.dataset}")
     kw = dict(pol.env_options, robot=pol.robot)
     if args.search:
-        env = gym.make("AssemblySeq-v0", assemblies=items, **kw)
+        env = gym.make(pol.env_id, assemblies=items, **kw)
         agent = SearchAgent(pol, TableMask.from_env(env),
                             search=replace(DEFAULT_AGENT_SEARCH, time_budget_s=args.time_budget_ms / 1e3))
         stats = evaluate(agent, env, assemblies=items)

@@ -16,8 +16,12 @@ SB3 casts to float32, index arrays included) and rebuilds, in torch and for the 
   those logits directly as the action distribution's logits; :class:`GraphDQNPolicy` has one Q-value per
   part from a small MLP of its embedding, padding slots fixed at the return of an invalid action.
 
-Shapes: ``B`` observations, ``P = max_parts`` part slots, ``M = 4 P`` surface slots, ``C`` the network
-width. Batches may mix assemblies of any size; the dense batch is cut to the largest one in the batch.
+On the 3D level (a network of ``FeatureConfig(level="frames3d")``) the part inputs are built from
+``part_pose``, ``part_on_table`` and the state's ``part_status``, the edge inputs gain the one-hot axis of
+``surface_relation_axis``: the inputs of :mod:`agents.graph_data3d`, bit for bit.
+
+Shapes: ``B`` observations, ``P = max_parts`` part slots, ``M = 4 P`` surface slots (3D level: ``6 P``), ``C`` the
+network width. Batches may mix assemblies of any size; the dense batch is cut to the largest one in the batch.
 """
 
 from __future__ import annotations
@@ -176,7 +180,9 @@ def _group_equal_rows(rows: Tensor) -> tuple[Tensor | None, Tensor]:
 
 
 class GraphFeaturesExtractor(BaseFeaturesExtractor):
-    """The Graph Assembly Network trunk on ``AssemblySeq-v0`` observations (an SB3 features extractor).
+    """The Graph Assembly Network trunk on ``AssemblySeq-v0`` observations, or on ``AssemblySeq3D-v0`` ones with
+    :class:`~agents.rl.inputs3d.GraphInputs3D`'s inputs for a network of ``FeatureConfig(level="frames3d")`` (an SB3
+    features extractor).
 
     :param observation_space: the env's ``Dict`` observation space; it must hold the inputs the network
         config needs (``workspace_features=True`` and ``geometry_features=True`` for the geometric

@@ -7,8 +7,10 @@ surface's normal and face centre in the robot base frame and the contact of each
 (:data:`GRAPH_KEYS_3D`). They depend on the assembly only, so they are built once per episode from
 ``info["assembly"]`` (:func:`graph_inputs_3d`) and added to every observation of the episode
 (:class:`GraphInputs3D`, the training envs' wrapper; :class:`agents.rl.RLPolicy` adds them itself when it acts
-on a plain ``AssemblySeq3D-v0`` env). Measured against rebuilding them from the observation arrays: see
-``agents.rl.train``'s notes in the report of issue 21 (the per-episode cost is a fraction of a millisecond).
+on a plain ``AssemblySeq3D-v0`` env). They are not rebuilt from the observation: the faces' world rectangles are
+not in it (a robot base with a yaw turns the axis-aligned boxes in the base frame), and building them from the
+assembly costs ~0.7 ms per episode (3-7 parts, one core at load 3), against ~2.5 ms for the whole
+:func:`~agents.graph_data3d.tensors_from_assembly3d` and ~0.06 ms per env step.
 
 * :data:`ENV_IDS` -- the env of each level; :func:`level_of` -- the level of an assembly or record,
   :func:`items_level` -- of a sequence of them, :func:`obs_level` -- of an observation.

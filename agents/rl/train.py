@@ -116,11 +116,7 @@ def train_rl(
     cfg = with_changes(config or RLConfig(), changes, where="train_rl").resolved(algo)
     if out is not None:
         out = _checked_out(out, assemblies, eval_assemblies, init_from)  # before any expensive work
-    level = items_level(assemblies)
-    eval_level = items_level(eval_assemblies, "train_rl eval_assemblies") if eval_assemblies else level
-    if eval_level != level:
-        raise ValueError(f"train_rl: the training assemblies are of the {level!r} level, eval_assemblies of "
-                         f"{eval_level!r}; evaluate on assemblies of the training level")
+    level = _level(assemblies, eval_assemblies)
     bc = load_init_policy(init_from) if init_from is not None else None
     network = _network(cfg, bc, level)
     train_kw = training_env_kwargs(env_kwargs, assemblies, cfg, network, level)
@@ -144,6 +140,16 @@ def train_rl(
     if out is not None:
         policy.save(out)
     return policy
+
+
+def _level(assemblies, eval_assemblies) -> str:
+    """The level of the training assemblies (flat without any); the held-out ones must be of the same."""
+    level = items_level(assemblies)
+    eval_level = items_level(eval_assemblies, "train_rl eval_assemblies") if eval_assemblies else level
+    if eval_level != level:
+        raise ValueError(f"train_rl: the training assemblies are of the {level!r} level, eval_assemblies of "
+                         f"{eval_level!r}; evaluate on assemblies of the training level")
+    return level
 
 
 def _network(cfg: RLConfig, bc, level: str = "flat") -> NetworkConfig | None:

@@ -138,3 +138,20 @@ def test_tensorboard_logs_and_progress_bar(records, tmp_path, capsys):
     assert events and events[0].parent.name.startswith("maskable_ppo_mlp")
     assert "train_rl maskable_ppo" in capsys.readouterr().err  # the tqdm bar
     assert pol.train_info["curve"][-1]["timesteps"] == pol.train_info["timesteps"]
+
+
+def test_learning_leaves_no_sb3_log_folder(records, tmp_path, monkeypatch):
+    """SB3's default logger makes an empty ``<tmp>/SB3-<date>`` folder at every ``learn``; train_rl's writes nowhere
+    unless a TensorBoard directory is asked for (the same run with SB3's own logger leaves one folder)."""
+    import tempfile
+
+    from stable_baselines3.common.utils import configure_logger
+
+    monkeypatch.delenv("SB3_LOGDIR", raising=False)
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # where SB3 puts its folders
+    quick = TINY.__class__(**{**TINY.to_dict(), "total_timesteps": 16, "eval_every": 0})
+    for algo in ("maskable_ppo", "dqn"):
+        train_rl(algo, records[:4], extractor="mlp", config=quick)
+    assert list(tmp_path.glob("SB3-*")) == []
+    configure_logger(verbose=0)  # what SB3's learn does without a custom logger
+    assert len(list(tmp_path.glob("SB3-*"))) == 1
