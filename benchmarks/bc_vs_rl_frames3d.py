@@ -23,6 +23,12 @@ two processes can share the work on two cores)::
     nice -n 10 .venv/bin/python -m benchmarks.bc_vs_rl_frames3d --only rl_0,rl_1,rl_2 &
     nice -n 10 .venv/bin/python -m benchmarks.bc_vs_rl_frames3d --only bc_0,bc_1,bc_2
     .venv/bin/python -m benchmarks.bc_vs_rl_frames3d --report-only
+
+The committed ``bc_vs_rl_frames3d`` ran so, with ``OPTS="--train-records 500 --val-episodes 100 --test-episodes 500
+--rl-steps 15000 --eval-every 2500 --bc-epochs 10"`` (the budget of a machine at load 10-14) added to each of the
+three commands; ``bc_vs_rl_frames3d_long`` (one seed, 50,000 env steps; ``bc_0`` copied from the first run's jobs)
+with ``$OPTS --rl-steps 50000 --seeds 0 --name long --out runs/bc_vs_rl_frames3d_long --only rl_0``, then
+``--report-only`` with the same options.
 """
 
 from __future__ import annotations
@@ -51,6 +57,7 @@ class Args:
     split_seed: int = 0
     train_records: int = field(default=0, metadata={"help": "first records of the train split (0: all)"})
     val_episodes: int = field(default=0, metadata={"help": "feasible val assemblies per curve point (0: all)"})
+    test_episodes: int = field(default=0, metadata={"help": "first feasible test assemblies evaluated (0: all)"})
     rl_steps: int = field(default=50_000, metadata={"help": "MaskablePPO env steps per seed"})
     eval_every: int = field(default=5_000, metadata={"help": "env steps between val evaluations"})
     n_envs: int = 16
@@ -74,8 +81,8 @@ class Args:
 
 # ------------------------------------------------------------------------------------------ data
 def load_splits(args: Args):
-    """``(train, val, test, robot)``: feasible records of the three splits (cut to ``--train-records`` and
-    ``--val-episodes``) and the robot they were labelled for."""
+    """``(train, val, test, robot)``: feasible records of the three splits (cut to ``--train-records``,
+    ``--val-episodes`` and ``--test-episodes``) and the robot they were labelled for."""
     import experts
     from asp_gym.sim.robot import get_robot
 
@@ -89,6 +96,8 @@ def load_splits(args: Args):
         train = train[: args.train_records]
     if args.val_episodes:
         val = val[: args.val_episodes]
+    if args.test_episodes:
+        test = test[: args.test_episodes]
     if not (train and val and test):
         raise SystemExit(f"bc_vs_rl_frames3d: empty split (train {len(train)}, val {len(val)}, test {len(test)})")
     if {getattr(r.assembly, "level", "flat") for r in train} != {"frames3d"}:
@@ -161,7 +170,7 @@ def job_rl(args: Args, splits, seed: int) -> dict:
     cfg = RLConfig(total_timesteps=args.rl_steps, n_envs=args.n_envs, seed=seed, eval_every=0,
                    progress=args.progress, num_threads=args.threads)
     cb = _val_callback(val, args.eval_every, env_kwargs, robot)
-    t0 = time.perf_counter()
+    t0, load = time.perf_counter(), os.getloadavg()
     pol = train_rl("maskable_ppo", train, env_kwargs=env_kwargs, config=cfg, callback=cb)
     wall = time.perf_counter() - t0
     during = cb.eval_seconds  # val evaluations inside the training time
@@ -178,7 +187,7 @@ def job_rl(args: Args, splits, seed: int) -> dict:
             "steps_per_s": info["timesteps"] / max(info["train_seconds"] - during, 1e-9),
             "train_episodes": info["train_episodes"], "train_successes": info["train_successes"],
             "curve": cb.curve, "selected": cb.curve[best], "test": test_stats, "network": info["network"],
-            "config": pol.config.to_dict()}
+            "config": pol.config.to_dict(), "load": [load, os.getloadavg()]}
 
 
 # ------------------------------------------------------------------------------------------ BC
@@ -228,7 +237,7 @@ def job_bc(args: Args, splits, seed: int) -> dict:
     from agents.rl import evaluate_rl
 
     train, val, test, _ = splits
-    t0 = time.perf_counter()
+    t0, load = time.perf_counter(), os.getloadavg()
     pol = agents.train_bc(train, val_dataset=val, seed=seed, epochs=args.bc_epochs, progress=args.progress,
                           num_threads=args.threads)
     wall = time.perf_counter() - t0
@@ -246,6 +255,7 @@ def job_bc(args: Args, splits, seed: int) -> dict:
             one = agents.evaluate(agents.BCPolicy(pol.model, mode="greedy", use_action_mask=masked, robot=pol.robot),
                                   env, assemblies=val)
             out[f"val_{'masked' if masked else 'unmasked'}_bcpolicy_act"] = stats(one)
+    out["load"] = [load, os.getloadavg()]
     return out
 
 
@@ -283,8 +293,8 @@ def _mean_ci(values) -> str:
     """``mean [low, high]`` over the seeds (Student's t, 95%)."""
     from agents.intervals import t_interval
 
-    t = t_interval(values)
-    return "-" if t is None else f"{t[0]:.3f} [{t[1]:.3f}, {t[2]:.3f}]"
+    t = t_interval(values)  # a rate: the interval shown clipped to [0, 1]
+    return "-" if t is None else f"{t[0]:.3f} [{max(t[1], 0.0):.3f}, {min(t[2], 1.0):.3f}]"
 
 
 def _per_seed(rows) -> str:
@@ -312,6 +322,12 @@ def _rows(res: dict) -> list[list[str]]:
                          _mean_ci([t["invalid_rate"] for t in tests]), "-",
                          f"{sum(j['wall_seconds'] for j in bc) / len(bc):,.0f}", _per_seed(tests)])
     return rows
+
+
+def _load(job: dict) -> str:
+    if "load" not in job:
+        return "; load not recorded"
+    return f"; load (1 min) {job['load'][0][0]:.1f} at start, {job['load'][1][0]:.1f} at end"
 
 
 def _curve_figure(res: dict):
@@ -348,16 +364,17 @@ def report(args: Args, res: dict):
     lines = [
         "# BC against RL on the 3D level (frames3d-v0)", "",
         f"Training: the first {res['train_assemblies']:,} feasible records of `{res['suite']}` train (3-7 parts; "
-        f"a subset, labelled); curve and selection: {res['val_assemblies']} feasible `val` assemblies; test: "
-        f"{res['test_assemblies']} feasible `test` assemblies (by size {res['test_by_size']}), each evaluated once "
+        f"a subset, labelled); curve and selection: the first {res['val_assemblies']} feasible `val` assemblies; test: "
+        f"the first {res['test_assemblies']} feasible `test` assemblies (by size {res['test_by_size']}), each evaluated once "
         f"per reported row, greedy, in `AssemblySeq3D-v0` (max_parts={args.max_parts}). Seeds {seeds}.", "",
         f"MaskablePPO: {args.rl_steps:,} env steps per seed, {args.n_envs} envs, RLConfig defaults otherwise; val "
         f"every {args.eval_every:,} steps, the best val checkpoint tested. BC: `train_bc` defaults (relational "
         f"network on the 3D graph), at most {args.bc_epochs} epochs, early stopping on the val records.", "",
-        "Rates: mean over seeds with Student's t 95% interval; per seed the Wilson 95% interval over the test "
-        "episodes. 'train s' is training wall time per seed (RL: without the val evaluations; BC: with its "
-        f"validation). Machine load (1/5/15 min) at start {tuple(round(x, 1) for x in res['load_start'])}, at end "
-        f"{tuple(round(x, 1) for x in res['load_end'])} (2 cores shared).", "",
+        "Rates: mean over seeds with Student's t 95% interval (clipped to [0, 1]); per seed the Wilson 95% interval "
+        "over the test episodes. 'train s' is training wall time per seed (RL: without the val evaluations; BC: "
+        "with its validation), niced, on 2 cores shared with other work: the machine's load during each job is "
+        f"listed below where the job recorded it; load when this report was assembled "
+        f"{tuple(round(x, 1) for x in res['load_start'])}.", "",
         C.md_table(heads, _rows(res), align="llrlllrrl"), "",
     ]
     for k in sorted(res["jobs"]):
@@ -366,10 +383,11 @@ def report(args: Args, res: dict):
             sel = j["selected"]
             lines.append(f"- {k}: selected at {sel['timesteps']:,} env steps (val success {sel['success_rate']:.3f}); "
                          f"{j['steps_per_s']:.0f} env steps/s; {j['train_episodes']:,} training episodes, "
-                         f"{j['train_successes']:,} successful")
+                         f"{j['train_successes']:,} successful{_load(j)}")
         else:
             lines.append(f"- {k}: {j['epochs']} epochs, {j['wall_seconds']:.0f} s; val greedy masked "
-                         f"{j['val_masked']['success_rate']:.3f}, unmasked {j['val_unmasked']['success_rate']:.3f}")
+                         f"{j['val_masked']['success_rate']:.3f}, unmasked {j['val_unmasked']['success_rate']:.3f}"
+                         f"{_load(j)}")
     return "\n".join(lines), {"curve.png": _curve_figure(res)}
 
 

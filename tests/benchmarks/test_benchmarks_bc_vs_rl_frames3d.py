@@ -41,7 +41,7 @@ def test_bc_vs_rl_frames3d_quick(frames_dataset_dir, tmp_path):
     assert lo <= rl["test"]["success_rate"] <= hi
     for tag in ("masked", "unmasked"):  # the batched greedy BC acts as BCPolicy.act, episode by episode
         assert bc[f"val_{tag}"] == bc[f"val_{tag}_bcpolicy_act"]
-    assert bc["test_masked"]["invalid_rate"] == 0.0
+    assert bc["test_masked"]["invalid_rate"] == 0.0 and len(rl["load"]) == len(bc["load"]) == 2
     md = (tmp_path / "bc_vs_rl_frames3d_quick.md").read_text()
     assert "MaskablePPO + graph" in md and "privileged" in md and "BC, relational, greedy unmasked" in md
     assert (tmp_path / "bc_vs_rl_frames3d_quick_curve.png").stat().st_size > 1000

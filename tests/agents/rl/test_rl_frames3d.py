@@ -172,3 +172,17 @@ def test_levels_never_mix(frames_records, tmp_path):
     with pytest.raises(ValueError, match=r"lacks \['part_on_table', 'surface_contact', 'surface_workspace'\].*"
                                          "GraphInputs3D"):
         GraphFeaturesExtractor(AssemblySeq3DEnv().observation_space, rl_network_config("compact", "frames3d"))
+
+
+def test_the_buffer_guard_counts_the_3d_graph_inputs(frames_records, monkeypatch):
+    """The size guard sees the observations the rollout buffer holds: the 3D graph's inputs included."""
+    import agents.rl.train as rl_train
+
+    seen = []
+    real = rl_train.check_rl_buffers
+    monkeypatch.setattr(rl_train, "check_rl_buffers", lambda algo, cfg, n, space: seen.append(space) or
+                        real(algo, cfg, n, space))
+    quick = RLConfig(**{**TINY.to_dict(), "total_timesteps": 16, "eval_every": 0})
+    train_rl("maskable_ppo", frames_records[:2], config=quick)
+    train_rl("maskable_ppo", frames_records[:2], extractor="mlp", config=quick)
+    assert "surface_contact" in seen[0].spaces and "surface_contact" not in seen[1].spaces
