@@ -293,6 +293,9 @@ def _mean_ci(values) -> str:
     """``mean [low, high]`` over the seeds (Student's t, 95%)."""
     from agents.intervals import t_interval
 
+    values = list(values)
+    if len(values) == 1:  # no spread over seeds to estimate: the per-seed Wilson interval is the one to read
+        return f"{values[0]:.3f} (1 seed)"
     t = t_interval(values)  # a rate: the interval shown clipped to [0, 1]
     return "-" if t is None else f"{t[0]:.3f} [{max(t[1], 0.0):.3f}, {min(t[2], 1.0):.3f}]"
 
