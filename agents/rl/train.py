@@ -24,7 +24,7 @@ from agents.model_config import NetworkConfig
 from agents.rl.config import ALGOS, RLConfig
 from agents.rl.envs import filter_wrapper, make_vec_env, probe_env, training_env_kwargs
 from agents.rl.evaluation import evaluate_rl
-from agents.rl.inputs3d import items_level
+from agents.rl.inputs3d import GraphInputs3D, items_level
 from agents.rl.policy import RLPolicy, env_options_of
 from agents.runtime import torch_threads
 from agents.size_guard import check_rl_buffers
@@ -126,7 +126,9 @@ def train_rl(
         bc.check_robot(probe.robot, where="training env")
     eval_items = _eval_subset(eval_assemblies, cfg.eval_episodes) if eval_assemblies is not None else None
     cfg = replace(cfg, n_envs=cfg.n_envs or (16 if cfg.vec_env == "dummy" else max(1, len(_cpus()))))
-    check_rl_buffers(algo, cfg, cfg.n_envs, probe.observation_space)  # before any env or buffer is made
+    space = GraphInputs3D(probe).observation_space if level == "frames3d" and network is not None else \
+        probe.observation_space  # the observations the buffers hold (the 3D graph's inputs included)
+    check_rl_buffers(algo, cfg, cfg.n_envs, space)  # before any env or buffer is made
     with torch_threads(cfg.num_threads), _global_rng_kept():
         policy, tracker = _learn(algo, cfg, network, bc, train_kw, wrapper, probe, eval_items, callback, level)
     policy.model.policy.set_training_mode(False)
