@@ -75,6 +75,7 @@ if TYPE_CHECKING:  # the static view of the lazy names below
     from agents.train import train_bc
     from agents.train_config import TrainConfig
     from agents.validity_model import ValidityModelConfig
+    from agents.validity_model3d import ValidityModel3DConfig
 
 __all__ = [
     # imitation learning
@@ -83,6 +84,7 @@ __all__ = [
     "NetworkConfig",
     "network_config",
     "ValidityModelConfig",
+    "ValidityModel3DConfig",
     "BCPolicy",
     # planning
     "plan",
@@ -124,6 +126,7 @@ _EXPORTS = {
     "NetworkConfig": "agents.model_config",
     "network_config": "agents.model_config",
     "ValidityModelConfig": "agents.validity_model",
+    "ValidityModel3DConfig": "agents.validity_model3d",
     "BCPolicy": "agents.bc_policy",
     "plan": "agents.search",
     "SearchConfig": "agents.search",

@@ -44,6 +44,7 @@ from agents.model import GraphAssemblyNetwork
 from agents.search import PlanResult, SearchConfig, plan
 from agents.step_scores import Pruned, StepFunction, StepScorer, TableMask, head_spec
 from agents.validity_model import ValidityModel
+from agents.validity_model3d import ValidityModel3D
 from asp_gym.assembly import Assembly
 from asp_gym.overrides import with_changes
 from asp_gym.sim.robot import RobotSpec, get_robot
@@ -62,8 +63,9 @@ class BCPolicy:
     """A trained Graph Assembly Network (+ optional learned validity model) as a planner and a policy.
 
     :param model: the network (put in eval mode).
-    :param validity: optional learned :class:`~agents.validity_model.ValidityModel` (kept in checkpoints);
-        it must be for the same robot.
+    :param validity: optional learned :class:`~agents.validity_model.ValidityModel` (flat level) or
+        :class:`~agents.validity_model3d.ValidityModel3D` (``frames3d``), kept in checkpoints; it must be for
+        the same robot.
     :param search: how :meth:`plan` (and ``mode="plan"``) searches (:class:`~agents.search.SearchConfig`);
         its ``head`` and ``threshold`` default to ``"validity"`` at 0.5 with a validity model, else
         ``"network"`` at the thesis's 0.5.
@@ -163,7 +165,9 @@ class BCPolicy:
             robot = robot_from_plain(meta.get("robot"))
             validity = None
             if "validity_model" in meta:
-                validity = ValidityModel.from_plain(meta["validity_model"])
+                stored = meta["validity_model"]
+                model_class = ValidityModel3D if stored.get("level") == "frames3d" else ValidityModel
+                validity = model_class.from_plain(stored)
                 if "robot" not in meta["validity_model"]:
                     validity.robot = robot
             if search is None:

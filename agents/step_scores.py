@@ -193,8 +193,10 @@ class ValidityScorer:
         self.default_threshold = float(default_threshold)
 
     def for_assembly(self, assembly: Any, obs: Mapping[str, np.ndarray] | None = None) -> StepFunction:
-        """:param assembly: the :class:`~asp_gym.assembly.Assembly` (the model reads the part poses)."""
-        if not isinstance(assembly, Assembly):
+        """:param assembly: the assembly of the model's level (the model reads the part poses): an
+            :class:`~asp_gym.assembly.Assembly`, or an :class:`~asp_gym.assembly3d.Assembly3D` for a
+            :class:`~agents.validity_model3d.ValidityModel3D`."""
+        if not isinstance(assembly, getattr(self.model, "assembly_type", Assembly)):
             raise ValueError(f"the learned validity model needs the Assembly (it reads the part poses), got a "
                              f"{type(assembly).__name__}; pass the Assembly (AssemblySeq-v0 puts it in "
                              "info['assembly']) or plan with head='network'")

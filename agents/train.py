@@ -29,6 +29,7 @@ from agents.samples import StateDataset, build_samples
 from agents.search import SearchConfig
 from agents.train_config import TrainConfig
 from agents.validity_model import ValidityModelConfig, fit_validity_model
+from agents.validity_model3d import ValidityModel3DConfig, fit_validity_model3d
 from asp_gym.overrides import with_changes
 
 __all__ = ["TrainConfig", "train_bc", "dataset_level", "train_network", "bc_loss", "split_assemblies", "evaluate_loss",
@@ -212,6 +213,22 @@ def _level_network(network: NetworkConfig | str, level: str) -> NetworkConfig:
     return network
 
 
+def _validity_config(validity, level: str) -> ValidityModelConfig | ValidityModel3DConfig | None:
+    """The validity model's configuration for the dataset's level (None: no validity model). The default (None)
+    is True on the flat level and False on ``"frames3d"``; True takes the level's model with its defaults."""
+    if validity is None:
+        validity = level == "flat"
+    if validity is True:
+        return ValidityModel3DConfig() if level == "frames3d" else ValidityModelConfig()
+    if not validity:
+        return None
+    want = ValidityModel3DConfig if level == "frames3d" else ValidityModelConfig
+    if not isinstance(validity, want):
+        raise ValueError(f"train_bc: validity={type(validity).__name__}(...) is for another level; the dataset is "
+                         f"{level!r}, pass validity=True or a {want.__name__}")
+    return validity
+
+
 def train_bc(
     dataset,
     *,
@@ -230,8 +247,9 @@ def train_bc(
     thesis's reproduction is ``train_bc(data, network="thesis", validity=False)``.
 
     The level comes from the records' ``assembly.level``. On ``"frames3d"`` the network reads the 3D graph
-    (:mod:`agents.graph_data3d`) and plans alone with its own head: the learned validity model is pairwise
-    and cannot represent stability or the hold budget, so it is not fitted there.
+    (:mod:`agents.graph_data3d`) and, by default, plans alone with its own head; ``validity=True`` fits the 3D
+    validity model (:class:`~agents.validity_model3d.ValidityModel3D`: learned pairwise facts composed with the
+    level's stability rule from the geometry and its hold budget) and plans with it.
 
     :param dataset: what :func:`experts.load_dataset` returns (or a split of it, or any sequence of
         records with ``.assembly``, ``.feasible``, ``.solution``), a dataset path, or a prepared
@@ -239,10 +257,10 @@ def train_bc(
     :param network: a :class:`~agents.model.NetworkConfig` or a variant name of
         :func:`~agents.model.network_config` (``"relational"``, ``"thesis"``).
     :param train: training options (:class:`TrainConfig`; default: its defaults).
-    :param validity: fit a learned :class:`~agents.validity_model.ValidityModel` to the records' validity
-        tables (True: with :class:`~agents.validity_model.ValidityModelConfig` defaults; a config; or
-        False; None: the level's default, True on the flat level, False on ``"frames3d"``, where a validity
-        model is refused). Not in the thesis.
+    :param validity: fit a learned validity model to the records' validity tables (True: the level's model
+        with its defaults, :class:`~agents.validity_model.ValidityModel` on the flat level,
+        :class:`~agents.validity_model3d.ValidityModel3D` on ``"frames3d"``; a config of the level's model; or
+        False; None: the level's default, True on the flat level, False on ``"frames3d"``). Not in the thesis.
     :param search: the policy's planner settings (:class:`~agents.search.SearchConfig`; default: the best
         head available with its default threshold).
     :param robot: the robot of the data (default: ``dataset.robot``, which
@@ -252,7 +270,8 @@ def train_bc(
         ``seed=1`` (``seed`` seeds the validity model too).
     :return: the trained policy; ``policy.train_info`` holds the history and timings.
     :raises ValueError: for an unknown variant or change, an empty dataset, ``validity`` with a
-        ``StateDataset`` or a 3D dataset, or a ``NetworkConfig`` of another level than the dataset's.
+        ``StateDataset``, a validity config of another level, or a ``NetworkConfig`` of another level than the
+        dataset's.
     """
     from agents.bc_policy import BCPolicy
 
@@ -263,12 +282,7 @@ def train_bc(
         dataset = experts.load_dataset(dataset)
     level = dataset_level(dataset)
     nc = _level_network(network, level)
-    if validity is None:
-        validity = level == "flat"
-    vc = ValidityModelConfig() if validity is True else (validity or None)
-    if vc is not None and level != "flat":
-        raise ValueError(f"train_bc: the learned validity model is pairwise and cannot represent stability on the "
-                         f"{level!r} level; pass validity=False (the default there)")
+    vc = _validity_config(validity, level)
     if vc is not None and isinstance(dataset, StateDataset):
         raise ValueError("train_bc: a learned validity model needs the dataset records (their validity tables), "
                          "not a StateDataset; pass the records or validity=False")
@@ -286,8 +300,8 @@ def train_bc(
     info["variant"] = nc.variant
     vm = None
     if vc is not None:
-        vm = fit_validity_model(dataset, vc, seed=tc.seed, robot=robot, num_threads=tc.num_threads,
-                                progress=tc.progress)
+        fit = fit_validity_model3d if level == "frames3d" else fit_validity_model
+        vm = fit(dataset, vc, seed=tc.seed, robot=robot, num_threads=tc.num_threads, progress=tc.progress)
         info["validity_model"] = vm.train_info
     info["wall_seconds"] = time.perf_counter() - t0
     return BCPolicy(model, validity=vm, search=search, robot=robot, train_info=info)

@@ -52,8 +52,8 @@ def test_train_bc_defaults_on_frames3d(frames_policy, frames_records):
     assert pol.validity is None and pol.head == "network" and pol.threshold == 0.5
     assert pol.config.variant == "relational" and pol.config.features.level == "frames3d"
     assert pol.train_info["variant"] == "relational" and len(pol.train_info["history"]) == 2
-    with pytest.raises(ValueError, match="pairwise and cannot represent stability"):
-        agents.train_bc(frames_records, validity=True, epochs=1, progress=False)
+    with pytest.raises(ValueError, match="is for another level"):  # the flat validity model's config
+        agents.train_bc(frames_records, validity=agents.ValidityModelConfig(), epochs=1, progress=False)
     with pytest.raises(ValueError, match="reads 'flat' graphs, the dataset is 'frames3d'"):
         agents.train_bc(frames_records, network=network_config("thesis"), epochs=1, progress=False)
 
