@@ -54,18 +54,22 @@ class Args:
     """Benchmark arguments (each is also a ``--flag``)."""
 
     suite: str = "frames3d-v0"
-    max_assemblies: int = 1200
+    max_assemblies: int = 800
     """feasible 3-7-part records of the suite's train split used (0: all)"""
     folds: int = 4
-    epochs: int = 12
+    max_folds: int = 3
+    """evaluate only folds 0 .. max_folds - 1 (0: all)"""
+    epochs: int = 10
     """max network epochs per fold"""
     patience: int = 3
-    validity_min_steps: int = 4000
+    validity_min_steps: int = 2000
     transfer_split: str = "test-large"
     transfer_seeds: int = 3
     """fold models also tested on the transfer split"""
-    plan_seconds: float = 30.0
+    plan_seconds: float = 3.0
     """time budget of one transfer plan [s]"""
+    cv_plan_seconds: float = 10.0
+    """time budget of one cross-validation plan (every sequence) [s]"""
     seed: int = 0
     threads: int = 1
     out: str = "runs/sequence_prediction_frames3d"
@@ -81,7 +85,7 @@ class Args:
     def __post_init__(self) -> None:
         if self.quick:
             self.max_assemblies, self.folds, self.epochs, self.patience = 24, 2, 1, 1
-            self.validity_min_steps, self.transfer_seeds, self.plan_seconds = 20, 1, 5.0
+            self.validity_min_steps, self.transfer_seeds, self.plan_seconds, self.max_folds = 20, 1, 5.0, 0
 
 
 def _subset(args: Args) -> list:
@@ -182,14 +186,16 @@ def _fold(args: Args, i: int, train_recs: list, test_recs: list, transfer: list)
 
     import asp_gym  # noqa: F401  (registers the envs)
 
+    t0 = time.perf_counter()
     pols = _policies(train_recs, args, args.seed + i)
+    print(f"fold {i}: trained in {time.perf_counter() - t0:.0f} s", flush=True)
     env = gym.make("AssemblySeq3D-v0", max_parts=24)
     res = {"fold": i, "train": len(train_recs), "test": len(test_recs), "training": pols.pop("_info"),
            "cv": {}, "transfer": {}}
     res["validity_errors"] = _table_errors(pols["setdep"].validity, test_recs)
     for pid in PLANNERS:
         print(f"fold {i}: {pid}", flush=True)
-        res["cv"][pid] = _evaluate(pols[pid], test_recs, env, all_sequences=True)
+        res["cv"][pid] = _evaluate(pols[pid], test_recs, env, all_sequences=True, plan_seconds=args.cv_plan_seconds)
         if i < args.transfer_seeds:
             res["transfer"][pid] = _evaluate(pols[pid], transfer, env, all_sequences=False,
                                              plan_seconds=args.plan_seconds)
@@ -204,12 +210,12 @@ def run(args: Args) -> dict:
     out = {"num_used": len(recs), "by_size": {}, "folds": [], "transfer_records": len(transfer)}
     for n in sorted({r.num_parts for r in recs}):
         out["by_size"][str(n)] = sum(r.num_parts == n for r in recs)
-    for i in range(args.folds):
+    for i in range(min(args.folds, args.max_folds or args.folds)):
         train_recs = [r for r, f in zip(recs, folds, strict=True) if f != i]
         test_recs = [r for r, f in zip(recs, folds, strict=True) if f == i]
         key = {"version": CACHE_VERSION, "fold": i, "args": {k: getattr(args, k) for k in (
             "suite", "max_assemblies", "folds", "epochs", "patience", "validity_min_steps", "transfer_split",
-            "transfer_seeds", "plan_seconds", "seed", "quick")}}
+            "transfer_seeds", "plan_seconds", "cv_plan_seconds", "seed", "quick")}}
         res = C.cached_job(args, f"fold{i}", key, lambda i=i, a=train_recs, b=test_recs: _fold(args, i, a, b, transfer))
         if res is not None:
             out["folds"].append(res)

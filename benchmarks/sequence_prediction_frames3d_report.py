@@ -124,7 +124,8 @@ def _cv_section(args, res: dict, agg: dict) -> list[str]:
         f"{args.epochs} epochs, early stopping (patience {args.patience}) on a seeded 10% of the fold's own training "
         f"assemblies; training seed {args.seed} + fold. Validity model: one fit per fold (at least "
         f"{args.validity_min_steps} optimiser steps), composed two ways. Planner: Algorithm 1, every complete "
-        "sequence returned (threshold: the head's default: 0.5 network / validity, 0.05 network_min_validity). "
+        f"sequence returned within {args.cv_plan_seconds:g} s per plan (threshold: the head's default: 0.5 network / "
+        "validity, 0.05 network_min_validity). "
         "Top-1 replay: the top sequence stepped through `AssemblySeq3D-v0` reset on the record with its stored "
         "table. Replay intervals: Wilson 95% over the pooled held-out assemblies; AUC intervals: Student t 95% "
         "over the folds' macro AUCs.", "",

@@ -1,0 +1,48 @@
+"""Smoke run of benchmarks/sequence_prediction_frames3d.py through its real entry point (``main``), with a tiny
+budget on a generated frames3d dataset standing in for the cached suite."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+
+@pytest.mark.slow
+def test_quick_run_writes_every_planner_and_reuses_its_fold_jobs(tmp_path, monkeypatch, capsys):
+    import experts
+    from benchmarks import sequence_prediction_frames3d as B
+    from benchmarks.sequence_prediction_frames3d_report import PLANNERS
+
+    path = tmp_path / "data"
+    experts.generate_dataset(path, 24, level="frames3d", min_parts=3, max_parts=5, workers=1, progress=False,
+                             seed=5, shard_size=24)
+    data = experts.load_dataset(path)
+    asked = []
+
+    def load(name, split, **kw):
+        asked.append((name, split))
+        return data
+
+    monkeypatch.setattr(experts, "load_suite", load)
+    argv = ["--quick", "--out", str(tmp_path / "out"), "--results-dir", str(tmp_path / "res")]
+    B.main(argv)
+    assert asked == [("frames3d-v0", "train"), ("frames3d-v0", "test-large")]
+    res = json.loads((tmp_path / "res" / "sequence_prediction_frames3d_quick.json").read_text())
+    used = sum(r.feasible for r in data)
+    assert res["num_used"] == used and len(res["folds"]) == 2
+    agg = res["aggregate"]
+    assert set(agg["cv"]) == set(PLANNERS) and set(agg["transfer"]) == set(PLANNERS)
+    for a in agg["cv"].values():
+        assert a["replay"]["trials"] == used and 0.0 <= a["replay"]["rate"] <= 1.0
+        lo, hi = a["replay"]["ci95"]
+        assert lo <= a["replay"]["rate"] <= hi
+        assert sum(a["failures"].values()) == used - a["replay"]["successes"]
+    assert all(a["replay"]["trials"] == min(6, used) for a in agg["transfer"].values())  # one seed in --quick
+    md = (tmp_path / "res" / "sequence_prediction_frames3d_quick.md").read_text()
+    assert "do not edit by hand" in md and "GIVEN: the stability rule" in md
+    capsys.readouterr()
+    B.main([*argv, "--report-only"])
+    assert "fold1: reusing" in capsys.readouterr().out
+    again = json.loads((tmp_path / "res" / "sequence_prediction_frames3d_quick.json").read_text())
+    assert again["aggregate"] == agg
