@@ -22,6 +22,9 @@ What each variant is GIVEN besides the learned facts (:attr:`ValidityModel3DConf
   assembly's geometry, no simulator) gives the holders ``H(S)`` and ``stands(a, S)`` (the hold budget and the
   finished frame standing alone); the hold budget is the level's documented constraint, read from the training
   tables (:attr:`ValidityModel3D.hold_budget`);
+* ``"learned"``: the same terms from a learned stability rule (:mod:`agents.stability_model3d`: which placed
+  parts are held, learned from the tables' states as a function of the placed set; given: clusters from the
+  bolted geometry, the holder rule and the hold budget), fitted with the model;
 * ``"none"``: the pairwise learned validity model: ``H(S)`` empty and ``stands = 1`` (what the flat model
   composes; it cannot represent stability, the budget or holders).
 
@@ -45,6 +48,7 @@ from torch import Tensor, nn
 from agents.checkpoint import robot_from_plain, robot_to_plain
 from agents.runtime import torch_threads
 from agents.size_guard import check_model_size, mlp_size
+from agents.stability_model3d import LearnedHoldState, StabilityNet, fit_stability_net
 from agents.validity_features3d import PAIR_DIM, REACH_DIM, GraspFeatures3D, grasp_features3d
 from asp_gym.assembly3d import Assembly3D
 from asp_gym.checks import check_float, check_int
@@ -54,7 +58,7 @@ from asp_gym.stability import stability_facts
 
 __all__ = ["ValidityModel3DConfig", "ValidityModel3D", "fit_validity_model3d", "SET_TERMS"]
 
-SET_TERMS = ("rule", "none")
+SET_TERMS = ("rule", "learned", "none")
 """Choices of :attr:`ValidityModel3DConfig.set_terms` (the module docstring)."""
 
 
@@ -64,7 +68,8 @@ class ValidityModel3DConfig:
 
     :param hidden: width of the hidden layers.
     :param layers: hidden layers per MLP.
-    :param set_terms: ``"rule"`` (given the stability rule from the geometry) or ``"none"`` (pairwise only).
+    :param set_terms: ``"rule"`` (given the stability rule from the geometry), ``"learned"`` (a learned
+        stability rule, fitted with the model) or ``"none"`` (pairwise only).
     :param epochs: passes over the pair samples (Adam, one-cycle learning-rate schedule).
     :param min_steps: at least this many optimiser steps.
     :param lr: peak learning rate.
@@ -82,13 +87,16 @@ class ValidityModel3DConfig:
     batch_size: int = 1024
     reach_unit_m: float = 1.0
     pair_unit_m: float = 0.1
+    stability_hidden: int = 64
+    stability_epochs: int = 10
 
     level = "frames3d"
 
     def __post_init__(self) -> None:
         where = "ValidityModel3DConfig"
-        for name in ("hidden", "layers", "epochs", "batch_size"):
+        for name in ("hidden", "layers", "epochs", "batch_size", "stability_epochs"):
             check_int(f"{where}.{name}", getattr(self, name), lo=1)
+        check_int(f"{where}.stability_hidden", self.stability_hidden, lo=1, hi=1024)
         check_int(f"{where}.min_steps", self.min_steps, lo=0)
         check_float(f"{where}.lr", self.lr, lo=0.0, lo_open=True)
         for name in ("reach_unit_m", "pair_unit_m"):
@@ -139,16 +147,27 @@ class ValidityModel3D(nn.Module):
         self.reach = _mlp(REACH_DIM, cfg.hidden, cfg.layers)
         self.block = _mlp(PAIR_DIM, cfg.hidden, cfg.layers)
         self.hold = _mlp(PAIR_DIM, cfg.hidden, cfg.layers)
+        self.stability_net = StabilityNet(cfg.stability_hidden)
+        self.stability_fitted = False
         self._cache: dict[Any, tuple] = {}
+        self._learned: dict[Any, LearnedHoldState] = {}
 
     def train(self, mode: bool = True) -> ValidityModel3D:
         self._cache.clear()
+        self._learned.clear()
         return super().train(mode)
 
     def with_set_terms(self, set_terms: str) -> ValidityModel3D:
-        """The same learned facts (shared weights) composed with other set terms (``"rule"`` or ``"none"``)."""
+        """The same learned facts (shared weights) composed with other set terms (:data:`SET_TERMS`).
+
+        :raises ValueError: for ``"learned"`` when the model's stability network was not fitted.
+        """
+        if set_terms == "learned" and not self.stability_fitted:
+            raise ValueError("ValidityModel3D.with_set_terms('learned'): this model's stability network was not "
+                             "fitted; fit with ValidityModel3DConfig(set_terms='learned')")
         other = ValidityModel3D(dataclasses.replace(self.config, set_terms=set_terms), self.robot, self.hold_budget)
         other.load_state_dict(self.state_dict())
+        other.stability_fitted = self.stability_fitted
         other.train_info = getattr(self, "train_info", {})
         return other.eval()
 
@@ -185,8 +204,9 @@ class ValidityModel3D(nn.Module):
         s = np.asarray(list(states), dtype=np.int64)
         bits = _bits(s, n)
         log_free = np.einsum("bj,akj->bak", bits, np.log1p(-np.clip(pb, 0.0, 1.0 - 1e-12)))
-        rule = self.config.set_terms == "rule"
+        rule = self.config.set_terms != "none"
         if rule:
+            stab = self._hold_source(assembly, stab, s)
             holders = np.array([stab.holder_parts(int(x)) if x else 0 for x in s.tolist()], dtype=np.int64)
             log_free = log_free + np.einsum("bj,akj->bak", _bits(holders, n), np.log1p(-np.clip(ph, 0.0, 1 - 1e-12)))
         p = 1.0 - np.prod(1.0 - pr[None] * np.exp(log_free), axis=2)
@@ -200,6 +220,21 @@ class ValidityModel3D(nn.Module):
                 if held > self.hold_budget or (after == full and held):
                     p[row, col] = 0.0
         return p
+
+    def _hold_source(self, assembly: Assembly3D, stab, states: np.ndarray):
+        """What gives ``holder_parts`` / ``num_held``: the analytic rule's facts, or the learned rule (its
+        network evaluated on the states and their successors in one batch)."""
+        if self.config.set_terms != "learned":
+            return stab
+        learned = self._learned.get(assembly)
+        if learned is None:
+            if len(self._learned) > 256:
+                self._learned.clear()
+            learned = self._learned[assembly] = LearnedHoldState(self.stability_net, assembly)
+        n = assembly.num_parts
+        after = (states[:, None] | (np.int64(1) << np.arange(n, dtype=np.int64))[None, :]).reshape(-1)
+        learned.prefetch(np.concatenate([states, after]).tolist())
+        return learned
 
     def predict_table(self, assembly: Assembly3D, threshold: float = 0.5) -> FramesValidityTable:
         """The thresholded learned facts with the level's rule (stability from the geometry, this model's hold
@@ -215,7 +250,7 @@ class ValidityModel3D(nn.Module):
     # ------------------------------------------------------------------ persistence (plain data)
     def to_plain(self) -> dict[str, Any]:
         return {"level": self.level, "config": self.config.to_dict(), "robot": robot_to_plain(self.robot),
-                "hold_budget": self.hold_budget,
+                "hold_budget": self.hold_budget, "stability_fitted": self.stability_fitted,
                 "state_dict": {k: v.detach().clone() for k, v in self.state_dict().items()}}
 
     @classmethod
@@ -229,6 +264,7 @@ class ValidityModel3D(nn.Module):
             m = cls(ValidityModel3DConfig(**known), robot=robot_from_plain(d.get("robot")),
                     hold_budget=int(d["hold_budget"]))
             m.load_state_dict(d["state_dict"], strict=True)
+            m.stability_fitted = bool(d["stability_fitted"])
         except (KeyError, TypeError, AttributeError, RuntimeError) as exc:
             raise ValueError(f"ValidityModel3D.from_plain: not a stored 3D validity model ({type(exc).__name__}: "
                              f"{str(exc).strip().splitlines()[0][:200] if str(exc).strip() else ''})") from None
@@ -273,7 +309,9 @@ def fit_validity_model3d(records: Iterable, config: ValidityModel3DConfig | None
     :param robot: the records' robot (default: ``records.robot`` when recorded, else the default robot).
     :param num_threads: torch intra-op threads while fitting (None: torch's setting).
     :param progress: progress bars on stderr.
-    :return: the model in eval mode; ``model.train_info`` holds sample counts, losses and times.
+    :return: the model in eval mode; ``model.train_info`` holds sample counts, losses and times. With
+        ``config.set_terms == "learned"`` the stability network (:mod:`agents.stability_model3d`) is fitted too,
+        to the held parts of every state of the tables.
     :raises ValueError: for no records, records of another level, or mixed hold budgets.
     """
     cfg = config or ValidityModel3DConfig()
@@ -290,7 +328,17 @@ def fit_validity_model3d(records: Iterable, config: ValidityModel3DConfig | None
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(seed)
             model = ValidityModel3D(cfg, robot=robot, hold_budget=_hold_budget(recs))
-        return _fit(model, recs, cfg, seed, progress)
+        model = _fit(model, recs, cfg, seed, progress)
+        if cfg.set_terms == "learned":
+            t0 = time.perf_counter()
+            with torch.random.fork_rng(devices=[]):
+                torch.manual_seed(seed)
+                net, history = fit_stability_net(recs, cfg.stability_hidden, cfg.stability_epochs, seed=seed,
+                                                 progress=progress)
+            model.stability_net.load_state_dict(net.state_dict())
+            model.stability_fitted = True
+            model.train_info.update(stability_history=history, stability_seconds=time.perf_counter() - t0)
+        return model.eval()
 
 
 def _samples(model: ValidityModel3D, records: Sequence, progress: bool) -> list[Tensor]:

@@ -70,6 +70,11 @@ class Args:
     """time budget of one transfer plan [s]"""
     cv_plan_seconds: float = 10.0
     """time budget of one cross-validation plan (every sequence) [s]"""
+    learned_stability: bool = False
+    """instead of the main rows: fit the validity model with a learned stability rule per fold (jobs learned<i>)
+    and plan with it alone, beside the pairwise and given-rule compositions of the same fit"""
+    name: str = ""
+    """suffix of the result files' name (sequence_prediction_frames3d_<name>)"""
     seed: int = 0
     threads: int = 1
     out: str = "runs/sequence_prediction_frames3d"
@@ -166,7 +171,7 @@ def _evaluate(pol, recs: list, env, *, all_sequences: bool, plan_seconds: float 
 def _table_errors(vm, recs: list) -> dict:
     """Share of (state, unplaced part) pairs over every state whose thresholded validity differs from the table."""
     out = {}
-    for terms in ("none", "rule"):
+    for terms in ("none", "rule", "learned")[:3 if vm.stability_fitted else 2]:
         m = vm.with_set_terms(terms)
         wrong = total = 0
         for rec in recs:
@@ -193,12 +198,49 @@ def _fold(args: Args, i: int, train_recs: list, test_recs: list, transfer: list)
     res = {"fold": i, "train": len(train_recs), "test": len(test_recs), "training": pols.pop("_info"),
            "cv": {}, "transfer": {}}
     res["validity_errors"] = _table_errors(pols["setdep"].validity, test_recs)
-    for pid in PLANNERS:
+    for pid in (p for p in PLANNERS if p in pols):
         print(f"fold {i}: {pid}", flush=True)
         res["cv"][pid] = _evaluate(pols[pid], test_recs, env, all_sequences=True, plan_seconds=args.cv_plan_seconds)
         if i < args.transfer_seeds:
             res["transfer"][pid] = _evaluate(pols[pid], transfer, env, all_sequences=False,
                                              plan_seconds=args.plan_seconds)
+    return res
+
+
+class _ScorerPlanner:
+    """``plan(assembly, **search fields)`` of Algorithm 1 over one step scorer."""
+
+    def __init__(self, scorer) -> None:
+        self.scorer = scorer
+
+    def plan(self, assembly, **changes):
+        from agents.search import SearchConfig, plan
+
+        return plan(self.scorer, assembly, SearchConfig(**changes))
+
+
+def _learned_fold(args: Args, i: int, train_recs: list, test_recs: list, transfer: list) -> dict:
+    """The learned-stability job of fold ``i``: one fit, three compositions, head validity."""
+    import gymnasium as gym
+
+    import asp_gym  # noqa: F401  (registers the envs)
+    import agents
+    from agents.validity_model3d import ValidityModel3DConfig, fit_validity_model3d
+
+    t0 = time.perf_counter()
+    vm = fit_validity_model3d(train_recs, ValidityModel3DConfig(min_steps=args.validity_min_steps, set_terms="learned"),
+                              seed=args.seed + i, num_threads=args.threads, progress=args.progress)
+    print(f"fold {i}: fitted in {time.perf_counter() - t0:.0f} s", flush=True)
+    env = gym.make("AssemblySeq3D-v0", max_parts=24)
+    res = {"fold": i, "train": len(train_recs), "test": len(test_recs), "cv": {}, "transfer": {},
+           "training": {"validity": {k: v for k, v in vm.train_info.items() if k != "history"}},
+           "validity_errors": _table_errors(vm, test_recs)}
+    for pid, terms in (("pairwise", "none"), ("setdep", "rule"), ("setdep_learned", "learned")):
+        pol = _ScorerPlanner(agents.ValidityScorer(vm.with_set_terms(terms)))
+        print(f"fold {i}: {pid}", flush=True)
+        res["cv"][pid] = _evaluate(pol, test_recs, env, all_sequences=True, plan_seconds=args.cv_plan_seconds)
+        if i < args.transfer_seeds:
+            res["transfer"][pid] = _evaluate(pol, transfer, env, all_sequences=False, plan_seconds=args.plan_seconds)
     return res
 
 
@@ -216,7 +258,9 @@ def run(args: Args) -> dict:
         key = {"version": CACHE_VERSION, "fold": i, "args": {k: getattr(args, k) for k in (
             "suite", "max_assemblies", "folds", "epochs", "patience", "validity_min_steps", "transfer_split",
             "transfer_seeds", "plan_seconds", "cv_plan_seconds", "seed", "quick")}}
-        res = C.cached_job(args, f"fold{i}", key, lambda i=i, a=train_recs, b=test_recs: _fold(args, i, a, b, transfer))
+        job = _learned_fold if args.learned_stability else _fold
+        res = C.cached_job(args, f"{'learned' if args.learned_stability else 'fold'}{i}", key,
+                           lambda i=i, a=train_recs, b=test_recs, job=job: job(args, i, a, b, transfer))
         if res is not None:
             out["folds"].append(res)
     return out

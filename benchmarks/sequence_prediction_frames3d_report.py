@@ -12,7 +12,7 @@ from benchmarks import _common as C
 
 __all__ = ["PLANNERS", "LABELS", "GIVEN", "report", "aggregate"]
 
-PLANNERS = ("thesis", "relational", "pairwise", "relational_pairwise", "setdep", "relational_setdep")
+PLANNERS = ("thesis", "relational", "pairwise", "relational_pairwise", "setdep", "relational_setdep", "setdep_learned")
 """Planner ids, in report order."""
 LABELS = {
     "thesis": "thesis network (head network)",
@@ -21,6 +21,7 @@ LABELS = {
     "relational_pairwise": "relational network + pairwise validity model (head network_min_validity)",
     "setdep": "set-dependent validity model (head validity)",
     "relational_setdep": "relational network + set-dependent validity model (head network_min_validity)",
+    "setdep_learned": "validity model with a learned stability rule (head validity)",
 }
 _NET = ("the 3D assembly graph (agents/graph_data3d.py); its per-part [stable, held] state flags are computed by "
         "the analytic stability rule from the geometry (asp_gym.stability)")
@@ -28,8 +29,12 @@ _PAIR = ("learned: reach and part-blocking per (part, grasp[, other part]) from 
          "contact (grounded / placed neighbour) from the geometry")
 _SET = (_PAIR + "; learned: holder-blocking per (part, grasp, held part); GIVEN: the stability rule from the "
         "geometry (asp_gym.stability: clusters, stable / held, holders) and the hold budget")
+_LEARNED = (_PAIR + "; learned: holder-blocking per (part, grasp, held part) and the stability rule (which placed "
+            "parts are held, as a function of the placed set: agents/stability_model3d.py, fitted to every state of the "
+            "training tables); given: rigid clusters from the bolted geometry, the holder rule (heaviest member off the "
+            "table) and the hold budget")
 GIVEN = {"thesis": _NET, "relational": _NET, "pairwise": _PAIR, "relational_pairwise": _NET + "; " + _PAIR,
-         "setdep": _SET, "relational_setdep": _NET + "; " + _SET}
+         "setdep": _SET, "relational_setdep": _NET + "; " + _SET, "setdep_learned": _LEARNED}
 """What each planner is given, next to its result."""
 FLAT_FILE = "benchmarks/results/sequence_prediction.json"
 _FLAT_KEYS = {"pairwise": "learned validity model alone (head validity)",
@@ -142,10 +147,12 @@ def _cv_section(args, res: dict, agg: dict) -> list[str]:
     lines += ["", "What each planner is given:", ""]
     lines += [f"* **{LABELS[p]}**: {GIVEN[p]}." for p in agg["cv"]]
     errs = [f["validity_errors"] for f in res["folds"]]
-    share = {t: sum(e[t]["wrong"] for e in errs) / max(1, sum(e[t]["pairs"] for e in errs)) for t in ("none", "rule")}
-    lines += ["", "Thresholded validity model against the held-out tables, over every state and unplaced part: "
-              f"pairwise terms only {100 * share['none']:.2f}% of the pairs wrong, with the set-dependent terms "
-              f"{100 * share['rule']:.2f}%."]
+    terms = [t for t in ("none", "rule", "learned") if all(t in e for e in errs)]
+    share = {t: sum(e[t]["wrong"] for e in errs) / max(1, sum(e[t]["pairs"] for e in errs)) for t in terms}
+    names = {"none": "pairwise terms only", "rule": "with the set-dependent terms of the given rule",
+             "learned": "with the learned stability rule"}
+    lines += ["", "Thresholded validity model against the held-out tables, over every state and unplaced part "
+              "(share of the pairs wrong): " + "; ".join(f"{names[t]} {100 * share[t]:.2f}%" for t in terms) + "."]
     return lines
 
 

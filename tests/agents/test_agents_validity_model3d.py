@@ -134,3 +134,34 @@ def test_train_bc_with_validity_plans_3d_without_the_simulator(frames_records, t
     assert all(p.forward_passes == 0 for p in plans) and all(p.forward_passes > 0 for p in minv)
     ok = [bool(x) and r.table.is_valid_sequence(x[0].sequence) for r, x in zip(recs, plans, strict=True)]
     assert sum(ok) >= 0.8 * len(recs), ok  # its own training assemblies
+
+
+def test_a_learned_stability_rule_is_fitted_with_the_model_and_composes(frames_records):
+    from agents.stability_model3d import LearnedHoldState
+
+    with pytest.raises(ValueError, match="stability network was not fitted"):
+        ValidityModel3D().with_set_terms("learned")
+    cfg = ValidityModel3DConfig(hidden=32, min_steps=50, set_terms="learned", stability_epochs=80)
+    vm = fit_validity_model3d(frames_records, cfg, seed=0, progress=False, num_threads=1)
+    assert vm.stability_fitted and len(vm.train_info["stability_history"]) == 80
+    assert vm.train_info["stability_history"][-1] < vm.train_info["stability_history"][0]
+    agree = total = 0
+    for rec in frames_records:
+        learned = LearnedHoldState(vm.stability_net, rec.assembly)
+        for s in range(1, 1 << rec.num_parts):
+            agree += learned.held_parts(s) == rec.table.stability.held_parts(s)
+            total += 1
+    assert agree >= 0.9 * total, agree / total  # its training states
+    again = ValidityModel3D.from_plain(vm.to_plain())
+    assert again.stability_fitted and again.config.set_terms == "learned"
+    rec = frames_records[2]
+    states = list(range(1 << rec.num_parts))
+    np.testing.assert_allclose(again.valid_probabilities(rec.assembly, states),
+                               vm.valid_probabilities(rec.assembly, states))
+    ruled = vm.with_set_terms("rule")
+    _exact(vm, rec)  # exact pairwise facts: only the stability terms can differ from the table
+    _exact(ruled, rec)
+    np.testing.assert_array_equal(ruled.valid_probabilities(rec.assembly, states) >= 0.5,
+                                  rec.table.valid_action_masks(np.array(states)))
+    wrong = (vm.valid_probabilities(rec.assembly, states) >= 0.5) != rec.table.valid_action_masks(np.array(states))
+    assert wrong.mean() <= 0.1
