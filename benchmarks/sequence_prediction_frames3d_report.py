@@ -63,29 +63,34 @@ def aggregate(res: dict) -> dict:
     folds = res["folds"]
     for pid in PLANNERS:
         rows = [r for f in folds for r in f["cv"].get(pid, {"rows": []})["rows"]]
-        if not rows:
-            continue
-        macros = [_auc(f["cv"][pid]["rows"])["macro"] for f in folds if pid in f["cv"]]
-        auc_ci = t_interval([m for m in macros if m is not None])
-        by_size = {n: {"replay": _rate([r for r in rows if r["parts"] == n]),
-                       "seq_auc": _auc([r for r in rows if r["parts"] == n])["macro"]}
-                   for n in sorted({r["parts"] for r in rows})}
-        out["cv"][pid] = {"replay": _rate(rows), "seq_auc_macro": _auc(rows)["macro"],
-                          "seq_auc_per_fold": macros, "seq_auc_t95": list(auc_ci) if auc_ci else None,
-                          "replay_per_fold": [_rate(f["cv"][pid]["rows"])["rate"] for f in folds if pid in f["cv"]],
-                          "by_size": by_size,
-                          "failures": dict(Counter(r["failure"] for r in rows if not r["replay"]))}
+        if rows:
+            out["cv"][pid] = _cv(pid, folds, rows)
         seeds = [f["transfer"][pid]["rows"] for f in folds if pid in f.get("transfer", {})]
         if seeds:
-            pooled = [r for s in seeds for r in s]
-            rates = [_rate(s)["rate"] for s in seeds]
-            t95 = t_interval(rates)
-            out["transfer"][pid] = {"replay": _rate(pooled), "per_seed": rates, "t95": list(t95) if t95 else None,
-                                    "by_size": {n: _rate([r for r in pooled if r["parts"] == n])
-                                                for n in sorted({r["parts"] for r in pooled})},
-                                    "failures": dict(Counter(r["failure"] for r in pooled if not r["replay"])),
-                                    "plan_ms_median": float(np.median([r["plan_ms"] for r in pooled]))}
+            out["transfer"][pid] = _transfer(seeds)
     return out
+
+
+def _cv(pid: str, folds: list, rows: list) -> dict:
+    macros = [_auc(f["cv"][pid]["rows"])["macro"] for f in folds if pid in f["cv"]]
+    auc_ci = t_interval([m for m in macros if m is not None])
+    by_size = {n: {"replay": _rate([r for r in rows if r["parts"] == n]),
+                   "seq_auc": _auc([r for r in rows if r["parts"] == n])["macro"]}
+               for n in sorted({r["parts"] for r in rows})}
+    return {"replay": _rate(rows), "seq_auc_macro": _auc(rows)["macro"],
+            "seq_auc_per_fold": macros, "seq_auc_t95": list(auc_ci) if auc_ci else None,
+            "replay_per_fold": [_rate(f["cv"][pid]["rows"])["rate"] for f in folds if pid in f["cv"]],
+            "by_size": by_size, "failures": dict(Counter(r["failure"] for r in rows if not r["replay"]))}
+
+
+def _transfer(seeds: list[list[dict]]) -> dict:
+    pooled = [r for s in seeds for r in s]
+    rates = [_rate(s)["rate"] for s in seeds]
+    t95 = t_interval(rates)
+    return {"replay": _rate(pooled), "per_seed": rates, "t95": list(t95) if t95 else None,
+            "by_size": {n: _rate([r for r in pooled if r["parts"] == n]) for n in sorted({r["parts"] for r in pooled})},
+            "failures": dict(Counter(r["failure"] for r in pooled if not r["replay"])),
+            "plan_ms_median": float(np.median([r["plan_ms"] for r in pooled]))}
 
 
 def _flat() -> dict:

@@ -72,3 +72,16 @@ def test_quick_learned_stability_run_compares_three_compositions_of_one_fit(tmp_
     assert all(set(f["validity_errors"]) == {"none", "rule", "learned"} for f in res["folds"])
     assert "learned: holder-blocking per (part, grasp, held part) and the stability rule" in \
         (tmp_path / "res" / "sequence_prediction_frames3d_learned.md").read_text()
+
+
+@pytest.mark.slow
+def test_quick_transfer_run_with_the_whole_training_split(tmp_path, frames_data, asked):
+    from benchmarks import transfer_frames3d as T
+
+    T.main(["--quick", "--out", str(tmp_path / "out"), "--results-dir", str(tmp_path / "res")])
+    assert asked == [("frames3d-v0", "train"), ("frames3d-v0", "test-large")]
+    res = json.loads((tmp_path / "res" / "transfer_frames3d_quick.json").read_text())
+    agg = res["aggregate"]
+    assert set(agg) == {"pairwise", "setdep"} and res["train_records"] == 24
+    feasible = sum(r.feasible for r in frames_data)
+    assert all(a["replay"]["trials"] == min(6, feasible) and len(a["per_seed"]) == 1 for a in agg.values())
