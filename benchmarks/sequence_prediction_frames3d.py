@@ -223,8 +223,8 @@ def _learned_fold(args: Args, i: int, train_recs: list, test_recs: list, transfe
     """The learned-stability job of fold ``i``: one fit, three compositions, head validity."""
     import gymnasium as gym
 
-    import asp_gym  # noqa: F401  (registers the envs)
     import agents
+    import asp_gym  # noqa: F401  (registers the envs)
     from agents.validity_model3d import ValidityModel3DConfig, fit_validity_model3d
 
     t0 = time.perf_counter()
