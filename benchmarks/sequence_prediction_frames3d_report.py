@@ -130,10 +130,11 @@ def _cv_section(args, res: dict, agg: dict) -> list[str]:
         "# Sequence prediction and transfer on the 3D level (`frames3d`)", "",
         f"{args.folds}-fold cross-validation (seed {args.seed}) over a seeded subset of {res['num_used']} feasible "
         f"3-7-part records of `{args.suite}` `train` ({sizes}); {len(res['folds'])} fold(s) evaluated, each "
-        f"{f0['train']} training / {f0['test']} test assemblies, the same folds for every planner. Networks: at most "
-        f"{args.epochs} epochs, early stopping (patience {args.patience}) on a seeded 10% of the fold's own training "
-        f"assemblies; training seed {args.seed} + fold. Validity model: one fit per fold (at least "
-        f"{args.validity_min_steps} optimiser steps), composed two ways. Planner: Algorithm 1, every complete "
+        f"{f0['train']} training / {f0['test']} test assemblies, the same folds for every planner. "
+        + (f"Networks: at most {args.epochs} epochs, early stopping (patience {args.patience}) on a seeded 10% of the "
+           f"fold's own training assemblies; training seed {args.seed} + fold. " if "thesis" in agg["cv"] else "")
+        + f"Validity model: one fit per fold (at least {args.validity_min_steps} optimiser steps, seed {args.seed} + "
+        f"fold), composed {len(f0['validity_errors'])} ways. Planner: Algorithm 1, every complete "
         f"sequence returned within {args.cv_plan_seconds:g} s per plan (threshold: the head's default: 0.5 network / "
         "validity, 0.05 network_min_validity). "
         "Top-1 replay: the top sequence stepped through `AssemblySeq3D-v0` reset on the record with its stored "
