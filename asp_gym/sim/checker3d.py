@@ -56,7 +56,7 @@ from asp_gym.sim.motion3d import (
 from asp_gym.sim.robot import RobotSpec, get_robot
 from asp_gym.sim.scene import ROBOT_PREFIX
 from asp_gym.sim.scene3d import Scene3D, build_scene3d, enable_held, robot_spec_3d, set_held
-from asp_gym.sim.transit3d import advance, run_samples
+from asp_gym.sim.transit3d import Probe, advance, run_samples
 
 __all__ = ["FramesChecker", "FramesFacts", "DirectCheck", "Motion3D", "poses_of", "contact_facts"]
 
@@ -99,7 +99,7 @@ class FramesChecker:
             raise ValueError(f"home_deg must be 7 joint angles within the limits, got {tuple(home_deg)}")
         self._mjspec = robot_spec_3d(self.robot, self.margin_m)
         self._R, self._R_tcp = self._link_reach()
-        self._straight: dict[tuple[PartPose, int], _Straight] = {}
+        self._straight: dict[PartPose, list[_Straight]] = {}
         self._samples: dict[tuple, np.ndarray] = {}
 
     def _link_reach(self) -> tuple[np.ndarray, np.ndarray]:
@@ -142,17 +142,23 @@ class FramesChecker:
 
     # ------------------------------------------------------------------ IK of the straight poses
     def _solve(self, pose: PartPose) -> list[_Straight]:
+        """The straight poses of every grasp of a part, solved once per pose (cached)."""
+        done = self._straight.get(pose)
+        if done is not None:
+            return done
         grasps = self.variants(pose)
-        todo = [k for k in range(len(grasps)) if (pose, k) not in self._straight]
-        if todo:
-            tr = [straight_targets(pose, grasps[k]) for k in todo]
-            res = self.ik.solve_oriented_paths(np.stack([t for t, _ in tr]), np.stack([R for _, R in tr]))
-            for i, k in enumerate(todo):
-                hold, rel = finger_openings_m(pose, grasps[k])
-                reach = max(float(np.linalg.norm(np.abs(c) + h)) for c, h in held_boxes_tool(pose, grasps[k], 0.0))
-                self._straight[(pose, k)] = _Straight(res.q[i], bool(res.ok[i].all()), tr[i][0], tr[i][1], hold, rel,
-                                                      reach)
-        return [self._straight[(pose, k)] for k in range(len(grasps))]
+        if not grasps:
+            self._straight[pose] = []
+            return []
+        tr = [straight_targets(pose, g) for g in grasps]
+        res = self.ik.solve_oriented_paths(np.stack([t for t, _ in tr]), np.stack([R for _, R in tr]))
+        out = []
+        for i, g in enumerate(grasps):
+            hold, rel = finger_openings_m(pose, g)
+            reach = max(float(np.linalg.norm(np.abs(c) + h)) for c, h in held_boxes_tool(pose, g, 0.0))
+            out.append(_Straight(res.q[i], bool(res.ok[i].all()), tr[i][0], tr[i][1], hold, rel, reach))
+        self._straight[pose] = out
+        return out
 
     # ------------------------------------------------------------------ contacts at one pose
     def _contacts(self, sc: Scene3D, row: np.ndarray, fingers: float,
@@ -212,12 +218,13 @@ class FramesChecker:
 
     def _advance(self, sc: Scene3D, st: _Straight) -> tuple[np.ndarray, bool, set[int]]:
         """Conservative advancement along the transit (:func:`~asp_gym.sim.transit3d.advance`)."""
-        q0, dq, contacts = self._transit(sc, st)
+        enable_held(sc, True)
+        q0, dq = self.home_q, st.q[0] - self.home_q
         R = self._R.copy()
         R[7] = np.maximum(R[7], self._R_tcp + st.held_reach)
         P = R.copy()  # from the pivots: the same but for joint 7, whose pivot is the tcp
         P[7, 6] = max(self._hand_from_tcp, st.held_reach)
-        return advance(contacts, sc, q0, dq, R, P, self.margin_m, self.touch_m)
+        return advance(Probe(sc, st.hold), sc, q0, dq, R, P, self.margin_m, self.touch_m)
 
     def _run_samples(self, sc: Scene3D, st: _Straight, samples: np.ndarray) -> tuple[bool, set[int]]:
         q0, dq, contacts = self._transit(sc, st)

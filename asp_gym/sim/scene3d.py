@@ -72,6 +72,7 @@ class Scene3D:
     arm_index: slice | np.ndarray = None  # arm_qpos as a slice when contiguous (cheaper to assign)
     finger_index: slice | np.ndarray = None  # finger_qpos likewise
     arm_joint_index: slice | np.ndarray = None  # arm_joints likewise
+    owner3_geoms: list[np.ndarray] = None  # per owner + 3 (as pair_owner3), the geoms of that obstacle
 
     def __post_init__(self) -> None:
         self.pair_key = np.array([self.model.ngeom, 1], dtype=np.int64)
@@ -81,6 +82,8 @@ class Scene3D:
         self.arm_index, self.finger_index = _as_slice(self.arm_qpos), _as_slice(self.finger_qpos)
         self.arm_joints = np.array([int(np.flatnonzero(self.model.jnt_qposadr == a)[0]) for a in self.arm_qpos])
         self.arm_joint_index = _as_slice(self.arm_joints)
+        self.owner3_geoms = [np.flatnonzero(self.owner == o - 3) if o >= 3 else np.zeros(0, dtype=np.int64)
+                             for o in range(int(self.owner.max()) + 4)]
 
 
 def _as_slice(index: np.ndarray) -> slice | np.ndarray:

@@ -28,11 +28,12 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+import mujoco
 import numpy as np
 
 from asp_gym.sim.scene3d import Scene3D
 
-__all__ = ["LINKS", "OBSTACLE_CLASSES", "LinkBounds", "pair_rates", "advance", "run_samples"]
+__all__ = ["LINKS", "OBSTACLE_CLASSES", "LinkBounds", "pair_rates", "Probe", "advance", "run_samples"]
 
 LINKS = np.arange(2, 8)
 """The arm links with collision geoms (link 7: with the gripper, fingers and held part)."""
@@ -43,6 +44,8 @@ OBSTACLE_CLASSES = LINKS + 1
 Contacts = Callable[[np.ndarray], tuple[bool, np.ndarray, np.ndarray, np.ndarray]]
 """Set the arm joints, collide: ``(terminal, owners3, dists, classes)`` (``FramesChecker._contacts``)."""
 
+
+_kinematics, _collision = mujoco.mj_kinematics, mujoco.mj_collision
 
 _EPS = np.zeros((3, 3, 3))
 _EPS[0, 1, 2] = _EPS[1, 2, 0] = _EPS[2, 0, 1] = 1.0
@@ -121,12 +124,67 @@ def pair_rates(R: np.ndarray, dq: np.ndarray) -> np.ndarray:
     return rate.ravel()
 
 
-def advance(contacts: Contacts, sc: Scene3D, q0: np.ndarray, dq: np.ndarray, R: np.ndarray, P: np.ndarray,
+class Probe:
+    """Sets the arm joints in a scene and collides, for one motion at fixed finger joints: per contact its pair key
+    (an index into the scene's flat pair tables) and distance. Obstacles can be switched off for the rest of the
+    motion (:meth:`switch_off`; :meth:`restore` switches them back on): a touched obstacle no longer changes a
+    transit's step or facts, so its narrow-phase tests are skipped. The same contacts, faster than
+    ``FramesChecker._contacts``.
+
+    :param sc: the scene (the held set chosen).
+    :param fingers: both finger joints [m].
+    """
+
+    def __init__(self, sc: Scene3D, fingers: float) -> None:
+        self.sc, self.m, self.d = sc, sc.model, sc.data
+        self.arm, self.key = sc.arm_index, sc.pair_key
+        self.own3, self.cls = sc.pair_owner3_flat, sc.pair_class_flat
+        self.d.qpos[sc.finger_index] = fingers
+        self._off: list[np.ndarray] = []
+
+    def at(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """Contacts at the arm joints ``q``: ``(keys, distances [m])``, or None when there are none."""
+        m, d = self.m, self.d
+        d.qpos[self.arm] = q
+        _kinematics(m, d)
+        _collision(m, d)
+        if not d.ncon:
+            return None
+        con = d.contact
+        return con.geom @ self.key, con.dist
+
+    def switch_off(self, owners3: np.ndarray) -> None:
+        """Switch off the geoms of obstacle owners (owner + 3, as :attr:`Scene3D.pair_owner3`) until
+        :meth:`restore`."""
+        geoms = self.sc.owner3_geoms
+        gids = np.concatenate([geoms[o] for o in owners3.tolist()])
+        gids = gids[self.m.geom_conaffinity[gids] != 0]
+        self.m.geom_conaffinity[gids] = 0
+        self._off.append(gids)
+
+    def restore(self) -> None:
+        """Switch the geoms of :meth:`switch_off` back on."""
+        for gids in self._off:
+            self.m.geom_conaffinity[gids] = 1
+        self._off.clear()
+
+
+def advance(probe: Probe, sc: Scene3D, q0: np.ndarray, dq: np.ndarray, R: np.ndarray, P: np.ndarray,
             margin_m: float, touch_m: float) -> tuple[np.ndarray, bool, set[int]]:
     """Conservative advancement along ``q0 + s dq``, ``s`` in [0, 1]: ``(samples, reached, touched owners)``.
 
-    ``R``, ``P`` (8, 7) are the straight-arm bounds (:class:`LinkBounds`; row 7 covering the held part). A pair closer than ``touch_m`` at a
-    sample counts as touching; from a sample the next one is as far as no untouched pair can close its gap."""
+    ``R``, ``P`` (8, 7) are the straight-arm bounds (:class:`LinkBounds`; row 7 covering the held part). A pair
+    closer than ``touch_m`` at a sample counts as touching; from a sample the next one is as far as no untouched
+    pair can close its gap. A table or self pair that close ends the motion unreached. Touched obstacles are
+    switched off for the rest of the transit (their contacts would not limit a step any more)."""
+    try:
+        return _advance(probe, sc, q0, dq, R, P, margin_m, touch_m)
+    finally:
+        probe.restore()
+
+
+def _advance(probe: Probe, sc: Scene3D, q0: np.ndarray, dq: np.ndarray, R: np.ndarray, P: np.ndarray,
+             margin_m: float, touch_m: float) -> tuple[np.ndarray, bool, set[int]]:
     rate = pair_rates(R, dq)
     rate[OBSTACLE_CLASSES] = 0.0
     far = float(rate.max())  # self pairs
@@ -134,24 +192,34 @@ def advance(contacts: Contacts, sc: Scene3D, q0: np.ndarray, dq: np.ndarray, R: 
     inv = 1.0 / np.maximum(rate, 1e-12)  # links moved by no joint: never closer
     links = LinkBounds(sc, dq, R, P)
     lo, hi = int(OBSTACLE_CLASSES[0]), int(OBSTACLE_CLASSES[-1]) + 1  # contiguous
+    own3_of, cls_of, Q = probe.own3, probe.cls, links.Q
+    at, rate_at, reach = probe.at, links.rate_at, links.reach
     samples: list[float] = []
     s, touched = 0.0, np.zeros(int(sc.owner.max()) + 4, dtype=bool)  # owner + 3 -> touched (0: never set)
     moving = bool(np.any(dq))
     while True:
         samples.append(s)
-        terminal, own3, dist, cls = contacts(q0 + s * dq)
-        if terminal:
-            return np.array(samples), False, set()
-        if own3.size:
-            touched[own3[dist < touch_m]] = True
+        hit = at(q0 + s * dq)
+        fresh = None
+        if hit is not None:
+            key, dist = hit
+            near = dist < touch_m
+            if near.any():
+                own3 = own3_of[key]
+                fresh = own3[near]
+                if not fresh.all():  # the table or a self pair (owner 0)
+                    return np.array(samples), False, set()
+                touched[fresh] = True
         if s >= 1.0 or not moving:
             return np.array(samples), True, set((np.flatnonzero(touched) - 3).tolist())
-        A = links.rate_at(s)
-        step = min(cap_far, links.reach(A, margin_m))
-        if own3.size:
-            inv[lo:hi] = 1.0 / max(A + links.Q * step, 1e-12)
-            ratio = dist * inv[cls]
-            ratio[touched[own3]] = np.inf  # touched pairs no longer limit the step
+        A = rate_at(s)
+        step = min(cap_far, reach(A, margin_m))
+        if hit is not None:
+            inv[lo:hi] = 1.0 / max(A + Q * step, 1e-12)
+            ratio = dist * inv[cls_of[key]]
+            if fresh is not None:  # touched pairs no longer limit the step; earlier ones are switched off
+                ratio[touched[own3]] = np.inf
+                probe.switch_off(np.unique(fresh))  # owner 0 is never here: it ended the motion
             step = min(step, float(ratio.min()))
         s = min(1.0, s + step)
 
