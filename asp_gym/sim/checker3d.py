@@ -198,17 +198,31 @@ class FramesChecker:
             sc.model.geom_margin[sc.margin_geoms] = self.margin_m
 
     def _straight_steps(self, sc: Scene3D, st: _Straight, touched: set[int]) -> tuple[bool, set[int]]:
-        steps = [(st.q[i], st.hold, st.targets[i], True) for i in range(len(st.q))]
-        steps += [(st.q[-1], f, st.targets[-1], False) for f in st.release]
-        steps += [(st.q[i], st.release[-1], st.targets[i], False) for i in range(len(st.q) - 2, -1, -1)]
-        for row, fingers, target, holding in steps:
+        probe, own3_of = Probe(sc, st.hold), sc.pair_owner3_flat
+        hits = []
+        steps = [(i, st.hold, True) for i in range(len(st.q))]
+        steps += [(len(st.q) - 1, f, False) for f in st.release]
+        steps += [(i, st.release[-1], False) for i in range(len(st.q) - 2, -1, -1)]
+        fingers = st.hold
+        for i, f, holding in steps:
             if not holding:
                 enable_held(sc, False)
-            terminal, own3, dist, _ = self._contacts(sc, row, fingers, 0.0)
+            if f != fingers:
+                probe.set_fingers(f)
+                fingers = f
+            hit = probe.at(st.q[i])
             # release and retreat repeat the approach's arm poses: their tool poses were checked there
-            if terminal or (holding and not self._tool_ok(sc, target, st.R)):
+            if holding and not self._tool_ok(sc, st.targets[i], st.R):
                 return False, set()
-            touched.update((own3[dist < 0.0] - 3).tolist())
+            if hit is not None:
+                key, dist = hit
+                own3 = own3_of[key][dist < 0.0]
+                if own3.size:
+                    if not own3.all():  # the table or a self pair (owner 0)
+                        return False, set()
+                    hits.append(own3)
+        if hits:
+            touched.update((np.unique(np.concatenate(hits)) - 3).tolist())
         return True, touched
 
     def _transit(self, sc: Scene3D, st: _Straight) -> tuple[np.ndarray, np.ndarray, Callable]:

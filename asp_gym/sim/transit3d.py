@@ -139,8 +139,13 @@ class Probe:
         self.sc, self.m, self.d = sc, sc.model, sc.data
         self.arm, self.key = sc.arm_index, sc.pair_key
         self.own3, self.cls = sc.pair_owner3_flat, sc.pair_class_flat
-        self.d.qpos[sc.finger_index] = fingers
+        self.fingers = sc.finger_index
+        self.set_fingers(fingers)
         self._off: list[np.ndarray] = []
+
+    def set_fingers(self, fingers: float) -> None:
+        """Set both finger joints [m] (they stay until set again)."""
+        self.d.qpos[self.fingers] = fingers
 
     def at(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """Contacts at the arm joints ``q``: ``(keys, distances [m])``, or None when there are none."""
