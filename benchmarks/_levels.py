@@ -12,8 +12,7 @@ def natural_tables(level: str, size: int, count: int, seed: int, robot: str, hol
     """``count`` natural assemblies of ``size`` parts of ``level`` (``"flat"`` or ``"frames3d"``) and their
     validity tables (frames3d: with ``hold_budget``), drawn from one generator seeded by ``(seed, size, level)``;
     the generator and checker are the level's own (:mod:`experts.levels`)."""
-    from experts.generation_config import generator_class
-    from experts.levels import new_checker, table_of
+    from experts.levels import generator_class, new_checker, table_of
 
     rng = np.random.default_rng([seed, size, 0 if level == "flat" else 1])
     gen = generator_class(level)(min_parts=size, max_parts=size)

@@ -13,20 +13,22 @@ one checker per distinct (spec, level) for the life of the process, each with it
 parallel pass their own ``checker=`` to :func:`experts.solve`. Forked workers inherit a copy. An MJCF file
 that changes on disk after its checker was built is not re-read; :meth:`CheckerCache.clear` (tests do)
 drops every checker.
+
+:func:`explained_table` is the table :func:`experts.explain_infeasible` explains, computed here when none is given.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from asp_gym.sim.robot import RobotSpec, get_robot
-from experts.levels import LEVELS, new_checker
+from experts.levels import LEVELS, level_of, new_checker, table_of
 
 if TYPE_CHECKING:  # pragma: no cover
     from asp_gym.sim.checker import PlacementChecker
     from asp_gym.sim.checker3d import FramesChecker
 
-__all__ = ["CheckerCache", "CHECKERS"]
+__all__ = ["CheckerCache", "CHECKERS", "explained_table"]
 
 
 class CheckerCache:
@@ -60,3 +62,27 @@ class CheckerCache:
 
 CHECKERS = CheckerCache()
 """The process's cache, used by :func:`experts.solve` when no ``checker`` is passed."""
+
+
+def explained_table(assembly: Any, spec: Any, table: Any = None, solution: Any = None, hold_budget: int = 1) -> Any:
+    """The validity table :func:`experts.explain_infeasible` explains: ``table``, else the solution's, else from
+    MuJoCo (flat: a fresh PlacementChecker; frames3d: the process's FramesChecker of the robot, with
+    ``hold_budget``).
+
+    :raises ValueError: when the table's level or number of parts is not the assembly's.
+    """
+    level = level_of(assembly)
+    if table is None:
+        table = solution.table if solution is not None else None
+    if table is None:
+        if level == "frames3d":
+            table = table_of(CHECKERS.get(spec, level), assembly, hold_budget)
+        else:
+            table = new_checker(level, spec).table(assembly)
+    if getattr(table, "level", "flat") != level:
+        raise ValueError(f"explain_infeasible: a {table.level} validity table for a {level} assembly; pass the "
+                         "table of this assembly")
+    if table.num_parts != assembly.num_parts:
+        raise ValueError(f"explain_infeasible: the validity table has {table.num_parts} parts, the assembly "
+                         f"{assembly.num_parts}; pass the table of this assembly")
+    return table

@@ -46,8 +46,8 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from asp_gym.core import FailureReason, ValidityTable, parts_from_state
+from experts.checker_cache import explained_table
 from experts.explain_frames import FramesDiagnosis, diagnose_frames
-from experts.levels import explained_table
 from experts.search import Solution, solve_table
 
 if TYPE_CHECKING:  # pragma: no cover

@@ -11,6 +11,7 @@ from typing import Any
 
 from asp_gym.assembly import MAX_ASSEMBLY_PARTS
 from asp_gym.checks import check_int
+from experts.levels import LEVELS, generator_class
 
 __all__ = ["GenerationConfig", "DEFAULT_SHARD_SIZE", "LEVELS"]
 
@@ -19,10 +20,6 @@ DEFAULT_SHARD_SIZE = 250
 
 _GENERATOR_OWN = ("robot", "min_parts", "max_parts")  # AssemblyGenerator fields set from the config itself
 
-LEVELS = ("flat", "frames3d")
-"""The levels a dataset can hold: ``"flat"`` (``AssemblySeq-v0``, :class:`~asp_gym.generator.AssemblyGenerator`,
-:class:`~asp_gym.sim.checker.PlacementChecker`) and ``"frames3d"`` (``AssemblySeq3D-v0``,
-:class:`~asp_gym.generator3d.FrameGenerator`, :class:`~asp_gym.sim.checker3d.FramesChecker`)."""
 
 
 @dataclass(frozen=True)
@@ -136,17 +133,6 @@ def _show(v: Any) -> str:
 
 def _check_int(name: str, value: Any, lo: int, fix: str) -> None:
     check_int(f"GenerationConfig.{name}", value, lo=lo, hint=fix)
-
-
-def generator_class(level: str) -> type:
-    """The generator of a level: AssemblyGenerator (flat) or FrameGenerator (frames3d)."""
-    if level == "frames3d":
-        from asp_gym.generator3d import FrameGenerator
-
-        return FrameGenerator
-    from asp_gym.generator import AssemblyGenerator
-
-    return AssemblyGenerator
 
 
 def _generator_params(extra: Mapping[str, Any] | None, min_parts: int, max_parts: int,

@@ -16,9 +16,12 @@ from typing import Any
 
 import numpy as np
 
-from experts.generation_config import LEVELS, generator_class
+__all__ = ["LEVELS", "level_of", "new_checker", "table_of", "generator_class", "new_generator", "draw"]
 
-__all__ = ["LEVELS", "level_of", "new_checker", "table_of", "new_generator", "draw", "explained_table"]
+LEVELS = ("flat", "frames3d")
+"""The levels a dataset can hold: ``"flat"`` (``AssemblySeq-v0``, :class:`~asp_gym.generator.AssemblyGenerator`,
+:class:`~asp_gym.sim.checker.PlacementChecker`) and ``"frames3d"`` (``AssemblySeq3D-v0``,
+:class:`~asp_gym.generator3d.FrameGenerator`, :class:`~asp_gym.sim.checker3d.FramesChecker`)."""
 
 
 def level_of(assembly: Any) -> str:
@@ -51,6 +54,17 @@ def table_of(checker: Any, assembly: Any, hold_budget: int = 1) -> Any:
     return checker.table(assembly)
 
 
+def generator_class(level: str) -> type:
+    """The generator of a level: AssemblyGenerator (flat) or FrameGenerator (frames3d)."""
+    if level == "frames3d":
+        from asp_gym.generator3d import FrameGenerator
+
+        return FrameGenerator
+    from asp_gym.generator import AssemblyGenerator
+
+    return AssemblyGenerator
+
+
 def new_generator(level: str, params: dict[str, Any], robot: Any) -> Any:
     """The level's generator from its manifest parameters (the flat generator also takes the robot)."""
     cls = generator_class(level)
@@ -62,29 +76,3 @@ def draw(generator: Any, level: str, num_parts: int, rng: np.random.Generator) -
     if level == "frames3d":
         return generator.generate_with_kind(num_parts, rng)
     return generator.generate(num_parts, rng), None
-
-
-def explained_table(assembly: Any, spec: Any, table: Any = None, solution: Any = None, hold_budget: int = 1) -> Any:
-    """The validity table :func:`experts.explain_infeasible` explains: ``table``, else the solution's, else from
-    MuJoCo (flat: a fresh PlacementChecker; frames3d: the process's FramesChecker of the robot, with
-    ``hold_budget``).
-
-    :raises ValueError: when the table's level or number of parts is not the assembly's.
-    """
-    level = level_of(assembly)
-    if table is None:
-        table = solution.table if solution is not None else None
-    if table is None:
-        if level == "frames3d":
-            from experts.checker_cache import CHECKERS
-
-            table = table_of(CHECKERS.get(spec, level), assembly, hold_budget)
-        else:
-            table = new_checker(level, spec).table(assembly)
-    if getattr(table, "level", "flat") != level:
-        raise ValueError(f"explain_infeasible: a {table.level} validity table for a {level} assembly; pass the "
-                         "table of this assembly")
-    if table.num_parts != assembly.num_parts:
-        raise ValueError(f"explain_infeasible: the validity table has {table.num_parts} parts, the assembly "
-                         f"{assembly.num_parts}; pass the table of this assembly")
-    return table
