@@ -38,8 +38,9 @@ from asp_gym.sim.gif_writer import (
     write_gif,
 )
 from asp_gym.sim.grasps import descent_targets, finger_opening_m
-from asp_gym.sim.render import SceneRenderer, framing_camera
+from asp_gym.sim.render import SceneRenderer
 from asp_gym.sim.robot import RobotSpec
+from asp_gym.sim.view import framing_camera
 
 __all__ = ["render_sequence_frames", "render_sequence_gif"]
 

@@ -9,7 +9,7 @@ Two ways to move the arm:
   ``frames_per_part - 2`` frames while it is carried (half along the transit, half along the approach), 2 along
   the release and retreat. The validity table (default ``checker.table(assembly)``) is checked step by step
   first; it must be the checker's, whose variants are animated;
-* ``parked=True``: the arm stays at ``arm_q`` (default :func:`asp_gym.sim.highlight.parked_arm`) and each part
+* ``parked=True``: the arm stays at ``arm_q`` (default :func:`asp_gym.sim.view.parked_arm`) and each part
   comes down from :data:`DROP_MM` above its target, ``frames_per_part`` frames, the last one with it placed;
   no checker is needed, and a ``table`` (any validity table of the assembly), if given, is checked.
 

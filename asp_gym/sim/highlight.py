@@ -27,9 +27,9 @@ import numpy as np
 
 from asp_gym.assembly import Assembly
 from asp_gym.parts import PART_DIMS
-from asp_gym.sim.render import framing_camera
 from asp_gym.sim.robot import RobotSpec, get_robot
 from asp_gym.sim.scene import build_scene, scene_template
+from asp_gym.sim.view import framing_camera, parked_arm
 
 __all__ = ["HIGHLIGHT_RGBA", "highlight_camera", "parked_arm", "project_points", "render_highlight",
            "save_highlight_png", "check_png_path", "check_frame_size", "picture_camera", "label_points_m"]
@@ -58,9 +58,6 @@ a little from the side, towards the robot base."""
 
 MIN_VIEW_M = 0.15
 """The view covers at least a square of this side around the assembly's centre on the table [m]."""
-
-_HOME_TAIL = (math.radians(30.0), 0.0, math.radians(-90.0), 0.0, math.radians(60.0), 0.0)
-"""Joints 2-7 of the robots' ``home`` keyframe [rad]."""
 
 _FOVY_DEG = 45.0  # MuJoCo's default free-camera field of view, kept by the scene templates
 _MAX_FRAME_PX = (960, 1280)  # (height, width) of the scene's offscreen buffer (scene_template)
@@ -130,18 +127,6 @@ def label_points_m(assembly) -> np.ndarray:
         return part_top_centres_m(assembly)
     return np.array([(p.x_mm / 1000.0, p.y_mm / 1000.0, PART_DIMS[p.type].height_mm / 1000.0)
                      for p in assembly.parts])
-
-
-def parked_arm(assembly: Assembly, robot: RobotSpec | str | None = None) -> np.ndarray:
-    """Arm joints (7,) [rad] of the ``home`` pose turned about joint 1 to point away from the assembly,
-    so that the arm does not hide the parts (joint 1 kept within +-165 deg)."""
-    spec = get_robot(robot)
-    cx = float(np.mean([p.x_mm for p in assembly.parts])) / 1000.0
-    cy = float(np.mean([p.y_mm for p in assembly.parts])) / 1000.0
-    bearing = math.atan2(cy - spec.base_pos_m[1], cx - spec.base_pos_m[0]) - math.radians(spec.base_yaw_deg)
-    away = (bearing + 2 * math.pi) % (2 * math.pi) - math.pi  # bearing + 180 deg, wrapped to [-pi, pi)
-    limit = math.radians(165.0)
-    return np.array([min(max(away, -limit), limit), *_HOME_TAIL])
 
 
 def project_points(camera: mujoco.MjvCamera, points_m: np.ndarray, height: int, width: int,

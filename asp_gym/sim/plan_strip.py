@@ -82,13 +82,13 @@ def render_plan_strip(
     :param robot: robot spec or name (None: ``"iiwa7"``).
     :param table: the assembly's validity table (flat or 3D): every step is checked against it first, and a 3D
         table's ``stability`` facts colour the held parts (default: the assembly's own facts; nothing checked).
-    :param arm_q: the arm pose in every panel (7 or 9 joints); default :func:`asp_gym.sim.highlight.parked_arm`.
+    :param arm_q: the arm pose in every panel (7 or 9 joints); default :func:`asp_gym.sim.view.parked_arm`.
     :param height, width: panel size [px] (at most 960 x 1280).
     :param camera: the panels' camera; default :func:`asp_gym.sim.highlight.picture_camera`.
     :raises ValueError: for a step that is not an unplaced part (or, with a table, not valid in its state), a
         table of another size, or a panel size out of range, before anything is rendered.
     """
-    from asp_gym.sim.highlight import parked_arm
+    from asp_gym.sim.view import parked_arm
 
     check_frame_size(height, width)
     seq = parse_sequence(sequence)

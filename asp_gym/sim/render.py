@@ -18,7 +18,6 @@ Two hazards are handled here rather than left to hang or crash:
 
 from __future__ import annotations
 
-import math
 import os
 import sys
 import warnings
@@ -33,6 +32,7 @@ from asp_gym.assembly import Assembly
 from asp_gym.errors import RenderingUnavailableError
 from asp_gym.sim.robot import RobotSpec, get_robot
 from asp_gym.sim.scene import build_scene, scene_template
+from asp_gym.sim.view import framing_camera
 
 __all__ = ["SceneRenderer", "framing_camera", "save_png", "require_offscreen_gl", "MAX_FRAME_PX"]
 
@@ -389,45 +389,6 @@ def _serve(fd: int) -> None:
         conn.send(reply)
     if renderer is not None:
         renderer.close()
-
-
-def framing_camera(
-    points_m: np.ndarray,
-    *,
-    azimuth_deg: float,
-    elevation_deg: float,
-    aspect: float,
-    fovy_deg: float = 45.0,
-    margin: float = 1.1,
-) -> mujoco.MjvCamera:
-    """A free camera that looks at the centre of the bounding box of ``points_m`` from the direction
-    (``azimuth_deg``, ``elevation_deg``) (MuJoCo's free-camera angles [deg]; negative elevation looks
-    down), at the smallest distance that keeps every point inside the view, times ``margin``.
-
-    :param points_m: world points (N, 3) [m] that must be in view.
-    :param aspect: frame width / height.
-    :param fovy_deg: vertical field of view [deg] (MuJoCo's default, kept by the scene templates).
-    :param margin: distance factor (> 1 leaves a border).
-    """
-    pts = np.asarray(points_m, dtype=float).reshape(-1, 3)
-    lookat = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
-    az, el = math.radians(azimuth_deg), math.radians(elevation_deg)
-    forward = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
-    up = np.array([-math.sin(el) * math.cos(az), -math.sin(el) * math.sin(az), math.cos(el)])
-    right = np.cross(forward, up)
-    rel = pts - lookat
-    tan_v = math.tan(math.radians(fovy_deg) / 2)
-    tan_h = tan_v * float(aspect)
-    depth = rel @ forward  # along the view direction, from the look-at point
-    # A point at depth z in front of the camera is in view when |x| <= tan_h z and |y| <= tan_v z, with
-    # z = distance + depth.
-    need = np.maximum(np.abs(rel @ right) / tan_h, np.abs(rel @ up) / tan_v) - depth
-    cam = mujoco.MjvCamera()
-    cam.lookat[:] = lookat
-    cam.distance = float(max(need.max(), 1e-3) * margin)
-    cam.azimuth = float(azimuth_deg)
-    cam.elevation = float(elevation_deg)
-    return cam
 
 
 def save_png(path: str | os.PathLike, frame: np.ndarray) -> None:

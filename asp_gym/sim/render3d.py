@@ -27,10 +27,10 @@ import numpy as np
 
 from asp_gym.assembly3d import BRACKET_LEG_MM, Assembly3D, Part3D
 from asp_gym.parts import PART_DIMS, PartType
-from asp_gym.sim.render import framing_camera
 from asp_gym.sim.robot import RobotSpec, get_robot
 from asp_gym.sim.scene import PART_RGBA, ROBOT_PREFIX, SceneModel, SceneTemplate
 from asp_gym.sim.scene3d import HOLDER_GROW_MM, HOLDER_HEIGHT_MM
+from asp_gym.sim.view import framing_camera, parked_arm
 from asp_gym.stability import StabilityFacts
 
 __all__ = ["FRAME_PART_RGBA", "GHOST_RGBA", "HELD_RGBA", "HOLDER_RGBA",
@@ -234,7 +234,7 @@ class FrameView:
     def paint(self, state: int, stability: StabilityFacts | None = None, *, carried: int | None = None,
               colors: Mapping[int, Color] | None = None, arm_q: np.ndarray | None = None) -> np.ndarray:
         """Colour the scene for ``state`` (:func:`paint_frame_state`) and return the arm pose to draw:
-        ``arm_q``, or by default :func:`asp_gym.sim.highlight.parked_arm` (the arm turned away from the frame).
+        ``arm_q``, or by default :func:`asp_gym.sim.view.parked_arm` (the arm turned away from the frame).
 
         :param stability: whose held parts and holders to draw; default the assembly's own facts.
         :param carried, colors: as for :func:`paint_frame_state`.
@@ -243,8 +243,6 @@ class FrameView:
                           carried=carried, colors=colors)
         if arm_q is not None:
             return np.asarray(arm_q, dtype=float)
-        from asp_gym.sim.highlight import parked_arm
-
         return parked_arm(self.assembly, self.robot)
 
     def camera(self, aspect: float) -> mujoco.MjvCamera:
