@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from experts.table_codec import bitmask_rows, mask_matrix
+from experts.table_fields import bitmask_rows, mask_matrix
 
 __all__ = ["frames_table_to_json", "frames_table_from_json"]
 
