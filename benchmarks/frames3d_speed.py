@@ -10,6 +10,10 @@ assemblies (:class:`asp_gym.generator3d.FrameGenerator`):
 * env steps per second on stored tables (records that carry their tables, so no MuJoCo runs at reset), with
   the masked-random policy, for the raw env and for ``gym.make`` (target: at least 20,000 steps/s).
 
+Times are wall-clock (the targets' measure) and, next to them, the process's CPU time: on a machine shared with
+other jobs the wall time also counts the waits for the core, the CPU time much less so. The load averages at the
+start and end of the run are recorded with the figures.
+
 Writes ``benchmarks/results/frames3d_speed.{json,md}``.
 
 Reproduce::
@@ -20,6 +24,7 @@ Reproduce::
 
 from __future__ import annotations
 
+import os
 import statistics
 import time
 from dataclasses import dataclass
@@ -70,14 +75,17 @@ def _tables(args: Args) -> dict:
     out = {}
     for n in args.sizes:
         gen, rng = FrameGenerator(min_parts=n, max_parts=n), np.random.default_rng([args.seed, n])
-        ms = []
+        ms, cpu = [], []
         for _ in range(args.per_size):
             a = gen.sample(rng)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             checker.table(a, hold_budget=args.hold_budget)
             ms.append(1e3 * (time.perf_counter() - t0))
-        out[str(n)] = {"mean_ms": statistics.fmean(ms), "median_ms": statistics.median(ms), "max_ms": max(ms)}
-        print(f"[frames3d_speed] table {n} parts: {out[str(n)]['mean_ms']:.1f} ms mean", flush=True)
+            cpu.append(1e3 * (time.process_time() - c0))
+        out[str(n)] = {"mean_ms": statistics.fmean(ms), "median_ms": statistics.median(ms), "max_ms": max(ms),
+                       "cpu_mean_ms": statistics.fmean(cpu), "cpu_median_ms": statistics.median(cpu)}
+        print(f"[frames3d_speed] table {n} parts: {out[str(n)]['mean_ms']:.1f} ms mean "
+              f"({out[str(n)]['cpu_mean_ms']:.1f} ms CPU)", flush=True)
     return out
 
 
@@ -92,6 +100,7 @@ def _labelling(args: Args) -> tuple[dict, list]:
     checker.table(assemblies[0], hold_budget=args.hold_budget)
     t_table = t_search = 0.0
     items = []
+    c0 = time.process_time()
     for a in assemblies:
         t0 = time.perf_counter()
         table = checker.table(a, hold_budget=args.hold_budget)
@@ -100,10 +109,12 @@ def _labelling(args: Args) -> tuple[dict, list]:
         t2 = time.perf_counter()
         t_table, t_search = t_table + t1 - t0, t_search + t2 - t1
         items.append((a, table))
+    cpu = time.process_time() - c0
     n = len(assemblies)
     res = {"assemblies": n, "rate_per_s": n / (t_table + t_search), "table_ms_mean": 1e3 * t_table / n,
-           "search_ms_mean": 1e3 * t_search / n}
-    print(f"[frames3d_speed] labelling 3-7 mix: {res['rate_per_s']:.1f} assemblies/s", flush=True)
+           "search_ms_mean": 1e3 * t_search / n, "cpu_rate_per_s": n / cpu}
+    print(f"[frames3d_speed] labelling 3-7 mix: {res['rate_per_s']:.1f} assemblies/s "
+          f"({res['cpu_rate_per_s']:.1f} per CPU second)", flush=True)
     return res, items
 
 
@@ -132,14 +143,18 @@ def _step_rate(args: Args, items: list) -> dict:
 
 
 def run(args: Args) -> dict:
+    load = [round(v, 2) for v in os.getloadavg()]
     tables = _tables(args)
     labelling, items = _labelling(args)
-    return {"table": tables, "labelling": labelling, "env_steps_per_s": _step_rate(args, items)}
+    steps = _step_rate(args, items)
+    return {"table": tables, "labelling": labelling, "env_steps_per_s": steps,
+            "load_average_1_5_15_min": {"start": load, "end": [round(v, 2) for v in os.getloadavg()]}}
 
 
 def report(args: Args, res: dict):
-    rows = [[n, f"{d['mean_ms']:.1f}", f"{d['median_ms']:.1f}", f"{d['max_ms']:.1f}"] for n, d in res["table"].items()]
-    lab, env = res["labelling"], res["env_steps_per_s"]
+    rows = [[n, f"{d['mean_ms']:.1f}", f"{d['median_ms']:.1f}", f"{d['max_ms']:.1f}", f"{d['cpu_mean_ms']:.1f}"]
+            for n, d in res["table"].items()]
+    lab, env, load = res["labelling"], res["env_steps_per_s"], res["load_average_1_5_15_min"]
     lines = [
         "# Speed of the 3D level (one core)",
         "",
@@ -147,15 +162,18 @@ def report(args: Args, res: dict):
         "",
         "Validity table (MuJoCo full motions + stability facts), checker reused:",
         "",
-        C.md_table(["parts", "mean [ms]", "median [ms]", "max [ms]"], rows, align="rrrr"),
+        C.md_table(["parts", "mean [ms]", "median [ms]", "max [ms]", "CPU mean [ms]"], rows, align="rrrrr"),
         "",
         f"Expert labelling on the 3-7 mix ({lab['assemblies']} assemblies): **{lab['rate_per_s']:.1f} assemblies/s** "
-        f"(table {lab['table_ms_mean']:.1f} ms + exact search {lab['search_ms_mean']:.2f} ms per assembly).",
+        f"(table {lab['table_ms_mean']:.1f} ms + exact search {lab['search_ms_mean']:.2f} ms per assembly); "
+        f"{lab['cpu_rate_per_s']:.1f} assemblies per CPU second.",
         "",
         f"Env steps on stored tables, masked-random policy: **{env['raw']:,.0f} steps/s** raw, "
         f"{env['gym.make']:,.0f} steps/s through `gym.make`'s wrappers.",
         "",
         "Targets (issue 20): 7-part table <= 25 ms, labelling >= 50 assemblies/s, >= 20,000 steps/s.",
+        "",
+        f"Load averages (1, 5, 15 min) at the start {load['start']}, at the end {load['end']} (2 cores).",
     ]
     return "\n".join(lines), None
 

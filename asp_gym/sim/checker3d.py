@@ -27,9 +27,12 @@ the placed parts and the given holders) sees every pair at the same poses: it ag
 facts exactly (``tests/asp_gym/sim/test_checker3d.py``).
 
 Cost (2-core machine shared by several jobs, CPU time, generated frames, checker reused): a transit takes ~60
-samples on average at 7 parts (~116 with the straight-arm bound for every pair, before session 9's helper 8); the
-MuJoCo collision call and the per-sample numpy work are about even. A table (IK and stability facts included):
-``benchmarks/frames3d_speed.py``.
+samples on average at 7 parts (~116 with the straight-arm bound for every pair, before session 9's helper 8), each
+one MuJoCo kinematics and collision call (about 2,600 per 7-part table with the straight poses). An obstacle touched
+along a transit is switched off for its rest (:class:`~asp_gym.sim.transit3d.Probe`): its contacts no longer limit
+a step, so the samples and facts stay the same while the collision calls get 27% cheaper. The MuJoCo calls are
+about 37% of a table's CPU time (31 of 86 ms at 7 parts on a loaded machine); the per-sample numpy work of the
+advancement most of the rest. A table (IK and stability facts included): ``benchmarks/frames3d_speed.py``.
 """
 
 from __future__ import annotations

@@ -18,9 +18,10 @@ a contact: at least the margin), the next sample is as far as no pair can close 
 
 The step is capped where the margin could be closed (then pairs without a contact may come into range), and within
 the cap the obstacle pairs shrink at most at ``V + Q h_cap``. A pair within ``touch_m`` at a sample counts as
-touching and no longer limits the step. ``tests/asp_gym/sim/test_transit3d.py`` checks the bound against dense
-finite displacements; ``tests/asp_gym/sim/test_checker3d.py`` that a dense uniform transit finds no contact the
-facts miss.
+touching and no longer limits the step; its obstacle is then switched off for the rest of the transit
+(:class:`Probe`), which changes no sample and no fact (``tests/asp_gym/sim/test_checker3d_reference.py``).
+``tests/asp_gym/sim/test_transit3d.py`` checks the bound against dense finite displacements;
+``tests/asp_gym/sim/test_checker3d.py`` that a dense uniform transit finds no contact the facts miss.
 """
 
 from __future__ import annotations
