@@ -138,7 +138,7 @@ class Probe:
 
     def __init__(self, sc: Scene3D, fingers: float) -> None:
         self.sc, self.m, self.d = sc, sc.model, sc.data
-        self.arm, self.key = sc.arm_index, sc.pair_key
+        self.arm, self.key = sc.arm_index, sc.pair_key.astype(np.int32)  # as MuJoCo's geom ids: a faster product
         self.own3, self.cls = sc.pair_owner3_flat, sc.pair_class_flat
         self.fingers = sc.finger_index
         self.set_fingers(fingers)
