@@ -20,6 +20,9 @@ Reproduce::
 
     MUJOCO_GL=egl taskset -c 0 .venv/bin/python -m benchmarks.frames3d_speed            # full run
     MUJOCO_GL=egl .venv/bin/python -m benchmarks.frames3d_speed --quick                 # smoke test
+
+Before / after a change of the checker, in one time window: run this script (a copy) in a tree of the old code
+with ``--name baseline --code "<which>"``, then here, one after the other.
 """
 
 from __future__ import annotations
@@ -57,6 +60,10 @@ class Args:
     seed: int = 0
     results_dir: str = ""
     """where the result files go (default benchmarks/results)"""
+    name: str = ""
+    """suffix of the result files (``frames3d_speed_<name>``), e.g. ``baseline``"""
+    code: str = ""
+    """the code measured, when it is not this checkout's (written into the results), e.g. an older commit's tree"""
     quick: bool = False
     """tiny budget (smoke test)"""
 
@@ -159,7 +166,7 @@ def report(args: Args, res: dict):
         "# Speed of the 3D level (one core)",
         "",
         f"Natural `AssemblySeq3D-v0` assemblies, seed {args.seed}, robot {args.robot}, hold budget {args.hold_budget}.",
-        "",
+        *([f"Code measured: {args.code}.", ""] if args.code else [""]),
         "Validity table (MuJoCo full motions + stability facts), checker reused:",
         "",
         C.md_table(["parts", "mean [ms]", "median [ms]", "max [ms]", "CPU mean [ms]"], rows, align="rrrrr"),
