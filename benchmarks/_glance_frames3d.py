@@ -47,10 +47,18 @@ def glance_frames3d(out: list[str]) -> None:
                      f"{ex['assemblies']} natural 3-7-part frames, and {ex['sequences'] - ex['env_replay_failures']:,} of "
                      f"its {ex['sequences']:,} orders replay through the env ({src_link('frames3d_expert')})")
     if speed:
-        t7 = speed["table"].get("7")
-        items.append(f"speed on one core: a 7-part table {fmt(t7['mean_ms'], 1) if t7 else '-'} ms, expert labelling "
-                     f"{speed['labelling']['rate_per_s']:,.1f} assemblies/s on the 3-7 mix, "
-                     f"{speed['env_steps_per_s']['gym.make']:,.0f} env steps/s on stored tables ({src_link('frames3d_speed')})")
+        t7, lab = speed["table"].get("7"), speed["labelling"]
+        la = (speed.get("load_average_1_5_15_min") or {}).get("start")
+        cpu = "cpu_mean_ms" in (t7 or {})
+        where = f"one core, load average {la[0]:.0f} on 2 cores" if la else "one core"
+        items.append(f"speed ({where}): a 7-part table "
+                     + (f"{fmt(t7['cpu_mean_ms'], 1)} ms of CPU ({fmt(t7['mean_ms'], 1)} ms wall)" if cpu
+                        else f"{fmt(t7['mean_ms'], 1) if t7 else '-'} ms")
+                     + ", expert labelling on the 3-7 mix "
+                     + (f"{lab['cpu_rate_per_s']:,.1f} assemblies per CPU-second" if "cpu_rate_per_s" in lab
+                        else f"{lab['rate_per_s']:,.1f} assemblies/s")
+                     + f", {speed['env_steps_per_s']['gym.make']:,.0f} env steps/s on stored tables "
+                     f"({src_link('frames3d_speed')})")
     if items:
         out += ["**The 3D level** (`AssemblySeq3D-v0`: gravity, a hold budget of 1, full robot motion; natural "
                 "frames of 3-15 parts):", ""] + [f"* {s}" for s in items] + [""]
