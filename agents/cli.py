@@ -96,9 +96,9 @@ def _register_agents(sub) -> None:
     add_dataclass_arguments(g, FeatureConfig, only_given=True)
     g = t.add_argument_group("learned validity model (ValidityModelConfig)")
     g.add_argument("--validity", action=argparse.BooleanOptionalAction, default=None,
-                   help="fit the learned validity model and plan with it (default: on the flat level; the model is "
-                        "pairwise, so not on frames3d)")
-    add_dataclass_arguments(g, ValidityModelConfig, prefix="validity_")
+                   help="fit the level's learned validity model and plan with it (default: on; on frames3d the 3D "
+                        "model, given the stability rule; the --validity-* flags it shares apply)")
+    add_dataclass_arguments(g, ValidityModelConfig, prefix="validity_", only_given=True)  # unset: the level model's
     g = t.add_argument_group("planner stored in the checkpoint (SearchConfig)")
     add_dataclass_arguments(g, SearchConfig, only_given=True)
     t.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
@@ -177,6 +177,7 @@ def cmd_train(args) -> int:
     from agents.search import SearchConfig
     from agents.train import TrainConfig, train_bc
     from agents.validity_model import ValidityModelConfig
+    from agents.validity_model3d import ValidityModel3DConfig
     from asp_gym.cli_args import dataclass_changes
     from asp_gym.overrides import with_changes
     from experts.manifest import read_manifest
@@ -188,16 +189,15 @@ def cmd_train(args) -> int:
     feature_changes = dataclass_changes(FeatureConfig, args)
     nc = network_config(args.variant, **dataclass_changes(NetworkConfig, args, exclude=("features",)),
                         features=feature_changes)  # checks the flags before any work
-    vc = with_changes(ValidityModelConfig(), dataclass_changes(ValidityModelConfig, args, prefix="validity_"),
-                      where=where)
     search = with_changes(SearchConfig(), dataclass_changes(SearchConfig, args), where=where)
     params = read_manifest(args.dataset).get("params")  # a dataset directory (DatasetError otherwise)
     level = params.get("level", "flat") if isinstance(params, dict) else "flat"
     if "level" not in feature_changes and level != nc.features.level:  # the dataset's level unless --level
         nc = network_config(args.variant, **dataclass_changes(NetworkConfig, args, exclude=("features",)),
                             features={**feature_changes, "level": level})
-    if not (args.validity or (args.validity is None and nc.features.level == "flat")):
-        vc = None if args.validity is None else False  # None: train_bc's default for the level (no model)
+    vcls = ValidityModel3DConfig if nc.features.level == "frames3d" else ValidityModelConfig  # the level's model
+    vc = False if args.validity is False else with_changes(
+        vcls(), dataclass_changes(ValidityModelConfig, args, prefix="validity_"), where=where)
     data = experts.load_dataset(args.dataset)
     if args.max_assemblies is not None:
         data = data[: args.max_assemblies]

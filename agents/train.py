@@ -215,9 +215,10 @@ def _level_network(network: NetworkConfig | str, level: str) -> NetworkConfig:
 
 def _validity_config(validity, level: str) -> ValidityModelConfig | ValidityModel3DConfig | None:
     """The validity model's configuration for the dataset's level (None: no validity model). The default (None)
-    is True on the flat level and False on ``"frames3d"``; True takes the level's model with its defaults."""
+    is True on both levels (the best planner measured on each; benchmarks/README.md); True takes the level's
+    model with its defaults."""
     if validity is None:
-        validity = level == "flat"
+        validity = True
     if validity is True:
         return ValidityModel3DConfig() if level == "frames3d" else ValidityModelConfig()
     if not validity:
@@ -247,9 +248,11 @@ def train_bc(
     thesis's reproduction is ``train_bc(data, network="thesis", validity=False)``.
 
     The level comes from the records' ``assembly.level``. On ``"frames3d"`` the network reads the 3D graph
-    (:mod:`agents.graph_data3d`) and, by default, plans alone with its own head; ``validity=True`` fits the 3D
-    validity model (:class:`~agents.validity_model3d.ValidityModel3D`: learned pairwise facts composed with the
-    level's stability rule from the geometry and its hold budget) and plans with it.
+    (:mod:`agents.graph_data3d`) and the default validity model is the 3D one
+    (:class:`~agents.validity_model3d.ValidityModel3D`: learned reach and blocking facts composed with the
+    level's stability rule from the geometry and its hold budget, ``set_terms="rule"``: the best planner measured on
+    held-out 3D folds, ``benchmarks/results/sequence_prediction_frames3d.json``; ``set_terms="learned"`` learns
+    the stability rule too); ``validity=False`` plans with the network's own head.
 
     :param dataset: what :func:`experts.load_dataset` returns (or a split of it, or any sequence of
         records with ``.assembly``, ``.feasible``, ``.solution``), a dataset path, or a prepared
@@ -260,7 +263,7 @@ def train_bc(
     :param validity: fit a learned validity model to the records' validity tables (True: the level's model
         with its defaults, :class:`~agents.validity_model.ValidityModel` on the flat level,
         :class:`~agents.validity_model3d.ValidityModel3D` on ``"frames3d"``; a config of the level's model; or
-        False; None: the level's default, True on the flat level, False on ``"frames3d"``). Not in the thesis.
+        False; None: the default, True on both levels). Not in the thesis.
     :param search: the policy's planner settings (:class:`~agents.search.SearchConfig`; default: the best
         head available with its default threshold).
     :param robot: the robot of the data (default: ``dataset.robot``, which

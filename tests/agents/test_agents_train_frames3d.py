@@ -32,7 +32,8 @@ def frames_records(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def frames_policy(frames_records):
-    return agents.train_bc(frames_records, epochs=2, progress=False)
+    """The network alone (its own head): the plans below test the network's 3D graph path."""
+    return agents.train_bc(frames_records, epochs=2, validity=False, progress=False)
 
 
 def test_samples_carry_the_3d_graph(frames_records):
@@ -47,11 +48,14 @@ def test_samples_carry_the_3d_graph(frames_records):
     assert bool(((held == 1) <= (b.flags == 1)).all())  # only placed parts are held
 
 
-def test_train_bc_defaults_on_frames3d(frames_policy, frames_records):
+def test_train_bc_on_frames3d_and_its_default_validity_model(frames_policy, frames_records):
     pol = frames_policy
     assert pol.validity is None and pol.head == "network" and pol.threshold == 0.5
     assert pol.config.variant == "relational" and pol.config.features.level == "frames3d"
     assert pol.train_info["variant"] == "relational" and len(pol.train_info["history"]) == 2
+    from agents.train import _validity_config  # the default: the level's validity model with the given rule
+    assert _validity_config(None, "frames3d") == agents.ValidityModel3DConfig()
+    assert agents.ValidityModel3DConfig().set_terms == "rule"
     with pytest.raises(ValueError, match="is for another level"):  # the flat validity model's config
         agents.train_bc(frames_records, validity=agents.ValidityModelConfig(), epochs=1, progress=False)
     with pytest.raises(ValueError, match="reads 'flat' graphs, the dataset is 'frames3d'"):
@@ -97,7 +101,12 @@ def test_cli_train_takes_the_level_from_the_dataset(frames_records, tmp_path, ca
     from agents import cli
 
     ckpt = tmp_path / "m3d.pt"
-    assert cli.main(["train", str(frames_records.path), "--out", str(ckpt), "--epochs", "1", "--no-progress"]) == 0
-    assert "fitted the validity model" not in capsys.readouterr().out  # pairwise: not on frames3d by default
+    assert cli.main(["train", str(frames_records.path), "--out", str(ckpt), "--epochs", "1", "--no-progress",
+                     "--validity-min-steps", "20", "--validity-hidden", "16"]) == 0
+    assert "fitted the validity model" in capsys.readouterr().out  # the 3D model, by default
     pol = agents.BCPolicy.load(ckpt)
-    assert pol.config.features.level == "frames3d" and pol.validity is None
+    assert pol.config.features.level == "frames3d" and pol.validity is not None and pol.head == "validity"
+    assert pol.validity.config.hidden == 16 and pol.validity.config.set_terms == "rule"
+    assert cli.main(["train", str(frames_records.path), "--out", str(ckpt), "--epochs", "1", "--no-progress",
+                     "--no-validity"]) == 0
+    assert agents.BCPolicy.load(ckpt).validity is None
