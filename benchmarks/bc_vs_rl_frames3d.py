@@ -10,10 +10,11 @@ them), greedy, in ``AssemblySeq3D-v0``:
   env steps (evaluated after the update, at the start of the next rollout); the checkpoint with the best val
   success (ties: the earliest) is evaluated on ``test`` once. It is given the env's action mask during training
   and at test (privileged: the validity table's facts at every step) and the episodes' sparse reward.
-* **BC** (:func:`agents.train_bc` with defaults: the relational network on the 3D graph, early stopping on its own
-  validation fraction of the training records), given the expert's demonstrations (every optimal next part of
-  every expert state); evaluated greedy with the env's action mask (the same privilege as MaskablePPO) and without
-  it (its own choices only).
+* **BC** (:func:`agents.train_bc` with ``validity=False``: the relational network on the 3D graph, acting on its
+  own head -- ``train_bc``'s default on this level until main's d43b7b5, which adds the 3D validity model, not
+  measured here -- early stopping on the val records), given the expert's demonstrations (every optimal next part
+  of every expert state); evaluated greedy with the env's action mask (the same privilege as MaskablePPO) and
+  without it (its own choices only).
 
 Rates come with 95% intervals: Wilson intervals over the test episodes per seed, Student's t over the seeds for
 the mean. Writes ``benchmarks/results/bc_vs_rl_frames3d.{json,md}`` and ``bc_vs_rl_frames3d_curve.png``; models'
@@ -226,8 +227,8 @@ class BatchedGreedyBC:
 
 
 def job_bc(args: Args, splits, seed: int) -> dict:
-    """BC with defaults for one seed (early stopping on the val records): greedy on val and test, with and without
-    the env's action mask."""
+    """BC (the relational network, no validity model) for one seed, early stopping on the val records: greedy on
+    val and test, with and without the env's action mask."""
     from pathlib import Path
 
     import gymnasium as gym
@@ -238,7 +239,7 @@ def job_bc(args: Args, splits, seed: int) -> dict:
 
     train, val, test, _ = splits
     t0, load = time.perf_counter(), os.getloadavg()
-    pol = agents.train_bc(train, val_dataset=val, seed=seed, epochs=args.bc_epochs, progress=args.progress,
+    pol = agents.train_bc(train, validity=False, val_dataset=val, seed=seed, epochs=args.bc_epochs, progress=args.progress,
                           num_threads=args.threads)
     wall = time.perf_counter() - t0
     pol.save(Path(args.out) / "models" / f"bc_{seed}.pt")
@@ -277,7 +278,10 @@ def run(args: Args) -> dict:
         out = C.cached_job(args, f"bc_{seed}", bk, lambda seed=seed: job_bc(args, splits, seed))
         if out is not None:
             res["jobs"][f"bc_{seed}"] = out
+    from benchmarks.code_version import code_version
+
     res["load_end"] = os.getloadavg()
+    res["code"] = code_version()  # the library code every reused job was computed with (cached_job checks it)
     return res
 
 
@@ -371,8 +375,9 @@ def report(args: Args, res: dict):
         f"the first {res['test_assemblies']} feasible `test` assemblies (by size {res['test_by_size']}), each evaluated once "
         f"per reported row, greedy, in `AssemblySeq3D-v0` (max_parts={args.max_parts}). Seeds {seeds}.", "",
         f"MaskablePPO: {args.rl_steps:,} env steps per seed, {args.n_envs} envs, RLConfig defaults otherwise; val "
-        f"every {args.eval_every:,} steps, the best val checkpoint tested. BC: `train_bc` defaults (relational "
-        f"network on the 3D graph), at most {args.bc_epochs} epochs, early stopping on the val records.", "",
+        f"every {args.eval_every:,} steps, the best val checkpoint tested. BC: `train_bc(validity=False)` (the "
+        f"relational network on the 3D graph, greedy on its own head; no validity model), at most {args.bc_epochs} "
+        f"epochs, early stopping on the val records.", "",
         "Rates: mean over seeds with Student's t 95% interval (clipped to [0, 1]); per seed the Wilson 95% interval "
         "over the test episodes. 'train s' is training wall time per seed (RL: without the val evaluations; BC: "
         "with its validation), niced, on 2 cores shared with other work: the machine's load during each job is "
