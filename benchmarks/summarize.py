@@ -23,6 +23,7 @@ try:
     from benchmarks._glance import RESULTS, load
     from benchmarks._glance_flat import glance_bc_vs_rl, glance_feasibility, glance_planning, glance_speed
     from benchmarks._glance_frames3d import glance_frames3d
+    from benchmarks._glance_frames3d_learning import glance_frames3d_learning
 except ModuleNotFoundError as missing:  # run as a file: the benchmarks package is not on the path
     if missing.name != "benchmarks":
         raise
@@ -54,6 +55,12 @@ SECTIONS = [
     ("frames3d_difficulty", "3D level: difficulty per size"),
     ("frames3d_expert", "3D level: the exact expert against brute force, every sequence replayed"),
     ("frames3d_speed", "3D level: speed of tables, labelling and steps"),
+    ("frames3d_speed_baseline", "3D level: the same speed benchmark on the code before this session's checker changes"),
+    ("sequence_prediction_frames3d", "3D level: sequence prediction (4-fold CV) and transfer to 8-12 parts"),
+    ("sequence_prediction_frames3d_learned", "3D level: the validity model with a learned stability rule"),
+    ("transfer_frames3d", "3D level: transfer of the validity models fitted on the whole train split"),
+    ("bc_vs_rl_frames3d", "3D level: BC against MaskablePPO + graph extractor"),
+    ("bc_vs_rl_frames3d_long", "3D level: a longer MaskablePPO + graph extractor run"),
 ]
 """(result name, heading) of the per-script sections of benchmarks/README.md, in order."""
 
@@ -61,7 +68,8 @@ SECTIONS = [
 def readme_section() -> str:
     """The README's results section."""
     out: list[str] = []
-    for part in (glance_planning, glance_feasibility, glance_bc_vs_rl, glance_frames3d, glance_speed):
+    for part in (glance_planning, glance_feasibility, glance_bc_vs_rl, glance_frames3d, glance_frames3d_learning,
+                 glance_speed):
         part(out)
     out.append("Each script's full table, command and plots: [benchmarks/README.md](benchmarks/README.md).")
     return "\n".join(out)

@@ -1,0 +1,113 @@
+"""Learning on the 3D level, the README's part: which planner wins on ``frames3d`` and what it is given, the
+pairwise validity model's drop from the flat level, BC against RL, and feasibility by kind (written by
+:mod:`benchmarks.summarize`)."""
+
+from __future__ import annotations
+
+from benchmarks._common import md_table
+from benchmarks._glance import fmt, load, src_link
+
+__all__ = ["glance_frames3d_learning"]
+
+_PLANNERS = (  # (result key, label, what it is given besides the 3D graph / poses)
+    ("thesis", "thesis network", "demonstrations; stable / held flags from the rule"),
+    ("relational", "relational network", "demonstrations; stable / held flags from the rule"),
+    ("pairwise", "pairwise learned validity model", "the grasp set, contact; no stability"),
+    ("setdep_learned", "validity model + learned stability rule", "the grasp set, contact, bolted clusters, "
+                                                                   "holder rule, hold budget"),
+    ("setdep", "set-dependent validity model (**default**)", "the grasp set, contact, GIVEN the stability rule "
+                                                            "and the hold budget"),
+)
+
+
+def _rate(r: dict | None) -> str:
+    if not r:
+        return "-"
+    lo, hi = r["ci95"]
+    return f"{fmt(r['rate'], 3, pct=True)} [{fmt(lo, 3, pct=True)}, {fmt(hi, 3, pct=True)}]"
+
+
+def _planning_rows(cv: dict, learned: dict | None, full: dict | None) -> list[list[str]]:
+    rows = []
+    for key, label, given in _PLANNERS:
+        res, name = (learned, "sequence_prediction_frames3d_learned") if key == "setdep_learned" else \
+            (cv, "sequence_prediction_frames3d")
+        if not res or key not in res["aggregate"]["cv"]:
+            continue
+        a, t = res["aggregate"]["cv"][key], res["aggregate"]["transfer"].get(key)
+        whole = (full or {}).get("aggregate", {}).get(key) if key in ("pairwise", "setdep") else None
+        rows.append([label, given, _rate(a["replay"]), fmt(a["seq_auc_macro"]), _rate(t["replay"] if t else None),
+                     _rate(whole["replay"]) if whole else "-", src_link(name)])
+    return rows
+
+
+def _rl_line(res: dict) -> str:
+    from agents.intervals import t_interval
+
+    jobs = res["jobs"]
+
+    def mean(keys, field):
+        vals = [jobs[k][field]["success_rate"] for k in keys]
+        t = t_interval(vals) if len(vals) > 1 else None
+        ci = f" [{fmt(max(t[1], 0.0), 3, pct=True)}, {fmt(min(t[2], 1.0), 3, pct=True)}]" if t else ""
+        return f"{fmt(sum(vals) / len(vals), 3, pct=True)}{ci}"
+
+    rl = sorted(k for k in jobs if k.startswith("rl_"))
+    bc = sorted(k for k in jobs if k.startswith("bc_"))
+    steps = sum(jobs[k]["timesteps"] for k in rl) / len(rl)
+    return (f"BC against RL on {res['test_assemblies']} held-out feasible frames (trained on "
+            f"{res['train_assemblies']} feasible `train` records, selected on `val`, {len(rl)} seeds, mean and t "
+            f"interval): MaskablePPO + graph extractor {mean(rl, 'test')} greedy success after {steps:,.0f} env "
+            f"steps (given the env's mask: privileged); BC with the relational network alone "
+            f"{mean(bc, 'test_masked')} greedy within the mask, {mean(bc, 'test_unmasked')} without it "
+            f"({src_link('bc_vs_rl_frames3d')}).")
+
+
+def _feasibility_line(fe: dict) -> str | None:
+    best = fe.get("best_scorer")
+    test = (fe.get("splits") or {}).get("test-infeasible", {}).get("scorers", {})
+    if not best or best not in test:
+        return None
+    r = test[best]
+    kinds = ", ".join(f"{k.replace('_', ' ')} {fmt(v['roc_auc'])}" for k, v in sorted(r["by_kind"].items())
+                      if v.get("infeasible", 0) >= 5)
+    flow = test.get("flow[latent, relational]")
+    flow_txt = f"; the flow on the relational latent {fmt(flow['roc_auc'])} (the thesis's flow, flat: 0.85 / 0.83)" \
+        if flow else ""
+    return (f"Feasibility from feasible frames only (`test-infeasible`, 250 + 250): the scorer chosen on `val`, "
+            f"`{best}`, ROC AUC {fmt(r['roc_auc'])} ({kinds}; kinds with at least 5 assemblies){flow_txt} "
+            f"({src_link('feasibility_frames3d')}).")
+
+
+def glance_frames3d_learning(out: list[str]) -> None:
+    """Planners, the pairwise drop, BC against RL and feasibility on the 3D level."""
+    cv, learned, full = (load(n) for n in ("sequence_prediction_frames3d", "sequence_prediction_frames3d_learned",
+                                           "transfer_frames3d"))
+    if not cv:
+        return
+    f0 = cv["folds"][0]
+    out += [f"**Learning on the 3D level** (frames3d-v0; top-1 replay = the top plan stepped through "
+            f"`AssemblySeq3D-v0`; 3-7 parts: {len(cv['folds'])} folds of a 4-fold split of {cv['num_used']} feasible "
+            f"`train` records, {f0['train']} training and {f0['test']} held-out each; 8-12 parts: the "
+            f"{cv['transfer_records']} feasible `test-large` frames, one model per fold (and, last column, fitted "
+            "on all 4,000 `train` records, 3 seeds); Wilson intervals over plans (assemblies x models); no "
+            "simulator at plan time):", "",
+            md_table(["planner", "given", "top-1 replay, 3-7 parts", "seq AUC", "8-12 parts", "8-12, whole train",
+                      "source"], _planning_rows(cv, learned, full)), ""]
+    ref = cv.get("flat_reference", {}).get("pairwise")
+    pw = cv["aggregate"]["cv"].get("pairwise")
+    if ref and pw:
+        pt = cv["aggregate"]["transfer"]["pairwise"]["replay"]["rate"]
+        out += [f"The pairwise learned validity model, flat against 3D: top-1 replay {fmt(ref['replay'], 3, pct=True)} "
+                f"-> {fmt(pw['replay']['rate'], 3, pct=True)}, sequence AUC {fmt(ref['seq_auc_macro'])} -> "
+                f"{fmt(pw['seq_auc_macro'])} at 3-7 parts, {fmt(pt, 3, pct=True)} at 8-12: small frames rarely need "
+                "more than pairwise facts, larger ones do. The set-dependent model wins because it is given the "
+                "stability rule, which is also why its 100% at 8-12 parts from the whole train split is easy: as on "
+                "the flat level, only per-grasp reach and per-pair blocking are left to learn. With the stability "
+                "rule learned too it falls back at 8-12 parts; the networks alone stay below the 90% target there.",
+                ""]
+    rl = load("bc_vs_rl_frames3d")
+    fe = load("feasibility_frames3d")
+    lines = [x for x in (_rl_line(rl) if rl and rl.get("jobs") else None,
+                         _feasibility_line(fe) if fe else None) if x]
+    out += [*lines, ""] if lines else []
