@@ -189,6 +189,8 @@ def cmd_train(args) -> int:
     feature_changes = dataclass_changes(FeatureConfig, args)
     nc = network_config(args.variant, **dataclass_changes(NetworkConfig, args, exclude=("features",)),
                         features=feature_changes)  # checks the flags before any work
+    vchanges = dataclass_changes(ValidityModelConfig, args, prefix="validity_")
+    with_changes(ValidityModelConfig(), vchanges, where=where)  # checks every --validity-* value before any work
     search = with_changes(SearchConfig(), dataclass_changes(SearchConfig, args), where=where)
     params = read_manifest(args.dataset).get("params")  # a dataset directory (DatasetError otherwise)
     level = params.get("level", "flat") if isinstance(params, dict) else "flat"
@@ -196,8 +198,7 @@ def cmd_train(args) -> int:
         nc = network_config(args.variant, **dataclass_changes(NetworkConfig, args, exclude=("features",)),
                             features={**feature_changes, "level": level})
     vcls = ValidityModel3DConfig if nc.features.level == "frames3d" else ValidityModelConfig  # the level's model
-    vc = False if args.validity is False else with_changes(
-        vcls(), dataclass_changes(ValidityModelConfig, args, prefix="validity_"), where=where)
+    vc = False if args.validity is False else with_changes(vcls(), vchanges, where=where)
     data = experts.load_dataset(args.dataset)
     if args.max_assemblies is not None:
         data = data[: args.max_assemblies]

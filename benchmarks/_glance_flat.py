@@ -137,54 +137,27 @@ def glance_feasibility(out: list[str]) -> None:
 
 
 def glance_bc_vs_rl(out: list[str]) -> None:
-    """Imitation versus RL on one env, and episode throughput."""
+    """Imitation versus RL on one dataset split (single seed, with learning curves): one line; the table is in
+    benchmarks/README.md, the citable comparison is the leaderboard."""
     res = load("bc_vs_rl")
     if not res or not res.get("jobs"):
         return
     jobs = res["jobs"]
-    labels = {"expert": "expert (ceiling)", "masked_random": "masked-random",
-              "maskable_ppo_graph": "MaskablePPO + graph extractor", "maskable_ppo_graph_bc": "MaskablePPO + graph, from BC",
-              "ppo_graph": "PPO + graph", "dqn_graph": "DQN + graph", "maskable_ppo_mlp": "MaskablePPO + MLP",
-              "ppo_mlp": "PPO + MLP", "dqn_mlp": "DQN + MLP"}
-    bcs = sorted((v["demos"], k) for k, v in jobs.items() if k.startswith("bc_"))
-    rows = [(k, labels[k]) for k in ("expert", "masked_random") if k in jobs]
-    rows += [(k, f"BC (graph network), {d:,} demonstrations") for d, k in bcs]
-    rows += [(k, labels[k]) for k in labels if k in jobs and k not in ("expert", "masked_random")]
     long_run = ((load("bc_vs_rl_long") or {}).get("jobs") or {}).get("maskable_ppo_graph")
-    budgets = res.get("args", {})
-    short, long_ = budgets.get("search_budget_ms"), budgets.get("search_budget_long_ms")
-    out += [f"**Imitation versus RL on one env** ({res['test_assemblies']} held-out feasible assemblies of 3-7 parts; "
-            "greedy = the most probable action, MaskablePPO and BC among the valid ones, an invalid action ends the "
-            "episode; oracle search = the agent's probabilities ordering a depth-first search pruned by the env's own "
-            "validity table (privileged: the simulator is the model), with a time budget per episode that the "
-            "measured mean plan time next to it may exceed; masked-random is the control without search):", "",
-            md_table(["agent", "env steps", "training time", "greedy success", "dead end", "invalid action",
-                      f"oracle search, {short:g} ms budget", "its mean plan time",
-                      f"oracle search, {long_:g} ms budget", "source"],
-                     [_agent_row(label, jobs[k], "bc_vs_rl") for k, label in rows] + (
-                         [_agent_row(f"{labels['maskable_ppo_graph']}, longer run", long_run, "bc_vs_rl_long")]
-                         if long_run else []))]
-    out.append("")
-    et = load("episode_throughput")
-    if et:
-        p = et["pool"]
-        out += [f"Episodes from a 20k-record dataset (stored validity tables, no MuJoCo at reset): "
-                f"{p['warm']['steps_per_cpu_s']:,.0f} masked-random steps per CPU-second end to end "
-                f"({p['cold']['steps_per_cpu_s']:,.0f} while every assembly is still new), "
-                f"{et['resets_parsed_records']['per_cpu_s']:,.0f} resets per CPU-second on new assemblies, "
-                f"{et['resets_fresh_records']['per_cpu_s']:,.0f} when each record's JSON is also decoded and "
-                f"validated at that reset ({src_link('episode_throughput')}).", ""]
-
-
-def _agent_row(label: str, v: dict, source: str) -> list[str]:
-    """One agent's row of the imitation-versus-RL table."""
-    g = v["greedy"]
-    return [label, f"{v['timesteps']:,}" if "timesteps" in v else "-",
-            f"{v['train_seconds']:.0f} s" if "train_seconds" in v else "-", fmt(g["success_rate"], 3, pct=True),
-            fmt(g["dead_end_rate"], 3, pct=True), fmt(g["invalid_rate"], 3, pct=True),
-            fmt(v["search"]["success_rate"], 3, pct=True) if "search" in v else "-",
-            f"{v['search']['plan_ms_mean']:.0f} ms" if "plan_ms_mean" in v.get("search", {}) else "-",
-            fmt(v["search_long"]["success_rate"], 3, pct=True) if "search_long" in v else "-", src_link(source)]
+    bc = max((v for k, v in jobs.items() if k.startswith("bc_")), key=lambda v: v["demos"], default=None)
+    parts = []
+    if bc:
+        parts.append(f"BC with {bc['demos']:,} demonstrations {fmt(bc['greedy']['success_rate'], 3, pct=True)}")
+    if "maskable_ppo_graph" in jobs:
+        v = jobs["maskable_ppo_graph"]
+        parts.append(f"MaskablePPO + graph {fmt(v['greedy']['success_rate'], 3, pct=True)} after "
+                     f"{v['timesteps']:,} env steps")
+    if long_run:
+        parts.append(f"{fmt(long_run['greedy']['success_rate'], 3, pct=True)} after {long_run['timesteps']:,} "
+                     f"({long_run['train_seconds']:.0f} s; {src_link('bc_vs_rl_long')})")
+    out += [f"The earlier one-seed comparison on {res['test_assemblies']} held-out feasible assemblies of a dataset "
+            f"split, with learning curves and MLP extractors, is in benchmarks/README.md: greedy success "
+            f"{', '.join(parts)} ({src_link('bc_vs_rl')}).", ""]
 
 
 def glance_speed(out: list[str]) -> None:
@@ -206,5 +179,11 @@ def glance_speed(out: list[str]) -> None:
     if xt:
         speed.append(f"expert labelling (MuJoCo table + exact search), 3-7 part mix: "
                      f"{xt['mix_3_7']['rate_per_s']:,.0f} assemblies/s per core ({src_link('expert_throughput')})")
+    et = load("episode_throughput")
+    if et:
+        speed.append(f"episodes from a 20k-record dataset (stored tables, no MuJoCo at reset): "
+                     f"{et['pool']['warm']['steps_per_cpu_s']:,.0f} masked-random steps and "
+                     f"{et['resets_parsed_records']['per_cpu_s']:,.0f} resets per CPU-second "
+                     f"({src_link('episode_throughput')})")
     if speed:
         out += ["**Speed**:", ""] + [f"* {s}" for s in speed] + [""]
