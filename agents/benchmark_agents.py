@@ -4,7 +4,7 @@
 * model-only search: a :class:`~agents.search_agent.SearchAgent` ordered by the policy's OWN
   probabilities and allowed by its OWN validity -- a :class:`~agents.BCPolicy`'s learned validity model
   (``scorer("validity")``) when it has one, else its own probabilities at ``own_threshold``. Nothing of
-  the env's table or MuJoCo is read, and the ``action_mask`` is taken out of ``info``;
+  the env's table or MuJoCo is read, and ``info["action_mask"]`` is replaced by the unplaced parts;
 * oracle search: the same ordering pruned by the env's table (:meth:`~agents.TableMask.from_env`,
   PRIVILEGED);
 * the control: :class:`~agents.MaskedRandomPolicy` with a uniformly random search order, pruned by the
@@ -27,7 +27,7 @@ from agents.search_agent import SearchAgent
 from agents.step_scores import PolicyScorer, StepFunction, StepScorer, TableMask
 
 __all__ = ["UnplacedParts", "RandomOrder", "PhasePolicy", "has_probabilities", "model_only_agent", "oracle_agent",
-           "control_agent"]
+           "control_agent", "unplaced_mask"]
 
 
 class _UnplacedFunction:
@@ -130,9 +130,21 @@ def control_agent(env, config: BenchmarkConfig) -> tuple[SearchAgent, str]:
             "a uniformly random order; PRIVILEGED: the env's validity table prunes the search")
 
 
+def unplaced_mask(obs: Mapping[str, np.ndarray]) -> np.ndarray:
+    """The int8 mask of the parts of ``obs`` not yet placed: what the observation itself shows, nothing of
+    the env's validity."""
+    from agents.graph_data import state_of_obs
+
+    real = np.asarray(obs["part_mask"]).astype(bool)
+    placed = (state_of_obs(obs) >> np.arange(len(real), dtype=np.int64)) & 1
+    return (real & (placed == 0)).astype(np.int8)
+
+
 class PhasePolicy:
     """The policy the episodes of one mode run: ``agent`` with the time and evaluated states of each of its
-    plans recorded (:attr:`plans`); in the model-only mode ``info`` reaches it without ``action_mask``.
+    plans recorded (:attr:`plans`); in the model-only mode the env's ``info["action_mask"]`` is replaced by
+    :func:`unplaced_mask` (every unplaced part), so that an agent which acts among a mask (MaskablePPO)
+    still acts, without the env's validity.
 
     :param agent: the agent (the policy itself, or a :class:`~agents.search_agent.SearchAgent`).
     :param mode: one of :data:`agents.benchmark_config.MODES`, or ``"control"``.
@@ -158,7 +170,8 @@ class PhasePolicy:
 
     def act(self, obs: Mapping[str, np.ndarray], info: Mapping[str, Any]) -> int:
         if self.mode == "model-only":
-            info = {k: v for k, v in (info or {}).items() if k != "action_mask"}
+            info = {**{k: v for k, v in (info or {}).items() if k != "action_mask"},
+                    "action_mask": unplaced_mask(obs)}
         action = self.agent.act(obs, info)
         last = getattr(self.agent, "last_plan", None)
         if last is not None and last is not self._last:

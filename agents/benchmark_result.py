@@ -38,7 +38,8 @@ class Row:
     :param plan_ms_p90: 90th percentile of it [ms].
     :param skipped: why the row has no figures (e.g. a policy without probabilities has no model-only
         search), else None.
-    :param per_seed: for a trained agent, ``{"seed", "success_rate", "dead_end_rate", "invalid_rate"}`` of
+    :param per_seed: for a trained agent, ``{"seed", "success_rate", "dead_end_rate", "invalid_rate"}``, their
+        ``*_ci95`` and ``interval`` (Wilson over the assemblies) of
         each training seed.
     :param seconds: wall time of the row's episodes [s].
     """

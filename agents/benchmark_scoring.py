@@ -124,7 +124,8 @@ def _mean(values: Sequence[float | None]) -> float | None:
 
 def over_seeds(per_seed: Sequence[Sequence[Row]], seeds: Sequence[int]) -> list[Row]:
     """Rows of several training seeds (one list per seed, the same modes in order) merged: the mean of each
-    rate with a t interval over the seeds (cut to [0, 1]), means of the plan figures, each seed's rates kept."""
+    rate with a t interval over the seeds (cut to [0, 1]), means of the plan figures, each seed's rates and
+    their Wilson intervals over the assemblies kept (``per_seed``)."""
     out = []
     for rows in zip(*per_seed, strict=True):
         first = rows[0]
@@ -135,8 +136,8 @@ def over_seeds(per_seed: Sequence[Sequence[Row]], seeds: Sequence[int]) -> list[
         for key in _RATES:
             mean, lo, hi = t_interval([getattr(r, f"{key}_rate") for r in rows])
             figures[f"{key}_rate"], figures[f"{key}_ci95"] = mean, (max(0.0, lo), min(1.0, hi))
-        kept = tuple({"seed": s, **{f"{k}_rate": getattr(r, f"{k}_rate") for k in _RATES}}
-                     for s, r in zip(seeds, rows, strict=True))
+        kept = tuple({"seed": s, **{f"{k}_{f}": getattr(r, f"{k}_{f}") for k in _RATES for f in ("rate", "ci95")},
+                      "interval": r.interval} for s, r in zip(seeds, rows, strict=True))
         out.append(Row(split=first.split, agent=first.agent, mode=first.mode, oracle=first.oracle, given=first.given,
                        episodes=first.episodes, interval=f"t over {len(rows)} training seeds", **figures,
                        nodes_per_success=_mean([r.nodes_per_success for r in rows]),

@@ -6,11 +6,12 @@ import functools
 import json
 
 import benchmark_policies as bp
+import numpy as np
 import pytest
 
 import agents
 import experts
-from agents.benchmark_agents import PhasePolicy
+from agents.benchmark_agents import PhasePolicy, unplaced_mask
 from agents.benchmark_result import TIMING_FIELDS
 from agents.benchmark_runner import benchmark, policy_kind
 from agents.intervals import t_interval, wilson_interval
@@ -141,21 +142,33 @@ def test_a_bc_policy_model_only_search_uses_its_validity_model_only(offset_polic
     assert "the steps its network gives p >= 0.3" in row.given and row.skipped is None and row.episodes == 4
 
 
-def test_model_only_info_has_no_action_mask(tiny_dataset):
+def test_model_only_info_has_the_unplaced_parts_not_the_env_mask(tiny_dataset):
     seen = []
 
     class Recorder(bp.FirstFreeScored):
         def act(self, obs, info):
-            seen.append("action_mask" in info)
+            unplaced = unplaced_mask(obs)
+            seen.append((np.asarray(info["action_mask"]).tolist(), unplaced.tolist()))
             return super().act(obs, info)
 
     benchmark(Recorder(), records=tiny_dataset[:3], modes=("greedy",), control=False)
-    assert seen and all(seen)  # greedy: the env's info as it is
+    assert seen and any(m != u for m, u in seen)  # greedy: the env's mask (some unplaced part is invalid)
     seen.clear()
-    # model-only: the search plans the episode; where it falls back to act, the mask is gone
-    res = benchmark(Recorder(), records=tiny_dataset[:3], modes=("model-only",), control=False,
+    # model-only: the search plans the episode; where it falls back to act, the env's mask is replaced by
+    # the unplaced parts of the observation (so that a MaskablePPO policy still acts)
+    # (own_threshold=1: no step is allowed, so every step falls back to act)
+    res = benchmark(Recorder(), records=tiny_dataset[:3], modes=("model-only",), control=False, own_threshold=1.0,
                     search=agents.SearchConfig(threshold=0.0, max_sequences=1, max_states=1))
-    assert not any(seen) and res.rows[0].episodes == 3
+    assert seen and all(m == u for m, u in seen) and res.rows[0].episodes == 3
+
+
+def test_model_only_search_of_a_maskable_ppo_policy_acts_without_the_env_mask(tiny_dataset):
+    # MaskablePPO's act needs a mask; a search that allows no step falls back to it (own_threshold=1)
+    pol = agents.train_rl("maskable_ppo", tiny_dataset.feasible_only()[:8], total_timesteps=32, n_envs=2,
+                          n_steps=16, batch_size=16, eval_every=0, progress=False, extractor="mlp")
+    res = benchmark(pol, records=tiny_dataset[:4], modes=("model-only",), control=False, own_threshold=1.0,
+                    search=agents.SearchConfig(threshold=0.0, max_sequences=1, max_states=1))
+    assert res.rows[0].skipped is None and res.rows[0].episodes == 4
 
 
 def test_another_robots_policy_is_skipped_with_the_reason(offset_policy, tiny_dataset):
