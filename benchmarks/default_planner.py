@@ -1,7 +1,10 @@
 """What a new user gets: ``agents.train_bc(records, epochs=15, seed=0)`` with no other option, per robot.
 
-For each robot (``--robots``) and data seed: generate a fresh expert dataset of 3-7 part assemblies with
-that robot, train on ``--train-assemblies`` of its feasible assemblies with the library defaults (the
+For each robot (``--robots``): generate an expert dataset of 3-7 part assemblies with that robot from the
+generation config of a benchmark suite's split (``--suite`` / ``--split``, default ``flat-v0`` ``test``: its
+seed is reserved for the suite, so the data share no assembly with the development datasets the defaults
+were chosen on, e.g. ``runs/data/default20k`` of seed 0; with the split's own robot and size the records are
+the split's), train on ``--train-assemblies`` of its feasible assemblies with the library defaults (the
 relational network + the learned validity model, planning with head ``validity``), and measure on the
 held-out feasible assemblies:
 
@@ -35,9 +38,13 @@ except ModuleNotFoundError as missing:  # run as a file: the benchmarks package 
 @dataclass
 class Args:
     robots: tuple[str, ...] = field(default=("iiwa7", "iiwa7_offset"), metadata={"help": "robots to test"})
-    data_seeds: tuple[int, ...] = field(default=(0,), metadata={"help": "seeds of the generated datasets"})
-    num_assemblies: int = field(default=1700, metadata={"help": "assemblies generated per dataset (default mix)"})
-    train_assemblies: int = field(default=1200, metadata={"help": "feasible assemblies to train on"})
+    suite: str = field(default="flat-v0", metadata={"help": "the suite whose split's generation config (and "
+                                                           "reserved seed) makes the data"})
+    split: str = field(default="test", metadata={"help": "that split (its size, mix and seed; the robot is "
+                                                        "each of --robots)"})
+    num_assemblies: int | None = field(default=None, metadata={"help": "assemblies generated per robot (default: "
+                                                                       "the split's size)"})
+    train_assemblies: int = field(default=600, metadata={"help": "feasible assemblies to train on"})
     max_test: int | None = field(default=None, metadata={"help": "cap on held-out feasible assemblies"})
     epochs: int = field(default=15, metadata={"help": "train_bc(epochs=...)"})
     seed: int = field(default=0, metadata={"help": "train_bc(seed=...)"})
@@ -73,49 +80,73 @@ def _measure(pol, test, robot: str) -> dict:
                          "failures": ep.failures}}
 
 
-def run(args: Args) -> dict:
-    import agents
+def data_config(args: Args, robot: str):
+    """``(generation config, number of assemblies)`` of the data for ``robot``: the suite split's config
+    (its reserved seed, mix and shard size) with that robot."""
+    import dataclasses
+
+    from experts.suite_specs import get_suite
+
+    split = get_suite(args.suite).split(args.split)
+    num = split.num_assemblies if args.num_assemblies is None else args.num_assemblies
+    return dataclasses.replace(split.config, robot=robot, workers=args.workers), num
+
+
+def _data(args: Args, robot: str):
+    """The feasible records of ``robot``'s dataset (generated into ``--out``, resumably) and its description."""
     import experts
 
+    config, num = data_config(args, robot)
+    path = Path(args.out) / f"data_{args.suite}_{args.split}_{robot}_{num}"
+    experts.generate_dataset(path, num, config=config, resume=(path / "manifest.json").exists(), progress=False)
+    return experts.load_dataset(path).feasible_only(), path, config.seed
+
+
+def _train_and_measure(args: Args, train, test, robot: str, row: dict) -> None:
+    """The defaults and (``--thesis``) the thesis network, trained on ``train`` and measured on ``test``, into
+    ``row``."""
+    import agents
+
+    t1 = time.perf_counter()
+    if args.validity_min_steps is None:
+        pol = agents.train_bc(train, epochs=args.epochs, seed=args.seed)  # the defaults under test
+    else:
+        pol = agents.train_bc(train, epochs=args.epochs, seed=args.seed,
+                              validity=agents.ValidityModelConfig(min_steps=args.validity_min_steps))
+    row["default_train_seconds"] = time.perf_counter() - t1
+    row["default_robot"] = pol.robot.name
+    row["default"] = _measure(pol, test, robot)
+    print(f"{robot}: defaults ({pol.config.variant}, head {pol.head}) top-1 replay "
+          f"{row['default']['replay_success']:.4f}, invalid-action episodes "
+          f"{row['default']['episodes']['invalid_rate']:.4f}", flush=True)
+    if args.thesis:
+        t2 = time.perf_counter()
+        th = agents.train_bc(train, epochs=args.epochs, seed=args.seed, network="thesis", validity=False)
+        row["thesis_train_seconds"] = time.perf_counter() - t2
+        row["thesis"] = _measure(th, test, robot)
+        print(f"{robot}: thesis network top-1 replay {row['thesis']['replay_success']:.4f}, "
+              f"invalid-action episodes {row['thesis']['episodes']['invalid_rate']:.4f}", flush=True)
+
+
+def run(args: Args) -> dict:
     C.setup(args.threads)
     runs = []
     for robot in args.robots:
-        for ds in args.data_seeds:
-            path = Path(args.out) / f"data_{robot}_{args.num_assemblies}_s{ds}"
-            t0 = time.perf_counter()
-            resume = (path / "manifest.json").exists()
-            experts.generate_dataset(path, args.num_assemblies, seed=ds, robot=robot, workers=args.workers,
-                                     resume=resume, progress=False)
-            data = experts.load_dataset(path).feasible_only()
-            t_gen = time.perf_counter() - t0
-            if len(data) <= args.train_assemblies:
-                raise SystemExit(f"{path}: only {len(data)} feasible assemblies; raise --num-assemblies")
-            frac = args.train_assemblies / len(data)
-            train, test = data.split((frac, 1 - frac), seed=ds)
-            if args.max_test:
-                test = test[: args.max_test]
-            row = {"robot": robot, "data_seed": ds, "dataset": str(path), "generate_seconds": t_gen,
-                   "train_assemblies": len(train), "test_assemblies": len(test)}
-            t1 = time.perf_counter()
-            if args.validity_min_steps is None:
-                pol = agents.train_bc(train, epochs=args.epochs, seed=args.seed)  # the defaults under test
-            else:
-                pol = agents.train_bc(train, epochs=args.epochs, seed=args.seed,
-                                      validity=agents.ValidityModelConfig(min_steps=args.validity_min_steps))
-            row["default_train_seconds"] = time.perf_counter() - t1
-            row["default_robot"] = pol.robot.name
-            row["default"] = _measure(pol, test, robot)
-            print(f"{robot} seed {ds}: defaults ({pol.config.variant}, head {pol.head}) top-1 replay "
-                  f"{row['default']['replay_success']:.4f}, invalid-action episodes "
-                  f"{row['default']['episodes']['invalid_rate']:.4f}", flush=True)
-            if args.thesis:
-                t2 = time.perf_counter()
-                th = agents.train_bc(train, epochs=args.epochs, seed=args.seed, network="thesis", validity=False)
-                row["thesis_train_seconds"] = time.perf_counter() - t2
-                row["thesis"] = _measure(th, test, robot)
-                print(f"{robot} seed {ds}: thesis network top-1 replay {row['thesis']['replay_success']:.4f}, "
-                      f"invalid-action episodes {row['thesis']['episodes']['invalid_rate']:.4f}", flush=True)
-            runs.append(row)
+        t0 = time.perf_counter()
+        data, path, data_seed = _data(args, robot)
+        t_gen = time.perf_counter() - t0
+        if len(data) <= args.train_assemblies:
+            raise SystemExit(f"{path}: only {len(data)} feasible assemblies; raise --num-assemblies or lower "
+                             "--train-assemblies")
+        frac = args.train_assemblies / len(data)
+        train, test = data.split((frac, 1 - frac), seed=args.seed)
+        if args.max_test:
+            test = test[: args.max_test]
+        row = {"robot": robot, "data_seed": data_seed, "data": f"{args.suite} {args.split} config, robot {robot}",
+               "dataset": str(path), "generate_seconds": t_gen,
+               "train_assemblies": len(train), "test_assemblies": len(test)}
+        _train_and_measure(args, train, test, robot, row)
+        runs.append(row)
     return {"runs": runs}
 
 
@@ -133,7 +164,9 @@ def report(args: Args, res: dict) -> str:
                          d["episodes"]["invalid_rate"], d["episodes"]["dead_end_rate"],
                          r[f"{key}_train_seconds"]])
     md = ("## What `agents.train_bc` gives with its defaults\n\n"
-          f"Fresh datasets of {args.num_assemblies} assemblies (3-7 parts, the default mix) per robot and seed; "
+          f"One dataset per robot from the generation config of {args.suite} `{args.split}` (its reserved seed, "
+          "so no assembly of the development datasets the defaults were chosen on; with the split's own robot "
+          "the records are the split's); "
           f"training on {args.train_assemblies} feasible ones with `epochs={args.epochs}, seed={args.seed}` and "
           "nothing else; evaluated on the held-out feasible assemblies of the same dataset. 'top-1 replay' = the "
           "top-ranked plan replayed through AssemblySeq-v0 with the same robot; the episode columns are "

@@ -42,12 +42,36 @@ def test_planning_time_every_head(tiny_dataset_dir, tmp_path):
     assert again["heads"] == ["validity"] and again["robot"] == "iiwa7"
 
 
+def test_default_planner_data_are_a_suite_splits_config_with_each_robot():
+    import dataclasses
+
+    from benchmarks import default_planner as dp
+    from experts.suite_specs import RESERVED_SEEDS, get_suite
+
+    split = get_suite("flat-v0").split("test")
+    offset, num = dp.data_config(dp.Args(), "iiwa7_offset")
+    assert offset.seed == split.config.seed and offset.seed in RESERVED_SEEDS and num == split.num_assemblies
+    assert offset.robot == "iiwa7_offset" and (offset.min_parts, offset.max_parts) == (3, 7)
+    own, _ = dp.data_config(dp.Args(), split.config.robot)  # the split's robot: the split's own records
+    assert own == dataclasses.replace(split.config, workers=1)
+
+
 @pytest.mark.slow
 def test_default_planner_offset_robot(tmp_path):
+    import experts
+    from experts.suite_hash import assembly_hash
+    from experts.suite_specs import RESERVED_SEEDS
+
     _run("default_planner", "--robots", "iiwa7_offset", "--num-assemblies", "40", "--train-assemblies", "25",
          "--epochs", "1", "--max-test", "6", "--validity-min-steps", "100", "--out", str(tmp_path / "run"), "--results-dir", str(tmp_path))
     res = json.loads((tmp_path / "default_planner.json").read_text())
     (row,) = res["runs"]
+    # the data come from a reserved suite seed, not from the development data the defaults were chosen on
+    # (before: seed 0 and the default config, i.e. records of runs/data/default20k)
+    assert row["data_seed"] in RESERVED_SEEDS
+    experts.generate_dataset(tmp_path / "dev", 40, seed=0, robot="iiwa7_offset", workers=1, progress=False)
+    used = {assembly_hash(r) for r in experts.load_dataset(row["dataset"])}
+    assert len(used) == 40 and not used & {assembly_hash(r) for r in experts.load_dataset(tmp_path / "dev")}
     assert row["robot"] == row["default_robot"] == "iiwa7_offset"  # the robot travels with the data
     assert row["default"]["variant"] == "relational" and row["default"]["head"] == "validity"
     assert row["thesis"]["variant"] == "thesis" and row["thesis"]["head"] == "network"
