@@ -145,8 +145,11 @@ def _bc(spec: AgentSpec, args) -> Callable:
         import agents
 
         tr, va = bc_records(train_records, args.bc_train), bc_records(val_records, args.bc_val)
+        validity = spec.validity
+        if validity and args.validity_min_steps is not None:  # smoke tests only
+            validity = agents.ValidityModelConfig(min_steps=args.validity_min_steps)
         t0 = time.perf_counter()
-        pol = agents.train_bc(tr, network=spec.option, validity=spec.validity, val_dataset=va, seed=seed,
+        pol = agents.train_bc(tr, network=spec.option, validity=validity, val_dataset=va, seed=seed,
                               epochs=args.bc_epochs, patience=args.bc_patience, num_threads=args.threads,
                               progress=args.progress)
         info = pol.train_info

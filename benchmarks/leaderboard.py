@@ -66,6 +66,8 @@ class Args:
     rl_val: int = field(default=100, metadata={"help": "RL: the first N val records (checkpoint selection)"})
     rl_eval_every: int = field(default=10_000, metadata={"help": "RL: env steps between val evaluations"})
     rl_envs: int = field(default=16, metadata={"help": "RL: parallel envs"})
+    validity_min_steps: int | None = field(default=None, metadata={"help": "smoke tests only: fewer optimiser "
+                                                                           "steps of the learned validity model"})
     out: str = field(default="runs/leaderboard", metadata={"help": "per-job results (reused by reruns)"})
     only: str = field(default="", metadata={"help": "comma list of job names to compute here (empty: all)"})
     only_kind: str = field(default="", metadata={"help": "comma list of kinds to compute here: "
@@ -82,6 +84,7 @@ class Args:
             self.seeds, self.max_assemblies, self.time_budget_ms = (0, 1), 6, 50.0
             self.bc_train, self.bc_val, self.bc_epochs, self.bc_patience = 20, 6, 1, 1
             self.rl_steps, self.rl_pool, self.rl_val, self.rl_eval_every, self.rl_envs = 128, 20, 4, 64, 4
+            self.validity_min_steps = 100
         bad = [k for k in (x.strip() for x in self.only_kind.split(",")) if k and k not in KINDS]
         if bad:
             raise SystemExit(f"--only-kind {','.join(bad)}: not a kind; use some of {', '.join(KINDS)}")
@@ -157,6 +160,8 @@ def _budget_key(args: Args, kind: str) -> dict:
            "time_budget_ms": args.time_budget_ms, "episode_seed": args.episode_seed, "cache": CACHE_VERSION}
     if kind == "bc":
         key.update(bc=[args.bc_train, args.bc_val, args.bc_epochs, args.bc_patience])
+        if args.validity_min_steps is not None:
+            key.update(validity_min_steps=args.validity_min_steps)
     elif kind == "rl":
         key.update(rl=[args.rl_steps, args.rl_pool, args.rl_val, args.rl_eval_every, args.rl_envs])
     return key
