@@ -132,10 +132,10 @@ def _main_table(rows: Sequence[Mapping[str, Any]], split: str) -> str:
         res = r["results"].get(split, {})
         g, m, o = (res.get(k) for k in _MODES)
         name = f"{r['agent']} (privileged)" if r["oracle"] else r["agent"]
-        seeds = f"{len(r['seeds'])} seeds" if r["seeds"] else "-"
-        lines.append([name, _cell(g), _cell(g, "dead_end"), _cell(g, "invalid"), _cell(m), _cell(o), seeds])
+        per_seed = ", ".join(f"{p['success_rate']:.3f}" for p in (g or {}).get("per_seed") or ()) or "-"
+        lines.append([name, _cell(g), _cell(g, "dead_end"), _cell(g, "invalid"), _cell(m), _cell(o), per_seed])
     return C.md_table(["agent", "greedy success [95% CI]", "greedy dead end", "greedy invalid",
-                       "model-only search", "oracle search (privileged)", "training seeds"], lines)
+                       "model-only search", "oracle search (privileged)", "greedy per training seed"], lines)
 
 
 def _detail_table(rows: Sequence[Mapping[str, Any]], split: str) -> str:
@@ -182,6 +182,10 @@ def markdown(args, res: Mapping[str, Any]) -> str:
         f"{args.bc_train} train records, at most {args.bc_epochs} epochs; RL {args.rl_steps:,} env steps per "
         f"seed. Code version {res['code_version']}; load average {load['start'][0]:.1f} at the start, "
         f"{load['end'][0]:.1f} at the end of this process ({res['seconds']:.0f} s).",
+        "",
+        f"Scored splits: {', '.join(args.splits)}. Plan times were measured on a shared 2-core machine (the "
+        "load average of each job is in the JSON): upper bounds. A search stops at its time budget, so the "
+        "search columns depend on the machine's speed where the budget binds.",
     ]
     for split in args.splits:
         parts += ["", f"### {split}", "", _main_table(rows, split), "", f"#### {split}: every mode", "",
