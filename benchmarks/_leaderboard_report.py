@@ -168,9 +168,20 @@ def _given_lines(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     return out
 
 
+def _runs(res: Mapping[str, Any]) -> str:
+    """The commands that computed the stored jobs, their summed wall time and the load around them."""
+    jobs = [j for j in res["jobs"].values() if "command" in j]
+    if not jobs:
+        return ""
+    loads = [x for j in jobs for x in (j["load_average"]["start"][0], j["load_average"]["end"][0])]
+    commands = sorted({j["command"] for j in jobs})
+    return (f" The {len(jobs)} jobs took {sum(j['seconds'] for j in jobs):,.0f} s of wall time in all, at 1-minute "
+            f"load averages {min(loads):.1f}-{max(loads):.1f}; computed by " + ", ".join(f"`{c}`" for c in commands)
+            + ".")
+
+
 def markdown(args, res: Mapping[str, Any]) -> str:
     rows = res["rows"]
-    load = res["load_average"]
     parts = [
         "## Leaderboard",
         "",
@@ -180,8 +191,7 @@ def markdown(args, res: Mapping[str, Any]) -> str:
         "interval in the JSON); other rows: Wilson interval over assemblies. *Privileged* rows read the env's "
         "validity table or action mask: they are not learned figures. Budget: BC on the first "
         f"{args.bc_train} train records, at most {args.bc_epochs} epochs; RL {args.rl_steps:,} env steps per "
-        f"seed. Code version {res['code_version']}; load average {load['start'][0]:.1f} at the start, "
-        f"{load['end'][0]:.1f} at the end of this process ({res['seconds']:.0f} s).",
+        f"seed. Code version {res['code_version']}.{_runs(res)}",
         "",
         f"Scored splits: {', '.join(args.splits)}. Plan times were measured on a shared 2-core machine (the "
         "load average of each job is in the JSON): upper bounds. A search stops at its time budget, so the "
