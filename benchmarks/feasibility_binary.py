@@ -76,15 +76,18 @@ def _job(variant: str, size: int, train: list, tests: list, args: Args) -> dict:
     from agents.metrics import roc_auc, roc_auc_per_kind
     from experts import infeasibility_kinds
 
+    from agents.feasibility import hold_out
+
     t0 = time.perf_counter()
     epochs = args.thesis_epochs if variant == "natural, thesis epochs" else args.epochs
+    train, held = hold_out(train, seed=args.seed)  # the threshold's records, kept from the network
     recs = list(train)
     if variant == "natural, infeasible x K":
         recs += [r for r in train if not r.feasible] * (args.repeat - 1)
     tc = TrainConfig(epochs=epochs, seed=args.seed, binary=True, num_threads=args.threads, progress=False)
     pol = train_bc(recs, network=network_config("relational"), train=tc, validity=False)
     train_seconds = time.perf_counter() - t0
-    scorer = fit_feasibility(train, method="set_size", set_size={"binary": True}, policy=pol,
+    scorer = fit_feasibility(train, method="set_size", set_size={"binary": True}, policy=pol, val_records=held,
                              seed=args.seed, num_threads=args.threads)
     s = scorer.scores([r.assembly for r in tests])
     y = np.array([int(r.feasible) for r in tests])

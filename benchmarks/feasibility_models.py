@@ -66,6 +66,9 @@ class TrainingSet:
     """The records of one training set and the models fitted on them, each trained at its first use and
     cached under ``<args.out>/models/<tag>/``.
 
+    A seeded 20% of the feasible records (``held_out``, :func:`agents.feasibility.hold_out`) is kept from
+    every model: the scorers' thresholds (and the flow's epoch) come from it; ``records`` are the rest.
+
     :param args: the benchmark's arguments (``out``, ``bc_epochs``, ``seed``, ``threads``, ``progress``,
         ``validity_min_steps``, ``flow_epochs``).
     :param records: the training records.
@@ -74,8 +77,11 @@ class TrainingSet:
     """
 
     def __init__(self, args, records, tag: str, data_key: dict) -> None:
-        self.args, self.records, self.tag = args, records, tag
-        self.data_key = {**data_key, "records": len(records), "seed": args.seed}
+        from agents.feasibility import hold_out
+
+        self.records, self.held_out = hold_out(records, seed=args.seed)
+        self.args, self.tag = args, tag
+        self.data_key = {**data_key, "records": len(records), "seed": args.seed, "held_out": len(self.held_out)}
         self._cache: dict = {}
 
     def _cached(self, file: str, key: dict, make, load):
@@ -151,8 +157,8 @@ class TrainingSet:
             changes["flow"] = FlowConfig(epochs=self.args.flow_epochs)
 
         def make(path: Path):
-            sc = fit_feasibility(self.records, policy=self.models_for(changes), seed=self.args.seed,
-                                 num_threads=self.args.threads, **changes)
+            sc = fit_feasibility(self.records, policy=self.models_for(changes), val_records=self.held_out,
+                                 seed=self.args.seed, num_threads=self.args.threads, **changes)
             sc.save(path)
             return sc
 

@@ -5,8 +5,11 @@ robot, learned from feasible assemblies only (the binary set-size baseline excep
 
     data = experts.load_dataset("runs/data/default20k")
     scorer = agents.fit_feasibility(data)                 # the best measured: the learned validity model
+    scorer3d = agents.fit_feasibility(frames3d_data)      # frames3d: the relational network's best sequence
     scorer(assembly), scorer.threshold, scorer.predict(assembly)
     flow = agents.fit_feasibility(data, "flow", vectors="latent", network="thesis")   # the thesis's flow
+    fit, held = agents.feasibility.hold_out(data)       # a policy of your own: train it on fit only
+    scorer = agents.fit_feasibility(fit, policy=my_policy, val_records=held)   # threshold from held
     scorer.save("runs/feasibility.pt"); scorer = agents.FeasibilityScorer.load("runs/feasibility.pt")
 
 Modules: :mod:`~agents.feasibility.config` (the options), :mod:`~agents.feasibility.inputs` (what a scorer
@@ -26,7 +29,7 @@ from agents.feasibility.config import (
     OCSVMConfig,
     SetSizeConfig,
 )
-from agents.feasibility.fit import fit_feasibility
+from agents.feasibility.fit import LEVEL_DEFAULTS, default_config, fit_feasibility, hold_out
 from agents.feasibility.flow import DensityFlow, fit_flow
 from agents.feasibility.inputs import (
     assembly_vectors,
@@ -48,6 +51,9 @@ __all__ = [
     "OCSVMConfig",
     "SetSizeConfig",
     "fit_feasibility",
+    "default_config",
+    "hold_out",
+    "LEVEL_DEFAULTS",
     "FeasibilityScorer",
     "DensityFlow",
     "fit_flow",

@@ -100,12 +100,18 @@ class SetSizeConfig:
 
     :param binary: train the network on infeasible initial states too (all-zero target; the thesis's
         binary-class baseline, Sec. 5.4.4 (a)); needs infeasible records.
+    :param final_stability: ``"frames3d"`` only: score 0 when the finished frame does not stand by itself
+        (the level's analytic stability rule, :mod:`asp_gym.stability`, applied to the full state: a fact
+        given, not learned; the network's state inputs come from the same rule, but it is never shown the
+        finished frame). Not in the thesis; read by ``method="set_size"`` only.
     """
 
     binary: bool = False
+    final_stability: bool = False
 
     def __post_init__(self) -> None:
         check_bool("SetSizeConfig.binary", self.binary)
+        check_bool("SetSizeConfig.final_stability", self.final_stability)
 
 
 _NESTED = {"flow": FlowConfig, "ocsvm": OCSVMConfig, "set_size": SetSizeConfig,
@@ -192,7 +198,8 @@ class FeasibilityConfig:
         if self.method in ("flow", "ocsvm"):
             return f"{self.method}[{self.vectors}" + (f", {self.network}]" if self.vectors == "latent" else "]")
         if self.method == "set_size":
-            return f"set_size[{'binary' if self.set_size.binary else 'single'}, {self.network}]"
+            stands = ", final stability" if self.set_size.final_stability else ""
+            return f"set_size[{'binary' if self.set_size.binary else 'single'}, {self.network}{stands}]"
         return "validity"
 
     def to_dict(self) -> dict:

@@ -19,7 +19,15 @@ from agents.runtime import torch_threads
 from asp_gym.overrides import with_changes
 from asp_gym.sim.robot import get_robot
 
-__all__ = ["fit_feasibility"]
+__all__ = ["fit_feasibility", "default_config", "hold_out", "LEVEL_DEFAULTS"]
+
+LEVEL_DEFAULTS: dict[str, dict[str, Any]] = {
+    "frames3d": {"method": "set_size", "vectors": "latent", "set_size": {"final_stability": True}}}
+"""The fields of :func:`default_config` that differ from ``FeasibilityConfig()`` per level: on ``"frames3d"``
+the relational network's best sequence score, 0 when the finished frame does not stand
+(``set_size.final_stability``); the learned validity model is flat-only, and the flow and the one-class SVM
+model the network's latent there. Chosen on the frames3d-v0 ``val`` split
+(benchmarks/results/feasibility_frames3d.json)."""
 
 
 def fit_feasibility(records, method: str | None = None, *, policy=None, config: FeasibilityConfig | None = None,
@@ -28,20 +36,30 @@ def fit_feasibility(records, method: str | None = None, *, policy=None, config: 
     """Fit a feasibility scorer on expert records (trained on the feasible ones only, unless it is the
     binary set-size baseline).
 
-    With no options this returns the best scorer measured (benchmarks/README.md, feasibility): the learned
-    validity model fitted on feasible assemblies, scoring the best sequence its predictions allow, with the
-    threshold that keeps 99% of held-out feasible assemblies. The thesis's flow is
-    ``fit_feasibility(records, "flow", vectors="latent", network="thesis")``.
+    With no options this returns the best scorer measured for the records' level, with the threshold that
+    keeps 99% of held-out feasible assemblies (records no model was fitted on):
+
+    * flat level (benchmarks/README.md, feasibility): the learned validity model fitted on feasible
+      assemblies, scoring the best sequence its predictions allow;
+    * ``"frames3d"`` (benchmarks/results/feasibility_frames3d.json): :data:`LEVEL_DEFAULTS` (the relational
+      network's best sequence score, ``method="set_size"``, with the finished frame's analytic stability).
+      The learned validity model is pairwise and flat-only, so the methods that need it (``"validity"``,
+      ``vectors="validity"``) are refused there.
+
+    The thesis's flow is ``fit_feasibility(records, "flow", vectors="latent", network="thesis")``.
 
     :param records: what :func:`experts.load_dataset` returns (or a split of it, or any sequence of records
         with ``.assembly``, ``.feasible``, ``.table`` and ``.solution``), or a dataset path.
     :param method: one of :data:`~agents.feasibility.config.METHODS` (the same as the change ``method=``).
     :param policy: a trained :class:`~agents.BCPolicy` whose network (latent, set-size planner) and validity
         model are reused; when None, what the method needs is trained on ``records``.
-    :param config: a :class:`~agents.feasibility.config.FeasibilityConfig` (default: its defaults).
+    :param config: a :class:`~agents.feasibility.config.FeasibilityConfig` (default: the level's defaults,
+        :func:`default_config`).
     :param seed: seeds the split, the networks and the flow.
-    :param val_records: explicit validation records (else ``config.val_fraction`` of ``records``) for the
-        threshold (and the flow's epoch).
+    :param val_records: explicit validation records for the threshold (and the flow's epoch); they must be
+        records no given model was trained on. Needed with ``policy`` (whose training records this function
+        cannot know); without a policy, ``config.val_fraction`` of ``records`` is held out from every model
+        fitted here.
     :param robot: the robot of the data (default: ``records.robot``, else the policy's, else the default).
     :param progress: show progress bars on stderr while the network and the validity model train;
         False keeps fitting silent.
@@ -50,21 +68,32 @@ def fit_feasibility(records, method: str | None = None, *, policy=None, config: 
         instance or a dict of its own fields), ``set_size={"binary": True}``.
     :raises TypeError: when ``records`` is not a sequence of expert records.
     :raises ValueError: for an unknown method or option, no feasible records, the binary baseline without
-        infeasible records, the ``"mixed"`` rule without infeasible validation records, or a policy for
-        another robot.
+        infeasible records, the ``"mixed"`` rule without infeasible validation records, a policy without
+        ``val_records``, a policy for another robot or level, or a method the records' level cannot run.
     """
-    cfg = _config(config, method, changes)
     if isinstance(records, (str, os.PathLike)):
         import experts
 
         records = experts.load_dataset(records)
+    recs = _check_records(records)
+    vals = _check_records(val_records) if val_records is not None else None
+    level = _records_level(recs + (vals or []))
+    cfg = _config(config, method, changes, level)
+    _check_level(cfg, level)
+    if policy is not None and val_records is None:
+        raise ValueError("fit_feasibility: with policy=..., pass val_records= (records the policy was not trained "
+                         "on, e.g. agents.feasibility.hold_out(records)): the threshold must come from records no "
+                         "model was fitted on")
     if robot is None:
         robot = getattr(records, "robot", None) or (policy.robot if policy is not None else None)
     robot = get_robot(robot)
     if policy is not None:
         policy.check_robot(robot, where="records")
+        if cfg.uses_network and policy.model.config.features.level != level:
+            raise ValueError(f"fit_feasibility: the policy's network reads {policy.model.config.features.level!r} "
+                             f"assemblies, the records are {level!r}; pass a policy trained on {level} records")
     t0 = time.perf_counter()
-    train, val = _train_and_validation(cfg, _check_records(records), val_records, seed)
+    train, val = _train_and_validation(cfg, recs, vals, seed)
     val_labels = np.array([r.feasible for r in val], dtype=bool)
     info: dict[str, Any] = {"train_feasible": sum(bool(r.feasible) for r in train),
                             "train_infeasible": sum(not r.feasible for r in train),
@@ -81,16 +110,42 @@ def fit_feasibility(records, method: str | None = None, *, policy=None, config: 
     return scorer
 
 
-def _config(config: FeasibilityConfig | None, method: str | None, changes: dict[str, Any]) -> FeasibilityConfig:
-    """``config`` (default: the defaults) with ``method`` and the keyword ``changes`` applied."""
+def default_config(level: str = "flat") -> FeasibilityConfig:
+    """The default configuration of :func:`fit_feasibility` for assemblies of ``level``
+    (``FeasibilityConfig()`` on the flat level, with :data:`LEVEL_DEFAULTS` applied on the others)."""
+    return FeasibilityConfig(**LEVEL_DEFAULTS.get(level, {}))
+
+
+def _config(config: FeasibilityConfig | None, method: str | None, changes: dict[str, Any],
+            level: str) -> FeasibilityConfig:
+    """``config`` (default: the level's defaults) with ``method`` and the keyword ``changes`` applied."""
     if config is None:
-        config = FeasibilityConfig()
+        config = default_config(level)
     elif not isinstance(config, FeasibilityConfig):
         raise TypeError(f"fit_feasibility: config is a {type(config).__name__}; expected a FeasibilityConfig "
                         "(or None for the defaults)")
     if method is not None:
         changes = {"method": method, **changes}
     return with_changes(config, changes, where="fit_feasibility")
+
+
+def _check_level(cfg: FeasibilityConfig, level: str) -> None:
+    """Refuse, in one line, a method the level cannot run (the learned validity model is flat-only)."""
+    if level == "flat" and cfg.method == "set_size" and cfg.set_size.final_stability:
+        raise ValueError("fit_feasibility: set_size.final_stability=True needs frames3d records (the flat level has "
+                         "no stability rule)")
+    if level != "flat" and cfg.uses_validity_model:
+        raise ValueError(f"fit_feasibility: {cfg.name} needs the learned validity model, which is pairwise and "
+                         f"flat-only (it cannot represent stability or the hold budget of the {level!r} level); "
+                         "use method='set_size', or 'flow' / 'ocsvm' with vectors='latent'")
+
+
+def _records_level(recs: list) -> str:
+    """The one level of the records (``"flat"`` when there are none)."""
+    levels = {r.assembly.level for r in recs}
+    if len(levels) > 1:
+        raise ValueError(f"fit_feasibility: the records mix levels {sorted(levels)}; fit one scorer per level")
+    return levels.pop() if levels else "flat"
 
 
 def _train_and_validation(cfg: FeasibilityConfig, recs: list, val_records, seed: int) -> tuple[list, list]:
@@ -163,6 +218,7 @@ def _set_threshold(scorer: FeasibilityScorer, val_scores: np.ndarray, val_labels
 def _check_records(records) -> list:
     """``records`` as a list, each item checked to be an expert record (one line naming the first that is not)."""
     from asp_gym.assembly import Assembly
+    from asp_gym.assembly3d import Assembly3D
 
     try:
         recs = list(records)
@@ -170,11 +226,28 @@ def _check_records(records) -> list:
         raise TypeError(f"fit_feasibility: records is a {type(records).__name__}; expected expert records (what "
                         "experts.load_dataset returns) or a dataset path") from None
     for i, r in enumerate(recs):
-        if not isinstance(getattr(r, "assembly", None), Assembly) or not hasattr(r, "feasible"):
+        if not isinstance(getattr(r, "assembly", None), (Assembly, Assembly3D)) or not hasattr(r, "feasible"):
             raise TypeError(f"fit_feasibility: records[{i}] is a {type(r).__name__}; expected an expert record with "
                             ".assembly, .feasible, .table and .solution (what experts.load_dataset returns), or "
                             "pass a dataset path")
     return recs
+
+
+def hold_out(records, fraction: float = 0.2, *, seed: int = 0, infeasible: bool = False) -> tuple[list, list]:
+    """``(fit, held)``: the records split as :func:`fit_feasibility` splits them when it is given no
+    validation records (seeded; ``fraction`` of the feasible records held out, and of the infeasible ones
+    when ``infeasible``). Train the models you pass as ``policy=`` on ``fit`` only and pass
+    ``val_records=held``, so that the threshold comes from records no model was fitted on.
+
+    :param records: expert records.
+    :param fraction: the share held out, in (0, 1).
+    :param seed: seeds the split.
+    :param infeasible: hold out infeasible records too (the ``"mixed"`` threshold rule needs them).
+    """
+    from asp_gym.checks import check_float
+
+    check_float("hold_out.fraction", fraction, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
+    return _split(list(records), fraction, infeasible, np.random.default_rng(seed))
 
 
 def _split(recs: list, val_fraction: float, with_infeasible: bool, rng: np.random.Generator) -> tuple[list, list]:

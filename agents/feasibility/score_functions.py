@@ -4,7 +4,9 @@ the scorer is built (:meth:`agents.feasibility.scorer.FeasibilityScorer.scores` 
 * :class:`VectorScore` (``"flow"``, ``"ocsvm"``): a fitted model's decision on the per-assembly vectors;
 * :class:`BestSequenceScore` (``"validity"``, ``"set_size"``): the best sequence score (thesis Eq. 4.12, the
   minimum step probability along the best complete order) of a step scorer's probabilities, exact by dynamic
-  programming up to ``exact_max_parts`` parts, else the planner's search under a budget of states.
+  programming up to ``exact_max_parts`` parts, else the planner's search under a budget of states;
+* :class:`FinalStabilityScore` (``set_size.final_stability``, ``"frames3d"``): another score, set to 0 for an
+  assembly whose finished frame does not stand by itself.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from agents.feasibility.best_sequence import exact_or_searched
 from agents.step_scores import StepScorer
 from asp_gym.assembly import Assembly
 
-__all__ = ["ScoreFunction", "VectorScore", "BestSequenceScore"]
+__all__ = ["ScoreFunction", "VectorScore", "BestSequenceScore", "FinalStabilityScore"]
 
 ScoreFunction = Callable[[Sequence[Assembly]], np.ndarray]
 """``f(assemblies) -> (N,) float64`` scores, higher = more likely feasible."""
@@ -58,3 +60,22 @@ class BestSequenceScore:
 
     def __call__(self, assemblies: Sequence[Assembly]) -> np.ndarray:
         return np.array([self.one(a) for a in assemblies], dtype=np.float64)
+
+
+class FinalStabilityScore:
+    """``inner``'s scores, with 0 for every 3D assembly whose finished frame does not stand by itself: some
+    cluster of the full state is held under the level's analytic stability rule
+    (:meth:`asp_gym.stability.StabilityFacts.num_held`; from the part poses, no simulator).
+
+    :param inner: the score function whose values are kept for the frames that stand (scores >= 0).
+    """
+
+    def __init__(self, inner: ScoreFunction) -> None:
+        self.inner = inner
+
+    def __call__(self, assemblies: Sequence[Assembly]) -> np.ndarray:
+        from asp_gym.stability import stability_facts
+
+        s = np.asarray(self.inner(assemblies), dtype=np.float64)
+        stands = np.array([stability_facts(a).num_held((1 << a.num_parts) - 1) == 0 for a in assemblies], dtype=bool)
+        return np.where(stands, s, 0.0)

@@ -43,11 +43,17 @@ from agents.feasibility.config import FeasibilityConfig
 from agents.feasibility.flow import DensityFlow
 from agents.feasibility.inputs import assembly_vectors
 from agents.feasibility.ocsvm import OneClassModel
-from agents.feasibility.score_functions import BestSequenceScore, ScoreFunction, VectorScore
+from agents.feasibility.score_functions import (
+    BestSequenceScore,
+    FinalStabilityScore,
+    ScoreFunction,
+    VectorScore,
+)
 from agents.metrics import as_jsonable
 from agents.step_scores import ValidityScorer
 from agents.validity_model import ValidityModel
 from asp_gym.assembly import Assembly
+from asp_gym.assembly3d import Assembly3D
 from asp_gym.files import atomic_path
 from asp_gym.sim.robot import get_robot
 
@@ -55,7 +61,7 @@ if TYPE_CHECKING:
     from agents.model import GraphAssemblyNetwork
 
 __all__ = ["FEASIBILITY_FORMAT", "FEASIBILITY_VERSION", "FeasibilityScorer", "MAX_SEARCH_STATES",
-           "NETWORK_SEARCH_MAX_STATES"]
+           "NETWORK_SEARCH_MAX_STATES", "NETWORK_EXACT_MAX_PARTS"]
 
 FEASIBILITY_FORMAT = "asp_gym.feasibility"
 FEASIBILITY_VERSION = 1
@@ -65,6 +71,11 @@ assembly, so this bounds its memory to a few GB)."""
 NETWORK_SEARCH_MAX_STATES = 2_000
 """Default ``max_states`` of the ``"set_size"`` method, whose every state is a forward pass of the Graph
 Assembly Network (the others default to :data:`~agents.feasibility.best_sequence.SEARCH_MAX_STATES`)."""
+NETWORK_EXACT_MAX_PARTS = {"flat": 0}
+"""Largest assembly the ``"set_size"`` method scores exactly, per level of its network (every ``2^N`` state
+in one batched forward pass: 8 ms at 3-7 parts, 0.3 s at 8-12 on one core for the 3D graph, measured in
+session 10). The flat level keeps the budgeted search (0), under which its committed figures were measured;
+a level not listed uses :data:`~agents.feasibility.best_sequence.EXACT_MAX_PARTS`."""
 
 
 class FeasibilityScorer:
@@ -76,7 +87,8 @@ class FeasibilityScorer:
     such callable plugs into :class:`asp_gym.wrappers.FeasibilityFilter`.
 
     The best sequence score (``"validity"``, ``"set_size"`` and the ``"validity"`` vectors of flow and ocsvm)
-    is exact for small assemblies; for large ones it comes from the planner's search under a budget of
+    is exact for small assemblies (``"set_size"``: per level, :data:`NETWORK_EXACT_MAX_PARTS`; none on the
+    flat level); for large ones it comes from the planner's search under a budget of
     ``max_states`` expanded states, and is a lower bound when the budget cuts the search (see
     :mod:`agents.feasibility.best_sequence`). Memory and time stay bounded for any assembly size.
 
@@ -175,9 +187,9 @@ class FeasibilityScorer:
             import experts
 
             assemblies = experts.load_dataset(assemblies)
-        if isinstance(assemblies, Assembly):
-            raise TypeError("FeasibilityScorer.scores: expected a sequence of assemblies, got one Assembly; "
-                            "call scorer(assembly) for one")
+        if isinstance(assemblies, (Assembly, Assembly3D)):
+            raise TypeError(f"FeasibilityScorer.scores: expected a sequence of assemblies, got one "
+                            f"{type(assemblies).__name__}; call scorer(assembly) for one")
         if robot is None:
             robot = getattr(assemblies, "robot", None)  # a dataset knows the robot its records are for
             where = f"dataset {assemblies.path}" if getattr(assemblies, "path", None) is not None else "dataset"
@@ -201,14 +213,18 @@ class FeasibilityScorer:
             from agents.step_scores import NetworkScorer
 
             self._network_scorer = NetworkScorer(self.network, self.robot, seed=None)
-        # the set-size planner at threshold 0: every state is a forward pass, so always the budgeted search
-        return BestSequenceScore(self._network_scorer, max_states=self.max_states)
+        # the set-size planner at threshold 0: on the flat level always the budgeted search (every state a
+        # forward pass); on the others exact up to EXACT_MAX_PARTS parts (all 2^N states in one batched pass)
+        level = self.network.config.features.level
+        score = BestSequenceScore(self._network_scorer, max_states=self.max_states,
+                                  exact_max_parts=NETWORK_EXACT_MAX_PARTS.get(level, EXACT_MAX_PARTS))
+        return FinalStabilityScore(score) if self.config.set_size.final_stability else score  # set_size only
 
-    def __call__(self, assembly: Assembly) -> float:
+    def __call__(self, assembly: Assembly | Assembly3D) -> float:
         """The score of one assembly (higher = more likely feasible)."""
         return float(self.scores([assembly])[0])
 
-    def predict(self, assembly: Assembly) -> bool:
+    def predict(self, assembly: Assembly | Assembly3D) -> bool:
         """Whether the assembly is predicted feasible (``score >= threshold``)."""
         return self(assembly) >= self.threshold
 
@@ -309,12 +325,12 @@ def _current_layout(config: dict) -> dict:
     return out
 
 
-def _as_assembly(a: Any, i: int) -> Assembly:
-    """The assembly of item ``i``: an Assembly, or a record's ``.assembly``."""
-    if isinstance(a, Assembly):
+def _as_assembly(a: Any, i: int) -> Assembly | Assembly3D:
+    """The assembly of item ``i``: an Assembly or Assembly3D, or a record's ``.assembly``."""
+    if isinstance(a, (Assembly, Assembly3D)):
         return a
     inner = getattr(a, "assembly", None)
-    if isinstance(inner, Assembly):
+    if isinstance(inner, (Assembly, Assembly3D)):
         return inner
-    raise TypeError(f"FeasibilityScorer: item {i} is a {type(a).__name__}; expected an asp_gym Assembly or a "
-                    "record with .assembly (what experts.load_dataset returns)")
+    raise TypeError(f"FeasibilityScorer: item {i} is a {type(a).__name__}; expected an asp_gym Assembly (or "
+                    "Assembly3D) or a record with .assembly (what experts.load_dataset returns)")

@@ -17,15 +17,18 @@ TINY_FLOW = FlowConfig(num_layers=2, hidden=16, epochs=4, patience=4)
 
 
 @pytest.fixture(scope="module")
-def tiny_policy(tiny_dataset, heldout_validity):
-    """A one-epoch thesis network with the held-out validity model."""
-    net = agents.train_bc(tiny_dataset, network="thesis", validity=False, epochs=1, seed=0,
+def tiny_policy(heldout_validity):
+    """A one-epoch thesis network with the held-out validity model, both trained on the same 47 records."""
+    _, train, _ = heldout_validity
+    net = agents.train_bc(train, network="thesis", validity=False, epochs=1, seed=0,
                           train=agents.TrainConfig(progress=False))
     return BCPolicy(net.model, validity=heldout_validity[0])
 
 
 @pytest.fixture(scope="module")
-def fitted(tiny_dataset, tiny_policy):
+def fitted(heldout_validity, tiny_policy):
+    """Every method on the policy's training records, with the threshold from the 13 held-out ones."""
+    _, train, held = heldout_validity
     out = {}
     for name, ch in {"validity": {"method": "validity"},
                      "flow[validity]": {"method": "flow", "vectors": "validity"},
@@ -33,7 +36,7 @@ def fitted(tiny_dataset, tiny_policy):
                      "flow[latent, relational]": {"method": "flow", "vectors": "latent"},
                      "ocsvm[latent, relational]": {"method": "ocsvm", "vectors": "latent"},
                      "set_size[single, relational]": {"method": "set_size"}}.items():
-        out[name] = fit_feasibility(tiny_dataset, policy=tiny_policy, flow=TINY_FLOW, seed=0, **ch)
+        out[name] = fit_feasibility(train, policy=tiny_policy, val_records=held, flow=TINY_FLOW, seed=0, **ch)
     return out
 
 
@@ -136,20 +139,26 @@ def test_fit_trains_what_it_needs_without_a_policy(tiny_dataset):
     assert vm.method == "validity" and isinstance(vm.train_info["validity_model"], dict)
 
 
-def test_mixed_rule_picks_the_best_balanced_threshold(tiny_dataset, tiny_policy):
-    scorer = fit_feasibility(tiny_dataset, policy=tiny_policy, threshold_rule="mixed", val_fraction=0.5, seed=0)
+def test_mixed_rule_picks_the_best_balanced_threshold(heldout_validity, tiny_policy):
+    _, train, held = heldout_validity
+    scorer = fit_feasibility(train, policy=tiny_policy, val_records=held, threshold_rule="mixed", seed=0)
     assert scorer.threshold_info["rule"] == "mixed" and scorer.train_info["val_infeasible"] > 0
     assert 0.0 <= scorer.threshold_info["validation"]["balanced_accuracy"] <= 1.0
 
 
-def test_fit_errors_say_what_is_wrong(tiny_dataset, tiny_policy, offset_policy):
+def test_fit_errors_say_what_is_wrong(tiny_dataset, heldout_validity, tiny_policy, offset_policy):
     feasible = tiny_dataset.feasible_only()
+    held = heldout_validity[2]
     with pytest.raises(ValueError, match=r"set_size.binary=True needs infeasible records"):
-        fit_feasibility(feasible, "set_size", set_size=SetSizeConfig(binary=True), policy=tiny_policy)
+        fit_feasibility(feasible, "set_size", set_size=SetSizeConfig(binary=True), policy=tiny_policy,
+                        val_records=held)
     with pytest.raises(ValueError, match="needs infeasible validation records"):
-        fit_feasibility(feasible, policy=tiny_policy, threshold_rule="mixed")
+        fit_feasibility(feasible, policy=tiny_policy, val_records=[r for r in held if r.feasible],
+                        threshold_rule="mixed")
     with pytest.raises(ValueError, match="need feasible records"):
-        fit_feasibility(tiny_dataset.infeasible_only(), policy=tiny_policy)
+        fit_feasibility(tiny_dataset.infeasible_only(), policy=tiny_policy, val_records=held)
+    with pytest.raises(ValueError, match="set_size.final_stability=True needs frames3d records"):
+        fit_feasibility(tiny_dataset, "set_size", set_size={"final_stability": True}, network="thesis", bc_epochs=1)
     with pytest.raises(ValueError, match=r"^fit_feasibility: unknown option 'keep' \(did you mean 'keep_rate'\?\); "
                                          r"the options are the fields of FeasibilityConfig: method, vectors, "):
         fit_feasibility(tiny_dataset, policy=tiny_policy, keep=0.9)
@@ -158,7 +167,7 @@ def test_fit_errors_say_what_is_wrong(tiny_dataset, tiny_policy, offset_policy):
     with pytest.raises(ValueError, match=r"fit_feasibility: unknown option 'input'"):  # renamed: vectors
         fit_feasibility(tiny_dataset, "flow", policy=tiny_policy, input="latent")
     with pytest.raises(agents.RobotMismatchError):
-        fit_feasibility(tiny_dataset, policy=offset_policy)
+        fit_feasibility(tiny_dataset, policy=offset_policy, val_records=held)
 
 
 def test_load_refuses_what_is_not_a_scorer(tmp_path, tiny_policy):
@@ -232,7 +241,7 @@ def test_scores_take_records_and_name_what_they_expected(tiny_dataset):
 
     scorer = FeasibilityScorer(agents.FeasibilityConfig(), 0.5, validity=random_validity(0))
     np.testing.assert_array_equal(scorer.scores(tiny_dataset[:5]), scorer.scores([r.assembly for r in tiny_dataset[:5]]))
-    with pytest.raises(TypeError, match=r"item 1 is a int; expected an asp_gym Assembly or a record"):
+    with pytest.raises(TypeError, match=r"item 1 is a int; expected an asp_gym Assembly \(or Assembly3D\) or a record"):
         scorer.scores([tiny_dataset[0].assembly, 7])
     with pytest.raises(TypeError, match="got one Assembly; call scorer"):
         scorer.scores(tiny_dataset[0].assembly)

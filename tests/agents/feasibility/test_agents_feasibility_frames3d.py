@@ -1,0 +1,92 @@
+"""``agents.fit_feasibility`` on the 3D level (issue 21): the defaults work on a frames3d dataset, every
+method that can run there scores an ``Assembly3D`` without the simulator, the others are refused in one line."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import agents
+from agents import FeasibilityScorer, fit_feasibility
+from agents.feasibility import FlowConfig, default_config, hold_out
+
+TINY_FLOW = FlowConfig(num_layers=2, hidden=16, epochs=3, patience=3)
+
+
+@pytest.fixture(scope="module")
+def frames_records(tmp_path_factory):
+    """A real frames3d expert dataset: 24 assemblies of 3-4 parts, some infeasible (MuJoCo; a few seconds)."""
+    import experts
+
+    path = tmp_path_factory.mktemp("data") / "frames3d"
+    experts.generate_dataset(path, 24, level="frames3d", min_parts=3, max_parts=4, infeasible_fraction=0.3,
+                             workers=1, progress=False, seed=5, shard_size=24)
+    data = experts.load_dataset(path)
+    assert data.level == "frames3d" and any(not r.feasible for r in data) and sum(r.feasible for r in data) >= 8
+    return data
+
+
+@pytest.fixture(scope="module")
+def split(frames_records):
+    return hold_out(frames_records, 0.3, seed=0, infeasible=True)
+
+
+@pytest.fixture(scope="module")
+def frames_policy(split):
+    return agents.train_bc([r for r in split[0] if r.feasible], epochs=2, progress=False)
+
+
+def test_defaults_fit_on_frames3d_and_score_an_assembly3d(frames_records):
+    scorer = fit_feasibility(frames_records, bc_epochs=1, progress=False)
+    assert scorer.config == replace(default_config("frames3d"), bc_epochs=1) and scorer.method == "set_size"
+    assert scorer.name == "set_size[single, relational, final stability]"
+    assert scorer.network.config.features.level == "frames3d"
+    a = frames_records[0].assembly
+    assert a.level == "frames3d" and 0.0 <= scorer(a) <= 1.0 and isinstance(scorer.predict(a), bool)
+    assert scorer.threshold_info["validation"]["feasible_kept"] >= scorer.config.keep_rate
+
+
+@pytest.mark.parametrize("changes", [{"method": "set_size"}, {"method": "flow", "flow": TINY_FLOW},
+                                     {"method": "ocsvm"}, {"set_size": {"final_stability": True}}])
+def test_every_3d_method_scores_without_the_simulator(split, frames_policy, changes, tmp_path, monkeypatch):
+    from test_agents_bc_policy import forbid_simulation
+
+    train, held = split
+    scorer = fit_feasibility(train, policy=frames_policy, val_records=held, progress=False, seed=0, **changes)
+    assert scorer.config.vectors == "latent"
+    back = FeasibilityScorer.load(scorer.save(tmp_path / "s.pt"))
+    assemblies = [r.assembly for r in held]
+    attempted = forbid_simulation(monkeypatch)
+    s = scorer.scores(held)
+    assert s.shape == (len(held),) and np.isfinite(s).all() and not attempted
+    np.testing.assert_array_equal(back.scores(assemblies), s)
+
+
+def test_set_size_is_the_network_planners_best_sequence_score_exactly(split, frames_policy):
+    from asp_gym.stability import stability_facts
+
+    train, held = split
+    plain = fit_feasibility(train, "set_size", policy=frames_policy, val_records=held, progress=False,
+                            set_size={"final_stability": False})  # on by default on this level
+    stands = fit_feasibility(train, "set_size", policy=frames_policy, val_records=held, progress=False,
+                             set_size={"final_stability": True})
+    for rec in held:
+        a = rec.assembly
+        plans = frames_policy.plan(a, head="network", threshold=0.0, max_sequences=1)
+        assert plain(a) == pytest.approx(plans[0].score)  # 3-4 parts: exact, the planner's top plan
+        upright = stability_facts(a).num_held((1 << a.num_parts) - 1) == 0
+        assert stands(a) == (pytest.approx(plain(a)) if upright else 0.0)
+        if rec.feasible:
+            assert upright  # a feasible frame stands when finished: the rule never rejects one
+
+
+def test_methods_that_cannot_run_on_3d_are_refused_in_one_line(frames_records, tiny_dataset):
+    with pytest.raises(ValueError, match=r"^fit_feasibility: validity needs the learned validity model, which is "
+                                         r"pairwise and flat-only .*use method='set_size'"):
+        fit_feasibility(frames_records, "validity")
+    with pytest.raises(ValueError, match=r"flow\[validity\] needs the learned validity model"):
+        fit_feasibility(frames_records, "flow", vectors="validity")
+    with pytest.raises(ValueError, match=r"the records mix levels \['flat', 'frames3d'\]"):
+        fit_feasibility(list(frames_records) + list(tiny_dataset))
