@@ -282,6 +282,21 @@ def _share(d: dict) -> str:
     return "-" if d["share"] is None else f"{100 * d['share']:.1f}% ({d['count']}/{d['of']}, {_ci(d['ci95'])})"
 
 
+def _targets(res: dict, min_records: int = 10) -> str:
+    """Issue 21's targets, read off the result: AUC >= 0.90 for every kind with the best scorer (kinds with
+    fewer than ``min_records`` records are not judged), and the filter's rejection shares."""
+    best = res["by_scorer"][res["best"]]["splits"]["test-infeasible"]["by_kind"]
+    judged = {k: v for k, v in best.items() if v["n"] >= min_records}
+    met = [k for k, v in judged.items() if v["roc_auc"] >= 0.90]
+    missed = [f"{k} ({v['roc_auc']:.3f})" for k, v in judged.items() if v["roc_auc"] < 0.90]
+    w = res["filter"]
+    inf, feas = w["infeasible_rejected"]["share"], w["feasible_rejected"]["share"]
+    return (f"Targets (issue 21), best scorer on `test-infeasible`, kinds with at least {min_records} records: "
+            f"AUC >= 0.90 met for {', '.join(met) or 'none'}; missed for {', '.join(missed) or 'none'}. Filter: "
+            f"{100 * inf:.1f}% of infeasible episodes rejected (target >= 95%: {'met' if inf >= 0.95 else 'missed'}), "
+            f"{100 * feas:.1f}% of feasible ones (target <= 2%: {'met' if feas <= 0.02 else 'missed'}).")
+
+
 def report(args: Args, res: dict):
     kinds = sorted({k for r in res["by_scorer"].values() for sp in EVAL_SPLITS for k in r["splits"][sp]["by_kind"]})
     lines = ["# Feasibility on the 3D level (frames3d-v0)", "",
@@ -305,7 +320,7 @@ def report(args: Args, res: dict):
         lines += [f"## `{sp}`: {m0['feasible']} feasible, {m0['infeasible']} infeasible ({counts})", "",
                   C.md_table(["scorer", "ROC AUC", *kinds, "feasible rejected", "infeasible rejected"], rows), ""]
     lines += ["The thesis's flow (flat level, Table 5.2, in-size): ROC AUC 0.85 (trained on 5 parts) / 0.83 (6 parts); "
-              "the flow here is `flow[latent, relational]` on the 3D level.", ""]
+              "the flow here is `flow[latent, relational]` on the 3D level.", "", _targets(res), ""]
     w = res["filter"]
     lines += ["## `FeasibilityFilter` on `AssemblySeq3D-v0`", "",
               f"Scorer {w['scorer']} (threshold {w['threshold']:.4g} from `val`), `on_reject=\"terminate\"`, one "
