@@ -41,7 +41,8 @@ except ModuleNotFoundError as missing:  # run as a file: the benchmarks package 
 from benchmarks.feasibility_models import parse_scorer
 from benchmarks.model_cache import cached_file
 
-DEFAULT_SCORERS = ("set_size[single, relational, final stability],set_size[single, relational],"
+DEFAULT_SCORERS = ("joint[latent, relational, final stability],joint[latent, relational],"
+                   "set_size[single, relational, final stability],set_size[single, relational],"
                    "flow[latent, relational],ocsvm[latent, relational]")
 THESIS_FLOW_AUC = {"train 5": 0.85, "train 6": 0.83}
 """The thesis's flow on the flat level (Table 5.2: ROC AUC in-size, trained on 5- and 6-part assemblies)."""
@@ -159,9 +160,13 @@ def _metrics(scores, labels, kinds, threshold: float, args: Args) -> dict:
 
 
 def scorer_changes(name: str) -> dict:
-    """The fit_feasibility changes of a scorer name: :func:`benchmarks.feasibility_models.parse_scorer`'s, and
-    ``set_size[..., final stability]`` for ``set_size.final_stability``."""
+    """The fit_feasibility changes of a scorer name: :func:`benchmarks.feasibility_models.parse_scorer`'s,
+    ``joint[vectors, network]``, and ``[..., final stability]`` for ``set_size.final_stability``."""
     base = name.replace(", final stability]", "]")
+    if base.startswith("joint["):  # joint[vectors, network]
+        vectors, network = [x.strip() for x in base[len("joint["):-1].split(",")]
+        return {"method": "joint", "vectors": vectors, "network": network,
+                "set_size": {"final_stability": base != name}}
     changes = parse_scorer(base)
     if changes["method"] == "set_size":  # explicit either way: the level's default config has it on
         changes["set_size"]["final_stability"] = base != name

@@ -13,7 +13,7 @@ from asp_gym.checks import check_bool, check_choice, check_float, check_int
 __all__ = ["METHODS", "VECTOR_KINDS", "THRESHOLD_RULES", "FlowConfig", "OCSVMConfig", "SetSizeConfig",
            "FeasibilityConfig"]
 
-METHODS = ("validity", "flow", "ocsvm", "set_size")
+METHODS = ("validity", "flow", "ocsvm", "set_size", "joint")
 """Scoring methods (:func:`agents.fit_feasibility`):
 
 * ``"validity"``: the learned validity model fitted on feasible assemblies; the score is the best sequence
@@ -23,7 +23,11 @@ METHODS = ("validity", "flow", "ocsvm", "set_size")
 * ``"ocsvm"``: a one-class SVM (RBF kernel) on the same vector (thesis Sec. 5.4.1);
 * ``"set_size"``: the Graph Assembly Network's planner: the assembly is feasible when some planned sequence
   passes the threshold, so the score is the best sequence score (thesis Sec. 4.5.2);
-  ``set_size={"binary": True}`` trains the network on infeasible initial states too (all-zero target)."""
+  ``set_size={"binary": True}`` trains the network on infeasible initial states too (all-zero target);
+* ``"joint"``: ``"set_size"`` and ``"flow"`` on the same network: each score standardised by the median and
+  interquartile range of its values on the feasible training records (the best sequence score as a logit),
+  and the smaller of the two kept (an assembly must look feasible to both; not in the thesis; measured best
+  on frames3d, where the planner misses blocked orders that the flow's latent density catches)."""
 
 VECTOR_KINDS = ("latent", "validity")
 """What the flow and the one-class SVM model: ``"latent"``, the channel-wise mean of the Graph Assembly
@@ -103,7 +107,7 @@ class SetSizeConfig:
     :param final_stability: ``"frames3d"`` only: score 0 when the finished frame does not stand by itself
         (the level's analytic stability rule, :mod:`asp_gym.stability`, applied to the full state: a fact
         given, not learned; the network's state inputs come from the same rule, but it is never shown the
-        finished frame). Not in the thesis; read by ``method="set_size"`` only.
+        finished frame). Not in the thesis; read by ``method="set_size"`` and ``"joint"`` only.
     """
 
     binary: bool = False
@@ -185,20 +189,22 @@ class FeasibilityConfig:
     @property
     def uses_network(self) -> bool:
         """Whether this scorer needs a Graph Assembly Network (the latent or the set-size planner)."""
-        return self.method == "set_size" or (self.method in ("flow", "ocsvm") and self.vectors == "latent")
+        return self.method in ("set_size", "joint") or (self.method in ("flow", "ocsvm") and self.vectors == "latent")
 
     @property
     def uses_validity_model(self) -> bool:
         """Whether this scorer needs a learned validity model."""
-        return self.method == "validity" or (self.method in ("flow", "ocsvm") and self.vectors == "validity")
+        return self.method == "validity" or (self.method in ("flow", "ocsvm", "joint") and self.vectors == "validity")
 
     @property
     def name(self) -> str:
         """A short variant name, e.g. ``"flow[latent, thesis]"`` or ``"set_size[binary, thesis]"``."""
         if self.method in ("flow", "ocsvm"):
             return f"{self.method}[{self.vectors}" + (f", {self.network}]" if self.vectors == "latent" else "]")
+        stands = ", final stability" if self.set_size.final_stability else ""
+        if self.method == "joint":
+            return f"joint[{self.vectors}, {self.network}{stands}]"
         if self.method == "set_size":
-            stands = ", final stability" if self.set_size.final_stability else ""
             return f"set_size[{'binary' if self.set_size.binary else 'single'}, {self.network}{stands}]"
         return "validity"
 

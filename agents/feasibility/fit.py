@@ -22,12 +22,12 @@ from asp_gym.sim.robot import get_robot
 __all__ = ["fit_feasibility", "default_config", "hold_out", "LEVEL_DEFAULTS"]
 
 LEVEL_DEFAULTS: dict[str, dict[str, Any]] = {
-    "frames3d": {"method": "set_size", "vectors": "latent", "set_size": {"final_stability": True}}}
+    "frames3d": {"method": "joint", "vectors": "latent", "set_size": {"final_stability": True}}}
 """The fields of :func:`default_config` that differ from ``FeasibilityConfig()`` per level: on ``"frames3d"``
-the relational network's best sequence score, 0 when the finished frame does not stand
-(``set_size.final_stability``); the learned validity model is flat-only, and the flow and the one-class SVM
-model the network's latent there. Chosen on the frames3d-v0 ``val`` split
-(benchmarks/results/feasibility_frames3d.json)."""
+the relational network's best sequence score and the flow on its latent, combined (``"joint"``), rejecting
+a finished frame that does not stand (``set_size.final_stability``); the learned validity model is
+flat-only, and the flow and the one-class SVM model the network's latent there. Chosen on the frames3d-v0
+``val`` split (benchmarks/results/feasibility_frames3d.json)."""
 
 
 def fit_feasibility(records, method: str | None = None, *, policy=None, config: FeasibilityConfig | None = None,
@@ -42,7 +42,8 @@ def fit_feasibility(records, method: str | None = None, *, policy=None, config: 
     * flat level (benchmarks/README.md, feasibility): the learned validity model fitted on feasible
       assemblies, scoring the best sequence its predictions allow;
     * ``"frames3d"`` (benchmarks/results/feasibility_frames3d.json): :data:`LEVEL_DEFAULTS` (the relational
-      network's best sequence score, ``method="set_size"``, with the finished frame's analytic stability).
+      network's best sequence score and the flow on its latent, ``method="joint"``, with the finished
+      frame's analytic stability).
       The learned validity model is pairwise and flat-only, so the methods that need it (``"validity"``,
       ``vectors="validity"``) are refused there.
 
@@ -103,6 +104,8 @@ def fit_feasibility(records, method: str | None = None, *, policy=None, config: 
         network, validity = _components(cfg, policy, train, robot, seed, progress, info)
         flow, oc = _fit_vector_model(cfg, train, val, network, validity, robot, seed, info)
         scorer = FeasibilityScorer(cfg, 0.0, network=network, validity=validity, flow=flow, ocsvm=oc, robot=robot)
+        if cfg.method == "joint":
+            scorer.joint_scale = _joint_scale(scorer, train, info)
         val_scores = scorer.scores([r.assembly for r in val])
     _set_threshold(scorer, val_scores, val_labels)
     info["wall_seconds"] = time.perf_counter() - t0
@@ -131,7 +134,7 @@ def _config(config: FeasibilityConfig | None, method: str | None, changes: dict[
 
 def _check_level(cfg: FeasibilityConfig, level: str) -> None:
     """Refuse, in one line, a method the level cannot run (the learned validity model is flat-only)."""
-    if level == "flat" and cfg.method == "set_size" and cfg.set_size.final_stability:
+    if level == "flat" and cfg.method in ("set_size", "joint") and cfg.set_size.final_stability:
         raise ValueError("fit_feasibility: set_size.final_stability=True needs frames3d records (the flat level has "
                          "no stability rule)")
     if level != "flat" and cfg.uses_validity_model:
@@ -178,7 +181,7 @@ def _fit_vector_model(cfg: FeasibilityConfig, train: list, val: list, network, v
                       info: dict) -> tuple[DensityFlow | None, OneClassModel | None]:
     """The flow or the one-class SVM on the vectors of the feasible training assemblies (None, None for
     the methods that model no vectors)."""
-    if cfg.method not in ("flow", "ocsvm"):
+    if cfg.method not in ("flow", "ocsvm", "joint"):
         return None, None
     t = time.perf_counter()
     xt = assembly_vectors(cfg.vectors, [r.assembly for r in train if r.feasible], network=network,
@@ -188,7 +191,7 @@ def _fit_vector_model(cfg: FeasibilityConfig, train: list, val: list, network, v
     info["vector_seconds"] = time.perf_counter() - t
     t = time.perf_counter()
     flow = oc = None
-    if cfg.method == "flow":
+    if cfg.method in ("flow", "joint"):
         select = None
         if cfg.threshold_rule == "mixed":
             def select(f):
@@ -199,6 +202,18 @@ def _fit_vector_model(cfg: FeasibilityConfig, train: list, val: list, network, v
         info["ocsvm"] = {"support_vectors": int(oc.support.shape[0])}
     info["fit_seconds"] = time.perf_counter() - t
     return flow, oc
+
+
+def _joint_scale(scorer: FeasibilityScorer, train: list, info: dict) -> dict:
+    """The ``"joint"`` scale: both scores' median and IQR on the feasible training records (the val records
+    stay for the threshold)."""
+    from agents.feasibility.score_functions import VectorScore, joint_scale
+
+    t = time.perf_counter()
+    feas = [r.assembly for r in train if r.feasible]
+    scale = joint_scale(scorer.set_size_function(), VectorScore(scorer.vectors, scorer.flow.log_likelihood), feas)
+    info["joint_scale"] = {"records": len(feas), "seconds": time.perf_counter() - t, **scale}
+    return scale
 
 
 def _set_threshold(scorer: FeasibilityScorer, val_scores: np.ndarray, val_labels: np.ndarray) -> None:

@@ -5,8 +5,10 @@ the scorer is built (:meth:`agents.feasibility.scorer.FeasibilityScorer.scores` 
 * :class:`BestSequenceScore` (``"validity"``, ``"set_size"``): the best sequence score (thesis Eq. 4.12, the
   minimum step probability along the best complete order) of a step scorer's probabilities, exact by dynamic
   programming up to ``exact_max_parts`` parts, else the planner's search under a budget of states;
-* :class:`FinalStabilityScore` (``set_size.final_stability``, ``"frames3d"``): another score, set to 0 for an
-  assembly whose finished frame does not stand by itself.
+* :class:`JointScore` (``"joint"``): the smaller of the set-size and flow scores, each standardised by
+  :func:`joint_scale`;
+* :class:`FinalStabilityScore` (``set_size.final_stability``, ``"frames3d"``): another score, set to a floor
+  for an assembly whose finished frame does not stand by itself.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from agents.feasibility.best_sequence import exact_or_searched
 from agents.step_scores import StepScorer
 from asp_gym.assembly import Assembly
 
-__all__ = ["ScoreFunction", "VectorScore", "BestSequenceScore", "FinalStabilityScore"]
+__all__ = ["ScoreFunction", "VectorScore", "BestSequenceScore", "FinalStabilityScore", "JointScore", "joint_scale"]
 
 ScoreFunction = Callable[[Sequence[Assembly]], np.ndarray]
 """``f(assemblies) -> (N,) float64`` scores, higher = more likely feasible."""
@@ -67,15 +69,59 @@ class FinalStabilityScore:
     cluster of the full state is held under the level's analytic stability rule
     (:meth:`asp_gym.stability.StabilityFacts.num_held`; from the part poses, no simulator).
 
-    :param inner: the score function whose values are kept for the frames that stand (scores >= 0).
+    :param inner: the score function whose values are kept for the frames that stand.
+    :param floor: the score of a frame that does not stand (at most every score of ``inner``).
     """
 
-    def __init__(self, inner: ScoreFunction) -> None:
-        self.inner = inner
+    def __init__(self, inner: ScoreFunction, floor: float = 0.0) -> None:
+        self.inner, self.floor = inner, float(floor)
 
     def __call__(self, assemblies: Sequence[Assembly]) -> np.ndarray:
         from asp_gym.stability import stability_facts
 
         s = np.asarray(self.inner(assemblies), dtype=np.float64)
         stands = np.array([stability_facts(a).num_held((1 << a.num_parts) - 1) == 0 for a in assemblies], dtype=bool)
-        return np.where(stands, s, 0.0)
+        return np.where(stands, s, self.floor)
+
+
+_LOGIT_CLIP = 1e-6  # best sequence scores are clipped to [1e-6, 1 - 1e-6] before the logit
+
+
+def _logit(p: np.ndarray) -> np.ndarray:
+    p = np.clip(np.asarray(p, dtype=np.float64), _LOGIT_CLIP, 1.0 - _LOGIT_CLIP)
+    return np.log(p / (1.0 - p))
+
+
+def joint_scale(set_size: ScoreFunction, flow: ScoreFunction, assemblies: Sequence[Assembly]) -> dict[str, list[float]]:
+    """``{"set_size": [median, iqr], "flow": [median, iqr]}`` of the two scores (the best sequence score as
+    a logit) over ``assemblies`` (the feasible training records; an IQR of 0 is taken as 1).
+
+    :param set_size: the best sequence score function (without the final-stability floor).
+    :param flow: the flow's log-likelihood score function.
+    :param assemblies: the feasible assemblies the scale is read from.
+    """
+    out = {}
+    for name, values in (("set_size", _logit(set_size(assemblies))), ("flow", np.asarray(flow(assemblies)))):
+        q25, q50, q75 = np.percentile(values, [25, 50, 75])
+        out[name] = [float(q50), float(q75 - q25) or 1.0]
+    return out
+
+
+class JointScore:
+    """The smaller of two standardised scores, ``min((logit(b) - m_b) / r_b, (f - m_f) / r_f)``: ``b`` the
+    best sequence score, ``f`` the flow's log-likelihood, ``m`` and ``r`` their median and interquartile
+    range on the feasible training records (:func:`joint_scale`).
+
+    :param set_size: the best sequence score function.
+    :param flow: the flow's log-likelihood score function.
+    :param scale: what :func:`joint_scale` returned.
+    """
+
+    def __init__(self, set_size: ScoreFunction, flow: ScoreFunction, scale: dict[str, list[float]]) -> None:
+        self.set_size, self.flow, self.scale = set_size, flow, scale
+
+    def __call__(self, assemblies: Sequence[Assembly]) -> np.ndarray:
+        (mb, rb), (mf, rf) = self.scale["set_size"], self.scale["flow"]
+        b = (_logit(self.set_size(assemblies)) - mb) / rb
+        f = (np.asarray(self.flow(assemblies), dtype=np.float64) - mf) / rf
+        return np.minimum(b, f)

@@ -46,6 +46,7 @@ from agents.feasibility.ocsvm import OneClassModel
 from agents.feasibility.score_functions import (
     BestSequenceScore,
     FinalStabilityScore,
+    JointScore,
     ScoreFunction,
     VectorScore,
 )
@@ -61,7 +62,7 @@ if TYPE_CHECKING:
     from agents.model import GraphAssemblyNetwork
 
 __all__ = ["FEASIBILITY_FORMAT", "FEASIBILITY_VERSION", "FeasibilityScorer", "MAX_SEARCH_STATES",
-           "NETWORK_SEARCH_MAX_STATES", "NETWORK_EXACT_MAX_PARTS"]
+           "NETWORK_SEARCH_MAX_STATES", "NETWORK_EXACT_MAX_PARTS", "JOINT_FLOOR"]
 
 FEASIBILITY_FORMAT = "asp_gym.feasibility"
 FEASIBILITY_VERSION = 1
@@ -71,6 +72,9 @@ assembly, so this bounds its memory to a few GB)."""
 NETWORK_SEARCH_MAX_STATES = 2_000
 """Default ``max_states`` of the ``"set_size"`` method, whose every state is a forward pass of the Graph
 Assembly Network (the others default to :data:`~agents.feasibility.best_sequence.SEARCH_MAX_STATES`)."""
+JOINT_FLOOR = -1e9
+"""The ``"joint"`` score of a frame that does not stand when finished (``set_size.final_stability``): far
+below any standardised score, and finite (metrics such as scikit-learn's ROC AUC refuse infinities)."""
 NETWORK_EXACT_MAX_PARTS = {"flat": 0}
 """Largest assembly the ``"set_size"`` method scores exactly, per level of its network (every ``2^N`` state
 in one batched forward pass: 8 ms at 3-7 parts, 0.3 s at 8-12 on one core for the 3D graph, measured in
@@ -102,14 +106,17 @@ class FeasibilityScorer:
     :param threshold_info: how the threshold was chosen (rule, validation rates).
     :param train_info: fitting history and timings.
     :param max_states: the best sequence score's search budget (expanded states per assembly, 1 to
-        :data:`MAX_SEARCH_STATES`; None: :data:`NETWORK_SEARCH_MAX_STATES` for ``"set_size"``, else
-        :data:`~agents.feasibility.best_sequence.SEARCH_MAX_STATES`); saved with the scorer.
+        :data:`MAX_SEARCH_STATES`; None: :data:`NETWORK_SEARCH_MAX_STATES` for ``"set_size"`` and
+        ``"joint"``, else :data:`~agents.feasibility.best_sequence.SEARCH_MAX_STATES`); saved with the scorer.
+    :param joint_scale: ``"joint"`` only: the two scores' medians and interquartile ranges on the feasible
+        training records (:func:`~agents.feasibility.score_functions.joint_scale`); saved with the scorer.
     """
 
     def __init__(self, config: FeasibilityConfig, threshold: float, *, network: GraphAssemblyNetwork | None = None,
                  validity: ValidityModel | None = None, flow: DensityFlow | None = None,
                  ocsvm: OneClassModel | None = None, robot=None, threshold_info: dict | None = None,
-                 train_info: dict | None = None, max_states: int | None = None) -> None:
+                 train_info: dict | None = None, max_states: int | None = None,
+                 joint_scale: dict | None = None) -> None:
         self.config = config
         if isinstance(threshold, (bool, np.bool_)) or not isinstance(threshold, numbers.Real) or threshold != threshold:
             raise ValueError(f"FeasibilityScorer: threshold={threshold!r} ({type(threshold).__name__}) must be a real "
@@ -123,7 +130,7 @@ class FeasibilityScorer:
         self.threshold_info = threshold_info or {}
         self.train_info = train_info or {}
         if max_states is None:
-            max_states = NETWORK_SEARCH_MAX_STATES if config.method == "set_size" else SEARCH_MAX_STATES
+            max_states = NETWORK_SEARCH_MAX_STATES if config.method in ("set_size", "joint") else SEARCH_MAX_STATES
         if (isinstance(max_states, bool) or not isinstance(max_states, (int, np.integer))
                 or not 1 <= max_states <= MAX_SEARCH_STATES):
             raise ValueError(f"FeasibilityScorer: max_states={max_states!r} must be an integer in [1, "
@@ -135,8 +142,9 @@ class FeasibilityScorer:
             raise ValueError(f"FeasibilityScorer: method {config.name} needs a network")
         if config.uses_validity_model and validity is None:
             raise ValueError(f"FeasibilityScorer: method {config.name} needs a validity model")
-        if m == "flow" and flow is None or m == "ocsvm" and ocsvm is None:
+        if m in ("flow", "joint") and flow is None or m == "ocsvm" and ocsvm is None:
             raise ValueError(f"FeasibilityScorer: method {config.name} needs its fitted {m}")
+        self.joint_scale = joint_scale  # set by fit_feasibility before the first "joint" score
 
     @property
     def method(self) -> str:
@@ -209,6 +217,18 @@ class FeasibilityScorer:
         if m == "validity":
             return BestSequenceScore(ValidityScorer(self.validity), max_states=self.max_states,
                                      exact_max_parts=EXACT_MAX_PARTS)
+        stands = self.config.set_size.final_stability
+        if m == "joint":
+            if self.joint_scale is None:
+                raise ValueError(f"FeasibilityScorer: {self.name} has no joint_scale (fit it with fit_feasibility)")
+            score = JointScore(self.set_size_function(), VectorScore(self.vectors, self.flow.log_likelihood),
+                               self.joint_scale)
+            return FinalStabilityScore(score, floor=JOINT_FLOOR) if stands else score
+        return FinalStabilityScore(self.set_size_function()) if stands else self.set_size_function()
+
+    def set_size_function(self) -> ScoreFunction:
+        """The network planner's best sequence score (``"set_size"``, ``"joint"``), without the final-stability
+        floor."""
         if self._network_scorer is None:  # one scorer for the scorer's lifetime, not one policy per assembly
             from agents.step_scores import NetworkScorer
 
@@ -216,9 +236,8 @@ class FeasibilityScorer:
         # the set-size planner at threshold 0: on the flat level always the budgeted search (every state a
         # forward pass); on the others exact up to EXACT_MAX_PARTS parts (all 2^N states in one batched pass)
         level = self.network.config.features.level
-        score = BestSequenceScore(self._network_scorer, max_states=self.max_states,
-                                  exact_max_parts=NETWORK_EXACT_MAX_PARTS.get(level, EXACT_MAX_PARTS))
-        return FinalStabilityScore(score) if self.config.set_size.final_stability else score  # set_size only
+        return BestSequenceScore(self._network_scorer, max_states=self.max_states,
+                                 exact_max_parts=NETWORK_EXACT_MAX_PARTS.get(level, EXACT_MAX_PARTS))
 
     def __call__(self, assembly: Assembly | Assembly3D) -> float:
         """The score of one assembly (higher = more likely feasible)."""
@@ -263,7 +282,7 @@ class FeasibilityScorer:
                    "network": net, "validity_model": self.validity.to_plain() if self.validity else None,
                    "flow": flow, "ocsvm": self.ocsvm.to_plain() if self.ocsvm is not None else None,
                    "train_info": as_jsonable(self.train_info), "versions": library_versions(),
-                   "search": {"max_states": self.max_states}}
+                   "search": {"max_states": self.max_states}, "joint_scale": self.joint_scale}
         with atomic_path(path) as tmp:  # a temporary file next to it, replacing it only when complete
             torch.save(payload, tmp)
         return path
@@ -301,7 +320,7 @@ class FeasibilityScorer:
             return cls(cfg, threshold, network=net, validity=vm, flow=flow, ocsvm=oc,
                        robot=robot_from_plain(d.get("robot")), threshold_info=d.get("threshold_info") or {},
                        train_info=d.get("train_info") or {},
-                       max_states=(d.get("search") or {}).get("max_states"))
+                       max_states=(d.get("search") or {}).get("max_states"), joint_scale=d.get("joint_scale"))
         except (KeyError, TypeError, ValueError, RuntimeError, AttributeError, IndexError, OverflowError) as exc:
             raise CheckpointError(f"{path}: incompatible {FEASIBILITY_FORMAT} file ({type(exc).__name__}: {exc})") from None
 

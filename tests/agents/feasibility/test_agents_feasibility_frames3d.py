@@ -11,6 +11,7 @@ import pytest
 import agents
 from agents import FeasibilityScorer, fit_feasibility
 from agents.feasibility import FlowConfig, default_config, hold_out
+from agents.feasibility.scorer import JOINT_FLOOR
 
 TINY_FLOW = FlowConfig(num_layers=2, hidden=16, epochs=3, patience=3)
 
@@ -39,17 +40,18 @@ def frames_policy(split):
 
 
 def test_defaults_fit_on_frames3d_and_score_an_assembly3d(frames_records):
-    scorer = fit_feasibility(frames_records, bc_epochs=1, progress=False)
-    assert scorer.config == replace(default_config("frames3d"), bc_epochs=1) and scorer.method == "set_size"
-    assert scorer.name == "set_size[single, relational, final stability]"
+    scorer = fit_feasibility(frames_records, bc_epochs=1, progress=False, flow=TINY_FLOW)
+    assert scorer.config == replace(default_config("frames3d"), bc_epochs=1, flow=TINY_FLOW)
+    assert scorer.method == "joint" and scorer.name == "joint[latent, relational, final stability]"
     assert scorer.network.config.features.level == "frames3d"
-    a = frames_records[0].assembly
-    assert a.level == "frames3d" and 0.0 <= scorer(a) <= 1.0 and isinstance(scorer.predict(a), bool)
+    a = next(r for r in frames_records if r.feasible).assembly  # a feasible frame stands: a finite score
+    assert a.level == "frames3d" and np.isfinite(scorer(a)) and isinstance(scorer.predict(a), bool)
     assert scorer.threshold_info["validation"]["feasible_kept"] >= scorer.config.keep_rate
 
 
 @pytest.mark.parametrize("changes", [{"method": "set_size"}, {"method": "flow", "flow": TINY_FLOW},
-                                     {"method": "ocsvm"}, {"set_size": {"final_stability": True}}])
+                                     {"method": "ocsvm"}, {"method": "set_size", "set_size": {"final_stability": True}},
+                                     {"method": "joint", "flow": TINY_FLOW}])
 def test_every_3d_method_scores_without_the_simulator(split, frames_policy, changes, tmp_path, monkeypatch):
     from test_agents_bc_policy import forbid_simulation
 
@@ -90,3 +92,25 @@ def test_methods_that_cannot_run_on_3d_are_refused_in_one_line(frames_records, t
         fit_feasibility(frames_records, "flow", vectors="validity")
     with pytest.raises(ValueError, match=r"the records mix levels \['flat', 'frames3d'\]"):
         fit_feasibility(list(frames_records) + list(tiny_dataset))
+
+
+def test_joint_is_the_smaller_standardised_score_and_rejects_frames_that_fall(split, frames_policy):
+    from agents.feasibility.score_functions import joint_scale
+    from asp_gym.stability import stability_facts
+
+    train, held = split
+    joint = fit_feasibility(train, "joint", policy=frames_policy, val_records=held, progress=False, flow=TINY_FLOW,
+                            seed=0)
+    plain = fit_feasibility(train, "set_size", policy=frames_policy, val_records=held, progress=False,
+                            set_size={"final_stability": False})
+    flow = fit_feasibility(train, "flow", policy=frames_policy, val_records=held, progress=False, flow=TINY_FLOW,
+                           seed=0)
+    feas = [r.assembly for r in train if r.feasible]
+    assert joint.joint_scale == joint_scale(plain.scores, flow.scores, feas)  # the same flow, the same seed
+    (mb, rb), (mf, rf) = joint.joint_scale["set_size"], joint.joint_scale["flow"]
+    b = np.clip(plain.scores(held), 1e-6, 1 - 1e-6)
+    expect = np.minimum((np.log(b / (1 - b)) - mb) / rb, (flow.scores(held) - mf) / rf)
+    stands = np.array([stability_facts(r.assembly).num_held((1 << r.num_parts) - 1) == 0 for r in held])
+    got = joint.scores(held)
+    np.testing.assert_allclose(got[stands], expect[stands], rtol=1e-6)
+    assert (got[~stands] == JOINT_FLOOR).all() and JOINT_FLOOR < got[stands].min() and np.isfinite(joint.threshold)
