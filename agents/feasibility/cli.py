@@ -34,19 +34,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                                           "fitted on feasible assemblies (thesis Sec. 4.5).")
     sub = p.add_subparsers(dest="feasibility_command", metavar="ACTION", required=True)
     f = sub.add_parser("fit", help="fit a scorer on a dataset and save it",
-                       description="Fit a feasibility scorer (default: the best measured, the learned validity "
-                                   "model) on a dataset's records and save it.")
+                       description="Fit a feasibility scorer (default: the best measured for the dataset's "
+                                   "level: the learned validity model on the flat level, the joint set-size + "
+                                   "flow scorer on frames3d) on a dataset's records and save it.")
     f.add_argument("dataset", help="dataset directory (asp-gym generate)")
     f.add_argument("--out", default="runs/feasibility/scorer.pt", help="scorer file (default: %(default)s)")
     f.add_argument("--max-assemblies", type=int, default=None, help="use at most this many records")
     f.add_argument("--seed", type=int, default=0, help="seed of the split, networks and flow (default: 0)")
     g = f.add_argument_group("scorer (FeasibilityConfig)")
-    add_dataclass_arguments(g, FeasibilityConfig, exclude=_NESTED)
+    add_dataclass_arguments(g, FeasibilityConfig, exclude=_NESTED, only_given=True)  # preset: the level's defaults
     g.add_argument("--input", dest="vectors", choices=VECTOR_KINDS, default=argparse.SUPPRESS,
                    help="the former name of --vectors")
     for name, (cls, prefix, title) in _NESTED.items():
         g = f.add_argument_group(f"{title} (FeasibilityConfig.{name}, {cls.__name__})")
-        add_dataclass_arguments(g, cls, prefix=prefix)
+        add_dataclass_arguments(g, cls, prefix=prefix, only_given=True)
         if name == "set_size":
             g.add_argument("--binary", dest="set_size_binary", action=argparse.BooleanOptionalAction,
                            default=argparse.SUPPRESS, help="the former name of --set-size-binary")
@@ -70,14 +71,16 @@ def cmd_fit(args) -> int:
     import experts
     from agents.checkpoint import check_output_file
     from agents.feasibility.fit import fit_feasibility
+    from agents.train import dataset_level
 
     out = check_output_file(args.out, "feasibility scorer", inputs=[args.dataset])  # before any work
     if args.max_assemblies is not None and args.max_assemblies < 1:
         raise ValueError(f"--max-assemblies {args.max_assemblies}: must be >= 1")
-    cfg = config_from_arguments(args)
+    config_from_arguments(args)  # the flags checked before the dataset is read
     data = experts.load_dataset(args.dataset)
     if args.max_assemblies is not None:
         data = data[: args.max_assemblies]
+    cfg = config_from_arguments(args, dataset_level(data))  # the defaults of the records' level
     scorer = fit_feasibility(data, config=cfg, seed=args.seed, progress=args.progress)
     scorer.save(out)
     v = scorer.threshold_info["validation"]
@@ -88,13 +91,16 @@ def cmd_fit(args) -> int:
     return 0
 
 
-def config_from_arguments(args: argparse.Namespace) -> FeasibilityConfig:
-    """The FeasibilityConfig of the parsed ``fit`` flags: their values as changes of the defaults, nested
-    ones by group, applied by the one override rule (:func:`asp_gym.with_changes`)."""
+def config_from_arguments(args: argparse.Namespace, level: str = "flat") -> FeasibilityConfig:
+    """The FeasibilityConfig of the parsed ``fit`` flags: their values as changes of the defaults of
+    ``level`` (:func:`~agents.feasibility.fit.default_config`), nested ones by group, applied by the one
+    override rule (:func:`asp_gym.with_changes`)."""
+    from agents.feasibility.fit import default_config
+
     changes = dataclass_changes(FeasibilityConfig, args, exclude=_NESTED)
     for name, (cls, prefix, _) in _NESTED.items():
         changes[name] = dataclass_changes(cls, args, prefix=prefix)
-    return with_changes(FeasibilityConfig(), changes, where="asp-gym feasibility fit")
+    return with_changes(default_config(level), changes, where="asp-gym feasibility fit")
 
 
 def cmd_score(args) -> int:

@@ -138,3 +138,15 @@ def test_fit_flags_that_contradict_each_other_fail_in_one_line(tmp_path, capsys)
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1
     assert "set_size.binary=True applies to method='set_size' only" in err
+
+
+def test_fit_on_a_frames3d_dataset_takes_that_levels_defaults(tmp_path, capsys):
+    path = tmp_path / "frames3d"
+    experts.generate_dataset(path, 12, level="frames3d", min_parts=3, max_parts=4, workers=1, progress=False,
+                             seed=2, shard_size=12)
+    out = tmp_path / "scorer3d.pt"
+    flags = ["--bc-epochs", "1", "--flow-epochs", "2", "--flow-num-layers", "2", "--flow-hidden", "8", "--no-progress"]
+    assert cli.main(["feasibility", "fit", str(path), "--out", str(out), *flags]) == 0
+    assert "fitted joint[latent, relational, final stability]" in capsys.readouterr().out
+    assert cli.main(["feasibility", "score", str(out), "--dataset", str(path)]) == 0
+    assert "ROC AUC" in capsys.readouterr().out
