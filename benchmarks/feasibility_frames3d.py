@@ -270,7 +270,9 @@ def run(args: Args) -> dict:
     natural = evals["test"]
     wrapper = C.cached_job(args, "filter", {**data_key, "scorer": best, "episodes": len(natural)},
                            lambda: _filter_job(args, _scorer(args, best, pol, train, val), natural))
-    return {"suite": args.suite, "train_records": len(train), "val_records": len(val),
+    from benchmarks.code_version import code_version
+
+    return {"suite": args.suite, "code": code_version(), "train_records": len(train), "val_records": len(val),
             "eval_records": {s: len(r) for s, r in evals.items()},
             "network": {"variant": pol.config.variant, "level": pol.config.features.level,
                         "train_seconds": pol.train_info.get("wall_seconds")},
@@ -309,7 +311,8 @@ def report(args: Args, res: dict):
              f"({args.bc_epochs} epochs, seed {args.seed}); every scorer reuses it and learns from feasible records "
              "only; what each is given: the part poses and types and, in the network's state, the placed parts' "
              "stable / held flags of the level's analytic stability rule (no simulator, no validity table, no env "
-             f"mask at score time). Thresholds keep {args.keep_rate:.0%} of feasible `val` records; the best scorer "
+             "mask at score time); the `final stability` rows are also given that rule applied to the finished "
+             f"frame (one that does not stand is rejected). Thresholds keep {args.keep_rate:.0%} of feasible `val` records; the best scorer "
              f"is chosen on `val` ROC AUC: **{res['best']}**. Intervals: 95%, stratified bootstrap over assemblies "
              f"({args.bootstrap} resamples) for AUCs, Wilson for shares.", ""]
     for sp in ("val", *EVAL_SPLITS):
