@@ -27,9 +27,12 @@ the placed parts and the given holders) sees every pair at the same poses: it ag
 facts exactly (``tests/asp_gym/sim/test_checker3d.py``).
 
 Cost (2-core machine shared by several jobs, CPU time, generated frames, checker reused): a transit takes ~60
-samples on average at 7 parts (~116 with the straight-arm bound for every pair, before session 9's helper 8); the
-MuJoCo collision call and the per-sample numpy work are about even. A table (IK and stability facts included):
-``benchmarks/frames3d_speed.py``.
+samples on average at 7 parts (~116 with the straight-arm bound for every pair, before session 9's helper 8), each
+one MuJoCo kinematics and collision call (about 2,600 per 7-part table with the straight poses). An obstacle touched
+along a transit is switched off for its rest (:class:`~asp_gym.sim.transit3d.Probe`): its contacts no longer limit
+a step, so the samples and facts stay the same while the collision calls get 27% cheaper. The MuJoCo calls are
+about 37% of a table's CPU time (31 of 86 ms at 7 parts on a loaded machine); the per-sample numpy work of the
+advancement most of the rest. A table (IK and stability facts included): ``benchmarks/frames3d_speed.py``.
 """
 
 from __future__ import annotations
@@ -56,7 +59,7 @@ from asp_gym.sim.motion3d import (
 from asp_gym.sim.robot import RobotSpec, get_robot
 from asp_gym.sim.scene import ROBOT_PREFIX
 from asp_gym.sim.scene3d import Scene3D, build_scene3d, enable_held, robot_spec_3d, set_held
-from asp_gym.sim.transit3d import advance, run_samples
+from asp_gym.sim.transit3d import Probe, advance, run_samples
 
 __all__ = ["FramesChecker", "FramesFacts", "DirectCheck", "Motion3D", "poses_of", "contact_facts"]
 
@@ -99,7 +102,7 @@ class FramesChecker:
             raise ValueError(f"home_deg must be 7 joint angles within the limits, got {tuple(home_deg)}")
         self._mjspec = robot_spec_3d(self.robot, self.margin_m)
         self._R, self._R_tcp = self._link_reach()
-        self._straight: dict[tuple[PartPose, int], _Straight] = {}
+        self._straight: dict[PartPose, list[_Straight]] = {}
         self._samples: dict[tuple, np.ndarray] = {}
 
     def _link_reach(self) -> tuple[np.ndarray, np.ndarray]:
@@ -142,17 +145,23 @@ class FramesChecker:
 
     # ------------------------------------------------------------------ IK of the straight poses
     def _solve(self, pose: PartPose) -> list[_Straight]:
+        """The straight poses of every grasp of a part, solved once per pose (cached)."""
+        done = self._straight.get(pose)
+        if done is not None:
+            return done
         grasps = self.variants(pose)
-        todo = [k for k in range(len(grasps)) if (pose, k) not in self._straight]
-        if todo:
-            tr = [straight_targets(pose, grasps[k]) for k in todo]
-            res = self.ik.solve_oriented_paths(np.stack([t for t, _ in tr]), np.stack([R for _, R in tr]))
-            for i, k in enumerate(todo):
-                hold, rel = finger_openings_m(pose, grasps[k])
-                reach = max(float(np.linalg.norm(np.abs(c) + h)) for c, h in held_boxes_tool(pose, grasps[k], 0.0))
-                self._straight[(pose, k)] = _Straight(res.q[i], bool(res.ok[i].all()), tr[i][0], tr[i][1], hold, rel,
-                                                      reach)
-        return [self._straight[(pose, k)] for k in range(len(grasps))]
+        if not grasps:
+            self._straight[pose] = []
+            return []
+        tr = [straight_targets(pose, g) for g in grasps]
+        res = self.ik.solve_oriented_paths(np.stack([t for t, _ in tr]), np.stack([R for _, R in tr]))
+        out = []
+        for i, g in enumerate(grasps):
+            hold, rel = finger_openings_m(pose, g)
+            reach = max(float(np.linalg.norm(np.abs(c) + h)) for c, h in held_boxes_tool(pose, g, 0.0))
+            out.append(_Straight(res.q[i], bool(res.ok[i].all()), tr[i][0], tr[i][1], hold, rel, reach))
+        self._straight[pose] = out
+        return out
 
     # ------------------------------------------------------------------ contacts at one pose
     def _contacts(self, sc: Scene3D, row: np.ndarray, fingers: float,
@@ -192,17 +201,31 @@ class FramesChecker:
             sc.model.geom_margin[sc.margin_geoms] = self.margin_m
 
     def _straight_steps(self, sc: Scene3D, st: _Straight, touched: set[int]) -> tuple[bool, set[int]]:
-        steps = [(st.q[i], st.hold, st.targets[i], True) for i in range(len(st.q))]
-        steps += [(st.q[-1], f, st.targets[-1], False) for f in st.release]
-        steps += [(st.q[i], st.release[-1], st.targets[i], False) for i in range(len(st.q) - 2, -1, -1)]
-        for row, fingers, target, holding in steps:
+        probe, own3_of = Probe(sc, st.hold), sc.pair_owner3_flat
+        hits = []
+        steps = [(i, st.hold, True) for i in range(len(st.q))]
+        steps += [(len(st.q) - 1, f, False) for f in st.release]
+        steps += [(i, st.release[-1], False) for i in range(len(st.q) - 2, -1, -1)]
+        fingers = st.hold
+        for i, f, holding in steps:
             if not holding:
                 enable_held(sc, False)
-            terminal, own3, dist, _ = self._contacts(sc, row, fingers, 0.0)
+            if f != fingers:
+                probe.set_fingers(f)
+                fingers = f
+            hit = probe.at(st.q[i])
             # release and retreat repeat the approach's arm poses: their tool poses were checked there
-            if terminal or (holding and not self._tool_ok(sc, target, st.R)):
+            if holding and not self._tool_ok(sc, st.targets[i], st.R):
                 return False, set()
-            touched.update((own3[dist < 0.0] - 3).tolist())
+            if hit is not None:
+                key, dist = hit
+                own3 = own3_of[key][dist < 0.0]
+                if own3.size:
+                    if not own3.all():  # the table or a self pair (owner 0)
+                        return False, set()
+                    hits.append(own3)
+        if hits:
+            touched.update((np.unique(np.concatenate(hits)) - 3).tolist())
         return True, touched
 
     def _transit(self, sc: Scene3D, st: _Straight) -> tuple[np.ndarray, np.ndarray, Callable]:
@@ -212,12 +235,13 @@ class FramesChecker:
 
     def _advance(self, sc: Scene3D, st: _Straight) -> tuple[np.ndarray, bool, set[int]]:
         """Conservative advancement along the transit (:func:`~asp_gym.sim.transit3d.advance`)."""
-        q0, dq, contacts = self._transit(sc, st)
+        enable_held(sc, True)
+        q0, dq = self.home_q, st.q[0] - self.home_q
         R = self._R.copy()
         R[7] = np.maximum(R[7], self._R_tcp + st.held_reach)
         P = R.copy()  # from the pivots: the same but for joint 7, whose pivot is the tcp
         P[7, 6] = max(self._hand_from_tcp, st.held_reach)
-        return advance(contacts, sc, q0, dq, R, P, self.margin_m, self.touch_m)
+        return advance(Probe(sc, st.hold), sc, q0, dq, R, P, self.margin_m, self.touch_m)
 
     def _run_samples(self, sc: Scene3D, st: _Straight, samples: np.ndarray) -> tuple[bool, set[int]]:
         q0, dq, contacts = self._transit(sc, st)
