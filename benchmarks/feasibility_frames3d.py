@@ -1,7 +1,7 @@
 """Feasibility on the 3D level (issue 21): every scorer's ROC AUC per infeasibility kind on the suite
 ``frames3d-v0``, and the best scorer in ``FeasibilityFilter`` on ``AssemblySeq3D-v0`` episodes.
 
-* One relational BC network (``agents.train_bc`` defaults on frames3d records: the 3D graph, whose state holds
+* One relational BC network (``agents.train_bc(..., validity=False)`` on frames3d records: the 3D graph, whose state holds
   each placed part's stable and held flags from the level's analytic stability rule) is trained on
   ``--max-train`` feasible records of the ``train`` split (a seeded subset). Every scorer reuses it
   (``agents.fit_feasibility(train, method, policy=..., val_records=val)``) and learns from feasible
@@ -104,13 +104,14 @@ def _training_records(args: Args, train) -> list:
 
 
 def _policy(args: Args, records: list):
-    """The relational network behaviour-cloned on ``records`` (``train_bc`` defaults of the level), cached."""
+    """The relational network behaviour-cloned on ``records`` (``train_bc`` defaults of the level, without a
+    validity model), cached."""
     from agents import BCPolicy, train_bc
 
     def make(path):
         t0 = time.perf_counter()
         pol = train_bc(records, epochs=args.bc_epochs, seed=args.seed, num_threads=args.threads,
-                       progress=args.progress)
+                       progress=args.progress, validity=False)  # the scorers read the network only
         pol.train_info["wall_seconds"] = time.perf_counter() - t0
         pol.save(path)
         print(f"trained the relational network on {len(records)} records in {pol.train_info['wall_seconds']:.0f} s",

@@ -36,7 +36,7 @@ def split(frames_records):
 
 @pytest.fixture(scope="module")
 def frames_policy(split):
-    return agents.train_bc([r for r in split[0] if r.feasible], epochs=2, progress=False)
+    return agents.train_bc([r for r in split[0] if r.feasible], epochs=2, progress=False, validity=False)
 
 
 def test_defaults_fit_on_frames3d_and_score_an_assembly3d(frames_records):
