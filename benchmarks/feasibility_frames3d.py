@@ -38,6 +38,7 @@ except ModuleNotFoundError as missing:  # run as a file: the benchmarks package 
         raise
     raise SystemExit("benchmarks/feasibility_frames3d.py: run it from the repository root as "
                      "`python -m benchmarks.feasibility_frames3d`") from None
+from benchmarks.feasibility import _split_names  # scorer names of a comma list (their brackets hold commas)
 from benchmarks.feasibility_models import parse_scorer
 from benchmarks.model_cache import cached_file
 
@@ -71,19 +72,6 @@ class Args:
     def __post_init__(self) -> None:
         if self.quick:
             self.max_train, self.bc_epochs, self.flow_epochs, self.bootstrap, self.max_eval = 40, 1, 2, 50, 40
-
-
-def _split_names(text: str) -> list[str]:
-    """Scorer names of a comma list whose brackets hold commas too."""
-    out, depth, cur = [], 0, ""
-    for ch in text:
-        depth += (ch == "[") - (ch == "]")
-        if ch == "," and depth == 0:
-            out.append(cur.strip())
-            cur = ""
-        else:
-            cur += ch
-    return out + ([cur.strip()] if cur.strip() else [])
 
 
 def _eval_records(split, cap: int | None) -> list:
