@@ -46,15 +46,16 @@ the two agree.
 from __future__ import annotations
 
 import torch
-import torch.nn.functional as F
 from torch import Tensor, nn
 from torch_geometric.data import HeteroData
 from torch_geometric.nn import GATv2Conv
 from torch_geometric.nn.norm import InstanceNorm
 from torch_geometric.utils import scatter, to_dense_adj, to_dense_batch
 
+from agents.dense_gat_layers import dense_gatv2, dense_gatv2_flagged, dense_norm, dense_pool
 from agents.graph_data import SP_EDGE, SS_EDGE, DenseBatch
 from agents.model_config import NORMS, VARIANTS, NetworkConfig, network_config
+from agents.relation_layers import PairEncoder, PartRelationLayer
 
 __all__ = ["NetworkConfig", "network_config", "VARIANTS", "NORMS", "GraphAssemblyNetwork", "PairEncoder",
            "PartRelationLayer", "pooled_latent"]
@@ -179,7 +180,7 @@ class GraphAssemblyNetwork(nn.Module):
         h = b.x_surface
         for conv, norm in zip(self.surface_convs[: self.first_state_block],
                               self.surface_norms[: self.first_state_block], strict=True):
-            h = torch.tanh(_dense_norm(norm, _dense_gatv2(conv, h, b.relation, b.surface_mask, self.training),
+            h = torch.tanh(dense_norm(norm, dense_gatv2(conv, h, b.relation, b.surface_mask, self.training),
                                        b.surface_mask))
         return h
 
@@ -202,12 +203,12 @@ class GraphAssemblyNetwork(nn.Module):
             conv, norm = blocks[0]
             # First state-aware block: exact GATv2 with its attention logits precomputed per assembly for the
             # four (flag_i, flag_j) combinations, so the (M, M, C) work is shared by all states.
-            h = _dense_gatv2_flagged(conv, h, b.relation, b.surface_mask, gi, flag_s, self.training)
-            h = torch.tanh(_dense_norm(norm, h, smask))
+            h = dense_gatv2_flagged(conv, h, b.relation, b.surface_mask, gi, flag_s, self.training)
+            h = torch.tanh(dense_norm(norm, h, smask))
             rel = b.relation[gi] if len(blocks) > 1 else None
             for conv, norm in blocks[1:]:
                 h = torch.cat([h, flag_s.unsqueeze(-1)], dim=-1)
-                h = torch.tanh(_dense_norm(norm, _dense_gatv2(conv, h, rel, smask, self.training), smask))
+                h = torch.tanh(dense_norm(norm, dense_gatv2(conv, h, rel, smask, self.training), smask))
         owner = b.surface_part[gi]
         smask_b = b.surface_mask[gi]
         hp = b.x_part
@@ -215,7 +216,7 @@ class GraphAssemblyNetwork(nn.Module):
             xl = conv.lin_l(h)
             if not per_state:
                 xl = xl[gi]
-            hp = torch.tanh(_dense_norm(norm, _dense_pool(conv, xl, hp, owner, smask_b, self.training),
+            hp = torch.tanh(dense_norm(norm, dense_pool(conv, xl, hp, owner, smask_b, self.training),
                                         b.part_mask))
         if self.relation:
             e = self.pair(shared, b.relation, b.surface_part, b.surface_mask, hp.shape[1])[gi]
@@ -237,91 +238,6 @@ class GraphAssemblyNetwork(nn.Module):
             self.train(was)
 
 
-class PairEncoder(nn.Module):
-    """Learned part-pair edge features from the state-independent surface embeddings.
-
-    ``e_pq = mean over surfaces s of p, t of q of  W_2 tanh(W_s h_s + W_t h_t + w_r r_st + b)``.
-
-    :param in_channels: surface embedding size.
-    :param pair_channels: output size P.
-    :param edge_dim: surface-surface edge attribute size E.
-
-    Shapes: h (G, M, C), rel (G, M, M, E) (``[g, s, t]`` for the edge t -> s), owner (G, M) part index,
-    mask (G, M) -> (G, N, N, P) with ``[g, p, q]`` the feature of the edge from part q to part p.
-    """
-
-    def __init__(self, in_channels: int, pair_channels: int, edge_dim: int = 1) -> None:
-        super().__init__()
-        self.lin_s = nn.Linear(in_channels, pair_channels)
-        self.lin_t = nn.Linear(in_channels, pair_channels, bias=False)
-        self.lin_r = nn.Linear(edge_dim, pair_channels, bias=False)
-        self.lin_out = nn.Linear(pair_channels, pair_channels)
-
-    def reset_parameters(self) -> None:
-        for m in (self.lin_s, self.lin_t, self.lin_r, self.lin_out):
-            m.reset_parameters()
-
-    def forward(self, h: Tensor, rel: Tensor, owner: Tensor, mask: Tensor, num_parts: int) -> Tensor:
-        phi = torch.tanh(self.lin_s(h).unsqueeze(2) + self.lin_t(h).unsqueeze(1) + self.lin_r(rel))
-        phi = self.lin_out(phi)  # (G, s, t, P)
-        one = F.one_hot(owner.clamp(min=0), num_parts).to(h.dtype) * mask.unsqueeze(-1).to(h.dtype)  # (G, M, N)
-        total = torch.einsum("gsp,gstk,gtq->gpqk", one, phi, one)
-        count = torch.einsum("gsp,gtq->gpq", one, one).clamp(min=1.0)
-        return total / count.unsqueeze(-1)
-
-
-class PartRelationLayer(nn.Module):
-    """Multi-head attention over the complete part graph with edge features (dense; TransformerConv-style).
-
-    ``a_ij = softmax_j(q_i . (k_j + W_e e_ij) / sqrt(d))``,
-    ``x_i' = tanh(LayerNorm(W_o sum_j a_ij (v_j + W_e e_ij) + W_s x_i))``; padded parts are never attended
-    and come out as zeros.
-
-    :param in_channels: input size (part embedding + assembled-flag).
-    :param out_channels: output size C (the heads have width ``d = C // heads``).
-    :param heads: attention heads.
-    :param edge_channels: pair feature size P.
-    :param dropout: dropout on the attention coefficients.
-
-    Shapes: x (B, N, in), e (B, N, N, P), mask (B, N) -> (B, N, C).
-    """
-
-    def __init__(self, in_channels: int, out_channels: int, heads: int, edge_channels: int, dropout: float = 0.0):
-        super().__init__()
-        self.heads, self.dim = heads, out_channels // heads
-        hc = heads * self.dim
-        self.lin_q = nn.Linear(in_channels, hc)
-        self.lin_k = nn.Linear(in_channels, hc)
-        self.lin_v = nn.Linear(in_channels, hc)
-        self.lin_e = nn.Linear(edge_channels, hc, bias=False)
-        self.lin_o = nn.Linear(hc, out_channels)
-        self.lin_s = nn.Linear(in_channels, out_channels)
-        self.norm = nn.LayerNorm(out_channels)
-        self.dropout = dropout
-
-    def reset_parameters(self) -> None:
-        for m in (self.lin_q, self.lin_k, self.lin_v, self.lin_e, self.lin_o, self.lin_s, self.norm):
-            m.reset_parameters()
-
-    def forward(self, x: Tensor, e: Tensor, mask: Tensor) -> Tensor:
-        b, n, _ = x.shape
-        h, d = self.heads, self.dim
-        q = self.lin_q(x).view(b, n, h, d)
-        k = self.lin_k(x).view(b, n, h, d)
-        v = self.lin_v(x).view(b, n, h, d)
-        ee = self.lin_e(e).view(b, n, n, h, d)
-        # q.(k_j + ee_ij) and sum_j a_ij (v_j + ee_ij) split into a batched matmul and an elementwise part
-        # (same values; much cheaper than materialising k_j + ee_ij for tiny heads)
-        logit = (torch.einsum("bihd,bjhd->bijh", q, k) + (q.unsqueeze(2) * ee).sum(-1)) / d ** 0.5
-        logit = logit.masked_fill(~mask[:, None, :, None], float("-inf"))
-        alpha = torch.softmax(logit, dim=2)
-        alpha = torch.where(mask[:, :, None, None], alpha, torch.zeros((), dtype=alpha.dtype))
-        alpha = F.dropout(alpha, p=self.dropout, training=self.training)
-        msg = (torch.einsum("bijh,bjhd->bihd", alpha, v) + (alpha.unsqueeze(-1) * ee).sum(2)).reshape(b, n, h * d)
-        out = torch.tanh(self.norm(self.lin_o(msg) + self.lin_s(x)))
-        return out * mask.unsqueeze(-1).to(out.dtype)
-
-
 def pooled_latent(model: GraphAssemblyNetwork, batch: HeteroData | DenseBatch) -> Tensor:
     """Graph-level latent: channel-wise mean of the part node embeddings (thesis Sec. 4.5.1), (B, C)."""
     if isinstance(batch, DenseBatch):
@@ -338,75 +254,6 @@ def _batch_vector(store, x: Tensor) -> Tensor:
     return b if b is not None else torch.zeros(x.shape[0], dtype=torch.long)
 
 
-def _dense_gatv2(conv: GATv2Conv, x: Tensor, rel: Tensor, mask: Tensor, training: bool) -> Tensor:
-    """GATv2Conv on complete graphs with self loops, dense. x (G, M, F), rel (G, M, M, E), mask (G, M)."""
-    h, c = conv.heads, conv.out_channels
-    g, m, _ = x.shape
-    xl = conv.lin_l(x).view(g, m, h, c)
-    xr = conv.lin_r(x).view(g, m, h, c)
-    s = xl.unsqueeze(1) + xr.unsqueeze(2) + conv.lin_edge(rel).view(g, m, m, h, c)  # (G, i, j, H, C)
-    logit = (F.leaky_relu(s, conv.negative_slope) * conv.att.view(h, c)).sum(-1)  # (G, i, j, H)
-    logit = logit.masked_fill(~mask[:, None, :, None], float("-inf"))
-    alpha = torch.softmax(logit, dim=2)
-    alpha = F.dropout(alpha, p=conv.dropout, training=training)
-    out = torch.einsum("gijh,gjhc->gihc", alpha, xl).mean(2)
-    return out + conv.bias
-
-
-def _dense_gatv2_flagged(conv: GATv2Conv, h: Tensor, rel: Tensor, mask: Tensor, gi: Tensor, flag: Tensor,
-                         training: bool) -> Tensor:
-    """GATv2Conv on ``[h, flag]`` node inputs where ``h`` is shared by the states of an assembly.
-
-    h (G, M, F) per assembly, rel (G, M, M, E), mask (G, M), gi (B,) assembly of each state, flag (B, M) the
-    per-state last input channel. Returns (B, M, C), equal to ``_dense_gatv2(conv, cat([h[gi], flag]), ...)``.
-    """
-    hh, c = conv.heads, conv.out_channels
-    g, m, _ = h.shape
-    zero = torch.zeros(g, m, 1, dtype=h.dtype)
-    xl = conv.lin_l(torch.cat([h, zero], dim=-1)).view(g, m, hh, c)
-    xr = conv.lin_r(torch.cat([h, zero], dim=-1)).view(g, m, hh, c)
-    u = conv.lin_l.weight[:, -1].view(hh, c)  # flag column of the source projection
-    v = conv.lin_r.weight[:, -1].view(hh, c)  # flag column of the target projection
-    att = conv.att.view(hh, c)
-    base = xl.unsqueeze(1) + xr.unsqueeze(2) + conv.lin_edge(rel).view(g, m, m, hh, c)  # (G, i, j, H, C)
-    table = torch.stack([
-        (F.leaky_relu(base + fi * v + fj * u, conv.negative_slope) * att).sum(-1)
-        for fi in (0.0, 1.0) for fj in (0.0, 1.0)
-    ], dim=0)  # (4, G, i, j, H), index 2 * f_i + f_j
-    fi = flag.unsqueeze(2).long()
-    fj = flag.unsqueeze(1).long()
-    code = (2 * fi + fj)  # (B, i, j)
-    logit = table[:, gi].gather(0, code.unsqueeze(0).unsqueeze(-1).expand(1, -1, -1, -1, hh))[0]  # (B, i, j, H)
-    logit = logit.masked_fill(~mask[gi][:, None, :, None], float("-inf"))
-    alpha = torch.softmax(logit, dim=2)
-    alpha = F.dropout(alpha, p=conv.dropout, training=training)
-    src = xl[gi] + flag[..., None, None] * u  # (B, j, H, C)
-    out = torch.einsum("bijh,bjhc->bihc", alpha, src).mean(2)
-    return out + conv.bias
-
-
-def _dense_pool(conv: GATv2Conv, xl: Tensor, x_part: Tensor, owner: Tensor, smask: Tensor,
-                training: bool) -> Tensor:
-    """Bipartite GATv2Conv surface -> owning part, dense.
-
-    xl (B, M, H*C) = lin_l(surface embeddings), x_part (B, N, F), owner (B, M), smask (B, M).
-    """
-    h, c = conv.heads, conv.out_channels
-    b, m, _ = xl.shape
-    n = x_part.shape[1]
-    xl = xl.view(b, m, h, c)
-    xr = conv.lin_r(x_part).view(b, n, h, c)
-    xr_own = xr.gather(1, owner[:, :, None, None].expand(b, m, h, c))
-    logit = (F.leaky_relu(xl + xr_own, conv.negative_slope) * conv.att.view(h, c)).sum(-1)  # (B, M, H)
-    member = (owner.unsqueeze(1) == torch.arange(n).view(1, n, 1)) & smask.unsqueeze(1)  # (B, N, M)
-    logit = logit.unsqueeze(1).masked_fill(~member.unsqueeze(-1), float("-inf"))  # (B, N, M, H)
-    alpha = torch.softmax(logit, dim=2)
-    alpha = torch.where(member.unsqueeze(-1), alpha, torch.zeros((), dtype=alpha.dtype))
-    alpha = F.dropout(alpha, p=conv.dropout, training=training)
-    out = torch.einsum("bnmh,bmhc->bnhc", alpha, xl).mean(2)
-    return out + conv.bias
-
-
 def _make_norm(cfg: NetworkConfig, c: int) -> nn.Module:
     if cfg.norm == "instance":
         return InstanceNorm(c, affine=cfg.norm_affine)
@@ -419,19 +266,3 @@ def _sparse_norm(norm: nn.Module, x: Tensor, batch: Tensor, size: int) -> Tensor
     if isinstance(norm, InstanceNorm):
         return norm(x, batch, batch_size=size)
     return norm(x)
-
-
-def _dense_norm(norm: nn.Module, x: Tensor, mask: Tensor) -> Tensor:
-    """The block norm on padded (G, M, C) nodes: per-graph instance norm over the masked nodes (as PyG's
-    ``InstanceNorm``, biased variance), or a per-node norm; padding is zeroed."""
-    m = mask.unsqueeze(-1).to(x.dtype)
-    if not isinstance(norm, InstanceNorm):
-        return norm(x) * m
-    cnt = m.sum(1, keepdim=True).clamp(min=1.0)
-    mean = (x * m).sum(1, keepdim=True) / cnt
-    xc = (x - mean) * m
-    var = (xc * xc).sum(1, keepdim=True) / cnt
-    out = xc / torch.sqrt(var + norm.eps)
-    if norm.weight is not None:
-        out = out * norm.weight + norm.bias
-    return out * m
