@@ -16,19 +16,24 @@ from torch import Tensor, nn
 from torch_geometric.nn import GATv2Conv
 from torch_geometric.nn.norm import InstanceNorm
 
-__all__ = ["dense_gatv2", "dense_gatv2_flagged", "dense_pool", "dense_norm", "thin_linear"]
+__all__ = ["dense_gatv2", "dense_gatv2_flagged", "dense_pool", "dense_norm", "dropout_noise", "thin_linear"]
 
 
-def dense_gatv2(conv: GATv2Conv, x: Tensor, rel: Tensor, mask: Tensor, training: bool) -> Tensor:
+def dense_gatv2(conv: GATv2Conv, x: Tensor, rel: Tensor, mask: Tensor, training: bool,
+                noise: Tensor | None = None) -> Tensor:
     """GATv2Conv on complete graphs with self loops. x (G, M, F), rel (G, M, M, E) (``[g, i, j]`` for the
-    edge j -> i), mask (G, M) -> (G, M, C)."""
+    edge j -> i), mask (G, M) -> (G, M, C).
+
+    :param noise: optional (G, M, M, H) dropout mask to multiply the attention by (:func:`dropout_noise`)
+        instead of drawing one.
+    """
     h, c = conv.heads, conv.out_channels
     g, m, _ = x.shape
     xl = conv.lin_l(x)  # (G, M, H*C)
     s = _edge_projection(conv, rel).add_(xl.unsqueeze(1)).add_(conv.lin_r(x).unsqueeze(2))  # (G, i, j, H*C)
     logit = _attention_logit(conv, F.leaky_relu(s, conv.negative_slope, inplace=True))  # (G, i, j, H)
     alpha = torch.softmax(logit.masked_fill(~mask[:, None, :, None], float("-inf")), dim=2)
-    alpha = F.dropout(alpha, p=conv.dropout, training=training)
+    alpha = F.dropout(alpha, p=conv.dropout, training=training) if noise is None else alpha * noise
     return _aggregate(alpha, xl.view(g, m, h, c)) + conv.bias
 
 
@@ -80,6 +85,17 @@ def dense_pool(conv: GATv2Conv, xl: Tensor, x_part: Tensor, owner: Tensor, smask
     alpha = torch.where(member.unsqueeze(-1), alpha, torch.zeros((), dtype=alpha.dtype))
     alpha = F.dropout(alpha, p=conv.dropout, training=training)
     return _aggregate(alpha, xl.view(b, m, h, c)) + conv.bias
+
+
+def dropout_noise(shape: tuple[int, ...], p: float, training: bool, dtype: torch.dtype) -> Tensor | None:
+    """The mask that ``F.dropout(x, p, training)`` multiplies a contiguous ``x`` of ``shape`` by, from the same
+    draws of torch's default generator, or None where it leaves ``x`` unchanged (eval, ``p == 0``, empty).
+    Lets a caller draw the mask of a whole batch and apply slices of it to parts of the batch."""
+    if not training or p == 0.0 or not all(shape):
+        return None
+    if p == 1.0:
+        return torch.zeros(shape, dtype=dtype)
+    return torch.empty(shape, dtype=dtype).bernoulli_(1.0 - p).div_(1.0 - p)
 
 
 def dense_norm(norm: nn.Module, x: Tensor, mask: Tensor) -> Tensor:

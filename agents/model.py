@@ -40,7 +40,9 @@ Two equivalent forward paths: :meth:`GraphAssemblyNetwork.forward` on a (batched
 with PyG's ``GATv2Conv``/``InstanceNorm``, and :meth:`GraphAssemblyNetwork.forward_dense` on a
 :class:`~agents.graph_data.DenseBatch` with the same parameters in dense tensor form (about twice as fast
 on CPU for these complete graphs, and it shares state-independent layers across states). Tests check that
-the two agree.
+the two agree. The dense path's layers are :mod:`agents.dense_gat_layers` and :mod:`agents.relation_layers`
+(the same rules, computed in a cheaper order); its state-independent blocks run in groups of assemblies of
+equal surface count, each cut to its own width.
 """
 
 from __future__ import annotations
@@ -52,7 +54,7 @@ from torch_geometric.nn import GATv2Conv
 from torch_geometric.nn.norm import InstanceNorm
 from torch_geometric.utils import scatter, to_dense_adj, to_dense_batch
 
-from agents.dense_gat_layers import dense_gatv2, dense_gatv2_flagged, dense_norm, dense_pool
+from agents.dense_gat_layers import dense_gatv2, dense_gatv2_flagged, dense_norm, dense_pool, dropout_noise
 from agents.graph_data import SP_EDGE, SS_EDGE, DenseBatch
 from agents.model_config import NORMS, VARIANTS, NetworkConfig, network_config
 from agents.relation_layers import PairEncoder, PartRelationLayer
@@ -175,14 +177,42 @@ class GraphAssemblyNetwork(nn.Module):
         """Output (G, Ms, C) of the state-independent surface blocks (the input features when there are none).
 
         Pass it to :meth:`embed_dense` / :meth:`forward_dense` as ``shared`` to reuse it for other states
-        of the same assemblies (the planner does).
+        of the same assemblies (the planner does). Assemblies are run in groups of equal surface count, each
+        cut to its own width (the blocks cost O(M^2) per assembly); the dropout masks are drawn for the
+        padded batch first, as one pass over it would draw them.
         """
-        h = b.x_surface
-        for conv, norm in zip(self.surface_convs[: self.first_state_block],
-                              self.surface_norms[: self.first_state_block], strict=True):
-            h = torch.tanh(dense_norm(norm, dense_gatv2(conv, h, b.relation, b.surface_mask, self.training),
-                                       b.surface_mask))
+        blocks = list(zip(self.surface_convs[: self.first_state_block],
+                          self.surface_norms[: self.first_state_block], strict=True))
+        if not blocks:
+            return b.x_surface
+        g, ms = b.surface_mask.shape
+        noise = [dropout_noise((g, ms, ms, conv.heads), conv.dropout, self.training, b.x_surface.dtype)
+                 for conv, _ in blocks]
+        groups = _surface_groups(b.surface_mask)
+        if groups is None:
+            return self._surface_blocks(blocks, b.x_surface, b.relation, b.surface_mask, noise)
+        out = b.x_surface.new_zeros(g, ms, self.config.hidden_channels)
+        for idx, m in groups:
+            sub = [None if z is None else z[idx, :m, :m] for z in noise]
+            out[idx, :m] = self._surface_blocks(blocks, b.x_surface[idx, :m], b.relation[idx, :m, :m],
+                                                b.surface_mask[idx, :m], sub)
+        return out
+
+    def _surface_blocks(self, blocks, h: Tensor, rel: Tensor, mask: Tensor, noise: list) -> Tensor:
+        for (conv, norm), z in zip(blocks, noise, strict=True):
+            h = torch.tanh(dense_norm(norm, dense_gatv2(conv, h, rel, mask, self.training, z), mask))
         return h
+
+    def _pairs(self, shared: Tensor, b: DenseBatch, num_parts: int) -> Tensor:
+        """The pair encoder's (G, N, N, P) features, in groups of equal surface count (see shared_surfaces)."""
+        groups = _surface_groups(b.surface_mask)
+        if groups is None:
+            return self.pair(shared, b.relation, b.surface_part, b.surface_mask, num_parts)
+        out = shared.new_zeros(shared.shape[0], num_parts, num_parts, self.config.pair_channels)
+        for idx, m in groups:
+            out[idx] = self.pair(shared[idx, :m], b.relation[idx, :m, :m], b.surface_part[idx, :m],
+                                 b.surface_mask[idx, :m], num_parts)
+        return out
 
     def embed_dense(self, b: DenseBatch, shared: Tensor | None = None) -> Tensor:
         """Part embeddings (B, Np, hidden_channels) of a :class:`DenseBatch` (zeros on padding).
@@ -219,7 +249,7 @@ class GraphAssemblyNetwork(nn.Module):
             hp = torch.tanh(dense_norm(norm, dense_pool(conv, xl, hp, owner, smask_b, self.training),
                                         b.part_mask))
         if self.relation:
-            e = self.pair(shared, b.relation, b.surface_part, b.surface_mask, hp.shape[1])[gi]
+            e = self._pairs(shared, b, hp.shape[1])[gi]
             hp = self._relate(hp, b.flags, e, b.part_mask)
         return hp
 
@@ -252,6 +282,16 @@ def pooled_latent(model: GraphAssemblyNetwork, batch: HeteroData | DenseBatch) -
 def _batch_vector(store, x: Tensor) -> Tensor:
     b = getattr(store, "batch", None)
     return b if b is not None else torch.zeros(x.shape[0], dtype=torch.long)
+
+
+def _surface_groups(mask: Tensor) -> list[tuple[Tensor, int]] | None:
+    """``[(assemblies, surface count)]`` of a (G, Ms) surface mask whose real surfaces come first, one entry per
+    count; None when there is only one count (or a mask with gaps), so the padded batch runs as it is."""
+    counts = mask.sum(1)
+    sizes = torch.unique(counts).tolist()
+    if len(sizes) <= 1 or not torch.equal(mask, torch.arange(mask.shape[1]) < counts.unsqueeze(1)):
+        return None
+    return [(torch.nonzero(counts == m).squeeze(1), int(m)) for m in sizes if m > 0]
 
 
 def _make_norm(cfg: NetworkConfig, c: int) -> nn.Module:

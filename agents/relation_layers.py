@@ -3,8 +3,8 @@ the learned part-pair edge features (:class:`PairEncoder`) and relational attent
 (:class:`PartRelationLayer`).
 
 Both compute the update rules in their docstrings in a factored order that never builds the large
-per-pair tensors of the rule as written (measured on one core, a 256-state BC batch of the 3-7 mix: the
-three relational layers' forward + backward 57 ms -> see ``benchmarks/results/profile_training.md``):
+per-pair tensors of the rule as written (``benchmarks/results/profile_model.md`` has the speed against the
+unfactored code, which ``tests/_support/model_reference.py`` keeps):
 
 * the edge projection ``W_e e_ij`` (B, N, N, heads * d) is never formed: ``q_i . W_e e_ij`` is
   ``(W_e^T q_i) . e_ij`` and ``sum_j a_ij W_e e_ij`` is ``W_e sum_j a_ij e_ij`` per head, contractions
