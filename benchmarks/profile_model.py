@@ -11,6 +11,9 @@ passes), it times on one torch thread, in process CPU seconds (wall seconds too)
   (:func:`agents.rl.extractor.embed_by_size`);
 * **rollout inference**: 16 states of 16 assemblies, eval mode under ``torch.inference_mode`` with the
   state-independent surface embeddings given (as the RL extractor's cache gives them);
+* **behaviour cloning**: ``agents.train_bc`` (no validity model) for ``--bc-epochs`` epochs on
+  ``--bc-assemblies`` flat assemblies with each code, seed 0, and with the "before" code and seed 1 as the
+  yardstick of noise: the loss curves and the training samples per second;
 
 on the flat level (``flat-v0`` train) and the 3D level (``frames3d-v0`` train), and the largest difference of
 the two codes' float32 logits there. Then MaskablePPO + graph extractor (``agents.train_rl`` defaults,
@@ -58,6 +61,8 @@ class Args:
     :param assemblies: feasible training assemblies per level the batches are made of.
     :param batches: batches of each kind per level and pass.
     :param repeats: passes over the batches (the first is a warm-up and not counted).
+    :param bc_assemblies: flat assemblies of the behaviour-cloning runs (0: no BC runs).
+    :param bc_epochs: epochs of each behaviour-cloning run.
     :param rl_steps: env steps per MaskablePPO run (0: no RL runs).
     :param rl_train: flat training assemblies of the RL episodes.
     :param rl_repeats: MaskablePPO runs per code, alternating.
@@ -72,6 +77,8 @@ class Args:
     assemblies: int = 400
     batches: int = 6
     repeats: int = 4
+    bc_assemblies: int = 150
+    bc_epochs: int = 4
     rl_steps: int = 4096
     rl_train: int = 1000
     rl_repeats: int = 2
@@ -85,6 +92,7 @@ class Args:
             raise SystemExit(f"--levels: {unknown} are not among {sorted(LEVELS)}")
         if self.quick:
             self.assemblies, self.batches, self.repeats, self.rl_steps, self.rl_train = 40, 1, 2, 128, 20
+            self.bc_assemblies, self.bc_epochs = 20, 1
             self.rl_repeats = 1
 
 
@@ -219,6 +227,29 @@ def time_rl(args: Args, old_mod) -> dict:
     return runs
 
 
+def time_bc(args: Args, old_mod) -> dict:
+    """``agents.train_bc`` loss curves and samples per second with each code (``agents.train``'s network class
+    switched): before and after with seed 0, before with seed 1 (how far another seed moves the curve)."""
+    import agents
+    import agents.train as tr
+
+    new_cls = tr.GraphAssemblyNetwork
+    records = _feasible("flat", args, args.bc_assemblies)
+    runs = {}
+    try:
+        for name, cls, seed in (("before", old_mod.GraphAssemblyNetwork, 0), ("after", new_cls, 0),
+                                ("before, seed 1", old_mod.GraphAssemblyNetwork, 1)):
+            tr.GraphAssemblyNetwork = cls
+            cfg = agents.TrainConfig(epochs=args.bc_epochs, patience=None, seed=seed, progress=False)
+            info = agents.train_bc(records, train=cfg, validity=False).train_info
+            hist = info["history"]
+            runs[name] = {"train_loss": [h["train_loss"] for h in hist], "val_loss": [h["val_loss"] for h in hist],
+                          "samples_per_s": info["num_train_samples"] * len(hist) / info["train_seconds"]}
+    finally:
+        tr.GraphAssemblyNetwork = new_cls
+    return runs
+
+
 def run(args: Args) -> dict:
     from agents.runtime import torch_threads
 
@@ -226,8 +257,9 @@ def run(args: Args) -> dict:
     load0 = os.getloadavg()
     with torch_threads(1):
         levels = {level: time_level(level, args, old_mod) for level in args.levels}
+        bc = time_bc(args, old_mod) if args.bc_assemblies else {}
         rl = time_rl(args, old_mod) if args.rl_steps else {}
-    return {"before": args.before, "levels": levels, "rl": rl, "threads": 1,
+    return {"before": args.before, "levels": levels, "bc": bc, "rl": rl, "threads": 1,
             "load_average": {"start": load0, "end": os.getloadavg()}, "cpu_count": os.cpu_count()}
 
 
@@ -252,6 +284,12 @@ def report(args: Args, res: dict) -> tuple[str, None]:
                          f"{b['wall_ms_median']:.1f} -> {a['wall_ms_median']:.1f}", f"{k['max_abs_logit_diff']:.1e}"])
     lines.append(C.md_table(["level", "batch", "states / assemblies", "before CPU ms", "after CPU ms", "speed-up",
                              "wall ms", "max logit diff (float32)"], rows, "llrrrrrr"))
+    if res["bc"]:
+        lines += ["", f"`agents.train_bc` without a validity model, {args.bc_epochs} epochs on {args.bc_assemblies} flat "
+                      "assemblies, one process (loss per epoch; training samples per second):", ""]
+        brows = [[name, ", ".join(f"{x:.4f}" for x in r["train_loss"]), ", ".join(f"{x:.4f}" for x in r["val_loss"]),
+                  f"{r['samples_per_s']:.0f}"] for name, r in res["bc"].items()]
+        lines.append(C.md_table(["code", "train loss", "validation loss", "samples / s"], brows, "lllr"))
     if res["rl"]:
         lines += ["", f"MaskablePPO + graph extractor, `agents.train_rl` defaults, {args.rl_steps} env steps on "
                       f"{args.rl_train} flat training assemblies (set-up and first rollout included), runs "
