@@ -1,8 +1,8 @@
 """Where behaviour-cloning time goes (issue 23): data loading, collate, forward, backward, optimiser,
 validation and the learned validity model's fit, per torch thread setting.
 
-Prints and saves ``benchmarks/results/profile_training.{json,md}`` (``--quick``: ``profile_training_quick.*``;
-``--results-dir`` redirects them). For each thread count of ``--threads`` (alternating, ``--repeats``
+Prints and saves ``benchmarks/results/profile_training.{json,md}`` (``--quick``: ``profile_training_quick.*``,
+``--name N``: ``profile_training_N.*``; ``--results-dir`` redirects them). For each thread count of ``--threads`` (alternating, ``--repeats``
 times, in one process, so that every setting sees the same load) it runs ``--steps`` training steps of the
 default network exactly as :func:`agents.train.train_network` does (seeded shuffle, Adam, the thesis loss)
 and times each phase, in wall-clock and in process CPU seconds. CPU seconds say what the code costs; wall
@@ -52,6 +52,7 @@ class Args:
     :param validity_steps: optimiser steps of the timed validity-model fit per thread setting.
     :param seed: seed of the subset, the shuffle and the weights.
     :param results_dir: where the result files go (default benchmarks/results).
+    :param name: result files ``profile_training_<name>.*`` (e.g. before and after a change).
     :param quick: tiny budgets (smoke test).
     """
 
@@ -67,6 +68,7 @@ class Args:
     validity_steps: int = 300
     seed: int = 0
     results_dir: str = ""
+    name: str = ""
     quick: bool = False
 
     def __post_init__(self) -> None:
