@@ -20,7 +20,8 @@ the two codes' float32 logits there. Then MaskablePPO + graph extractor (``agent
 ``--rl-steps`` env steps on ``--rl-train`` flat training assemblies), with the extractor's network class
 switched between the two codes run by run: env steps per wall second and per CPU second.
 
-Prints and saves ``benchmarks/results/profile_model.{json,md}`` (``--quick``: ``profile_model_quick.*``).
+Prints and saves ``benchmarks/results/profile_model.{json,md}`` (``--quick``: ``profile_model_quick.*``,
+``--name N``: ``profile_model_N.*``).
 
 Run::
 
@@ -68,6 +69,7 @@ class Args:
     :param rl_repeats: MaskablePPO runs per code, alternating.
     :param seed: seed of the weights, the batches and the RL runs.
     :param results_dir: where the result files go (default benchmarks/results).
+    :param name: result files ``profile_model_<name>.*``.
     :param quick: tiny budgets (smoke test).
     """
 
@@ -84,6 +86,7 @@ class Args:
     rl_repeats: int = 2
     seed: int = 0
     results_dir: str = ""
+    name: str = ""
     quick: bool = False
 
     def __post_init__(self) -> None:
