@@ -64,19 +64,25 @@ def _rl_line(res: dict) -> str:
 
 
 def _feasibility_line(fe: dict) -> str | None:
-    best = fe.get("best_scorer")
-    test = (fe.get("splits") or {}).get("test-infeasible", {}).get("scorers", {})
-    if not best or best not in test:
+    best = fe.get("best")
+    scorers = fe.get("by_scorer") or {}
+    if best not in scorers or "test-infeasible" not in scorers[best]["splits"]:
         return None
-    r = test[best]
+    r = scorers[best]["splits"]["test-infeasible"]
     kinds = ", ".join(f"{k.replace('_', ' ')} {fmt(v['roc_auc'])}" for k, v in sorted(r["by_kind"].items())
-                      if v.get("infeasible", 0) >= 5)
-    flow = test.get("flow[latent, relational]")
-    flow_txt = f"; the flow on the relational latent {fmt(flow['roc_auc'])} (the thesis's flow, flat: 0.85 / 0.83)" \
-        if flow else ""
-    return (f"Feasibility from feasible frames only (`test-infeasible`, 250 + 250): the scorer chosen on `val`, "
-            f"`{best}`, ROC AUC {fmt(r['roc_auc'])} ({kinds}; kinds with at least 5 assemblies){flow_txt} "
-            f"({src_link('feasibility_frames3d')}).")
+                      if v.get("n", 0) >= 10)
+    flow = (scorers.get("flow[latent, relational]") or {}).get("splits", {}).get("test-infeasible")
+    thesis = " / ".join(f"{v:.2f}" for v in (fe.get("thesis_flow_auc_flat") or {}).values())
+    flow_txt = (f"; the flow on the relational network's latent alone {fmt(flow['roc_auc'])} (the thesis's flow, on "
+                f"its flat level: {thesis})") if flow else ""
+    w = fe.get("filter") or {}
+    filt = (f" `FeasibilityFilter` with it on the {w['episodes']:,} natural `test` episodes rejects "
+            f"{fmt(w['infeasible_rejected']['share'], 3, pct=True)} of infeasible and "
+            f"{fmt(w['feasible_rejected']['share'], 3, pct=True)} of feasible ones (targets 95% / 2%).") if w else ""
+    return (f"Feasibility from feasible frames only ({fe['train_records']:,} feasible `train` records; "
+            f"`test-infeasible`, 250 + 250): `{best}`, chosen on `val`, ROC AUC {fmt(r['roc_auc'])} ({kinds}; "
+            f"kinds with at least 10 frames); it is given the stability rule on the finished frame{flow_txt} "
+            f"({src_link('feasibility_frames3d')}).{filt}")
 
 
 def glance_frames3d_learning(out: list[str]) -> None:

@@ -73,10 +73,9 @@ VARIANTS = ("natural", "natural, thesis epochs", "natural, infeasible x K", "bal
 
 def _job(variant: str, size: int, train: list, tests: list, args: Args) -> dict:
     from agents import TrainConfig, fit_feasibility, network_config, train_bc
+    from agents.feasibility import hold_out
     from agents.metrics import roc_auc, roc_auc_per_kind
     from experts import infeasibility_kinds
-
-    from agents.feasibility import hold_out
 
     t0 = time.perf_counter()
     epochs = args.thesis_epochs if variant == "natural, thesis epochs" else args.epochs

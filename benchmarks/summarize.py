@@ -24,6 +24,7 @@ try:
     from benchmarks._glance_flat import glance_bc_vs_rl, glance_feasibility, glance_planning, glance_speed
     from benchmarks._glance_frames3d import glance_frames3d
     from benchmarks._glance_frames3d_learning import glance_frames3d_learning
+    from benchmarks._glance_leaderboard import glance_leaderboard
 except ModuleNotFoundError as missing:  # run as a file: the benchmarks package is not on the path
     if missing.name != "benchmarks":
         raise
@@ -35,6 +36,7 @@ BEGIN = "<!-- results:begin (written by benchmarks/summarize.py from benchmarks/
 END = "<!-- results:end -->"
 
 SECTIONS = [
+    ("leaderboard", "Leaderboard on flat-v0: every agent through agents.benchmark, 3 training seeds"),
     ("default_planner", "What `agents.train_bc` gives with its defaults"),
     ("sequence_prediction", "Sequence prediction on the 20k dataset: relational network and learned validity model"),
     ("sequence_prediction_thesis", "Sequence prediction on the 20k dataset: the thesis network"),
@@ -61,6 +63,9 @@ SECTIONS = [
     ("transfer_frames3d", "3D level: transfer of the validity models fitted on the whole train split"),
     ("bc_vs_rl_frames3d", "3D level: BC against MaskablePPO + graph extractor"),
     ("bc_vs_rl_frames3d_long", "3D level: a longer MaskablePPO + graph extractor run"),
+    ("feasibility_frames3d", "3D level: feasibility from feasible frames only, per infeasibility kind, and the filter"),
+    ("training_speed", "Training speed: RL env steps/s and train_bc, before and after"),
+    ("profile_model", "Training speed: the network's forward and backward, old and new code in one process"),
 ]
 """(result name, heading) of the per-script sections of benchmarks/README.md, in order."""
 
@@ -68,8 +73,8 @@ SECTIONS = [
 def readme_section() -> str:
     """The README's results section."""
     out: list[str] = []
-    for part in (glance_planning, glance_feasibility, glance_bc_vs_rl, glance_frames3d, glance_frames3d_learning,
-                 glance_speed):
+    for part in (glance_leaderboard, glance_planning, glance_feasibility, glance_bc_vs_rl, glance_frames3d,
+                 glance_frames3d_learning, glance_speed):
         part(out)
     out.append("Each script's full table, command and plots: [benchmarks/README.md](benchmarks/README.md).")
     return "\n".join(out)

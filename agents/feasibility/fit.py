@@ -30,6 +30,23 @@ flat-only, and the flow and the one-class SVM model the network's latent there. 
 ``val`` split (benchmarks/results/feasibility_frames3d.json)."""
 
 
+def _checked_robot(records, robot, policy, val_records, cfg: FeasibilityConfig, level: str):
+    """The robot of the fit; a given policy must come with held-out ``val_records`` and fit the robot and level."""
+    if policy is not None and val_records is None:
+        raise ValueError("fit_feasibility: with policy=..., pass val_records= (records the policy was not trained "
+                         "on, e.g. agents.feasibility.hold_out(records)): the threshold must come from records no "
+                         "model was fitted on")
+    if robot is None:
+        robot = getattr(records, "robot", None) or (policy.robot if policy is not None else None)
+    robot = get_robot(robot)
+    if policy is not None:
+        policy.check_robot(robot, where="records")
+        if cfg.uses_network and policy.model.config.features.level != level:
+            raise ValueError(f"fit_feasibility: the policy's network reads {policy.model.config.features.level!r} "
+                             f"assemblies, the records are {level!r}; pass a policy trained on {level} records")
+    return robot
+
+
 def fit_feasibility(records, method: str | None = None, *, policy=None, config: FeasibilityConfig | None = None,
                     seed: int = 0, val_records=None, robot=None, progress: bool = True,
                     **changes: Any) -> FeasibilityScorer:
@@ -44,8 +61,8 @@ def fit_feasibility(records, method: str | None = None, *, policy=None, config: 
     * ``"frames3d"`` (benchmarks/results/feasibility_frames3d.json): :data:`LEVEL_DEFAULTS` (the relational
       network's best sequence score and the flow on its latent, ``method="joint"``, with the finished
       frame's analytic stability).
-      The learned validity model is pairwise and flat-only, so the methods that need it (``"validity"``,
-      ``vectors="validity"``) are refused there.
+      The methods that need a validity model (``"validity"``, ``vectors="validity"``) use the flat one and
+      are refused there (the 3D validity model, :mod:`agents.validity_model3d`, is not wired in yet).
 
     The thesis's flow is ``fit_feasibility(records, "flow", vectors="latent", network="thesis")``.
 
@@ -81,18 +98,7 @@ def fit_feasibility(records, method: str | None = None, *, policy=None, config: 
     level = _records_level(recs + (vals or []))
     cfg = _config(config, method, changes, level)
     _check_level(cfg, level)
-    if policy is not None and val_records is None:
-        raise ValueError("fit_feasibility: with policy=..., pass val_records= (records the policy was not trained "
-                         "on, e.g. agents.feasibility.hold_out(records)): the threshold must come from records no "
-                         "model was fitted on")
-    if robot is None:
-        robot = getattr(records, "robot", None) or (policy.robot if policy is not None else None)
-    robot = get_robot(robot)
-    if policy is not None:
-        policy.check_robot(robot, where="records")
-        if cfg.uses_network and policy.model.config.features.level != level:
-            raise ValueError(f"fit_feasibility: the policy's network reads {policy.model.config.features.level!r} "
-                             f"assemblies, the records are {level!r}; pass a policy trained on {level} records")
+    robot = _checked_robot(records, robot, policy, val_records, cfg, level)
     t0 = time.perf_counter()
     train, val = _train_and_validation(cfg, recs, vals, seed)
     val_labels = np.array([r.feasible for r in val], dtype=bool)
