@@ -140,6 +140,17 @@ def test_the_seed_scanner_finds_each_spelling():
         3, 7_000_001, 12, 4, 0, 1, 2}
 
 
+def _suite_split_seeds_read_by(rel: str, text: str) -> set[int]:
+    """The split seeds of the shipped suites that a committed result file names as its data (``"suite": NAME``):
+    a benchmark that scores or trains on a suite split records that split's seed, which is no development seed."""
+    if not rel.startswith("benchmarks/results/"):
+        return set()
+    from experts.suite_specs import get_suite, suite_names
+
+    return {sp.config.seed for name in suite_names() if f'"suite": "{name}"' in text
+            for sp in get_suite(name).splits.values()}
+
+
 def test_no_development_seed_is_a_reserved_suite_seed():
     dev: dict[int, str] = {}
     for pattern in _SCANNED:
@@ -148,7 +159,8 @@ def test_no_development_seed_is_a_reserved_suite_seed():
             if rel.split("/")[0] in {".venv", "runs", ".git"} or rel in _SUITE_FILES or rel.startswith(
                     "experts/suite_data/"):
                 continue
-            for s in _literal_seeds(f.read_text(encoding="utf-8", errors="replace")):
+            text = f.read_text(encoding="utf-8", errors="replace")
+            for s in _literal_seeds(text) - _suite_split_seeds_read_by(rel, text):
                 if not (rel.startswith("tests/") and s in TINY_SEEDS):  # tiny test suites take these two
                     dev.setdefault(s, rel)
     assert {0, 1, 2, 7} <= set(dev)  # the scan sees the development seeds (tests, benchmarks, README)
