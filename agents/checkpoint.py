@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any
 import torch
 
 from agents.errors import CheckpointError, CheckpointNotFoundError
+from agents.robot_plain import robot_from_plain, robot_to_plain
 
 if TYPE_CHECKING:
     from agents.model import GraphAssemblyNetwork, NetworkConfig
@@ -75,29 +76,6 @@ def check_output_file(path: str | os.PathLike, what: str = "output file", *,
 
     found = enclosing_dataset(os.path.dirname(os.path.abspath(os.path.expanduser(os.fspath(path)))))
     return _check_output_file(path, what, inputs=(*inputs, found))
-
-
-def robot_to_plain(robot) -> dict[str, Any]:
-    """``{"name", "base_pos_m", "base_yaw_deg"}`` of a :class:`~asp_gym.sim.RobotSpec` (plain data)."""
-    return {"name": robot.name, "base_pos_m": [float(v) for v in robot.base_pos_m],
-            "base_yaw_deg": float(robot.base_yaw_deg)}
-
-
-def robot_from_plain(d: dict[str, Any] | None):
-    """The :class:`~asp_gym.sim.RobotSpec` of :func:`robot_to_plain` data (None: the default robot).
-
-    A robot whose recorded base pose differs from the registered one keeps the recorded pose.
-    """
-    from asp_gym.sim.robot import get_robot
-
-    if not d:
-        return get_robot(None)
-    spec = get_robot(d["name"])
-    pos = tuple(float(v) for v in d.get("base_pos_m", spec.base_pos_m))
-    yaw = float(d.get("base_yaw_deg", spec.base_yaw_deg))
-    if pos != tuple(spec.base_pos_m) or yaw != spec.base_yaw_deg:
-        spec = spec.with_base(pos, yaw)
-    return spec
 
 
 def same_robot(a, b) -> bool:

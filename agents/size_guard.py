@@ -7,8 +7,8 @@ the config (no module is built to count them; tests check the formulas against b
 
 * :func:`network_size` for the Graph Assembly Network (:class:`~agents.model.NetworkConfig`; BC policies,
   the feasibility scorers' networks, the RL graph extractor);
-* :func:`validity_model_size` for the learned validity model
-  (:class:`~agents.validity_model.ValidityModelConfig`);
+* :func:`~agents.validity_model.validity_model_size` for the learned validity model (defined there, next to
+  its input sizes; :class:`~agents.validity_model.ValidityModelConfig`);
 * :func:`flow_size` for the RealNVP flow (:class:`~agents.feasibility.config.FlowConfig`; at config time
   with the smallest input, 1 feature, so the check is a lower bound that needs no data; exactly when the
   flow is built);
@@ -40,7 +40,7 @@ from typing import Any
 from asp_gym.errors import AspGymError
 
 __all__ = ["MAX_PARAMETERS", "MAX_LAYERS", "MAX_BUFFER_BYTES", "ModelSizeError", "check_model_size",
-           "network_size", "validity_model_size", "flow_size", "mlp_size", "rl_buffer_bytes",
+           "network_size", "flow_size", "mlp_size", "rl_buffer_bytes",
            "check_rl_buffers", "check_rl_config_buffers"]
 
 MAX_PARAMETERS = 2 ** 26
@@ -87,16 +87,6 @@ def mlp_size(cin: int, hidden: int, layers: int, cout: int = 1) -> tuple[int, in
     """
     params = _linear(cin, hidden) + (layers - 1) * _linear(hidden, hidden) + _linear(hidden, cout)
     return params, layers + 1
-
-
-def validity_model_size(config: Any) -> tuple[int, int]:
-    """``(parameters, linear layers)`` of a :class:`~agents.validity_model.ValidityModel` of ``config``
-    (its reach and block MLPs)."""
-    from agents.validity_model import PAIR_DIM, REACH_DIM
-
-    reach = mlp_size(REACH_DIM, config.hidden, config.layers)
-    block = mlp_size(PAIR_DIM, config.hidden, config.layers)
-    return reach[0] + block[0], reach[1] + block[1]
 
 
 def flow_size(features: int, config: Any) -> tuple[int, int]:

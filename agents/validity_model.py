@@ -44,9 +44,9 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from agents.checkpoint import robot_from_plain, robot_to_plain
+from agents.robot_plain import robot_from_plain, robot_to_plain
 from agents.runtime import torch_threads
-from agents.size_guard import check_model_size, validity_model_size
+from agents.size_guard import check_model_size, mlp_size
 from asp_gym.assembly import Assembly
 from asp_gym.checks import check_float, check_int
 from asp_gym.core import ValidityTable, support_facts
@@ -55,7 +55,8 @@ from asp_gym.parts import FLAT_PART_TYPES
 from asp_gym.sim.grasps import MAX_VARIANTS, grasp_point, grasp_variants
 from asp_gym.sim.robot import RobotSpec, get_robot
 
-__all__ = ["ValidityModelConfig", "ValidityModel", "GraspFeatures", "grasp_features", "fit_validity_model"]
+__all__ = ["ValidityModelConfig", "ValidityModel", "GraspFeatures", "grasp_features", "fit_validity_model",
+           "validity_model_size"]
 
 _NUM_TYPES = len(FLAT_PART_TYPES)
 REACH_DIM = 2 + 3 + 2 + _NUM_TYPES + MAX_VARIANTS
@@ -67,6 +68,14 @@ PAIR_DIM = 3 + 4 + 2 + 2 * _NUM_TYPES + MAX_VARIANTS + 3
 ``pair_unit_m``); its yaw relative to the tool (sin, cos of 1x and 2x); its centre in the placed part's
 frame (x, y in ``pair_unit_m``); both part types one-hot; variant slot one-hot; tcp distance from the base
 (in ``reach_unit_m``) and azimuth (sin, cos)."""
+
+
+def validity_model_size(config: Any) -> tuple[int, int]:
+    """``(parameters, linear layers)`` of a :class:`~agents.validity_model.ValidityModel` of ``config``
+    (its reach and block MLPs)."""
+    reach = mlp_size(REACH_DIM, config.hidden, config.layers)
+    block = mlp_size(PAIR_DIM, config.hidden, config.layers)
+    return reach[0] + block[0], reach[1] + block[1]
 
 
 @dataclass(frozen=True)

@@ -45,7 +45,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from agents.checkpoint import robot_from_plain, robot_to_plain
+from agents.robot_plain import robot_from_plain, robot_to_plain
 from agents.runtime import torch_threads
 from agents.size_guard import check_model_size, mlp_size
 from agents.stability_model3d import LearnedHoldState, StabilityNet, fit_stability_net

@@ -23,9 +23,8 @@ from agents.size_guard import (
     ModelSizeError,
     flow_size,
     network_size,
-    validity_model_size,
 )
-from agents.validity_model import ValidityModel, ValidityModelConfig
+from agents.validity_model import ValidityModel, ValidityModelConfig, validity_model_size
 
 HUGE_VALIDITY = {"hidden": 16384, "layers": 64}
 
