@@ -28,6 +28,7 @@ policy's network and validity model, and its default threshold.
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
@@ -314,8 +315,13 @@ class Pruned:
 
 
 class _PolicyFunction:
-    def __init__(self, policy, obs: Mapping[str, np.ndarray], allowed: StepFunction, threshold: float) -> None:
+    def __init__(self, policy, obs: Mapping[str, np.ndarray], allowed: StepFunction, threshold: float,
+                 assembly: Any = None) -> None:
         self.policy, self.obs, self.allowed, self.threshold = policy, obs, allowed, threshold
+        # a policy whose probabilities take the env's info gets the assembly (the 3D level's stable / held
+        # flags of other states come from its geometry)
+        self.extra = {"info": {"assembly": assembly}} if assembly is not None and "info" in inspect.signature(
+            policy.probabilities).parameters else {}
         self.num_parts = int(np.asarray(obs["part_mask"]).sum())
         self.slots = len(obs["part_mask"])
         self.calls = 0
@@ -330,7 +336,7 @@ class _PolicyFunction:
         masks[:, :n] = self.allowed(states) >= self.threshold
         masks[~masks.any(1), :n] = True  # a state with no allowed part: any distribution will do
         self.calls += 1
-        return np.asarray(self.policy.probabilities(self.obs, states, masks))[:, :n]
+        return np.asarray(self.policy.probabilities(self.obs, states, masks, **self.extra))[:, :n]
 
 
 class PolicyScorer:
@@ -356,7 +362,7 @@ class PolicyScorer:
         if obs is None:
             raise ValueError("PolicyScorer needs the env observation: plan(..., obs=obs)")
         return _PolicyFunction(self.policy, obs, self.allowed.for_assembly(assembly, obs),
-                               self.allowed.default_threshold)
+                               self.allowed.default_threshold, assembly)
 
 
 def _check_same_parts(a: StepFunction, b: StepFunction, where: str) -> None:

@@ -143,6 +143,19 @@ def test_probabilities_of_other_states_use_the_assemblys_stability(frames_record
         pol.probabilities(pol.observation(obs, info), states[1:])  # the model's inputs, but no stability facts
 
 
+def test_a_3d_policy_plans_with_search_in_assemblyseq3d(frames_records):
+    """SearchAgent over a 3D RLPolicy: the scorer hands the assembly to probabilities (stable / held flags of the
+    states it expands); pruned by the env's table (privileged), every episode of a feasible frame succeeds."""
+    pol = train_rl("maskable_ppo", frames_records[:4], config=RLConfig(**{**TINY.to_dict(), "total_timesteps": 32,
+                                                                          "eval_every": 0}))
+    env = gym.make("AssemblySeq3D-v0")
+    agent = agents.SearchAgent(pol, agents.TableMask.from_env(env),
+                               search=agents.SearchConfig(time_budget_s=5.0, max_sequences=1))
+    feasible = [r for r in frames_records if r.feasible]
+    stats = agents.evaluate(agent, env, assemblies=feasible)
+    assert stats.episodes == len(feasible) and stats.success_rate == 1.0
+
+
 def test_levels_never_mix(frames_records, tmp_path):
     from toys import make_record, synthetic_table, toy_assemblies
 
