@@ -44,7 +44,7 @@ from benchmarks.model_cache import cached_file
 
 DEFAULT_SCORERS = ("joint[latent, relational, final stability],joint[latent, relational],"
                    "set_size[single, relational, final stability],set_size[single, relational],"
-                   "flow[latent, relational],ocsvm[latent, relational]")
+                   "flow[latent, relational],ocsvm[latent, relational],validity,flow[validity]")
 THESIS_FLOW_AUC = {"train 5": 0.85, "train 6": 0.83}
 """The thesis's flow on the flat level (Table 5.2: ROC AUC in-size, trained on 5- and 6-part assemblies)."""
 EVAL_SPLITS = ("test-infeasible", "test")
@@ -60,6 +60,8 @@ class Args:
     scorers: str = field(default=DEFAULT_SCORERS, metadata={"help": "comma list of scorer names"})
     keep_rate: float = field(default=0.99, metadata={"help": "quantile rule: share of feasible val kept"})
     flow_epochs: int | None = field(default=None, metadata={"help": "smoke tests only: cap on flow epochs"})
+    validity_min_steps: int | None = field(default=None, metadata={
+        "help": "optimiser steps of the 3D validity model (None: its default, 4,000)"})
     bootstrap: int = field(default=1000, metadata={"help": "bootstrap resamples of each AUC interval"})
     max_eval: int | None = field(default=None, metadata={"help": "smoke tests only: cap on records per split"})
     out: str = field(default="runs/feasibility_frames3d", metadata={"help": "trained models and job caches"})
@@ -72,6 +74,7 @@ class Args:
     def __post_init__(self) -> None:
         if self.quick:
             self.max_train, self.bc_epochs, self.flow_epochs, self.bootstrap, self.max_eval = 40, 1, 2, 50, 40
+            self.validity_min_steps = 50
 
 
 def _eval_records(split, cap: int | None) -> list:
@@ -176,6 +179,8 @@ def _scorer(args: Args, name: str, pol, train: list, val: list):
     changes = scorer_changes(name)
     if args.flow_epochs is not None:
         changes["flow"] = FlowConfig(epochs=args.flow_epochs)
+    if args.validity_min_steps is not None and changes.get("vectors", changes["method"]) == "validity":
+        changes["validity_model"] = {"min_steps": args.validity_min_steps}
 
     def make(path):
         t0 = time.perf_counter()
@@ -186,7 +191,8 @@ def _scorer(args: Args, name: str, pol, train: list, val: list):
         return sc
 
     key = {"suite": args.suite, "max_train": args.max_train, "bc_epochs": args.bc_epochs, "seed": args.seed,
-           "keep_rate": args.keep_rate, "flow_epochs": args.flow_epochs, "max_eval": args.max_eval, "scorer": name}
+           "keep_rate": args.keep_rate, "flow_epochs": args.flow_epochs, "max_eval": args.max_eval, "scorer": name,
+           **({"validity_min_steps": args.validity_min_steps} if args.validity_min_steps is not None else {})}
     return cached_file(args.out, f"scorer_{_slug(name)}", key, make, FeasibilityScorer.load)
 
 
@@ -251,7 +257,8 @@ def run(args: Args) -> dict:
     pol = _policy(args, train)
     data_key = {"suite": args.suite, "max_train": args.max_train, "bc_epochs": args.bc_epochs, "seed": args.seed,
                 "keep_rate": args.keep_rate, "flow_epochs": args.flow_epochs, "bootstrap": args.bootstrap,
-                "max_eval": args.max_eval}
+                "max_eval": args.max_eval,
+                **({"validity_min_steps": args.validity_min_steps} if args.validity_min_steps is not None else {})}
     by_scorer = {s: C.cached_job(args, f"scorer_{_slug(s)}", {**data_key, "scorer": s},
                                  lambda s=s: _scorer_job(args, _scorer(args, s, pol, train, val), val, evals))
                  for s in names}
@@ -295,13 +302,20 @@ def _targets(res: dict, min_records: int = 10) -> str:
 
 def report(args: Args, res: dict):
     kinds = sorted({k for r in res["by_scorer"].values() for sp in EVAL_SPLITS for k in r["splits"][sp]["by_kind"]})
+    steps = ("" if args.validity_min_steps is None
+             else f" (the validity model trained {args.validity_min_steps} optimiser steps, not its default 4,000)")
     lines = ["# Feasibility on the 3D level (frames3d-v0)", "",
              f"One relational network, behaviour-cloned on {res['train_records']} feasible `train` records "
              f"({args.bc_epochs} epochs, seed {args.seed}); every scorer reuses it and learns from feasible records "
              "only; what each is given: the part poses and types and, in the network's state, the placed parts' "
              "stable / held flags of the level's analytic stability rule (no simulator, no validity table, no env "
              "mask at score time); the `final stability` rows are also given that rule applied to the finished "
-             f"frame (one that does not stand is rejected). Thresholds keep {args.keep_rate:.0%} of feasible `val` records; the best scorer "
+             "frame (one that does not stand is rejected). The `validity` rows (the 3D learned validity model, "
+             "`set_terms=\"rule\"`: its best sequence score; `flow[validity]`: a flow on its per-assembly "
+             "summary) learn the reach / blocking / holder facts from the validity tables of the feasible `train` "
+             "records (the simulator's labels, at training time only) and are given the level's analytic "
+             f"stability rule and hold budget at score time{steps}. Thresholds keep {args.keep_rate:.0%} of feasible "
+             "`val` records; the best scorer "
              f"is chosen on `val` ROC AUC: **{res['best']}**. Intervals: 95%, stratified bootstrap over assemblies "
              f"({args.bootstrap} resamples) for AUCs, Wilson for shares.", ""]
     for sp in ("val", *EVAL_SPLITS):

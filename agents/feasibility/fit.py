@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 from typing import Any
@@ -16,6 +17,8 @@ from agents.feasibility.scorer import FeasibilityScorer
 from agents.feasibility.thresholds import balanced_threshold, quantile_threshold, rates
 from agents.metrics import roc_auc
 from agents.runtime import torch_threads
+from agents.validity_model import ValidityModelConfig
+from agents.validity_model3d import ValidityModel3DConfig
 from asp_gym.overrides import with_changes
 from asp_gym.sim.robot import get_robot
 
@@ -25,9 +28,9 @@ LEVEL_DEFAULTS: dict[str, dict[str, Any]] = {
     "frames3d": {"method": "joint", "vectors": "latent", "set_size": {"final_stability": True}}}
 """The fields of :func:`default_config` that differ from ``FeasibilityConfig()`` per level: on ``"frames3d"``
 the relational network's best sequence score and the flow on its latent, combined (``"joint"``), rejecting
-a finished frame that does not stand (``set_size.final_stability``); the learned validity model is
-flat-only, and the flow and the one-class SVM model the network's latent there. Chosen on the frames3d-v0
-``val`` split (benchmarks/results/feasibility_frames3d.json)."""
+a finished frame that does not stand (``set_size.final_stability``); the flow and the one-class SVM model the
+network's latent there. Chosen on the frames3d-v0 ``val`` split (benchmarks/results/feasibility_frames3d.json;
+the 3D learned validity model's ``"validity"`` is measured there too)."""
 
 
 def _checked_robot(records, robot, policy, val_records, cfg: FeasibilityConfig, level: str):
@@ -61,8 +64,11 @@ def fit_feasibility(records, method: str | None = None, *, policy=None, config: 
     * ``"frames3d"`` (benchmarks/results/feasibility_frames3d.json): :data:`LEVEL_DEFAULTS` (the relational
       network's best sequence score and the flow on its latent, ``method="joint"``, with the finished
       frame's analytic stability).
-      The methods that need a validity model (``"validity"``, ``vectors="validity"``) use the flat one and
-      are refused there (the 3D validity model, :mod:`agents.validity_model3d`, is not wired in yet).
+      The methods that need a validity model (``"validity"``, ``vectors="validity"``) fit the 3D one there
+      (:func:`agents.validity_model3d.fit_validity_model3d`, ``set_terms="rule"``: given the level's analytic
+      stability rule), with the fields ``validity_model`` shares with
+      :class:`~agents.validity_model3d.ValidityModel3DConfig` (``max_opening_mm`` does not apply: the 3D
+      model reads the robot's gripper opening).
 
     The thesis's flow is ``fit_feasibility(records, "flow", vectors="latent", network="thesis")``.
 
@@ -139,14 +145,15 @@ def _config(config: FeasibilityConfig | None, method: str | None, changes: dict[
 
 
 def _check_level(cfg: FeasibilityConfig, level: str) -> None:
-    """Refuse, in one line, a method the level cannot run (the learned validity model is flat-only)."""
+    """Refuse, in one line, a method the level cannot run (final stability needs the 3D level's rule; the
+    learned validity model exists for the flat and frames3d levels)."""
     if level == "flat" and cfg.method in ("set_size", "joint") and cfg.set_size.final_stability:
         raise ValueError("fit_feasibility: set_size.final_stability=True needs frames3d records (the flat level has "
                          "no stability rule)")
-    if level != "flat" and cfg.uses_validity_model:
-        raise ValueError(f"fit_feasibility: {cfg.name} needs the learned validity model, which is pairwise and "
-                         f"flat-only (it cannot represent stability or the hold budget of the {level!r} level); "
-                         "use method='set_size', or 'flow' / 'ocsvm' with vectors='latent'")
+    if level not in ("flat", "frames3d") and cfg.uses_validity_model:
+        raise ValueError(f"fit_feasibility: {cfg.name} needs a learned validity model, which exists for the flat and "
+                         f"frames3d levels only, not {level!r}; use method='set_size', or 'flow' / 'ocsvm' with "
+                         "vectors='latent'")
 
 
 def _records_level(recs: list) -> str:
@@ -290,6 +297,7 @@ def _components(cfg: FeasibilityConfig, policy, train: list, robot, seed: int, p
     """The network and validity model the method needs: the policy's, or trained on ``train``."""
     from agents.train import TrainConfig, train_bc
     from agents.validity_model import fit_validity_model
+    from agents.validity_model3d import fit_validity_model3d
 
     network = validity = None
     if cfg.uses_network:
@@ -311,8 +319,21 @@ def _components(cfg: FeasibilityConfig, policy, train: list, robot, seed: int, p
         else:
             t = time.perf_counter()
             feas = [r for r in train if r.feasible]
-            validity = fit_validity_model(feas, cfg.validity_model, seed=seed, robot=robot,
-                                          num_threads=cfg.num_threads, progress=progress)
+            if _records_level(feas) == "frames3d":
+                validity = fit_validity_model3d(feas, _validity_config3d(cfg.validity_model), seed=seed, robot=robot,
+                                                num_threads=cfg.num_threads, progress=progress)
+            else:
+                validity = fit_validity_model(feas, cfg.validity_model, seed=seed, robot=robot,
+                                              num_threads=cfg.num_threads, progress=progress)
             info["validity_model"] = {"records": len(feas), "seconds": time.perf_counter() - t}
     return network, validity
+
+
+def _validity_config3d(flat: ValidityModelConfig) -> ValidityModel3DConfig:
+    """The 3D validity model's config of a ``FeasibilityConfig.validity_model``: the fields the two configs share
+    (sizes, training, units) taken from it, the others (``set_terms="rule"``, the stability network) at the
+    3D defaults; ``max_opening_mm`` is the flat model's only."""
+    shared = {f.name: getattr(flat, f.name) for f in dataclasses.fields(ValidityModelConfig)
+              if f.name in ValidityModel3DConfig.__dataclass_fields__}
+    return ValidityModel3DConfig(**shared)
 

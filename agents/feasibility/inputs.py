@@ -96,7 +96,7 @@ def validity_summary(validity: ValidityModel, assembly: Assembly, *,
     :param assembly: the assembly.
     :param max_states: the budget of the best sequence score's search (:func:`best_sequence_score`).
     """
-    pr, _, _, _ = validity.facts(assembly)
+    pr = validity.facts(assembly)[0]  # p_reach (N, K): the first fact of the flat and the 3D model
     reach = pr.max(axis=1)
     best = best_sequence_score(validity, assembly, max_states=max_states)
     first = float(validity.valid_probabilities(assembly, [0])[0].max()) if assembly.num_parts else 1.0

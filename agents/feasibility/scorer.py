@@ -53,6 +53,7 @@ from agents.feasibility.score_functions import (
 from agents.metrics import as_jsonable
 from agents.step_scores import ValidityScorer
 from agents.validity_model import ValidityModel
+from agents.validity_model3d import ValidityModel3D
 from asp_gym.assembly import Assembly
 from asp_gym.assembly3d import Assembly3D
 from asp_gym.files import atomic_path
@@ -99,7 +100,7 @@ class FeasibilityScorer:
     :param config: the :class:`~agents.feasibility.config.FeasibilityConfig` it was fitted with.
     :param threshold: decision threshold on the score.
     :param network: the Graph Assembly Network (latent inputs, set-size planner), if the method uses one.
-    :param validity: the learned validity model, if the method uses one.
+    :param validity: the learned validity model of the assemblies' level (flat or 3D), if the method uses one.
     :param flow: the fitted :class:`~agents.feasibility.flow.DensityFlow` (``"flow"``).
     :param ocsvm: the fitted :class:`~agents.feasibility.ocsvm.OneClassModel` (``"ocsvm"``).
     :param robot: the robot of the training data (scores are meaningful for that robot only).
@@ -113,7 +114,7 @@ class FeasibilityScorer:
     """
 
     def __init__(self, config: FeasibilityConfig, threshold: float, *, network: GraphAssemblyNetwork | None = None,
-                 validity: ValidityModel | None = None, flow: DensityFlow | None = None,
+                 validity: ValidityModel | ValidityModel3D | None = None, flow: DensityFlow | None = None,
                  ocsvm: OneClassModel | None = None, robot=None, threshold_info: dict | None = None,
                  train_info: dict | None = None, max_states: int | None = None,
                  joint_scale: dict | None = None) -> None:
@@ -308,7 +309,7 @@ class FeasibilityScorer:
                 _check_shapes(ncfg, d["network"]["state_dict"])  # before building: no huge hostile network
                 net = GraphAssemblyNetwork(ncfg)
                 net.load_state_dict(d["network"]["state_dict"], strict=True)
-            vm = ValidityModel.from_plain(d["validity_model"]) if d.get("validity_model") else None
+            vm = _validity_from_plain(d["validity_model"]) if d.get("validity_model") else None
             flow = None
             if d.get("flow"):
                 flow = DensityFlow(int(d["flow"]["features"]), cfg.flow)
@@ -342,6 +343,13 @@ def _current_layout(config: dict) -> dict:
             else:
                 out[new[0]] = {new[1]: value, **dict(out.get(new[0]) or {})}
     return out
+
+
+def _validity_from_plain(d: dict) -> ValidityModel | ValidityModel3D:
+    """The stored validity model, of its level: a 3D one carries ``"level": "frames3d"``, a flat one no level."""
+    if d.get("level", "flat") == "frames3d":
+        return ValidityModel3D.from_plain(d)
+    return ValidityModel.from_plain(d)
 
 
 def _as_assembly(a: Any, i: int) -> Assembly | Assembly3D:

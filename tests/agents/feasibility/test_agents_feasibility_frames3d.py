@@ -84,14 +84,56 @@ def test_set_size_is_the_network_planners_best_sequence_score_exactly(split, fra
             assert upright  # a feasible frame stands when finished: the rule never rejects one
 
 
-def test_methods_that_cannot_run_on_3d_are_refused_in_one_line(frames_records, tiny_dataset):
-    with pytest.raises(ValueError, match=r"^fit_feasibility: validity needs the learned validity model, which is "
-                                         r"pairwise and flat-only .*use method='set_size'"):
-        fit_feasibility(frames_records, "validity")
-    with pytest.raises(ValueError, match=r"flow\[validity\] needs the learned validity model"):
-        fit_feasibility(frames_records, "flow", vectors="validity")
+def test_records_of_two_levels_are_refused_in_one_line(frames_records, tiny_dataset):
     with pytest.raises(ValueError, match=r"the records mix levels \['flat', 'frames3d'\]"):
         fit_feasibility(list(frames_records) + list(tiny_dataset))
+
+
+TINY_VALIDITY = {"hidden": 32, "layers": 2, "min_steps": 60, "epochs": 2}
+
+
+def _brute_best_sequence(model, a) -> float:
+    """max over every order of the smallest step probability of the 3D validity model (3-4 parts: 24 orders)."""
+    from itertools import permutations
+
+    best = 0.0
+    for order in permutations(range(a.num_parts)):
+        state, worst = 0, 1.0
+        for part in order:
+            worst = min(worst, float(model.valid_probabilities(a, [state])[0, part]))
+            state |= 1 << part
+        best = max(best, worst)
+    return best
+
+
+def test_validity_on_3d_is_the_3d_models_best_sequence_score_and_saves_by_level(split, tmp_path, monkeypatch):
+    from test_agents_bc_policy import forbid_simulation
+
+    from agents.validity_model3d import ValidityModel3D
+
+    train, held = split
+    scorer = fit_feasibility(train, "validity", val_records=held, progress=False, seed=0,
+                             validity_model=TINY_VALIDITY)
+    vm = scorer.validity
+    assert isinstance(vm, ValidityModel3D) and vm.config.set_terms == "rule"
+    assert (vm.config.hidden, vm.config.layers, vm.config.min_steps) == (32, 2, 60)  # the shared fields
+    assert scorer.train_info["validity_model"]["records"] == sum(r.feasible for r in train)  # feasible only
+    attempted = forbid_simulation(monkeypatch)
+    s = scorer.scores(held)
+    assert not attempted and ((0.0 <= s) & (s <= 1.0)).all()
+    for rec, got in zip(held, s, strict=True):
+        assert got == pytest.approx(_brute_best_sequence(vm, rec.assembly), abs=1e-12)
+    back = FeasibilityScorer.load(scorer.save(tmp_path / "v.pt"))
+    assert isinstance(back.validity, ValidityModel3D) and back.threshold == scorer.threshold
+    np.testing.assert_array_equal(back.scores(held), s)
+
+
+def test_flow_on_3d_validity_vectors_fits_and_scores(split):
+    train, held = split
+    scorer = fit_feasibility(train, "flow", vectors="validity", val_records=held, progress=False, seed=0,
+                             validity_model=TINY_VALIDITY, flow=TINY_FLOW)
+    assert scorer.name == "flow[validity]" and scorer.vectors([held[0].assembly]).shape == (1, 4)
+    assert np.isfinite(scorer.scores(held)).all()
 
 
 def test_joint_is_the_smaller_standardised_score_and_rejects_frames_that_fall(split, frames_policy):
