@@ -5,7 +5,7 @@ robot, learned from feasible assemblies only (the binary set-size baseline excep
 
     data = experts.load_dataset("runs/data/default20k")
     scorer = agents.fit_feasibility(data)                 # the best measured: the learned validity model
-    scorer3d = agents.fit_feasibility(frames3d_data)      # frames3d: the relational network's best sequence
+    scorer3d = agents.fit_feasibility(frames3d_data)      # frames3d: the 3D learned validity model
     scorer(assembly), scorer.threshold, scorer.predict(assembly)
     flow = agents.fit_feasibility(data, "flow", vectors="latent", network="thesis")   # the thesis's flow
     fit, held = agents.feasibility.hold_out(data)       # a policy of your own: train it on fit only

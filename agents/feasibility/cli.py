@@ -35,8 +35,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sub = p.add_subparsers(dest="feasibility_command", metavar="ACTION", required=True)
     f = sub.add_parser("fit", help="fit a scorer on a dataset and save it",
                        description="Fit a feasibility scorer (default: the best measured for the dataset's "
-                                   "level: the learned validity model on the flat level, the joint set-size + "
-                                   "flow scorer on frames3d) on a dataset's records and save it.")
+                                   "level: the learned validity model, flat or 3D) on a dataset's records and "
+                                   "save it.")
     f.add_argument("dataset", help="dataset directory (asp-gym generate)")
     f.add_argument("--out", default="runs/feasibility/scorer.pt", help="scorer file (default: %(default)s)")
     f.add_argument("--max-assemblies", type=int, default=None, help="use at most this many records")

@@ -25,12 +25,14 @@ from asp_gym.sim.robot import get_robot
 __all__ = ["fit_feasibility", "default_config", "hold_out", "LEVEL_DEFAULTS"]
 
 LEVEL_DEFAULTS: dict[str, dict[str, Any]] = {
-    "frames3d": {"method": "joint", "vectors": "latent", "set_size": {"final_stability": True}}}
-"""The fields of :func:`default_config` that differ from ``FeasibilityConfig()`` per level: on ``"frames3d"``
-the relational network's best sequence score and the flow on its latent, combined (``"joint"``), rejecting
-a finished frame that does not stand (``set_size.final_stability``); the flow and the one-class SVM model the
-network's latent there. Chosen on the frames3d-v0 ``val`` split (benchmarks/results/feasibility_frames3d.json;
-the 3D learned validity model's ``"validity"`` is measured there too)."""
+    "frames3d": {"vectors": "latent", "set_size": {"final_stability": True}}}
+"""The fields of :func:`default_config` that differ from ``FeasibilityConfig()`` per level. On ``"frames3d"``
+the method stays ``"validity"``: the 3D learned validity model's best sequence score, the best on the
+frames3d-v0 ``val`` split (ROC AUC 0.998 against 0.985 for ``joint[latent, relational, final stability]``,
+benchmarks/results/feasibility_frames3d.json); ``"set_size"`` and ``"joint"`` reject a finished frame that
+does not stand (``set_size.final_stability``), and the flow, the one-class SVM and ``"joint"`` model the
+network's latent (``vectors="latent"``, as measured for ``"joint"``; ``flow[validity]``, 0.980 on ``val``,
+is chosen with ``vectors="validity"``)."""
 
 
 def _checked_robot(records, robot, policy, val_records, cfg: FeasibilityConfig, level: str):
@@ -61,9 +63,8 @@ def fit_feasibility(records, method: str | None = None, *, policy=None, config: 
 
     * flat level (benchmarks/README.md, feasibility): the learned validity model fitted on feasible
       assemblies, scoring the best sequence its predictions allow;
-    * ``"frames3d"`` (benchmarks/results/feasibility_frames3d.json): :data:`LEVEL_DEFAULTS` (the relational
-      network's best sequence score and the flow on its latent, ``method="joint"``, with the finished
-      frame's analytic stability).
+    * ``"frames3d"`` (benchmarks/results/feasibility_frames3d.json): :data:`LEVEL_DEFAULTS` (the 3D learned
+      validity model's best sequence score, ``method="validity"``, as on the flat level).
       The methods that need a validity model (``"validity"``, ``vectors="validity"``) fit the 3D one there
       (:func:`agents.validity_model3d.fit_validity_model3d`, ``set_terms="rule"``: given the level's analytic
       stability rule), with the fields ``validity_model`` shares with

@@ -145,8 +145,9 @@ def test_fit_on_a_frames3d_dataset_takes_that_levels_defaults(tmp_path, capsys):
     experts.generate_dataset(path, 12, level="frames3d", min_parts=3, max_parts=4, workers=1, progress=False,
                              seed=2, shard_size=12)
     out = tmp_path / "scorer3d.pt"
-    flags = ["--bc-epochs", "1", "--flow-epochs", "2", "--flow-num-layers", "2", "--flow-hidden", "8", "--no-progress"]
+    flags = ["--bc-epochs", "1", "--flow-epochs", "2", "--flow-num-layers", "2", "--flow-hidden", "8", "--no-progress",
+             "--validity-min-steps", "60", "--validity-hidden", "32"]
     assert cli.main(["feasibility", "fit", str(path), "--out", str(out), *flags]) == 0
-    assert "fitted joint[latent, relational, final stability]" in capsys.readouterr().out
+    assert "fitted validity" in capsys.readouterr().out
     assert cli.main(["feasibility", "score", str(out), "--dataset", str(path)]) == 0
     assert "ROC AUC" in capsys.readouterr().out

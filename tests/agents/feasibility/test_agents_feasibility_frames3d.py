@@ -40,10 +40,11 @@ def frames_policy(split):
 
 
 def test_defaults_fit_on_frames3d_and_score_an_assembly3d(frames_records):
-    scorer = fit_feasibility(frames_records, bc_epochs=1, progress=False, flow=TINY_FLOW)
-    assert scorer.config == replace(default_config("frames3d"), bc_epochs=1, flow=TINY_FLOW)
-    assert scorer.method == "joint" and scorer.name == "joint[latent, relational, final stability]"
-    assert scorer.network.config.features.level == "frames3d"
+    from agents.validity_model3d import ValidityModel3D
+
+    scorer = fit_feasibility(frames_records, bc_epochs=1, progress=False, validity_model=TINY_VALIDITY)
+    assert scorer.config == replace(default_config("frames3d"), bc_epochs=1, validity_model=TINY_VALIDITY)
+    assert scorer.method == "validity" and scorer.network is None and isinstance(scorer.validity, ValidityModel3D)
     a = next(r for r in frames_records if r.feasible).assembly  # a feasible frame stands: a finite score
     assert a.level == "frames3d" and np.isfinite(scorer(a)) and isinstance(scorer.predict(a), bool)
     assert scorer.threshold_info["validation"]["feasible_kept"] >= scorer.config.keep_rate
