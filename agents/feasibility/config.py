@@ -16,8 +16,9 @@ __all__ = ["METHODS", "VECTOR_KINDS", "THRESHOLD_RULES", "FlowConfig", "OCSVMCon
 METHODS = ("validity", "flow", "ocsvm", "set_size", "joint")
 """Scoring methods (:func:`agents.fit_feasibility`):
 
-* ``"validity"``: the learned validity model fitted on feasible assemblies; the score is the best sequence
-  score of the planner's search over its predicted probabilities (not in the thesis; measured best);
+* ``"validity"``: the learned validity model of the level (flat, or :mod:`agents.validity_model3d` on
+  frames3d) fitted on feasible assemblies; the score is the best sequence score of the planner's search over
+  its predicted probabilities (not in the thesis; measured best on both levels);
 * ``"flow"``: a RealNVP normalizing flow (nflows) on a per-assembly vector; score = log-likelihood
   (thesis Sec. 4.5.1);
 * ``"ocsvm"``: a one-class SVM (RBF kernel) on the same vector (thesis Sec. 5.4.1);
@@ -26,8 +27,9 @@ METHODS = ("validity", "flow", "ocsvm", "set_size", "joint")
   ``set_size={"binary": True}`` trains the network on infeasible initial states too (all-zero target);
 * ``"joint"``: ``"set_size"`` and ``"flow"`` on the same network: each score standardised by the median and
   interquartile range of its values on the feasible training records (the best sequence score as a logit),
-  and the smaller of the two kept (an assembly must look feasible to both; not in the thesis; measured best
-  on frames3d, where the planner misses blocked orders that the flow's latent density catches)."""
+  and the smaller of the two kept (an assembly must look feasible to both; not in the thesis; the best of
+  the network's scorers on frames3d, where the planner misses blocked orders that the flow's latent density
+  catches)."""
 
 VECTOR_KINDS = ("latent", "validity")
 """What the flow and the one-class SVM model: ``"latent"``, the channel-wise mean of the Graph Assembly
