@@ -63,6 +63,14 @@ def _rl_line(res: dict) -> str:
             f"({src_link('bc_vs_rl_frames3d')}).")
 
 
+def _why(scorer: str) -> str:
+    """What the chosen scorer is given, and why a near-perfect figure is easy for it."""
+    if scorer == "validity":
+        return ("; it is the set-dependent validity model's best complete order, given the stability rule and the "
+                "hold budget, so infeasibility follows from facts it learns almost exactly (as on the flat level)")
+    return "; it is given the stability rule on the finished frame" if "final stability" in scorer else ""
+
+
 def _feasibility_line(fe: dict) -> str | None:
     best = fe.get("best")
     scorers = fe.get("by_scorer") or {}
@@ -81,7 +89,7 @@ def _feasibility_line(fe: dict) -> str | None:
             f"{fmt(w['feasible_rejected']['share'], 3, pct=True)} of feasible ones (targets 95% / 2%).") if w else ""
     return (f"Feasibility from feasible frames only ({fe['train_records']:,} feasible `train` records; "
             f"`test-infeasible`, 250 + 250): `{best}`, chosen on `val`, ROC AUC {fmt(r['roc_auc'])} ({kinds}; "
-            f"kinds with at least 10 frames); it is given the stability rule on the finished frame{flow_txt} "
+            f"kinds with at least 10 frames){_why(best)}{flow_txt} "
             f"({src_link('feasibility_frames3d')}).{filt}")
 
 
