@@ -47,8 +47,7 @@ def surface_pose_3d_m(assembly: Assembly3D, robot=None) -> np.ndarray:
 
         spec = get_robot(robot)
     pose = base_pose(spec)
-    c, s = np.cos(pose.yaw_rad), np.sin(pose.yaw_rad)
-    to_base = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    to_base = pose.rotation_to_base()
     rows = []
     for f in assembly.surfaces:
         k = _AXIS[f.normal[1]]

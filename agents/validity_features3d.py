@@ -66,10 +66,7 @@ def _base_transform(robot) -> tuple[np.ndarray, np.ndarray]:
         from asp_gym.sim.robot import get_robot
 
         spec = get_robot(robot)
-    pose = base_pose(spec)
-    c, s = np.cos(pose.yaw_rad), np.sin(pose.yaw_rad)
-    rot = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-    return rot, np.asarray(spec.base_pos_m, dtype=np.float64) * 1000.0
+    return base_pose(spec).rotation_to_base(), np.asarray(spec.base_pos_m, dtype=np.float64) * 1000.0
 
 
 def _boxes(pose: PartPose) -> np.ndarray:

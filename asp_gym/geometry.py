@@ -85,6 +85,11 @@ class BasePose:
         lx, ly = np.asarray(x_m, dtype=np.float64), np.asarray(y_m, dtype=np.float64)
         return self.x_m + c * lx - s * ly, self.y_m + s * lx + c * ly
 
+    def rotation_to_base(self) -> np.ndarray:
+        """(3, 3) float64 rotation of world vectors into the base frame (about z by ``-yaw``; 3D callers)."""
+        c, s = np.cos(self.yaw_rad), np.sin(self.yaw_rad)
+        return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+
     def rotate_to_base(self, vx: ArrayLike, vy: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """World directions ``(vx, vy)`` (unitless) in the base frame (rotation only)."""
         c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
