@@ -152,13 +152,15 @@ def _dispatch_shards(tasks: list[_ShardTask], config: GenerationConfig, n_worker
             yield _make_shard(task)
     else:
         ctx = multiprocessing.get_context("spawn")  # MuJoCo state must not be forked
-        # Workers start with SIGINT blocked (the mask survives exec), so a Ctrl-C while they import is
-        # ignored by them; init_worker then ignores it for good.
-        old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        # Workers start with SIGINT ignored: an ignored disposition survives the spawn's exec and Python keeps
+        # it at start-up (a blocked mask does not survive multiprocessing's spawn), so a Ctrl-C while they
+        # still import prints nothing there; init_worker keeps it ignored. A Ctrl-C in the few milliseconds
+        # the parent spends starting the pool is dropped.
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
         try:
             pool = ctx.Pool(min(n_workers, len(tasks)), initializer=init_worker, initargs=(os.getpid(),))
         finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, old)
+            signal.signal(signal.SIGINT, old if old is not None else signal.default_int_handler)
         with pool:  # on any exit, including an interrupt, terminate() stops the workers
             yield from pool.imap_unordered(_make_shard, tasks, chunksize=1)
 

@@ -70,7 +70,6 @@ def init_worker(parent: int) -> None:
     """Pool worker start: ignore Ctrl-C (the parent stops the pool) and die with the parent (Linux), so a
     killed run leaves no worker writing shards behind it."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     if sys.platform.startswith("linux"):
         try:
             import ctypes
