@@ -4,13 +4,16 @@ feasible 8-12-part records of ``test-large``, one fit per seed.
 
 Planners (head validity, no network): the pairwise terms only, and the set-dependent terms GIVEN the stability
 rule from the geometry and the hold budget (:class:`agents.validity_model3d.ValidityModel3D`, one fit composed
-both ways). Top-1 sequence (``max_sequences=1``, ``--plan-seconds`` per plan) replayed through
-``AssemblySeq3D-v0`` reset on the record with its stored table; failed replays counted by the env's failure
-reason. The networks' transfer (trained on 600 assemblies) is in ``sequence_prediction_frames3d.md``.
+both ways). With ``--learned-stability`` the fit also learns the stability rule
+(:mod:`agents.stability_model3d`, ``set_terms="learned"``) and a third planner composes with it; the result files
+are then ``transfer_frames3d_learned``. Top-1 sequence (``max_sequences=1``, ``--plan-seconds`` per plan)
+replayed through ``AssemblySeq3D-v0`` reset on the record with its stored table; failed replays counted by the
+env's failure reason. The networks' transfer (trained on 600 assemblies) is in ``sequence_prediction_frames3d.md``.
 
 Writes ``benchmarks/results/transfer_frames3d.{json,md}``; the seed jobs are cached under ``--out``. Reproduce::
 
     MUJOCO_GL=egl .venv/bin/python -m benchmarks.transfer_frames3d
+    MUJOCO_GL=egl .venv/bin/python -m benchmarks.transfer_frames3d --learned-stability --name learned
     MUJOCO_GL=egl .venv/bin/python -m benchmarks.transfer_frames3d --quick    # smoke test
 """
 
@@ -30,7 +33,7 @@ from benchmarks import sequence_prediction_frames3d as SP
 from benchmarks import sequence_prediction_frames3d_report as R
 
 CACHE_VERSION = 1
-PLANNERS = ("pairwise", "setdep")
+PLANNERS = ("pairwise", "setdep", "setdep_learned")
 
 
 @dataclass
@@ -45,6 +48,10 @@ class Args:
     validity_min_steps: int = 4000
     plan_seconds: float = 3.0
     """time budget of one plan [s]"""
+    learned_stability: bool = False
+    """also learn the stability rule (jobs learned_seed<i>) and plan with it beside the other two compositions"""
+    name: str = ""
+    """suffix of the result files' name (transfer_frames3d_<name>)"""
     threads: int = 1
     out: str = "runs/transfer_frames3d"
     only: str = ""
@@ -69,12 +76,16 @@ def _seed(args: Args, seed: int, train: list, test: list) -> dict:
     from agents.validity_model3d import ValidityModel3DConfig, fit_validity_model3d
 
     t0 = time.perf_counter()
-    vm = fit_validity_model3d(train, ValidityModel3DConfig(min_steps=args.validity_min_steps), seed=seed,
-                              num_threads=args.threads, progress=args.progress)
+    terms = "learned" if args.learned_stability else "rule"
+    vm = fit_validity_model3d(train, ValidityModel3DConfig(min_steps=args.validity_min_steps, set_terms=terms),
+                              seed=seed, num_threads=args.threads, progress=args.progress)
     print(f"seed {seed}: fitted in {time.perf_counter() - t0:.0f} s", flush=True)
     env = gym.make("AssemblySeq3D-v0", max_parts=24)
     out = {"seed": seed, "validity": {k: v for k, v in vm.train_info.items() if k != "history"}, "transfer": {}}
-    for pid, terms in (("pairwise", "none"), ("setdep", "rule")):
+    compositions = (("pairwise", "none"), ("setdep", "rule"))
+    if args.learned_stability:
+        compositions += (("setdep_learned", "learned"),)
+    for pid, terms in compositions:
         pol = SP._ScorerPlanner(agents.ValidityScorer(vm.with_set_terms(terms)))
         out["transfer"][pid] = SP._evaluate(pol, test, env, all_sequences=False, plan_seconds=args.plan_seconds)
     return out
@@ -93,7 +104,9 @@ def run(args: Args) -> dict:
     for s in range(args.seeds):
         key = {"version": CACHE_VERSION, "seed": s, "args": {k: getattr(args, k) for k in (
             "suite", "max_train", "transfer_split", "validity_min_steps", "plan_seconds", "quick")}}
-        res = C.cached_job(args, f"seed{s}", key, lambda s=s: _seed(args, s, train, test))
+        if args.learned_stability:  # the default jobs' keys stay as they were
+            key["learned_stability"] = True
+        res = C.cached_job(args, f"{'learned_seed' if args.learned_stability else 'seed'}{s}", key, lambda s=s: _seed(args, s, train, test))
         if res is not None:
             out["seeds"].append(res)
     return out
@@ -105,7 +118,7 @@ def report(args: Args, res: dict):
         return None
     agg = R.aggregate({"folds": [{"cv": {}, "transfer": s["transfer"]} for s in res["seeds"]]})["transfer"]
     res["aggregate"] = agg
-    res["given"] = {p: R.GIVEN[p] for p in PLANNERS}
+    res["given"] = {p: R.GIVEN[p] for p in PLANNERS if p in agg}
     sizes = sorted({n for a in agg.values() for n in a["by_size"]})
     lines = [
         "# Transfer on the 3D level: the validity model fitted on the whole training split", "",
