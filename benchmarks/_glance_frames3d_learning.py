@@ -27,7 +27,13 @@ def _rate(r: dict | None) -> str:
     return f"{fmt(r['rate'], 3, pct=True)} [{fmt(lo, 3, pct=True)}, {fmt(hi, 3, pct=True)}]"
 
 
-def _planning_rows(cv: dict, learned: dict | None, full: dict | None) -> list[list[str]]:
+def _whole(key: str, full: dict | None, full_learned: dict | None) -> dict | None:
+    """The planner's 8-12-part result when fitted on the whole train split (``transfer_frames3d*``), if run."""
+    res = full_learned if key == "setdep_learned" else full if key in ("pairwise", "setdep") else None
+    return (res or {}).get("aggregate", {}).get(key)
+
+
+def _planning_rows(cv: dict, learned: dict | None, full: dict | None, full_learned: dict | None) -> list[list[str]]:
     rows = []
     for key, label, given in _PLANNERS:
         res, name = (learned, "sequence_prediction_frames3d_learned") if key == "setdep_learned" else \
@@ -35,10 +41,44 @@ def _planning_rows(cv: dict, learned: dict | None, full: dict | None) -> list[li
         if not res or key not in res["aggregate"]["cv"]:
             continue
         a, t = res["aggregate"]["cv"][key], res["aggregate"]["transfer"].get(key)
-        whole = (full or {}).get("aggregate", {}).get(key) if key in ("pairwise", "setdep") else None
+        whole = _whole(key, full, full_learned)
         rows.append([label, given, _rate(a["replay"]), fmt(a["seq_auc_macro"]), _rate(t["replay"] if t else None),
                      _rate(whole["replay"]) if whole else "-", src_link(name)])
     return rows
+
+
+def _pct(x: float) -> str:
+    return fmt(x, 3, pct=True)
+
+
+def _learned_sentence(learned: dict | None, full_learned: dict | None, target: float = 0.9) -> str:
+    """What learning the stability rule too costs, from the figures (empty when it was not run)."""
+    if not learned or "setdep_learned" not in learned["aggregate"]["cv"]:
+        return ""
+    cv = learned["aggregate"]["cv"]["setdep_learned"]["replay"]["rate"]
+    t = learned["aggregate"]["transfer"].get("setdep_learned")
+    whole = _whole("setdep_learned", None, full_learned)
+    parts = [f"{_pct(t['replay']['rate'])} at 8-12 parts from {learned['folds'][0]['train']} training frames"] if t \
+        else []
+    if whole:
+        parts.append(f"{_pct(whole['replay']['rate'])} fitted on the whole train split")
+    met = [how for x, how in ((t, "per fold"), (whole, "fitted on the whole train split")) if x
+           and x["replay"]["rate"] >= target]
+    verdict = f"it meets the {_pct(target)} target at 8-12 parts {met[-1]}" if met else \
+        f"below the {_pct(target)} target at 8-12 parts"
+    return (f" With the stability rule learned too (nothing about stability given but the bolted clusters, the holder "
+            f"rule and the budget): {_pct(cv)} at 3-7 parts, {', '.join(parts)}; {verdict}.")
+
+
+def _networks_sentence(cv: dict, target: float = 0.9) -> str:
+    rates = {k: cv["aggregate"]["transfer"][k]["replay"]["rate"] for k in ("thesis", "relational")
+             if k in cv["aggregate"]["transfer"]}
+    if not rates:
+        return ""
+    best = max(rates, key=rates.get)
+    side = "below" if rates[best] < target else "at or above"
+    return (f" The networks alone reach at most {_pct(rates[best])} at 8-12 parts (the {best} network), {side} the "
+            f"{_pct(target)} target.")
 
 
 def _rl_line(res: dict) -> str:
@@ -95,31 +135,34 @@ def _feasibility_line(fe: dict) -> str | None:
 
 def glance_frames3d_learning(out: list[str]) -> None:
     """Planners, the pairwise drop, BC against RL and feasibility on the 3D level."""
-    cv, learned, full = (load(n) for n in ("sequence_prediction_frames3d", "sequence_prediction_frames3d_learned",
-                                           "transfer_frames3d"))
+    cv, learned, full, full_learned = (load(n) for n in (
+        "sequence_prediction_frames3d", "sequence_prediction_frames3d_learned", "transfer_frames3d",
+        "transfer_frames3d_learned"))
     if not cv:
         return
     f0 = cv["folds"][0]
+    whole_n = f"all {full['train_records']:,}" if full else "all"
     out += [f"**Learning on the 3D level** (frames3d-v0; top-1 replay = the top plan stepped through "
-            f"`AssemblySeq3D-v0`; 3-7 parts: {len(cv['folds'])} folds of a 4-fold split of {cv['num_used']} feasible "
-            f"`train` records, {f0['train']} training and {f0['test']} held-out each; 8-12 parts: the "
-            f"{cv['transfer_records']} feasible `test-large` frames, one model per fold (and, last column, fitted "
-            "on all 4,000 `train` records, 3 seeds); Wilson intervals over plans (assemblies x models); no "
-            "simulator at plan time):", "",
+            f"`AssemblySeq3D-v0`; 3-7 parts: {len(cv['folds'])} folds of a {cv['args']['folds']}-fold split of "
+            f"{cv['num_used']} feasible `train` records, {f0['train']} training and {f0['test']} held-out each; "
+            f"8-12 parts: the {cv['transfer_records']} feasible `test-large` frames, one model per fold of the first "
+            f"{cv['args']['transfer_seeds']} (and, last column, fitted on {whole_n} `train` records, 3 seeds); "
+            "Wilson intervals over plans (assemblies x models); no simulator at plan time):", "",
             md_table(["planner", "given", "top-1 replay, 3-7 parts", "seq AUC", "8-12 parts", "8-12, whole train",
-                      "source"], _planning_rows(cv, learned, full)), ""]
+                      "source"], _planning_rows(cv, learned, full, full_learned)), ""]
     ref = cv.get("flat_reference", {}).get("pairwise")
     pw = cv["aggregate"]["cv"].get("pairwise")
     if ref and pw:
         pt = cv["aggregate"]["transfer"]["pairwise"]["replay"]["rate"]
-        out += [f"The pairwise learned validity model, flat against 3D: top-1 replay {fmt(ref['replay'], 3, pct=True)} "
-                f"-> {fmt(pw['replay']['rate'], 3, pct=True)}, sequence AUC {fmt(ref['seq_auc_macro'])} -> "
-                f"{fmt(pw['seq_auc_macro'])} at 3-7 parts, {fmt(pt, 3, pct=True)} at 8-12: small frames rarely need "
-                "more than pairwise facts, larger ones do. The set-dependent model wins because it is given the "
-                "stability rule, which is also why its 100% at 8-12 parts from the whole train split is easy: as on "
-                "the flat level, only per-grasp reach and per-pair blocking are left to learn. With the stability "
-                "rule learned too it falls back at 8-12 parts; the networks alone stay below the 90% target there.",
-                ""]
+        sd = _whole("setdep", full, None)
+        easy = (f", which is also why its {_pct(sd['replay']['rate'])} at 8-12 parts from the whole train split is "
+                "easy: as on the flat level, only per-grasp reach and per-pair blocking are left to learn") if sd \
+            else ""
+        out += [f"The pairwise learned validity model, flat against 3D: top-1 replay {_pct(ref['replay'])} -> "
+                f"{_pct(pw['replay']['rate'])}, sequence AUC {fmt(ref['seq_auc_macro'])} -> "
+                f"{fmt(pw['seq_auc_macro'])} at 3-7 parts, {_pct(pt)} at 8-12: small frames rarely need more than "
+                f"pairwise facts, larger ones do. The set-dependent model wins because it is given the stability "
+                f"rule{easy}.{_learned_sentence(learned, full_learned)}{_networks_sentence(cv)}", ""]
     rl = load("bc_vs_rl_frames3d")
     fe = load("feasibility_frames3d")
     lines = [x for x in (_rl_line(rl) if rl and rl.get("jobs") else None,

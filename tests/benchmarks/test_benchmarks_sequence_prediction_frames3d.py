@@ -85,3 +85,16 @@ def test_quick_transfer_run_with_the_whole_training_split(tmp_path, frames_data,
     assert set(agg) == {"pairwise", "setdep"} and res["train_records"] == 24
     feasible = sum(r.feasible for r in frames_data)
     assert all(a["replay"]["trials"] == min(6, feasible) and len(a["per_seed"]) == 1 for a in agg.values())
+
+
+@pytest.mark.slow
+def test_quick_transfer_run_with_a_learned_stability_rule_adds_its_planner(tmp_path, frames_data, asked):
+    from benchmarks import transfer_frames3d as T
+
+    T.main(["--quick", "--learned-stability", "--name", "learned", "--out", str(tmp_path / "out"),
+            "--results-dir", str(tmp_path / "res")])
+    res = json.loads((tmp_path / "res" / "transfer_frames3d_learned.json").read_text())
+    assert set(res["aggregate"]) == {"pairwise", "setdep", "setdep_learned"}
+    assert set(res["given"]) == {"pairwise", "setdep", "setdep_learned"}
+    jobs = sorted(p.name for p in (tmp_path / "out" / "jobs").iterdir())
+    assert jobs == ["learned_seed0.json"]  # never the default run's cached job seed0
