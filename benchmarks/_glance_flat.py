@@ -97,17 +97,23 @@ def glance_feasibility(out: list[str]) -> None:
         rows.append([f"`{s}`", *aucs, tcol, src_link("feasibility")])
     out.append(md_table(["scorer", *[f"A{n}" for n in sizes], "thesis " + " / ".join(f"A{n}" for n in sizes),
                          "source"], rows))
-    def auc_range(net: str) -> str:  # the latent scorers' ROC AUCs of one network, from the figures above
-        v = [per[n][sc]["by_test_size"][n]["roc_auc"] for sc in fe["scorers"] if f"[latent, {net}]" in sc
-             for n in sizes if per[n].get(sc)]
+    def aucs_of(net: str) -> list[float]:  # the latent scorers' ROC AUCs of one network, from the figures above
+        return [per[n][sc]["by_test_size"][n]["roc_auc"] for sc in fe["scorers"] if f"[latent, {net}]" in sc
+                for n in sizes if per[n].get(sc)]
+
+    def auc_range(net: str) -> str:
+        v = aucs_of(net)
         return f"ROC AUC {min(v):.2f}-{max(v):.2f}" if v else "not run"
 
+    thesis_top, rel_top = max(aucs_of("thesis") or [0.0]), max(aucs_of("relational") or [0.0])
+    thesis_says = "separates nothing" if thesis_top < 0.6 else "separates some" if thesis_top < 0.8 else "separates"
+    rel_says = "carries only part of the signal" if rel_top < 0.9 else "carries most of the signal"
     out += ["", "Why the validity rows are easy: the learned validity model predicts the simulator's own facts "
             "(per-grasp reachability, per-pair collisions; state-independent by construction) from feasible "
             "assemblies, and the score is the best order those predictions allow, so infeasibility follows from "
-            f"them. The thesis network's pooled latent separates nothing here ({auc_range('thesis')}; chance is "
+            f"them. The thesis network's pooled latent {thesis_says} here ({auc_range('thesis')}; chance is "
             "0.5): like its sequence prediction above, it does not fit this environment, and the relational "
-            f"network's latent carries only part of the signal ({auc_range('relational')})."]
+            f"network's latent {rel_says} ({auc_range('relational')})."]
     if any("not run" in line for line in out):
         out[-1] += " `not run`: left out of this result for time."
     bk = fe.get("by_kind") or {}
