@@ -70,6 +70,23 @@ def _learned_sentence(learned: dict | None, full_learned: dict | None, target: f
             f"rule and the budget): {_pct(cv)} at 3-7 parts, {', '.join(parts)}; {verdict}.")
 
 
+def _winner_sentence(cv: dict) -> str:
+    """Where the set-dependent model beats the pairwise one: at 3-7 parts only when their intervals part."""
+    agg = cv["aggregate"]
+    sd, pw = agg["cv"].get("setdep"), agg["cv"].get("pairwise")
+    if not sd or not pw:
+        return "The set-dependent model is the default"
+    lo_sd, hi_sd = sd["replay"]["ci95"]
+    lo_pw, hi_pw = pw["replay"]["ci95"]
+    small = "wins at 3-7 parts" if lo_sd > hi_pw else (
+        f"is within noise of the pairwise one at 3-7 parts ({_pct(sd['replay']['rate'])} against "
+        f"{_pct(pw['replay']['rate'])}, overlapping intervals)" if lo_pw <= hi_sd else "loses at 3-7 parts")
+    t_sd, t_pw = (agg["transfer"].get(k, {}).get("replay", {}).get("rate") for k in ("setdep", "pairwise"))
+    large = f" and wins at 8-12 ({_pct(t_sd)} against {_pct(t_pw)})" if t_sd is not None and t_pw is not None \
+        and t_sd > t_pw else ""
+    return f"The set-dependent model {small}{large}"
+
+
 def _networks_sentence(cv: dict, target: float = 0.9) -> str:
     rates = {k: cv["aggregate"]["transfer"][k]["replay"]["rate"] for k in ("thesis", "relational")
              if k in cv["aggregate"]["transfer"]}
@@ -161,7 +178,7 @@ def glance_frames3d_learning(out: list[str]) -> None:
         out += [f"The pairwise learned validity model, flat against 3D: top-1 replay {_pct(ref['replay'])} -> "
                 f"{_pct(pw['replay']['rate'])}, sequence AUC {fmt(ref['seq_auc_macro'])} -> "
                 f"{fmt(pw['seq_auc_macro'])} at 3-7 parts, {_pct(pt)} at 8-12: small frames rarely need more than "
-                f"pairwise facts, larger ones do. The set-dependent model wins because it is given the stability "
+                f"pairwise facts, larger ones do. {_winner_sentence(cv)} because it is given the stability "
                 f"rule{easy}.{_learned_sentence(learned, full_learned)}{_networks_sentence(cv)}", ""]
     rl = load("bc_vs_rl_frames3d")
     fe = load("feasibility_frames3d")

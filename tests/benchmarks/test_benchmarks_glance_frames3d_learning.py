@@ -38,3 +38,18 @@ def test_whole_train_column_reads_the_learned_file_only_for_the_learned_planner(
     assert _whole("setdep", full, learned)["replay"]["rate"] == 1.0
     assert _whole("setdep_learned", full, learned)["replay"]["rate"] == 0.9
     assert _whole("relational", full, learned) is None
+
+
+def test_winner_sentence_claims_a_win_only_where_the_intervals_part():
+    from benchmarks._glance_frames3d_learning import _winner_sentence
+
+    def agg(sd, pw, sd_ci, pw_ci, t_sd=0.943, t_pw=0.917):
+        return {"aggregate": {"cv": {"setdep": {"replay": {"rate": sd, "ci95": sd_ci}},
+                                     "pairwise": {"replay": {"rate": pw, "ci95": pw_ci}}},
+                              "transfer": {"setdep": _rate(t_sd), "pairwise": _rate(t_pw)}}}
+
+    close = _winner_sentence(agg(0.992, 0.994, [0.984, 0.997], [0.985, 0.997]))
+    assert "within noise of the pairwise one at 3-7 parts (99.2% against 99.4%" in close
+    assert "wins at 8-12 (94.3% against 91.7%)" in close
+    assert "wins at 3-7 parts" in _winner_sentence(agg(0.99, 0.90, [0.98, 0.995], [0.88, 0.92]))
+    assert "wins at 8-12" not in _winner_sentence(agg(0.99, 0.90, [0.98, 0.995], [0.88, 0.92], 0.8, 0.9))
