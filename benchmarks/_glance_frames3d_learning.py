@@ -111,12 +111,15 @@ def _rl_line(res: dict) -> str:
 
     rl = sorted(k for k in jobs if k.startswith("rl_"))
     bc = sorted(k for k in jobs if k.startswith("bc_"))
+    default = sorted(k for k in jobs if k.startswith("bcdef_"))
     steps = sum(jobs[k]["timesteps"] for k in rl) / len(rl)
+    dflt = (f"; `train_bc` defaults (the relational network and the 3D validity model, GIVEN the stability rule), "
+            f"planning each episode model-only without the mask, {mean(default, 'test')}") if default else ""
     return (f"BC against RL on {res['test_assemblies']} held-out feasible frames (trained on "
             f"{res['train_assemblies']} feasible `train` records, selected on `val`, {len(rl)} seeds, mean and t "
             f"interval): MaskablePPO + graph extractor {mean(rl, 'test')} greedy success after {steps:,.0f} env "
             f"steps (given the env's mask: privileged); BC with the relational network alone "
-            f"{mean(bc, 'test_masked')} greedy within the mask, {mean(bc, 'test_unmasked')} without it "
+            f"{mean(bc, 'test_masked')} greedy within the mask, {mean(bc, 'test_unmasked')} without it{dflt} "
             f"({src_link('bc_vs_rl_frames3d')}).")
 
 

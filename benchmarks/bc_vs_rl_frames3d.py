@@ -15,6 +15,9 @@ them), greedy, in ``AssemblySeq3D-v0``:
   measured here -- early stopping on the val records), given the expert's demonstrations (every optimal next part
   of every expert state); evaluated greedy with the env's action mask (the same privilege as MaskablePPO) and
   without it (its own choices only).
+* **BC, the defaults** (``agents.train_bc(train, val_dataset=val)``: the relational network and the 3D validity
+  model, GIVEN the stability rule and the hold budget), acting as a user gets it: it plans each episode once,
+  model-only (no env mask, no table), and follows the plan (:mod:`benchmarks._bc_vs_rl_frames3d_default`).
 
 Rates come with 95% intervals: Wilson intervals over the test episodes per seed, Student's t over the seeds for
 the mean. Writes ``benchmarks/results/bc_vs_rl_frames3d.{json,md}`` and ``bc_vs_rl_frames3d_curve.png``; models'
@@ -40,6 +43,7 @@ import time
 from dataclasses import dataclass, field
 
 try:
+    from benchmarks import _bc_vs_rl_frames3d_default as D
     from benchmarks import _common as C
 except ModuleNotFoundError as missing:  # run as a file: the benchmarks package is not on the path
     if missing.name != "benchmarks":
@@ -67,7 +71,8 @@ class Args:
     bc_epochs: int = field(default=33, metadata={"help": "BC epochs at most (TrainConfig's default)"})
     threads: int = 1
     out: str = field(default="runs/bc_vs_rl_frames3d", metadata={"help": "models and per-job results"})
-    only: str = field(default="", metadata={"help": "comma list of jobs to compute (rl_<seed>, bc_<seed>)"})
+    only: str = field(default="", metadata={"help": "comma list of jobs to compute (rl_<seed>, bc_<seed>, "
+                                                     "bcdef_<seed>)"})
     report_only: bool = False
     progress: bool = False
     quick: bool = field(default=False, metadata={"help": "tiny budgets (smoke test)"})
@@ -278,6 +283,9 @@ def run(args: Args) -> dict:
         out = C.cached_job(args, f"bc_{seed}", bk, lambda seed=seed: job_bc(args, splits, seed))
         if out is not None:
             res["jobs"][f"bc_{seed}"] = out
+        out = C.cached_job(args, f"bcdef_{seed}", bk, lambda seed=seed: D.job_bc_default(args, splits, seed, stats))
+        if out is not None:
+            res["jobs"][f"bcdef_{seed}"] = out
     from benchmarks.code_version import code_version
 
     res["load_end"] = os.getloadavg()
@@ -328,6 +336,9 @@ def _rows(res: dict) -> list[list[str]]:
                          _mean_ci([t["success_rate"] for t in tests]), _mean_ci([t["dead_end_rate"] for t in tests]),
                          _mean_ci([t["invalid_rate"] for t in tests]), "-",
                          f"{sum(j['wall_seconds'] for j in bc) / len(bc):,.0f}", _per_seed(tests)])
+    default = [jobs[k] for k in sorted(jobs) if k.startswith("bcdef_")]
+    if default:
+        rows.append(D.row(default, _mean_ci, _per_seed))
     return rows
 
 
@@ -351,6 +362,10 @@ def _curve_figure(res: dict):
         if bc:
             mean = sum(j[f"val_{tag}"]["success_rate"] for j in bc) / len(bc)
             ax.axhline(mean, ls=style, color="k", label=f"BC greedy {tag} (val, mean of {len(bc)} seeds)")
+    default = [jobs[k] for k in sorted(jobs) if k.startswith("bcdef_")]
+    if default:
+        mean = sum(j["val"]["success_rate"] for j in default) / len(default)
+        ax.axhline(mean, ls="-.", color="tab:green", label=f"BC defaults, plans (val, mean of {len(default)} seeds)")
     ax.set_xlabel("env steps")
     ax.set_ylabel("greedy success on val (feasible)")
     ax.set_ylim(0, 1.02)
@@ -392,6 +407,9 @@ def report(args: Args, res: dict):
             lines.append(f"- {k}: selected at {sel['timesteps']:,} env steps (val success {sel['success_rate']:.3f}); "
                          f"{j['steps_per_s']:.0f} env steps/s; {j['train_episodes']:,} training episodes, "
                          f"{j['train_successes']:,} successful{_load(j)}")
+        elif k.startswith("bcdef_"):
+            lines.append(f"- {k}: {j['epochs']} epochs, {j['wall_seconds']:.0f} s; val success of its plans "
+                         f"{j['val']['success_rate']:.3f}{_load(j)}")
         else:
             lines.append(f"- {k}: {j['epochs']} epochs, {j['wall_seconds']:.0f} s; val greedy masked "
                          f"{j['val_masked']['success_rate']:.3f}, unmasked {j['val_unmasked']['success_rate']:.3f}"

@@ -32,7 +32,7 @@ def test_bc_vs_rl_frames3d_quick(frames_dataset_dir, tmp_path):
     proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr[-4000:]
     res = json.loads((tmp_path / "bc_vs_rl_frames3d_quick.json").read_text())
-    assert set(res["jobs"]) == {"rl_0", "bc_0"} and res["test_assemblies"] >= 2
+    assert set(res["jobs"]) == {"rl_0", "bc_0", "bcdef_0"} and res["test_assemblies"] >= 2
     rl, bc = res["jobs"]["rl_0"], res["jobs"]["bc_0"]
     assert rl["curve"][0]["timesteps"] == 0 and rl["timesteps"] >= 128 and rl["selected"] in rl["curve"]
     assert rl["test"]["invalid_rate"] == 0.0 and rl["test"]["episodes"] == res["test_assemblies"]  # masked
@@ -44,5 +44,8 @@ def test_bc_vs_rl_frames3d_quick(frames_dataset_dir, tmp_path):
     assert bc["test_masked"]["invalid_rate"] == 0.0 and len(rl["load"]) == len(bc["load"]) == 2
     md = (tmp_path / "bc_vs_rl_frames3d_quick.md").read_text()
     assert "MaskablePPO + graph" in md and "privileged" in md and "BC, relational, greedy unmasked" in md
+    default = res["jobs"]["bcdef_0"]  # train_bc's defaults as a user gets them: validity model, plans, no mask
+    assert default["validity"] and default["mode"] == "plan" and not default["use_action_mask"]
+    assert default["test"]["episodes"] == res["test_assemblies"] and "`train_bc` defaults" in md
     assert (tmp_path / "bc_vs_rl_frames3d_quick_curve.png").stat().st_size > 1000
     assert (tmp_path / "out" / "models" / "rl_0.pt").exists() and (tmp_path / "out" / "jobs" / "bc_0.json").exists()
