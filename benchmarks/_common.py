@@ -166,10 +166,30 @@ def md_table(headers: Sequence[str], rows: Iterable[Sequence[Any]], align: str =
 
 
 def environment() -> dict[str, Any]:
+    """Where a result was computed: versions, threads, the command's argv and the library's code version
+    (:func:`benchmarks.code_version.code_version`, the digest the job caches are keyed by)."""
     import torch
 
+    from benchmarks.code_version import code_version
+
     return {"python": platform.python_version(), "torch": str(torch.__version__), "threads": torch.get_num_threads(),
-            "cpu_count": os.cpu_count(), "argv": [script_name(sys.argv[0]), *sys.argv[1:]]}
+            "cpu_count": os.cpu_count(), "argv": [script_name(sys.argv[0]), *sys.argv[1:]],
+            "code_version": code_version(), "git": git_describe()}
+
+
+def git_describe() -> str | None:
+    """``git describe --always --dirty`` of the checkout the benchmarks run from (a commit a reader can check
+    out; ``-dirty`` when the tree had uncommitted changes), or None outside a git checkout."""
+    import subprocess
+
+    try:
+        done = subprocess.run(["git", "describe", "--always", "--dirty"], cwd=Path(__file__).resolve().parent,
+                              capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    if done.returncode != 0:
+        return None
+    return done.stdout.strip() or None
 
 
 def script_name(path: str) -> str:

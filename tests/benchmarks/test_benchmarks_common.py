@@ -3,6 +3,7 @@ line naming the flag, and nothing is written."""
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -68,3 +69,20 @@ def test_a_script_run_as_a_file_exits_with_one_line():
     assert proc.returncode == 1
     assert proc.stderr.strip().splitlines() == [
         "benchmarks/summarize.py: run it from the repository root as `python -m benchmarks.summarize`"]
+
+
+def test_every_result_file_written_records_the_code_version_and_the_checkout(tmp_path):
+    from dataclasses import dataclass
+
+    from benchmarks import _common as C
+    from benchmarks.code_version import code_version
+
+    @dataclass
+    class Args:
+        results_dir: str = str(tmp_path)
+
+    C.write_outputs("tiny", Args(), {"value": 1}, "# tiny", command="python -m benchmarks.tiny")
+    env = json.loads((tmp_path / "tiny.json").read_text())["environment"]
+    assert env["code_version"] == code_version() and len(env["code_version"]["sources"]) == 16
+    git = env["git"]  # this test runs from a git checkout (CI clones one)
+    assert git is None or (len(git.removesuffix("-dirty")) >= 7 and " " not in git)
