@@ -305,17 +305,19 @@ def run_benchmark(module: str, cls, argv: Sequence[str] | None, description: str
 
 def command_line(module: str, argv: Sequence[str] | None) -> str:
     """The command that produced a result, ``.venv/bin/python -m <module> <args>`` (``module`` such as
-    ``"benchmarks.feasibility"``; ``--results-dir`` left out: it says where, not what)."""
+    ``"benchmarks.feasibility"``). Left out: ``--results-dir`` (it says where, not what), and ``--report-only`` /
+    ``--only JOBS`` (how the jobs were shared between processes and assembled from their cache; the result
+    file's ``args`` still record them), so the command is the one that computes every job."""
     args = list(sys.argv[1:] if argv is None else argv)
     keep, skip = [], False
     for a in args:
         if skip:
             skip = False
             continue
-        if a == "--results-dir":
+        if a in ("--results-dir", "--only"):
             skip = True
             continue
-        if a.startswith("--results-dir="):
+        if a == "--report-only" or a.startswith(("--results-dir=", "--only=")):
             continue
         keep.append(a)
     return " ".join([".venv/bin/python", "-m", module, *keep])

@@ -86,3 +86,11 @@ def test_every_result_file_written_records_the_code_version_and_the_checkout(tmp
     assert env["code_version"] == code_version() and len(env["code_version"]["sources"]) == 16
     git = env["git"]  # this test runs from a git checkout (CI clones one)
     assert git is None or (len(git.removesuffix("-dirty")) >= 7 and " " not in git)
+
+
+def test_the_recorded_command_is_the_one_that_computes_every_job():
+    from benchmarks._common import command_line
+
+    argv = ["--max-folds", "0", "--only", "fold1,fold2", "--report-only", "--results-dir", "/tmp/x", "--seed=3",
+            "--only=fold0", "--results-dir=/tmp/y"]
+    assert command_line("benchmarks.tiny", argv) == ".venv/bin/python -m benchmarks.tiny --max-folds 0 --seed=3"
