@@ -61,6 +61,7 @@ SECTIONS = [
     ("sequence_prediction_frames3d", "3D level: sequence prediction (4-fold CV) and transfer to 8-12 parts"),
     ("sequence_prediction_frames3d_learned", "3D level: the validity model with a learned stability rule"),
     ("transfer_frames3d", "3D level: transfer of the validity models fitted on the whole train split"),
+    ("transfer_frames3d_learned", "3D level: the same transfer with the stability rule learned too"),
     ("bc_vs_rl_frames3d", "3D level: BC against MaskablePPO + graph extractor"),
     ("bc_vs_rl_frames3d_long", "3D level: a longer MaskablePPO + graph extractor run"),
     ("feasibility_frames3d", "3D level: feasibility from feasible frames only, per infeasibility kind, and the filter"),
