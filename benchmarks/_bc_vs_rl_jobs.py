@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from benchmarks.bc_vs_rl import Args
+    from benchmarks._bc_vs_rl_args import Args
 
 __all__ = ["NATURAL_ARMS", "RL_ARMS", "job_bc", "job_expert", "job_masked_random", "job_natural",
            "job_rl", "load_split", "rl_spec"]

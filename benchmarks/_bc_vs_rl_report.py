@@ -9,7 +9,7 @@ from benchmarks import _common as C
 from benchmarks._bc_vs_rl_jobs import NATURAL_ARMS, RL_ARMS
 
 if TYPE_CHECKING:
-    from benchmarks.bc_vs_rl import Args
+    from benchmarks._bc_vs_rl_args import Args
 
 __all__ = ["LABELS", "figures", "report", "steps_to_reach"]
 
