@@ -203,8 +203,10 @@ class GraphAssemblyNetwork(nn.Module):
             h = torch.tanh(dense_norm(norm, dense_gatv2(conv, h, rel, mask, self.training, z), mask))
         return h
 
-    def _pairs(self, shared: Tensor, b: DenseBatch, num_parts: int) -> Tensor:
-        """The pair encoder's (G, N, N, P) features, in groups of equal surface count (see shared_surfaces)."""
+    def pair_features(self, shared: Tensor, b: DenseBatch, num_parts: int) -> Tensor:
+        """The pair encoder's (G, N, N, P) features of ``b``'s assemblies from their :meth:`shared_surfaces`, in
+        groups of equal surface count (see shared_surfaces); zeros for pairs of padding parts. State-independent:
+        pass them to :meth:`embed_dense` as ``pairs`` to reuse them (the RL inference cache does)."""
         groups = _surface_groups(b.surface_mask)
         if groups is None:
             return self.pair(shared, b.relation, b.surface_part, b.surface_mask, num_parts)
@@ -214,10 +216,12 @@ class GraphAssemblyNetwork(nn.Module):
                                  b.surface_mask[idx, :m], num_parts)
         return out
 
-    def embed_dense(self, b: DenseBatch, shared: Tensor | None = None) -> Tensor:
+    def embed_dense(self, b: DenseBatch, shared: Tensor | None = None, pairs: Tensor | None = None) -> Tensor:
         """Part embeddings (B, Np, hidden_channels) of a :class:`DenseBatch` (zeros on padding).
 
         :param shared: optional precomputed :meth:`shared_surfaces` of ``b``'s assemblies.
+        :param pairs: optional precomputed :meth:`pair_features` (G, Np, Np, P) of ``b``'s assemblies (with
+            ``shared``; relational networks only).
         """
         gi = b.graph_index
         if shared is None:
@@ -249,7 +253,7 @@ class GraphAssemblyNetwork(nn.Module):
             hp = torch.tanh(dense_norm(norm, dense_pool(conv, xl, hp, owner, smask_b, self.training),
                                         b.part_mask))
         if self.relation:
-            e = self._pairs(shared, b, hp.shape[1])[gi]
+            e = (self.pair_features(shared, b, hp.shape[1]) if pairs is None else pairs)[gi]
             hp = self._relate(hp, b.flags, e, b.part_mask)
         return hp
 

@@ -117,7 +117,7 @@ class Profiler:
                 if network is not None:
                     self.wrap(network, "embed_dense", "graph network")
                 if getattr(fe, "cache", None) is not None:
-                    self.wrap(fe.cache, "shared", "surface cache")
+                    self.wrap(fe.cache, "lookup", "surface cache")
         mlp = getattr(policy, "mlp_extractor", None)
         if mlp is not None:
             self.wrap(mlp, "forward_critic", "value head")

@@ -13,12 +13,13 @@ the observation encoder::
 * :mod:`agents.rl.config` -- :class:`RLConfig` (API, CLI and benchmark);
 * :mod:`agents.rl.extractor` -- :class:`GraphFeaturesExtractor` (the BC network's trunk on the padded
   observation) and the policies with per-part logits / Q-values;
-* :mod:`agents.rl.train` -- :func:`train_rl`; :mod:`agents.rl.envs` (its vector envs),
+* :mod:`agents.rl.train` -- :func:`train_rl`; :mod:`agents.rl.envs` (its vector envs; :mod:`agents.rl.vec_env`),
   :mod:`agents.rl.tracker` (its learning curve), :mod:`agents.rl.evaluation` -- :func:`evaluate_rl`
   (batched held-out episodes);
 * :mod:`agents.rl.inputs3d` -- the 3D graph's inputs the training envs add (:class:`GraphInputs3D`),
   :mod:`agents.rl.inputs` -- a model's observation from any env observation of its level;
-* :mod:`agents.rl.shared_cache` -- the graph network's state-independent layers cached per assembly
+* :mod:`agents.rl.obs_batch` -- padded observations as the network's dense batch, one graph per assembly;
+  :mod:`agents.rl.shared_cache` -- the graph network's state-independent layers cached per assembly
   during inference;
 * :mod:`agents.rl.policy` -- :class:`RLPolicy` (acting, per-part probabilities, safe checkpoints);
 * :class:`SearchAgent` (re-exported from :mod:`agents.search_agent`): any policy with per-part
@@ -84,7 +85,7 @@ _EXPORTS = {
     "GraphActorCriticPolicy": "agents.rl.extractor",
     "MaskableGraphActorCriticPolicy": "agents.rl.extractor",
     "GraphDQNPolicy": "agents.rl.extractor",
-    "dense_batch_from_obs": "agents.rl.extractor",
+    "dense_batch_from_obs": "agents.rl.obs_batch",
     "rl_network_config": "agents.rl.models",
     "RLPolicy": "agents.rl.policy",
     "SearchAgent": "agents.search_agent",

@@ -24,18 +24,20 @@ def make_vec_env(env_kwargs: dict[str, Any], n_envs: int, vec_env: str = "dummy"
     a ``Monitor``).
 
     :param env_kwargs: the envs' arguments (``gym.make`` adds the registered ``TimeLimit``).
-    :param vec_env: ``"dummy"`` (in this process) or ``"subproc"`` (``SubprocVecEnv``, ``spawn``);
-        one env always gives a ``DummyVecEnv``.
+    :param vec_env: ``"dummy"`` (in this process: :class:`~agents.rl.vec_env.LeanDummyVecEnv`) or ``"subproc"``
+        (``SubprocVecEnv``, ``spawn``); one env always runs in this process.
     :param wrapper: optional ``wrapper(env) -> env`` applied inside each env (e.g. a FeasibilityFilter).
     :param level: ``"flat"`` or ``"frames3d"``.
     :param graph_inputs: 3D level: add the graph extractor's inputs (:class:`agents.rl.inputs3d.GraphInputs3D`).
     """
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    from agents.rl.vec_env import LeanDummyVecEnv
 
     fns = [_EnvFactory(env_kwargs, wrapper, level, graph_inputs) for _ in range(n_envs)]
     if vec_env == "subproc" and n_envs > 1:
         return SubprocVecEnv(fns, start_method="spawn")
-    return DummyVecEnv(fns)
+    return LeanDummyVecEnv(fns)
 
 
 class _EnvFactory:

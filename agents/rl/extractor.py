@@ -2,7 +2,7 @@
 (or Q-values) belong to parts.
 
 SB3 has no graph observation space, so the extractor reads the env's padded ``Dict`` observation (which
-SB3 casts to float32, index arrays included) and rebuilds, in torch and for the whole batch at once, the
+SB3 casts to float32, index arrays included) and rebuilds (:mod:`agents.rl.obs_batch`), for the whole batch, the
 :class:`~agents.graph_data.DenseBatch` that behaviour cloning trains on: the same node inputs
 (:class:`~agents.features.FeatureConfig`), so a BC checkpoint's weights fit the extractor unchanged.
 
@@ -37,9 +37,10 @@ from stable_baselines3.dqn.policies import MultiInputPolicy as DQNMultiInputPoli
 from stable_baselines3.dqn.policies import QNetwork
 from torch import Tensor, nn
 
-from agents.features import AXIS_DIM_3D, FeatureConfig, sinusoidal_encoding
+from agents.features import FeatureConfig, sinusoidal_encoding
 from agents.graph_data import DenseBatch
 from agents.model import GraphAssemblyNetwork, NetworkConfig, network_config
+from agents.rl.obs_batch import dense_batch_and_keys, dense_batch_from_obs
 from agents.rl.shared_cache import SharedSurfaceCache
 
 __all__ = ["GraphFeaturesExtractor", "dense_batch_from_obs", "embed_by_size", "PartActorCritic", "PartQHead",
@@ -83,100 +84,6 @@ def graph_input_keys(features: FeatureConfig) -> set[str]:
     if features.contact:
         need.add("surface_contact")
     return need
-
-
-def dense_batch_from_obs(obs: dict[str, Tensor], features: FeatureConfig, pe: Tensor,
-                         share_assemblies: bool = True) -> DenseBatch:
-    """A :class:`DenseBatch` of a batch of padded observations, one graph per distinct assembly.
-
-    The node inputs are those of :func:`agents.graph_data.collate` for the same assemblies and states:
-    ``[flag, part-type, PE(part-id)(, workspace)]`` per part, ``[surface-type, PE(surface-id)(, normal,
-    face centre)]`` per surface and ``[relation(, contact)]`` per surface pair, lengths in the units of
-    ``features`` (the observation's metres divided by ``FeatureConfig.relation_unit_m`` and siblings).
-    Observations whose state-independent inputs are equal (states of one assembly) share one graph, so the
-    network's state-independent layers run once for them (as in BC training); the grouping is checked
-    exactly.
-
-    :param obs: float tensors of the observation keys (SB3's casts are undone here).
-    :param features: the network's :class:`FeatureConfig` (deterministic encodings only).
-    :param pe: (at least M, id_dim) id encodings of ids 0, 1, ...
-    :param share_assemblies: group observations by assembly (False: one graph per observation).
-    """
-    return _dense_batch(obs, features, pe, share_assemblies)[0]
-
-
-def _dense_batch(obs: dict[str, Tensor], features: FeatureConfig, pe: Tensor,
-                 share_assemblies: bool) -> tuple[DenseBatch, Tensor]:
-    """``(batch, first)``: :func:`dense_batch_from_obs` and one observation index per assembly (G,)."""
-    pmask_full = obs["part_mask"] > 0.5
-    smask_full = obs["surface_mask"] > 0.5
-    b = pmask_full.shape[0]
-    n = max(int(pmask_full.sum(1).max()), 1) if b else 1
-    m = max(int(smask_full.sum(1).max()), 1) if b else 1
-    pmask, smask = pmask_full[:, :n], smask_full[:, :m]
-    pcols, scols = _node_columns(obs, features, pe, b, n, m)
-    x_part = torch.cat(pcols, dim=-1) * pmask.unsqueeze(-1)
-    x_surface = torch.cat(scols, dim=-1) * smask.unsqueeze(-1)
-    surface_part = torch.round(obs["surface_part"][:, :m]).long().clamp(0, n - 1) * smask
-    rel = features.relation_input(obs["surface_relation"][:, :m, :m], surface_part).unsqueeze(-1)
-    if features.frames3d:  # the one-hot axis of each parallel pair (x, y, z), as agents.graph_data
-        axis = torch.round(obs["surface_relation_axis"][:, :m, :m]).long().clamp(0, AXIS_DIM_3D)
-        rel = torch.cat([rel, torch.nn.functional.one_hot(axis, AXIS_DIM_3D + 1)[..., 1:].float()], dim=-1)
-    if features.contact:
-        rel = torch.cat([rel, features.contact_input(obs["surface_contact"][:, :m, :m])], dim=-1)
-    gi = first = torch.arange(b)
-    if share_assemblies and b > 1:
-        static_part = x_part[..., 1:x_part.shape[-1] - features.status_dim]  # the state's inputs left out
-        shared, inv = _group_equal_rows(torch.cat([x_surface.flatten(1), rel.flatten(1), surface_part.float(),
-                                                   static_part.flatten(1)], dim=1))
-        if shared is not None:
-            x_surface, rel, smask, surface_part, gi, first = (x_surface[shared], rel[shared], smask[shared],
-                                                              surface_part[shared], inv, shared)
-    batch = DenseBatch(x_surface=x_surface, relation=rel, surface_mask=smask, surface_part=surface_part,
-                       graph_index=gi, x_part=x_part, part_mask=pmask)
-    return batch, first
-
-
-def _node_columns(obs: dict[str, Tensor], features: FeatureConfig, pe: Tensor, b: int, n: int, m: int
-                  ) -> tuple[list[Tensor], list[Tensor]]:
-    """The part and surface input columns (before the masks), in :func:`agents.graph_data.collate`'s order:
-    part ``[flag, type, PE(id)(, workspace)]`` (3D level: then ``on_table``, ``stable``, ``held``), surface
-    ``[type, PE(id)(, workspace)]``."""
-    pf = obs["part_features"][:, :n]
-    sf = obs["surface_features"][:, :m]
-    pcols = [torch.round(pf[..., 0:2]), pe[:n].expand(b, n, pe.shape[1])]
-    scols = [torch.round(sf[..., 0:1]), pe[:m].expand(b, m, pe.shape[1])]
-    if features.workspace:
-        ws = _pose_input_3d(obs["part_pose"][:, :n]) if features.frames3d else obs["part_workspace"][:, :n]
-        pcols.append(features.part_workspace_input(ws))
-        scols.append(features.surface_workspace_input(obs["surface_workspace"][:, :m]))
-    if features.frames3d:
-        pcols += [torch.round(obs["part_on_table"][:, :n]).unsqueeze(-1), torch.round(obs["part_status"][:, :n])]
-    return pcols, scols
-
-
-def _pose_input_3d(pose: Tensor) -> Tensor:
-    """(..., 13) ``[radius, x, y, z, rotation (9)]`` of ``AssemblySeq3D-v0``'s ``part_pose`` (..., 12): the radius
-    computed in float64 from the float32 pose, as :func:`agents.graph_data3d.tensors_from_assembly3d` does."""
-    radius = torch.hypot(pose[..., 0].double(), pose[..., 1].double()).float().unsqueeze(-1)
-    return torch.cat([radius, pose], dim=-1)
-
-
-def _group_equal_rows(rows: Tensor) -> tuple[Tensor | None, Tensor]:
-    """``(first, inverse)`` with ``rows[first][inverse] == rows`` exactly and ``first`` one index per
-    distinct row, or ``(None, _)`` when all rows differ. Rows are grouped by a random projection (a
-    fixed one; float64) and the grouping is verified; on a (never observed) collision nothing is shared."""
-    gen = torch.Generator().manual_seed(0)
-    w = torch.rand(rows.shape[1], generator=gen, dtype=torch.float64) + 0.5
-    key = rows.detach().double() @ w
-    uniq, inv = torch.unique(key, return_inverse=True)
-    if uniq.numel() == rows.shape[0]:
-        return None, inv
-    first = torch.full((uniq.numel(),), rows.shape[0], dtype=torch.long)
-    first = first.scatter_reduce(0, inv, torch.arange(rows.shape[0]), reduce="amin")
-    if not torch.equal(rows[first][inv], rows):
-        return None, inv
-    return first, inv
 
 
 class GraphFeaturesExtractor(BaseFeaturesExtractor):
@@ -223,12 +130,13 @@ class GraphFeaturesExtractor(BaseFeaturesExtractor):
         self.cache = SharedSurfaceCache()
 
     def forward(self, observations: dict[str, Tensor]) -> Tensor:
-        batch, first = _dense_batch(observations, self.config.features, self.pe, True)
+        batch, first, keys = dense_batch_and_keys(observations, self.config.features, self.pe, True)
         if self.training or torch.is_grad_enabled():
             hp = self.embed(batch)  # (B, n, C)
         else:  # fixed weights: the state-independent layers come from the cache where they can
             with torch.inference_mode():
-                hp = self.network.embed_dense(batch, self.cache.shared(self.network, observations, batch, first))
+                shared, pairs = self.cache.lookup(self.network, batch, keys, batch.part_mask[first].sum(1))
+                hp = self.network.embed_dense(batch, shared, pairs)
         b, n, c = hp.shape
         if n < self.num_parts:
             hp = torch.cat([hp, hp.new_zeros(b, self.num_parts - n, c)], dim=1)
