@@ -173,13 +173,17 @@ class GraphAssemblyNetwork(nn.Module):
         return self.head(self.embed(data)).squeeze(-1)
 
     # ----------------------------------------------------------------------------- dense path
-    def shared_surfaces(self, b: DenseBatch) -> Tensor:
+    def shared_surfaces(self, b: DenseBatch, by_count: bool = True) -> Tensor:
         """Output (G, Ms, C) of the state-independent surface blocks (the input features when there are none).
 
         Pass it to :meth:`embed_dense` / :meth:`forward_dense` as ``shared`` to reuse it for other states
         of the same assemblies (the planner does). Assemblies are run in groups of equal surface count, each
         cut to its own width (the blocks cost O(M^2) per assembly); the dropout masks are drawn for the
         padded batch first, as one pass over it would draw them.
+
+        :param by_count: run the groups of equal surface count apart (False: the padded batch in one pass, the
+            same values up to float rounding; cheaper for a few assemblies, where each group's pass costs more
+            in calls than the padding costs in arithmetic).
         """
         blocks = list(zip(self.surface_convs[: self.first_state_block],
                           self.surface_norms[: self.first_state_block], strict=True))
@@ -188,7 +192,7 @@ class GraphAssemblyNetwork(nn.Module):
         g, ms = b.surface_mask.shape
         noise = [dropout_noise((g, ms, ms, conv.heads), conv.dropout, self.training, b.x_surface.dtype)
                  for conv, _ in blocks]
-        groups = _surface_groups(b.surface_mask)
+        groups = _surface_groups(b.surface_mask) if by_count else None
         if groups is None:
             return self._surface_blocks(blocks, b.x_surface, b.relation, b.surface_mask, noise)
         out = b.x_surface.new_zeros(g, ms, self.config.hidden_channels)
@@ -203,11 +207,12 @@ class GraphAssemblyNetwork(nn.Module):
             h = torch.tanh(dense_norm(norm, dense_gatv2(conv, h, rel, mask, self.training, z), mask))
         return h
 
-    def pair_features(self, shared: Tensor, b: DenseBatch, num_parts: int) -> Tensor:
+    def pair_features(self, shared: Tensor, b: DenseBatch, num_parts: int, by_count: bool = True) -> Tensor:
         """The pair encoder's (G, N, N, P) features of ``b``'s assemblies from their :meth:`shared_surfaces`, in
-        groups of equal surface count (see shared_surfaces); zeros for pairs of padding parts. State-independent:
-        pass them to :meth:`embed_dense` as ``pairs`` to reuse them (the RL inference cache does)."""
-        groups = _surface_groups(b.surface_mask)
+        groups of equal surface count (``by_count``, as in shared_surfaces); zeros for pairs of padding parts.
+        State-independent: pass them to :meth:`embed_dense` as ``pairs`` to reuse them (the RL inference cache
+        does)."""
+        groups = _surface_groups(b.surface_mask) if by_count else None
         if groups is None:
             return self.pair(shared, b.relation, b.surface_part, b.surface_mask, num_parts)
         out = shared.new_zeros(shared.shape[0], num_parts, num_parts, self.config.pair_channels)

@@ -40,7 +40,14 @@ from torch import Tensor, nn
 from agents.features import FeatureConfig, sinusoidal_encoding
 from agents.graph_data import DenseBatch
 from agents.model import GraphAssemblyNetwork, NetworkConfig, network_config
-from agents.rl.obs_batch import dense_batch_and_keys, dense_batch_from_obs
+from agents.rl.obs_batch import (
+    assembly_groups,
+    dense_batch_and_keys,
+    dense_batch_from_obs,
+    graphs_of,
+    part_inputs,
+    surface_slots,
+)
 from agents.rl.shared_cache import SharedSurfaceCache
 
 __all__ = ["GraphFeaturesExtractor", "dense_batch_from_obs", "embed_by_size", "PartActorCritic", "PartQHead",
@@ -130,18 +137,36 @@ class GraphFeaturesExtractor(BaseFeaturesExtractor):
         self.cache = SharedSurfaceCache()
 
     def forward(self, observations: dict[str, Tensor]) -> Tensor:
-        batch, first, keys = dense_batch_and_keys(observations, self.config.features, self.pe, True)
         if self.training or torch.is_grad_enabled():
-            hp = self.embed(batch)  # (B, n, C)
+            hp = self.embed(dense_batch_from_obs(observations, self.config.features, self.pe))  # (B, n, C)
         else:  # fixed weights: the state-independent layers come from the cache where they can
             with torch.inference_mode():
-                shared, pairs = self.cache.lookup(self.network, batch, keys, batch.part_mask[first].sum(1))
-                hp = self.network.embed_dense(batch, shared, pairs)
+                hp = self._embed_cached(observations)
         b, n, c = hp.shape
         if n < self.num_parts:
             hp = torch.cat([hp, hp.new_zeros(b, self.num_parts - n, c)], dim=1)
         mask = (observations["part_mask"] > 0.5).to(hp.dtype)
         return torch.cat([hp.reshape(b, -1), mask], dim=1)
+
+    def _embed_cached(self, obs: dict[str, Tensor]) -> Tensor:
+        """Part embeddings (B, n, C) with the state-independent layers from :attr:`cache`; the surface inputs are
+        converted only for the assemblies it misses (a network without state-aware surface blocks reads nothing
+        else of them: its embeddings, pair features and surface slots)."""
+        f = self.config.features
+        x_part, pmask, m = part_inputs(obs, f, self.pe)
+        n = pmask.shape[1]
+        if self.network.first_state_block < len(self.network.surface_convs):  # state-aware surface blocks
+            batch, first, keys = dense_batch_and_keys(obs, f, self.pe)
+            shared, pairs = self.cache.lookup(self.network, keys, pmask[first].sum(1),
+                                              lambda idx: _graphs(batch, idx), n, m)
+            return self.network.embed_dense(batch, shared, pairs)
+        first, inverse, keys = assembly_groups(obs)
+        shared, pairs = self.cache.lookup(self.network, keys, pmask[first].sum(1),
+                                          lambda idx: graphs_of(obs, f, self.pe, first[idx], n, m), n, m)
+        smask, surface_part = surface_slots(obs, first, n, m)
+        batch = DenseBatch(x_surface=shared, relation=shared.new_zeros(shared.shape[0], 0, 0, 0), surface_mask=smask,
+                           surface_part=surface_part, graph_index=inverse, x_part=x_part, part_mask=pmask)
+        return self.network.embed_dense(batch, shared, pairs)  # (reads neither x_surface nor relation)
 
     def embed(self, batch: DenseBatch) -> Tensor:
         """Part embeddings (B, n, C) of ``batch``: for batches of :data:`BY_SIZE_MIN` states or more, the
@@ -153,6 +178,13 @@ class GraphFeaturesExtractor(BaseFeaturesExtractor):
     def split(self, features: Tensor) -> tuple[Tensor, Tensor]:
         """``(embeddings (B, P, C), part mask (B, P) bool)`` of this extractor's output."""
         return split_features(features, self.num_parts, self.channels)
+
+
+def _graphs(batch: DenseBatch, idx: Tensor) -> DenseBatch:
+    """The graphs ``idx`` of ``batch``, without its states."""
+    return DenseBatch(x_surface=batch.x_surface[idx], relation=batch.relation[idx], surface_mask=batch.surface_mask[idx],
+                      surface_part=batch.surface_part[idx], graph_index=torch.zeros(0, dtype=torch.long),
+                      x_part=batch.x_part[:0], part_mask=batch.part_mask[:0])
 
 
 def embed_by_size(network: GraphAssemblyNetwork, batch: DenseBatch) -> Tensor:

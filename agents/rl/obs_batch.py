@@ -18,7 +18,8 @@ from torch import Tensor
 from agents.features import AXIS_DIM_3D, FeatureConfig
 from agents.graph_data import DenseBatch
 
-__all__ = ["dense_batch_from_obs", "dense_batch_and_keys", "assembly_groups", "STATIC_KEYS"]
+__all__ = ["dense_batch_from_obs", "dense_batch_and_keys", "assembly_groups", "part_inputs", "graphs_of",
+           "surface_slots", "STATIC_KEYS"]
 
 STATIC_KEYS = ("part_mask", "surface_mask", "surface_features", "surface_part", "surface_relation",
                "surface_workspace", "surface_contact", "part_workspace", "surface_relation_axis", "part_pose",
@@ -50,12 +51,8 @@ def dense_batch_and_keys(obs: dict[str, Tensor], features: FeatureConfig, pe: Te
                          ) -> tuple[DenseBatch, Tensor, list[bytes] | None]:
     """``(batch, first, keys)``: :func:`dense_batch_from_obs`, an observation index per graph (G,) and, when
     ``share_assemblies``, each graph's assembly key (:func:`assembly_groups`; None otherwise)."""
-    pmask_full = obs["part_mask"] > 0.5
-    b = pmask_full.shape[0]
-    n = max(int(pmask_full.sum(1).max()), 1) if b else 1
-    m = max(int((obs["surface_mask"] > 0.5).sum(1).max()), 1) if b else 1
-    pmask = pmask_full[:, :n]
-    x_part = torch.cat(_part_columns(obs, features, pe, b, n), dim=-1) * pmask.unsqueeze(-1)
+    x_part, pmask, m = part_inputs(obs, features, pe)
+    b = x_part.shape[0]
     everyone = torch.arange(b)
     if not share_assemblies or b == 0:
         return _batch(obs, features, pe, everyone, everyone, x_part, pmask, m), everyone, None
@@ -74,6 +71,33 @@ def dense_batch_and_keys(obs: dict[str, Tensor], features: FeatureConfig, pe: Te
                        surface_mask=batch.surface_mask[order], surface_part=batch.surface_part[order],
                        graph_index=rank[inverse], x_part=x_part, part_mask=pmask)
     return batch, first[order], [keys[i] for i in order.tolist()]
+
+
+def part_inputs(obs: dict[str, Tensor], features: FeatureConfig, pe: Tensor) -> tuple[Tensor, Tensor, int]:
+    """``(x_part (B, n, F_p), part_mask (B, n), m)``: the part inputs of every observation, cut to the batch's
+    largest part count ``n``, and its largest surface count ``m``."""
+    pmask_full = obs["part_mask"] > 0.5
+    b = pmask_full.shape[0]
+    n = max(int(pmask_full.sum(1).max()), 1) if b else 1
+    m = max(int((obs["surface_mask"] > 0.5).sum(1).max()), 1) if b else 1
+    pmask = pmask_full[:, :n]
+    return torch.cat(_part_columns(obs, features, pe, b, n), dim=-1) * pmask.unsqueeze(-1), pmask, m
+
+
+def graphs_of(obs: dict[str, Tensor], features: FeatureConfig, pe: Tensor, first: Tensor, n: int, m: int
+              ) -> DenseBatch:
+    """The :class:`DenseBatch` of the assemblies of the observations ``first`` (G graphs at ``m`` surface and
+    ``n`` part slots) and no states."""
+    none = torch.zeros(0, dtype=torch.long)
+    return _batch(obs, features, pe, first, none, obs["part_features"].new_zeros(0, n, 0),
+                  torch.zeros(0, n, dtype=torch.bool), m)
+
+
+def surface_slots(obs: dict[str, Tensor], first: Tensor, n: int, m: int) -> tuple[Tensor, Tensor]:
+    """``(surface_mask (G, m), surface_part (G, m))`` of the assemblies of the observations ``first``, as in
+    their :class:`DenseBatch`."""
+    smask = obs["surface_mask"][first, :m] > 0.5
+    return smask, torch.round(obs["surface_part"][first, :m]).long().clamp(0, n - 1) * smask
 
 
 def assembly_groups(obs: dict[str, Tensor]) -> tuple[Tensor, Tensor, list[bytes]]:
@@ -111,10 +135,8 @@ def _projection_order(rows: Tensor) -> Tensor | None:
 def _batch(obs: dict[str, Tensor], features: FeatureConfig, pe: Tensor, first: Tensor, gi: Tensor, x_part: Tensor,
            pmask: Tensor, m: int) -> DenseBatch:
     """The batch whose graphs are the assemblies of the observations ``first`` (state i on graph ``gi[i]``)."""
-    n = pmask.shape[1]
-    smask = obs["surface_mask"][first, :m] > 0.5
+    smask, surface_part = surface_slots(obs, first, pmask.shape[1], m)
     x_surface = torch.cat(_surface_columns(obs, features, pe, first, m), dim=-1) * smask.unsqueeze(-1)
-    surface_part = torch.round(obs["surface_part"][first, :m]).long().clamp(0, n - 1) * smask
     rel = features.relation_input(obs["surface_relation"][first, :m, :m], surface_part).unsqueeze(-1)
     if features.frames3d:  # the one-hot axis of each parallel pair (x, y, z), as agents.graph_data
         axis = torch.round(obs["surface_relation_axis"][first, :m, :m]).long().clamp(0, AXIS_DIM_3D)

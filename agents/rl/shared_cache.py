@@ -12,6 +12,8 @@ optimizer step or ``load_state_dict``: torch counts in-place changes per tensor)
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import torch
 import torch.nn.functional as F
 from torch import Tensor
@@ -19,7 +21,12 @@ from torch import Tensor
 from agents.graph_data import DenseBatch
 from agents.rl.obs_batch import STATIC_KEYS
 
-__all__ = ["SharedSurfaceCache", "STATIC_KEYS"]
+__all__ = ["SharedSurfaceCache", "STATIC_KEYS", "BY_COUNT_MIN"]
+
+BY_COUNT_MIN = 17
+"""Cache misses of at least this many assemblies run the state-independent layers per surface count
+(``by_count``); fewer run padded in one pass (measured on 16-env rollouts: 3.3-4.1 ms per inference call against
+4.4-4.8 ms, load ~4)."""
 
 
 class SharedSurfaceCache:
@@ -41,13 +48,17 @@ class SharedSurfaceCache:
     def __len__(self) -> int:
         return len(self._items)
 
-    def lookup(self, network, batch: DenseBatch, keys: list[bytes], num_parts: Tensor) -> tuple[Tensor, Tensor | None]:
-        """``(network.shared_surfaces(batch) (G, M, C), network.pair_features(...) (G, N, N, P) or None)``,
-        from the cache where it holds an assembly (None: the network has no pair encoder).
+    def lookup(self, network, keys: list[bytes], num_parts: Tensor, graphs: Callable[[Tensor], DenseBatch],
+               n: int, m: int) -> tuple[Tensor, Tensor | None]:
+        """``(network.shared_surfaces(...) (G, m, C), network.pair_features(...) (G, n, n, P) or None)`` of G
+        assemblies, from the cache where it holds them (None: the network has no pair encoder).
 
-        :param batch: a :class:`DenseBatch` of G assemblies.
         :param keys: (G,) the assemblies' keys (:func:`agents.rl.obs_batch.assembly_groups`).
         :param num_parts: (G,) each assembly's part count.
+        :param graphs: ``graphs(indices)``, the :class:`DenseBatch` of those of the G assemblies (only the ones
+            missing from the cache are converted).
+        :param n: part slots of the result.
+        :param m: surface slots of the result.
         """
         version = tuple(p._version for p in network.parameters())
         if version != self._version or len(self._items) >= self.max_items:
@@ -58,8 +69,9 @@ class SharedSurfaceCache:
         self.hits += len(found) - len(missing)
         self.misses += len(missing)
         if missing:
-            self._compute(network, batch, keys, num_parts, missing, found)
-        m, n = batch.x_surface.shape[1], batch.x_part.shape[1]
+            self._compute(network, graphs(torch.tensor(missing)), [keys[g] for g in missing],
+                          num_parts[missing].tolist(), n)
+            found = [self._items[key] for key in keys]
         shared = torch.stack([F.pad(h[:m], (0, 0, 0, m - min(h.shape[0], m))) for h, _ in found])
         if found[0][1] is None:
             return shared, None
@@ -67,21 +79,13 @@ class SharedSurfaceCache:
                              for _, e in found])
         return shared, pairs
 
-    def _compute(self, network, batch: DenseBatch, keys: list[bytes], num_parts: Tensor, missing: list[int],
-                 found: list) -> None:
-        """Run the state-independent layers on the ``missing`` assemblies and keep them (at their own size)."""
-        idx = torch.tensor(missing)
-        n = batch.x_part.shape[1]
-        sub = DenseBatch(x_surface=batch.x_surface[idx], relation=batch.relation[idx],
-                         surface_mask=batch.surface_mask[idx], surface_part=batch.surface_part[idx],
-                         graph_index=torch.zeros(0, dtype=torch.long), x_part=batch.x_part[:0],
-                         part_mask=batch.part_mask[:0])
-        shared = network.shared_surfaces(sub)
-        pairs = network.pair_features(shared, sub, n) if network.pair is not None else None
-        counts = batch.surface_mask[idx].sum(1).tolist()
-        parts = num_parts[idx].tolist()
-        for k, g in enumerate(missing):
+    def _compute(self, network, sub: DenseBatch, keys: list[bytes], parts: list[int], n: int) -> None:
+        """Run the state-independent layers on the assemblies of ``sub`` and keep them (at their own size)."""
+        by_count = len(keys) >= BY_COUNT_MIN
+        shared = network.shared_surfaces(sub, by_count)
+        pairs = network.pair_features(shared, sub, n, by_count) if network.pair is not None else None
+        counts = sub.surface_mask.sum(1).tolist()
+        for k, key in enumerate(keys):
             m_g, n_g = max(int(counts[k]), 1), max(int(parts[k]), 1)
             e = pairs[k, :n_g, :n_g].clone() if pairs is not None else None
-            found[g] = (shared[k, :m_g].clone(), e)
-            self._items[keys[g]] = found[g]
+            self._items[key] = (shared[k, :m_g].clone(), e)

@@ -148,9 +148,15 @@ def test_one_pass_per_assembly_size_gives_the_one_batch_embeddings(batch):
         torch.testing.assert_close(g_sizes, g_one, atol=1e-3, rtol=1e-3)
 
 
-def test_inference_cache_reuses_assemblies_and_forgets_changed_weights(batch):
+@pytest.mark.parametrize("name", ["compact", "thesis", "state_aware"])
+def test_inference_cache_reuses_assemblies_and_forgets_changed_weights(batch, name):
+    """The cached inference path (surface inputs converted only for the assemblies the cache misses; the full
+    batch for networks whose surface blocks read the state) gives the embeddings of one uncached pass."""
     env, obs, _ = batch
-    fe = GraphFeaturesExtractor(env.observation_space, NETWORKS["compact"]).eval()
+    nets = dict(NETWORKS, state_aware=network_config("relational", hidden_channels=16, relation_heads=2, state_blocks=1))
+    torch.manual_seed(0)
+    fe = GraphFeaturesExtractor(env.observation_space, nets[name]).eval()
+    tol = {"atol": 1e-4, "rtol": 1e-4}  # float rounding: misses of a few assemblies run padded in one pass
     with torch.no_grad():
         ref = fe.network.embed_dense(dense_batch_from_obs(obs, fe.config.features, fe.pe))
         first = fe(obs)
@@ -159,12 +165,12 @@ def test_inference_cache_reuses_assemblies_and_forgets_changed_weights(batch):
         assert fe.cache.hits == len(toy_assemblies())  # no surface block ran the second time
         torch.testing.assert_close(again, first, atol=0.0, rtol=0.0)
         hp, _ = fe.split(first)
-        torch.testing.assert_close(hp[:, : ref.shape[1]], ref, atol=2e-5, rtol=1e-5)
+        torch.testing.assert_close(hp[:, : ref.shape[1]], ref, **tol)
         fe.network.surface_convs[0].lin_l.weight.mul_(0.5)  # a weight changes in place (an optimizer step)
         changed = fe(obs)
         assert fe.cache.misses == 2 * len(toy_assemblies())
         new_ref = fe.network.embed_dense(dense_batch_from_obs(obs, fe.config.features, fe.pe))
-        torch.testing.assert_close(fe.split(changed)[0][:, : new_ref.shape[1]], new_ref, atol=2e-5, rtol=1e-5)
+        torch.testing.assert_close(fe.split(changed)[0][:, : new_ref.shape[1]], new_ref, **tol)
     fe.train()
     with torch.no_grad():
         fe(obs)  # training mode (dropout): the cache is not used
