@@ -97,12 +97,17 @@ def run(args: Args) -> dict:
 def report(args: Args, res: dict) -> tuple[str, None]:
     from agents.intervals import wilson_interval
 
-    steps = sorted({p["timesteps"] for j in res["jobs"] for p in j["curve"]})
+    every = args.eval_every
+
+    def point(t: int) -> int:  # the evaluation a point belongs to (32 envs step 32 at a time: 10,016 is 10k)
+        return round(t / every) * every
+
+    steps = sorted({point(p["timesteps"]) for j in res["jobs"] for p in j["curve"]})
     head = ["arm (n_steps x batch x epochs [x envs])", "seed", *[f"{s / 1000:g}k" for s in steps],
             "CPU s (evaluations included)"]
     rows = []
     for j in res["jobs"]:
-        by_step = {p["timesteps"]: p["success_rate"] for p in j["curve"]}
+        by_step = {point(p["timesteps"]): p["success_rate"] for p in j["curve"]}  # (the final point last)
         rows.append([j["arm"], j["seed"], *[C.fmt(by_step.get(s)) for s in steps],
                      f"{j['cpu_seconds']:.0f}"])
     n = res["val_assemblies"]

@@ -103,7 +103,7 @@ def cmd_train(args) -> int:
     # before any work; never into the dataset, never over the BC checkpoint it starts from
     out = check_output_file(args.out, "RL policy file", inputs=[args.dataset, args.init_from])
     cfg = dataclass_from_arguments(RLConfig, args, exclude=_EXCLUDE, progress=args.progress)
-    check_rl_config_buffers(args.algo, cfg)  # a buffer that cannot fit is refused before anything is loaded
+    check_rl_config_buffers(args.algo, cfg.resolved(args.algo))  # a buffer that cannot fit is refused before anything is loaded
     bc = load_init_policy(args.init_from) if args.init_from else None
     train, test = _split(args)
     pol = train_rl(args.algo, train, eval_assemblies=test, init_from=bc, config=cfg, out=out)

@@ -7,7 +7,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from asp_gym.checks import check_bool, check_choice, check_float, check_int
 
 __all__ = ["RLConfig", "ALGOS", "EXTRACTORS", "VEC_ENVS", "RL_NETWORKS", "MAX_STEPS", "MAX_ENVS", "GRAPH_PPO_BATCH",
-           "GRAPH_PPO_EPOCHS", "BATCH", "EPOCHS"]
+           "GRAPH_PPO_EPOCHS", "GRAPH_PPO_ENVS", "GRAPH_PPO_STEPS", "BATCH", "EPOCHS", "ENVS", "STEPS"]
 
 ALGOS = ("maskable_ppo", "ppo", "dqn")
 """RL algorithms: sb3-contrib ``MaskablePPO`` (uses the env's action mask), SB3 ``PPO`` and ``DQN`` (no
@@ -31,8 +31,19 @@ buffers these allocate is checked exactly before training (:func:`agents.size_gu
 GRAPH_PPO_BATCH = 512
 """Default PPO / MaskablePPO minibatch with the graph extractor: large enough that the extractor runs the
 network once per assembly size (:func:`agents.rl.extractor.embed_by_size`)."""
-GRAPH_PPO_EPOCHS = 5
-"""Default PPO epochs per rollout with the graph extractor."""
+GRAPH_PPO_EPOCHS = 3
+"""Default PPO epochs per rollout with the graph extractor (5 before issue 23's second change: see
+:class:`RLConfig`)."""
+GRAPH_PPO_ENVS = 32
+"""Default in-process envs of PPO / MaskablePPO with the graph extractor: a rollout step runs the network on
+twice the states of :data:`ENVS` for about the same number of calls (16 before issue 23's second change)."""
+GRAPH_PPO_STEPS = 32
+"""Default steps per env per rollout of PPO / MaskablePPO with the graph extractor: with :data:`GRAPH_PPO_ENVS`,
+rollouts of 1,024 steps, as 64 x 16 gave."""
+ENVS = 16
+"""Default in-process envs otherwise (``vec_env="dummy"``)."""
+STEPS = 64
+"""Default PPO steps per env per rollout otherwise."""
 BATCH = 128
 """Default DQN batch, and PPO minibatch with the MLP extractor."""
 EPOCHS = 10
@@ -45,17 +56,18 @@ MAX_ENVS = 4096
 class RLConfig:
     """Options of :func:`agents.train_rl` (defaults: the best configuration measured with MaskablePPO and the
     graph extractor -- 10 epochs of 128-state minibatches at learning rate 1e-3 learned more per env step
-    than 4 epochs of 256 at 3e-4; 5 epochs of 512-state minibatches (the default since issue 23) learn
+    than 4 epochs of 256 at 3e-4; 5 epochs of 512-state minibatches (a default of issue 23) learn
     less over the first 20k env steps -- held-out success 0.685 / 0.76 at 10k / 20k against 0.785 /
     0.845 -- and as much from 30k on (0.81 both at 30k; 0.86 / 0.87 / 0.875 against 0.85 / 0.855 / 0.84
     at 40k / 50k / 60k; 0.905 at 100k), at 2.7-2.9x the env steps per second
-    (``benchmarks/results/profile_rl*``) -- and SB3's own defaults where nothing was varied).
+    (``benchmarks/results/profile_rl*``); issue 23's second change, 32 envs x 32 steps and 3 epochs instead of
+    16 x 64 and 5, learned as much over 100k env steps on ``flat-v0``'s val split (0.86 against 0.855 at 100k,
+    one seed, 200 assemblies; ``benchmarks/results/rl_schedule_curves*``) -- and SB3's own defaults where nothing
+    was varied).
 
     :param total_timesteps: training budget [env steps, summed over the vector envs].
-    :param n_envs: parallel envs (None: 16 with ``vec_env="dummy"``, one per available CPU with
-        ``"subproc"``; measured with the inference cache of :mod:`agents.rl.shared_cache`: 16 envs
-        infer a 1024-state rollout in 2.5 s, 64 envs in 3.7 s, one core at load 13, since a wider
-        batch pads more assemblies to the largest one's size).
+    :param n_envs: parallel envs (None: with ``vec_env="dummy"``, :data:`GRAPH_PPO_ENVS` for PPO and
+        MaskablePPO with the graph extractor, :data:`ENVS` otherwise; one per available CPU with ``"subproc"``).
     :param vec_env: ``"dummy"`` (every env in this process; the env steps in ~20 us, so batching the
         network over many envs pays more than processes) or ``"subproc"`` (``SubprocVecEnv``, spawn).
     :param seed: seeds the networks, the algorithm and the envs (env i starts from ``seed + i``).
@@ -64,7 +76,8 @@ class RLConfig:
         checkpoint's network instead).
     :param learning_rate: Adam learning rate.
     :param gamma: discount (episodes last at most ``max_parts`` steps and reward only the end).
-    :param n_steps: PPO: steps per env per rollout.
+    :param n_steps: PPO: steps per env per rollout (None: :data:`GRAPH_PPO_STEPS` for PPO and MaskablePPO with
+        the graph extractor, :data:`STEPS` otherwise).
     :param batch_size: PPO minibatch / DQN batch size (>= 2: SB3's PPO needs 2; None:
         :data:`GRAPH_PPO_BATCH` for PPO and MaskablePPO with the graph extractor, :data:`BATCH` otherwise).
     :param n_epochs: PPO epochs per rollout (None: :data:`GRAPH_PPO_EPOCHS` with the graph extractor,
@@ -98,7 +111,7 @@ class RLConfig:
     network: str = field(default="compact", metadata={"choices": RL_NETWORKS})
     learning_rate: float = 1e-3
     gamma: float = 1.0
-    n_steps: int = 64
+    n_steps: int | None = None
     batch_size: int | None = None
     n_epochs: int | None = None
     gae_lambda: float = 0.95
@@ -128,7 +141,7 @@ class RLConfig:
         for name, hi in (("n_steps", MAX_STEPS), ("batch_size", MAX_STEPS), ("n_epochs", MAX_STEPS),
                          ("buffer_size", MAX_STEPS), ("train_freq", None), ("target_update_interval", None)):
             check_int(f"{where}.{name}", getattr(self, name), lo=2 if name == "batch_size" else 1, hi=hi,
-                      optional=name in ("batch_size", "n_epochs"))
+                      optional=name in ("batch_size", "n_epochs", "n_steps"))
         check_float(f"{where}.learning_rate", self.learning_rate, lo=0.0, lo_open=True)
         for name in ("gamma", "gae_lambda", "exploration_fraction", "exploration_final_eps"):
             check_float(f"{where}.{name}", getattr(self, name), lo=0.0, hi=1.0)
@@ -144,12 +157,15 @@ class RLConfig:
             raise ValueError(f"{where}.tensorboard_log={self.tensorboard_log!r}: must be a directory path (a "
                              "string) or None")
 
-    def resolved(self, algo: str) -> RLConfig:
-        """This config with ``batch_size`` and ``n_epochs`` set for ``algo`` where they are None."""
+    def resolved(self, algo: str, cpus: int = 1) -> RLConfig:
+        """This config with ``batch_size``, ``n_epochs``, ``n_steps`` and ``n_envs`` set for ``algo`` where they
+        are None (``cpus``: the envs of ``vec_env="subproc"``)."""
         graph_ppo = self.extractor == "graph" and algo != "dqn"
         batch = self.batch_size or (GRAPH_PPO_BATCH if graph_ppo else BATCH)
         epochs = self.n_epochs or (GRAPH_PPO_EPOCHS if self.extractor == "graph" else EPOCHS)
-        return replace(self, batch_size=batch, n_epochs=epochs)
+        steps = self.n_steps or (GRAPH_PPO_STEPS if graph_ppo else STEPS)
+        envs = self.n_envs or ((GRAPH_PPO_ENVS if graph_ppo else ENVS) if self.vec_env == "dummy" else max(1, cpus))
+        return replace(self, batch_size=batch, n_epochs=epochs, n_steps=steps, n_envs=envs)
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -14,7 +14,6 @@ import contextlib
 import os
 import random
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -113,7 +112,7 @@ def train_rl(
     """
     if algo not in ALGOS:
         raise ValueError(f"train_rl: algo={algo!r} is not one of {ALGOS}")
-    cfg = with_changes(config or RLConfig(), changes, where="train_rl").resolved(algo)
+    cfg = with_changes(config or RLConfig(), changes, where="train_rl").resolved(algo, len(_cpus()))
     if out is not None:
         out = _checked_out(out, assemblies, eval_assemblies, init_from)  # before any expensive work
     level = _level(assemblies, eval_assemblies)
@@ -125,7 +124,6 @@ def train_rl(
     if bc is not None:
         bc.check_robot(probe.robot, where="training env")
     eval_items = _eval_subset(eval_assemblies, cfg.eval_episodes) if eval_assemblies is not None else None
-    cfg = replace(cfg, n_envs=cfg.n_envs or (16 if cfg.vec_env == "dummy" else max(1, len(_cpus()))))
     space = GraphInputs3D(probe).observation_space if level == "frames3d" and network is not None else \
         probe.observation_space  # the observations the buffers hold (the 3D graph's inputs included)
     check_rl_buffers(algo, cfg, cfg.n_envs, space)  # before any env or buffer is made

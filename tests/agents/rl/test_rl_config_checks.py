@@ -52,7 +52,8 @@ def test_train_rl_refuses_a_buffer_that_cannot_fit_before_making_envs(monkeypatc
 def test_default_buffers_pass_the_guard():
     space = AssemblySeqEnv(workspace_features=True, geometry_features=True, max_parts=24).observation_space
     for algo in ("maskable_ppo", "ppo", "dqn"):
-        check_rl_buffers(algo, RLConfig(), 16, space)
+        cfg = RLConfig().resolved(algo)
+        check_rl_buffers(algo, cfg, cfg.n_envs, space)
 
 
 @pytest.mark.parametrize(("flag", "value", "match"), [
@@ -119,14 +120,26 @@ def test_rl_checkpoint_with_a_huge_network_is_refused(rl_file, tmp_path):
 
 
 def test_unset_batch_and_epochs_follow_the_algorithm_and_extractor():
-    from agents.rl.config import BATCH, EPOCHS, GRAPH_PPO_BATCH, GRAPH_PPO_EPOCHS
+    from agents.rl.config import (
+        BATCH,
+        ENVS,
+        EPOCHS,
+        GRAPH_PPO_BATCH,
+        GRAPH_PPO_ENVS,
+        GRAPH_PPO_EPOCHS,
+        GRAPH_PPO_STEPS,
+        STEPS,
+    )
 
     cfg = RLConfig()
-    assert cfg.batch_size is None and cfg.n_epochs is None
+    assert cfg.batch_size is None and cfg.n_epochs is None and cfg.n_steps is None and cfg.n_envs is None
     for algo in ("maskable_ppo", "ppo"):
         r = cfg.resolved(algo)
-        assert (r.batch_size, r.n_epochs) == (GRAPH_PPO_BATCH, GRAPH_PPO_EPOCHS) == (512, 5)
+        assert (r.batch_size, r.n_epochs) == (GRAPH_PPO_BATCH, GRAPH_PPO_EPOCHS) == (512, 3)
+        assert (r.n_envs, r.n_steps) == (GRAPH_PPO_ENVS, GRAPH_PPO_STEPS) == (32, 32)  # 1,024-step rollouts
         r = RLConfig(extractor="mlp").resolved(algo)
-        assert (r.batch_size, r.n_epochs) == (BATCH, EPOCHS) == (128, 10)
-    assert cfg.resolved("dqn").batch_size == BATCH
-    assert RLConfig(batch_size=64, n_epochs=3).resolved("ppo") == RLConfig(batch_size=64, n_epochs=3)  # set: kept
+        assert (r.batch_size, r.n_epochs, r.n_envs, r.n_steps) == (BATCH, EPOCHS, ENVS, STEPS) == (128, 10, 16, 64)
+    assert cfg.resolved("dqn").batch_size == BATCH and cfg.resolved("dqn").n_envs == ENVS
+    assert RLConfig(vec_env="subproc").resolved("ppo", cpus=2).n_envs == 2
+    kept = RLConfig(batch_size=64, n_epochs=3, n_steps=8, n_envs=4)
+    assert kept.resolved("ppo") == kept  # set: kept
