@@ -70,7 +70,7 @@ class Args:
     :param generate: assemblies generated when ``--data`` is empty (3-7 parts, the default mix).
     :param rl_steps: env steps per RL arm.
     :param rl_train: training assemblies of the RL episodes.
-    :param bc_assemblies: feasible assemblies ``train_bc`` trains on.
+    :param bc_assemblies: feasible assemblies ``train_bc`` trains on (0: no train_bc measurement).
     :param repeats: alternations over the trees.
     :param results_dir: where the result files go (default benchmarks/results).
     :param quick: tiny budgets (smoke test).
@@ -133,7 +133,7 @@ def run(args: Args) -> dict:
                 rows.append({"what": f"{algo} + {extractor}", "code": name, "repeat": rep, **r,
                              "steps_per_s": r["steps"] / r["wall_s"], "steps_per_cpu_s": r["steps"] / r["cpu_s"]})
                 print(f"{rows[-1]['what']:>20} {name:>6}: {rows[-1]['steps_per_s']:.0f} env steps/s", flush=True)
-        for name, tree in trees.items():
+        for name, tree in trees.items() if args.bc_assemblies else ():
             r = _measure(tree, _BC, {"data": data, "n": args.bc_assemblies})
             rows.append({"what": "train_bc defaults", "code": name, "repeat": rep, **r,
                          "samples_per_s": r["samples"] * r["epochs"] / r["train_s"]})
@@ -159,7 +159,7 @@ def report(args: Args, res: dict):
     head = (f"Code before: `{res['before']}`; after: this checkout. Each figure one fresh process with the "
             f"tree's defaults, trees alternating ({args.repeats} repeat(s), values listed per repeat); "
             f"{args.rl_steps:,} env steps per RL arm on {args.rl_train:,} training assemblies, train_bc on "
-            f"{args.bc_assemblies:,}; {res['cpus']} CPUs, 1-minute load average {min(loads):.1f}-{max(loads):.1f}.")
+            f"{args.bc_assemblies:,} (0: not measured); {res['cpus']} CPUs, 1-minute load average {min(loads):.1f}-{max(loads):.1f}.")
     md = "\n".join(["## Training speed, before and after", "", head, "",
                     C.md_table(["what", "figure", *codes], rows), ""])
     print(md)

@@ -19,7 +19,7 @@ def test_profile_rl_quick(tiny_dataset_dir, tmp_path):
         assert parts[key] > 0, key
     assert abs(sum(parts.values()) - ppo["learn_seconds"]) < 1e-6  # exclusive parts: nothing counted twice
     assert min(parts.values()) > -1e-3
-    assert ppo["calls"]["update: optimizer step"] == ppo["n_epochs"] * (16 * ppo["n_steps"] // ppo["batch_size"])
+    assert ppo["calls"]["update: optimizer step"] == ppo["n_epochs"] * (ppo["n_envs"] * ppo["n_steps"] // ppo["batch_size"])
     stored = json.loads((tmp_path / "profile_rl_quick.json").read_text())
     assert stored["arms"]["dqn_graph"]["algo"] == "dqn"
     md = (tmp_path / "profile_rl_quick.md").read_text()

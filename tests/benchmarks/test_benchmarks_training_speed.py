@@ -41,3 +41,17 @@ def test_a_failing_measurement_names_the_tree_and_shows_its_error(tmp_path, monk
     with pytest.raises(SystemExit, match=rf"(?s)^training_speed: a measurement on {re.escape(str(tmp_path))} failed:\n"
                                          r".*ZeroDivisionError"):
         _measure(tmp_path, "1 / 0", {})
+
+
+def test_no_bc_assemblies_measures_only_the_rl_arms(tmp_path, monkeypatch):
+    monkeypatch.syspath_prepend(str(ROOT))
+    import benchmarks.training_speed as ts
+
+    calls = []
+    monkeypatch.setattr(ts, "_measure", lambda tree, code, payload: calls.append(code) or {
+        "wall_s": 2.0, "cpu_s": 1.0, "steps": 8, "load_1min": 1.0})
+    res = ts.run(ts.Args(data=str(tmp_path), bc_assemblies=0, rl_steps=8))
+    assert [r["what"] for r in res["rows"]] == [f"{a} + {e}" for a, e in ts.ARMS]
+    assert calls == [ts._RL] * len(ts.ARMS) and res["rows"][0]["steps_per_cpu_s"] == 8.0
+    md, _ = ts.report(ts.Args(data=str(tmp_path), bc_assemblies=0), res)
+    assert "| train_bc defaults | seconds (samples/s) | - (-) |" in md
