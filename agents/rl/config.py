@@ -7,7 +7,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from asp_gym.checks import check_bool, check_choice, check_float, check_int
 
 __all__ = ["RLConfig", "ALGOS", "EXTRACTORS", "VEC_ENVS", "RL_NETWORKS", "MAX_STEPS", "MAX_ENVS", "GRAPH_PPO_BATCH",
-           "GRAPH_PPO_EPOCHS", "GRAPH_PPO_ENVS", "GRAPH_PPO_STEPS", "BATCH", "EPOCHS", "ENVS", "STEPS"]
+           "GRAPH_PPO_EPOCHS", "GRAPH_PPO_ENVS", "GRAPH_PPO_ROLLOUT", "BATCH", "EPOCHS", "ENVS", "STEPS"]
 
 ALGOS = ("maskable_ppo", "ppo", "dqn")
 """RL algorithms: sb3-contrib ``MaskablePPO`` (uses the env's action mask), SB3 ``PPO`` and ``DQN`` (no
@@ -37,9 +37,10 @@ GRAPH_PPO_EPOCHS = 3
 GRAPH_PPO_ENVS = 32
 """Default in-process envs of PPO / MaskablePPO with the graph extractor: a rollout step runs the network on
 twice the states of :data:`ENVS` for about the same number of calls (16 before issue 23's second change)."""
-GRAPH_PPO_STEPS = 32
-"""Default steps per env per rollout of PPO / MaskablePPO with the graph extractor: with :data:`GRAPH_PPO_ENVS`,
-rollouts of 1,024 steps, as 64 x 16 gave."""
+GRAPH_PPO_ROLLOUT = 1024
+"""Default env steps per rollout of PPO / MaskablePPO with the graph extractor and in-process envs: ``n_steps``
+is this divided by ``n_envs`` (32 x 32 by default; 16 envs get the 64 steps they had before issue 23's second
+change)."""
 ENVS = 16
 """Default in-process envs otherwise (``vec_env="dummy"``)."""
 STEPS = 64
@@ -76,8 +77,8 @@ class RLConfig:
         checkpoint's network instead).
     :param learning_rate: Adam learning rate.
     :param gamma: discount (episodes last at most ``max_parts`` steps and reward only the end).
-    :param n_steps: PPO: steps per env per rollout (None: :data:`GRAPH_PPO_STEPS` for PPO and MaskablePPO with
-        the graph extractor, :data:`STEPS` otherwise).
+    :param n_steps: PPO: steps per env per rollout (None: :data:`GRAPH_PPO_ROLLOUT` / ``n_envs`` for PPO and
+        MaskablePPO with the graph extractor and ``vec_env="dummy"``, :data:`STEPS` otherwise).
     :param batch_size: PPO minibatch / DQN batch size (>= 2: SB3's PPO needs 2; None:
         :data:`GRAPH_PPO_BATCH` for PPO and MaskablePPO with the graph extractor, :data:`BATCH` otherwise).
     :param n_epochs: PPO epochs per rollout (None: :data:`GRAPH_PPO_EPOCHS` with the graph extractor,
@@ -163,8 +164,9 @@ class RLConfig:
         graph_ppo = self.extractor == "graph" and algo != "dqn"
         batch = self.batch_size or (GRAPH_PPO_BATCH if graph_ppo else BATCH)
         epochs = self.n_epochs or (GRAPH_PPO_EPOCHS if self.extractor == "graph" else EPOCHS)
-        steps = self.n_steps or (GRAPH_PPO_STEPS if graph_ppo else STEPS)
-        envs = self.n_envs or ((GRAPH_PPO_ENVS if graph_ppo else ENVS) if self.vec_env == "dummy" else max(1, cpus))
+        dummy = self.vec_env == "dummy"
+        envs = self.n_envs or ((GRAPH_PPO_ENVS if graph_ppo else ENVS) if dummy else max(1, cpus))
+        steps = self.n_steps or (max(1, GRAPH_PPO_ROLLOUT // envs) if graph_ppo and dummy else STEPS)
         return replace(self, batch_size=batch, n_epochs=epochs, n_steps=steps, n_envs=envs)
 
     def to_dict(self) -> dict:

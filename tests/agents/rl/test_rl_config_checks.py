@@ -127,7 +127,7 @@ def test_unset_batch_and_epochs_follow_the_algorithm_and_extractor():
         GRAPH_PPO_BATCH,
         GRAPH_PPO_ENVS,
         GRAPH_PPO_EPOCHS,
-        GRAPH_PPO_STEPS,
+        GRAPH_PPO_ROLLOUT,
         STEPS,
     )
 
@@ -136,10 +136,12 @@ def test_unset_batch_and_epochs_follow_the_algorithm_and_extractor():
     for algo in ("maskable_ppo", "ppo"):
         r = cfg.resolved(algo)
         assert (r.batch_size, r.n_epochs) == (GRAPH_PPO_BATCH, GRAPH_PPO_EPOCHS) == (512, 3)
-        assert (r.n_envs, r.n_steps) == (GRAPH_PPO_ENVS, GRAPH_PPO_STEPS) == (32, 32)  # 1,024-step rollouts
+        assert (r.n_envs, r.n_steps) == (GRAPH_PPO_ENVS, GRAPH_PPO_ROLLOUT // GRAPH_PPO_ENVS) == (32, 32)
+        assert RLConfig(n_envs=16).resolved(algo).n_steps == 64  # 1,024-step rollouts whatever the envs
         r = RLConfig(extractor="mlp").resolved(algo)
         assert (r.batch_size, r.n_epochs, r.n_envs, r.n_steps) == (BATCH, EPOCHS, ENVS, STEPS) == (128, 10, 16, 64)
     assert cfg.resolved("dqn").batch_size == BATCH and cfg.resolved("dqn").n_envs == ENVS
-    assert RLConfig(vec_env="subproc").resolved("ppo", cpus=2).n_envs == 2
+    assert (RLConfig(vec_env="subproc").resolved("ppo", cpus=2).n_envs, RLConfig(vec_env="subproc").resolved(
+        "ppo", cpus=2).n_steps) == (2, STEPS)
     kept = RLConfig(batch_size=64, n_epochs=3, n_steps=8, n_envs=4)
     assert kept.resolved("ppo") == kept  # set: kept
