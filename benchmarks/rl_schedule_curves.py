@@ -44,6 +44,7 @@ class Args:
     quick: bool = field(default=False, metadata={"help": "tiny budgets (smoke test)"})
     results_dir: str = field(default="", metadata={"help": "where the result files go (default benchmarks/results)"})
     name: str = field(default="", metadata={"help": "result files rl_schedule_curves_<name>.*"})
+    note: str = field(default="", metadata={"help": "a line for the report (e.g. which code ran which job)"})
 
     def __post_init__(self) -> None:
         for arm in self.arms:
@@ -116,7 +117,7 @@ def report(args: Args, res: dict) -> tuple[str, None]:
              f"Train: {res['train_assemblies']} feasible assemblies of the train split; each point: greedy success "
              f"on the first {n} feasible assemblies of the val split (95% interval at 0.90: {lo:.3f}-{hi:.3f}). "
              f"One torch thread; the CPU seconds are the whole job's.", "",
-             C.md_table(head, rows), ""]
+             C.md_table(head, rows), ""] + ([args.note, ""] if args.note else [])
     return "\n".join(lines), None
 
 
