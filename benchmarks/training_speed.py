@@ -7,7 +7,7 @@ measures:
 
 * env steps/s of ``agents.train_rl(algo, train, total_timesteps=--rl-steps, extractor=...)`` for
   MaskablePPO + graph, PPO + graph, DQN + graph and MaskablePPO + MLP (wall and process CPU seconds; the
-  learner's set-up and the first rollout included);
+  learner's set-up and the first rollout included, the imports of PyG and SB3 not);
 * ``agents.train_bc(records)`` with its defaults on ``--bc-assemblies`` feasible assemblies: its wall
   seconds (network and validity model) and the network's training samples per second.
 
@@ -44,8 +44,9 @@ _RL = """
 import json, sys, time, experts, agents
 a = json.loads(sys.argv[1])
 train = list(experts.load_dataset(a["data"]).feasible_only())[: a["train"]]
+train_rl = agents.train_rl  # (a lazy name: its first use imports PyG and SB3, which is no training)
 w, c = time.perf_counter(), time.process_time()
-pol = agents.train_rl(a["algo"], train, total_timesteps=a["steps"], extractor=a["extractor"], seed=0)
+pol = train_rl(a["algo"], train, total_timesteps=a["steps"], extractor=a["extractor"], seed=0)
 print(json.dumps({"wall_s": time.perf_counter() - w, "cpu_s": time.process_time() - c, "steps": a["steps"]}))
 """
 _BC = """
