@@ -175,3 +175,27 @@ def test_inference_cache_reuses_assemblies_and_forgets_changed_weights(batch, na
     with torch.no_grad():
         fe(obs)  # training mode (dropout): the cache is not used
     assert fe.cache.misses == 2 * len(toy_assemblies())
+
+
+def test_cached_rollout_inference_gives_the_actions_and_values_of_the_uncached_pass(batch):
+    """What a rollout computes (no autograd: the cache, the lean surface inputs) against the training path."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from agents.rl import RLConfig
+    from agents.rl.models import build_model
+
+    env, obs, _ = batch
+    model = build_model("maskable_ppo", DummyVecEnv([lambda: env]), RLConfig(progress=False), rl_network_config(),
+                        for_loading=True)
+    policy = model.policy
+    policy.set_training_mode(False)
+    with torch.no_grad():  # a rollout step: the cached path
+        dist = policy.get_distribution(obs)
+        values = policy.predict_values(obs)
+    assert policy.features_extractor.cache.misses == len(toy_assemblies())
+    with torch.enable_grad():  # the path the update takes, without dropout (eval mode)
+        ref_dist = policy.get_distribution(obs)
+        ref_values = policy.predict_values(obs)
+    torch.testing.assert_close(dist.distribution.logits, ref_dist.distribution.logits.detach(), atol=1e-4, rtol=1e-4)
+    torch.testing.assert_close(values, ref_values.detach(), atol=1e-5, rtol=1e-4)
+    assert torch.equal(dist.distribution.probs.argmax(1), ref_dist.distribution.probs.argmax(1))
