@@ -75,6 +75,7 @@ class Args:
     :param repeats: alternations over the trees.
     :param results_dir: where the result files go (default benchmarks/results).
     :param quick: tiny budgets (smoke test).
+    :param name: result files ``training_speed_<name>.*`` (another run beside the committed one).
     """
 
     before: str = ""
@@ -87,6 +88,7 @@ class Args:
     repeats: int = 1
     results_dir: str = ""
     quick: bool = False
+    name: str = ""
 
     def __post_init__(self) -> None:
         if self.quick:
