@@ -54,9 +54,12 @@ __all__ = ["GraphFeaturesExtractor", "dense_batch_from_obs", "embed_by_size", "P
            "GraphActorCriticPolicy", "MaskableGraphActorCriticPolicy", "GraphDQNPolicy", "PADDING_LOGIT",
            "BY_SIZE_MIN", "required_env_kwargs", "graph_input_keys", "as_network_config"]
 
-BY_SIZE_MIN = 192
-"""Batches of at least this many states run the network once per assembly size (:func:`embed_by_size`;
-measured on one core: a 256-state PPO minibatch of the 3-7 mix 1.5x faster, a 128-state one slower)."""
+BY_SIZE_MIN = 1025
+"""Batches of at least this many states run the network once per assembly size (:func:`embed_by_size`). Measured
+on one core: when it was introduced (192), a 256-state PPO minibatch of the 3-7 mix ran 1.5x faster that way;
+with this code one pass is faster at the default 512 states (forward and backward 75-101 ms against 87-140 ms,
+8 alternated measurements, load ~6: the state-independent blocks already run per surface count inside one
+pass), so only batches beyond 1,024 states split."""
 PADDING_LOGIT = -1e8
 """Logit of a padding slot (not a part): never sampled (the value sb3-contrib uses for masked actions)."""
 
