@@ -148,9 +148,15 @@ def test_one_pass_per_assembly_size_gives_the_one_batch_embeddings(batch):
         torch.testing.assert_close(g_sizes, g_one, atol=1e-3, rtol=1e-3)
 
 
-def test_inference_cache_reuses_assemblies_and_forgets_changed_weights(batch):
+@pytest.mark.parametrize("name", ["compact", "thesis", "state_aware"])
+def test_inference_cache_reuses_assemblies_and_forgets_changed_weights(batch, name):
+    """The cached inference path (surface inputs converted only for the assemblies the cache misses; the full
+    batch for networks whose surface blocks read the state) gives the embeddings of one uncached pass."""
     env, obs, _ = batch
-    fe = GraphFeaturesExtractor(env.observation_space, NETWORKS["compact"]).eval()
+    nets = dict(NETWORKS, state_aware=network_config("relational", hidden_channels=16, relation_heads=2, state_blocks=1))
+    torch.manual_seed(0)
+    fe = GraphFeaturesExtractor(env.observation_space, nets[name]).eval()
+    tol = {"atol": 1e-4, "rtol": 1e-4}  # float rounding: misses of a few assemblies run padded in one pass
     with torch.no_grad():
         ref = fe.network.embed_dense(dense_batch_from_obs(obs, fe.config.features, fe.pe))
         first = fe(obs)
@@ -159,13 +165,37 @@ def test_inference_cache_reuses_assemblies_and_forgets_changed_weights(batch):
         assert fe.cache.hits == len(toy_assemblies())  # no surface block ran the second time
         torch.testing.assert_close(again, first, atol=0.0, rtol=0.0)
         hp, _ = fe.split(first)
-        torch.testing.assert_close(hp[:, : ref.shape[1]], ref, atol=2e-5, rtol=1e-5)
+        torch.testing.assert_close(hp[:, : ref.shape[1]], ref, **tol)
         fe.network.surface_convs[0].lin_l.weight.mul_(0.5)  # a weight changes in place (an optimizer step)
         changed = fe(obs)
         assert fe.cache.misses == 2 * len(toy_assemblies())
         new_ref = fe.network.embed_dense(dense_batch_from_obs(obs, fe.config.features, fe.pe))
-        torch.testing.assert_close(fe.split(changed)[0][:, : new_ref.shape[1]], new_ref, atol=2e-5, rtol=1e-5)
+        torch.testing.assert_close(fe.split(changed)[0][:, : new_ref.shape[1]], new_ref, **tol)
     fe.train()
     with torch.no_grad():
         fe(obs)  # training mode (dropout): the cache is not used
     assert fe.cache.misses == 2 * len(toy_assemblies())
+
+
+def test_cached_rollout_inference_gives_the_actions_and_values_of_the_uncached_pass(batch):
+    """What a rollout computes (no autograd: the cache, the lean surface inputs) against the training path."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from agents.rl import RLConfig
+    from agents.rl.models import build_model
+
+    env, obs, _ = batch
+    model = build_model("maskable_ppo", DummyVecEnv([lambda: env]), RLConfig(progress=False), rl_network_config(),
+                        for_loading=True)
+    policy = model.policy
+    policy.set_training_mode(False)
+    with torch.no_grad():  # a rollout step: the cached path
+        dist = policy.get_distribution(obs)
+        values = policy.predict_values(obs)
+    assert policy.features_extractor.cache.misses == len(toy_assemblies())
+    with torch.enable_grad():  # the path the update takes, without dropout (eval mode)
+        ref_dist = policy.get_distribution(obs)
+        ref_values = policy.predict_values(obs)
+    torch.testing.assert_close(dist.distribution.logits, ref_dist.distribution.logits.detach(), atol=1e-4, rtol=1e-4)
+    torch.testing.assert_close(values, ref_values.detach(), atol=1e-5, rtol=1e-4)
+    assert torch.equal(dist.distribution.probs.argmax(1), ref_dist.distribution.probs.argmax(1))
