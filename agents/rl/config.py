@@ -63,8 +63,8 @@ class RLConfig:
     at 40k / 50k / 60k; 0.905 at 100k), at 2.7-2.9x the env steps per second
     (``benchmarks/results/profile_rl*``); issue 23's second change, 32 envs x 32 steps and 3 epochs instead of
     16 x 64 and 5, learned as much over 100k env steps on ``flat-v0``'s val split (0.86 against 0.855 at 100k,
-    one seed, 200 assemblies; ``benchmarks/results/rl_schedule_curves*``) and at 500k env steps 94.6% greedy on
-    ``bc_vs_rl``'s 501 held-out assemblies against 93.2% (``benchmarks/results/bc_vs_rl_long_h1``,
+    one seed, 200 assemblies; ``benchmarks/results/rl_schedule_curves*``) and at 500k env steps 94.8% greedy on
+    ``bc_vs_rl``'s 501 held-out assemblies against 93.2% (``benchmarks/results/bc_vs_rl_long_h1_final``,
     ``bc_vs_rl_long``), at 1.6x the env steps per CPU second -- and SB3's own defaults where nothing was varied).
 
     :param total_timesteps: training budget [env steps, summed over the vector envs].
