@@ -161,6 +161,12 @@ def glance_bc_vs_rl(out: list[str]) -> None:
     if long_run:
         parts.append(f"{fmt(long_run['greedy']['success_rate'], 3, pct=True)} after {long_run['timesteps']:,} "
                      f"({long_run['train_seconds']:.0f} s; {src_link('bc_vs_rl_long')})")
+    fast = ((load("bc_vs_rl_long_h1_final") or {}).get("jobs") or {}).get("maskable_ppo_graph")
+    if fast:  # the same 500k check with RLConfig's current defaults (issue 23)
+        parts.append(f"and with today's `RLConfig` defaults (32 envs x 32 steps, 3 epochs of 512) "
+                     f"{fmt(fast['greedy']['success_rate'], 3, pct=True)} after {fast['timesteps']:,} "
+                     f"({fast['train_seconds']:.0f} s, {fast['steps_per_s']:.0f} env steps/s; "
+                     f"{src_link('bc_vs_rl_long_h1_final')})")
     out += [f"The earlier one-seed comparison on {res['test_assemblies']} held-out feasible assemblies of a dataset "
             f"split, with learning curves and MLP extractors, is in benchmarks/README.md: greedy success "
             f"{', '.join(parts)} ({src_link('bc_vs_rl')}).", ""]
