@@ -66,6 +66,7 @@ SECTIONS = [
     ("bc_vs_rl_frames3d_long", "3D level: a longer MaskablePPO + graph extractor run"),
     ("feasibility_frames3d", "3D level: feasibility from feasible frames only, per infeasibility kind, and the filter"),
     ("training_speed", "Training speed: RL env steps/s and train_bc, before and after"),
+    ("demo_time", "The main job's wall time: asp-gym demo, idle and next to a busy process"),
     ("profile_model", "Training speed: the network's forward and backward, old and new code in one process"),
 ]
 """(result name, heading) of the per-script sections of benchmarks/README.md, in order."""
