@@ -110,17 +110,19 @@ def _rl_line(res: dict) -> str:
         return f"{fmt(sum(vals) / len(vals), 3, pct=True)}{ci}"
 
     rl = sorted(k for k in jobs if k.startswith("rl_"))
+    if not rl:
+        return ""
     bc = sorted(k for k in jobs if k.startswith("bc_"))
     default = sorted(k for k in jobs if k.startswith("bcdef_"))
     steps = sum(jobs[k]["timesteps"] for k in rl) / len(rl)
     dflt = (f"; `train_bc` defaults (the relational network and the 3D validity model, GIVEN the stability rule), "
             f"planning each episode model-only without the mask, {mean(default, 'test')}") if default else ""
+    alone = (f"; BC with the relational network alone {mean(bc, 'test_masked')} greedy within the mask, "
+             f"{mean(bc, 'test_unmasked')} without it") if bc else ""
     return (f"BC against RL on {res['test_assemblies']} held-out feasible frames (trained on "
             f"{res['train_assemblies']} feasible `train` records, selected on `val`, {len(rl)} seeds, mean and t "
             f"interval): MaskablePPO + graph extractor {mean(rl, 'test')} greedy success after {steps:,.0f} env "
-            f"steps (given the env's mask: privileged); BC with the relational network alone "
-            f"{mean(bc, 'test_masked')} greedy within the mask, {mean(bc, 'test_unmasked')} without it{dflt} "
-            f"({src_link('bc_vs_rl_frames3d')}).")
+            f"steps (given the env's mask: privileged){alone}{dflt} ({src_link('bc_vs_rl_frames3d')}).")
 
 
 def _why(scorer: str) -> str:
@@ -150,7 +152,24 @@ def _feasibility_line(fe: dict) -> str | None:
     return (f"Feasibility from feasible frames only ({fe['train_records']:,} feasible `train` records; "
             f"`test-infeasible`, 250 + 250): `{best}`, chosen on `val`, ROC AUC {fmt(r['roc_auc'])} ({kinds}; "
             f"kinds with at least 10 frames){_why(best)}{flow_txt} "
-            f"({src_link('feasibility_frames3d')}).{filt}")
+            f"({src_link('feasibility_frames3d')}).{_rare_kinds(best)}{filt}")
+
+
+def _rare_kinds(best: str) -> str:
+    """The rare kinds, drawn apart (``feasibility_frames3d_kinds``), when scored with the same scorer."""
+    rk = load("feasibility_frames3d_kinds")
+    if not rk or rk.get("scorer") != best or not rk.get("by_kind"):
+        return ""
+    parts = []
+    for kind, r in rk["by_kind"].items():
+        lo, hi = r["roc_auc_ci95"] or (float("nan"), float("nan"))
+        note = " (given the hold budget)" if kind == "over_hold_budget" else \
+            " (parts placed beyond the natural reach, out of the training distribution)" \
+            if kind == "unreachable_part" else ""
+        parts.append(f"{kind.replace('_', ' ')} {fmt(r['roc_auc'])} [{fmt(lo)}, {fmt(hi)}]{note}, "
+                     f"{fmt(r['rejected']['share'], 3, pct=True)} rejected at the val threshold")
+    return (f" The kinds that split holds one frame of, {r['n']} frames each drawn apart: " + "; ".join(parts)
+            + f" ({src_link('feasibility_frames3d_kinds')}).")
 
 
 def glance_frames3d_learning(out: list[str]) -> None:

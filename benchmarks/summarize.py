@@ -65,6 +65,7 @@ SECTIONS = [
     ("bc_vs_rl_frames3d", "3D level: BC against MaskablePPO + graph extractor"),
     ("bc_vs_rl_frames3d_long", "3D level: a longer MaskablePPO + graph extractor run"),
     ("feasibility_frames3d", "3D level: feasibility from feasible frames only, per infeasibility kind, and the filter"),
+    ("feasibility_frames3d_kinds", "3D level: feasibility for the rare infeasibility kinds, drawn apart"),
     ("training_speed", "Training speed: RL env steps/s and train_bc, before and after"),
     ("profile_model", "Training speed: the network's forward and backward, old and new code in one process"),
 ]
