@@ -16,9 +16,10 @@ passes), it times on one torch thread, in process CPU seconds (wall seconds too)
   yardstick of noise: the loss curves and the training samples per second;
 
 on the flat level (``flat-v0`` train) and the 3D level (``frames3d-v0`` train), and the largest difference of
-the two codes' float32 logits there. Then MaskablePPO + graph extractor (``agents.train_rl`` defaults,
-``--rl-steps`` env steps on ``--rl-train`` flat training assemblies), with the extractor's network class
-switched between the two codes run by run: env steps per wall second and per CPU second.
+the two codes' float32 logits there. (MaskablePPO runs with the extractor's network class switched were measured
+here until session 10, ``profile_model_rl.*``; today's RL inference cache, :mod:`agents.rl.shared_cache`, calls
+the network in ways the old class does not offer, so the old RL cost is now measured with the old tree whole:
+:mod:`benchmarks.training_speed`.)
 
 Prints and saves ``benchmarks/results/profile_model.{json,md}`` (``--quick``: ``profile_model_quick.*``,
 ``--name N``: ``profile_model_N.*``).
@@ -64,9 +65,6 @@ class Args:
     :param repeats: passes over the batches (the first is a warm-up and not counted).
     :param bc_assemblies: flat assemblies of the behaviour-cloning runs (0: no BC runs).
     :param bc_epochs: epochs of each behaviour-cloning run.
-    :param rl_steps: env steps per MaskablePPO run (0: no RL runs).
-    :param rl_train: flat training assemblies of the RL episodes.
-    :param rl_repeats: MaskablePPO runs per code, alternating.
     :param seed: seed of the weights, the batches and the RL runs.
     :param results_dir: where the result files go (default benchmarks/results).
     :param name: result files ``profile_model_<name>.*``.
@@ -81,9 +79,6 @@ class Args:
     repeats: int = 4
     bc_assemblies: int = 150
     bc_epochs: int = 4
-    rl_steps: int = 4096
-    rl_train: int = 1000
-    rl_repeats: int = 2
     seed: int = 0
     results_dir: str = ""
     name: str = ""
@@ -94,9 +89,8 @@ class Args:
         if unknown:
             raise SystemExit(f"--levels: {unknown} are not among {sorted(LEVELS)}")
         if self.quick:
-            self.assemblies, self.batches, self.repeats, self.rl_steps, self.rl_train = 40, 1, 2, 128, 20
+            self.assemblies, self.batches, self.repeats = 40, 1, 2
             self.bc_assemblies, self.bc_epochs = 20, 1
-            self.rl_repeats = 1
 
 
 def old_model_module(rev: str) -> types.ModuleType:
@@ -206,30 +200,6 @@ def time_level(level: str, args: Args, old_mod) -> dict:
     return out
 
 
-def time_rl(args: Args, old_mod) -> dict:
-    """MaskablePPO + graph, ``args.rl_steps`` env steps per run, the extractor's network class switched."""
-    import agents
-    import agents.rl.extractor as ext
-
-    new_cls = ext.GraphAssemblyNetwork
-    train = _feasible("flat", args, args.rl_train)
-    runs: dict[str, list[dict]] = {"before": [], "after": []}
-    try:
-        for _ in range(args.rl_repeats):
-            for name, cls in (("before", old_mod.GraphAssemblyNetwork), ("after", new_cls)):
-                ext.GraphAssemblyNetwork = cls
-                load = os.getloadavg()[0]
-                w, c = time.perf_counter(), time.process_time()
-                agents.train_rl("maskable_ppo", train, total_timesteps=args.rl_steps, extractor="graph",
-                                seed=args.seed)
-                wall, cpu = time.perf_counter() - w, time.process_time() - c
-                runs[name].append({"wall_s": wall, "cpu_s": cpu, "steps_per_s": args.rl_steps / wall,
-                                   "steps_per_cpu_s": args.rl_steps / cpu, "load_1min": load})
-    finally:
-        ext.GraphAssemblyNetwork = new_cls
-    return runs
-
-
 def time_bc(args: Args, old_mod) -> dict:
     """``agents.train_bc`` loss curves and samples per second with each code (``agents.train``'s network class
     switched): before and after with seed 0, before with seed 1 (how far another seed moves the curve)."""
@@ -261,8 +231,7 @@ def run(args: Args) -> dict:
     with torch_threads(1):
         levels = {level: time_level(level, args, old_mod) for level in args.levels}
         bc = time_bc(args, old_mod) if args.bc_assemblies else {}
-        rl = time_rl(args, old_mod) if args.rl_steps else {}
-    return {"before": args.before, "levels": levels, "bc": bc, "rl": rl, "threads": 1,
+    return {"before": args.before, "levels": levels, "bc": bc, "threads": 1,
             "load_average": {"start": load0, "end": os.getloadavg()}, "cpu_count": os.cpu_count()}
 
 
@@ -293,15 +262,6 @@ def report(args: Args, res: dict) -> tuple[str, None]:
         brows = [[name, ", ".join(f"{x:.4f}" for x in r["train_loss"]), ", ".join(f"{x:.4f}" for x in r["val_loss"]),
                   f"{r['samples_per_s']:.0f}"] for name, r in res["bc"].items()]
         lines.append(C.md_table(["code", "train loss", "validation loss", "samples / s"], brows, "lllr"))
-    if res["rl"]:
-        lines += ["", f"MaskablePPO + graph extractor, `agents.train_rl` defaults, {args.rl_steps} env steps on "
-                      f"{args.rl_train} flat training assemblies (set-up and first rollout included), runs "
-                      "alternating:", ""]
-        rrows = [[name, ", ".join(f"{x['steps_per_s']:.0f}" for x in runs),
-                  ", ".join(f"{x['steps_per_cpu_s']:.0f}" for x in runs),
-                  ", ".join(f"{x['load_1min']:.1f}" for x in runs)] for name, runs in res["rl"].items()]
-        lines.append(C.md_table(["code", "env steps / s (each run)", "env steps / CPU s", "load at start"], rrows,
-                                "lrrr"))
     return "\n".join(lines), None
 
 

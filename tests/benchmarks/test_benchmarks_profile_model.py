@@ -18,14 +18,13 @@ def test_profile_model_quick(tiny_dataset_dir, tmp_path):
     for kind in profile_model.KINDS:
         assert flat[kind]["max_abs_logit_diff"] < 1e-3, kind
         assert flat[kind]["before"]["cpu_ms_median"] > 0 and flat[kind]["after"]["cpu_ms_median"] > 0
-    assert [len(res["rl"][code]) for code in ("before", "after")] == [1, 1]
+    assert "rl" not in res  # RL before / after: benchmarks/training_speed.py runs the old tree whole
     assert set(res["bc"]) == {"before", "after", "before, seed 1"}
     assert res["bc"]["after"]["train_loss"][0] == pytest.approx(res["bc"]["before"]["train_loss"][0], rel=1e-3)
-    assert all(r["steps_per_cpu_s"] > 0 for runs in res["rl"].values() for r in runs)
     stored = json.loads((tmp_path / "profile_model_quick.json").read_text())
     assert stored["before"] == "2670a95"
     md = (tmp_path / "profile_model_quick.md").read_text()
-    assert "do not edit by hand" in md and "rollout inference" in md and "MaskablePPO" in md
+    assert "do not edit by hand" in md and "rollout inference" in md
 
 
 def test_an_unknown_revision_is_one_line():
