@@ -254,6 +254,19 @@ def cached_job(args, name: str, key: dict, fn) -> Any | None:
     return result
 
 
+def portable(value: Any) -> Any:
+    """``value`` with the user's home directory written ``~`` in every string (nested dicts, lists and tuples
+    too), so a result file records ``~/.cache/...`` and not one machine's ``/root/.cache/...``."""
+    home = str(Path.home()).rstrip("/")
+    if isinstance(value, str):
+        return value.replace(home + "/", "~/") if home else value
+    if isinstance(value, dict):
+        return {k: portable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return type(value)(portable(v) for v in value)
+    return value
+
+
 def write_outputs(name: str, args, results: dict[str, Any], markdown: str,
                   figures: dict[str, Any] | None = None, command: str | None = None) -> Path:
     """Write ``<name>.json`` / ``<name>.md`` / ``<name>_<figure>.png`` into ``args.results_dir`` (default
@@ -263,7 +276,9 @@ def write_outputs(name: str, args, results: dict[str, Any], markdown: str,
 
     out = Path(getattr(args, "results_dir", "") or RESULTS_DIR)
     out.mkdir(parents=True, exist_ok=True)
-    payload = {"benchmark": name, "command": command, "args": asdict(args), "environment": environment(), **results}
+    command = portable(command)
+    payload = {"benchmark": name, "command": command, "args": portable(asdict(args)),
+               "environment": portable(environment()), **results}
     atomic_write(out / f"{name}.json", (json.dumps(as_jsonable(payload), indent=1) + "\n").encode("utf-8"))
     head = f"<!-- written by {command or name}; do not edit by hand -->\n\nCommand: `{command}`\n\n"
     atomic_write(out / f"{name}.md", (head + markdown.rstrip() + "\n").encode("utf-8"))

@@ -94,3 +94,23 @@ def test_the_recorded_command_is_the_one_that_computes_every_job():
     argv = ["--max-folds", "0", "--only", "fold1,fold2", "--report-only", "--results-dir", "/tmp/x", "--seed=3",
             "--only=fold0", "--results-dir=/tmp/y"]
     assert command_line("benchmarks.tiny", argv) == ".venv/bin/python -m benchmarks.tiny --max-folds 0 --seed=3"
+
+
+def test_result_files_write_the_home_directory_as_a_tilde(tmp_path):
+    from dataclasses import dataclass
+
+    from benchmarks import _common as C
+
+    home = str(Path.home())
+
+    @dataclass
+    class Args:
+        data: str = f"{home}/.cache/asp_gym/suites/flat-v0/train"
+        results_dir: str = str(tmp_path)
+
+    C.write_outputs("tiny", Args(), {"value": 1}, "# tiny", command=f"python -m benchmarks.tiny --data {home}/x")
+    stored = json.loads((tmp_path / "tiny.json").read_text())
+    assert stored["args"]["data"] == "~/.cache/asp_gym/suites/flat-v0/train"
+    assert stored["command"] == "python -m benchmarks.tiny --data ~/x"
+    assert "~/x" in (tmp_path / "tiny.md").read_text()
+    assert C.portable({"a": [f"{home}/y", 3, (f"{home}/z",)]}) == {"a": ["~/y", 3, ("~/z",)]}
