@@ -163,13 +163,15 @@ def _rare_kinds(best: str) -> str:
     parts = []
     for kind, r in rk["by_kind"].items():
         lo, hi = r["roc_auc_ci95"] or (float("nan"), float("nan"))
-        note = " (given the hold budget)" if kind == "over_hold_budget" else \
-            " (parts placed beyond the natural reach, out of the training distribution)" \
-            if kind == "unreachable_part" else ""
-        parts.append(f"{kind.replace('_', ' ')} {fmt(r['roc_auc'])} [{fmt(lo)}, {fmt(hi)}]{note}, "
+        parts.append(f"{kind.replace('_', ' ')} ({r['n']} frames; {r['in_test_infeasible']} in the split"
+                     f"{_RARE_NOTES.get(kind, '')}) {fmt(r['roc_auc'])} [{fmt(lo)}, {fmt(hi)}], "
                      f"{fmt(r['rejected']['share'], 3, pct=True)} rejected at the val threshold")
-    return (f" The kinds that split holds one frame of, {r['n']} frames each drawn apart: " + "; ".join(parts)
-            + f" ({src_link('feasibility_frames3d_kinds')}).")
+    return (" The rare kinds, drawn apart: " + "; ".join(parts) + f" ({src_link('feasibility_frames3d_kinds')}).")
+
+
+_RARE_NOTES = {"over_hold_budget": "; given the hold budget",
+               "unreachable_part": "; parts placed beyond the natural reach, out of the training distribution"}
+"""What makes a rare kind's figure easy or hard, next to it."""
 
 
 def glance_frames3d_learning(out: list[str]) -> None:
