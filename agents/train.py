@@ -4,10 +4,11 @@ Loss per batch (means over the real part nodes of the batch; the thesis writes s
 
     L = BCE(y, y_hat) + reg_weight * mean(assembled_flag * y)          reg_weight = delta = 0.3
 
-with ``y`` the predicted probabilities and ``y_hat`` the multi-hot expert targets. Adam (lr 0.002182),
-batches of about 256 states, 33 epochs by default (Table 4.1). A seeded fraction of the *assemblies* is
-held out for validation; training stops early when the validation loss has not improved for
-``patience`` epochs and the best weights are kept.
+with ``y`` the predicted probabilities and ``y_hat`` the multi-hot expert targets. Adam, batches of about
+256 states (Table 4.1); the thesis trains 33 epochs at a constant rate of 0.002182, the default budget is 4
+epochs under a one-cycle schedule peaking at 0.005 (:class:`~agents.train_config.TrainConfig` says what that
+costs the network). A seeded fraction of the *assemblies* is held out for validation; training stops early
+when the validation loss has not improved for ``patience`` epochs and the best weights are kept.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from agents.validity_model3d import ValidityModel3DConfig, fit_validity_model3d
 from asp_gym.overrides import with_changes
 
 __all__ = ["TrainConfig", "train_bc", "dataset_level", "train_network", "bc_loss", "split_assemblies", "evaluate_loss",
-           "make_optimizer"]
+           "make_optimizer", "learning_rate"]
 
 
 def bc_loss(logits: torch.Tensor, batch: DenseBatch, reg_weight: float = 0.3) -> tuple[torch.Tensor, dict]:
@@ -113,6 +114,48 @@ def train_network(
         return _train(samples, network, tc, val_samples)
 
 
+def learning_rate(train: TrainConfig, progress: float) -> float:
+    """The learning rate of ``train.lr_schedule`` after the fraction ``progress`` (in [0, 1]) of the training
+    states of the ``train.epochs`` budget (see :class:`TrainConfig`)."""
+    if train.lr_schedule == "constant":
+        return train.lr
+    warm = 0.3
+    low, final = train.lr / 25.0, train.lr / 25e4
+    if progress < warm:
+        return low + (train.lr - low) * progress / warm
+    t = min(1.0, (progress - warm) / (1.0 - warm))
+    return final + (train.lr - final) * 0.5 * (1.0 + math.cos(math.pi * t))
+
+
+def _train_epoch(model: GraphAssemblyNetwork, opt: torch.optim.Optimizer, train_s: StateDataset, tc: TrainConfig,
+                 epoch: int, streams: tuple[np.random.Generator, torch.Generator], bar) -> dict[str, float]:
+    """One pass over ``train_s`` (seeded shuffle); the epoch's history row."""
+    model.train()
+    te = time.perf_counter()
+    tot, cnt, bce_s, reg_s, seen = 0.0, 0, 0.0, 0.0, 0
+    budget = tc.epochs * len(train_s)
+    for b in train_s.batches(tc.batch_size, shuffle=True, rng=streams[0], features=model.config.features,
+                             generator=streams[1]):
+        if tc.lr_schedule != "constant":
+            lr = learning_rate(tc, (epoch * len(train_s) + seen) / budget)
+            for group in opt.param_groups:
+                group["lr"] = lr
+        loss, parts = bc_loss(model.forward_dense(b), b, tc.reg_weight)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        k = int(b.part_mask.sum())
+        tot += float(loss.detach()) * k
+        bce_s += parts["bce"] * k
+        reg_s += parts["reg"] * k
+        cnt += k
+        seen += b.num_states
+        if bar is not None:
+            bar.update(b.num_states)
+    return {"epoch": epoch + 1, "train_loss": tot / max(cnt, 1), "train_bce": bce_s / max(cnt, 1),
+            "train_reg": reg_s / max(cnt, 1), "epoch_seconds": time.perf_counter() - te}
+
+
 def _train(samples: StateDataset, model_config: NetworkConfig, tc: TrainConfig,
            val_samples: StateDataset | None) -> tuple[GraphAssemblyNetwork, dict[str, Any]]:
     rng = np.random.default_rng(tc.seed)
@@ -137,24 +180,7 @@ def _train(samples: StateDataset, model_config: NetworkConfig, tc: TrainConfig,
     stopped = "epochs"
     try:
         for epoch in range(tc.epochs):
-            model.train()
-            te = time.perf_counter()
-            tot, cnt, bce_s, reg_s = 0.0, 0, 0.0, 0.0
-            for b in train_s.batches(tc.batch_size, shuffle=True, rng=rng, features=model_config.features,
-                                     generator=gen):
-                loss, parts = bc_loss(model.forward_dense(b), b, tc.reg_weight)
-                opt.zero_grad(set_to_none=True)
-                loss.backward()
-                opt.step()
-                k = int(b.part_mask.sum())
-                tot += float(loss.detach()) * k
-                bce_s += parts["bce"] * k
-                reg_s += parts["reg"] * k
-                cnt += k
-                if bar is not None:
-                    bar.update(b.num_states)
-            row = {"epoch": epoch + 1, "train_loss": tot / max(cnt, 1), "train_bce": bce_s / max(cnt, 1),
-                   "train_reg": reg_s / max(cnt, 1), "epoch_seconds": time.perf_counter() - te}
+            row = _train_epoch(model, opt, train_s, tc, epoch, (rng, gen), bar)
             if val_s is not None and len(val_s):
                 v = evaluate_loss(model, val_s, reg_weight=tc.reg_weight, seed=tc.seed)
                 row["val_loss"] = v

@@ -5,18 +5,36 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
-from asp_gym.checks import check_bool, check_float, check_int
+from asp_gym.checks import check_bool, check_choice, check_float, check_int
 
-__all__ = ["TrainConfig"]
+__all__ = ["TrainConfig", "LR_SCHEDULES"]
+
+LR_SCHEDULES = ("constant", "one_cycle")
+"""Choices of :attr:`TrainConfig.lr_schedule`."""
 
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """Behaviour-cloning options (defaults: thesis Table 4.1 where it gives one).
+    """Behaviour-cloning options (defaults: thesis Table 4.1 where it gives one, except the training budget).
 
-    :param epochs: maximum number of epochs (thesis: 33).
+    Budget (issue 23): 4 epochs under a one-cycle schedule peaking at 0.005, where the thesis trains 33 epochs
+    at a constant 0.002182 (``lr_schedule="constant"``, ``epochs=33``, ``lr=0.002182``; the defaults until
+    session 12). The default planner (head ``"validity"``) does not read the network, so its plans do not
+    change; the network itself learns less. On 1,200 feasible ``flat-v0`` train assemblies
+    (``benchmarks/results/bc_defaults_speed.md``: both budgets on the same assemblies, measured on ``flat-v0``
+    val) the network trains in about a ninth of the time, its val loss is about 2.7x the 33-epoch one and its
+    own head's top-1 replay falls from about 0.90 to about 0.65 (see that file for the figures and their
+    intervals); among the 3-4 epoch budgets tried on val (constant rate, one-cycle peaks 0.003-0.01, batches
+    64-512) this one learned the most. Train longer (e.g. the thesis's budget above) when the network's own
+    head, RL initialisation (``init_from``) or the feasibility flow matters.
+
+    :param epochs: maximum number of epochs (thesis: 33; default 4, see above).
     :param batch_size: states per batch (thesis: 256); batches are made of whole assemblies.
-    :param lr: Adam learning rate (thesis: 0.002182).
+    :param lr: Adam learning rate (thesis: 0.002182, constant); the peak rate of a ``"one_cycle"`` schedule
+        (default 0.005).
+    :param lr_schedule: ``"constant"`` (the thesis) or ``"one_cycle"`` (default; Smith and Topping, 2019: the rate
+        rises linearly from ``lr / 25`` to ``lr`` over the first 30% of the ``epochs`` budget, then falls
+        along a cosine to ``lr / 25e4``; set per batch by the fraction of the budget's states seen).
     :param reg_weight: weight delta of the already-placed regulariser (thesis: 0.3).
     :param val_fraction: fraction of assemblies held out for validation (0 disables validation and early
         stopping).
@@ -33,9 +51,10 @@ class TrainConfig:
         the learned validity model's fit); False keeps training silent.
     """
 
-    epochs: int = 33
+    epochs: int = 4
     batch_size: int = 256
-    lr: float = 0.002182
+    lr: float = 0.005
+    lr_schedule: str = "one_cycle"
     reg_weight: float = 0.3
     val_fraction: float = 0.1
     patience: int | None = 5
@@ -50,6 +69,7 @@ class TrainConfig:
         check_int(f"{where}.epochs", self.epochs, lo=1)
         check_int(f"{where}.batch_size", self.batch_size, lo=1)
         check_float(f"{where}.lr", self.lr, lo=0.0, lo_open=True)
+        check_choice(f"{where}.lr_schedule", self.lr_schedule, LR_SCHEDULES)
         check_float(f"{where}.reg_weight", self.reg_weight)
         check_float(f"{where}.val_fraction", self.val_fraction, lo=0.0, hi=1.0, hi_open=True)
         check_int(f"{where}.patience", self.patience, lo=1, optional=True)

@@ -82,6 +82,13 @@ def validity_model_size(config: Any) -> tuple[int, int]:
 class ValidityModelConfig:
     """The two MLPs (reach and block), the gripper stroke that defines the grasp variants, and training.
 
+    Training defaults (issue 23): 6 epochs, at least 700 optimiser steps, peak rate 0.02 (until session 12: 10
+    epochs, at least 4,000 steps, peak 0.002). On 1,200 feasible ``flat-v0`` train assemblies (130 steps an
+    epoch) that is 780 steps instead of 4,030, about a fifth of the fit's time, and the model is as good on
+    ``flat-v0`` val: the table error and the default planner's top-1 replay of both are in
+    ``benchmarks/results/bc_defaults_speed.md``; among the budgets tried on val (700-2,000 steps at peak rates
+    0.002-0.02) the old rate needed the old step count, 0.01-0.02 did not.
+
     :param hidden: width of the hidden layers.
     :param layers: hidden layers per MLP.
     :param max_opening_mm: gripper stroke [mm] (the variants of :func:`asp_gym.sim.grasps.grasp_variants`).
@@ -98,9 +105,9 @@ class ValidityModelConfig:
     hidden: int = 128
     layers: int = 3
     max_opening_mm: float = 85.0
-    epochs: int = 10
-    min_steps: int = 4000
-    lr: float = 2e-3
+    epochs: int = 6
+    min_steps: int = 700
+    lr: float = 2e-2
     batch_size: int = 1024
     reach_unit_m: float = 1.0
     pair_unit_m: float = 0.1

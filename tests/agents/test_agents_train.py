@@ -12,7 +12,7 @@ from agents import TrainConfig, ValidityModelConfig, network_config
 from agents.model import GraphAssemblyNetwork
 from agents.samples import build_samples
 from agents.step_scores import head_spec
-from agents.train import bc_loss, evaluate_loss, split_assemblies, train_network
+from agents.train import bc_loss, evaluate_loss, learning_rate, split_assemblies, train_network
 from agents.validity_model import ValidityModel, fit_validity_model
 
 QUIET = TrainConfig(epochs=1, progress=False)
@@ -63,6 +63,39 @@ def test_early_stopping_keeps_the_best_weights(toy_records):
     assert val_losses[-1] != val_losses[best]  # so the last epoch's weights are not the best ones ...
     _, val = split_assemblies(samples, tc.val_fraction, tc.seed)
     assert evaluate_loss(model, val, reg_weight=tc.reg_weight, seed=tc.seed) == pytest.approx(val_losses[best])
+
+
+def test_one_cycle_learning_rate():
+    one = TrainConfig(lr=0.01, lr_schedule="one_cycle")
+    assert learning_rate(one, 0.0) == pytest.approx(0.01 / 25)
+    assert learning_rate(one, 0.15) == pytest.approx((0.01 / 25 + 0.01) / 2)  # linear warm-up
+    assert learning_rate(one, 0.3) == pytest.approx(0.01)  # the peak
+    assert learning_rate(one, 0.65) == pytest.approx((0.01 + 0.01 / 25e4) / 2)  # half way down the cosine
+    assert learning_rate(one, 1.0) == pytest.approx(0.01 / 25e4)
+    rates = [learning_rate(one, p) for p in np.linspace(0, 1, 101)]
+    peak = int(np.argmax(rates))
+    assert peak == 30 and np.all(np.diff(rates[:peak + 1]) > 0) and np.all(np.diff(rates[peak:]) < 0)
+    assert learning_rate(dataclasses.replace(one, lr_schedule="constant"), 0.7) == 0.01
+
+
+def test_one_cycle_training_sets_the_rate_per_batch(toy_records, monkeypatch):
+    seen = []
+    real_step = torch.optim.Adam.step
+
+    def spy_step(self, *args, **kw):
+        seen.append(self.param_groups[0]["lr"])
+        return real_step(self, *args, **kw)
+
+    monkeypatch.setattr(torch.optim.Adam, "step", spy_step)
+    ds = build_samples(toy_records)
+    tc = TrainConfig(epochs=4, batch_size=8, lr=0.01, lr_schedule="one_cycle", val_fraction=0, progress=False)
+    train_network(ds, network_config("thesis", hidden_channels=8), tc)
+    peak = int(np.argmax(seen))
+    assert len(seen) >= 8 and seen[0] == pytest.approx(0.01 / 25) and 0.8 * 0.01 < seen[peak] <= 0.01
+    assert np.all(np.diff(seen[:peak + 1]) > 0) and np.all(np.diff(seen[peak:]) < 0) and seen[-1] < 0.1 * 0.01
+    seen.clear()
+    train_network(ds, network_config("thesis", hidden_channels=8), dataclasses.replace(tc, lr_schedule="constant"))
+    assert set(seen) == {0.01}
 
 
 def test_train_bc_seeding(toy_records):
@@ -191,10 +224,11 @@ def test_train_bc_options(toy_records):
 
 
 def test_train_config_validation():
-    for bad in ({"epochs": 0}, {"lr": 0.0}, {"val_fraction": 1.0}, {"patience": 0}, {"num_threads": 0}):
+    for bad in ({"epochs": 0}, {"lr": 0.0}, {"val_fraction": 1.0}, {"patience": 0}, {"num_threads": 0},
+                {"lr_schedule": "cosine"}):
         with pytest.raises(ValueError):
             TrainConfig(**bad)
-    for removed in ("lr_schedule", "weight_decay", "min_delta", "max_seconds", "negatives"):
+    for removed in ("weight_decay", "min_delta", "max_seconds", "negatives"):
         with pytest.raises(TypeError):
             TrainConfig(**{removed: None})
 
