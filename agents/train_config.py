@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 from asp_gym.checks import check_bool, check_choice, check_float, check_int
 
@@ -18,22 +18,22 @@ class TrainConfig:
     """Behaviour-cloning options (defaults: thesis Table 4.1 where it gives one, except the training budget).
 
     Budget (issue 23): 4 epochs under a one-cycle schedule peaking at 0.005, where the thesis trains 33 epochs
-    at a constant 0.002182 (``lr_schedule="constant"``, ``epochs=33``, ``lr=0.002182``; the defaults until
-    session 12). The default planner (head ``"validity"``) does not read the network, so its plans do not
-    change; the network itself learns less. On 1,200 feasible ``flat-v0`` train assemblies
-    (``benchmarks/results/bc_defaults_speed.md``: both budgets on the same assemblies, measured on ``flat-v0``
-    val) the network trains in about a ninth of the time, its val loss is about 2.7x the 33-epoch one and its
-    own head's top-1 replay falls from about 0.90 to about 0.65 (see that file for the figures and their
-    intervals); among the 3-4 epoch budgets tried on val (constant rate, one-cycle peaks 0.003-0.01, batches
-    64-512) this one learned the most. Train longer (e.g. the thesis's budget above) when the network's own
-    head, RL initialisation (``init_from``) or the feasibility flow matters.
+    at a constant 0.002182 (``epochs=33, lr=0.002182, lr_schedule="constant"``, the defaults until session 12).
+    The default planner (head ``"validity"``) does not read the network, so its plans are the learned validity
+    model's; the network learns less. On the first 1,200 feasible ``flat-v0`` train assemblies, measured on the
+    900 feasible ``flat-v0`` val assemblies (``benchmarks/results/bc_defaults_speed.md``, one process, load
+    1.2-1.9): the network trains in 22 s instead of 234 s, its val loss is 0.151 instead of 0.057, its own head's
+    top-1 plan replays on 609 of 900 instead of 813 (0.68 against 0.90); the whole ``train_bc`` call takes 28 s
+    instead of 261 s. Among the 3-4 epoch budgets screened on val (constant rate, one-cycle peaks 0.003-0.01,
+    batches of 64-512 states) this one learned the most. Train longer (e.g. the thesis's budget above) when the
+    network's own head, RL initialisation from the policy or the feasibility flow matters.
 
     :param epochs: maximum number of epochs (thesis: 33; default 4, see above).
     :param batch_size: states per batch (thesis: 256); batches are made of whole assemblies.
     :param lr: Adam learning rate (thesis: 0.002182, constant); the peak rate of a ``"one_cycle"`` schedule
         (default 0.005).
     :param lr_schedule: ``"constant"`` (the thesis) or ``"one_cycle"`` (default; Smith and Topping, 2019: the rate
-        rises linearly from ``lr / 25`` to ``lr`` over the first 30% of the ``epochs`` budget, then falls
+        rises linearly from ``lr / 25`` to ``lr`` over the first 30 percent of the ``epochs`` budget, then falls
         along a cosine to ``lr / 25e4``; set per batch by the fraction of the budget's states seen).
     :param reg_weight: weight delta of the already-placed regulariser (thesis: 0.3).
     :param val_fraction: fraction of assemblies held out for validation (0 disables validation and early
@@ -54,7 +54,7 @@ class TrainConfig:
     epochs: int = 4
     batch_size: int = 256
     lr: float = 0.005
-    lr_schedule: str = "one_cycle"
+    lr_schedule: str = field(default="one_cycle", metadata={"choices": LR_SCHEDULES})
     reg_weight: float = 0.3
     val_fraction: float = 0.1
     patience: int | None = 5

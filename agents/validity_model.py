@@ -83,11 +83,12 @@ class ValidityModelConfig:
     """The two MLPs (reach and block), the gripper stroke that defines the grasp variants, and training.
 
     Training defaults (issue 23): 6 epochs, at least 700 optimiser steps, peak rate 0.02 (until session 12: 10
-    epochs, at least 4,000 steps, peak 0.002). On 1,200 feasible ``flat-v0`` train assemblies (130 steps an
-    epoch) that is 780 steps instead of 4,030, about a fifth of the fit's time, and the model is as good on
-    ``flat-v0`` val: the table error and the default planner's top-1 replay of both are in
-    ``benchmarks/results/bc_defaults_speed.md``; among the budgets tried on val (700-2,000 steps at peak rates
-    0.002-0.02) the old rate needed the old step count, 0.01-0.02 did not.
+    epochs, at least 4,000 steps, peak 0.002). On the first 1,200 feasible ``flat-v0`` train assemblies (137
+    steps an epoch) that is 822 steps instead of 4,110, a 5 s fit instead of 25 s, and the model is as good on
+    the 900 feasible ``flat-v0`` val assemblies (``benchmarks/results/bc_defaults_speed.md``): its table
+    disagrees with the simulator's on 0.044% of the (state, unplaced part) pairs (0.062% before) and the default
+    planner's top-1 plan replays on 900 of 900 (899 before). Screened on val: at the old rate fewer steps were
+    worse; at 0.01-0.02, 700-1,000 steps were as good (two seeds).
 
     :param hidden: width of the hidden layers.
     :param layers: hidden layers per MLP.

@@ -56,6 +56,9 @@ class Args:
     :param val_data: an expert dataset directory to measure on instead of the suite's split.
     :param assemblies: feasible training assemblies (the first ones, as benchmarks/training_speed.py).
     :param max_val: cap on the measured assemblies (None: all feasible ones of the split).
+    :param network_budget_s: time budget [s] of each plan of the network's head (``SearchConfig.time_budget_s``;
+        a weak network passes many states and its search can run long; None: no budget). The default planner
+        plans as the policy does (no budget).
     :param results_dir: where the result files go (default benchmarks/results).
     :param name: result files ``bc_defaults_speed_<name>.*``.
     :param quick: tiny budgets (smoke test): 12 assemblies, 5 measured, both arms cut to one epoch and 5
@@ -69,6 +72,7 @@ class Args:
     val_data: str = ""
     assemblies: int = 1200
     max_val: int | None = None
+    network_budget_s: float | None = 5.0
     results_dir: str = ""
     name: str = ""
     quick: bool = False
@@ -101,16 +105,16 @@ def _configs(arm: str, quick: bool):
     return tc, vc
 
 
-def _replay(pol, val, head: str) -> dict:
+def _replay(pol, val, head: str, budget_s: float | None = None) -> dict:
     from agents import SearchConfig, evaluate_records
     from agents.intervals import wilson_interval
 
     t = time.perf_counter()
-    rep = evaluate_records(pol, val, search=SearchConfig(head=head, max_sequences=1), replay="env",
-                           step_metrics=False)
+    rep = evaluate_records(pol, val, search=SearchConfig(head=head, max_sequences=1, time_budget_s=budget_s),
+                           replay="env", step_metrics=False)
     n = sum(int(d["num_assemblies"]) for d in rep.by_size.values())
     k = round(rep.replay_success * n)
-    return {"head": head, "successes": k, "assemblies": n, "rate": k / n if n else None,
+    return {"head": head, "time_budget_s": budget_s, "successes": k, "assemblies": n, "rate": k / n if n else None,
             "interval95": wilson_interval(k, n), "seconds": time.perf_counter() - t}
 
 
@@ -129,11 +133,11 @@ def validity_error(vm, records) -> float:
     return wrong / max(total, 1)
 
 
-def _arm(arm: str, train, val, val_samples, quick: bool) -> dict:
+def _arm(arm: str, train, val, val_samples, args: Args) -> dict:
     import agents
     from agents.train import evaluate_loss
 
-    tc, vc = _configs(arm, quick)
+    tc, vc = _configs(arm, args.quick)
     load0 = os.getloadavg()[0]
     w, c = time.perf_counter(), time.process_time()
     pol = agents.train_bc(train, train=tc, validity=vc)
@@ -148,7 +152,7 @@ def _arm(arm: str, train, val, val_samples, quick: bool) -> dict:
            "validity_steps": len(vm["history"]) * -(-vm["num_pair_samples"] // vc.batch_size),
            "split_val_loss": info["best_val_loss"], "val_loss": evaluate_loss(pol.model, val_samples),
            "validity_error": validity_error(pol.validity, val)}
-    row["network_head"] = _replay(pol, val, "network")
+    row["network_head"] = _replay(pol, val, "network", args.network_budget_s)
     row["default_planner"] = _replay(pol, val, pol.head)
     print(f"{arm}: {wall:.1f} s wall, {cpu:.1f} s CPU, {row['epochs_run']} epochs, val loss {row['val_loss']:.4f}, "
           f"network top-1 {row['network_head']['rate']:.4f}, default top-1 {row['default_planner']['rate']:.4f}",
@@ -161,7 +165,7 @@ def run(args: Args) -> dict:
 
     train, val = _records(args)
     val_samples = build_samples(val)
-    rows = [_arm(arm, train, val, val_samples, args.quick) for arm in ARMS]
+    rows = [_arm(arm, train, val, val_samples, args) for arm in ARMS]
     return {"num_train": len(train), "num_val": len(val), "rows": rows, "cpus": len(os.sched_getaffinity(0))}
 
 
@@ -192,7 +196,8 @@ def report(args: Args, res: dict) -> tuple[str, None]:
                     "", "Top-1: the planner's first sequence replayed through `AssemblySeq-v0`; val loss: the "
                         "network's thesis loss per part node over every expert state of the measured assemblies; "
                         "validity table error: the (state, unplaced part) pairs, over every state, where the learned "
-                        "validity model's table disagrees with the simulator's. Seconds: `time.perf_counter` and "
+                        "validity model's table disagrees with the simulator's; the network head plans with a "
+                        f"time budget of {args.network_budget_s} s per assembly. Seconds: `time.perf_counter` and "
                         "`time.process_time` around the `train_bc` call.",
                     ""])
     return md, None

@@ -308,3 +308,11 @@ def test_usage_errors_are_one_line_with_a_hint_at_help(argv, prog, capsys):
     err = capsys.readouterr().err
     assert exc.value.code == EXIT_USAGE and err.count("\n") == 1, err
     assert err.startswith(f"{prog}: error: ") and err.endswith(f"(see '{prog} --help')\n")
+
+
+def test_train_help_shows_every_training_option(capsys):
+    # a '%' in a TrainConfig docstring once broke argparse's help (it formats help strings with %)
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["train", "--help"])
+    out = capsys.readouterr().out
+    assert exc.value.code == 0 and "--lr-schedule {constant,one_cycle}" in out and "--validity-min-steps" in out
