@@ -56,9 +56,11 @@ class Args:
     :param val_data: an expert dataset directory to measure on instead of the suite's split.
     :param assemblies: feasible training assemblies (the first ones, as benchmarks/training_speed.py).
     :param max_val: cap on the measured assemblies (None: all feasible ones of the split).
-    :param network_budget_s: time budget [s] of each plan of the network's head (``SearchConfig.time_budget_s``;
-        a weak network passes many states and its search can run long; None: no budget). The default planner
-        plans as the policy does (no budget).
+    :param network_budget_s: optional time budget [s] of each plan of the network's head
+        (``SearchConfig.time_budget_s``; None: none, as the default planner plans; a budget makes the figure
+        depend on the machine's load).
+    :param threads: torch intra-op threads of the whole run (``train_bc`` runs on its default, one thread,
+        either way; more threads than free cores make the evaluation crawl on a busy machine).
     :param results_dir: where the result files go (default benchmarks/results).
     :param name: result files ``bc_defaults_speed_<name>.*``.
     :param quick: tiny budgets (smoke test): 12 assemblies, 5 measured, both arms cut to one epoch and 5
@@ -72,7 +74,8 @@ class Args:
     val_data: str = ""
     assemblies: int = 1200
     max_val: int | None = None
-    network_budget_s: float | None = 5.0
+    network_budget_s: float | None = None
+    threads: int | None = 1
     results_dir: str = ""
     name: str = ""
     quick: bool = False
@@ -163,6 +166,7 @@ def _arm(arm: str, train, val, val_samples, args: Args) -> dict:
 def run(args: Args) -> dict:
     from agents.samples import build_samples
 
+    C.setup(args.threads)
     train, val = _records(args)
     val_samples = build_samples(val)
     rows = [_arm(arm, train, val, val_samples, args) for arm in ARMS]
@@ -197,7 +201,7 @@ def report(args: Args, res: dict) -> tuple[str, None]:
                         "network's thesis loss per part node over every expert state of the measured assemblies; "
                         "validity table error: the (state, unplaced part) pairs, over every state, where the learned "
                         "validity model's table disagrees with the simulator's; the network head plans with a "
-                        f"time budget of {args.network_budget_s} s per assembly. Seconds: `time.perf_counter` and "
+                        f"time budget of {args.network_budget_s} s per assembly (None: none). Seconds: `time.perf_counter` and "
                         "`time.process_time` around the `train_bc` call.",
                     ""])
     return md, None
