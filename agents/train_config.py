@@ -21,12 +21,13 @@ class TrainConfig:
     at a constant 0.002182 (``epochs=33, lr=0.002182, lr_schedule="constant"``, the defaults until session 12).
     The default planner (head ``"validity"``) does not read the network, so its plans are the learned validity
     model's; the network learns less. On the first 1,200 feasible ``flat-v0`` train assemblies, measured on the
-    900 feasible ``flat-v0`` val assemblies (``benchmarks/results/bc_defaults_speed.md``, one process, load
-    1.2-1.9): the network trains in 22 s instead of 234 s, its val loss is 0.151 instead of 0.057, its own head's
-    top-1 plan replays on 609 of 900 instead of 813 (0.68 against 0.90); the whole ``train_bc`` call takes 28 s
-    instead of 261 s. Among the 3-4 epoch budgets screened on val (constant rate, one-cycle peaks 0.003-0.01,
-    batches of 64-512 states) this one learned the most. Train longer (e.g. the thesis's budget above) when the
-    network's own head, RL initialisation from the policy or the feasibility flow matters.
+    900 feasible ``flat-v0`` val assemblies (``benchmarks/results/bc_defaults_speed.md``, both budgets in one
+    process, load 3.3-4.0): the network trains in 31 s instead of 345 s, its val loss is 0.151 instead of 0.057,
+    its own head's top-1 plan replays on 609 of 900 instead of 813 (0.68 against 0.90); the whole ``train_bc``
+    call takes 37 CPU s instead of 310 (38 s wall instead of 381). Among the 3-5 epoch budgets screened on val
+    (constant rate, one-cycle peaks 0.003-0.01, batches of 64-512 states) this one learned the most. Train
+    longer (e.g. the thesis's budget above) when the network's own head, RL initialisation from the policy or
+    the feasibility flow matters.
 
     :param epochs: maximum number of epochs (thesis: 33; default 4, see above).
     :param batch_size: states per batch (thesis: 256); batches are made of whole assemblies.

@@ -84,8 +84,8 @@ class ValidityModelConfig:
 
     Training defaults (issue 23): 6 epochs, at least 700 optimiser steps, peak rate 0.02 (until session 12: 10
     epochs, at least 4,000 steps, peak 0.002). On the first 1,200 feasible ``flat-v0`` train assemblies (137
-    steps an epoch) that is 822 steps instead of 4,110, a 5 s fit instead of 25 s, and the model is as good on
-    the 900 feasible ``flat-v0`` val assemblies (``benchmarks/results/bc_defaults_speed.md``): its table
+    steps an epoch) that is 822 steps instead of 4,110, a 7 s fit instead of 33 s (load 3.3-4.0), and the model
+    is as good on the 900 feasible ``flat-v0`` val assemblies (``benchmarks/results/bc_defaults_speed.md``): its table
     disagrees with the simulator's on 0.044% of the (state, unplaced part) pairs (0.062% before) and the default
     planner's top-1 plan replays on 900 of 900 (899 before). Screened on val: at the old rate fewer steps were
     worse; at 0.01-0.02, 700-1,000 steps were as good (two seeds).
