@@ -29,10 +29,10 @@ import multiprocessing
 import os
 import sys
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol, TypeVar
 
 import numpy as np
 
@@ -98,6 +98,7 @@ class PooledAssembly:
 
 
 _CLASS_ITEMS: dict[type, bool] = {}
+T = TypeVar("T")
 
 
 def is_item_with_table(item: Any) -> bool:
@@ -118,7 +119,11 @@ class EpisodePool:
     """A fixed sequence of episode items (:data:`EpisodeItem`), resolved on first use.
 
     Item ``i``'s assembly and table are read (and checked) the first time it is drawn and kept; items that
-    are bare assemblies have no table here (the env builds and keeps one).
+    are bare assemblies have no table here (the env builds one and keeps it in :meth:`derived`). Envs given
+    the same pool as ``assemblies=`` (``env.unwrapped.episode_pool``) share all of it: what one env has
+    resolved, built or derived (its observation's state-independent arrays, a bare assembly's table), the others
+    reuse, so a vector env of ``n`` envs parses and builds once per item, not ``n`` times. Pickling keeps the
+    items (and the recorded robot) only.
 
     :param items: the assemblies, or objects with ``.assembly`` and ``.table``.
     :param max_parts: the env's largest assembly; larger items raise :class:`ValueError` when they are
@@ -127,13 +132,16 @@ class EpisodePool:
     :param level: the env's level (``"flat"``: :class:`~asp_gym.assembly.Assembly` and
         :class:`~asp_gym.core.ValidityTable`; ``"frames3d"``: :class:`~asp_gym.assembly3d.Assembly3D` and
         :class:`~asp_gym.core3d.FramesValidityTable`).
+    :param robot: the robot the items' tables were built for (default: ``items.robot`` when the sequence records
+        one, as an ``experts`` dataset does; else None).
     :raises ValueError: for an empty sequence or an item that is too large.
     :raises TypeError: for an item that is neither an assembly of the level nor exposes ``.assembly`` /
         ``.table``.
     """
 
     def __init__(self, items: Sequence[EpisodeItem], max_parts: int, where: str = "assemblies",
-                 level: str = "flat") -> None:
+                 level: str = "flat", robot: RobotSpec | None = None) -> None:
+        self.robot = robot if robot is not None else getattr(items, "robot", None)
         self.items: tuple = tuple(items)
         self.max_parts = int(max_parts)
         self.where = where
@@ -154,6 +162,7 @@ class EpisodePool:
         self._assembly: list[Assembly | None] = [None] * len(self.items)
         self._table: list[ValidityTable | None] = [None] * len(self.items)
         self._resolved = bytearray(len(self.items))
+        self._derived: dict[Hashable, list] = {}
 
     def __len__(self) -> int:
         return len(self.items)
@@ -162,10 +171,24 @@ class EpisodePool:
         st = {"items": self.items, "max_parts": self.max_parts, "where": self.where}
         if self.level != "flat":  # a flat pool pickles as before
             st["level"] = self.level
+        if self.robot is not None:
+            st["robot"] = self.robot
         return st
 
     def __setstate__(self, st):
-        self.__init__(st["items"], st["max_parts"], st["where"], st.get("level", "flat"))
+        self.__init__(st["items"], st["max_parts"], st["where"], st.get("level", "flat"), st.get("robot"))
+
+    def derived(self, key: Hashable, i: int, build: Callable[[], T]) -> T:
+        """A value derived from item ``i``, built by ``build()`` the first time ``(key, i)`` is asked for and
+        kept for every env sharing this pool. ``key`` names what is derived and everything it depends on (e.g.
+        an env's frozen observation layout); the value must not be changed by its users."""
+        slot = self._derived.get(key)
+        if slot is None:
+            slot = self._derived[key] = [None] * len(self.items)
+        value = slot[i]
+        if value is None:
+            value = slot[i] = build()
+        return value
 
     def _check_size(self, n: int, i: int) -> None:
         if n > self.max_parts:

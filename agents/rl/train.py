@@ -121,6 +121,8 @@ def train_rl(
     train_kw = training_env_kwargs(env_kwargs, assemblies, cfg, network, level)
     wrapper = filter_wrapper(feasibility_filter) if feasibility_filter is not None else None
     probe = probe_env(train_kw, level)
+    if probe.episode_pool is not None:  # every training env draws from (and caches in) the probe's pool
+        train_kw["assemblies"] = probe.episode_pool
     if bc is not None:
         bc.check_robot(probe.robot, where="training env")
     eval_items = _eval_subset(eval_assemblies, cfg.eval_episodes) if eval_assemblies is not None else None

@@ -30,7 +30,7 @@ from asp_gym.sim.robot import RobotSpec
 
 __all__ = ["AssemblySeqEnv"]
 
-AssemblySource = Sequence[EpisodeItem] | Callable[[np.random.Generator], Assembly] | str | os.PathLike | None
+AssemblySource = Sequence[EpisodeItem] | EpisodePool | Callable[[np.random.Generator], Assembly] | str | os.PathLike | None
 
 _RESET_OPTION = "reset(options={'assembly': ...})"  # how the messages name an assembly passed to reset
 
@@ -121,7 +121,8 @@ class AssemblySeqEnv(gym.Env):
     :param min_parts: smallest assembly of the default generator.
     :param max_parts: padding size of the observation/action spaces and largest generated assembly.
     :param assemblies: the episode source (see Starting State: a sequence, a sampler, or an assembly JSON
-        file's path); each assembly must have at most ``max_parts`` parts.
+        file's path; or another env's ``episode_pool``, whose caches it then shares); each assembly must have at
+        most ``max_parts`` parts.
     :param robot: a :class:`asp_gym.sim.RobotSpec` or registered robot name (default: the robot of
         ``assemblies`` when it records one, like an expert dataset, else ``"iiwa7"``); a robot other
         than the one a dataset's tables were built for raises ValueError.
@@ -190,9 +191,6 @@ class AssemblySeqEnv(gym.Env):
         self.reward_step, self.reward_success, self.reward_failure = (
             float(reward_step), float(reward_success), float(reward_failure))
         self._pool, self._source = self._make_source(assemblies, int(pool_size), int(pool_seed), pool_workers)
-        npool = len(self._pool) if self._pool is not None else 0
-        self._pool_static: list[tuple[AssemblyGraph, dict[str, np.ndarray]] | None] = [None] * npool
-        self._pool_tables: list[ValidityTable | None] = [None] * npool  # for pooled bare assemblies
         self._table_cache: OrderedDict[Assembly, ValidityTable] = OrderedDict()
         self._obs_cache: OrderedDict[Assembly, tuple[AssemblyGraph, dict[str, np.ndarray]]] = OrderedDict()
         self._table_cache_size = int(table_cache_size)
@@ -224,6 +222,8 @@ class AssemblySeqEnv(gym.Env):
         if pool_size:
             items = self._build_pool(pool_size, pool_seed, pool_workers)
             return EpisodePool(items, self.max_parts, level=self.level), None
+        if isinstance(assemblies, EpisodePool):
+            return self._shared_pool(assemblies), None
         if assemblies is None:
             return None, self._default_sampler()
         if callable(assemblies):
@@ -236,6 +236,28 @@ class AssemblySeqEnv(gym.Env):
             raise TypeError(f"assemblies: expected a sequence of assemblies (or of records), got one "
                             f"{type(assemblies).__name__}; wrap it in a list")
         return EpisodePool(assemblies, self.max_parts, level=self.level), None
+
+    def _shared_pool(self, pool: EpisodePool) -> EpisodePool:
+        """Another env's :attr:`episode_pool`: used as it is (its caches shared) when it is of this level and
+        checked for at most ``max_parts``; otherwise its items in a pool of this env."""
+        if pool.level != self.level:
+            raise ValueError(f"assemblies: an EpisodePool of the {pool.level!r} level, but this env is of the "
+                             f"{self.level!r} level; pass the pool of an env of this level, or the assemblies")
+        if pool.max_parts <= self.max_parts:
+            return pool
+        return EpisodePool(pool.items, self.max_parts, pool.where, self.level, pool.robot)
+
+    @property
+    def episode_pool(self) -> EpisodePool | None:
+        """The pool episodes are drawn from (None when they come from a sampler or the default generator).
+        Pass it as ``assemblies=`` to further envs (a vector env's) to share what it has parsed and built
+        (:class:`~asp_gym.episodes.EpisodePool`)."""
+        return self._pool
+
+    def _table_key(self) -> tuple:
+        """What a pooled bare assembly's table depends on besides the assembly (the key of
+        :meth:`EpisodePool.derived <asp_gym.episodes.EpisodePool.derived>`)."""
+        return ("table", self.level, self.robot)
 
     # Hooks of the level (AssemblySeq3DEnv overrides them; this class's are the flat level's).
     def _make_layout(self, workspace_features: bool, geometry_features: bool) -> ObservationLayout:
@@ -299,15 +321,12 @@ class AssemblySeqEnv(gym.Env):
         options = options or {}
         item = options.get("assembly")
         if item is None and self._pool is not None:
-            i = self._pool.draw(self.np_random)
-            assembly, table = self._pool.get(i)
+            pool = self._pool
+            i = pool.draw(self.np_random)
+            assembly, table = pool.get(i)
             if table is None:
-                table = self._pool_tables[i]
-                if table is None:
-                    table = self._pool_tables[i] = self._new_table(assembly)
-            cached = self._pool_static[i]
-            if cached is None:
-                cached = self._pool_static[i] = self._build_static_obs(assembly)
+                table = pool.derived(self._table_key(), i, lambda: self._new_table(assembly))
+            cached = pool.derived(self._layout, i, lambda: self._build_static_obs(assembly))
         else:
             where = _RESET_OPTION if item is not None else "the assemblies= sampler's assembly"
             assembly, table = resolve_item(self._source(self.np_random) if item is None else item, where, self.level)
@@ -432,7 +451,6 @@ class AssemblySeqEnv(gym.Env):
         state["_checker"] = None
         state["_renderer"] = None
         state["_obs_cache"] = OrderedDict()
-        state["_pool_static"] = [None] * len(self._pool_static)  # rebuilt lazily
         return state
 
     def parts_placed(self) -> tuple[int, ...]:

@@ -180,6 +180,9 @@ class AssemblySeq3DEnv(AssemblySeqEnv):
             self._checker = FramesChecker(self.robot)
         return self._checker
 
+    def _table_key(self) -> tuple:
+        return ("table", self.level, self.robot, self.hold_budget)
+
     def _new_table(self, assembly: Assembly3D) -> FramesValidityTable:
         return self.checker.table(assembly, hold_budget=self.hold_budget)
 

@@ -81,6 +81,25 @@ def test_maskable_predict_is_given_the_masks(records):
         pol.act(obs, {})
 
 
+def test_the_training_envs_draw_from_one_shared_pool(records):
+    """Every env of the vector env draws from (and caches in) one EpisodePool, so an assembly's observation
+    arrays are built once, not once per env."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    seen = []
+
+    class Pools(BaseCallback):
+        def _on_step(self) -> bool:
+            seen.append([e.unwrapped.episode_pool for e in self.training_env.envs])
+            return False  # one step is enough
+
+    train_rl("maskable_ppo", records[:4], extractor="graph", callback=Pools(),
+             config=TINY.__class__(**{**TINY.to_dict(), "total_timesteps": 32, "eval_every": 0, "n_envs": 3}))
+    pools = seen[0]
+    assert len(pools) == 3 and pools[0] is not None and all(p is pools[0] for p in pools)
+    assert len(pools[0]) == 4
+
+
 def test_init_from_bc_copies_the_network(records):
     bc = agents.train_bc(records[:8], network=rl_network_config("compact"), validity=False,
                          train=agents.TrainConfig(epochs=1, progress=False, val_fraction=0.0))

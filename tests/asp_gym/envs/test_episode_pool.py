@@ -208,6 +208,38 @@ def test_pool_env_pickles_and_replays(pooled):
     assert len(pickle.loads(pickle.dumps(pool))) == len(pooled)
 
 
+def test_envs_given_one_pool_share_its_caches_and_run_as_separate_envs(pooled):
+    first = AssemblySeqEnv(assemblies=pooled, geometry_features=True)
+    pool = first.episode_pool
+    second = AssemblySeqEnv(assemblies=pool, geometry_features=True)
+    assert second.episode_pool is pool  # shared, not copied
+    alone = AssemblySeqEnv(assemblies=pooled, geometry_features=True)
+    assert _run(second, 3, 40) == _run(alone, 3, 40)  # the same episodes as an env of its own
+    _run(first, 4, 40)
+    for i in range(len(pooled)):  # what either env built is in the pool, once per item and layout
+        assert pool.derived(first._layout, i, lambda: pytest.fail("rebuilt")) is not None
+    obs, _ = second.reset(options={"assembly": pooled[0]})
+    with pytest.raises(ValueError, match="read-only"):
+        pool.derived(first._layout, 0, lambda: None)[1]["surface_contact"][0, 0, 0] = 1.0
+    bare = AssemblySeqEnv(assemblies=pooled)  # another layout: its own arrays, no geometry keys
+    shared = AssemblySeqEnv(assemblies=pool)
+    o_bare, _ = bare.reset(options={"assembly": pooled[1]})
+    o_shared, _ = shared.reset(options={"assembly": pooled[1]})
+    assert o_shared.keys() == o_bare.keys() and "surface_contact" not in o_shared
+
+
+def test_a_shared_pool_of_another_level_or_for_larger_assemblies(pooled):
+    pool = EpisodePool(pooled, 7, robot=get_robot("iiwa7_offset"))
+    assert AssemblySeqEnv(assemblies=pool).robot.name == "iiwa7_offset"  # the pool records the robot
+    clone = pickle.loads(pickle.dumps(pool))
+    assert clone.robot.name == "iiwa7_offset" and len(clone) == len(pool)
+    small = max(p.assembly.num_parts for p in pooled)
+    env = AssemblySeqEnv(min_parts=1, max_parts=small, assemblies=pool)
+    assert env.episode_pool is not pool and env.episode_pool.max_parts == small  # its own size check
+    with pytest.raises(ValueError, match="an EpisodePool of the 'frames3d' level, but this env is of the 'flat'"):
+        AssemblySeqEnv(assemblies=EpisodePool(pooled, 7, level="frames3d"))
+
+
 def test_build_pool_is_seeded_and_matches_the_checker():
     a = build_pool(3, min_parts=3, max_parts=4, seed=7, workers=1)
     b = build_pool(3, min_parts=3, max_parts=4, seed=7, workers=1)
