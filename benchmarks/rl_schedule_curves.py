@@ -33,8 +33,8 @@ class Args:
     """Budget of the benchmark."""
 
     arms: tuple[str, ...] = field(default=("64x512x5", "64x1024x2"), metadata={
-        "help": "schedules n_steps x batch_size x n_epochs [x n_envs] (64x512x5: the defaults before issue 23's "
-                "change; n_envs 16 when not given)"})
+        "help": "schedules n_steps x batch_size x n_epochs [x n_envs] [@network] (64x512x5: the defaults before "
+                "issue 23's change; n_envs 16 when not given; @small: RLConfig.network)"})
     steps: int = field(default=100_000, metadata={"help": "env steps per arm"})
     eval_every: int = field(default=10_000, metadata={"help": "env steps between held-out evaluations"})
     eval_episodes: int = field(default=200, metadata={"help": "held-out val assemblies per evaluation"})
@@ -53,16 +53,23 @@ class Args:
             self.steps, self.eval_every, self.eval_episodes = 512, 256, 8
 
 
-def parse_arm(arm: str) -> dict[str, int]:
+def parse_arm(arm: str) -> dict:
     """``"64x512x5"`` -> ``{"n_steps": 64, "batch_size": 512, "n_epochs": 5, "n_envs": 16}`` (a fourth number:
-    ``n_envs``)."""
+    ``n_envs``; a suffix ``@NAME``: ``RLConfig.network``, e.g. ``32x512x3x32@small``)."""
+    from agents.rl.config import RL_NETWORKS
+
+    schedule, _, network = arm.partition("@")
+    if network and network not in RL_NETWORKS:
+        raise SystemExit(f"--arms: {arm!r}: network {network!r} is not one of {RL_NETWORKS}")
     try:
-        values = [int(v) for v in arm.split("x")]
+        values = [int(v) for v in schedule.split("x")]
         if len(values) not in (3, 4):
             raise ValueError(arm)
     except ValueError:
-        raise SystemExit(f"--arms: {arm!r} is not n_steps x batch_size x n_epochs [x n_envs] (e.g. 64x512x5)") from None
-    return dict(zip(("n_steps", "batch_size", "n_epochs", "n_envs"), values + [16] * (4 - len(values)), strict=True))
+        raise SystemExit(f"--arms: {arm!r} is not n_steps x batch_size x n_epochs [x n_envs] [@network] (e.g. "
+                         "64x512x5)") from None
+    out = dict(zip(("n_steps", "batch_size", "n_epochs", "n_envs"), values + [16] * (4 - len(values)), strict=True))
+    return out | ({"network": network} if network else {})
 
 
 def run_job(arm: str, seed: int, train, val, args: Args) -> dict:

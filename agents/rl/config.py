@@ -19,7 +19,7 @@ over the flattened observation)."""
 VEC_ENVS = ("dummy", "subproc")
 """Vector envs: SB3 ``DummyVecEnv`` (all envs in this process) or ``SubprocVecEnv`` (one process per env,
 ``spawn`` start method)."""
-RL_NETWORKS = ("compact", "relational", "thesis")
+RL_NETWORKS = ("compact", "small", "relational", "thesis")
 """Graph networks of :class:`RLConfig` ``network``: ``"compact"`` is the relational network at a width and
 depth RL can afford on a CPU (:func:`agents.rl.rl_network_config`); the others are
 :func:`agents.network_config`'s variants."""

@@ -17,7 +17,10 @@ def rl_network_config(name: str = "compact", level: str = "flat") -> NetworkConf
     ``"compact"``: the relational network (relational attention over the part graph that sees which parts
     are placed, geometric inputs) at width 48 with 2 surface blocks, 2 relational layers and 16 pair
     channels (about a quarter of its parameters), because an RL update runs the trunk on every state of
-    a rollout several times; ``"relational"`` and ``"thesis"`` are :func:`agents.network_config`'s.
+    a rollout several times; ``"small"``: the same at width 32 with 1 surface block and 8 pair channels (about
+    a ninth of the relational network's parameters; faster per env step, see ``benchmarks/results/
+    rl_schedule_curves*`` for what it learns); ``"relational"`` and ``"thesis"`` are
+    :func:`agents.network_config`'s.
 
     :param level: the level whose graphs it reads (``"flat"`` or ``"frames3d"``: ``FeatureConfig(level=...)``).
     """
@@ -25,6 +28,9 @@ def rl_network_config(name: str = "compact", level: str = "flat") -> NetworkConf
     if name == "compact":
         return network_config("relational", hidden_channels=48, surface_blocks=2, relation_layers=2,
                               pair_channels=16, **changes)
+    if name == "small":
+        return network_config("relational", hidden_channels=32, surface_blocks=1, relation_layers=2,
+                              pair_channels=8, **changes)
     return network_config(name, **changes)
 
 

@@ -39,3 +39,7 @@ def test_an_arm_that_is_not_a_schedule_is_refused_in_one_line():
     for bad in ("64x512", "64x512x5x1x2", "64xbigx5"):
         with pytest.raises(SystemExit, match=r"^--arms: .* is not n_steps x batch_size x n_epochs \[x n_envs\]"):
             parse_arm(bad)
+    assert parse_arm("32x512x3x32@small") == {"n_steps": 32, "batch_size": 512, "n_epochs": 3, "n_envs": 32,
+                                              "network": "small"}
+    with pytest.raises(SystemExit, match=r"^--arms: '32x512x3@tiny': network 'tiny' is not one of \('compact'"):
+        parse_arm("32x512x3@tiny")

@@ -14,7 +14,7 @@ from agents.rl import GraphFeaturesExtractor, dense_batch_from_obs, rl_network_c
 from agents.rl.extractor import PADDING_LOGIT, PartActorCritic
 from asp_gym.envs.assembly_seq import AssemblySeqEnv
 
-NETWORKS = {"compact": rl_network_config("compact"), "thesis": network_config("thesis", hidden_channels=16),
+NETWORKS = {"compact": rl_network_config("compact"), "small": rl_network_config("small"), "thesis": network_config("thesis", hidden_channels=16),
             "relational": network_config("relational", hidden_channels=16, relation_heads=2)}
 
 
@@ -148,7 +148,7 @@ def test_one_pass_per_assembly_size_gives_the_one_batch_embeddings(batch):
         torch.testing.assert_close(g_sizes, g_one, atol=1e-3, rtol=1e-3)
 
 
-@pytest.mark.parametrize("name", ["compact", "thesis", "state_aware"])
+@pytest.mark.parametrize("name", ["compact", "small", "thesis", "state_aware"])
 def test_inference_cache_reuses_assemblies_and_forgets_changed_weights(batch, name):
     """The cached inference path (surface inputs converted only for the assemblies the cache misses; the full
     batch for networks whose surface blocks read the state) gives the embeddings of one uncached pass."""
