@@ -82,6 +82,14 @@ def validity_model_size(config: Any) -> tuple[int, int]:
 class ValidityModelConfig:
     """The two MLPs (reach and block), the gripper stroke that defines the grasp variants, and training.
 
+    Training defaults (issue 23): 6 epochs, at least 700 optimiser steps, peak rate 0.02 (until session 12: 10
+    epochs, at least 4,000 steps, peak 0.002). On the first 1,200 feasible ``flat-v0`` train assemblies (137
+    steps an epoch) that is 822 steps instead of 4,110, a 5 s fit instead of 25 s, and the model is as good on
+    the 900 feasible ``flat-v0`` val assemblies (``benchmarks/results/bc_defaults_speed.md``): its table
+    disagrees with the simulator's on 0.044% of the (state, unplaced part) pairs (0.062% before) and the default
+    planner's top-1 plan replays on 900 of 900 (899 before). Screened on val: at the old rate fewer steps were
+    worse; at 0.01-0.02, 700-1,000 steps were as good (two seeds).
+
     :param hidden: width of the hidden layers.
     :param layers: hidden layers per MLP.
     :param max_opening_mm: gripper stroke [mm] (the variants of :func:`asp_gym.sim.grasps.grasp_variants`).
@@ -98,9 +106,9 @@ class ValidityModelConfig:
     hidden: int = 128
     layers: int = 3
     max_opening_mm: float = 85.0
-    epochs: int = 10
-    min_steps: int = 4000
-    lr: float = 2e-3
+    epochs: int = 6
+    min_steps: int = 700
+    lr: float = 2e-2
     batch_size: int = 1024
     reach_unit_m: float = 1.0
     pair_unit_m: float = 0.1
