@@ -271,7 +271,8 @@ def train_bc(
 
     With no options this returns the best planner measured (benchmarks/README.md): the ``"relational"``
     network and a learned validity model, planning with the validity model (``head="validity"``). The
-    thesis's reproduction is ``train_bc(data, network="thesis", validity=False)``.
+    thesis's reproduction is ``train_bc(data, network="thesis", validity=False)``: the ``"thesis"`` variant
+    trains with the thesis's budget (:meth:`TrainConfig.thesis`) unless ``train`` is given.
 
     The level comes from the records' ``assembly.level``. On ``"frames3d"`` the network reads the 3D graph
     (:mod:`agents.graph_data3d`) and the default validity model is the 3D one
@@ -285,7 +286,8 @@ def train_bc(
         :class:`~agents.samples.StateDataset` (then ``validity=False``).
     :param network: a :class:`~agents.model.NetworkConfig` or a variant name of
         :func:`~agents.model.network_config` (``"relational"``, ``"thesis"``).
-    :param train: training options (:class:`TrainConfig`; default: its defaults).
+    :param train: training options (:class:`TrainConfig`; default: its defaults, or :meth:`TrainConfig.thesis`
+        for ``network="thesis"``).
     :param validity: fit a learned validity model to the records' validity tables (True: the level's model
         with its defaults, :class:`~agents.validity_model.ValidityModel` on the flat level,
         :class:`~agents.validity_model3d.ValidityModel3D` on ``"frames3d"``; a config of the level's model; or
@@ -304,7 +306,8 @@ def train_bc(
     """
     from agents.bc_policy import BCPolicy
 
-    tc = with_changes(train or TrainConfig(), changes, where="train_bc")
+    base = train or (TrainConfig.thesis() if network == "thesis" else TrainConfig())
+    tc = with_changes(base, changes, where="train_bc")
     if isinstance(dataset, (str, os.PathLike)):
         import experts
 

@@ -79,5 +79,12 @@ class TrainConfig:
         check_int(f"{where}.num_threads", self.num_threads, lo=1, optional=True)
         check_bool(f"{where}.progress", self.progress)
 
+    @classmethod
+    def thesis(cls, **changes) -> TrainConfig:
+        """The thesis's training budget (Table 4.1): 33 epochs at a constant 0.002182, the defaults until
+        session 12 (every committed benchmark figure of a network measured before then used it); ``changes``
+        replace fields, e.g. ``TrainConfig.thesis(epochs=12, seed=1)``."""
+        return cls(**{"epochs": 33, "lr": 0.002182, "lr_schedule": "constant", **changes})
+
     def to_dict(self) -> dict:
         return asdict(self)

@@ -126,6 +126,13 @@ class ValidityModelConfig:
         check_model_size(f"{where}(hidden={self.hidden}, layers={self.layers})", validity_model_size(self),
                          "hidden or layers")  # before anything is built
 
+    @classmethod
+    def long_fit(cls, **changes) -> ValidityModelConfig:
+        """The fit of the defaults until session 12: 10 epochs, at least 4,000 steps, peak rate 0.002 (every
+        committed benchmark figure of a learned validity model measured before then used it); ``changes``
+        replace fields."""
+        return cls(**{"epochs": 10, "min_steps": 4000, "lr": 2e-3, **changes})
+
     def to_dict(self) -> dict:
         return asdict(self)
 

@@ -109,7 +109,7 @@ def _train_bc(args, train, n: int):
     recs = _subset(train, n, args.seed)
     t0 = time.perf_counter()
     pol = agents.train_bc(recs, network=rl_network_config("compact"), validity=False,
-                          train=agents.TrainConfig(epochs=args.bc_epochs, seed=args.seed, num_threads=args.threads,
+                          train=agents.TrainConfig.thesis(epochs=args.bc_epochs, seed=args.seed, num_threads=args.threads,
                                                    progress=args.progress, patience=3))
     pol.train_info["wall_seconds"] = time.perf_counter() - t0
     pol.save(_bc_path(args, n))

@@ -117,13 +117,14 @@ def balanced(records, size: int, per_class: int, skip: int = 0) -> list:
 
 def train(records, args, network=None, validity=False, **train_changes):
     """``agents.train_bc`` with the benchmark's budget (``args.epochs``, ``seed``, ``patience``, ``threads``,
-    ``progress``) on the network ``network`` (a NetworkConfig, or None for ``args.variant``)."""
+    ``progress``) on the network ``network`` (a NetworkConfig, or None for ``args.variant``), at the thesis's
+    constant learning rate (:meth:`agents.TrainConfig.thesis`, the schedule its figures were measured with)."""
     from agents import TrainConfig, network_config, train_bc
 
     opts = dict(epochs=args.epochs, seed=args.seed, patience=args.patience, num_threads=args.threads,
                 progress=args.progress)
     opts.update(train_changes)
-    tc = TrainConfig(**opts)
+    tc = TrainConfig.thesis(**opts)
     nc = network if network is not None else network_config(args.variant)
     t0 = time.perf_counter()
     pol = train_bc(records, network=nc, train=tc, validity=validity)

@@ -46,7 +46,7 @@ def glance_leaderboard(out: list[str]) -> None:
     for r in lb["rows"]:
         res = r["results"].get(split, {})
         seeds = f"{len(r['seeds'])} seeds" if r.get("seeds") else "-"
-        name = f"{r['agent']} (`train_bc` default)" if r["agent"] == "bc-relational-validity" else r["agent"]
+        name = f"{r['agent']} (`train_bc` default models, thesis budget)" if r["agent"] == "bc-relational-validity" else r["agent"]
         rows.append([name, _given(r), seeds, _cell(res, "greedy"), _cell(res, "greedy", "invalid"),
                      _cell(res, "model-only search"), _cell(res, "oracle search")])
     oracle = [r["results"][split]["oracle search"]["success"] for r in lb["rows"]

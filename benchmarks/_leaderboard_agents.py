@@ -33,7 +33,9 @@ class AgentSpec:
     :param name: the row's name (and job name prefix).
     :param kind: ``"expert"``, ``"masked-random"``, ``"bc"`` or ``"rl"``.
     :param option: the network variant (BC) or the algorithm (RL).
-    :param validity: BC: fit the learned validity model (the default ``train_bc``).
+    :param validity: BC: fit the learned validity model (as the default ``train_bc`` does; here with the
+        budgets the committed rows were measured with, :meth:`agents.TrainConfig.thesis` and
+        :meth:`agents.ValidityModelConfig.long_fit`).
     :param env_mask: the agent acts among the env's action mask (PRIVILEGED input).
     :param inputs: what the model reads, in words.
     """
@@ -145,12 +147,12 @@ def _bc(spec: AgentSpec, args) -> Callable:
         import agents
 
         tr, va = bc_records(train_records, args.bc_train), bc_records(val_records, args.bc_val)
-        validity = spec.validity
+        validity = agents.ValidityModelConfig.long_fit() if spec.validity else False  # the measured budgets
         if validity and args.validity_min_steps is not None:  # smoke tests only
-            validity = agents.ValidityModelConfig(min_steps=args.validity_min_steps)
+            validity = agents.ValidityModelConfig.long_fit(min_steps=args.validity_min_steps)
         t0 = time.perf_counter()
         pol = agents.train_bc(tr, network=spec.option, validity=validity, val_dataset=va, seed=seed,
-                              epochs=args.bc_epochs, patience=args.bc_patience, num_threads=args.threads,
+                              train=agents.TrainConfig.thesis(), epochs=args.bc_epochs, patience=args.bc_patience, num_threads=args.threads,
                               progress=args.progress)
         info = pol.train_info
         greedy = agents.BCPolicy(pol.model, validity=pol.validity, search=pol.search, mode="greedy",

@@ -244,8 +244,8 @@ def job_bc(args: Args, splits, seed: int) -> dict:
 
     train, val, test, _ = splits
     t0, load = time.perf_counter(), os.getloadavg()
-    pol = agents.train_bc(train, validity=False, val_dataset=val, seed=seed, epochs=args.bc_epochs, progress=args.progress,
-                          num_threads=args.threads)
+    pol = agents.train_bc(train, validity=False, val_dataset=val, train=agents.TrainConfig.thesis(), seed=seed,
+                          epochs=args.bc_epochs, progress=args.progress, num_threads=args.threads)
     wall = time.perf_counter() - t0
     pol.save(Path(args.out) / "models" / f"bc_{seed}.pt")
     kw = {"max_parts": args.max_parts, "robot": pol.robot}

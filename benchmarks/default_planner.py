@@ -121,7 +121,8 @@ def _train_and_measure(args: Args, train, test, robot: str, row: dict) -> None:
           f"{row['default']['episodes']['invalid_rate']:.4f}", flush=True)
     if args.thesis:
         t2 = time.perf_counter()
-        th = agents.train_bc(train, epochs=args.epochs, seed=args.seed, network="thesis", validity=False)
+        th = agents.train_bc(train, epochs=args.epochs, seed=args.seed, network="thesis", validity=False,
+                             train=agents.TrainConfig.thesis())  # the thesis's reproduction
         row["thesis_train_seconds"] = time.perf_counter() - t2
         row["thesis"] = _measure(th, test, robot)
         print(f"{robot}: thesis network top-1 replay {row['thesis']['replay_success']:.4f}, "

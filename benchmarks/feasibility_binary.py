@@ -83,7 +83,7 @@ def _job(variant: str, size: int, train: list, tests: list, args: Args) -> dict:
     recs = list(train)
     if variant == "natural, infeasible x K":
         recs += [r for r in train if not r.feasible] * (args.repeat - 1)
-    tc = TrainConfig(epochs=epochs, seed=args.seed, binary=True, num_threads=args.threads, progress=False)
+    tc = TrainConfig.thesis(epochs=epochs, seed=args.seed, binary=True, num_threads=args.threads, progress=False)
     pol = train_bc(recs, network=network_config("relational"), train=tc, validity=False)
     train_seconds = time.perf_counter() - t0
     scorer = fit_feasibility(train, method="set_size", set_size={"binary": True}, policy=pol, val_records=held,

@@ -97,11 +97,11 @@ def _training_records(args: Args, train) -> list:
 def _policy(args: Args, records: list):
     """The relational network behaviour-cloned on ``records`` (``train_bc`` defaults of the level, without a
     validity model), cached."""
-    from agents import BCPolicy, train_bc
+    from agents import BCPolicy, TrainConfig, train_bc
 
     def make(path):
         t0 = time.perf_counter()
-        pol = train_bc(records, epochs=args.bc_epochs, seed=args.seed, num_threads=args.threads,
+        pol = train_bc(records, train=TrainConfig.thesis(), epochs=args.bc_epochs, seed=args.seed, num_threads=args.threads,
                        progress=args.progress, validity=False)  # the scorers read the network only
         pol.train_info["wall_seconds"] = time.perf_counter() - t0
         pol.save(path)

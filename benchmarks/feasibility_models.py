@@ -97,7 +97,7 @@ class TrainingSet:
         def make(path: Path):
             t0 = time.perf_counter()
             a = self.args
-            tc = TrainConfig(epochs=a.bc_epochs, seed=a.seed, binary=binary, num_threads=a.threads, progress=a.progress)
+            tc = TrainConfig.thesis(epochs=a.bc_epochs, seed=a.seed, binary=binary, num_threads=a.threads, progress=a.progress)
             pol = train_bc(self.records, network=network_config(variant), train=tc, validity=False)
             pol.train_info["wall_seconds"] = time.perf_counter() - t0
             pol.save(path)
@@ -119,8 +119,8 @@ class TrainingSet:
             from asp_gym.files import atomic_path
 
             a = self.args
-            cfg = ValidityModelConfig() if a.validity_min_steps is None else \
-                ValidityModelConfig(min_steps=a.validity_min_steps)
+            cfg = ValidityModelConfig.long_fit() if a.validity_min_steps is None else \
+                ValidityModelConfig.long_fit(min_steps=a.validity_min_steps)
             t0 = time.perf_counter()
             vm = fit_validity_model([r for r in self.records if r.feasible], cfg, seed=a.seed, num_threads=a.threads)
             with atomic_path(path) as tmp:

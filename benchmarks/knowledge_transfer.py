@@ -154,7 +154,7 @@ def _job(args: Args, data, pools: dict, tests: dict, train_sizes, test_sizes) ->
            "parameters": pol.model.num_parameters(), "num_train": len(train),
            "eval": {"network": _evaluate(net, tests, test_sizes)}, "thresholds": {"network": net.threshold}}
     if args.validity:
-        vm = fit_validity_model(train, ValidityModelConfig(epochs=args.validity_epochs,
+        vm = fit_validity_model(train, ValidityModelConfig.long_fit(epochs=args.validity_epochs,
                                                            min_steps=args.validity_min_steps),
                                 seed=args.seed, robot=train.robot, num_threads=args.threads,
                                 progress=args.progress)

@@ -3,7 +3,8 @@ suite's test split(s), trained agents over several training seeds, selection on 
 
 Rows (:data:`benchmarks._leaderboard_agents.AGENTS`): the exhaustive expert (the upper bound; PRIVILEGED),
 masked-random (the env's mask; PRIVILEGED), BC with the thesis network, the relational network and the
-relational network + learned validity model (the default ``train_bc``), MaskablePPO, PPO and DQN with the
+relational network + learned validity model (the default ``train_bc``'s models, trained with the thesis's
+constant-rate budget and the long validity fit, the defaults until session 12), MaskablePPO, PPO and DQN with the
 graph extractor, and the masked-random + oracle search control. For each: greedy success, model-only search
 (the agent's own probabilities and validity, no env table) and oracle search (the env's validity table:
 PRIVILEGED), dead-end and invalid-action rates, states evaluated per success and plan time; a Wilson 95%

@@ -260,7 +260,7 @@ def _validity_results(args: Args, i: int, pol, train, test, robot, score) -> dic
     from agents.validity_model import fit_validity_model
 
     t0 = time.perf_counter()
-    vm = fit_validity_model(train, ValidityModelConfig(epochs=args.validity_epochs, min_steps=args.validity_min_steps),
+    vm = fit_validity_model(train, ValidityModelConfig.long_fit(epochs=args.validity_epochs, min_steps=args.validity_min_steps),
                             seed=args.seed + i, robot=robot, num_threads=args.threads, progress=args.progress)
     fit_s = time.perf_counter() - t0
     out = {"validity_fit_seconds": fit_s, "validity_parameters": sum(p.numel() for p in vm.parameters()),

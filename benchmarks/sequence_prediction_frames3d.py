@@ -116,8 +116,8 @@ def _policies(train_recs: list, args: Args, seed: int) -> dict:
     import agents
     from agents.validity_model3d import ValidityModel3DConfig, fit_validity_model3d
 
-    common = dict(epochs=args.epochs, patience=args.patience, seed=seed, num_threads=args.threads,
-                  progress=args.progress, validity=False)
+    common = dict(train=agents.TrainConfig.thesis(), epochs=args.epochs, patience=args.patience, seed=seed,
+                  num_threads=args.threads, progress=args.progress, validity=False)
     thesis = agents.train_bc(train_recs, network="thesis", **common)
     relational = agents.train_bc(train_recs, network="relational", **common)
     vm = fit_validity_model3d(train_recs, ValidityModel3DConfig(min_steps=args.validity_min_steps), seed=seed,

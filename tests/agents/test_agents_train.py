@@ -199,6 +199,19 @@ def test_the_thesis_reproduction(toy_records):
     assert pol.validity is None and (pol.head, pol.threshold) == ("network", 0.5)
 
 
+def test_the_thesis_variant_trains_with_the_thesis_budget_unless_told(toy_records):
+    thesis = agents.TrainConfig.thesis()
+    assert (thesis.epochs, thesis.lr, thesis.lr_schedule) == (33, 0.002182, "constant")
+    assert agents.TrainConfig.thesis(epochs=2, seed=3).to_dict() == {**thesis.to_dict(), "epochs": 2, "seed": 3}
+    assert agents.TrainConfig().lr_schedule == "one_cycle"  # the library default is not the thesis's
+    pol = agents.train_bc(toy_records, network="thesis", validity=False, epochs=1, progress=False)
+    assert pol.train_info["train_config"] == {**thesis.to_dict(), "epochs": 1, "progress": False}
+    pol = agents.train_bc(toy_records, network="thesis", validity=False, train=QUIET)  # an explicit config wins
+    assert pol.train_info["train_config"] == QUIET.to_dict()
+    long_fit = agents.ValidityModelConfig.long_fit(min_steps=10)
+    assert (long_fit.epochs, long_fit.min_steps, long_fit.lr) == (10, 10, 2e-3)
+
+
 def test_train_bc_options(toy_records):
     net = network_config("thesis", hidden_channels=8)
     pol = agents.train_bc(toy_records, network=net, train=QUIET, validity=TINY_VALIDITY,
