@@ -178,6 +178,11 @@ class EpisodePool:
     def __setstate__(self, st):
         self.__init__(st["items"], st["max_parts"], st["where"], st.get("level", "flat"), st.get("robot"))
 
+    @property
+    def num_resolved(self) -> int:
+        """How many items have been drawn (resolved) so far."""
+        return sum(self._resolved)
+
     def derived(self, key: Hashable, i: int, build: Callable[[], T]) -> T:
         """A value derived from item ``i``, built by ``build()`` the first time ``(key, i)`` is asked for and
         kept for every env sharing this pool. ``key`` names what is derived and everything it depends on (e.g.

@@ -126,7 +126,7 @@ def run(args: Args) -> dict:
     u = env.unwrapped
     res["pool"] = {"cold": cold, "warm": warm, "tables_built_at_reset": 0 if u._checker is None else None,
                    "mujoco_checker_created": u._checker is not None,
-                   "assemblies_seen": sum(x is not None for x in u._pool_static)}
+                   "assemblies_seen": u.episode_pool.num_resolved}
 
     # --- resets: each a new assembly (fresh records, then records already parsed), then seen ones
     k = min(args.resets, len(data))

@@ -212,10 +212,11 @@ def test_envs_given_one_pool_share_its_caches_and_run_as_separate_envs(pooled):
     first = AssemblySeqEnv(assemblies=pooled, geometry_features=True)
     pool = first.episode_pool
     second = AssemblySeqEnv(assemblies=pool, geometry_features=True)
-    assert second.episode_pool is pool  # shared, not copied
+    assert second.episode_pool is pool and pool.num_resolved == 0  # shared, not copied; nothing drawn yet
     alone = AssemblySeqEnv(assemblies=pooled, geometry_features=True)
     assert _run(second, 3, 40) == _run(alone, 3, 40)  # the same episodes as an env of its own
     _run(first, 4, 40)
+    assert pool.num_resolved == len(pooled)
     for i in range(len(pooled)):  # what either env built is in the pool, once per item and layout
         assert pool.derived(first._layout, i, lambda: pytest.fail("rebuilt")) is not None
     obs, _ = second.reset(options={"assembly": pooled[0]})
