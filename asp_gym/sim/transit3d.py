@@ -46,7 +46,7 @@ Contacts = Callable[[np.ndarray], tuple[bool, np.ndarray, np.ndarray, np.ndarray
 """Set the arm joints, collide: ``(terminal, owners3, dists, classes)`` (``FramesChecker._contacts``)."""
 
 
-_kinematics, _collision = mujoco.mj_kinematics, mujoco.mj_collision
+_kinematics, _collision, _min = mujoco.mj_kinematics, mujoco.mj_collision, np.minimum.reduce
 
 _EPS = np.zeros((3, 3, 3))
 _EPS[0, 1, 2] = _EPS[1, 2, 0] = _EPS[2, 0, 1] = 1.0
@@ -87,15 +87,21 @@ class LinkBounds:
         self.Q = Q
         self.refresh = float(refresh)
         self._s, self._A, self._ds = np.inf, 0.0, -1.0  # no sample yet
+        self._dq_col = self.dq[:, None]
+        self._turn = np.empty((7, 6))  # per joint: dq_j a_j | dq_j a_j x o_j
 
     def rate_now(self) -> float:
         """``V``: the largest speed bound ``|v(centre)| + |omega| rbound`` of a robot or held geom at the pose in
         the scene's data [m per unit path parameter] (a geom's bounding sphere covers it)."""
-        turn = self.dq[:, None] * self.xaxis[self.jnt]  # (7, 3)
-        om = self.moved @ turn  # (G, 3) the angular velocity of each geom's link
-        v = _cross(om, self.xpos[self.geoms]) - self.moved @ _cross(turn, self.xanchor[self.jnt])  # v0 + omega x p
-        speed = np.sqrt(np.einsum("ij,ij->i", v, v)) + np.sqrt(np.einsum("ij,ij->i", om, om)) * self.rb
-        return float(speed.max())
+        turn = self._turn
+        np.multiply(self._dq_col, self.xaxis[self.jnt], out=turn[:, :3])
+        np.einsum("ijk,nj,nk->ni", _EPS, turn[:, :3], self.xanchor[self.jnt], out=turn[:, 3:])
+        ov = self.moved.dot(turn)  # per geom (G, 6): omega | -v0 (sums over the joints that move it)
+        np.subtract(_cross(ov[:, :3], self.xpos.take(self.geoms, axis=0)), ov[:, 3:], out=ov[:, 3:])
+        ov = ov.reshape(-1, 2, 3)  # omega | v0 + omega x p
+        norms = np.einsum("gij,gij->gi", ov, ov)
+        np.sqrt(norms, out=norms)  # |omega|, |v|
+        return float((norms[:, 1] + norms[:, 0] * self.rb).max())
 
     def rate_at(self, s: float) -> float:
         """A speed bound at the sample ``s`` (the scene's data at its pose): ``A(s0) + Q (s - s0)`` from the last
@@ -157,7 +163,7 @@ class Probe:
         if not d.ncon:
             return None
         con = d.contact
-        return con.geom @ self.key, con.dist
+        return con.geom.dot(self.key), con.dist
 
     def switch_off(self, owners3: np.ndarray) -> None:
         """Switch off the geoms of obstacle owners (owner + 3, as :attr:`Scene3D.pair_owner3`) until
@@ -209,10 +215,9 @@ def _advance(probe: Probe, sc: Scene3D, q0: np.ndarray, dq: np.ndarray, R: np.nd
         fresh = None
         if hit is not None:
             key, dist = hit
-            near = dist < touch_m
-            if near.any():
-                own3 = own3_of[key]
-                fresh = own3[near]
+            if _min(dist) < touch_m:  # some pair touches
+                own3 = own3_of.take(key)
+                fresh = own3[dist < touch_m]
                 if not fresh.all():  # the table or a self pair (owner 0)
                     return np.array(samples), False, set()
                 touched[fresh] = True
@@ -222,11 +227,11 @@ def _advance(probe: Probe, sc: Scene3D, q0: np.ndarray, dq: np.ndarray, R: np.nd
         step = min(cap_far, reach(A, margin_m))
         if hit is not None:
             inv[lo:hi] = 1.0 / max(A + Q * step, 1e-12)
-            ratio = dist * inv[cls_of[key]]
+            ratio = dist * inv.take(cls_of.take(key))
             if fresh is not None:  # touched pairs no longer limit the step; earlier ones are switched off
-                ratio[touched[own3]] = np.inf
+                ratio[touched.take(own3)] = np.inf
                 probe.switch_off(np.unique(fresh))  # owner 0 is never here: it ended the motion
-            step = min(step, float(ratio.min()))
+            step = min(step, float(_min(ratio)))
         s = min(1.0, s + step)
 
 
