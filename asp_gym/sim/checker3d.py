@@ -64,6 +64,7 @@ from asp_gym.sim.transit3d import Probe, advance, run_samples
 __all__ = ["FramesChecker", "FramesFacts", "DirectCheck", "Motion3D", "poses_of", "contact_facts"]
 
 _EMPTY_I, _EMPTY_F = np.zeros(0, dtype=np.int64), np.zeros(0)
+_min = np.minimum.reduce
 
 
 @lru_cache(maxsize=4096)
@@ -206,10 +207,11 @@ class FramesChecker:
         steps = [(i, st.hold, True) for i in range(len(st.q))]
         steps += [(len(st.q) - 1, f, False) for f in st.release]
         steps += [(i, st.release[-1], False) for i in range(len(st.q) - 2, -1, -1)]
-        fingers = st.hold
+        fingers, held = st.hold, True
         for i, f, holding in steps:
-            if not holding:
+            if held and not holding:  # released: the held part is gone from here on
                 enable_held(sc, False)
+                held = False
             if f != fingers:
                 probe.set_fingers(f)
                 fingers = f
@@ -219,8 +221,8 @@ class FramesChecker:
                 return False, set()
             if hit is not None:
                 key, dist = hit
-                own3 = own3_of[key][dist < 0.0]
-                if own3.size:
+                if _min(dist) < 0.0:  # some pair penetrates
+                    own3 = own3_of.take(key)[dist < 0.0]
                     if not own3.all():  # the table or a self pair (owner 0)
                         return False, set()
                     hits.append(own3)
@@ -259,7 +261,7 @@ class FramesChecker:
                 if not solved[k].ok:  # never run: no held set
                     continue
                 boxes = held_boxes_tool(poses[a], g, self.shrink_mm)
-                key = tuple(np.round(np.concatenate([np.r_[c, h] for c, h in boxes]), 9).tolist())
+                key = tuple(np.round(np.concatenate([x for box in boxes for x in box]), 9).tolist())
                 if key not in index:
                     index[key] = len(sets)
                     sets.append(boxes)
