@@ -30,9 +30,12 @@ Cost (2-core machine shared by several jobs, CPU time, generated frames, checker
 samples on average at 7 parts (~116 with the straight-arm bound for every pair, before session 9's helper 8), each
 one MuJoCo kinematics and collision call (about 2,600 per 7-part table with the straight poses). An obstacle touched
 along a transit is switched off for its rest (:class:`~asp_gym.sim.transit3d.Probe`): its contacts no longer limit
-a step, so the samples and facts stay the same while the collision calls get 27% cheaper. The MuJoCo calls are
-about 37% of a table's CPU time (31 of 86 ms at 7 parts on a loaded machine); the per-sample numpy work of the
-advancement most of the rest. A table (IK and stability facts included): ``benchmarks/frames3d_speed.py``.
+a step, so the samples and facts stay the same while the collision calls get 27% cheaper. Split of a 7-part table's
+CPU time (session 12, 30 frames, load ~1, 97 ms in all): MuJoCo's kinematics and collision calls 36 ms (~27 contacts
+per transit sample within the margin); the speed bound 12 ms (~650 :meth:`~asp_gym.sim.transit3d.LinkBounds.rate_now`
+calls of ~15 us); the rest of the advancement ~10 us per sample, about a dozen numpy calls whose overhead, not their
+arithmetic, is the cost; IK and scene building ~10 ms. A table (IK and stability facts included):
+``benchmarks/frames3d_speed.py``.
 """
 
 from __future__ import annotations
@@ -98,6 +101,7 @@ class FramesChecker:
         self.robot = get_robot(robot)
         self.shrink_mm, self.margin_m, self.touch_m = float(shrink_mm), margin_mm / 1000.0, touch_mm / 1000.0
         self.ik = TopDownIK(self.robot, refine=False)
+        self._pos_tol2, self._cos_tol = self.ik.pos_tol_m**2, np.cos(self.ik.rot_tol_rad)  # tool pose checks
         self.home_q = np.radians(np.asarray(home_deg, dtype=np.float64))
         if self.home_q.shape != (7,) or not self.ik.kinematics.within_limits(self.home_q[None])[0]:
             raise ValueError(f"home_deg must be 7 joint angles within the limits, got {tuple(home_deg)}")
@@ -186,10 +190,10 @@ class FramesChecker:
 
     def _tool_ok(self, sc: Scene3D, target: np.ndarray, R: np.ndarray) -> bool:
         d = sc.data
-        if np.sum((d.site_xpos[sc.tcp_site] - target) ** 2) > self.ik.pos_tol_m**2:
+        if ((d.site_xpos[sc.tcp_site] - target) ** 2).sum() > self._pos_tol2:
             return False
-        cos = (np.trace(R.T @ d.site_xmat[sc.tcp_site].reshape(3, 3)) - 1.0) / 2.0
-        return cos >= np.cos(self.ik.rot_tol_rad)
+        cos = ((R.T @ d.site_xmat[sc.tcp_site].reshape(3, 3)).trace() - 1.0) / 2.0
+        return cos >= self._cos_tol
 
     def _run_straight(self, sc: Scene3D, st: _Straight) -> tuple[bool, set[int]]:
         """Approach (holding), release, retreat: ``(reached, touched owners)``."""
