@@ -165,6 +165,23 @@ class Probe:
         con = d.contact
         return con.geom.dot(self.key), con.dist
 
+    def on_line(self, q0: np.ndarray, dq: np.ndarray) -> Callable[[float], tuple[np.ndarray, np.ndarray] | None]:
+        """:meth:`at` ``q0 + s dq`` as a function of ``s`` (the joints written in place when they are contiguous)."""
+        if not isinstance(self.arm, slice):
+            return lambda s: self.at(q0 + s * dq)
+        m, d, key, q, sdq = self.m, self.d, self.key, self.d.qpos[self.arm], np.empty(len(dq))
+
+        def at_s(s: float) -> tuple[np.ndarray, np.ndarray] | None:
+            np.add(q0, np.multiply(dq, s, out=sdq), out=q)
+            _kinematics(m, d)
+            _collision(m, d)
+            if not d.ncon:
+                return None
+            con = d.contact
+            return con.geom.dot(key), con.dist
+
+        return at_s
+
     def switch_off(self, owners3: np.ndarray) -> None:
         """Switch off the geoms of obstacle owners (owner + 3, as :attr:`Scene3D.pair_owner3`) until
         :meth:`restore`."""
@@ -205,13 +222,13 @@ def _advance(probe: Probe, sc: Scene3D, q0: np.ndarray, dq: np.ndarray, R: np.nd
     links = LinkBounds(sc, dq, R, P)
     lo, hi = int(OBSTACLE_CLASSES[0]), int(OBSTACLE_CLASSES[-1]) + 1  # contiguous
     own3_of, cls_of, Q = probe.own3, probe.cls, links.Q
-    at, rate_at, reach = probe.at, links.rate_at, links.reach
+    at, rate_at, reach = probe.on_line(q0, dq), links.rate_at, links.reach
     samples: list[float] = []
     s, touched = 0.0, np.zeros(int(sc.owner.max()) + 4, dtype=bool)  # owner + 3 -> touched (0: never set)
     moving = bool(np.any(dq))
     while True:
         samples.append(s)
-        hit = at(q0 + s * dq)
+        hit = at(s)
         fresh = None
         if hit is not None:
             key, dist = hit

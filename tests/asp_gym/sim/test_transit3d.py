@@ -62,3 +62,33 @@ def test_no_point_outruns_the_bound_along_generated_transits(checker):
         checked += 1
         tight += float(np.median(V)) < float(pair_rates(R, dq).max())  # tighter than the straight-arm bound
     assert checked >= 4 and tight == checked
+
+
+def test_contacts_on_the_line_equal_those_at_its_joints(checker):
+    from asp_gym.generator3d import FrameGenerator
+    from asp_gym.sim.transit3d import Probe
+
+    a = FrameGenerator(min_parts=5, max_parts=5).sample(np.random.default_rng(3))
+    f = checker.facts(a)
+    poses = poses_of(a)
+    sc, where = checker._full_scene(poses)
+    p, k = (int(i) for i in np.argwhere(f.reachable)[0])
+    st = checker._solve(poses[p])[k]
+    set_held(sc, where[(p, k)])
+    q0, dq = checker.home_q, st.q[0] - checker.home_q
+    probe = Probe(sc, st.hold)
+    s = np.linspace(0.0, 1.0, 9).tolist()
+    want = []
+    for si in s:  # the distances are a view of MuJoCo's contacts: copied before the next call
+        w = probe.at(q0 + si * dq)
+        want.append(w and (w[0], w[1].copy()))
+    assert sum(w is not None for w in want) >= 3
+    for arm in (sc.arm_index, np.arange(7)[sc.arm_index]):  # joints written in place, and by an index array
+        probe.arm = arm
+        line = probe.on_line(q0, dq)
+        for si, w in zip(s, want, strict=True):
+            got = line(si)
+            assert (got is None) == (w is None)
+            if w is not None:
+                assert np.array_equal(got[0], w[0]) and np.array_equal(got[1], w[1])
+            assert np.array_equal(sc.data.qpos[sc.arm_qpos], q0 + si * dq)
