@@ -58,6 +58,10 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.einsum("ijk,nj,nk->ni", _EPS, a, b)
 
 
+_BEFORE = (np.arange(7)[None, :] < np.arange(8)[:, None]).astype(np.float64)
+"""``_BEFORE[c, j]``: joint ``j + 1`` comes before link ``c`` (1.0, else 0.0)."""
+
+
 class LinkBounds:
     """A speed bound of every point of the arm links, the gripper and the held part along the rest of a transit,
     from the pose at a sample (module docstring).
@@ -80,10 +84,12 @@ class LinkBounds:
         self.dq = np.asarray(dq, dtype=np.float64)
         adq = np.abs(self.dq)
         W = np.concatenate([[0.0], np.cumsum(adq)[:-1]])  # W_j: joints before j turn axis j
+        # per link c, over the joints j < c: sum_{j <= i < c} |dq_i| R[c, i] (zeros first past c: the same sums)
+        tail = np.cumsum((adq * R * _BEFORE)[:, ::-1], axis=1)[:, ::-1]
+        inner = 2.0 * W * P + tail
         Q = 0.0
-        for c in LINKS:
-            tail = np.cumsum((adq[:c] * R[c, :c])[::-1])[::-1]  # joints j .. c
-            Q = max(Q, float(adq[:c] @ (2.0 * W[:c] * P[c, :c] + tail)))
+        for c in LINKS.tolist():
+            Q = max(Q, float(adq[:c] @ inner[c, :c]))
         self.Q = Q
         self.refresh = float(refresh)
         self._s, self._A, self._ds = np.inf, 0.0, -1.0  # no sample yet
