@@ -30,9 +30,12 @@ Cost (2-core machine shared by several jobs, CPU time, generated frames, checker
 samples on average at 7 parts (~116 with the straight-arm bound for every pair, before session 9's helper 8), each
 one MuJoCo kinematics and collision call (about 2,600 per 7-part table with the straight poses). An obstacle touched
 along a transit is switched off for its rest (:class:`~asp_gym.sim.transit3d.Probe`): its contacts no longer limit
-a step, so the samples and facts stay the same while the collision calls get 27% cheaper. The MuJoCo calls are
-about 37% of a table's CPU time (31 of 86 ms at 7 parts on a loaded machine); the per-sample numpy work of the
-advancement most of the rest. A table (IK and stability facts included): ``benchmarks/frames3d_speed.py``.
+a step, so the samples and facts stay the same while the collision calls get 27% cheaper. Split of a 7-part table's
+CPU time (session 12, 30 frames, load ~1, 97 ms in all): MuJoCo's kinematics and collision calls 36 ms (~27 contacts
+per transit sample within the margin); the speed bound 12 ms (~650 :meth:`~asp_gym.sim.transit3d.LinkBounds.rate_now`
+calls of ~15 us); the rest of the advancement ~10 us per sample, about a dozen numpy calls whose overhead, not their
+arithmetic, is the cost; IK and scene building ~10 ms. A table (IK and stability facts included):
+``benchmarks/frames3d_speed.py``.
 """
 
 from __future__ import annotations
@@ -64,6 +67,7 @@ from asp_gym.sim.transit3d import Probe, advance, run_samples
 __all__ = ["FramesChecker", "FramesFacts", "DirectCheck", "Motion3D", "poses_of", "contact_facts"]
 
 _EMPTY_I, _EMPTY_F = np.zeros(0, dtype=np.int64), np.zeros(0)
+_min = np.minimum.reduce
 
 
 @lru_cache(maxsize=4096)
@@ -97,6 +101,7 @@ class FramesChecker:
         self.robot = get_robot(robot)
         self.shrink_mm, self.margin_m, self.touch_m = float(shrink_mm), margin_mm / 1000.0, touch_mm / 1000.0
         self.ik = TopDownIK(self.robot, refine=False)
+        self._pos_tol2, self._cos_tol = self.ik.pos_tol_m**2, np.cos(self.ik.rot_tol_rad)  # tool pose checks
         self.home_q = np.radians(np.asarray(home_deg, dtype=np.float64))
         if self.home_q.shape != (7,) or not self.ik.kinematics.within_limits(self.home_q[None])[0]:
             raise ValueError(f"home_deg must be 7 joint angles within the limits, got {tuple(home_deg)}")
@@ -185,10 +190,10 @@ class FramesChecker:
 
     def _tool_ok(self, sc: Scene3D, target: np.ndarray, R: np.ndarray) -> bool:
         d = sc.data
-        if np.sum((d.site_xpos[sc.tcp_site] - target) ** 2) > self.ik.pos_tol_m**2:
+        if ((d.site_xpos[sc.tcp_site] - target) ** 2).sum() > self._pos_tol2:
             return False
-        cos = (np.trace(R.T @ d.site_xmat[sc.tcp_site].reshape(3, 3)) - 1.0) / 2.0
-        return cos >= np.cos(self.ik.rot_tol_rad)
+        cos = ((R.T @ d.site_xmat[sc.tcp_site].reshape(3, 3)).trace() - 1.0) / 2.0
+        return cos >= self._cos_tol
 
     def _run_straight(self, sc: Scene3D, st: _Straight) -> tuple[bool, set[int]]:
         """Approach (holding), release, retreat: ``(reached, touched owners)``."""
@@ -206,10 +211,11 @@ class FramesChecker:
         steps = [(i, st.hold, True) for i in range(len(st.q))]
         steps += [(len(st.q) - 1, f, False) for f in st.release]
         steps += [(i, st.release[-1], False) for i in range(len(st.q) - 2, -1, -1)]
-        fingers = st.hold
+        fingers, held = st.hold, True
         for i, f, holding in steps:
-            if not holding:
+            if held and not holding:  # released: the held part is gone from here on
                 enable_held(sc, False)
+                held = False
             if f != fingers:
                 probe.set_fingers(f)
                 fingers = f
@@ -219,8 +225,8 @@ class FramesChecker:
                 return False, set()
             if hit is not None:
                 key, dist = hit
-                own3 = own3_of[key][dist < 0.0]
-                if own3.size:
+                if _min(dist) < 0.0:  # some pair penetrates
+                    own3 = own3_of.take(key)[dist < 0.0]
                     if not own3.all():  # the table or a self pair (owner 0)
                         return False, set()
                     hits.append(own3)
@@ -259,7 +265,7 @@ class FramesChecker:
                 if not solved[k].ok:  # never run: no held set
                     continue
                 boxes = held_boxes_tool(poses[a], g, self.shrink_mm)
-                key = tuple(np.round(np.concatenate([np.r_[c, h] for c, h in boxes]), 9).tolist())
+                key = tuple(np.round(np.concatenate([x for box in boxes for x in box]), 9).tolist())
                 if key not in index:
                     index[key] = len(sets)
                     sets.append(boxes)
