@@ -26,7 +26,7 @@ class TrainConfig:
     its own head's top-1 plan replays on 609 of 900 instead of 813 (0.68 against 0.90); the whole ``train_bc``
     call takes 37 CPU s instead of 310 (38 s wall instead of 381). Among the 3-5 epoch budgets screened on val
     (constant rate, one-cycle peaks 0.003-0.01, batches of 64-512 states) this one learned the most. Train
-    longer (e.g. the thesis's budget above) when the network's own head, RL initialisation from the policy or
+    longer (``TrainConfig.thesis()``, the budget above) when the network's own head, RL initialisation from the policy or
     the feasibility flow matters.
 
     :param epochs: maximum number of epochs (thesis: 33; default 4, see above).
