@@ -271,8 +271,7 @@ def train_bc(
 
     With no options this returns the best planner measured (benchmarks/README.md): the ``"relational"``
     network and a learned validity model, planning with the validity model (``head="validity"``). The
-    thesis's reproduction is ``train_bc(data, network="thesis", validity=False)``: the ``"thesis"`` variant
-    trains with the thesis's budget (:meth:`TrainConfig.thesis`) unless ``train`` is given.
+    thesis's reproduction is ``train_bc(data, network="thesis", validity=False)`` (with the thesis's budget).
 
     The level comes from the records' ``assembly.level``. On ``"frames3d"`` the network reads the 3D graph
     (:mod:`agents.graph_data3d`) and the default validity model is the 3D one

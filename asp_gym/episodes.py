@@ -178,6 +178,18 @@ class EpisodePool:
     def __setstate__(self, st):
         self.__init__(st["items"], st["max_parts"], st["where"], st.get("level", "flat"), st.get("robot"))
 
+    def for_env(self, level: str, max_parts: int) -> EpisodePool:
+        """This pool for an env of ``level`` and ``max_parts``: itself (its caches shared) when its items were
+        checked for at most ``max_parts`` parts, else its items in a new pool checked for ``max_parts``.
+
+        :raises ValueError: when the pool is of another level."""
+        if self.level != level:
+            raise ValueError(f"assemblies: an EpisodePool of the {self.level!r} level, but this env is of the "
+                             f"{level!r} level; pass the pool of an env of this level, or the assemblies")
+        if self.max_parts <= max_parts:
+            return self
+        return EpisodePool(self.items, max_parts, self.where, level, self.robot)
+
     @property
     def num_resolved(self) -> int:
         """How many items have been drawn (resolved) so far."""

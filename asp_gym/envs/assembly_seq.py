@@ -223,7 +223,7 @@ class AssemblySeqEnv(gym.Env):
             items = self._build_pool(pool_size, pool_seed, pool_workers)
             return EpisodePool(items, self.max_parts, level=self.level), None
         if isinstance(assemblies, EpisodePool):
-            return self._shared_pool(assemblies), None
+            return assemblies.for_env(self.level, self.max_parts), None
         if assemblies is None:
             return None, self._default_sampler()
         if callable(assemblies):
@@ -237,16 +237,6 @@ class AssemblySeqEnv(gym.Env):
                             f"{type(assemblies).__name__}; wrap it in a list")
         return EpisodePool(assemblies, self.max_parts, level=self.level), None
 
-    def _shared_pool(self, pool: EpisodePool) -> EpisodePool:
-        """Another env's :attr:`episode_pool`: used as it is (its caches shared) when it is of this level and
-        checked for at most ``max_parts``; otherwise its items in a pool of this env."""
-        if pool.level != self.level:
-            raise ValueError(f"assemblies: an EpisodePool of the {pool.level!r} level, but this env is of the "
-                             f"{self.level!r} level; pass the pool of an env of this level, or the assemblies")
-        if pool.max_parts <= self.max_parts:
-            return pool
-        return EpisodePool(pool.items, self.max_parts, pool.where, self.level, pool.robot)
-
     @property
     def episode_pool(self) -> EpisodePool | None:
         """The pool episodes are drawn from (None when they come from a sampler or the default generator).
@@ -255,8 +245,7 @@ class AssemblySeqEnv(gym.Env):
         return self._pool
 
     def _table_key(self) -> tuple:
-        """What a pooled bare assembly's table depends on besides the assembly (the key of
-        :meth:`EpisodePool.derived <asp_gym.episodes.EpisodePool.derived>`)."""
+        """What a pooled bare assembly's table depends on besides the assembly (an ``EpisodePool.derived`` key)."""
         return ("table", self.level, self.robot)
 
     # Hooks of the level (AssemblySeq3DEnv overrides them; this class's are the flat level's).
