@@ -24,6 +24,9 @@ def test_profile_training_quick(tmp_path, tiny_dataset_dir):
         assert r["threads"] == int(t) and r["steps"] == 3 and r["states"] > 0
         assert set(r["wall"]) == {"collate", "forward", "backward", "optimizer", "validation"}
         assert r["states_per_s"] > 0 and all(v >= 0 for v in r["cpu"].values())
-    assert all(r[0]["num_pair_samples"] > 0 and r[0]["default_steps"] >= 4000 for r in res["validity"].values())
+    from agents import ValidityModelConfig
+
+    floor = ValidityModelConfig().min_steps  # the default fit runs at least this many steps
+    assert all(r[0]["num_pair_samples"] > 0 and r[0]["default_steps"] >= floor for r in res["validity"].values())
     md = (tmp_path / "profile_training_quick.md").read_text()
     assert "do not edit by hand" in md and "| threads | collate | forward |" in md
