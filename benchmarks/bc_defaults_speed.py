@@ -3,7 +3,8 @@
 Both arms run in this checkout, one after the other in one process, on the same feasible training assemblies
 (the first ``--assemblies`` of the suite's ``--train-split``, as ``benchmarks/training_speed.py`` takes them):
 
-* ``before``: the defaults up to session 11, written out (:data:`BEFORE_TRAIN`, :data:`BEFORE_VALIDITY`): 33
+* ``before``: the defaults up to session 11 (:meth:`agents.TrainConfig.thesis`,
+  :meth:`agents.ValidityModelConfig.long_fit`): 33
   epochs at the thesis's constant learning rate, batches of 256, patience 5; the validity model fitted with at
   least 4,000 optimiser steps at a peak rate of 0.002;
 * ``after``: ``agents.train_bc(records)`` with today's defaults (:class:`agents.TrainConfig`,
@@ -37,10 +38,6 @@ except ModuleNotFoundError as missing:  # run as a file: the benchmarks package 
     raise SystemExit("benchmarks/bc_defaults_speed.py: run it from the repository root as "
                      "`python -m benchmarks.bc_defaults_speed`") from None
 
-BEFORE_TRAIN = {"epochs": 33, "batch_size": 256, "lr": 0.002182, "lr_schedule": "constant", "patience": 5}
-"""TrainConfig fields of the defaults before the speed-up (the others kept their defaults)."""
-BEFORE_VALIDITY = {"epochs": 10, "min_steps": 4000, "lr": 2e-3, "batch_size": 1024}
-"""ValidityModelConfig fields of the defaults before the speed-up."""
 ARMS = ("before", "after")
 """The compared defaults."""
 
@@ -100,9 +97,10 @@ def _configs(arm: str, quick: bool):
     """``(TrainConfig, ValidityModelConfig)`` of an arm (training silent)."""
     from agents import TrainConfig, ValidityModelConfig
 
-    tc, vc = TrainConfig(progress=False), ValidityModelConfig()
     if arm == "before":
-        tc, vc = dataclasses.replace(tc, **BEFORE_TRAIN), dataclasses.replace(vc, **BEFORE_VALIDITY)
+        tc, vc = TrainConfig.thesis(progress=False), ValidityModelConfig.long_fit()
+    else:
+        tc, vc = TrainConfig(progress=False), ValidityModelConfig()
     if quick:
         tc, vc = dataclasses.replace(tc, epochs=1), dataclasses.replace(vc, epochs=1, min_steps=5)
     return tc, vc
@@ -189,7 +187,8 @@ def report(args: Args, res: dict) -> tuple[str, None]:
     head = (f"`agents.train_bc(records)` on the first {res['num_train']:,} feasible assemblies of `{args.suite}` "
             f"`{args.train_split}`, measured on the {res['num_val']:,} feasible assemblies of `{args.val_split}`; both "
             f"arms in one process of this checkout, one after the other, on one torch thread, {res['cpus']} CPUs. "
-            f"before: TrainConfig {BEFORE_TRAIN}, ValidityModelConfig {BEFORE_VALIDITY}; after: today's defaults. "
+            "before: `TrainConfig.thesis()` (33 epochs at a constant 0.002182), `ValidityModelConfig.long_fit()` "
+            "(10 epochs, >= 4,000 steps at 0.002); after: today's defaults. "
             f"Seed 0 for both (the library default). Speed-up: {before['wall_s'] / after['wall_s']:.1f}x wall, "
             f"{before['cpu_s'] / after['cpu_s']:.1f}x CPU.")
     md = "\n".join(["## train_bc defaults, before and after the speed-up", "", head, "",
