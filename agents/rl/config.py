@@ -7,7 +7,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from asp_gym.checks import check_bool, check_choice, check_float, check_int
 
 __all__ = ["RLConfig", "ALGOS", "EXTRACTORS", "VEC_ENVS", "RL_NETWORKS", "MAX_STEPS", "MAX_ENVS", "GRAPH_PPO_BATCH",
-           "GRAPH_PPO_EPOCHS", "GRAPH_PPO_ENVS", "GRAPH_PPO_ROLLOUT", "BATCH", "EPOCHS", "ENVS", "STEPS"]
+           "GRAPH_PPO_EPOCHS", "GRAPH_MASKABLE_PPO_EPOCHS", "GRAPH_PPO_ENVS", "GRAPH_PPO_ROLLOUT", "BATCH", "EPOCHS", "ENVS", "STEPS"]
 
 ALGOS = ("maskable_ppo", "ppo", "dqn")
 """RL algorithms: sb3-contrib ``MaskablePPO`` (uses the env's action mask), SB3 ``PPO`` and ``DQN`` (no
@@ -34,6 +34,10 @@ network once per assembly size (:func:`agents.rl.extractor.embed_by_size`)."""
 GRAPH_PPO_EPOCHS = 3
 """Default PPO epochs per rollout with the graph extractor (5 before issue 23's second change: see
 :class:`RLConfig`)."""
+GRAPH_MASKABLE_PPO_EPOCHS = 2
+"""Default MaskablePPO epochs per rollout with the graph extractor (3 before issue 23's third change: 2 learned as
+much at 500k env steps on ``flat-v0``'s val split, with a third less of the update's work; see :class:`RLConfig`).
+PPO without the mask keeps :data:`GRAPH_PPO_EPOCHS` (not measured with 2)."""
 GRAPH_PPO_ENVS = 32
 """Default in-process envs of PPO / MaskablePPO with the graph extractor: a rollout step runs the network on
 twice the states of :data:`ENVS` for about the same number of calls (16 before issue 23's second change)."""
@@ -65,7 +69,10 @@ class RLConfig:
     16 x 64 and 5, learned as much over 100k env steps on ``flat-v0``'s val split (0.86 against 0.855 at 100k,
     one seed, 200 assemblies; ``benchmarks/results/rl_schedule_curves*``) and at 500k env steps 94.8% greedy on
     ``bc_vs_rl``'s 501 held-out assemblies against 93.2% (``benchmarks/results/bc_vs_rl_long_h1_final``,
-    ``bc_vs_rl_long``), at 1.6x the env steps per CPU second -- and SB3's own defaults where nothing was varied).
+    ``bc_vs_rl_long``), at 1.6x the env steps per CPU second; issue 23's third change, 2 MaskablePPO epochs instead of 3,
+    learned as much over 500k env steps on the val split (0.930 / 0.905 against 0.940 / 0.915 at 500k, seeds 0 / 1;
+    0.917 against 0.915 over the last three points; ``benchmarks/results/rl_schedule_curves_epochs``) -- and SB3's own
+    defaults where nothing was varied).
 
     :param total_timesteps: training budget [env steps, summed over the vector envs].
     :param n_envs: parallel envs (None: with ``vec_env="dummy"``, :data:`GRAPH_PPO_ENVS` for PPO and
@@ -82,7 +89,8 @@ class RLConfig:
         MaskablePPO with the graph extractor and ``vec_env="dummy"``, :data:`STEPS` otherwise).
     :param batch_size: PPO minibatch / DQN batch size (>= 2: SB3's PPO needs 2; None:
         :data:`GRAPH_PPO_BATCH` for PPO and MaskablePPO with the graph extractor, :data:`BATCH` otherwise).
-    :param n_epochs: PPO epochs per rollout (None: :data:`GRAPH_PPO_EPOCHS` with the graph extractor,
+    :param n_epochs: PPO epochs per rollout (None: :data:`GRAPH_MASKABLE_PPO_EPOCHS` for MaskablePPO and
+        :data:`GRAPH_PPO_EPOCHS` for PPO with the graph extractor,
         :data:`EPOCHS` with the MLP).
     :param gae_lambda: PPO GAE lambda.
     :param clip_range: PPO clip range.
@@ -164,7 +172,8 @@ class RLConfig:
         are None (``cpus``: the envs of ``vec_env="subproc"``)."""
         graph_ppo = self.extractor == "graph" and algo != "dqn"
         batch = self.batch_size or (GRAPH_PPO_BATCH if graph_ppo else BATCH)
-        epochs = self.n_epochs or (GRAPH_PPO_EPOCHS if self.extractor == "graph" else EPOCHS)
+        graph_epochs = GRAPH_MASKABLE_PPO_EPOCHS if algo == "maskable_ppo" else GRAPH_PPO_EPOCHS
+        epochs = self.n_epochs or (graph_epochs if self.extractor == "graph" else EPOCHS)
         dummy = self.vec_env == "dummy"
         envs = self.n_envs or ((GRAPH_PPO_ENVS if graph_ppo else ENVS) if dummy else max(1, cpus))
         steps = self.n_steps or (max(1, GRAPH_PPO_ROLLOUT // envs) if graph_ppo and dummy else STEPS)

@@ -124,6 +124,7 @@ def test_unset_batch_and_epochs_follow_the_algorithm_and_extractor():
         BATCH,
         ENVS,
         EPOCHS,
+        GRAPH_MASKABLE_PPO_EPOCHS,
         GRAPH_PPO_BATCH,
         GRAPH_PPO_ENVS,
         GRAPH_PPO_EPOCHS,
@@ -135,7 +136,8 @@ def test_unset_batch_and_epochs_follow_the_algorithm_and_extractor():
     assert cfg.batch_size is None and cfg.n_epochs is None and cfg.n_steps is None and cfg.n_envs is None
     for algo in ("maskable_ppo", "ppo"):
         r = cfg.resolved(algo)
-        assert (r.batch_size, r.n_epochs) == (GRAPH_PPO_BATCH, GRAPH_PPO_EPOCHS) == (512, 3)
+        epochs = GRAPH_MASKABLE_PPO_EPOCHS if algo == "maskable_ppo" else GRAPH_PPO_EPOCHS
+        assert (r.batch_size, r.n_epochs) == (GRAPH_PPO_BATCH, epochs) == (512, 2 if algo == "maskable_ppo" else 3)
         assert (r.n_envs, r.n_steps) == (GRAPH_PPO_ENVS, GRAPH_PPO_ROLLOUT // GRAPH_PPO_ENVS) == (32, 32)
         assert RLConfig(n_envs=16).resolved(algo).n_steps == 64  # 1,024-step rollouts whatever the envs
         r = RLConfig(extractor="mlp").resolved(algo)
