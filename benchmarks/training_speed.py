@@ -6,13 +6,17 @@ public calls with their defaults; the trees alternate, ``--repeats`` times, so b
 measures:
 
 * env steps/s of ``agents.train_rl(algo, train, total_timesteps=--rl-steps, extractor=...)`` for
-  MaskablePPO + graph, PPO + graph, DQN + graph and MaskablePPO + MLP (wall and process CPU seconds; the
-  learner's set-up and the first rollout included, the imports of PyG and SB3 not);
+  MaskablePPO + graph, PPO + graph, DQN + graph and MaskablePPO + MLP: over the whole call (wall and process CPU
+  seconds; the learner's set-up, the first rollout and the first sight of each training assembly included, the
+  imports of PyG and SB3 not), and *steady*: over the second half of the call's env steps, from the first
+  rollout start past half of them to the end (what a long run trains at);
 * ``agents.train_bc(records)`` with its defaults on ``--bc-assemblies`` feasible assemblies: its wall
   seconds (network and validity model) and the network's training samples per second.
 
 Prints and saves ``benchmarks/results/training_speed.{json,md}`` (``--quick``: ``training_speed_quick.*``).
-The 1-minute load average is recorded next to every measurement.
+The 1-minute load average is recorded next to every measurement, and so is a *calibration*: the milliseconds a
+fixed single-threaded torch loop (matrix products and tanh) takes in a fresh process just before it. This
+machine is a shared virtual one whose speed drifts by a third within minutes; the calibration shows that drift.
 
 Run::
 
@@ -45,9 +49,30 @@ import json, sys, time, experts, agents
 a = json.loads(sys.argv[1])
 train = list(experts.load_dataset(a["data"]).feasible_only())[: a["train"]]
 train_rl = agents.train_rl  # (a lazy name: its first use imports PyG and SB3, which is no training)
+from stable_baselines3.common.callbacks import BaseCallback
+class Marks(BaseCallback):
+    marks = []
+    def _on_rollout_start(self):
+        self.marks.append((self.num_timesteps, time.perf_counter()))
+    def _on_step(self):
+        return True
 w, c = time.perf_counter(), time.process_time()
-pol = train_rl(a["algo"], train, total_timesteps=a["steps"], extractor=a["extractor"], seed=0)
-print(json.dumps({"wall_s": time.perf_counter() - w, "cpu_s": time.process_time() - c, "steps": a["steps"]}))
+pol = train_rl(a["algo"], train, total_timesteps=a["steps"], extractor=a["extractor"], seed=0, callback=Marks())
+end = time.perf_counter()
+half = next(((n, t) for n, t in Marks.marks if n >= a["steps"] // 2), Marks.marks[-1])
+print(json.dumps({"wall_s": end - w, "cpu_s": time.process_time() - c, "steps": a["steps"],
+                  "steady_steps": pol.model.num_timesteps - half[0], "steady_s": end - half[1]}))
+"""
+_CALIBRATE = """
+import json, time, torch
+torch.set_num_threads(1)
+a, x = torch.randn(512, 512), torch.randn(512, 7, 48)
+w = time.perf_counter()
+for _ in range(100):
+    a @ a
+for _ in range(500):
+    torch.tanh(x)
+print(json.dumps({"calibration_ms": (time.perf_counter() - w) * 1e3}))
 """
 _BC = """
 import json, sys, time, experts, agents
@@ -82,7 +107,7 @@ class Args:
     data: str = ""
     out: str = "runs/training_speed"
     generate: int = 1500
-    rl_steps: int = 4096
+    rl_steps: int = 20480
     rl_train: int = 1000
     bc_assemblies: int = 1200
     repeats: int = 1
@@ -117,6 +142,11 @@ def _measure(tree: Path, code: str, payload: dict) -> dict:
     return {**json.loads(proc.stdout.strip().splitlines()[-1]), "load_1min": os.getloadavg()[0]}
 
 
+def _measure_calibrated(tree: Path, code: str, payload: dict) -> dict:
+    """:func:`_measure`, with the calibration loop's milliseconds just before it."""
+    return {**_measure(tree, _CALIBRATE, {}), **_measure(tree, code, payload)}
+
+
 def run(args: Args) -> dict:
     data = args.data
     if not data:
@@ -131,13 +161,15 @@ def run(args: Args) -> dict:
     for rep in range(args.repeats):
         for algo, extractor in ARMS:
             for name, tree in trees.items():
-                r = _measure(tree, _RL, {"data": data, "train": args.rl_train, "algo": algo,
-                                         "extractor": extractor, "steps": args.rl_steps})
+                r = _measure_calibrated(tree, _RL, {"data": data, "train": args.rl_train, "algo": algo,
+                                                    "extractor": extractor, "steps": args.rl_steps})
                 rows.append({"what": f"{algo} + {extractor}", "code": name, "repeat": rep, **r,
-                             "steps_per_s": r["steps"] / r["wall_s"], "steps_per_cpu_s": r["steps"] / r["cpu_s"]})
-                print(f"{rows[-1]['what']:>20} {name:>6}: {rows[-1]['steps_per_s']:.0f} env steps/s", flush=True)
+                             "steps_per_s": r["steps"] / r["wall_s"], "steps_per_cpu_s": r["steps"] / r["cpu_s"],
+                             "steady_steps_per_s": r["steady_steps"] / r["steady_s"]})
+                print(f"{rows[-1]['what']:>20} {name:>6}: {rows[-1]['steps_per_s']:.0f} env steps/s, steady "
+                      f"{rows[-1]['steady_steps_per_s']:.0f} (calibration {r['calibration_ms']:.0f} ms)", flush=True)
         for name, tree in trees.items() if args.bc_assemblies else ():
-            r = _measure(tree, _BC, {"data": data, "n": args.bc_assemblies})
+            r = _measure_calibrated(tree, _BC, {"data": data, "n": args.bc_assemblies})
             rows.append({"what": "train_bc defaults", "code": name, "repeat": rep, **r,
                          "samples_per_s": r["samples"] * r["epochs"] / r["train_s"]})
             print(f"{'train_bc':>20} {name:>6}: {r['wall_s']:.0f} s", flush=True)
@@ -155,9 +187,17 @@ def report(args: Args, res: dict):
     rows = [[w, "env steps/s (wall; per CPU s)", *[f"{cell(w, c, 'steps_per_s', '{:,.0f}')} "
                                                   f"({cell(w, c, 'steps_per_cpu_s', '{:,.0f}')})" for c in codes]]
             for w in whats]
+    rows += [[w, "steady env steps/s (wall, second half)", *[cell(w, c, "steady_steps_per_s", "{:,.0f}") for c in codes]]
+             for w in whats]
     rows.append(["train_bc defaults", "seconds (samples/s)", *[f"{cell('train_bc defaults', c, 'wall_s', '{:.0f}')} "
                                                               f"({cell('train_bc defaults', c, 'samples_per_s', '{:,.0f}')})"
                                                               for c in codes]])
+    def spread(code: str) -> str:
+        vals = [r["calibration_ms"] for r in res["rows"] if r["code"] == code]
+        return f"{min(vals):,.0f}-{max(vals):,.0f}" if vals else "-"
+
+    rows.append(["every measurement", "calibration loop, ms, min-max (lower: a faster machine then)",
+                 *[spread(c) for c in codes]])
     loads = [r["load_1min"] for r in res["rows"]]
     head = (f"Code before: `{res['before']}`; after: this checkout. Each figure one fresh process with the "
             f"tree's defaults, trees alternating ({args.repeats} repeat(s), values listed per repeat); "

@@ -48,10 +48,14 @@ def test_no_bc_assemblies_measures_only_the_rl_arms(tmp_path, monkeypatch):
     import benchmarks.training_speed as ts
 
     calls = []
-    monkeypatch.setattr(ts, "_measure", lambda tree, code, payload: calls.append(code) or {
-        "wall_s": 2.0, "cpu_s": 1.0, "steps": 8, "load_1min": 1.0})
+    monkeypatch.setattr(ts, "_measure", lambda tree, code, payload: calls.append(code) or (
+        {"calibration_ms": 50.0} if code == ts._CALIBRATE else
+        {"wall_s": 2.0, "cpu_s": 1.0, "steps": 8, "steady_steps": 4, "steady_s": 0.5, "load_1min": 1.0}))
     res = ts.run(ts.Args(data=str(tmp_path), bc_assemblies=0, rl_steps=8))
     assert [r["what"] for r in res["rows"]] == [f"{a} + {e}" for a, e in ts.ARMS]
-    assert calls == [ts._RL] * len(ts.ARMS) and res["rows"][0]["steps_per_cpu_s"] == 8.0
+    assert calls == [ts._CALIBRATE, ts._RL] * len(ts.ARMS) and res["rows"][0]["steps_per_cpu_s"] == 8.0
+    assert res["rows"][0]["steady_steps_per_s"] == 8.0 and res["rows"][0]["calibration_ms"] == 50.0
     md, _ = ts.report(ts.Args(data=str(tmp_path), bc_assemblies=0), res)
     assert "| train_bc defaults | seconds (samples/s) | - (-) |" in md
+    assert "| maskable_ppo + graph | steady env steps/s (wall, second half) | 8 |" in md
+    assert "| calibration loop, ms, min-max (lower: a faster machine then) | 50-50 |" in md
