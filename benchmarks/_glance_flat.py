@@ -161,12 +161,15 @@ def glance_bc_vs_rl(out: list[str]) -> None:
     if long_run:
         parts.append(f"{fmt(long_run['greedy']['success_rate'], 3, pct=True)} after {long_run['timesteps']:,} "
                      f"({long_run['train_seconds']:.0f} s; {src_link('bc_vs_rl_long')})")
-    fast = ((load("bc_vs_rl_long_h1_final") or {}).get("jobs") or {}).get("maskable_ppo_graph")
+    fast = ((load("bc_vs_rl_long_s13") or {}).get("jobs") or {}).get("maskable_ppo_graph")
+    three = ((load("bc_vs_rl_long_h1_final") or {}).get("jobs") or {}).get("maskable_ppo_graph")
     if fast:  # the same 500k check with RLConfig's current defaults (issue 23)
-        parts.append(f"and with today's `RLConfig` defaults (32 envs x 32 steps, 3 epochs of 512) "
+        parts.append(f"and with today's `RLConfig` defaults (32 envs x 32 steps, 2 epochs of 512) "
                      f"{fmt(fast['greedy']['success_rate'], 3, pct=True)} after {fast['timesteps']:,} "
                      f"({fast['train_seconds']:.0f} s, {fast['steps_per_s']:.0f} env steps/s; "
-                     f"{src_link('bc_vs_rl_long_h1_final')})")
+                     f"{src_link('bc_vs_rl_long_s13')}" + (
+                         f"; with 3 epochs {fmt(three['greedy']['success_rate'], 3, pct=True)}, "
+                         f"{src_link('bc_vs_rl_long_h1_final')}" if three else "") + ")")
     out += [f"The earlier one-seed comparison on {res['test_assemblies']} held-out feasible assemblies of a dataset "
             f"split, with learning curves and MLP extractors, is in benchmarks/README.md: greedy success "
             f"{', '.join(parts)} ({src_link('bc_vs_rl')}).", ""]
@@ -177,12 +180,16 @@ def glance_speed(out: list[str]) -> None:
     speed = []
     pt = load("planning_time")
     if pt:
-        for n in ("7", "15"):
-            if n in pt["by_size"] and "validity" in pt["by_size"][n]:
-                d = pt["by_size"][n]["validity"]
-                speed.append(f"planning a {n}-part assembly with the learned validity model: median "
-                             f"{fmt(d['plan_ms_median'], 1)} ms, top-1 replay {fmt(d['replay_success'], 3, pct=True)} "
-                             f"({src_link('planning_time')}; the thesis: \"a few seconds\")")
+        sizes = [n for n in ("7", "15") if n in pt["by_size"] and "validity" in pt["by_size"][n]]
+        if sizes:
+            d = [pt["by_size"][n]["validity"] for n in sizes]
+            speed.append("planning with the learned validity model: median " + " and ".join(
+                f"{fmt(x['plan_ms_median'], 1)} ms ({n} parts)" for n, x in zip(sizes, d, strict=True)) + ", top-1 replay " +
+                " / ".join(fmt(x["replay_success"], 3, pct=True) for x in d) +
+                f" ({src_link('planning_time')}; the thesis: \"a few seconds\")")
+    ts = load("training_speed")
+    if ts:
+        speed.append(_training_speed(ts))
     et = load("env_throughput")
     if et:
         speed.append(f"`AssemblySeq-v0` with cached validity tables: {et['steps_per_s_wrapped']:,.0f} steps/s "
@@ -199,3 +206,25 @@ def glance_speed(out: list[str]) -> None:
                      f"({src_link('episode_throughput')})")
     if speed:
         out += ["**Speed**:", ""] + [f"* {s}" for s in speed] + [""]
+
+
+def _training_speed(ts: dict) -> str:
+    """The RL and BC training speed line of :func:`glance_speed` (medians over the repeats)."""
+    import statistics
+
+    def med(what: str, code: str, key: str) -> float | None:
+        vals = [r[key] for r in ts["rows"] if r["what"] == what and r["code"] == code and key in r]
+        return statistics.median(vals) if vals else None
+
+    what, before = "maskable_ppo + graph", (f" (`{ts['before']}`, where issue 23 started: "
+                                            if ts.get("before") else None)
+    steady, whole = med(what, "after", "steady_steps_per_s"), med(what, "after", "steps_per_s")
+    line = ("RL training, MaskablePPO + graph extractor with the defaults (one thread): "
+            + (f"{steady:,.0f} env steps/s steady, " if steady else "") + f"{whole:,.0f} over a whole run")
+    if before:
+        b_steady, b_whole = med(what, "before", "steady_steps_per_s"), med(what, "before", "steps_per_s")
+        line += before + (f"{b_steady:,.0f} / " if b_steady else "") + f"{b_whole:,.0f})"
+    bc, bc_before = med("train_bc defaults", "after", "wall_s"), med("train_bc defaults", "before", "wall_s")
+    if bc:
+        line += f"; `train_bc` defaults on 1,200 assemblies {bc:.0f} s" + (f" ({bc_before:.0f} s)" if bc_before else "")
+    return line + f" ({src_link('training_speed')}; the machine's speed drifts: see its calibration row)"
