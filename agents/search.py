@@ -37,6 +37,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from agents.runtime import torch_threads
 from agents.step_scores import HEADS, StepScorer
 from asp_gym.checks import check_float, check_int
 
@@ -68,6 +69,9 @@ class SearchConfig:
     :param dive_states: states per evaluation until the first complete sequence is reached (small, so
         that a first plan exists early when a time budget cuts the search).
     :param max_states: optional cap on evaluated states.
+    :param plan_threads: torch intra-op threads while a plan runs (None: leave torch's setting). One by default:
+        next to another CPU-bound process, two threads planned the 3-7 mix 2.7x slower on this project's 2-core
+        machine (4.8 ms against 1.8 ms per plan; on an idle machine 1.9-2.4 against 2.0-3.5 ms).
     """
 
     head: str | None = field(default=None, metadata={"choices": (None, *HEADS)})
@@ -79,6 +83,7 @@ class SearchConfig:
     batch_states: int = 128
     dive_states: int = 4
     max_states: int | None = None
+    plan_threads: int | None = 1
 
     def __post_init__(self) -> None:
         where = "SearchConfig"
@@ -96,6 +101,7 @@ class SearchConfig:
         check_int(f"{where}.batch_states", self.batch_states, lo=1)
         check_int(f"{where}.dive_states", self.dive_states, lo=1)
         check_int(f"{where}.max_states", self.max_states, lo=1, optional=True)
+        check_int(f"{where}.plan_threads", self.plan_threads, lo=1, optional=True)
         check_float(f"{where}.time_budget_s", self.time_budget_s, lo=0.0, lo_open=True, optional=True)
         object.__setattr__(self, "fallback_thresholds", tuple(float(t) for t in self.fallback_thresholds))
 
@@ -160,6 +166,11 @@ def plan(scorer: StepScorer, assembly, config: SearchConfig | None = None, *, ob
         hold the unplaced parts (their own indices).
     """
     cfg = config or SearchConfig()
+    with torch_threads(cfg.plan_threads):
+        return _plan(scorer, assembly, cfg, obs, start)
+
+
+def _plan(scorer: StepScorer, assembly, cfg: SearchConfig, obs, start: int) -> PlanResult:
     lam0 = cfg.threshold if cfg.threshold is not None else scorer.default_threshold
     t0 = time.perf_counter()
     step = scorer.for_assembly(assembly, obs)

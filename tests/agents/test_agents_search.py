@@ -130,6 +130,29 @@ def test_plan_from_a_start_state_plans_the_unplaced_parts():
         assert got[tuple(rest[j] for j in s)] == pytest.approx(v)
 
 
+def test_plan_runs_with_its_torch_threads_and_restores_the_setting():
+    import torch
+
+    f, seen = toy_probs(4, 0), []
+
+    def counting(states):
+        seen.append(torch.get_num_threads())
+        return f(states)
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        plan(FunctionScorer(counting, 4), None, SearchConfig(threshold=0.3))
+        assert set(seen) == {1} and torch.get_num_threads() == 2  # one thread by default, then restored
+        seen.clear()
+        plan(FunctionScorer(counting, 4), None, SearchConfig(threshold=0.3, plan_threads=None))
+        assert set(seen) == {2}  # None leaves torch's setting alone
+    finally:
+        torch.set_num_threads(before)
+    with pytest.raises(ValueError, match="plan_threads"):
+        SearchConfig(plan_threads=0)
+
+
 def test_no_sequence_when_threshold_blocks():
     res = search(lambda s: np.zeros((len(s), 3)), 3, threshold=0.5)
     assert len(res) == 0 and res.best is None and res.exhaustive
