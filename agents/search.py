@@ -70,8 +70,8 @@ class SearchConfig:
         that a first plan exists early when a time budget cuts the search).
     :param max_states: optional cap on evaluated states.
     :param plan_threads: torch intra-op threads while a plan runs (None: leave torch's setting). One by default:
-        next to another CPU-bound process, two threads planned the 3-7 mix 2.7x slower on this project's 2-core
-        machine (4.8 ms against 1.8 ms per plan; on an idle machine 1.9-2.4 against 2.0-3.5 ms).
+        next to another CPU-bound process two threads planned 3.4x slower on this project's 2-core machine (median
+        11.1 against 3.2 ms per plan), on an idle one equally fast (``benchmarks/results/plan_threads.md``).
     """
 
     head: str | None = field(default=None, metadata={"choices": (None, *HEADS)})
