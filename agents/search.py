@@ -70,8 +70,8 @@ class SearchConfig:
         that a first plan exists early when a time budget cuts the search).
     :param max_states: optional cap on evaluated states.
     :param plan_threads: torch intra-op threads while a plan runs (None: leave torch's setting). One by default:
-        next to another CPU-bound process two threads planned 3.4x slower on this project's 2-core machine (median
-        11.1 against 3.2 ms per plan), on an idle one equally fast (``benchmarks/results/plan_threads.md``).
+        next to another CPU-bound process two threads planned about 3x slower on this project's 2-core machine, on
+        an idle one about as fast (``benchmarks/results/plan_threads.md``).
     """
 
     head: str | None = field(default=None, metadata={"choices": (None, *HEADS)})
