@@ -51,6 +51,8 @@ SECTIONS = [
     ("generation_backends", "Dataset generation on Ray and on local processes"),
     ("bc_vs_rl", "Imitation versus RL on one env: BC and the RL baselines on held-out assemblies"),
     ("bc_vs_rl_long", "Imitation versus RL: a longer MaskablePPO + graph extractor run"),
+    ("bc_vs_rl_long_s13", "Imitation versus RL: the same 500k-step run with today's RLConfig defaults"),
+    ("rl_schedule_curves_epochs", "RL update schedule: 2 against 3 MaskablePPO epochs per rollout, 500k env steps"),
     ("episode_throughput", "Episode throughput with stored validity tables"),
     ("stability_settle", "3D level: analytic stability against the MuJoCo settle test"),
     ("pairwise_gap", "3D level: the pairwise gap per level and size"),
@@ -68,6 +70,7 @@ SECTIONS = [
     ("feasibility_frames3d_kinds", "3D level: feasibility for the rare infeasibility kinds, drawn apart"),
     ("training_speed", "Training speed: RL env steps/s and train_bc, before and after"),
     ("demo_time", "The main job's wall time: asp-gym demo, idle and next to a busy process"),
+    ("plan_threads", "Planning speed with one or two torch threads, idle and next to a busy process"),
     ("profile_model", "Training speed: the network's forward and backward, old and new code in one process"),
 ]
 """(result name, heading) of the per-script sections of benchmarks/README.md, in order."""
