@@ -70,7 +70,7 @@ class SearchConfig:
         that a first plan exists early when a time budget cuts the search).
     :param max_states: optional cap on evaluated states.
     :param plan_threads: torch intra-op threads while a plan runs (None: leave torch's setting). One by default:
-        next to another CPU-bound process two threads planned about 3x slower on this project's 2-core machine, on
+        next to another CPU-bound process two threads planned 3-4x slower on this project's 2-core machine, on
         an idle one about as fast (``benchmarks/results/plan_threads.md``).
     """
 
