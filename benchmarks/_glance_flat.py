@@ -216,14 +216,14 @@ def _training_speed(ts: dict) -> str:
         vals = [r[key] for r in ts["rows"] if r["what"] == what and r["code"] == code and key in r]
         return statistics.median(vals) if vals else None
 
-    what, before = "maskable_ppo + graph", (f" (`{ts['before']}`, where issue 23 started: "
-                                            if ts.get("before") else None)
+    what = "maskable_ppo + graph"
     steady, whole = med(what, "after", "steady_steps_per_s"), med(what, "after", "steps_per_s")
     line = ("RL training, MaskablePPO + graph extractor with the defaults (one thread): "
             + (f"{steady:,.0f} env steps/s steady, " if steady else "") + f"{whole:,.0f} over a whole run")
-    if before:
+    if ts.get("before"):
         b_steady, b_whole = med(what, "before", "steady_steps_per_s"), med(what, "before", "steps_per_s")
-        line += before + (f"{b_steady:,.0f} / " if b_steady else "") + f"{b_whole:,.0f})"
+        line += (f" (`{ts['before']}`, where issue 23 started: " + (f"{b_steady:,.0f} / " if b_steady else "")
+                 + f"{b_whole:,.0f})")
     bc, bc_before = med("train_bc defaults", "after", "wall_s"), med("train_bc defaults", "before", "wall_s")
     if bc:
         line += f"; `train_bc` defaults on 1,200 assemblies {bc:.0f} s" + (f" ({bc_before:.0f} s)" if bc_before else "")

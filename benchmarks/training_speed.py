@@ -51,15 +51,17 @@ train = list(experts.load_dataset(a["data"]).feasible_only())[: a["train"]]
 train_rl = agents.train_rl  # (a lazy name: its first use imports PyG and SB3, which is no training)
 from stable_baselines3.common.callbacks import BaseCallback
 class Marks(BaseCallback):
-    marks = []
+    def _init_callback(self):
+        self.marks = []
     def _on_rollout_start(self):
         self.marks.append((self.num_timesteps, time.perf_counter()))
     def _on_step(self):
         return True
 w, c = time.perf_counter(), time.process_time()
-pol = train_rl(a["algo"], train, total_timesteps=a["steps"], extractor=a["extractor"], seed=0, callback=Marks())
+marks = Marks()
+pol = train_rl(a["algo"], train, total_timesteps=a["steps"], extractor=a["extractor"], seed=0, callback=marks)
 end = time.perf_counter()
-half = next(((n, t) for n, t in Marks.marks if n >= a["steps"] // 2), Marks.marks[-1])
+half = next(((n, t) for n, t in marks.marks if n >= a["steps"] // 2), marks.marks[-1])
 print(json.dumps({"wall_s": end - w, "cpu_s": time.process_time() - c, "steps": a["steps"],
                   "steady_steps": pol.model.num_timesteps - half[0], "steady_s": end - half[1]}))
 """
